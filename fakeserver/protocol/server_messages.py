@@ -1,0 +1,637 @@
+"""Server-to-client messages: text to events and events to text, for every protocol version.
+
+The formats follow rcssserver 19's serializers (serializerplayerstdv1/5/7/8/13/14/18.cpp,
+bodysender.cpp, visualsenderplayer.cpp) and were checked byte for byte against every datagram of
+the transcripts in ``shared/protocol/transcripts``.
+
+The text here has no NUL and no compression: that is :mod:`.framing`'s job.
+"""
+
+from __future__ import annotations
+
+import re
+
+from .errors import LocalProtocolError, MessageParseError
+from .events import (
+    ChangePlayerType,
+    Error,
+    Hear,
+    InitReply,
+    Ok,
+    PlayerParamMessage,
+    PlayerTypeMessage,
+    RawMessage,
+    ReconnectReply,
+    Score,
+    See,
+    SenseBody,
+    ServerParamMessage,
+    Think,
+    VisualObject,
+    Warning,
+)
+from .params import PlayerParams, PlayerType, ServerParams
+
+__all__ = [
+    "parse_server_message",
+    "format_server_message",
+    "parse_see",
+    "format_see",
+    "parse_sense_body",
+    "format_sense_body",
+    "object_name",
+    "PLAY_MODES",
+]
+
+#: rcssserver's PLAYMODE_STRINGS (types.h), in order.
+PLAY_MODES = (
+    "",
+    "before_kick_off",
+    "time_over",
+    "play_on",
+    "kick_off_l",
+    "kick_off_r",
+    "kick_in_l",
+    "kick_in_r",
+    "free_kick_l",
+    "free_kick_r",
+    "corner_kick_l",
+    "corner_kick_r",
+    "goal_kick_l",
+    "goal_kick_r",
+    "goal_l",
+    "goal_r",
+    "drop_ball",
+    "offside_l",
+    "offside_r",
+    "penalty_kick_l",
+    "penalty_kick_r",
+    "first_half_over",
+    "pause",
+    "human_judge",
+    "foul_charge_l",
+    "foul_charge_r",
+    "foul_push_l",
+    "foul_push_r",
+    "foul_multiple_attack_l",
+    "foul_multiple_attack_r",
+    "foul_ballout_l",
+    "foul_ballout_r",
+    "back_pass_l",
+    "back_pass_r",
+    "free_kick_fault_l",
+    "free_kick_fault_r",
+    "catch_fault_l",
+    "catch_fault_r",
+    "indirect_free_kick_l",
+    "indirect_free_kick_r",
+    "penalty_setup_l",
+    "penalty_setup_r",
+    "penalty_ready_l",
+    "penalty_ready_r",
+    "penalty_taken_l",
+    "penalty_taken_r",
+    "penalty_miss_l",
+    "penalty_miss_r",
+    "penalty_score_l",
+    "penalty_score_r",
+    "illegal_defense_l",
+    "illegal_defense_r",
+    "penalty_onfield_l",
+    "penalty_onfield_r",
+    "penalty_foul_l",
+    "penalty_foul_r",
+    "goalie_catch_ball_l",
+    "goalie_catch_ball_r",
+)
+
+# --------------------------------------------------------------------------------------------
+# see
+# --------------------------------------------------------------------------------------------
+
+_SHORT_KIND = {"f": "flag", "g": "goal", "b": "ball", "p": "player", "l": "line"}
+_LONG_KIND = {"flag": "flag", "goal": "goal", "ball": "ball", "player": "player", "line": "line"}
+_CLOSE_KIND = {
+    "F": "flag",
+    "G": "goal",
+    "B": "ball",
+    "P": "player",
+    "Flag": "flag",
+    "Goal": "goal",
+    "Ball": "ball",
+    "Player": "player",
+}
+_KIND_SHORT = {"flag": "f", "goal": "g", "ball": "b", "player": "p", "line": "l"}
+_KIND_CLOSE_SHORT = {"flag": "F", "goal": "G", "ball": "B", "player": "P"}
+_KIND_CLOSE_LONG = {"flag": "Flag", "goal": "Goal", "ball": "Ball", "player": "Player"}
+
+_OBJECT = re.compile(r" \(\(([^()]*)\)([^()]*)\)")
+
+
+def object_name(obj: VisualObject, long_names: bool) -> str:
+    """The name of ``obj`` as rcssserver writes it (without the surrounding parentheses).
+
+    Long names (``flag``, ``player TeamA 2``) go to v5 and below, short ones (``f``,
+    ``p "TeamA" 2 goalie``) to v6 and above. The goalie mark exists only in the short form."""
+    kind = obj.kind
+    if obj.close:
+        return (_KIND_CLOSE_LONG if long_names else _KIND_CLOSE_SHORT)[kind]
+    if kind == "player":
+        if long_names:
+            if obj.team is None:
+                return "player"
+            if obj.unum is None:
+                return f"player {obj.team}"
+            return f"player {obj.team} {obj.unum}"
+        if obj.team is None:
+            return "p"
+        if obj.unum is None:
+            return f'p "{obj.team}"'
+        if obj.goalie:
+            return f'p "{obj.team}" {obj.unum} goalie'
+        return f'p "{obj.team}" {obj.unum}'
+    head = kind if long_names else _KIND_SHORT[kind]
+    if obj.marker:
+        return head + " " + " ".join(obj.marker)
+    return head
+
+
+def _parse_name(name: str) -> tuple:
+    """(kind, marker, team, unum, goalie, close) of an object name."""
+    close_kind = _CLOSE_KIND.get(name)
+    if close_kind is not None:
+        return close_kind, (), None, None, False, True
+    head, _, rest = name.partition(" ")
+    kind = _SHORT_KIND.get(head) or _LONG_KIND.get(head)
+    if kind is None:
+        raise MessageParseError(f"unknown object name ({name})")
+    if kind != "player":
+        return kind, tuple(rest.split(" ")) if rest else (), None, None, False, False
+    if not rest:
+        return kind, (), None, None, False, False
+    if rest[0] == '"':
+        end = rest.find('"', 1)
+        if end < 0:
+            raise MessageParseError(f"unterminated team name in ({name})")
+        team = rest[1:end]
+        tail = rest[end + 1 :].split()
+    else:
+        parts = rest.split()
+        team, tail = parts[0], parts[1:]
+    unum = None
+    goalie = False
+    if tail:
+        try:
+            unum = int(tail[0])
+        except ValueError:
+            raise MessageParseError(f"bad uniform number in ({name})") from None
+        if len(tail) == 2 and tail[1] == "goalie":
+            goalie = True
+        elif len(tail) > 1:
+            raise MessageParseError(f"unexpected tokens in ({name})")
+    return kind, (), team, unum, goalie, False
+
+
+def _to_int(tok: str) -> int:
+    try:
+        return int(tok)
+    except ValueError:
+        raise MessageParseError(f"expected an integer, got {tok!r}") from None
+
+
+def _to_float(tok: str) -> float:
+    try:
+        return float(tok)
+    except ValueError:
+        raise MessageParseError(f"expected a number, got {tok!r}") from None
+
+
+def _parse_object(name: str, values: str) -> VisualObject:
+    kind, marker, team, unum, goalie, close = _parse_name(name)
+    toks = values.split()
+    action = None
+    if toks and toks[-1] in ("t", "k"):
+        action = toks.pop()
+        if kind != "player":
+            raise MessageParseError(f"tackle/kick mark on a {kind}")
+    n = len(toks)
+    dist = dist_chg = dir_chg = None
+    body = head = point_dir = None
+    if n == 1:
+        direction = _to_int(toks[0])
+    elif n >= 2:
+        dist = _to_float(toks[0])
+        direction = _to_int(toks[1])
+        if kind == "player":
+            if n == 3:
+                point_dir = _to_int(toks[2])
+            elif n >= 4:
+                dist_chg = _to_float(toks[2])
+                dir_chg = _to_float(toks[3])
+                if n >= 5:
+                    body = _to_int(toks[4])
+                if n >= 6:
+                    head = _to_int(toks[5])
+                if n == 7:
+                    point_dir = _to_int(toks[6])
+                if n > 7:
+                    raise MessageParseError(f"too many values for ({name})")
+        elif n == 4:
+            dist_chg = _to_float(toks[2])
+            dir_chg = _to_float(toks[3])
+        elif n != 2:
+            raise MessageParseError(f"unexpected number of values for ({name}): {n}")
+    else:
+        raise MessageParseError(f"no values for ({name})")
+    return VisualObject(
+        kind,
+        marker,
+        team,
+        unum,
+        goalie,
+        close,
+        dist,
+        direction,
+        dist_chg,
+        dir_chg,
+        body,
+        head,
+        point_dir,
+        action,
+    )
+
+
+def parse_see(text: str) -> See:
+    """``(see T ...)`` in long or short names, any quality."""
+    if not text.startswith("(see ") or not text.endswith(")"):
+        raise MessageParseError(f"not a see message: {text[:40]!r}")
+    space = text.find(" ", 5)
+    if space < 0:
+        time = _to_int(text[5:-1])
+        return See(time, ())
+    time = _to_int(text[5:space])
+    body = text[space:-1]
+    objects = []
+    pos = 0
+    for m in _OBJECT.finditer(body):
+        if m.start() != pos:
+            raise MessageParseError(f"bad see near {body[pos:pos + 30]!r}")
+        pos = m.end()
+        objects.append(_parse_object(m.group(1), m.group(2)))
+    if pos != len(body):
+        raise MessageParseError(f"bad see near {body[pos:pos + 30]!r}")
+    return See(time, tuple(objects))
+
+
+def _format_object(o: VisualObject, long_names: bool) -> str:
+    name = object_name(o, long_names)
+    if o.dist is None:
+        s = f" (({name}) {o.dir}"
+    else:
+        s = " ((%s) %g %d" % (name, o.dist, o.dir)
+        if o.dist_chg is not None:
+            s += " %g %g" % (o.dist_chg, o.dir_chg)
+            if o.body is not None:
+                s += " %d" % o.body
+                if o.head is not None:
+                    s += " %d" % o.head
+        if o.point_dir is not None:
+            s += " %d" % o.point_dir
+    if o.action is not None:
+        s += " " + o.action
+    return s + ")"
+
+
+def format_see(see: See, version: int) -> str:
+    """The see text for a client of ``version``: long names up to v5, short from v6.
+
+    The objects are written as they are: choosing which to send (version, view cone, quality)
+    is the caller's job (see :func:`fakeserver.protocol.visual.visible_for_version`)."""
+    long_names = version < 6
+    return (
+        f"(see {see.time}"
+        + "".join([_format_object(o, long_names) for o in see.objects])
+        + ")"
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# sense_body
+# --------------------------------------------------------------------------------------------
+
+_N = r"(-?[0-9][0-9.e+-]*|-?nan|-?inf)"
+_I = r"(-?\d+)"
+_SENSE_BODY = re.compile(
+    r"\(sense_body " + _I
+    + r" \(view_mode (high|low) (narrow|normal|wide)\)"
+    + r" \(stamina " + _N + " " + _N + "(?: " + _N + r")?\)"
+    + r" \(speed " + _N + "(?: " + _I + r")?\)"
+    + r"(?: \(head_angle " + _I + r"\))?"
+    + r" \(kick " + _I + r"\) \(dash " + _I + r"\) \(turn " + _I + r"\) \(say " + _I + r"\)"
+    + r"(?: \(turn_neck " + _I + r"\))?"
+    + r"(?: \(catch " + _I + r"\) \(move " + _I + r"\) \(change_view " + _I + r"\))?"
+    + r"(?: \(change_focus " + _I + r"\))?"
+    + r"(?: \(arm \(movable " + _I + r"\) \(expires " + _I + r"\) \(target " + _N + " " + _I
+    + r"\) \(count " + _I + r"\)\)"
+    + r" \(focus \(target (none|[lr] \d+)\) \(count " + _I + r"\)\)"
+    + r" \(tackle \(expires " + _I + r"\) \(count " + _I + r"\)\))?"
+    + r"(?: \(collision (none|\((?:ball|player|post)\)(?: \((?:ball|player|post)\))*)\))?"
+    + r"(?: \(foul \(charged " + _I + r"\) \(card (none|yellow|red)\)\))?"
+    + r"(?: \(focus_point " + _N + " " + _N + r"\))?"
+    + r"\)\Z"
+)
+
+
+def _opt_int(s: str | None) -> int | None:
+    return None if s is None else int(s)
+
+
+def _opt_float(s: str | None) -> float | None:
+    return None if s is None else float(s)
+
+
+def parse_sense_body(text: str) -> SenseBody:
+    m = _SENSE_BODY.match(text)
+    if m is None:
+        raise MessageParseError(f"bad sense_body: {text[:60]!r}")
+    g = m.groups()
+    try:
+        focus = g[23]
+        if focus is None or focus == "none":
+            focus_target = None
+        else:
+            side, unum = focus.split(" ")
+            focus_target = (side, int(unum))
+        coll = g[27]
+        if coll is None:
+            collision = None
+        elif coll == "none":
+            collision = ()
+        else:
+            collision = tuple(c.strip("()") for c in coll.split(" "))
+        return SenseBody(
+            int(g[0]),
+            g[1],
+            g[2],
+            float(g[3]),
+            float(g[4]),
+            _opt_float(g[5]),
+            float(g[6]),
+            _opt_int(g[7]),
+            _opt_int(g[8]),
+            int(g[9]),
+            int(g[10]),
+            int(g[11]),
+            int(g[12]),
+            _opt_int(g[13]),
+            _opt_int(g[14]),
+            _opt_int(g[15]),
+            _opt_int(g[16]),
+            _opt_int(g[17]),
+            _opt_int(g[18]),
+            _opt_int(g[19]),
+            _opt_float(g[20]),
+            _opt_int(g[21]),
+            _opt_int(g[22]),
+            focus_target,
+            _opt_int(g[24]),
+            _opt_int(g[25]),
+            _opt_int(g[26]),
+            collision,
+            _opt_int(g[28]),
+            g[29],
+            _opt_float(g[30]),
+            _opt_float(g[31]),
+        )
+    except ValueError as exc:
+        raise MessageParseError(f"bad number in sense_body: {exc}") from None
+
+
+def _z(v, default=0):
+    return default if v is None else v
+
+
+def format_sense_body(sb: SenseBody, version: int) -> str:
+    """The sense_body layout of ``version`` (bodysender.cpp): v5 adds head_angle and turn_neck,
+    v6 the speed direction, v7 catch/move/change_view, v8 arm/focus/tackle, v12 collision,
+    v13 the stamina capacity, v14 foul, v18 change_focus and focus_point."""
+    if version < 1:
+        raise LocalProtocolError(f"no sense_body for version {version}")
+    out = [f"(sense_body {sb.time} (view_mode {sb.view_quality} {sb.view_width})"]
+    if version >= 13:
+        out.append(
+            " (stamina %g %g %g)" % (sb.stamina, sb.effort, _z(sb.capacity, 130600.0))
+        )
+    else:
+        out.append(" (stamina %g %g)" % (sb.stamina, sb.effort))
+    if version >= 6:
+        out.append(" (speed %g %d)" % (sb.speed, _z(sb.speed_dir)))
+    else:
+        out.append(" (speed %g)" % sb.speed)
+    if version >= 5:
+        out.append(" (head_angle %d)" % _z(sb.head_angle))
+    out.append(f" (kick {sb.kick}) (dash {sb.dash}) (turn {sb.turn}) (say {sb.say})")
+    if version >= 5:
+        out.append(f" (turn_neck {_z(sb.turn_neck)})")
+    if version >= 7:
+        out.append(
+            f" (catch {_z(sb.catch)}) (move {_z(sb.move)}) (change_view {_z(sb.change_view)})"
+        )
+    if version >= 18:
+        out.append(f" (change_focus {_z(sb.change_focus)})")
+    if version >= 8:
+        focus = (
+            "none" if sb.focus_target is None else f"{sb.focus_target[0]} {sb.focus_target[1]}"
+        )
+        out.append(
+            " (arm (movable %d) (expires %d) (target %g %d) (count %d))"
+            % (
+                _z(sb.arm_movable),
+                _z(sb.arm_expires),
+                _z(sb.arm_target_dist, 0.0),
+                _z(sb.arm_target_dir),
+                _z(sb.arm_count),
+            )
+        )
+        out.append(f" (focus (target {focus}) (count {_z(sb.focus_count)}))")
+        out.append(
+            f" (tackle (expires {_z(sb.tackle_expires)}) (count {_z(sb.tackle_count)}))"
+        )
+    if version >= 12:
+        if sb.collision:
+            out.append(" (collision " + " ".join(f"({c})" for c in sb.collision) + ")")
+        else:
+            out.append(" (collision none)")
+    if version >= 14:
+        out.append(
+            f" (foul (charged {_z(sb.foul_charged)}) (card {_z(sb.foul_card, 'none')}))"
+        )
+    if version >= 18:
+        out.append(
+            " (focus_point %g %g)" % (_z(sb.focus_point_dist, 0.0), _z(sb.focus_point_dir, 0.0))
+        )
+    out.append(")")
+    return "".join(out)
+
+
+# --------------------------------------------------------------------------------------------
+# hear
+# --------------------------------------------------------------------------------------------
+
+_HEAR = re.compile(r"\(hear (-?\d+) (\S+)(?: (.*))?\)\Z", re.S)
+_HEAR_FULL = re.compile(r"(our|opp) (\d+) (.*)\Z", re.S)
+
+
+def _unquote(msg: str) -> str:
+    if len(msg) >= 2 and msg[0] == '"' and msg[-1] == '"':
+        return msg[1:-1]
+    return msg
+
+
+def parse_hear(text: str) -> Hear:
+    m = _HEAR.match(text)
+    if m is None:
+        raise MessageParseError(f"bad hear: {text[:60]!r}")
+    time = int(m.group(1))
+    who, rest = m.group(2), m.group(3)
+    if who in ("our", "opp"):  # v8+ short forms: (hear T our UNUM) / (hear T opp)
+        if who == "our":
+            if rest is None:
+                raise MessageParseError(f"bad hear: {text[:60]!r}")
+            return Hear(time, "player", None, None, "our", _to_int(rest))
+        if rest is not None:
+            raise MessageParseError(f"bad hear: {text[:60]!r}")
+        return Hear(time, "player", None, None, "opp", None)
+    try:
+        direction = float(who)
+    except ValueError:
+        direction = None
+    if direction is None:  # referee, self, coach, online_coach_left/right
+        if rest is None:
+            raise MessageParseError(f"bad hear: {text[:60]!r}")
+        return Hear(time, who, _unquote(rest))
+    if rest is None:
+        raise MessageParseError(f"bad hear: {text[:60]!r}")
+    full = _HEAR_FULL.match(rest)
+    if full is not None and full.group(3).startswith('"'):
+        return Hear(time, "player", _unquote(full.group(3)), direction, full.group(1),
+                    int(full.group(2)))
+    if rest.startswith('opp "'):
+        return Hear(time, "player", _unquote(rest[4:]), direction, "opp", None)
+    return Hear(time, "player", _unquote(rest), direction)
+
+
+def format_hear(h: Hear, version: int) -> str:
+    """hear in the form of ``version`` (serializerplayerstdv1/7/8): quotes from v7 (not for the
+    referee, nor for clang messages, which are s-expressions); ``our UNUM`` / ``opp`` from v8."""
+    sender = h.sender
+    if sender == "referee":
+        return f"(hear {h.time} referee {h.message})"
+    quote = version >= 7 and not (h.message or "").startswith("(")
+    msg = f'"{h.message}"' if quote else h.message
+    if sender == "player":
+        if h.message is None:  # capacity exceeded, v8+
+            if h.team == "our":
+                return f"(hear {h.time} our {h.unum})"
+            return f"(hear {h.time} opp)"
+        if h.direction is None:
+            raise LocalProtocolError("a player's hear needs a direction")
+        if version >= 8 and h.team == "our":
+            return "(hear %d %g our %d %s)" % (h.time, h.direction, h.unum, msg)
+        if version >= 8 and h.team == "opp":
+            return "(hear %d %g opp %s)" % (h.time, h.direction, msg)
+        return "(hear %d %g %s)" % (h.time, h.direction, msg)
+    return f"(hear {h.time} {sender} {msg})"
+
+
+# --------------------------------------------------------------------------------------------
+# everything else, and dispatch
+# --------------------------------------------------------------------------------------------
+
+_INIT = re.compile(r"\(init ([lr]) (\d+) (\w+)\)\Z")
+_RECONNECT = re.compile(r"\(reconnect ([lr]) (\w+)\)\Z")
+_REPLY = re.compile(r"\((ok|error|warning) (\w+)(?: ([^\n]*))?\)\Z")
+_SCORE = re.compile(r"\(score (-?\d+) (\d+) (\d+)\)\Z")
+_CPT = re.compile(r"\(change_player_type (\d+)(?: (\d+))?\)\Z")
+
+
+def parse_server_message(text: str, version: int) -> object:
+    """One server message (text without NUL) as an event.
+
+    ``version`` is the receiving client's protocol version: it tells the v7 positional
+    parameter messages from the named ones, and nothing else (names and layouts are
+    recognised by their shape)."""
+    if text.startswith("(see "):
+        return parse_see(text)
+    if text.startswith("(sense_body "):
+        return parse_sense_body(text)
+    if text.startswith("(hear "):
+        return parse_hear(text)
+    if text == "(think)":
+        return Think()
+    if text.startswith("(player_type "):
+        return PlayerTypeMessage(PlayerType.parse(text, version))
+    if text.startswith("(server_param "):
+        return ServerParamMessage(ServerParams.parse(text, version))
+    if text.startswith("(player_param "):
+        return PlayerParamMessage(PlayerParams.parse(text, version))
+    m = _INIT.match(text)
+    if m:
+        return InitReply(m.group(1), int(m.group(2)), m.group(3))
+    m = _RECONNECT.match(text)
+    if m:
+        return ReconnectReply(m.group(1), m.group(2))
+    m = _SCORE.match(text)
+    if m:
+        return Score(int(m.group(1)), int(m.group(2)), int(m.group(3)))
+    m = _CPT.match(text)
+    if m:
+        return ChangePlayerType(int(m.group(1)), _opt_int(m.group(2)))
+    m = _REPLY.match(text)
+    if m:
+        kind, subject, detail = m.groups()
+        if kind == "ok":
+            return Ok(subject, detail)
+        if detail is None:
+            return Error(subject) if kind == "error" else Warning(subject)
+    if text.startswith("(") and text.rstrip("\n").endswith(")"):
+        return RawMessage(text)
+    raise MessageParseError(f"not a server message: {text[:60]!r}")
+
+
+def format_server_message(event: object, version: int) -> str:
+    """The text (without NUL) rcssserver sends for ``event`` to a client of ``version``."""
+    t = type(event)
+    if t is See:
+        return format_see(event, version)
+    if t is SenseBody:
+        return format_sense_body(event, version)
+    if t is Hear:
+        return format_hear(event, version)
+    if t is Think:
+        return "(think)"
+    if t is InitReply:
+        return f"(init {event.side} {event.unum} {event.play_mode})"
+    if t is ReconnectReply:
+        return f"(reconnect {event.side} {event.play_mode})"
+    if t is ServerParamMessage or t is PlayerParamMessage:
+        return event.params.format(version)
+    if t is PlayerTypeMessage:
+        return event.player_type.format(version)
+    if t is Ok:
+        if event.detail is None:
+            return f"(ok {event.subject})"
+        return f"(ok {event.subject} {event.detail})"
+    if t is Error:
+        return f"(error {event.reason})"
+    if t is Warning:
+        return f"(warning {event.reason})"
+    if t is Score:
+        return f"(score {event.time} {event.ours} {event.theirs})"
+    if t is ChangePlayerType:
+        if event.type_id is None:
+            return f"(change_player_type {event.unum})"
+        return f"(change_player_type {event.unum} {event.type_id})"
+    if t is RawMessage:
+        return event.text
+    raise LocalProtocolError(f"not a server message event: {event!r}")
