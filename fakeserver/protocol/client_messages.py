@@ -65,8 +65,7 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 
 _TEAM_CHARS = frozenset(
-    [chr(c) for c in range(0x2B, 0x60)]
-    + [chr(c) for c in range(ord("a"), ord("z") + 1)]
+    [chr(c) for c in range(0x2B, 0x60)] + [chr(c) for c in range(ord("a"), ord("z") + 1)]
 )
 _C_SPACE = " \t\n\v\f\r"
 # what strtod accepts (decimal, hex and inf/nan forms), after optional leading white space
@@ -549,7 +548,9 @@ def format_command(cmd: object) -> str:
         return f"(tackle {_num(cmd.power)} {'on' if cmd.foul else 'off'})"
     if t is Say:
         if not re.fullmatch(r"[0-9A-Za-z().+\-*/?<>_ ]+", cmd.message):
-            raise LocalProtocolError(f"say message has characters rcssserver rejects: {cmd.message!r}")
+            raise LocalProtocolError(
+                f"say message has characters rcssserver rejects: {cmd.message!r}"
+            )
         return f'(say "{cmd.message}")' if cmd.quoted else f"(say {cmd.message})"
     if t is SenseBodyRequest:
         return "(sense_body)"

@@ -20,6 +20,8 @@ Field values are the protocol's own: degrees, metres, the play mode names of rcs
 
 from __future__ import annotations
 
+import functools
+
 import attrs
 
 from .params import PlayerParams, PlayerType, ServerParams
@@ -60,6 +62,7 @@ __all__ = [
     "ServerParamMessage",
     "PlayerParamMessage",
     "PlayerTypeMessage",
+    "ObjectName",
     "VisualObject",
     "See",
     "SenseBody",
@@ -355,22 +358,48 @@ class PlayerTypeMessage:
     player_type: PlayerType
 
 
-@attrs.frozen
-class VisualObject:
-    """One object of a see message.
+def _name_text(name: ObjectName, long_names: bool) -> str:
+    kind = name.kind
+    if name.close:
+        return (_KIND_CLOSE_LONG if long_names else _KIND_CLOSE_SHORT)[kind]
+    if kind == "player":
+        if long_names:
+            if name.team is None:
+                return "player"
+            if name.unum is None:
+                return f"player {name.team}"
+            return f"player {name.team} {name.unum}"
+        if name.team is None:
+            return "p"
+        if name.unum is None:
+            return f'p "{name.team}"'
+        if name.goalie:
+            return f'p "{name.team}" {name.unum} goalie'
+        return f'p "{name.team}" {name.unum}'
+    head = kind if long_names else _KIND_SHORT[kind]
+    if name.marker:
+        return head + " " + " ".join(name.marker)
+    return head
 
-    Identity:
+
+_KIND_SHORT = {"flag": "f", "goal": "g", "ball": "b", "player": "p", "line": "l"}
+_KIND_CLOSE_SHORT = {"flag": "F", "goal": "G", "ball": "B", "player": "P"}
+_KIND_CLOSE_LONG = {"flag": "Flag", "goal": "Goal", "ball": "Ball", "player": "Player"}
+
+
+@attrs.frozen
+class ObjectName:
+    """What a see says an object is.
 
     * ``kind``: ``flag``, ``goal``, ``ball``, ``player`` or ``line``.
     * ``marker``: the name tokens after the kind for flags, goals and lines (``("r", "t")`` for
       ``(f r t)``, ``("p", "l", "c")`` for ``(f p l c)``, ``("r",)`` for ``(g r)``).
     * ``team``, ``unum``, ``goalie``: what the name of a player says (any may be missing).
-    * ``close``: the object is seen only because it is within visible_distance behind the player:
-      its name is the bare capital ``(F)``, ``(G)``, ``(B)`` or ``(P)``.
+    * ``close``: seen only because it is within visible_distance outside the view cone: the
+      bare capital ``(F)``, ``(G)``, ``(B)`` or ``(P)``.
 
-    Values, in wire order; None where the message leaves them out: ``dist`` (None in low
-    quality), ``dir`` (int degrees), ``dist_chg``, ``dir_chg``, ``body``, ``head``, ``point_dir``,
-    and ``action`` (``"t"`` tackling, ``"k"`` kicked, v13+).
+    ``short`` and ``long`` are the name as written for v6+ (``p "TeamA" 2 goalie``) and for
+    v5 and below (``player TeamA 2``; the long form has no goalie mark).
     """
 
     kind: str
@@ -379,14 +408,14 @@ class VisualObject:
     unum: int | None = None
     goalie: bool = False
     close: bool = False
-    dist: float | None = None
-    dir: int = 0
-    dist_chg: float | None = None
-    dir_chg: float | None = None
-    body: int | None = None
-    head: int | None = None
-    point_dir: int | None = None
-    action: str | None = None
+    short: str = attrs.field(init=False, eq=False, repr=False)
+    long: str = attrs.field(init=False, eq=False, repr=False)
+
+    def __attrs_post_init__(self) -> None:
+        if self.kind not in _KIND_SHORT:
+            raise ValueError(f"unknown object kind {self.kind!r}")
+        object.__setattr__(self, "short", _name_text(self, False))
+        object.__setattr__(self, "long", _name_text(self, True))
 
     @property
     def identity(self) -> tuple:
@@ -397,11 +426,63 @@ class VisualObject:
 
 
 @attrs.frozen
+class VisualObject:
+    """One object of a see message: its :class:`ObjectName` and its values in wire order,
+    None where the message leaves them out: ``dist`` (None in low quality), ``dir`` (int
+    degrees, relative to the head), ``dist_chg``, ``dir_chg``, ``body``, ``head``,
+    ``point_dir``, and ``action`` (``"t"`` tackling, ``"k"`` kicked, v13+)."""
+
+    name: ObjectName
+    dist: float | None = None
+    dir: int = 0
+    dist_chg: float | None = None
+    dir_chg: float | None = None
+    body: int | None = None
+    head: int | None = None
+    point_dir: int | None = None
+    action: str | None = None
+
+    kind = property(lambda self: self.name.kind)
+    marker = property(lambda self: self.name.marker)
+    team = property(lambda self: self.name.team)
+    unum = property(lambda self: self.name.unum)
+    goalie = property(lambda self: self.name.goalie)
+    close = property(lambda self: self.name.close)
+    identity = property(lambda self: self.name.identity)
+
+    def as_row(self) -> tuple:
+        return (
+            self.name,
+            self.dist,
+            self.dir,
+            self.dist_chg,
+            self.dir_chg,
+            self.body,
+            self.head,
+            self.point_dir,
+            self.action,
+        )
+
+
+@attrs.frozen
 class See:
-    """``(see TIME OBJ ...)``."""
+    """``(see TIME OBJ ...)``.
+
+    The objects are kept as ``rows``, one plain tuple per object in :class:`VisualObject` field
+    order, because parsing a see must be cheap (trace import reads hundreds of thousands);
+    ``objects`` gives them as :class:`VisualObject` values, built on first use. Build a see
+    from objects with :meth:`from_objects`."""
 
     time: int
-    objects: tuple[VisualObject, ...] = ()
+    rows: tuple[tuple, ...] = ()
+
+    @classmethod
+    def from_objects(cls, time: int, objects) -> See:
+        return cls(time, tuple(o.as_row() for o in objects))
+
+    @functools.cached_property
+    def objects(self) -> tuple[VisualObject, ...]:
+        return tuple(VisualObject(*row) for row in self.rows)
 
 
 @attrs.frozen

@@ -194,7 +194,7 @@ class _ParamSetMixin:
             pos = 0
             for m in _PAIR.finditer(inner):
                 if m.start() != pos:
-                    raise MessageParseError(f"bad {cls.HEAD} near {inner[pos:pos + 30]!r}")
+                    raise MessageParseError(f"bad {cls.HEAD} near {inner[pos : pos + 30]!r}")
                 pos = m.end()
                 name, raw = m.group(1), m.group(2)
                 spec = cls.SPECS.get(name)
@@ -202,7 +202,7 @@ class _ParamSetMixin:
                     raise MessageParseError(f"unknown {cls.HEAD} parameter {name!r}")
                 values[name] = parse_value(spec.kind, raw)
             if pos != len(inner):
-                raise MessageParseError(f"bad {cls.HEAD} near {inner[pos:pos + 30]!r}")
+                raise MessageParseError(f"bad {cls.HEAD} near {inner[pos : pos + 30]!r}")
         try:
             return cls.from_mapping(values, base=base)
         except LocalProtocolError as exc:
@@ -326,11 +326,7 @@ class PlayerType:
         if version < 7:
             raise LocalProtocolError(f"version {version} clients get no player_type")
         if version == 7:
-            return (
-                "(player_type "
-                + " ".join(format_value(v) for v in self.values[:12])
-                + ")"
-            )
+            return "(player_type " + " ".join(format_value(v) for v in self.values[:12]) + ")"
         parts = [
             f"({k} {format_value(v)})"
             for (k, ver), v in zip(PLAYER_TYPE_KEYS, self.values, strict=True)
@@ -350,7 +346,10 @@ class PlayerType:
             try:
                 values = {"id": int(tokens[0])}
                 values.update(
-                    {k: float(t) for (k, _v), t in zip(PLAYER_TYPE_KEYS[1:12], tokens[1:], strict=True)}
+                    {
+                        k: float(t)
+                        for (k, _v), t in zip(PLAYER_TYPE_KEYS[1:12], tokens[1:], strict=True)
+                    }
                 )
             except ValueError as exc:
                 raise MessageParseError(f"bad v7 player_type: {exc}") from None
@@ -359,7 +358,7 @@ class PlayerType:
         pos = 0
         for m in _PAIR.finditer(inner):
             if m.start() != pos:
-                raise MessageParseError(f"bad player_type near {inner[pos:pos + 30]!r}")
+                raise MessageParseError(f"bad player_type near {inner[pos : pos + 30]!r}")
             pos = m.end()
             key = m.group(1)
             if key not in _TYPE_INDEX:
@@ -368,4 +367,3 @@ class PlayerType:
         if pos != len(inner) or "id" not in values:
             raise MessageParseError(f"bad player_type: {inner[:40]!r}")
         return cls.from_mapping(values)
-

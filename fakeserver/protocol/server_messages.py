@@ -9,6 +9,7 @@ The text here has no NUL and no compression: that is :mod:`.framing`'s job.
 
 from __future__ import annotations
 
+import functools
 import re
 
 from .errors import LocalProtocolError, MessageParseError
@@ -17,6 +18,7 @@ from .events import (
     Error,
     Hear,
     InitReply,
+    ObjectName,
     Ok,
     PlayerParamMessage,
     PlayerTypeMessage,
@@ -40,6 +42,7 @@ __all__ = [
     "parse_sense_body",
     "format_sense_body",
     "object_name",
+    "parse_object_name",
     "PLAY_MODES",
 ]
 
@@ -121,54 +124,34 @@ _CLOSE_KIND = {
     "Ball": "ball",
     "Player": "player",
 }
-_KIND_SHORT = {"flag": "f", "goal": "g", "ball": "b", "player": "p", "line": "l"}
-_KIND_CLOSE_SHORT = {"flag": "F", "goal": "G", "ball": "B", "player": "P"}
-_KIND_CLOSE_LONG = {"flag": "Flag", "goal": "Goal", "ball": "Ball", "player": "Player"}
 
-_OBJECT = re.compile(r" \(\(([^()]*)\)([^()]*)\)")
+_OBJECT = re.compile(r" \(\(([^()]*)\) ([^()]*)\)")
 
 
-def object_name(obj: VisualObject, long_names: bool) -> str:
-    """The name of ``obj`` as rcssserver writes it (without the surrounding parentheses).
-
-    Long names (``flag``, ``player TeamA 2``) go to v5 and below, short ones (``f``,
-    ``p "TeamA" 2 goalie``) to v6 and above. The goalie mark exists only in the short form."""
-    kind = obj.kind
-    if obj.close:
-        return (_KIND_CLOSE_LONG if long_names else _KIND_CLOSE_SHORT)[kind]
-    if kind == "player":
-        if long_names:
-            if obj.team is None:
-                return "player"
-            if obj.unum is None:
-                return f"player {obj.team}"
-            return f"player {obj.team} {obj.unum}"
-        if obj.team is None:
-            return "p"
-        if obj.unum is None:
-            return f'p "{obj.team}"'
-        if obj.goalie:
-            return f'p "{obj.team}" {obj.unum} goalie'
-        return f'p "{obj.team}" {obj.unum}'
-    head = kind if long_names else _KIND_SHORT[kind]
-    if obj.marker:
-        return head + " " + " ".join(obj.marker)
-    return head
+def object_name(obj: VisualObject | ObjectName, long_names: bool) -> str:
+    """The name of an object as rcssserver writes it (without the surrounding parentheses):
+    long names (``flag``, ``player TeamA 2``) for v5 and below, short ones (``f``,
+    ``p "TeamA" 2 goalie``) for v6 and above."""
+    name = obj.name if isinstance(obj, VisualObject) else obj
+    return name.long if long_names else name.short
 
 
-def _parse_name(name: str) -> tuple:
-    """(kind, marker, team, unum, goalie, close) of an object name."""
+# A pure memo of name text -> ObjectName: names repeat in every see (55 landmarks, the ball, a
+# few dozen players), and building one is the dear part of parsing. It changes no result.
+@functools.lru_cache(maxsize=4096)
+def parse_object_name(name: str) -> ObjectName:
+    """The :class:`ObjectName` of a name as written in a see (either form)."""
     close_kind = _CLOSE_KIND.get(name)
     if close_kind is not None:
-        return close_kind, (), None, None, False, True
+        return ObjectName(close_kind, close=True)
     head, _, rest = name.partition(" ")
     kind = _SHORT_KIND.get(head) or _LONG_KIND.get(head)
     if kind is None:
         raise MessageParseError(f"unknown object name ({name})")
     if kind != "player":
-        return kind, tuple(rest.split(" ")) if rest else (), None, None, False, False
+        return ObjectName(kind, tuple(rest.split(" ")) if rest else ())
     if not rest:
-        return kind, (), None, None, False, False
+        return ObjectName(kind)
     if rest[0] == '"':
         end = rest.find('"', 1)
         if end < 0:
@@ -189,7 +172,7 @@ def _parse_name(name: str) -> tuple:
             goalie = True
         elif len(tail) > 1:
             raise MessageParseError(f"unexpected tokens in ({name})")
-    return kind, (), team, unum, goalie, False
+    return ObjectName(kind, (), team, unum, goalie)
 
 
 def _to_int(tok: str) -> int:
@@ -206,59 +189,67 @@ def _to_float(tok: str) -> float:
         raise MessageParseError(f"expected a number, got {tok!r}") from None
 
 
-def _parse_object(name: str, values: str) -> VisualObject:
-    kind, marker, team, unum, goalie, close = _parse_name(name)
-    toks = values.split()
-    action = None
-    if toks and toks[-1] in ("t", "k"):
-        action = toks.pop()
-        if kind != "player":
-            raise MessageParseError(f"tackle/kick mark on a {kind}")
+def _object_row(name_text: str, values: str) -> tuple:
+    name = parse_object_name(name_text)
+    toks = values.split(" ")
     n = len(toks)
-    dist = dist_chg = dir_chg = None
-    body = head = point_dir = None
-    if n == 1:
-        direction = _to_int(toks[0])
-    elif n >= 2:
-        dist = _to_float(toks[0])
-        direction = _to_int(toks[1])
-        if kind == "player":
-            if n == 3:
-                point_dir = _to_int(toks[2])
-            elif n >= 4:
-                dist_chg = _to_float(toks[2])
-                dir_chg = _to_float(toks[3])
-                if n >= 5:
-                    body = _to_int(toks[4])
-                if n >= 6:
-                    head = _to_int(toks[5])
-                if n == 7:
-                    point_dir = _to_int(toks[6])
-                if n > 7:
-                    raise MessageParseError(f"too many values for ({name})")
-        elif n == 4:
-            dist_chg = _to_float(toks[2])
-            dir_chg = _to_float(toks[3])
-        elif n != 2:
-            raise MessageParseError(f"unexpected number of values for ({name}): {n}")
-    else:
-        raise MessageParseError(f"no values for ({name})")
-    return VisualObject(
-        kind,
-        marker,
-        team,
-        unum,
-        goalie,
-        close,
-        dist,
-        direction,
-        dist_chg,
-        dir_chg,
-        body,
-        head,
-        point_dir,
-        action,
-    )
+    try:
+        if name.kind != "player":
+            if n == 2:
+                return (name, float(toks[0]), int(toks[1]), None, None, None, None, None, None)
+            if n == 4:
+                return (
+                    name,
+                    float(toks[0]),
+                    int(toks[1]),
+                    float(toks[2]),
+                    float(toks[3]),
+                    None,
+                    None,
+                    None,
+                    None,
+                )
+            if n == 1:
+                return (name, None, int(toks[0]), None, None, None, None, None, None)
+            raise MessageParseError(f"unexpected number of values for ({name_text}): {n}")
+        action = None
+        if toks[-1] in ("t", "k"):
+            action = toks.pop()
+            n -= 1
+        if n == 1:
+            return (name, None, int(toks[0]), None, None, None, None, None, action)
+        if n == 2:
+            return (name, float(toks[0]), int(toks[1]), None, None, None, None, None, action)
+        if n == 3:
+            return (
+                name,
+                float(toks[0]),
+                int(toks[1]),
+                None,
+                None,
+                None,
+                None,
+                int(toks[2]),
+                action,
+            )
+        if 4 <= n <= 7:
+            return (
+                name,
+                float(toks[0]),
+                int(toks[1]),
+                float(toks[2]),
+                float(toks[3]),
+                int(toks[4]) if n >= 5 else None,
+                int(toks[5]) if n >= 6 else None,
+                int(toks[6]) if n == 7 else None,
+                action,
+            )
+        raise MessageParseError(f"unexpected number of values for ({name_text}): {n}")
+    except ValueError as exc:
+        raise MessageParseError(f"bad value in ({name_text}) {values}: {exc}") from None
+
+
+_SEE_BODY = re.compile(r"(?: \(\([^()]*\) [^()]*\))*\Z")
 
 
 def parse_see(text: str) -> See:
@@ -267,52 +258,43 @@ def parse_see(text: str) -> See:
         raise MessageParseError(f"not a see message: {text[:40]!r}")
     space = text.find(" ", 5)
     if space < 0:
-        time = _to_int(text[5:-1])
-        return See(time, ())
+        return See(_to_int(text[5:-1]), ())
     time = _to_int(text[5:space])
     body = text[space:-1]
-    objects = []
-    pos = 0
-    for m in _OBJECT.finditer(body):
-        if m.start() != pos:
-            raise MessageParseError(f"bad see near {body[pos:pos + 30]!r}")
-        pos = m.end()
-        objects.append(_parse_object(m.group(1), m.group(2)))
-    if pos != len(body):
-        raise MessageParseError(f"bad see near {body[pos:pos + 30]!r}")
-    return See(time, tuple(objects))
-
-
-def _format_object(o: VisualObject, long_names: bool) -> str:
-    name = object_name(o, long_names)
-    if o.dist is None:
-        s = f" (({name}) {o.dir}"
-    else:
-        s = " ((%s) %g %d" % (name, o.dist, o.dir)
-        if o.dist_chg is not None:
-            s += " %g %g" % (o.dist_chg, o.dir_chg)
-            if o.body is not None:
-                s += " %d" % o.body
-                if o.head is not None:
-                    s += " %d" % o.head
-        if o.point_dir is not None:
-            s += " %d" % o.point_dir
-    if o.action is not None:
-        s += " " + o.action
-    return s + ")"
+    if _SEE_BODY.match(body) is None:
+        raise MessageParseError(f"bad see: {text[:80]!r}")
+    row = _object_row
+    return See(time, tuple([row(n, v) for n, v in _OBJECT.findall(body)]))
 
 
 def format_see(see: See, version: int) -> str:
     """The see text for a client of ``version``: long names up to v5, short from v6.
 
     The objects are written as they are: choosing which to send (version, view cone, quality)
-    is the caller's job (see :func:`fakeserver.protocol.visual.visible_for_version`)."""
+    is the caller's job."""
     long_names = version < 6
-    return (
-        f"(see {see.time}"
-        + "".join([_format_object(o, long_names) for o in see.objects])
-        + ")"
-    )
+    out = [f"(see {see.time}"]
+    append = out.append
+    for name, dist, direction, dist_chg, dir_chg, body, head, point_dir, action in see.rows:
+        text = name.long if long_names else name.short
+        if dist is None:
+            s = f" (({text}) {direction}"
+        elif dist_chg is None:
+            s = " ((%s) %g %d" % (text, dist, direction)
+        elif body is None:
+            s = " ((%s) %g %d %g %g" % (text, dist, direction, dist_chg, dir_chg)
+        elif head is None:
+            s = " ((%s) %g %d %g %g %d" % (text, dist, direction, dist_chg, dir_chg, body)
+        else:
+            s = " ((%s) %g %d %g %g %d %d" % (text, dist, direction, dist_chg, dir_chg, body, head)
+        if point_dir is not None:
+            s += " %d" % point_dir
+        if action is None:
+            append(s + ")")
+        else:
+            append(s + " " + action + ")")
+    append(")")
+    return "".join(out)
 
 
 # --------------------------------------------------------------------------------------------
@@ -322,22 +304,74 @@ def format_see(see: See, version: int) -> str:
 _N = r"(-?[0-9][0-9.e+-]*|-?nan|-?inf)"
 _I = r"(-?\d+)"
 _SENSE_BODY = re.compile(
-    r"\(sense_body " + _I
+    r"\(sense_body "
+    + _I
     + r" \(view_mode (high|low) (narrow|normal|wide)\)"
-    + r" \(stamina " + _N + " " + _N + "(?: " + _N + r")?\)"
-    + r" \(speed " + _N + "(?: " + _I + r")?\)"
-    + r"(?: \(head_angle " + _I + r"\))?"
-    + r" \(kick " + _I + r"\) \(dash " + _I + r"\) \(turn " + _I + r"\) \(say " + _I + r"\)"
-    + r"(?: \(turn_neck " + _I + r"\))?"
-    + r"(?: \(catch " + _I + r"\) \(move " + _I + r"\) \(change_view " + _I + r"\))?"
-    + r"(?: \(change_focus " + _I + r"\))?"
-    + r"(?: \(arm \(movable " + _I + r"\) \(expires " + _I + r"\) \(target " + _N + " " + _I
-    + r"\) \(count " + _I + r"\)\)"
-    + r" \(focus \(target (none|[lr] \d+)\) \(count " + _I + r"\)\)"
-    + r" \(tackle \(expires " + _I + r"\) \(count " + _I + r"\)\))?"
+    + r" \(stamina "
+    + _N
+    + " "
+    + _N
+    + "(?: "
+    + _N
+    + r")?\)"
+    + r" \(speed "
+    + _N
+    + "(?: "
+    + _I
+    + r")?\)"
+    + r"(?: \(head_angle "
+    + _I
+    + r"\))?"
+    + r" \(kick "
+    + _I
+    + r"\) \(dash "
+    + _I
+    + r"\) \(turn "
+    + _I
+    + r"\) \(say "
+    + _I
+    + r"\)"
+    + r"(?: \(turn_neck "
+    + _I
+    + r"\))?"
+    + r"(?: \(catch "
+    + _I
+    + r"\) \(move "
+    + _I
+    + r"\) \(change_view "
+    + _I
+    + r"\))?"
+    + r"(?: \(change_focus "
+    + _I
+    + r"\))?"
+    + r"(?: \(arm \(movable "
+    + _I
+    + r"\) \(expires "
+    + _I
+    + r"\) \(target "
+    + _N
+    + " "
+    + _I
+    + r"\) \(count "
+    + _I
+    + r"\)\)"
+    + r" \(focus \(target (none|[lr] \d+)\) \(count "
+    + _I
+    + r"\)\)"
+    + r" \(tackle \(expires "
+    + _I
+    + r"\) \(count "
+    + _I
+    + r"\)\))?"
     + r"(?: \(collision (none|\((?:ball|player|post)\)(?: \((?:ball|player|post)\))*)\))?"
-    + r"(?: \(foul \(charged " + _I + r"\) \(card (none|yellow|red)\)\))?"
-    + r"(?: \(focus_point " + _N + " " + _N + r"\))?"
+    + r"(?: \(foul \(charged "
+    + _I
+    + r"\) \(card (none|yellow|red)\)\))?"
+    + r"(?: \(focus_point "
+    + _N
+    + " "
+    + _N
+    + r"\))?"
     + r"\)\Z"
 )
 
@@ -419,9 +453,7 @@ def format_sense_body(sb: SenseBody, version: int) -> str:
         raise LocalProtocolError(f"no sense_body for version {version}")
     out = [f"(sense_body {sb.time} (view_mode {sb.view_quality} {sb.view_width})"]
     if version >= 13:
-        out.append(
-            " (stamina %g %g %g)" % (sb.stamina, sb.effort, _z(sb.capacity, 130600.0))
-        )
+        out.append(" (stamina %g %g %g)" % (sb.stamina, sb.effort, _z(sb.capacity, 130600.0)))
     else:
         out.append(" (stamina %g %g)" % (sb.stamina, sb.effort))
     if version >= 6:
@@ -440,9 +472,7 @@ def format_sense_body(sb: SenseBody, version: int) -> str:
     if version >= 18:
         out.append(f" (change_focus {_z(sb.change_focus)})")
     if version >= 8:
-        focus = (
-            "none" if sb.focus_target is None else f"{sb.focus_target[0]} {sb.focus_target[1]}"
-        )
+        focus = "none" if sb.focus_target is None else f"{sb.focus_target[0]} {sb.focus_target[1]}"
         out.append(
             " (arm (movable %d) (expires %d) (target %g %d) (count %d))"
             % (
@@ -454,18 +484,14 @@ def format_sense_body(sb: SenseBody, version: int) -> str:
             )
         )
         out.append(f" (focus (target {focus}) (count {_z(sb.focus_count)}))")
-        out.append(
-            f" (tackle (expires {_z(sb.tackle_expires)}) (count {_z(sb.tackle_count)}))"
-        )
+        out.append(f" (tackle (expires {_z(sb.tackle_expires)}) (count {_z(sb.tackle_count)}))")
     if version >= 12:
         if sb.collision:
             out.append(" (collision " + " ".join(f"({c})" for c in sb.collision) + ")")
         else:
             out.append(" (collision none)")
     if version >= 14:
-        out.append(
-            f" (foul (charged {_z(sb.foul_charged)}) (card {_z(sb.foul_card, 'none')}))"
-        )
+        out.append(f" (foul (charged {_z(sb.foul_charged)}) (card {_z(sb.foul_card, 'none')}))")
     if version >= 18:
         out.append(
             " (focus_point %g %g)" % (_z(sb.focus_point_dist, 0.0), _z(sb.focus_point_dir, 0.0))
@@ -514,8 +540,9 @@ def parse_hear(text: str) -> Hear:
         raise MessageParseError(f"bad hear: {text[:60]!r}")
     full = _HEAR_FULL.match(rest)
     if full is not None and full.group(3).startswith('"'):
-        return Hear(time, "player", _unquote(full.group(3)), direction, full.group(1),
-                    int(full.group(2)))
+        return Hear(
+            time, "player", _unquote(full.group(3)), direction, full.group(1), int(full.group(2))
+        )
     if rest.startswith('opp "'):
         return Hear(time, "player", _unquote(rest[4:]), direction, "opp", None)
     return Hear(time, "player", _unquote(rest), direction)
