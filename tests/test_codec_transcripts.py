@@ -4,8 +4,6 @@ recorded transcripts parses into events, and those events format back to the sam
 from __future__ import annotations
 
 import pytest
-from paths import TRANSCRIPT_FILES
-from transcripts import datagrams
 
 from fakeserver.protocol import (
     RawMessage,
@@ -16,6 +14,9 @@ from fakeserver.protocol import (
     parse_server_message,
     unframe,
 )
+
+from paths import TRANSCRIPT_FILES
+from transcripts import datagrams
 
 
 def _roundtrip(path):

@@ -7,8 +7,6 @@ defaults with the recording's command-line options applied."""
 from __future__ import annotations
 
 import pytest
-from paths import TRANSCRIPTS
-from transcripts import datagrams, meta
 
 from fakeserver.options import parse_rcss_options
 from fakeserver.protocol import (
@@ -22,6 +20,9 @@ from fakeserver.protocol import (
     parse_server_message,
     unframe,
 )
+
+from paths import TRANSCRIPTS
+from transcripts import datagrams, meta
 
 S1 = sorted(TRANSCRIPTS.glob("s1_init_v*.jsonl"))
 

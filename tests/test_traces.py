@@ -6,10 +6,11 @@ from __future__ import annotations
 from collections import Counter
 
 import pytest
-from paths import DATA
 
 from fakeserver.protocol import Dash, Kick, Move, See, SenseBody, Tackle, Turn
 from fakeserver.trace import read_trace
+
+from paths import DATA
 
 TRACES = {
     "krislet_small_1.lsf": {
