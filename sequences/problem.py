@@ -1,0 +1,89 @@
+"""Problems, actions and sequences: what the fake server presents and what it expects back.
+
+A *problem* is one cycle of stimuli: the scene (see, sense_body, hear), the play mode, and
+when it was originally perceived; with its role in the sequence (``context`` warm-up,
+``connecting`` step, ``target`` problem of interest) and, where known, the known answer.
+A *sequence* is an ordered list of problems with a header saying how it was made and for which
+observed player.
+"""
+
+from __future__ import annotations
+
+import attrs
+
+from .scene import Scene
+
+__all__ = ["Action", "Problem", "SequenceHeader", "Sequence", "ROLES", "BODY_ACTIONS"]
+
+ROLES = ("context", "connecting", "target")
+#: the body actions of the paper's cases, and "none" for a cycle without one
+BODY_ACTIONS = ("dash", "turn", "kick", "catch", "move", "tackle", "none")
+
+
+@attrs.frozen
+class Action:
+    """The body command of a cycle (``none`` when the agent sent none) with its arguments,
+    and the other commands sent with it (``turn_neck``, ``change_view``, ``say``...) as
+    (name, args) pairs."""
+
+    name: str = "none"
+    args: tuple[float, ...] = ()
+    others: tuple[tuple[str, tuple], ...] = ()
+
+    def __attrs_post_init__(self) -> None:
+        if self.name not in BODY_ACTIONS:
+            raise ValueError(f"unknown body action {self.name!r}")
+
+
+@attrs.frozen
+class Problem:
+    """One cycle to present.
+
+    ``see_offset_ms`` is when in the cycle the see came (0 for synch-see; for classic see it
+    varies with the view mode and matters to agents that time their commands); None lets the
+    daemon follow the agent's own view schedule."""
+
+    scene: Scene
+    time: int = 0  # the original cycle; never sent on the wire
+    play_mode: str = "play_on"
+    role: str = "target"
+    see_offset_ms: float | None = None
+    answer: Action | None = None
+
+    def __attrs_post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ValueError(f"unknown role {self.role!r}")
+
+
+@attrs.frozen
+class SequenceHeader:
+    id: str
+    made_by: str = "hand"
+    alpha: float | None = None
+    source_case: str | None = None
+    target: str | None = None
+    team: str | None = None  # the observed player, to address the sequence to
+    side: str | None = None
+    unum: int | None = None
+    goalie: bool = False
+    version: int | None = None  # protocol version the problems were observed with
+    start_play_mode: str | None = None  # play mode at the first problem (default: its own)
+    timing: str = "follow"  # follow the agent's commands, or "recorded"
+    extra: tuple[tuple[str, object], ...] = ()
+
+    def __attrs_post_init__(self) -> None:
+        if self.timing not in ("follow", "recorded"):
+            raise ValueError(f"timing must be 'follow' or 'recorded', not {self.timing!r}")
+
+
+@attrs.frozen
+class Sequence:
+    header: SequenceHeader
+    problems: tuple[Problem, ...] = ()
+
+    @property
+    def id(self) -> str:
+        return self.header.id
+
+    def __len__(self) -> int:
+        return len(self.problems)

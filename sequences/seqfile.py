@@ -1,0 +1,569 @@
+"""The sequence file: JSON lines, a versioned header, then one problem per line.
+
+Documented in ``docs/sequences.md``. Every error names the file, the line and the field::
+
+    seq.jsonl:3: problems[2].see[4].dist: expected a number or null, got "far"
+
+Reading validates everything; writing produces exactly what reading accepts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from .problem import ROLES, Action, Problem, Sequence, SequenceHeader
+from .scene import BodySense, Heard, Scene, SeenObject
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "SequenceFileError",
+    "read_sequences",
+    "read_sequence_text",
+    "write_sequences",
+    "sequence_to_lines",
+    "object_to_json",
+    "object_from_json",
+    "problem_to_json",
+    "problem_from_json",
+]
+
+FORMAT = "rcss-fakeserver/sequence"
+FORMAT_VERSION = 1
+
+_KINDS = ("flag", "goal", "line", "ball", "player")
+_COUNTERS = (
+    "kick",
+    "dash",
+    "turn",
+    "say",
+    "turn_neck",
+    "catch",
+    "move",
+    "change_view",
+    "change_focus",
+)
+
+
+class SequenceFileError(ValueError):
+    """A bad sequence file: ``str()`` is ``file:line: field: what is wrong``."""
+
+    def __init__(self, path: str, line: int, field: str, message: str) -> None:
+        super().__init__(f"{path}:{line}: {field}: {message}")
+        self.path, self.line, self.field, self.reason = path, line, field, message
+
+
+class _Where:
+    __slots__ = ("path", "line")
+
+    def __init__(self, path: str, line: int) -> None:
+        self.path, self.line = path, line
+
+    def fail(self, field: str, message: str):
+        raise SequenceFileError(self.path, self.line, field, message)
+
+    def number(self, obj: dict, key: str, field: str, *, optional: bool = False) -> float | None:
+        if key not in obj or obj[key] is None:
+            if optional:
+                return None
+            self.fail(f"{field}.{key}", "missing")
+        v = obj[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(
+                f"{field}.{key}",
+                f"expected a number{' or null' if optional else ''}, got {json.dumps(v)}",
+            )
+        return float(v)
+
+    def integer(self, obj: dict, key: str, field: str, *, optional: bool = False, default=None):
+        if key not in obj or obj[key] is None:
+            if optional:
+                return default
+            self.fail(f"{field}.{key}", "missing")
+        v = obj[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(f"{field}.{key}", f"expected an integer, got {json.dumps(v)}")
+        return v
+
+    def string(
+        self, obj: dict, key: str, field: str, *, optional: bool = False, choices=None, default=None
+    ):
+        if key not in obj or obj[key] is None:
+            if optional:
+                return default
+            self.fail(f"{field}.{key}", "missing")
+        v = obj[key]
+        if not isinstance(v, str):
+            self.fail(f"{field}.{key}", f"expected a string, got {json.dumps(v)}")
+        if choices is not None and v not in choices:
+            self.fail(
+                f"{field}.{key}", f"expected one of {', '.join(choices)}, got {json.dumps(v)}"
+            )
+        return v
+
+    def mapping(self, v, field: str) -> dict:
+        if not isinstance(v, dict):
+            self.fail(field, f"expected an object, got {json.dumps(v)[:40]}")
+        return v
+
+
+# ------------------------------------------------------------------------------ objects
+
+
+def object_to_json(o: SeenObject) -> dict:
+    out: dict = {"id": o.name}
+    if o.dist is not None:
+        out["dist"] = o.dist
+    out["dir"] = o.dir
+    for key in ("dist_chg", "dir_chg", "body", "head", "point_dir", "action"):
+        v = getattr(o, key)
+        if v is not None:
+            out[key] = v
+    return out
+
+
+def _parse_id(text: str, where: _Where, field: str) -> dict:
+    parts = text.split()
+    if not parts or parts[0] not in _KINDS:
+        where.fail(
+            field,
+            f"expected an object id such as 'flag r t' or 'player TeamA 2', got {json.dumps(text)}",
+        )
+    kind = parts[0]
+    if len(parts) == 2 and parts[1] == "?":
+        return {"kind": kind, "close": True}
+    if kind != "player":
+        return {"kind": kind, "marker": tuple(parts[1:])}
+    out: dict = {"kind": "player"}
+    if len(parts) >= 2:
+        out["team"] = parts[1]
+    if len(parts) >= 3:
+        try:
+            out["unum"] = int(parts[2])
+        except ValueError:
+            where.fail(field, f"bad uniform number in {json.dumps(text)}")
+    if len(parts) == 4:
+        if parts[3] != "goalie":
+            where.fail(field, f"unexpected {parts[3]!r} in {json.dumps(text)}")
+        out["goalie"] = True
+    if len(parts) > 4:
+        where.fail(field, f"too many words in {json.dumps(text)}")
+    return out
+
+
+def object_from_json(obj, where: _Where, field: str) -> SeenObject:
+    obj = where.mapping(obj, field)
+    ident = _parse_id(where.string(obj, "id", field), where, f"{field}.id")
+    values = {
+        "dist": where.number(obj, "dist", field, optional=True),
+        "dir": where.number(obj, "dir", field),
+        "dist_chg": where.number(obj, "dist_chg", field, optional=True),
+        "dir_chg": where.number(obj, "dir_chg", field, optional=True),
+        "body": where.number(obj, "body", field, optional=True),
+        "head": where.number(obj, "head", field, optional=True),
+        "point_dir": where.number(obj, "point_dir", field, optional=True),
+        "action": where.string(obj, "action", field, optional=True, choices=("t", "k")),
+    }
+    if (values["dist_chg"] is None) != (values["dir_chg"] is None):
+        where.fail(field, "dist_chg and dir_chg go together")
+    unknown = set(obj) - {"id", *values}
+    if unknown:
+        where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
+    return SeenObject(**ident, **values)
+
+
+# ------------------------------------------------------------------------------ body, hear
+
+
+def body_to_json(b: BodySense) -> dict:
+    out: dict = {
+        "view_quality": b.view_quality,
+        "view_width": b.view_width,
+        "stamina": b.stamina,
+        "effort": b.effort,
+        "speed": b.speed,
+    }
+    for key in ("capacity", "speed_dir", "head_angle"):
+        v = getattr(b, key)
+        if v is not None:
+            out[key] = v
+    if b.counters:
+        out["counters"] = dict(b.counters)
+    for key in ("arm", "focus_target", "tackle", "collision", "foul", "focus_point"):
+        v = getattr(b, key)
+        if v is not None:
+            out[key] = list(v)
+    if b.focus_count is not None:
+        out["focus_count"] = b.focus_count
+    return out
+
+
+def body_from_json(obj, where: _Where, field: str) -> BodySense:
+    obj = where.mapping(obj, field)
+    counters = obj.get("counters") or {}
+    counters = where.mapping(counters, f"{field}.counters")
+    for name, v in counters.items():
+        if name not in _COUNTERS:
+            where.fail(f"{field}.counters.{name}", "unknown counter")
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            where.fail(f"{field}.counters.{name}", f"expected a count, got {json.dumps(v)}")
+
+    def seq(key, n, kinds):
+        v = obj.get(key)
+        if v is None:
+            return None
+        if not isinstance(v, list) or (n is not None and len(v) != n):
+            where.fail(f"{field}.{key}", f"expected a list of {n} values, got {json.dumps(v)[:40]}")
+        for x, k in zip(v, kinds * len(v), strict=False):
+            if not isinstance(x, k) or isinstance(x, bool):
+                where.fail(f"{field}.{key}", f"unexpected value {json.dumps(x)}")
+        return tuple(v)
+
+    known = {
+        "view_quality",
+        "view_width",
+        "stamina",
+        "effort",
+        "speed",
+        "capacity",
+        "speed_dir",
+        "head_angle",
+        "counters",
+        "arm",
+        "focus_target",
+        "focus_count",
+        "tackle",
+        "collision",
+        "foul",
+        "focus_point",
+    }
+    unknown = set(obj) - known
+    if unknown:
+        where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
+    return BodySense(
+        view_quality=where.string(
+            obj, "view_quality", field, optional=True, choices=("high", "low"), default="high"
+        ),
+        view_width=where.string(
+            obj,
+            "view_width",
+            field,
+            optional=True,
+            choices=("narrow", "normal", "wide"),
+            default="normal",
+        ),
+        stamina=where.number(obj, "stamina", field, optional=True) or 8000.0,
+        effort=where.number(obj, "effort", field, optional=True)
+        if obj.get("effort") is not None
+        else 1.0,
+        capacity=where.number(obj, "capacity", field, optional=True),
+        speed=where.number(obj, "speed", field, optional=True) or 0.0,
+        speed_dir=where.number(obj, "speed_dir", field, optional=True),
+        head_angle=where.number(obj, "head_angle", field, optional=True),
+        counters=tuple(sorted(counters.items())),
+        arm=seq("arm", 5, ((int, float),)),
+        focus_target=seq("focus_target", 2, ((str, int),)),
+        focus_count=where.integer(obj, "focus_count", field, optional=True),
+        tackle=seq("tackle", 2, (int,)),
+        collision=seq("collision", None, (str,)),
+        foul=seq("foul", 2, ((int, str),)),
+        focus_point=seq("focus_point", 2, ((int, float),)),
+    )
+
+
+def heard_to_json(h: Heard) -> dict:
+    out: dict = {"sender": h.sender}
+    for key in ("message", "direction", "team", "unum"):
+        v = getattr(h, key)
+        if v is not None:
+            out[key] = v
+    return out
+
+
+def heard_from_json(obj, where: _Where, field: str) -> Heard:
+    obj = where.mapping(obj, field)
+    unknown = set(obj) - {"sender", "message", "direction", "team", "unum"}
+    if unknown:
+        where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
+    return Heard(
+        sender=where.string(obj, "sender", field),
+        message=where.string(obj, "message", field, optional=True),
+        direction=where.number(obj, "direction", field, optional=True),
+        team=where.string(obj, "team", field, optional=True, choices=("our", "opp")),
+        unum=where.integer(obj, "unum", field, optional=True),
+    )
+
+
+def action_to_json(a: Action) -> dict:
+    out: dict = {"name": a.name, "args": list(a.args)}
+    if a.others:
+        out["others"] = [[n, list(args)] for n, args in a.others]
+    return out
+
+
+def action_from_json(obj, where: _Where, field: str) -> Action:
+    obj = where.mapping(obj, field)
+    name = where.string(
+        obj, "name", field, choices=("dash", "turn", "kick", "catch", "move", "tackle", "none")
+    )
+    args = obj.get("args", [])
+    if not isinstance(args, list) or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) for x in args
+    ):
+        where.fail(f"{field}.args", f"expected a list of numbers, got {json.dumps(args)[:40]}")
+    others = obj.get("others", [])
+    if not isinstance(others, list):
+        where.fail(f"{field}.others", "expected a list of [name, args] pairs")
+    pairs = []
+    for i, item in enumerate(others):
+        if not (
+            isinstance(item, list)
+            and len(item) == 2
+            and isinstance(item[0], str)
+            and isinstance(item[1], list)
+        ):
+            where.fail(f"{field}.others[{i}]", "expected [name, [args...]]")
+        pairs.append((item[0], tuple(item[1])))
+    return Action(name, tuple(float(x) for x in args), tuple(pairs))
+
+
+# ------------------------------------------------------------------------------ problems
+
+
+def problem_to_json(p: Problem, step: int) -> dict:
+    out: dict = {
+        "kind": "problem",
+        "step": step,
+        "role": p.role,
+        "time": p.time,
+        "play_mode": p.play_mode,
+        "see": None if p.scene.objects is None else [object_to_json(o) for o in p.scene.objects],
+        "body": body_to_json(p.scene.body),
+    }
+    if p.see_offset_ms is not None:
+        out["see_offset_ms"] = p.see_offset_ms
+    if p.scene.heard:
+        out["hear"] = [heard_to_json(h) for h in p.scene.heard]
+    if p.answer is not None:
+        out["answer"] = action_to_json(p.answer)
+    return out
+
+
+def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
+    field = f"problems[{expected_step}]"
+    obj = where.mapping(obj, field)
+    if obj.get("kind") != "problem":
+        where.fail(f"{field}.kind", f'expected "problem", got {json.dumps(obj.get("kind"))}')
+    step = where.integer(obj, "step", field)
+    if step != expected_step:
+        where.fail(f"{field}.step", f"expected {expected_step}, got {step}")
+    known = {
+        "kind",
+        "step",
+        "role",
+        "time",
+        "play_mode",
+        "see",
+        "body",
+        "see_offset_ms",
+        "hear",
+        "answer",
+    }
+    unknown = set(obj) - known
+    if unknown:
+        where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
+    see = obj.get("see")
+    if see is not None and not isinstance(see, list):
+        where.fail(f"{field}.see", "expected a list of objects or null")
+    objects = (
+        None
+        if see is None
+        else tuple(object_from_json(o, where, f"{field}.see[{i}]") for i, o in enumerate(see))
+    )
+    if "body" not in obj:
+        where.fail(f"{field}.body", "missing")
+    hear = obj.get("hear") or []
+    if not isinstance(hear, list):
+        where.fail(f"{field}.hear", "expected a list")
+    scene = Scene(
+        objects,
+        body_from_json(obj["body"], where, f"{field}.body"),
+        tuple(heard_from_json(h, where, f"{field}.hear[{i}]") for i, h in enumerate(hear)),
+    )
+    offset = where.number(obj, "see_offset_ms", field, optional=True)
+    if offset is not None and not 0 <= offset < 1000:
+        where.fail(f"{field}.see_offset_ms", f"expected 0 <= offset < 1000, got {offset}")
+    answer = obj.get("answer")
+    return Problem(
+        scene=scene,
+        time=where.integer(obj, "time", field, optional=True, default=0),
+        play_mode=where.string(obj, "play_mode", field, optional=True, default="play_on"),
+        role=where.string(obj, "role", field, optional=True, choices=ROLES, default="target"),
+        see_offset_ms=offset,
+        answer=None if answer is None else action_from_json(answer, where, f"{field}.answer"),
+    )
+
+
+# ------------------------------------------------------------------------------ headers
+
+_HEADER_FIELDS = (
+    "id",
+    "made_by",
+    "alpha",
+    "source_case",
+    "target",
+    "team",
+    "side",
+    "unum",
+    "goalie",
+    "version",
+    "start_play_mode",
+    "timing",
+)
+
+
+def header_to_json(h: SequenceHeader, n_problems: int) -> dict:
+    out: dict = {"kind": "sequence", "format": FORMAT, "format_version": FORMAT_VERSION}
+    for key in _HEADER_FIELDS:
+        v = getattr(h, key)
+        if v is not None and v is not False:
+            out[key] = v
+    out["problems"] = n_problems
+    if h.extra:
+        out["extra"] = dict(h.extra)
+    return out
+
+
+def header_from_json(obj, where: _Where) -> tuple[SequenceHeader, int | None]:
+    obj = where.mapping(obj, "header")
+    if obj.get("kind") != "sequence":
+        where.fail("header.kind", f'expected "sequence", got {json.dumps(obj.get("kind"))}')
+    if obj.get("format") != FORMAT:
+        where.fail(
+            "header.format", f"expected {json.dumps(FORMAT)}, got {json.dumps(obj.get('format'))}"
+        )
+    fv = obj.get("format_version")
+    if fv != FORMAT_VERSION:
+        where.fail(
+            "header.format_version",
+            f"this reader knows version {FORMAT_VERSION}, got {json.dumps(fv)}",
+        )
+    known = {"kind", "format", "format_version", "problems", "extra", *_HEADER_FIELDS}
+    unknown = set(obj) - known
+    if unknown:
+        where.fail(f"header.{sorted(unknown)[0]}", "unknown field")
+    extra = obj.get("extra") or {}
+    where.mapping(extra, "header.extra")
+    try:
+        header = SequenceHeader(
+            id=where.string(obj, "id", "header"),
+            made_by=where.string(obj, "made_by", "header", optional=True, default="hand"),
+            alpha=where.number(obj, "alpha", "header", optional=True),
+            source_case=where.string(obj, "source_case", "header", optional=True),
+            target=where.string(obj, "target", "header", optional=True),
+            team=where.string(obj, "team", "header", optional=True),
+            side=where.string(obj, "side", "header", optional=True, choices=("l", "r")),
+            unum=where.integer(obj, "unum", "header", optional=True),
+            goalie=bool(obj.get("goalie", False)),
+            version=where.integer(obj, "version", "header", optional=True),
+            start_play_mode=where.string(obj, "start_play_mode", "header", optional=True),
+            timing=where.string(
+                obj,
+                "timing",
+                "header",
+                optional=True,
+                choices=("follow", "recorded"),
+                default="follow",
+            ),
+            extra=tuple(sorted(extra.items())),
+        )
+    except ValueError as exc:
+        where.fail("header", str(exc))
+    if header.unum is not None and not 1 <= header.unum <= 11:
+        where.fail("header.unum", f"expected 1..11, got {header.unum}")
+    n = obj.get("problems")
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 0):
+        where.fail("header.problems", f"expected a count, got {json.dumps(n)}")
+    return header, n
+
+
+# ------------------------------------------------------------------------------ files
+
+
+def sequence_to_lines(seq: Sequence) -> Iterator[str]:
+    yield json.dumps(header_to_json(seq.header, len(seq.problems)), separators=(",", ":"))
+    for i, p in enumerate(seq.problems):
+        yield json.dumps(problem_to_json(p, i), separators=(",", ":"))
+
+
+def write_sequences(path: Path, sequences: Iterable[Sequence]) -> int:
+    """Write one or more sequences to one file (each a header followed by its problems)."""
+    n = 0
+    with Path(path).open("w", encoding="utf-8") as fh:
+        for seq in sequences:
+            for line in sequence_to_lines(seq):
+                fh.write(line + "\n")
+            n += 1
+    return n
+
+
+def read_sequence_text(text: str, path: str = "<inline>") -> list[Sequence]:
+    """Parse sequence file content (one or more sequences)."""
+    sequences: list[Sequence] = []
+    header: SequenceHeader | None = None
+    expected: int | None = None
+    problems: list[Problem] = []
+    header_line = 0
+
+    def close(lineno: int) -> None:
+        if header is None:
+            return
+        if expected is not None and expected != len(problems):
+            raise SequenceFileError(
+                path,
+                header_line,
+                "header.problems",
+                f"says {expected} problems, the file has {len(problems)}",
+            )
+        sequences.append(Sequence(header, tuple(problems)))
+
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        if not raw.strip():
+            continue
+        where = _Where(path, lineno)
+        try:
+            obj = json.loads(raw)
+        except json.JSONDecodeError as exc:
+            where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+        if isinstance(obj, dict) and obj.get("kind") == "sequence":
+            close(lineno)
+            header, expected = header_from_json(obj, where)
+            header_line = lineno
+            problems = []
+            continue
+        if header is None:
+            where.fail("header", "the file must start with a sequence header line")
+        try:
+            problems.append(problem_from_json(obj, where, len(problems)))
+        except ValueError as exc:
+            if isinstance(exc, SequenceFileError):
+                raise
+            where.fail(f"problems[{len(problems)}]", str(exc))
+    if header is None:
+        raise SequenceFileError(path, 1, "header", "empty file: no sequence header")
+    close(0)
+    return sequences
+
+
+def read_sequences(path: Path) -> list[Sequence]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SequenceFileError(str(path), 0, "file", f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise SequenceFileError(str(path), 0, "file", f"not UTF-8: {exc.reason}") from None
+    return read_sequence_text(text, str(path))
