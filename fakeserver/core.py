@@ -30,6 +30,7 @@ from .protocol import (
     InitReply,
     MonitorInit,
     Ok,
+    PlayerDatagram,
     PlayerParamMessage,
     PlayerType,
     PlayerTypeMessage,
@@ -88,6 +89,8 @@ class Client:
     session: PlayerSession
     #: replies to send right after the next sense_body (v8+ own hear)
     after_sense_body: list = attrs.Factory(list)
+    #: the play mode this client is in (each client is shown its own problems)
+    play_mode: str = "before_kick_off"
 
 
 def default_player_types(n: int) -> list[PlayerType]:
@@ -111,7 +114,8 @@ class ServerCore:
     #: the operator's choice of side and unum for the next init, by team (None: rcssserver's)
     placement: Callable[[Init], tuple[str | None, int | None]] | None = None
     player_types: list[PlayerType] = attrs.Factory(list)
-    #: the outcome of the last datagram a session handled (for the case log)
+    #: the last datagram a session handled, and its outcome (for the case log)
+    last_datagram: PlayerDatagram | None = None
     last_handled: Handled | None = None
     _next_id: int = 1
 
@@ -131,7 +135,7 @@ class ServerCore:
         sp = self.options.server
         return CycleContext(
             time=self.time,
-            play_mode=self.play_mode,
+            play_mode=client.play_mode,
             say_msg_size=sp["say_msg_size"],
             goalie_max_moves=sp["goalie_max_moves"],
             player_size=sp["player_size"],
@@ -210,6 +214,7 @@ class ServerCore:
         if client is None or addr != client.addr or client.session.state is SessionState.GONE:
             return []  # a stranger, or a closed port: the real kernel drops it
         dg = client.conn.receive_datagram(data)
+        self.last_datagram = dg
         handled: Handled = client.session.handle(dg, self.context(client))
         out: list = []
         for event in handled.now:

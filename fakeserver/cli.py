@@ -1,0 +1,251 @@
+"""The ``fakeserver`` command: one CLI, a subcommand per job.
+
+fakeserver serve [--port 6000] [--clock realtime|synch] [server::NAME=VALUE ...] ...
+fakeserver feed FILE... [--to TEAM:UNUM] [--wait]
+fakeserver status
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+
+import structlog
+
+__all__ = ["main", "configure_logging"]
+
+
+def configure_logging(fmt: str = "console", level: str = "info") -> None:
+    """structlog to stderr: JSON lines for machines, readable lines for people."""
+    processors = [
+        structlog.contextvars.merge_contextvars,
+        structlog.processors.add_log_level,
+        structlog.processors.TimeStamper(fmt="iso", utc=True),
+    ]
+    if fmt == "json":
+        processors.append(structlog.processors.JSONRenderer())
+    else:
+        processors.append(structlog.dev.ConsoleRenderer(colors=sys.stderr.isatty()))
+    structlog.configure(
+        processors=processors,
+        wrapper_class=structlog.make_filtering_bound_logger(getattr(logging, level.upper())),
+        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
+        cache_logger_on_first_use=False,
+    )
+
+
+def _add_control_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--control-host", default="127.0.0.1")
+    p.add_argument("--control-port", type=int, default=6010)
+    p.add_argument("--control-unix", default=None, help="a Unix socket path instead of TCP")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="fakeserver", description="A fake rcssserver 19 for active case generation."
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser(
+        "serve",
+        help="run the fake server (UDP 6000) and its control socket",
+        description="Run the fake rcssserver. rcssserver-style options "
+        "(server::port=6000, player::player_types=7, include=FILE) are accepted too.",
+    )
+    s.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    s.add_argument("--port", type=int, default=None, help="init port (default server::port, 6000)")
+    s.add_argument(
+        "--clock",
+        choices=["realtime", "synch"],
+        default=None,
+        help="realtime (100 ms cycles) or synch ((think)/(done)); default from server::synch_mode",
+    )
+    s.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="realtime faster than real time (2 = 50 ms cycles)",
+    )
+    s.add_argument(
+        "--case-log",
+        default="cases.jsonl",
+        help="JSON-lines case log, appended (default cases.jsonl)",
+    )
+    s.add_argument(
+        "--as-observed",
+        action="store_true",
+        help="give each init the side and unum of the observed player of the next queued sequence",
+    )
+    s.add_argument("--sequences", nargs="*", default=[], help="sequence files to queue at start")
+    s.add_argument("--log-format", choices=["console", "json"], default="console")
+    s.add_argument("--log-level", default="info")
+    _add_control_args(s)
+
+    f = sub.add_parser("feed", help="queue sequence files on a running server")
+    f.add_argument("files", nargs="+")
+    f.add_argument(
+        "--to",
+        default=None,
+        help="TEAM:UNUM of the client to present them to (default: any free client)",
+    )
+    f.add_argument("--wait", action="store_true", help="wait until they are done")
+    f.add_argument("--timeout", type=float, default=None)
+    _add_control_args(f)
+
+    st = sub.add_parser("status", help="what a running server is doing")
+    st.add_argument("--json", action="store_true")
+    _add_control_args(st)
+    return ap
+
+
+def _serve(args, rcss_words: list[str]) -> int:
+    import trio
+
+    from .control import handle_request, serve_control
+    from .options import OptionError, parse_rcss_options
+    from .server import FakeServer, ServeConfig
+
+    configure_logging(args.log_format, args.log_level)
+    try:
+        options = parse_rcss_options(rcss_words)
+    except OptionError as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        return 2
+    sp = options.server
+    clock = args.clock or ("synch" if sp["synch_mode"] else "realtime")
+    if args.time_scale <= 0:
+        print("fakeserver serve: --time-scale must be positive", file=sys.stderr)
+        return 2
+    config = ServeConfig(
+        host=args.host,
+        port=args.port if args.port is not None else sp["port"],
+        clock=clock,
+        time_scale=args.time_scale,
+        case_log=args.case_log,
+        options=options,
+        as_observed=args.as_observed,
+    )
+    server = FakeServer(config)
+
+    async def run():
+        async with trio.open_nursery() as nursery:
+            await nursery.start(
+                serve_control, server, args.control_host, args.control_port, args.control_unix
+            )
+            for path in args.sequences:
+                reply = await handle_request(server, {"op": "feed", "path": path})
+                if not reply["ok"]:
+                    print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
+                    nursery.cancel_scope.cancel()
+                    return
+            await server.serve()
+            nursery.cancel_scope.cancel()
+
+    try:
+        trio.run(run)
+    except KeyboardInterrupt:
+        pass
+    except OSError as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _client(args):
+    from .control import ControlClient
+
+    try:
+        return ControlClient(args.control_host, args.control_port, args.control_unix)
+    except OSError as exc:
+        where = args.control_unix or f"{args.control_host}:{args.control_port}"
+        print(
+            f"fakeserver: no server on the control socket {where}: {exc.strerror or exc}",
+            file=sys.stderr,
+        )
+        return None
+
+
+def _feed(args) -> int:
+    from pathlib import Path
+
+    client = _client(args)
+    if client is None:
+        return 1
+    ids = []
+    with client:
+        for path in args.files:
+            req = {"op": "feed", "path": str(Path(path).resolve())}
+            if args.to:
+                req["to"] = args.to
+            reply = client.request(req)
+            if not reply["ok"]:
+                print(f"fakeserver feed: {reply['error']}", file=sys.stderr)
+                return 1
+            for f in reply["fed"]:
+                ids.append(f["sequence"])
+                print(f"fed {f['sequence']} ({f['problems']} problems) from {path}")
+        if args.wait:
+            for sid in dict.fromkeys(ids):
+                reply = client.request(
+                    {"op": "wait", "sequence": sid, "timeout": args.timeout}, timeout=None
+                )
+                for f in reply.get("feeds", []):
+                    print(
+                        f"{f['sequence']}: {f['state']}, {f['presented']}/{f['problems']} presented"
+                    )
+                if not reply["ok"]:
+                    print(f"fakeserver feed: {reply.get('error')}", file=sys.stderr)
+                    return 1
+    return 0
+
+
+def _status(args) -> int:
+    client = _client(args)
+    if client is None:
+        return 1
+    with client:
+        st = client.request({"op": "status"})
+    if args.json:
+        print(json.dumps(st, indent=2))
+        return 0
+    print(
+        f"port {st['port']}  clock {st['clock']}  cycle {st['cycle']}  time {st['time']}  "
+        f"presented {st['presented']}  cases {st['cases']}{'  PAUSED' if st['paused'] else ''}"
+    )
+    for c in st["clients"]:
+        seq = f"{c['sequence']} step {c['step']}" if c["sequence"] else "-"
+        print(
+            f"  client {c['client']}: {c['team']} {c['side']} {c['unum']} v{c['version']} "
+            f"{c['state']:9s} {seq}  silent {c['silent_cycles']}"
+        )
+    for f in st["feeds"]:
+        print(
+            f"  feed {f['feed']}: {f['sequence']} {f['state']} {f['presented']}/{f['problems']}"
+            f" to {f['to'] or 'any'}"
+        )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .options import is_rcss_option
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    rcss_words = [a for a in argv if is_rcss_option(a)]
+    rest = [a for a in argv if not is_rcss_option(a)]
+    args = _build_parser().parse_args(rest)
+    if rcss_words and args.command != "serve":
+        print(f"fakeserver {args.command}: rcssserver options only go with serve", file=sys.stderr)
+        return 2
+    if args.command == "serve":
+        return _serve(args, rcss_words)
+    if args.command == "feed":
+        return _feed(args)
+    if args.command == "status":
+        return _status(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

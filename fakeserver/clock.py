@@ -1,0 +1,98 @@
+"""When things happen within cycles: rcssserver's timers as pure functions.
+
+Real-time mode (``StandardTimer``): 10 ms ticks; a simulation step and a sense_body every
+``simulator_step`` (100 ms); a classic visual check every ``send_step / 4`` = 37.5 ms, each on
+the first 10 ms tick at or after its time; a player sends a see every ``interval`` checks (2,
+4, 8 for narrow, normal, wide; halved for low quality), which gives the recorded 75 / 150 /
+300 ms periods. Synch-see players (v18+, or after ``(synch_see)``) get their see right after
+the sense_body every 1, 2 or 3 cycles.
+
+Cycle boundaries are computed from one start time (``start + k * step``) so that no error
+accumulates.
+"""
+
+from __future__ import annotations
+
+import math
+
+import attrs
+
+__all__ = [
+    "classic_interval",
+    "synch_interval",
+    "visual_checks_in_cycle",
+    "ViewClock",
+    "cycle_start",
+]
+
+TICK_MS = 10.0
+
+
+def classic_interval(view_width: str, view_quality: str) -> int:
+    """Visual checks between two sees in classic mode (``Player::change_view``)."""
+    base = {"narrow": 2, "normal": 4, "wide": 8}[view_width]
+    return max(1, base // 2) if view_quality == "low" else base
+
+
+def synch_interval(view_width: str) -> int:
+    """Cycles between two sees in synch-see mode."""
+    return {"narrow": 1, "normal": 2, "wide": 3}[view_width]
+
+
+def visual_checks_in_cycle(
+    cycle: int, step_ms: float = 100.0, check_ms: float = 37.5
+) -> list[float]:
+    """Offsets (ms from the cycle's start) of the classic visual checks in ``cycle``, each on
+    the first 10 ms tick at or after ``n * check_ms`` (``n`` counted from the server start)."""
+    start = cycle * step_ms
+    end = start + step_ms
+    first = math.ceil(start / check_ms - 1e-9)
+    out = []
+    n = first
+    while True:
+        t = math.ceil(n * check_ms / TICK_MS - 1e-9) * TICK_MS
+        if t >= end:
+            break
+        if t >= start:
+            out.append(t - start)
+        n += 1
+    return out
+
+
+def cycle_start(start: float, cycle: int, step_s: float) -> float:
+    return start + cycle * step_s
+
+
+@attrs.define
+class ViewClock:
+    """One player's see schedule, following its view mode as rcssserver does
+    (``VisualSenderPlayerV1::sendVisual``: a counter of checks, reset at each see)."""
+
+    count: int = 0
+    synch_count: int = 0
+
+    def classic_due(self, view_width: str, view_quality: str) -> bool:
+        """One visual check: is a see due now?"""
+        self.count += 1
+        if self.count >= classic_interval(view_width, view_quality):
+            self.count = 0
+            return True
+        return False
+
+    def synch_due(self, view_width: str) -> bool:
+        """One cycle in synch-see mode: is a see due right after this sense_body?"""
+        self.synch_count += 1
+        if self.synch_count >= synch_interval(view_width):
+            self.synch_count = 0
+            return True
+        return False
+
+    def sees_in_cycle(
+        self, cycle: int, synch_see: bool, view_width: str, view_quality: str
+    ) -> list[float]:
+        """The offsets (ms) at which this player gets a see in ``cycle``."""
+        if synch_see:
+            return [0.0] if self.synch_due(view_width) else []
+        return [
+            t for t in visual_checks_in_cycle(cycle) if self.classic_due(view_width, view_quality)
+        ]

@@ -1,0 +1,202 @@
+"""The control socket: JSON lines over TCP (127.0.0.1:6010) or a Unix socket.
+
+One request a line, one reply a line (``docs/control.md``)::
+
+    {"op": "feed", "path": "seq.jsonl", "to": "TeamA:7"}      -> {"ok": true, "fed": [...]}
+    {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines)
+    {"op": "status"}                                            -> clients, feeds, counters
+    {"op": "wait", "sequence": "seq-1", "timeout": 30}         -> when done (or timed out)
+    {"op": "pause"} / {"op": "resume"} / {"op": "shutdown"}
+
+A bad request gets ``{"ok": false, "error": "..."}`` naming what is wrong, and changes
+nothing; a bad sequence file's error names the file, line and field.
+"""
+
+from __future__ import annotations
+
+import json
+
+import structlog
+import trio
+
+from sequences.seqfile import SequenceFileError, read_sequence_text, read_sequences
+
+__all__ = ["serve_control", "ControlClient", "handle_request", "parse_to"]
+
+log = structlog.get_logger("fakeserver.control")
+MAX_LINE = 64 * 1024 * 1024
+
+
+def parse_to(text) -> tuple[str, int] | None:
+    if text is None:
+        return None
+    if not isinstance(text, str) or ":" not in text:
+        raise ValueError(f'"to" must be "TEAM:UNUM", got {json.dumps(text)}')
+    team, _, unum = text.rpartition(":")
+    if not team or not unum.isdigit() or not 1 <= int(unum) <= 11:
+        raise ValueError(f'"to" must be "TEAM:UNUM" with UNUM 1..11, got {json.dumps(text)}')
+    return team, int(unum)
+
+
+async def handle_request(server, req) -> dict:
+    """One control request against a running :class:`FakeServer`."""
+    if not isinstance(req, dict):
+        return {"ok": False, "error": 'a request is a JSON object with an "op"'}
+    op = req.get("op")
+    if op == "status":
+        return server.status()
+    if op == "feed":
+        try:
+            to = parse_to(req.get("to"))
+            if "path" in req and "sequence" in req:
+                raise ValueError('give "path" or "sequence", not both')
+            if "path" in req:
+                if not isinstance(req["path"], str):
+                    raise ValueError('"path" must be a string')
+                sequences = await trio.to_thread.run_sync(read_sequences, req["path"])
+                source = req["path"]
+            elif "sequence" in req:
+                lines = req["sequence"]
+                if isinstance(lines, list) and all(isinstance(x, (str, dict)) for x in lines):
+                    text = "\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines)
+                elif isinstance(lines, str):
+                    text = lines
+                else:
+                    raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
+                sequences = read_sequence_text(text, "<inline>")
+                source = "inline"
+            else:
+                raise ValueError('feed needs "path" or "sequence"')
+        except (SequenceFileError, ValueError) as exc:
+            return {"ok": False, "error": str(exc)}
+        fed = [server.queue.add(seq, source, to).summary() for seq in sequences]
+        for f in fed:
+            log.info(
+                "fed", sequence=f["sequence"], problems=f["problems"], to=f["to"], source=source
+            )
+        return {"ok": True, "fed": fed}
+    if op == "wait":
+        seq = req.get("sequence")
+        timeout = req.get("timeout")
+        if seq is not None and not isinstance(seq, str):
+            return {"ok": False, "error": '"sequence" must be a sequence id'}
+        if timeout is not None and (
+            isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or timeout < 0
+        ):
+            return {"ok": False, "error": '"timeout" must be a number of seconds'}
+        return await server.wait(seq, timeout)
+    if op == "pause":
+        server.pause()
+        return {"ok": True, "paused": True}
+    if op == "resume":
+        server.resume()
+        return {"ok": True, "paused": False}
+    if op == "shutdown":
+        return {"ok": True, "shutdown": True}
+    return {
+        "ok": False,
+        "error": f"unknown op {json.dumps(op)} (feed, status, wait, pause, resume, shutdown)",
+    }
+
+
+async def _connection(server, stream: trio.abc.Stream) -> None:
+    buf = b""
+    async with stream:
+        while True:
+            try:
+                chunk = await stream.receive_some(65536)
+            except trio.BrokenResourceError:
+                return
+            if not chunk:
+                return
+            buf += chunk
+            if len(buf) > MAX_LINE:
+                await stream.send_all(b'{"ok": false, "error": "request line too long"}\n')
+                return
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                if not line.strip():
+                    continue
+                try:
+                    req = json.loads(line)
+                except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+                    reply = {"ok": False, "error": f"not a JSON line: {exc}"}
+                else:
+                    reply = await handle_request(server, req)
+                try:
+                    await stream.send_all((json.dumps(reply) + "\n").encode())
+                except (trio.BrokenResourceError, trio.ClosedResourceError):
+                    return
+                if reply.get("shutdown"):
+                    server.shutdown()
+                    return
+
+
+async def serve_control(
+    server,
+    host: str = "127.0.0.1",
+    port: int = 6010,
+    unix: str | None = None,
+    *,
+    task_status=trio.TASK_STATUS_IGNORED,
+) -> None:
+    async def handler(stream):
+        await _connection(server, stream)
+
+    if unix:
+        import os
+        import socket as _socket
+
+        if os.path.exists(unix):
+            os.unlink(unix)
+        sock = trio.socket.socket(_socket.AF_UNIX, _socket.SOCK_STREAM)
+        await sock.bind(unix)
+        sock.listen()
+        listeners = [trio.SocketListener(sock)]
+    else:
+        listeners = await trio.open_tcp_listeners(port, host=host)
+    bound = listeners[0].socket.getsockname()
+    log.info("control socket", address=bound if unix else f"{bound[0]}:{bound[1]}")
+    task_status.started(bound if unix else bound[1])
+    await trio.serve_listeners(handler, listeners)
+
+
+class ControlClient:
+    """A blocking client for the control socket (the CLI and the tests use it)."""
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 6010,
+        unix: str | None = None,
+        timeout: float = 10.0,
+    ) -> None:
+        import socket
+
+        if unix:
+            self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            self.sock.settimeout(timeout)
+            self.sock.connect(unix)
+        else:
+            self.sock = socket.create_connection((host, port), timeout=timeout)
+        self.file = self.sock.makefile("rwb")
+
+    def request(self, req: dict, timeout: float | None = None) -> dict:
+        if timeout is not None:
+            self.sock.settimeout(timeout)
+        self.file.write((json.dumps(req) + "\n").encode())
+        self.file.flush()
+        line = self.file.readline()
+        if not line:
+            raise ConnectionError("the control socket closed the connection")
+        return json.loads(line)
+
+    def close(self) -> None:
+        self.file.close()
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,120 @@
+"""Sequences waiting and running: the feed queue, and problems prepared for the wire.
+
+A :class:`Feed` is one sequence handed to the daemon, addressed to a client (team and unum)
+or to any free client. Its problems are prepared once, when it is fed: the see text after the
+time, for each protocol version a client may speak, so that the per-cycle path only prepends
+``(see T``.
+"""
+
+from __future__ import annotations
+
+import attrs
+
+from sequences.problem import Problem, Sequence
+from sequences.scene import SeenObject
+
+from .protocol import format_see
+from .render import see_event
+
+__all__ = ["Feed", "FeedQueue", "see_tail", "low_quality"]
+
+
+def see_tail(objects: tuple[SeenObject, ...], version: int) -> str:
+    """``format_see`` without the ``(see T`` head: what follows the time."""
+    text = format_see(see_event(0, objects, version), version)
+    return text[len("(see 0") :]
+
+
+def low_quality(objects: tuple[SeenObject, ...]) -> tuple[SeenObject, ...]:
+    """What a player in low view quality gets: directions only."""
+    return tuple(
+        attrs.evolve(
+            o, dist=None, dist_chg=None, dir_chg=None, body=None, head=None, point_dir=None
+        )
+        for o in objects
+    )
+
+
+@attrs.define
+class Feed:
+    """One sequence in the daemon: queued, running, done or incomplete."""
+
+    number: int
+    sequence: Sequence
+    source: str  # file path or "inline"
+    to: tuple[str, int] | None = None  # (team, unum); None: any free client
+    state: str = "queued"  # queued | running | done | incomplete
+    client: int | None = None
+    step: int = 0  # the next problem to present
+    presented: int = 0
+    _tails: dict = attrs.Factory(dict)
+
+    @property
+    def id(self) -> str:
+        return self.sequence.header.id
+
+    @property
+    def problems(self) -> tuple[Problem, ...]:
+        return self.sequence.problems
+
+    def tail(self, step: int, version: int, low: bool = False) -> str | None:
+        """The prepared see text (after the time) of problem ``step`` for ``version``, or None
+        if the problem has no see. Rendered on first use and kept."""
+        key = (step, version, low)
+        tail = self._tails.get(key)
+        if tail is None:
+            objects = self.problems[step].scene.objects
+            if objects is None:
+                return None
+            tail = see_tail(low_quality(objects) if low else objects, version)
+            self._tails[key] = tail
+        return tail
+
+    def prepare(self, version: int) -> None:
+        """Render every see for ``version`` now, before the feed's first cycle."""
+        for i in range(len(self.problems)):
+            self.tail(i, version)
+
+    def summary(self) -> dict:
+        return {
+            "feed": self.number,
+            "sequence": self.id,
+            "source": self.source,
+            "to": None if self.to is None else f"{self.to[0]}:{self.to[1]}",
+            "state": self.state,
+            "client": self.client,
+            "problems": len(self.problems),
+            "presented": self.presented,
+        }
+
+
+@attrs.define
+class FeedQueue:
+    """Every feed the daemon was given, in order."""
+
+    feeds: list[Feed] = attrs.Factory(list)
+    _next: int = 1
+
+    def add(self, sequence: Sequence, source: str, to: tuple[str, int] | None) -> Feed:
+        feed = Feed(self._next, sequence, source, to)
+        self._next += 1
+        self.feeds.append(feed)
+        return feed
+
+    def take_for(self, team: str, unum: int) -> Feed | None:
+        """The first queued feed addressed to (team, unum), else the first addressed to
+        anyone."""
+        for feed in self.feeds:
+            if feed.state == "queued" and feed.to == (team, unum):
+                return feed
+        for feed in self.feeds:
+            if feed.state == "queued" and feed.to is None:
+                return feed
+        return None
+
+    def by_id(self, sequence_id: str) -> list[Feed]:
+        return [f for f in self.feeds if f.id == sequence_id]
+
+    @property
+    def pending(self) -> list[Feed]:
+        return [f for f in self.feeds if f.state in ("queued", "running")]

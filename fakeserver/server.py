@@ -1,0 +1,617 @@
+"""``fakeserver serve``: the trio UDP daemon, a thin shell around :class:`ServerCore`.
+
+Sockets: the init port (``--port``, 6000) and, for every client, its own UDP socket on an
+ephemeral port, ``connect()``-ed to the client like rcssserver's, so that every reply after
+init comes from it and strangers' datagrams never reach us.
+
+Clock modes:
+
+* ``realtime``: a cycle every ``simulator_step`` (100 ms, divided by ``--time-scale``), cycle
+  boundaries computed from one monotonic start; sense_body at each boundary, then hear, then
+  synch-see see; classic sees at rcssserver's 37.5 ms visual checks within the cycle.
+* ``synch``: ``server::synch_mode``: each cycle sends sense_body, hear, the sees due in the
+  cycle, then ``(think)``, and goes on as soon as every client sent ``(done)``, after 1250 ms
+  at most.
+
+Per cycle and client: the case of the previous cycle is logged, the next problem of the
+client's sequence is presented (or the idle scene: the player at its initial place before
+kick-off), and the referee's play mode is sent whenever it differs from what the agent last
+heard.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+
+import attrs
+import structlog
+import trio
+
+from sequences.field import initial_position, see_from
+from sequences.problem import Problem
+from sequences.scene import BodySense
+from sequences.seqfile import problem_to_json
+
+from .caselog import CaseLog
+from .clock import ViewClock, visual_checks_in_cycle
+from .core import Client, Closed, Opened, Send, ServerCore
+from .feeding import Feed, FeedQueue, see_tail
+from .options import RcssOptions, parse_rcss_options
+from .protocol import Hear, Think, format_command, format_sense_body
+from .render import hear_event, sense_body_event
+from .session import SessionState
+
+__all__ = ["ServeConfig", "FakeServer"]
+
+log = structlog.get_logger("fakeserver")
+
+#: rcssserver's synch-mode wait for (done): 25 * 50 ms
+SYNCH_MAX_WAIT = 1.25
+RECV_SIZE = 65536  # larger than rcssserver's 8192 buffer: the codec cuts as rcssserver does
+
+
+@attrs.frozen
+class ServeConfig:
+    host: str = "127.0.0.1"
+    port: int = 6000
+    clock: str = "realtime"  # realtime | synch
+    time_scale: float = 1.0
+    case_log: str | None = None
+    options: RcssOptions = attrs.Factory(lambda: parse_rcss_options([]))
+    #: place inits at the side and unum of the observed player of the next queued sequence
+    as_observed: bool = False
+    #: report a client after this many cycles in a row without a body command
+    silence_report: int = 50
+    seed: int = 0
+
+    @property
+    def step_s(self) -> float:
+        return self.options.server["simulator_step"] / 1000.0 / self.time_scale
+
+
+@attrs.define
+class Runtime:
+    """The daemon's side of one client."""
+
+    client: Client
+    sock: object
+    view_clock: ViewClock = attrs.Factory(ViewClock)
+    heard_mode: str = "before_kick_off"
+    feed: Feed | None = None
+    presenting: tuple[Feed, int] | None = None  # (feed, step) shown this cycle
+    commands: list = attrs.Factory(list)  # (raw text, parsed) this cycle
+    last_see_tail: str | None = None
+    reported_silence: bool = False
+    idle_tail: str | None = None
+    log: object = None
+    scope: trio.CancelScope | None = None
+
+
+class FakeServer:
+    def __init__(self, config: ServeConfig) -> None:
+        self.config = config
+        self.core = ServerCore(options=config.options, placement=self._placement)
+        self.queue = FeedQueue()
+        self.caselog = CaseLog(config.case_log)
+        self.runtimes: dict[int, Runtime] = {}
+        self.cycle = 0  # cycles run
+        self.started = False  # a sequence has started: the wire time counts
+        self.paused = False
+        self.presented = 0
+        self._resume = trio.Event()
+        self._changed = trio.Event()  # set whenever a feed changes state
+        self._done_event = trio.Event()  # synch mode: every client sent (done)
+        self._nursery: trio.Nursery | None = None
+        self._init_sock = None
+        self.port: int | None = None
+        self._stopping = False
+        self._wire_time = 0
+
+    # -- placement (the operator's choice of side and unum) --------------------------------
+
+    def _placement(self, init):
+        if not self.config.as_observed:
+            return None, None
+        for feed in self.queue.feeds:
+            h = feed.sequence.header
+            if feed.state == "queued" and feed.client is None and h.unum is not None:
+                taken = {
+                    (rt.client.slot.side, rt.client.slot.unum) for rt in self.runtimes.values()
+                }
+                if (h.side, h.unum) not in taken:
+                    return h.side, h.unum
+        return None, None
+
+    # -- running ---------------------------------------------------------------------------
+
+    async def serve(self, *, task_status=trio.TASK_STATUS_IGNORED) -> None:
+        sock = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
+        await sock.bind((self.config.host, self.config.port))
+        self._init_sock = sock
+        self.port = sock.getsockname()[1]
+        log.info(
+            "listening",
+            host=self.config.host,
+            port=self.port,
+            clock=self.config.clock,
+            time_scale=self.config.time_scale,
+        )
+        try:
+            async with trio.open_nursery() as nursery:
+                self._nursery = nursery
+                nursery.start_soon(self._init_port_loop)
+                nursery.start_soon(self._clock_loop)
+                task_status.started(self.port)
+        finally:
+            sock.close()
+            for rt in self.runtimes.values():
+                rt.sock.close()
+            self.caselog.close()
+
+    def shutdown(self) -> None:
+        self._stopping = True
+        if self._nursery is not None:
+            self._nursery.cancel_scope.cancel()
+
+    def pause(self) -> None:
+        self.paused = True
+        self._resume = trio.Event()
+
+    def resume(self) -> None:
+        self.paused = False
+        self._resume.set()
+
+    # -- sockets ---------------------------------------------------------------------------
+
+    async def _init_port_loop(self) -> None:
+        while True:
+            try:
+                data, addr = await self._init_sock.recvfrom(RECV_SIZE)
+            except OSError:  # an ICMP error from an earlier reply: nothing to do
+                continue
+            await self._apply(self.core.receive_init_port(addr, data))
+
+    async def _apply(self, outputs: list) -> None:
+        for out in outputs:
+            if isinstance(out, Opened):
+                await self._open(out)
+            elif isinstance(out, Send):
+                await self._send(out)
+            elif isinstance(out, Closed):
+                await self._closed(out.client, "bye")
+
+    async def _open(self, out: Opened) -> None:
+        sock = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
+        await sock.bind((self.config.host, 0))
+        await sock.connect(out.addr)
+        client = self.core.clients[out.client]
+        bound = log.bind(
+            client=out.client,
+            team=out.slot.team,
+            side=out.slot.side,
+            unum=out.slot.unum,
+            version=out.slot.version,
+        )
+        rt = Runtime(client, sock, log=bound)
+        self.runtimes[out.client] = rt
+        bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
+        self._nursery.start_soon(self._client_loop, rt)
+
+    async def _send(self, out: Send) -> None:
+        try:
+            if out.client is None:
+                await self._init_sock.sendto(out.data, out.addr)
+            else:
+                rt = self.runtimes.get(out.client)
+                if rt is not None:
+                    await rt.sock.send(out.data)
+        except OSError as exc:
+            if out.client is not None:
+                await self._closed(out.client, f"send failed: {exc.strerror or exc}")
+
+    async def _client_loop(self, rt: Runtime) -> None:
+        cid = rt.client.id
+        with trio.CancelScope() as scope:
+            rt.scope = scope
+            while rt.client.session.state is not SessionState.GONE:
+                try:
+                    data = await rt.sock.recv(RECV_SIZE)
+                except OSError as exc:  # ECONNREFUSED: the agent's port is gone
+                    await self._closed(cid, f"vanished ({exc.strerror or exc})")
+                    break
+                was_compressed = rt.client.conn.compression > 0
+                outputs = self.core.receive_dedicated(cid, rt.client.addr, data)
+                handled = self.core.last_handled
+                self._note_commands(rt, data, was_compressed)
+                await self._apply(outputs)
+                if handled is not None and handled.sense_body_requested:
+                    await self._send_sense_body(rt, extra=True)
+                if rt.client.session.done and self.config.clock == "synch":
+                    self._check_all_done()
+        rt.sock.close()
+
+    def _note_commands(self, rt: Runtime, data: bytes, compressed: bool) -> None:
+        dg = self.core.last_datagram
+        raw = "<zlib>" if compressed else data.split(b"\0", 1)[0].decode("latin-1")
+        parsed = [] if dg is None else [format_command(c) for c in dg.commands]
+        rt.commands.append({"raw": raw, "parsed": parsed, "error": bool(dg and dg.syntax_error)})
+
+    async def _closed(self, cid: int, reason: str) -> None:
+        rt = self.runtimes.get(cid)
+        if rt is None:
+            return
+        session = rt.client.session
+        if session.state is not SessionState.GONE:
+            session.state = SessionState.GONE
+        if rt.feed is not None and rt.feed.state == "running":
+            rt.feed.state = "incomplete"
+            self._end_record(rt.feed, rt, complete=False, reason=reason)
+            rt.feed = None
+            self._changed.set()
+            self._changed = trio.Event()
+        rt.presenting = None
+        rt.log.warning("client gone", reason=reason)
+        if rt.scope is not None:
+            rt.scope.cancel()  # its receive loop closes the socket
+        if self.config.clock == "synch":
+            self._check_all_done()
+
+    # -- the clock -------------------------------------------------------------------------
+
+    @property
+    def wire_time(self) -> int:
+        """The cycle number on the wire: 0 until the first sequence starts, then one more
+        each cycle (it never goes back, whatever the problems' own times)."""
+        return self._wire_time
+
+    async def _clock_loop(self) -> None:
+        if self.config.clock == "synch":
+            await self._synch_loop()
+        else:
+            await self._realtime_loop()
+
+    async def _realtime_loop(self) -> None:
+        step = self.config.step_s
+        scale = self.config.time_scale
+        start = trio.current_time()
+        k = 0
+        while True:
+            await trio.sleep_until(start + k * step)
+            if self.paused:
+                await self._resume.wait()
+                start = trio.current_time() - k * step  # no burst of missed cycles
+            classic = await self._begin_cycle(k)
+            for offset, rt in self._classic_sees(k, classic):
+                await trio.sleep_until(start + k * step + offset / 1000.0 / scale)
+                await self._send_see(rt)
+            k += 1
+
+    async def _synch_loop(self) -> None:
+        k = 0
+        while True:
+            if self.paused:
+                await self._resume.wait()
+            if not self.started:
+                await trio.sleep(0.05)  # rcssserver sleeps 50 ms per cycle before kick-off
+            self._done_event = trio.Event()
+            classic = await self._begin_cycle(k)
+            for _offset, rt in self._classic_sees(k, classic):
+                await self._send_see(rt)
+            active = self._active()
+            for rt in active:
+                await self._send_event(rt, Think())
+            if any(not rt.client.session.done for rt in self._active()):
+                with trio.move_on_after(SYNCH_MAX_WAIT):
+                    await self._done_event.wait()
+            k += 1
+
+    def _classic_sees(self, k: int, classic: list[Runtime]) -> list[tuple[float, Runtime]]:
+        """(offset ms, client) of this cycle's classic sees, in time order: at the visual
+        checks where the agent's view mode makes one due, or, for recorded timing, at the
+        problem's own offset."""
+        checks = visual_checks_in_cycle(k)
+        out = []
+        for rt in classic:
+            problem = self._problem(rt)
+            if self._timing_follows(rt):
+                s = rt.client.session
+                out += [
+                    (t, rt)
+                    for t in checks
+                    if rt.view_clock.classic_due(s.view_width, s.view_quality)
+                ]
+            elif problem is not None and problem.scene.objects is not None:
+                offset = problem.see_offset_ms if problem.see_offset_ms is not None else checks[0]
+                out.append((offset, rt))
+        out.sort(key=lambda item: item[0])
+        return out
+
+    def _active(self) -> list[Runtime]:
+        return [
+            rt for rt in self.runtimes.values() if rt.client.session.state is not SessionState.GONE
+        ]
+
+    def _check_all_done(self) -> None:
+        if all(rt.client.session.done for rt in self._active()):
+            self._done_event.set()
+
+    async def _begin_cycle(self, k: int) -> list[Runtime]:
+        """Close the last cycle, present this one. Returns the clients that get classic sees
+        at this cycle's visual checks."""
+        self.cycle = k
+        for rt in self._active():
+            self._close_cycle(rt)
+        for rt in self._active():
+            self._advance(rt)
+        if self.started:  # from the first sequence on, one more each cycle: 1, 2, ...
+            self._wire_time += 1
+        classic = []
+        for rt in self._active():
+            await self._present(rt)
+            if not rt.client.session.synch_see:
+                classic.append(rt)
+        self.core.time = self.wire_time
+        return classic
+
+    def _close_cycle(self, rt: Runtime) -> None:
+        body = rt.client.session.new_cycle()
+        commands, rt.commands = rt.commands, []
+        if rt.presenting is not None:
+            feed, step = rt.presenting
+            problem = feed.problems[step]
+            self.caselog.append(self._case_record(rt, feed, step, problem, commands, body))
+            feed.presented += 1
+            self.presented += 1
+            rt.presenting = None
+            if feed.step >= len(feed.problems) and feed.state == "running":
+                feed.state = "done"
+                self._end_record(feed, rt, complete=True)
+                rt.feed = None
+                rt.client.session.transition("end_sequence")
+                self._changed.set()
+                self._changed = trio.Event()
+        session = rt.client.session
+        if (
+            session.silent_cycles >= self.config.silence_report
+            and not rt.reported_silence
+            and rt.feed
+        ):
+            rt.reported_silence = True
+            rt.log.warning("silent", cycles=session.silent_cycles, cycle=self.cycle)
+        elif session.silent_cycles == 0:
+            rt.reported_silence = False
+
+    def _advance(self, rt: Runtime) -> None:
+        if rt.feed is None:
+            slot = rt.client.slot
+            feed = self.queue.take_for(slot.team, slot.unum)
+            if feed is None:
+                return
+            feed.state = "running"
+            feed.client = rt.client.id
+            rt.feed = feed
+            rt.client.session.transition("start_sequence")
+            rt.last_see_tail = None
+            if not self.started:
+                self.started = True
+            rt.log.info(
+                "sequence start", sequence=feed.id, problems=len(feed.problems), cycle=self.cycle
+            )
+            self._changed.set()
+            self._changed = trio.Event()
+        feed = rt.feed
+        rt.presenting = (feed, feed.step)
+        feed.step += 1
+
+    # -- presenting --------------------------------------------------------------------------
+
+    def _problem(self, rt: Runtime) -> Problem | None:
+        if rt.presenting is None:
+            return None
+        feed, step = rt.presenting
+        return feed.problems[step]
+
+    def _timing_follows(self, rt: Runtime) -> bool:
+        return rt.feed is None or rt.feed.sequence.header.timing == "follow"
+
+    async def _present(self, rt: Runtime) -> None:
+        problem = self._problem(rt)
+        t = self.wire_time
+        mode = problem.play_mode if problem is not None else rt.heard_mode
+        if (
+            problem is not None
+            and rt.presenting[1] == 0
+            and rt.feed.sequence.header.start_play_mode
+        ):
+            mode = rt.feed.sequence.header.start_play_mode
+        rt.client.play_mode = mode
+        if mode != rt.heard_mode:
+            await self._send_event(rt, Hear(t, "referee", mode))
+            rt.heard_mode = mode
+        await self._send_sense_body(rt)
+        client = rt.client
+        for event in client.after_sense_body:
+            await self._send_event(rt, attrs.evolve(event, time=t))
+        client.after_sense_body.clear()
+        if problem is not None:
+            for h in problem.scene.heard:
+                await self._send_event(rt, hear_event(t, h))
+        session = client.session
+        if session.synch_see:
+            if self._timing_follows(rt):
+                if rt.view_clock.synch_due(session.view_width):
+                    await self._send_see(rt)
+            elif problem is not None and problem.scene.objects is not None:
+                await self._send_see(rt)
+
+    async def _send_sense_body(self, rt: Runtime, extra: bool = False) -> None:
+        problem = self._problem(rt)
+        base = problem.scene.body if problem is not None else BodySense(capacity=130600.0)
+        event = sense_body_event(self.wire_time, base)
+        if problem is None or self._timing_follows(rt):
+            event = rt.client.session.sense_body(event, self.wire_time)
+        await self._send_raw(
+            rt, rt.client.conn.send_text(format_sense_body(event, rt.client.slot.version))
+        )
+
+    async def _send_see(self, rt: Runtime) -> None:
+        client = rt.client
+        version = client.slot.version
+        low = client.session.view_quality == "low"
+        tail = None
+        if rt.presenting is not None:
+            feed, step = rt.presenting
+            tail = feed.tail(step, version, low)
+            if tail is None:  # no see in this problem: the world as last shown
+                tail = rt.last_see_tail
+            else:
+                rt.last_see_tail = tail
+        if tail is None:
+            tail = self._idle_tail(rt)
+        await self._send_raw(rt, client.conn.send_text(f"(see {self.wire_time}{tail}"))
+
+    def _idle_tail(self, rt: Runtime) -> str:
+        if rt.idle_tail is None:
+            slot = rt.client.slot
+            x, y = initial_position(slot.side, slot.unum)
+            objects = see_from(x, y, version=slot.version, synch_see=rt.client.session.synch_see)
+            rt.idle_tail = see_tail(objects, slot.version)
+        return rt.idle_tail
+
+    async def _send_event(self, rt: Runtime, event) -> None:
+        await self._send_raw(rt, rt.client.conn.send(event))
+
+    async def _send_raw(self, rt: Runtime, data: bytes) -> None:
+        if rt.client.session.state is SessionState.GONE:
+            return
+        try:
+            await rt.sock.send(data)
+        except OSError as exc:
+            await self._closed(rt.client.id, f"send failed: {exc.strerror or exc}")
+
+    # -- records ---------------------------------------------------------------------------
+
+    def _case_record(
+        self, rt: Runtime, feed: Feed, step: int, problem: Problem, commands, body
+    ) -> dict:
+        slot = rt.client.slot
+        return {
+            "kind": "case",
+            "sequence": feed.id,
+            "feed": feed.number,
+            "step": step,
+            "role": problem.role,
+            "cycle": self.wire_time,
+            "time": problem.time,
+            "client": {
+                "team": slot.team,
+                "side": slot.side,
+                "unum": slot.unum,
+                "version": slot.version,
+            },
+            "problem": problem_to_json(problem, step),
+            "commands": commands,
+            "action": action_record(body),
+            "answer": None
+            if problem.answer is None
+            else {"name": problem.answer.name, "args": list(problem.answer.args)},
+            "wall": round(_time.time(), 6),
+        }
+
+    def _end_record(
+        self, feed: Feed, rt: Runtime, complete: bool, reason: str | None = None
+    ) -> None:
+        self.caselog.append(
+            {
+                "kind": "sequence_end",
+                "sequence": feed.id,
+                "feed": feed.number,
+                "complete": complete,
+                "presented": feed.presented,
+                "problems": len(feed.problems),
+                "reason": reason,
+                "client": {"team": rt.client.slot.team, "unum": rt.client.slot.unum},
+            }
+        )
+        self.caselog.sync()
+        (rt.log.info if complete else rt.log.warning)(
+            "sequence end",
+            sequence=feed.id,
+            complete=complete,
+            presented=feed.presented,
+            cycle=self.cycle,
+        )
+
+    # -- status and waiting --------------------------------------------------------------------
+
+    def status(self) -> dict:
+        clients = []
+        for rt in self.runtimes.values():
+            slot = rt.client.slot
+            s = rt.client.session
+            clients.append(
+                {
+                    "client": rt.client.id,
+                    "team": slot.team,
+                    "side": slot.side,
+                    "unum": slot.unum,
+                    "version": slot.version,
+                    "goalie": slot.goalie,
+                    "state": s.state.value,
+                    "sequence": None if rt.feed is None else rt.feed.id,
+                    "step": None if rt.feed is None else rt.feed.step,
+                    "silent_cycles": s.silent_cycles,
+                    "view": f"{s.view_width} {s.view_quality}",
+                    "synch_see": s.synch_see,
+                }
+            )
+        return {
+            "ok": True,
+            "port": self.port,
+            "clock": self.config.clock,
+            "cycle": self.cycle,
+            "time": self.wire_time,
+            "paused": self.paused,
+            "presented": self.presented,
+            "cases": self.caselog.records,
+            "clients": clients,
+            "feeds": [f.summary() for f in self.queue.feeds],
+        }
+
+    async def wait(self, sequence: str | None = None, timeout: float | None = None) -> dict:
+        """Until the sequence (every feed with that id), or every feed, is done or incomplete."""
+
+        def pending():
+            feeds = self.queue.by_id(sequence) if sequence else self.queue.feeds
+            return [f for f in feeds if f.state in ("queued", "running")]
+
+        if sequence is not None and not self.queue.by_id(sequence):
+            return {"ok": False, "error": f"no sequence {sequence!r} was fed"}
+        with trio.move_on_after(math.inf if timeout is None else timeout) as scope:
+            while pending():
+                await self._changed.wait()
+        feeds = self.queue.by_id(sequence) if sequence else self.queue.feeds
+        return {
+            "ok": not scope.cancelled_caught,
+            "timed_out": scope.cancelled_caught,
+            "feeds": [f.summary() for f in feeds],
+            **({"error": "timed out"} if scope.cancelled_caught else {}),
+        }
+
+
+def action_record(cmd) -> dict:
+    """The body action of a cycle as logged: name and arguments (``none`` without one)."""
+    if cmd is None:
+        return {"name": "none", "args": []}
+    text = format_command(cmd)[1:-1]
+    name, _, rest = text.partition(" ")
+    if name == "long_kick":
+        name = "kick"
+    args = []
+    for tok in rest.replace("(", " ").replace(")", " ").split():
+        try:
+            args.append(float(tok))
+        except ValueError:
+            args.append(tok)
+    return {"name": name, "args": args}

@@ -1,0 +1,229 @@
+"""The daemon over real loopback UDP: scripted agents, sequences fed over the control socket,
+cases logged. Every loop is bounded in count and time."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import trio
+
+from fakeserver.control import ControlClient, handle_request, serve_control
+from fakeserver.options import parse_rcss_options
+from fakeserver.protocol import ChangeView, Hear, See, SenseBody
+from fakeserver.server import FakeServer, ServeConfig
+from sequences.seqfile import sequence_to_lines, write_sequences
+
+from helpers import ScriptedAgent, numbered_sequence
+
+
+async def _start(nursery, tmp_path, clock="realtime", time_scale=10.0, **kw):
+    config = ServeConfig(
+        port=0, clock=clock, time_scale=time_scale, case_log=str(tmp_path / "cases.jsonl"), **kw
+    )
+    server = FakeServer(config)
+    port = await nursery.start(server.serve)
+    return server, port
+
+
+def _cases(tmp_path):
+    path = tmp_path / "cases.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+@pytest.mark.parametrize("clock", ["realtime", "synch"])
+async def test_fifty_problems_give_fifty_cases(tmp_path, clock):
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, clock=clock)
+        agent = ScriptedAgent(port)
+        reply = await agent.connect()
+        assert (reply.side, reply.unum, reply.play_mode) == ("l", 1, "before_kick_off")
+        assert agent.server_addr[1] != port  # replies come from a dedicated port
+        await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
+        seq = numbered_sequence(50)
+        fed = await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
+        assert fed["ok"], fed
+        nursery.start_soon(agent.run, 20.0)
+        done = await server.wait("seq-1", timeout=20)
+        assert done["ok"] and done["feeds"][0]["state"] == "done"
+        nursery.cancel_scope.cancel()
+    cases = [c for c in _cases(tmp_path) if c["kind"] == "case"]
+    assert len(cases) == 50
+    assert [c["step"] for c in cases] == list(range(50))
+    assert [c["time"] for c in cases] == [1000 + i for i in range(50)]
+    cycles = [c["cycle"] for c in cases]
+    assert cycles == sorted(cycles) and len(set(cycles)) == 50
+    # the agent dashed the ball's distance: the answer it had to give
+    assert [c["action"] for c in cases] == [
+        {"name": "dash", "args": [float(i + 1)]} for i in range(50)
+    ]
+    assert cycles[0] == 1  # the first problem is the first cycle after before_kick_off
+    assert all(
+        c["client"] == {"team": "Stub", "side": "l", "unum": 1, "version": 19} for c in cases
+    )
+    end = [c for c in _cases(tmp_path) if c["kind"] == "sequence_end"]
+    assert end and end[0]["complete"] and end[0]["presented"] == 50
+    # the wire time only ever increased, and the play mode was announced once
+    assert agent.times == sorted(agent.times)
+    referee = [e for e in agent.events if isinstance(e, Hear) and e.sender == "referee"]
+    assert [h.message for h in referee] == ["play_on"]
+    agent.close()
+
+
+async def test_idle_client_gets_the_initial_place_scene(tmp_path):
+    async with trio.open_nursery() as nursery:
+        _server, port = await _start(nursery, tmp_path, time_scale=10.0)
+        agent = ScriptedAgent(port, version=13)
+        await agent.connect()
+        nursery.start_soon(agent.run, 1.0)
+        await trio.sleep(0.6)
+        nursery.cancel_scope.cancel()
+    sees = [e for e in agent.events if isinstance(e, See)]
+    bodies = [e for e in agent.events if isinstance(e, SenseBody)]
+    assert len(bodies) >= 30 and len(sees) >= 15
+    assert all(e.time == 0 for e in sees + bodies)  # before kick-off the time stays 0
+    names = [o.name.short for o in sees[0].objects]
+    assert names[:3] == ["f r t", "f g r b", "g r"]  # as rcssserver shows (s1_init_v13)
+    assert bodies[0].capacity == 130600.0 and bodies[0].foul_charged is None  # the v13 layout
+    agent.close()
+
+
+async def test_a_vanished_client_leaves_an_incomplete_sequence_and_others_go_on(tmp_path):
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, time_scale=10.0)
+        a, b = ScriptedAgent(port, team="A"), ScriptedAgent(port, team="B")
+        await a.connect()
+        await b.connect()
+        for agent in (a, b):
+            await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
+        await handle_request(
+            server,
+            {
+                "op": "feed",
+                "sequence": list(sequence_to_lines(numbered_sequence(40, "sa"))),
+                "to": "A:1",
+            },
+        )
+        await handle_request(
+            server,
+            {
+                "op": "feed",
+                "sequence": list(sequence_to_lines(numbered_sequence(40, "sb"))),
+                "to": "B:1",
+            },
+        )
+        nursery.start_soon(b.run, 20.0)
+        await a.run(10.0, stop_after_sees=10)
+        a.close()  # the agent process is gone: its port is closed
+        done_b = await server.wait("sb", timeout=20)
+        done_a = await server.wait("sa", timeout=5)
+        nursery.cancel_scope.cancel()
+    assert done_b["feeds"][0]["state"] == "done"
+    assert done_a["feeds"][0]["state"] == "incomplete"
+    cases = _cases(tmp_path)
+    kept = [c for c in cases if c["kind"] == "case" and c["sequence"] == "sa"]
+    assert 5 <= len(kept) < 40
+    ends = {c["sequence"]: c for c in cases if c["kind"] == "sequence_end"}
+    assert ends["sa"]["complete"] is False and ends["sb"]["complete"] is True
+    b.close()
+
+
+async def test_twenty_two_clients_each_with_its_own_sequence(tmp_path):
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, time_scale=5.0)
+        agents = []
+        for team in ("A", "B"):
+            for _ in range(11):
+                agent = ScriptedAgent(port, team=team)
+                await agent.connect()
+                await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
+                agents.append(agent)
+        assert sorted((a.init_reply.side, a.init_reply.unum) for a in agents) == sorted(
+            [("l", u) for u in range(1, 12)] + [("r", u) for u in range(1, 12)]
+        )
+        for a in agents:
+            seq = numbered_sequence(20, f"s-{a.team}-{a.init_reply.unum}")
+            await handle_request(
+                server,
+                {
+                    "op": "feed",
+                    "sequence": list(sequence_to_lines(seq)),
+                    "to": f"{a.team}:{a.init_reply.unum}",
+                },
+            )
+            nursery.start_soon(a.run, 30.0)
+        done = await server.wait(timeout=30)
+        nursery.cancel_scope.cancel()
+    assert done["ok"] and all(f["state"] == "done" for f in done["feeds"])
+    cases = [c for c in _cases(tmp_path) if c["kind"] == "case"]
+    assert len(cases) == 22 * 20
+    by_seq = {}
+    for c in cases:
+        by_seq.setdefault(c["sequence"], []).append(c)
+        assert c["sequence"] == f"s-{c['client']['team']}-{c['client']['unum']}"
+    assert len(by_seq) == 22
+    for a in agents:
+        a.close()
+
+
+async def test_control_socket_feed_status_wait_and_errors(tmp_path):
+    path = tmp_path / "seq.jsonl"
+    write_sequences(path, [numbered_sequence(5, "ctl")])
+    bad = tmp_path / "bad.jsonl"
+    lines = list(sequence_to_lines(numbered_sequence(3, "bad")))
+    lines[2] = lines[2].replace('"dist":2.0', '"dist":"far"')
+    bad.write_text("\n".join(lines) + "\n")
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, clock="synch")
+        cport = await nursery.start(serve_control, server, "127.0.0.1", 0)
+
+        def talk():
+            with ControlClient("127.0.0.1", cport) as c:
+                out = {"bad_file": c.request({"op": "feed", "path": str(bad)})}
+                out["no_file"] = c.request({"op": "feed", "path": str(tmp_path / "none.jsonl")})
+                out["bad_to"] = c.request({"op": "feed", "path": str(path), "to": "nobody"})
+                out["bad_op"] = c.request({"op": "dance"})
+                out["status0"] = c.request({"op": "status"})
+                out["feed"] = c.request({"op": "feed", "path": str(path)})
+                out["wait_unknown"] = c.request({"op": "wait", "sequence": "nope"})
+                return out
+
+        out = await trio.to_thread.run_sync(talk)
+        assert out["bad_file"]["ok"] is False
+        assert f"{bad}:3: problems[1].see[1].dist: expected a number" in out["bad_file"]["error"]
+        assert out["no_file"]["ok"] is False and "cannot read" in out["no_file"]["error"]
+        assert out["bad_to"]["ok"] is False and "TEAM:UNUM" in out["bad_to"]["error"]
+        assert out["bad_op"]["ok"] is False and "unknown op" in out["bad_op"]["error"]
+        assert out["status0"]["feeds"] == []  # the bad requests changed nothing
+        assert out["feed"]["ok"] and out["feed"]["fed"][0]["problems"] == 5
+        assert out["wait_unknown"]["ok"] is False
+        agent = ScriptedAgent(port)
+        await agent.connect()
+        nursery.start_soon(agent.run, 10.0)
+        done = await server.wait("ctl", timeout=10)
+        assert done["feeds"][0]["state"] == "done"
+        st = server.status()
+        assert st["clients"][0]["team"] == "Stub" and st["presented"] == 5
+        nursery.cancel_scope.cancel()
+    agent.close()
+
+
+async def test_rcss_options_reach_the_wire(tmp_path):
+    options = parse_rcss_options(["server::goal_width=20", "player::player_types=7"])
+    async with trio.open_nursery() as nursery:
+        _server, port = await _start(nursery, tmp_path, options=options)
+        agent = ScriptedAgent(port, version=9)
+        await agent.connect()
+        msgs = []
+        with trio.move_on_after(2):
+            while len(msgs) < 9:
+                data, _ = await agent.sock.recvfrom(65536)
+                msgs.append(agent.conn.receive_datagram(data))
+        nursery.cancel_scope.cancel()
+    from fakeserver.protocol import PlayerTypeMessage, ServerParamMessage
+
+    assert msgs[0].params["goal_width"] == 20.0 and isinstance(msgs[0], ServerParamMessage)
+    assert sum(isinstance(m, PlayerTypeMessage) for m in msgs) == 7  # UvA Trilearn's 7 slots
+    agent.close()
