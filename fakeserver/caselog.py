@@ -36,6 +36,16 @@ class CaseLog:
         self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
         self._fh.flush()
 
+    def append_with(self, record: dict, key: str, json_text: str) -> None:
+        """Append ``record`` with ``key`` set to already-serialised JSON (the problem, which
+        is serialised once per sequence rather than once per presentation)."""
+        self.records += 1
+        if self._fh is None:
+            return
+        head = json.dumps(record, separators=(",", ":"))
+        self._fh.write(f'{head[:-1]},"{key}":{json_text}}}\n')
+        self._fh.flush()
+
     def sync(self) -> None:
         if self._fh is not None:
             self._fh.flush()

@@ -8,13 +8,16 @@ time, for each protocol version a client may speak, so that the per-cycle path o
 
 from __future__ import annotations
 
+import json
+
 import attrs
 
 from sequences.problem import Problem, Sequence
 from sequences.scene import SeenObject
+from sequences.seqfile import problem_to_json
 
-from .protocol import format_see
-from .render import see_event
+from .protocol import SenseBody, format_see
+from .render import see_event, sense_body_event
 
 __all__ = ["Feed", "FeedQueue", "see_tail", "low_quality"]
 
@@ -48,6 +51,8 @@ class Feed:
     step: int = 0  # the next problem to present
     presented: int = 0
     _tails: dict = attrs.Factory(dict)
+    _bodies: dict = attrs.Factory(dict)
+    _json: dict = attrs.Factory(dict)
 
     @property
     def id(self) -> str:
@@ -69,6 +74,21 @@ class Feed:
             tail = see_tail(low_quality(objects) if low else objects, version)
             self._tails[key] = tail
         return tail
+
+    def base_sense_body(self, step: int) -> SenseBody:
+        """The problem's body sense as a sense_body event (time 0), built once."""
+        event = self._bodies.get(step)
+        if event is None:
+            event = self._bodies[step] = sense_body_event(0, self.problems[step].scene.body)
+        return event
+
+    def problem_json(self, step: int) -> str:
+        """The problem as its sequence-file JSON text, for the case log, built once."""
+        text = self._json.get(step)
+        if text is None:
+            text = json.dumps(problem_to_json(self.problems[step], step), separators=(",", ":"))
+            self._json[step] = text
+        return text
 
     def prepare(self, version: int) -> None:
         """Render every see for ``version`` now, before the feed's first cycle."""

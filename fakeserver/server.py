@@ -31,7 +31,6 @@ import trio
 from sequences.field import initial_position, see_from
 from sequences.problem import Problem
 from sequences.scene import BodySense
-from sequences.seqfile import problem_to_json
 
 from .caselog import CaseLog
 from .clock import ViewClock, visual_checks_in_cycle
@@ -41,6 +40,7 @@ from .options import RcssOptions, parse_rcss_options
 from .protocol import Hear, Think, format_command, format_sense_body
 from .render import hear_event, sense_body_event
 from .session import SessionState
+from .udp import UdpSocket
 
 __all__ = ["ServeConfig", "FakeServer"]
 
@@ -64,6 +64,9 @@ class ServeConfig:
     #: report a client after this many cycles in a row without a body command
     silence_report: int = 50
     seed: int = 0
+    #: seconds before a cycle boundary at which the clock stops sleeping and yields instead
+    #: (epoll wakes up to 1 ms late); 0 with a virtual clock
+    spin: float = 0.0015
 
     @property
     def step_s(self) -> float:
@@ -86,6 +89,7 @@ class Runtime:
     idle_tail: str | None = None
     log: object = None
     scope: trio.CancelScope | None = None
+    closed: bool = False
 
 
 class FakeServer:
@@ -107,6 +111,8 @@ class FakeServer:
         self.port: int | None = None
         self._stopping = False
         self._wire_time = 0
+        self._idle_body = sense_body_event(0, BodySense(capacity=130600.0))
+        self._live: list[Runtime] = []  # clients not gone, in connection order
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
@@ -126,8 +132,7 @@ class FakeServer:
     # -- running ---------------------------------------------------------------------------
 
     async def serve(self, *, task_status=trio.TASK_STATUS_IGNORED) -> None:
-        sock = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
-        await sock.bind((self.config.host, self.config.port))
+        sock = UdpSocket(self.config.host, self.config.port)
         self._init_sock = sock
         self.port = sock.getsockname()[1]
         log.info(
@@ -166,25 +171,21 @@ class FakeServer:
 
     async def _init_port_loop(self) -> None:
         while True:
-            try:
-                data, addr = await self._init_sock.recvfrom(RECV_SIZE)
-            except OSError:  # an ICMP error from an earlier reply: nothing to do
-                continue
-            await self._apply(self.core.receive_init_port(addr, data))
+            for data, addr in await self._init_sock.recvfrom_batch(RECV_SIZE):
+                self._apply(self.core.receive_init_port(addr, data))
 
-    async def _apply(self, outputs: list) -> None:
+    def _apply(self, outputs: list) -> None:
         for out in outputs:
             if isinstance(out, Opened):
-                await self._open(out)
+                self._open(out)
             elif isinstance(out, Send):
-                await self._send(out)
+                self._send(out)
             elif isinstance(out, Closed):
-                await self._closed(out.client, "bye")
+                self._closed(out.client, "bye")
 
-    async def _open(self, out: Opened) -> None:
-        sock = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
-        await sock.bind((self.config.host, 0))
-        await sock.connect(out.addr)
+    def _open(self, out: Opened) -> None:
+        sock = UdpSocket(self.config.host, 0)
+        sock.connect(out.addr)
         client = self.core.clients[out.client]
         bound = log.bind(
             client=out.client,
@@ -195,20 +196,17 @@ class FakeServer:
         )
         rt = Runtime(client, sock, log=bound)
         self.runtimes[out.client] = rt
+        self._live.append(rt)
         bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
         self._nursery.start_soon(self._client_loop, rt)
 
-    async def _send(self, out: Send) -> None:
-        try:
-            if out.client is None:
-                await self._init_sock.sendto(out.data, out.addr)
-            else:
-                rt = self.runtimes.get(out.client)
-                if rt is not None:
-                    await rt.sock.send(out.data)
-        except OSError as exc:
-            if out.client is not None:
-                await self._closed(out.client, f"send failed: {exc.strerror or exc}")
+    def _send(self, out: Send) -> None:
+        if out.client is None:
+            self._init_sock.sendto(out.data, out.addr)
+            return
+        rt = self.runtimes.get(out.client)
+        if rt is not None:
+            self._send_raw(rt, out.data)
 
     async def _client_loop(self, rt: Runtime) -> None:
         cid = rt.client.id
@@ -216,20 +214,26 @@ class FakeServer:
             rt.scope = scope
             while rt.client.session.state is not SessionState.GONE:
                 try:
-                    data = await rt.sock.recv(RECV_SIZE)
+                    batch = await rt.sock.recv_batch(RECV_SIZE)
                 except OSError as exc:  # ECONNREFUSED: the agent's port is gone
-                    await self._closed(cid, f"vanished ({exc.strerror or exc})")
+                    self._closed(cid, f"vanished ({exc.strerror or exc})")
                     break
-                was_compressed = rt.client.conn.compression > 0
-                outputs = self.core.receive_dedicated(cid, rt.client.addr, data)
-                handled = self.core.last_handled
-                self._note_commands(rt, data, was_compressed)
-                await self._apply(outputs)
-                if handled is not None and handled.sense_body_requested:
-                    await self._send_sense_body(rt, extra=True)
-                if rt.client.session.done and self.config.clock == "synch":
-                    self._check_all_done()
+                for data in batch:
+                    self._receive(rt, data)
+                    if rt.client.session.state is SessionState.GONE:
+                        break
         rt.sock.close()
+
+    def _receive(self, rt: Runtime, data: bytes) -> None:
+        was_compressed = rt.client.conn.compression > 0
+        outputs = self.core.receive_dedicated(rt.client.id, rt.client.addr, data)
+        handled = self.core.last_handled
+        self._note_commands(rt, data, was_compressed)
+        self._apply(outputs)
+        if handled is not None and handled.sense_body_requested:
+            self._send_sense_body(rt)
+        if rt.client.session.done and self.config.clock == "synch":
+            self._check_all_done()
 
     def _note_commands(self, rt: Runtime, data: bytes, compressed: bool) -> None:
         dg = self.core.last_datagram
@@ -237,10 +241,11 @@ class FakeServer:
         parsed = [] if dg is None else [format_command(c) for c in dg.commands]
         rt.commands.append({"raw": raw, "parsed": parsed, "error": bool(dg and dg.syntax_error)})
 
-    async def _closed(self, cid: int, reason: str) -> None:
+    def _closed(self, cid: int, reason: str) -> None:
         rt = self.runtimes.get(cid)
-        if rt is None:
+        if rt is None or rt.closed:
             return
+        rt.closed = True
         session = rt.client.session
         if session.state is not SessionState.GONE:
             session.state = SessionState.GONE
@@ -251,6 +256,8 @@ class FakeServer:
             self._changed.set()
             self._changed = trio.Event()
         rt.presenting = None
+        if rt in self._live:
+            self._live.remove(rt)
         rt.log.warning("client gone", reason=reason)
         if rt.scope is not None:
             rt.scope.cancel()  # its receive loop closes the socket
@@ -277,14 +284,16 @@ class FakeServer:
         start = trio.current_time()
         k = 0
         while True:
-            await trio.sleep_until(start + k * step)
+            await _sleep_until_precisely(start + k * step, self.config.spin)
             if self.paused:
                 await self._resume.wait()
                 start = trio.current_time() - k * step  # no burst of missed cycles
-            classic = await self._begin_cycle(k)
+            classic = self._begin_cycle(k)
             for offset, rt in self._classic_sees(k, classic):
-                await trio.sleep_until(start + k * step + offset / 1000.0 / scale)
-                await self._send_see(rt)
+                await _sleep_until_precisely(
+                    start + k * step + offset / 1000.0 / scale, self.config.spin
+                )
+                self._send_see(rt)
             k += 1
 
     async def _synch_loop(self) -> None:
@@ -292,15 +301,17 @@ class FakeServer:
         while True:
             if self.paused:
                 await self._resume.wait()
-            if not self.started:
-                await trio.sleep(0.05)  # rcssserver sleeps 50 ms per cycle before kick-off
+            if not self.started or not self._active():
+                # rcssserver sleeps 50 ms per cycle before kick-off; with nobody to wait
+                # for we do the same rather than spin
+                await trio.sleep(0.05)
             self._done_event = trio.Event()
-            classic = await self._begin_cycle(k)
+            classic = self._begin_cycle(k)
             for _offset, rt in self._classic_sees(k, classic):
-                await self._send_see(rt)
+                self._send_see(rt)
             active = self._active()
             for rt in active:
-                await self._send_event(rt, Think())
+                self._send_event(rt, Think())
             if any(not rt.client.session.done for rt in self._active()):
                 with trio.move_on_after(SYNCH_MAX_WAIT):
                     await self._done_event.wait()
@@ -328,18 +339,18 @@ class FakeServer:
         return out
 
     def _active(self) -> list[Runtime]:
-        return [
-            rt for rt in self.runtimes.values() if rt.client.session.state is not SessionState.GONE
-        ]
+        return self._live
 
     def _check_all_done(self) -> None:
         if all(rt.client.session.done for rt in self._active()):
             self._done_event.set()
 
-    async def _begin_cycle(self, k: int) -> list[Runtime]:
+    def _begin_cycle(self, k: int) -> list[Runtime]:
         """Close the last cycle, present this one. Returns the clients that get classic sees
         at this cycle's visual checks."""
         self.cycle = k
+        for rt in [rt for rt in self._live if rt.client.session.state is SessionState.GONE]:
+            self._closed(rt.client.id, "replaced by a reconnect")  # taken over by a new address
         for rt in self._active():
             self._close_cycle(rt)
         for rt in self._active():
@@ -348,7 +359,7 @@ class FakeServer:
             self._wire_time += 1
         classic = []
         for rt in self._active():
-            await self._present(rt)
+            self._present(rt)
             if not rt.client.session.synch_see:
                 classic.append(rt)
         self.core.time = self.wire_time
@@ -360,7 +371,11 @@ class FakeServer:
         if rt.presenting is not None:
             feed, step = rt.presenting
             problem = feed.problems[step]
-            self.caselog.append(self._case_record(rt, feed, step, problem, commands, body))
+            self.caselog.append_with(
+                self._case_record(rt, feed, step, problem, commands, body),
+                "problem",
+                feed.problem_json(step),
+            )
             feed.presented += 1
             self.presented += 1
             rt.presenting = None
@@ -415,7 +430,7 @@ class FakeServer:
     def _timing_follows(self, rt: Runtime) -> bool:
         return rt.feed is None or rt.feed.sequence.header.timing == "follow"
 
-    async def _present(self, rt: Runtime) -> None:
+    def _present(self, rt: Runtime) -> None:
         problem = self._problem(rt)
         t = self.wire_time
         mode = problem.play_mode if problem is not None else rt.heard_mode
@@ -427,35 +442,39 @@ class FakeServer:
             mode = rt.feed.sequence.header.start_play_mode
         rt.client.play_mode = mode
         if mode != rt.heard_mode:
-            await self._send_event(rt, Hear(t, "referee", mode))
+            self._send_event(rt, Hear(t, "referee", mode))
             rt.heard_mode = mode
-        await self._send_sense_body(rt)
+        self._send_sense_body(rt)
         client = rt.client
         for event in client.after_sense_body:
-            await self._send_event(rt, attrs.evolve(event, time=t))
+            self._send_event(rt, attrs.evolve(event, time=t))
         client.after_sense_body.clear()
         if problem is not None:
             for h in problem.scene.heard:
-                await self._send_event(rt, hear_event(t, h))
+                self._send_event(rt, hear_event(t, h))
         session = client.session
         if session.synch_see:
             if self._timing_follows(rt):
                 if rt.view_clock.synch_due(session.view_width):
-                    await self._send_see(rt)
+                    self._send_see(rt)
             elif problem is not None and problem.scene.objects is not None:
-                await self._send_see(rt)
+                self._send_see(rt)
 
-    async def _send_sense_body(self, rt: Runtime, extra: bool = False) -> None:
-        problem = self._problem(rt)
-        base = problem.scene.body if problem is not None else BodySense(capacity=130600.0)
-        event = sense_body_event(self.wire_time, base)
-        if problem is None or self._timing_follows(rt):
-            event = rt.client.session.sense_body(event, self.wire_time)
-        await self._send_raw(
+    def _send_sense_body(self, rt: Runtime) -> None:
+        if rt.presenting is not None:
+            feed, step = rt.presenting
+            base = feed.base_sense_body(step)
+        else:
+            base = self._idle_body
+        if rt.presenting is None or self._timing_follows(rt):
+            event = rt.client.session.sense_body(base, self.wire_time)
+        else:
+            event = attrs.evolve(base, time=self.wire_time)
+        self._send_raw(
             rt, rt.client.conn.send_text(format_sense_body(event, rt.client.slot.version))
         )
 
-    async def _send_see(self, rt: Runtime) -> None:
+    def _send_see(self, rt: Runtime) -> None:
         client = rt.client
         version = client.slot.version
         low = client.session.view_quality == "low"
@@ -469,7 +488,7 @@ class FakeServer:
                 rt.last_see_tail = tail
         if tail is None:
             tail = self._idle_tail(rt)
-        await self._send_raw(rt, client.conn.send_text(f"(see {self.wire_time}{tail}"))
+        self._send_raw(rt, client.conn.send_text(f"(see {self.wire_time}{tail}"))
 
     def _idle_tail(self, rt: Runtime) -> str:
         if rt.idle_tail is None:
@@ -479,16 +498,16 @@ class FakeServer:
             rt.idle_tail = see_tail(objects, slot.version)
         return rt.idle_tail
 
-    async def _send_event(self, rt: Runtime, event) -> None:
-        await self._send_raw(rt, rt.client.conn.send(event))
+    def _send_event(self, rt: Runtime, event) -> None:
+        self._send_raw(rt, rt.client.conn.send(event))
 
-    async def _send_raw(self, rt: Runtime, data: bytes) -> None:
+    def _send_raw(self, rt: Runtime, data: bytes) -> None:
         if rt.client.session.state is SessionState.GONE:
             return
         try:
-            await rt.sock.send(data)
+            rt.sock.send(data)
         except OSError as exc:
-            await self._closed(rt.client.id, f"send failed: {exc.strerror or exc}")
+            self._closed(rt.client.id, f"send failed: {exc.strerror or exc}")
 
     # -- records ---------------------------------------------------------------------------
 
@@ -510,7 +529,6 @@ class FakeServer:
                 "unum": slot.unum,
                 "version": slot.version,
             },
-            "problem": problem_to_json(problem, step),
             "commands": commands,
             "action": action_record(body),
             "answer": None
@@ -598,6 +616,19 @@ class FakeServer:
             "feeds": [f.summary() for f in feeds],
             **({"error": "timed out"} if scope.cancelled_caught else {}),
         }
+
+
+async def _sleep_until_precisely(deadline: float, spin: float) -> None:
+    """``trio.sleep_until`` that is not a millisecond late: sleep to ``spin`` seconds before
+    the deadline, then yield to the other tasks until it is reached. (``spin=0`` for virtual
+    clocks, where time only moves while every task sleeps.)"""
+    if spin <= 0:
+        await trio.sleep_until(deadline)
+        return
+    if deadline - trio.current_time() > spin:
+        await trio.sleep_until(deadline - spin)
+    while trio.current_time() < deadline:
+        await trio.lowlevel.checkpoint()
 
 
 def action_record(cmd) -> dict:
