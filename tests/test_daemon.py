@@ -227,3 +227,37 @@ async def test_rcss_options_reach_the_wire(tmp_path):
     assert msgs[0].params["goal_width"] == 20.0 and isinstance(msgs[0], ServerParamMessage)
     assert sum(isinstance(m, PlayerTypeMessage) for m in msgs) == 7  # UvA Trilearn's 7 slots
     agent.close()
+
+
+def test_conf_files_and_includes(tmp_path):
+    conf = tmp_path / "server.conf"
+    conf.write_text("# a server.conf\nserver::synch_mode = true\nport : 6100\n// comment\n")
+    top = tmp_path / "my.conf"
+    top.write_text(f"include = {conf}\nplayer::player_types = 7\n")
+    options = parse_rcss_options([f"include={top}", "server::goal_width=20"])
+    assert options.server["synch_mode"] is True and options.server["port"] == 6100
+    assert options.player["player_types"] == 7 and options.server["goal_width"] == 20.0
+    from fakeserver.options import OptionError
+
+    bad = tmp_path / "bad.conf"
+    bad.write_text("server::no_such_thing = 1\n")
+    with pytest.raises(OptionError, match=rf"{bad}:1: unknown option server::no_such_thing"):
+        parse_rcss_options([f"include={bad}"])
+    with pytest.raises(OptionError, match="not an integer"):
+        parse_rcss_options(["server::port=abc"])
+
+
+async def test_as_observed_places_the_expert_as_the_observed_player(tmp_path):
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, as_observed=True)
+        seq = numbered_sequence(3, "obs", team="HELIOS_base", side="l", unum=7)
+        await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
+        agent = ScriptedAgent(port, team="HELIOS_base")
+        reply = await agent.connect()
+        other = ScriptedAgent(port, team="HELIOS_base")
+        reply2 = await other.connect()
+        nursery.cancel_scope.cancel()
+    assert (reply.side, reply.unum) == ("l", 7)
+    assert (reply2.side, reply2.unum) == ("l", 1)  # nothing more queued: connection order
+    agent.close()
+    other.close()
