@@ -78,6 +78,13 @@ def _build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="give each init the side and unum of the observed player of the next queued sequence",
     )
+    s.add_argument(
+        "--place",
+        action="append",
+        default=[],
+        metavar="SIDE:UNUM",
+        help="give the next init this side (l or r) and unum; repeat for several",
+    )
     s.add_argument("--sequences", nargs="*", default=[], help="sequence files to queue at start")
     s.add_argument("--log-format", choices=["console", "json"], default="console")
     s.add_argument("--log-level", default="info")
@@ -118,6 +125,15 @@ def _serve(args, rcss_words: list[str]) -> int:
     if args.time_scale <= 0:
         print("fakeserver serve: --time-scale must be positive", file=sys.stderr)
         return 2
+    place = []
+    for p in args.place:
+        side, _, unum = p.partition(":")
+        if side not in ("l", "r") or not unum.isdigit() or not 1 <= int(unum) <= 11:
+            print(
+                f"fakeserver serve: --place wants SIDE:UNUM such as l:7, got {p!r}", file=sys.stderr
+            )
+            return 2
+        place.append((side, int(unum)))
     config = ServeConfig(
         host=args.host,
         port=args.port if args.port is not None else sp["port"],
@@ -126,6 +142,7 @@ def _serve(args, rcss_words: list[str]) -> int:
         case_log=args.case_log,
         options=options,
         as_observed=args.as_observed,
+        place=tuple(place),
     )
     server = FakeServer(config)
 

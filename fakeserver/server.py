@@ -61,6 +61,8 @@ class ServeConfig:
     options: RcssOptions = attrs.Factory(lambda: parse_rcss_options([]))
     #: place inits at the side and unum of the observed player of the next queued sequence
     as_observed: bool = False
+    #: (side, unum) for the first inits, in order (``--place l:7``); then rcssserver's order
+    place: tuple[tuple[str, int], ...] = ()
     #: report a client after this many cycles in a row without a body command
     silence_report: int = 50
     seed: int = 0
@@ -113,20 +115,23 @@ class FakeServer:
         self._wire_time = 0
         self._idle_body = sense_body_event(0, BodySense(capacity=130600.0))
         self._live: list[Runtime] = []  # clients not gone, in connection order
+        self._place = list(config.place)
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
     def _placement(self, init):
+        taken = {(rt.client.slot.side, rt.client.slot.unum) for rt in self.runtimes.values()}
+        while self._place:
+            side, unum = self._place.pop(0)
+            if (side, unum) not in taken:
+                return side, unum
         if not self.config.as_observed:
             return None, None
         for feed in self.queue.feeds:
             h = feed.sequence.header
-            if feed.state == "queued" and feed.client is None and h.unum is not None:
-                taken = {
-                    (rt.client.slot.side, rt.client.slot.unum) for rt in self.runtimes.values()
-                }
-                if (h.side, h.unum) not in taken:
-                    return h.side, h.unum
+            queued = feed.state == "queued" and feed.client is None
+            if queued and h.unum is not None and (h.side, h.unum) not in taken:
+                return h.side, h.unum
         return None, None
 
     # -- running ---------------------------------------------------------------------------

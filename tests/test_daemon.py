@@ -261,3 +261,33 @@ async def test_as_observed_places_the_expert_as_the_observed_player(tmp_path):
     assert (reply2.side, reply2.unum) == ("l", 1)  # nothing more queued: connection order
     agent.close()
     other.close()
+
+
+async def test_place_gives_the_chosen_side_and_unum(tmp_path):
+    async with trio.open_nursery() as nursery:
+        _server, port = await _start(nursery, tmp_path, place=(("r", 9),))
+        agent = ScriptedAgent(port, team="X")
+        reply = await agent.connect()
+        nursery.cancel_scope.cancel()
+    assert (reply.side, reply.unum) == ("r", 9)
+    agent.close()
+
+
+async def test_unix_control_socket(tmp_path):
+    path = str(tmp_path / "ctl.sock")
+    async with trio.open_nursery() as nursery:
+        server, _port = await _start(nursery, tmp_path)
+        await nursery.start(serve_control, server, "127.0.0.1", 0, path)
+
+        def talk():
+            with ControlClient(unix=path) as c:
+                return (
+                    c.request({"op": "status"}),
+                    c.request({"op": "pause"}),
+                    c.request({"op": "resume"}),
+                )
+
+        status, paused, resumed = await trio.to_thread.run_sync(talk)
+        nursery.cancel_scope.cancel()
+    assert status["ok"] and status["clients"] == []
+    assert paused["paused"] is True and resumed["paused"] is False

@@ -1,0 +1,100 @@
+"""The CLI as users run it: `fakeserver serve` as a subprocess, an agent on loopback,
+`fakeserver feed --wait` and `fakeserver status`."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import trio
+
+from sequences.seqfile import write_sequences
+
+from helpers import ScriptedAgent, numbered_sequence
+
+
+def _free_port(kind=socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cli(*args, timeout=30):
+    return subprocess.run(
+        [sys.executable, "-m", "fakeserver", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+async def test_serve_feed_status_end_to_end(tmp_path):
+    port, cport = _free_port(), _free_port(socket.SOCK_STREAM)
+    seq = tmp_path / "seq.jsonl"
+    write_sequences(seq, [numbered_sequence(20, "cli-seq")])
+    log = tmp_path / "cases.jsonl"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "fakeserver",
+            "serve",
+            "--port",
+            str(port),
+            "--control-port",
+            str(cport),
+            "--time-scale",
+            "5",
+            "--case-log",
+            str(log),
+            "--log-format",
+            "json",
+            "player::player_types=7",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:  # until the control socket answers
+            if _cli("status", "--control-port", str(cport), timeout=5).returncode == 0:
+                break
+            time.sleep(0.2)
+        agent = ScriptedAgent(port, team="Cli")
+        await agent.connect()
+        from fakeserver.protocol import ChangeView
+
+        await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
+        async with trio.open_nursery() as nursery:
+            nursery.start_soon(agent.run, 15.0)
+            fed = await trio.to_thread.run_sync(
+                lambda: _cli(
+                    "feed", str(seq), "--wait", "--timeout", "15", "--control-port", str(cport)
+                )
+            )
+            status = await trio.to_thread.run_sync(
+                lambda: _cli("status", "--json", "--control-port", str(cport))
+            )
+            nursery.cancel_scope.cancel()
+        agent.close()
+    finally:
+        proc.terminate()
+        _out, err = proc.communicate(timeout=10)
+    assert fed.returncode == 0, fed.stderr
+    assert "cli-seq: done, 20/20 presented" in fed.stdout
+    st = json.loads(status.stdout)
+    assert st["clients"][0]["team"] == "Cli" and st["feeds"][0]["state"] == "done"
+    cases = [json.loads(line) for line in log.read_text().splitlines() if '"kind":"case"' in line]
+    assert len(cases) == 20
+    logs = [json.loads(line) for line in err.splitlines() if line.startswith("{")]
+    assert any(e["event"] == "connected" and e["team"] == "Cli" and e["unum"] == 1 for e in logs)
+    assert any(e["event"] == "sequence end" and e["sequence"] == "cli-seq" for e in logs)
+
+
+def test_errors_are_one_clear_line(tmp_path):
+    bad = _cli("serve", "server::nonsense=1")
+    assert bad.returncode == 2 and "unknown option server::nonsense" in bad.stderr
+    nobody = _cli("status", "--control-port", str(_free_port(socket.SOCK_STREAM)))
+    assert nobody.returncode == 1 and "no server on the control socket" in nobody.stderr
+    place = _cli("serve", "--place", "x:99")
+    assert place.returncode == 2 and "--place wants SIDE:UNUM" in place.stderr
