@@ -101,6 +101,48 @@ def _build_parser() -> argparse.ArgumentParser:
     f.add_argument("--timeout", type=float, default=None)
     _add_control_args(f)
 
+    im = sub.add_parser(
+        "import", help="traces (.lsf, .jsonl, gzip or not) or case logs to a case base"
+    )
+    im.add_argument("traces", nargs="+")
+    im.add_argument("-o", "--output", required=True, help="the case base to write (JSON lines)")
+
+    mi = sub.add_parser(
+        "mine", help="problems of interest in a secondary case base (paper section 4)"
+    )
+    mi.add_argument("--primary", required=True)
+    mi.add_argument("--secondary", required=True)
+    mi.add_argument(
+        "--threshold",
+        type=float,
+        required=True,
+        help="uncovered: best primary similarity below this",
+    )
+    mi.add_argument(
+        "--rare-below",
+        type=float,
+        required=True,
+        help="rare: action share of the primary below this",
+    )
+    mi.add_argument("-o", "--output", required=True)
+
+    ev = sub.add_parser(
+        "evaluate", help="precision, recall and F of answers against known solutions"
+    )
+    ev.add_argument("--answers", required=True, help="a case log of the daemon")
+    ev.add_argument(
+        "--known",
+        nargs="*",
+        default=[],
+        help="sequence files with the known answers (default: the answers recorded with each case)",
+    )
+    ev.add_argument(
+        "--actions",
+        default=None,
+        help="comma-separated actions to average over (default: those known)",
+    )
+    ev.add_argument("--json", action="store_true")
+
     st = sub.add_parser("status", help="what a running server is doing")
     st.add_argument("--json", action="store_true")
     _add_control_args(st)
@@ -245,6 +287,124 @@ def _status(args) -> int:
     return 0
 
 
+def _import(args) -> int:
+    from sequences.case import write_casebase
+
+    from .importer import import_any
+
+    cb, reports = import_any(args.traces)
+    errors = 0
+    for rep in reports:
+        actions = ", ".join(f"{k} {v}" for k, v in sorted(rep.actions.items()))
+        print(f"{rep.source}: {rep.lines} lines, {rep.cases} cases ({actions})")
+        if rep.commands:
+            cmds = ", ".join(f"{k} {v}" for k, v in sorted(rep.commands.items()))
+            print(
+                f"  body commands in the trace: {cmds}; {rep.dropped_second_commands} not first in their cycle"
+            )
+        for lineno, msg in rep.errors:
+            errors += 1
+            print(f"  {rep.source}:{lineno}: {msg}", file=sys.stderr)
+    write_casebase(args.output, cb)
+    print(
+        f"wrote {args.output}: {len(cb.episodes)} episodes, {len(cb)} cases"
+        + (f"; {errors} bad lines reported above" if errors else "")
+    )
+    return 0
+
+
+def _load_casebase(path):
+    from sequences.case import read_casebase
+    from sequences.seqfile import SequenceFileError
+
+    try:
+        return read_casebase(path)
+    except SequenceFileError as exc:
+        print(f"fakeserver: {exc}", file=sys.stderr)
+        return None
+
+
+def _mine(args) -> int:
+    from sequences.mining import mine, write_problems
+
+    primary = _load_casebase(args.primary)
+    secondary = _load_casebase(args.secondary)
+    if primary is None or secondary is None:
+        return 1
+    found = mine(primary, secondary, args.threshold, args.rare_below)
+    write_problems(
+        args.output,
+        found,
+        secondary,
+        {
+            "primary": args.primary,
+            "secondary": args.secondary,
+            "threshold": args.threshold,
+            "rare_below": args.rare_below,
+        },
+    )
+    n_unc = sum("uncovered" in p.reasons for p in found)
+    n_rare = sum("rare" in p.reasons for p in found)
+    print(
+        f"{len(found)} problems of interest in {len(secondary)} secondary cases: "
+        f"{n_unc} uncovered (similarity < {args.threshold}), {n_rare} rare (share < {args.rare_below}); wrote {args.output}"
+    )
+    return 0
+
+
+def _evaluate(args) -> int:
+    from sequences.evaluation import evaluate, format_table
+    from sequences.seqfile import SequenceFileError, read_sequences
+
+    known = {}
+    try:
+        for path in args.known:
+            for seq in read_sequences(path):
+                for i, p in enumerate(seq.problems):
+                    if p.answer is not None:
+                        known[(seq.id, i)] = p.answer.name
+    except SequenceFileError as exc:
+        print(f"fakeserver evaluate: {exc}", file=sys.stderr)
+        return 1
+    pairs = []
+    unmatched = 0
+    try:
+        fh = open(args.answers, encoding="utf-8")  # noqa: SIM115 - closed below
+    except OSError as exc:
+        print(f"fakeserver evaluate: {args.answers}: cannot read: {exc.strerror}", file=sys.stderr)
+        return 1
+    with fh:
+        for lineno, line in enumerate(fh, 1):
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError as exc:
+                print(
+                    f"fakeserver evaluate: {args.answers}:{lineno}: not JSON: {exc.msg}",
+                    file=sys.stderr,
+                )
+                return 1
+            if rec.get("kind") != "case":
+                continue
+            want = (
+                known.get((rec["sequence"], rec["step"]))
+                if args.known
+                else (rec.get("answer") or {}).get("name")
+            )
+            if want is None:
+                unmatched += 1
+                continue
+            pairs.append((want, rec["action"]["name"]))
+    actions = args.actions.split(",") if args.actions else None
+    ev = evaluate(pairs, actions)
+    if args.json:
+        print(json.dumps({**ev.as_json(), "without_known_answer": unmatched}, indent=2))
+    else:
+        print(format_table(ev))
+        if unmatched:
+            print(f"({unmatched} cases had no known answer and were not counted)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from .options import is_rcss_option
 
@@ -261,6 +421,12 @@ def main(argv: list[str] | None = None) -> int:
         return _feed(args)
     if args.command == "status":
         return _status(args)
+    if args.command == "import":
+        return _import(args)
+    if args.command == "mine":
+        return _mine(args)
+    if args.command == "evaluate":
+        return _evaluate(args)
     return 2
 
 

@@ -1,0 +1,261 @@
+"""Cases C = (S, A, T), episodes, and case bases (JSON lines, with a numpy cache).
+
+A case is what the expert perceived in one cycle (the scene S), what it did (the body action
+A), and when (T, the cycle). Cases are kept in episodes (one player in one game), in order,
+so that a case reaches its predecessors.
+
+The case-base file is JSON lines with a versioned header (``docs/casebase.md``)::
+
+    {"kind":"casebase","format":"rcss-fakeserver/casebase","format_version":1,"episodes":2}
+    {"kind":"episode","id":"carleton_1","team":"Carleton","side":"l","unum":1,"version":9,"source":"...","cases":6831}
+    {"kind":"case","episode":"carleton_1","index":0,"time":0,"see":[...],"body":{...},"hear":[...],"action":{...}}
+
+A binary cache (``.npz`` beside it, rebuilt whenever the JSON file is newer) keeps the
+numeric scene arrays of :mod:`sequences.features` for large case bases.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from collections.abc import Iterable
+from pathlib import Path
+
+import attrs
+
+from .problem import Action
+from .scene import Scene
+from .seqfile import (
+    SequenceFileError,
+    _Where,
+    action_from_json,
+    action_to_json,
+    body_from_json,
+    body_to_json,
+    heard_from_json,
+    heard_to_json,
+    object_from_json,
+    object_to_json,
+)
+
+__all__ = ["Case", "Episode", "CaseBase", "CASEBASE_FORMAT", "read_casebase", "write_casebase"]
+
+CASEBASE_FORMAT = "rcss-fakeserver/casebase"
+CASEBASE_VERSION = 1
+
+
+@attrs.frozen
+class Case:
+    scene: Scene
+    action: Action
+    time: int
+    episode: str = ""
+    index: int = 0  # position in its episode
+    play_mode: str = "play_on"  # as the agent last heard it from the referee
+
+    @property
+    def key(self) -> str:
+        return f"{self.episode}:{self.index}"
+
+
+@attrs.frozen
+class Episode:
+    id: str
+    cases: tuple[Case, ...] = ()
+    team: str | None = None
+    side: str | None = None
+    unum: int | None = None
+    version: int | None = None
+    source: str | None = None
+
+    def predecessors(self, index: int, k: int) -> tuple[Case, ...]:
+        """The ``k`` cases before case ``index`` (fewer at the episode's start)."""
+        return self.cases[max(0, index - k) : index]
+
+
+@attrs.frozen
+class CaseBase:
+    episodes: tuple[Episode, ...] = ()
+
+    @property
+    def cases(self) -> tuple[Case, ...]:
+        return tuple(c for e in self.episodes for c in e.cases)
+
+    def __len__(self) -> int:
+        return sum(len(e.cases) for e in self.episodes)
+
+    def episode(self, episode_id: str) -> Episode:
+        for e in self.episodes:
+            if e.id == episode_id:
+                return e
+        raise KeyError(
+            f"no episode {episode_id!r} (have: {', '.join(e.id for e in self.episodes)})"
+        )
+
+    def action_counts(self) -> Counter:
+        return Counter(c.action.name for e in self.episodes for c in e.cases)
+
+    def own_team(self, case: Case) -> str | None:
+        return self.episode(case.episode).team
+
+
+def case_to_json(c: Case) -> dict:
+    out: dict = {
+        "kind": "case",
+        "episode": c.episode,
+        "index": c.index,
+        "time": c.time,
+        "play_mode": c.play_mode,
+    }
+    out["see"] = None if c.scene.objects is None else [object_to_json(o) for o in c.scene.objects]
+    out["body"] = body_to_json(c.scene.body)
+    if c.scene.heard:
+        out["hear"] = [heard_to_json(h) for h in c.scene.heard]
+    out["action"] = action_to_json(c.action)
+    return out
+
+
+def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
+    field = f"cases[{index}]"
+    obj = where.mapping(obj, field)
+    if obj.get("episode") != episode:
+        where.fail(
+            f"{field}.episode",
+            f"expected {json.dumps(episode)}, got {json.dumps(obj.get('episode'))}",
+        )
+    if obj.get("index") != index:
+        where.fail(f"{field}.index", f"expected {index}, got {json.dumps(obj.get('index'))}")
+    see = obj.get("see")
+    if see is not None and not isinstance(see, list):
+        where.fail(f"{field}.see", "expected a list or null")
+    objects = (
+        None
+        if see is None
+        else tuple(object_from_json(o, where, f"{field}.see[{i}]") for i, o in enumerate(see))
+    )
+    hear = obj.get("hear") or []
+    scene = Scene(
+        objects,
+        body_from_json(obj.get("body", {}), where, f"{field}.body"),
+        tuple(heard_from_json(h, where, f"{field}.hear[{i}]") for i, h in enumerate(hear)),
+    )
+    if "action" not in obj:
+        where.fail(f"{field}.action", "missing")
+    return Case(
+        scene,
+        action_from_json(obj["action"], where, f"{field}.action"),
+        where.integer(obj, "time", field),
+        episode,
+        index,
+        where.string(obj, "play_mode", field, optional=True, default="play_on"),
+    )
+
+
+def write_casebase(path: Path, cb: CaseBase) -> None:
+    path = Path(path)
+    with path.open("w", encoding="utf-8") as fh:
+        fh.write(
+            json.dumps(
+                {
+                    "kind": "casebase",
+                    "format": CASEBASE_FORMAT,
+                    "format_version": CASEBASE_VERSION,
+                    "episodes": len(cb.episodes),
+                }
+            )
+            + "\n"
+        )
+        for e in cb.episodes:
+            head = {
+                "kind": "episode",
+                "id": e.id,
+                "team": e.team,
+                "side": e.side,
+                "unum": e.unum,
+                "version": e.version,
+                "source": e.source,
+                "cases": len(e.cases),
+            }
+            fh.write(json.dumps(head, separators=(",", ":")) + "\n")
+            for c in e.cases:
+                fh.write(json.dumps(case_to_json(c), separators=(",", ":")) + "\n")
+
+
+def read_casebase(path: Path) -> CaseBase:
+    path = Path(path)
+    name = str(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise SequenceFileError(name, 0, "file", f"cannot read: {exc.strerror}") from None
+    if not lines:
+        raise SequenceFileError(name, 1, "header", "empty file")
+    episodes: list[Episode] = []
+    current: dict | None = None
+    cases: list[Case] = []
+
+    def close():
+        if current is not None:
+            if current["cases"] is not None and current["cases"] != len(cases):
+                raise SequenceFileError(
+                    name,
+                    current["line"],
+                    "episode.cases",
+                    f"says {current['cases']} cases, the file has {len(cases)}",
+                )
+            episodes.append(
+                Episode(
+                    current["id"],
+                    tuple(cases),
+                    current["team"],
+                    current["side"],
+                    current["unum"],
+                    current["version"],
+                    current["source"],
+                )
+            )
+
+    for lineno, raw in enumerate(lines, 1):
+        if not raw.strip():
+            continue
+        where = _Where(name, lineno)
+        try:
+            obj = json.loads(raw)
+        except json.JSONDecodeError as exc:
+            where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+        if lineno == 1:
+            if (
+                not isinstance(obj, dict)
+                or obj.get("kind") != "casebase"
+                or obj.get("format") != CASEBASE_FORMAT
+            ):
+                where.fail("header", f"not a case base: expected a {CASEBASE_FORMAT} header line")
+            if obj.get("format_version") != CASEBASE_VERSION:
+                where.fail("header.format_version", f"this reader knows version {CASEBASE_VERSION}")
+            continue
+        kind = obj.get("kind") if isinstance(obj, dict) else None
+        if kind == "episode":
+            close()
+            current = {
+                "id": where.string(obj, "id", "episode"),
+                "team": where.string(obj, "team", "episode", optional=True),
+                "side": where.string(obj, "side", "episode", optional=True),
+                "unum": where.integer(obj, "unum", "episode", optional=True),
+                "version": where.integer(obj, "version", "episode", optional=True),
+                "source": where.string(obj, "source", "episode", optional=True),
+                "cases": where.integer(obj, "cases", "episode", optional=True),
+                "line": lineno,
+            }
+            cases = []
+        elif kind == "case":
+            if current is None:
+                where.fail("case", "a case before any episode line")
+            cases.append(case_from_json(obj, where, current["id"], len(cases)))
+        else:
+            where.fail("kind", f'expected "episode" or "case", got {json.dumps(kind)}')
+    close()
+    return CaseBase(tuple(episodes))
+
+
+def merge(bases: Iterable[CaseBase]) -> CaseBase:
+    return CaseBase(tuple(e for b in bases for e in b.episodes))

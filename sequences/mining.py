@@ -1,0 +1,113 @@
+"""Mining a secondary case base for problems of interest (the paper's section 4).
+
+Given a primary case base (what the learner has) and a secondary one (more observations of
+the same expert), a secondary case is a problem of interest when
+
+* ``uncovered``: no primary case is more similar to it than the threshold T (the learner
+  would have to answer it from a poor match), or
+* ``rare``: its action is rare in the primary case base: its share of the primary's cases is
+  below R (kick, in the Carleton trace, is about 1%).
+
+Each problem of interest keeps its reason(s), the best primary similarity, the primary case
+it was closest to, and where it came from (episode and time).
+"""
+
+from __future__ import annotations
+
+import attrs
+
+from .case import CaseBase
+from .search import CaseIndex
+
+__all__ = ["ProblemOfInterest", "mine"]
+
+
+@attrs.frozen
+class ProblemOfInterest:
+    episode: str
+    index: int
+    time: int
+    reasons: tuple[str, ...]  # "uncovered", "rare"
+    best_similarity: float
+    nearest: str | None  # the nearest primary case, EPISODE:INDEX
+    action: str
+    action_share: float  # the action's share of the primary case base
+
+
+def mine(
+    primary: CaseBase,
+    secondary: CaseBase,
+    threshold: float,
+    rare_below: float,
+    index: CaseIndex | None = None,
+    candidates: int = 96,
+) -> list[ProblemOfInterest]:
+    index = index if index is not None else CaseIndex(primary)
+    counts = primary.action_counts()
+    total = max(1, sum(counts.values()))
+    out = []
+    for episode in secondary.episodes:
+        for case in episode.cases:
+            found = index.nearest(case.scene, episode.team, k=1, candidates=candidates)
+            best = found[0].similarity if found else 0.0
+            share = counts.get(case.action.name, 0) / total
+            reasons = []
+            if best < threshold:
+                reasons.append("uncovered")
+            if share < rare_below:
+                reasons.append("rare")
+            if reasons:
+                out.append(
+                    ProblemOfInterest(
+                        episode.id,
+                        case.index,
+                        case.time,
+                        tuple(reasons),
+                        best,
+                        found[0].case.key if found else None,
+                        case.action.name,
+                        share,
+                    )
+                )
+    return out
+
+
+PROBLEMS_FORMAT = "rcss-fakeserver/problems"
+
+
+def write_problems(
+    path, problems: list[ProblemOfInterest], secondary: CaseBase, meta: dict
+) -> None:
+    """The problems of interest as JSON lines: a header, then one line each with its reasons,
+    score, source, and the problem itself (as in a sequence file) for ``fakeserver connect``."""
+    import json
+    from pathlib import Path
+
+    from .problem import Problem
+    from .seqfile import problem_to_json
+
+    cases = {(e.id, c.index): c for e in secondary.episodes for c in e.cases}
+    with Path(path).open("w", encoding="utf-8") as fh:
+        fh.write(
+            json.dumps(
+                {
+                    "kind": "problems",
+                    "format": PROBLEMS_FORMAT,
+                    "format_version": 1,
+                    "count": len(problems),
+                    **meta,
+                }
+            )
+            + "\n"
+        )
+        for i, p in enumerate(problems):
+            case = cases[(p.episode, p.index)]
+            problem = Problem(case.scene, case.time, case.play_mode, "target")
+            rec = {
+                "kind": "problem_of_interest",
+                "id": f"poi-{i}",
+                **attrs.asdict(p),
+                "problem": problem_to_json(problem, 0),
+            }
+            rec["reasons"] = list(p.reasons)
+            fh.write(json.dumps(rec, separators=(",", ":")) + "\n")

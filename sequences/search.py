@@ -1,0 +1,251 @@
+"""Nearest-case search over a case base: the same answer as brute force, fast.
+
+Two stages:
+
+1. **Prefilter** on fixed-length scene features, with a k-d tree (``scipy.spatial.cKDTree``):
+   the agent's pose estimated from the named flags it sees (a 2-D Procrustes fit of the seen,
+   head-relative flag positions onto the field's), the ball, the two goals and the number of
+   players of each type, each scaled by its type's weight in the similarity. Scenes that are
+   near in this space have near flags, ball, goals and player counts.
+2. **Exact scoring** of the ``k`` nearest candidates with :func:`sequences.similarity`'s
+   rules, vectorised over the candidates for the named objects (ball, goals, flags, lines as
+   fixed slots) and by assignment for the players and close objects.
+
+:meth:`CaseIndex.brute_force` scores every case exactly (the reference); ``bench/search.py``
+reports how often the two agree. The features are numpy arrays, built once per case base and
+cached beside it (``.npz``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import attrs
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .case import Case, CaseBase
+from .field import LANDMARKS
+from .scene import Scene, SeenObject, object_type
+from .similarity import CAP, TYPE_WEIGHTS, pair_costs
+
+__all__ = ["CaseIndex", "SceneArrays", "scene_arrays", "SLOTS", "Match"]
+
+# fixed slots for the named, non-player objects: the ball, the 2 goals, the 53 flags, 4 lines
+SLOTS: tuple[tuple, ...] = (
+    ("ball",),
+    *[(lm.kind, *lm.marker) for lm in LANDMARKS],
+    ("line", "l"),
+    ("line", "r"),
+    ("line", "t"),
+    ("line", "b"),
+)
+_SLOT_INDEX = {s: i for i, s in enumerate(SLOTS)}
+_SLOT_TYPE = np.array([s[0] for s in SLOTS])
+_SLOT_TYPES = ("ball", "goal", "flag", "line")
+_TYPE_MASKS = {t: (t == _SLOT_TYPE) for t in _SLOT_TYPES}
+_FLAG_XY = np.array([(lm.x, lm.y) if lm.kind == "flag" else (np.nan, np.nan) for lm in LANDMARKS])
+_RESIDUAL_TYPES = ("teammate", "opponent", "unknown player")
+
+
+@attrs.frozen(eq=False)
+class SceneArrays:
+    """One scene as numbers: slot positions in the agent's frame (NaN: not seen), and the
+    objects that have no slot (players, close objects), grouped by type."""
+
+    xy: np.ndarray  # (S, 2) float64
+    residual: dict  # type -> list[SeenObject]
+    has_see: bool
+
+
+def _pos(o: SeenObject) -> tuple[float, float]:
+    d = CAP if o.dist is None else o.dist
+    a = math.radians(o.dir)
+    return d * math.cos(a), d * math.sin(a)
+
+
+def scene_arrays(scene: Scene, own_team: str | None) -> SceneArrays:
+    xy = np.full((len(SLOTS), 2), np.nan)
+    residual: dict[str, list] = {}
+    if scene.objects is None:
+        return SceneArrays(xy, residual, False)
+    for o in scene.objects:
+        slot = None
+        if not o.close and o.kind != "player":
+            slot = _SLOT_INDEX.get((o.kind, *o.marker))
+        if slot is not None and np.isnan(xy[slot, 0]):
+            xy[slot] = _pos(o)
+        else:
+            residual.setdefault(object_type(o, own_team), []).append(o)
+    return SceneArrays(xy, residual, True)
+
+
+def _pose(xy: np.ndarray) -> tuple[float, float, float, float, bool]:
+    """(x, y, cos h, sin h, ok): the agent's pose from its named flags (Procrustes)."""
+    rel = xy[1 : 1 + len(LANDMARKS)]
+    mask = ~np.isnan(rel[:, 0]) & ~np.isnan(_FLAG_XY[:, 0])
+    if mask.sum() < 2:
+        return 0.0, 0.0, 0.0, 0.0, False
+    r = rel[mask]
+    g = _FLAG_XY[mask]
+    rc = r - r.mean(axis=0)
+    gc = g - g.mean(axis=0)
+    # the rotation h that best maps r onto g: atan2(sum r x g, sum r . g)
+    cross = float((rc[:, 0] * gc[:, 1] - rc[:, 1] * gc[:, 0]).sum())
+    dot = float((rc * gc).sum())
+    h = math.atan2(cross, dot)
+    c, s = math.cos(h), math.sin(h)
+    rot = r.mean(axis=0) @ np.array([[c, s], [-s, c]])
+    x, y = g.mean(axis=0) - rot
+    return float(x), float(y), c, s, True
+
+
+def _features(sa: SceneArrays) -> np.ndarray:
+    """The prefilter's point for one scene (Euclidean distances approximate dissimilarity)."""
+    w = TYPE_WEIGHTS
+    f = np.zeros(14)
+    if not sa.has_see:
+        f[13] = 10.0  # far from every scene with a see
+        return f
+    x, y, c, s, ok = _pose(sa.xy)
+    if ok:
+        f[0:4] = (x / CAP * w["flag"], y / CAP * w["flag"], c * w["flag"], s * w["flag"])
+    else:
+        f[4] = w["flag"]
+    for k, (slot, wt) in enumerate(
+        (
+            (0, w["ball"]),
+            (_SLOT_INDEX[("goal", "l")], w["goal"]),
+            (_SLOT_INDEX[("goal", "r")], w["goal"]),
+        )
+    ):
+        px, py = sa.xy[slot]
+        if np.isnan(px):
+            f[5 + 2 * k : 7 + 2 * k] = (1.5 * wt, -1.5 * wt)  # "not seen": a point of its own
+        else:
+            f[5 + 2 * k : 7 + 2 * k] = (px / CAP * wt, py / CAP * wt)
+    for k, t in enumerate(_RESIDUAL_TYPES):
+        f[11 + k] = len(sa.residual.get(t, ())) / 4.0 * w[t]
+    return f
+
+
+@attrs.frozen
+class Match:
+    case: Case
+    similarity: float
+    position: int  # index in the case base's flat case order
+
+
+class CaseIndex:
+    """Search structure over one case base."""
+
+    def __init__(self, case_base: CaseBase, arrays: list[SceneArrays] | None = None) -> None:
+        self.case_base = case_base
+        self.cases: list[Case] = []
+        self.teams: list[str | None] = []
+        for e in case_base.episodes:
+            for c in e.cases:
+                self.cases.append(c)
+                self.teams.append(e.team)
+        if arrays is None:
+            arrays = [scene_arrays(c.scene, t) for c, t in zip(self.cases, self.teams, strict=True)]
+        self.arrays = arrays
+        n = len(self.cases)
+        self.xy = np.stack([a.xy for a in arrays]) if n else np.zeros((0, len(SLOTS), 2))
+        self.has_see = np.array([a.has_see for a in arrays], dtype=bool)
+        self.features = np.stack([_features(a) for a in arrays]) if n else np.zeros((0, 14))
+        self.tree = cKDTree(self.features) if n else None
+
+    def __len__(self) -> int:
+        return len(self.cases)
+
+    # -- exact scoring, vectorised over candidates -----------------------------------------
+
+    def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
+        """Exact similarity (as :func:`sequences.similarity.similarity`) of the query to the
+        cases ``idx``."""
+        if not q.has_see:
+            return np.where(self.has_see[idx], 0.0, 1.0)
+        num = np.zeros(len(idx))
+        den = np.zeros(len(idx))
+        cxy = self.xy[idx]  # (K, S, 2)
+        cpres = ~np.isnan(cxy[:, :, 0])
+        qpres = ~np.isnan(q.xy[:, 0])
+        d = np.hypot(cxy[:, :, 0] - q.xy[None, :, 0], cxy[:, :, 1] - q.xy[None, :, 1])
+        pair = cpres & qpres[None, :]
+        one = cpres ^ qpres[None, :]
+        cost = np.where(pair, np.minimum(np.nan_to_num(d), CAP) / CAP, 0.0) + one
+        units = pair.astype(float) + one
+        # close objects and players: by the similarity module's own rules, per candidate
+        extra_cost = {t: np.zeros(len(idx)) for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES)}
+        extra_units = {t: np.zeros(len(idx)) for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES)}
+        for k, i in enumerate(idx):
+            res = self.arrays[i].residual
+            for t in set(res) | set(q.residual):
+                a, b = q.residual.get(t, []), res.get(t, [])
+                if a or b:
+                    c_, u_ = pair_costs(a, b)
+                    extra_cost[t][k] += c_
+                    extra_units[t][k] += u_
+        for t in _SLOT_TYPES:
+            m = _TYPE_MASKS[t]
+            tc = cost[:, m].sum(axis=1) + extra_cost[t]
+            tu = units[:, m].sum(axis=1) + extra_units[t]
+            present = tu > 0
+            w = TYPE_WEIGHTS[t]
+            num += np.where(present, w * tc / np.where(present, tu, 1), 0.0)
+            den += np.where(present, w, 0.0)
+        for t in _RESIDUAL_TYPES:
+            tu = extra_units[t]
+            present = tu > 0
+            w = TYPE_WEIGHTS[t]
+            num += np.where(present, w * extra_cost[t] / np.where(present, tu, 1), 0.0)
+            den += np.where(present, w, 0.0)
+        sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1), 1.0)
+        return np.where(self.has_see[idx], sim, 0.0)
+
+    # -- queries ---------------------------------------------------------------------------
+
+    def query_arrays(self, scene: Scene, own_team: str | None) -> SceneArrays:
+        return scene_arrays(scene, own_team)
+
+    def nearest(
+        self,
+        scene: Scene,
+        own_team: str | None = None,
+        k: int = 1,
+        candidates: int = 96,
+        exclude: set[int] | None = None,
+    ) -> list[Match]:
+        """The ``k`` most similar cases (prefilter ``candidates``, then exact scores)."""
+        if not self.cases:
+            return []
+        q = scene_arrays(scene, own_team)
+        m = min(len(self.cases), max(candidates, k) + (len(exclude) if exclude else 0))
+        _d, idx = self.tree.query(_features(q), k=m)
+        idx = np.atleast_1d(idx)
+        if exclude:
+            idx = np.array([i for i in idx if int(i) not in exclude], dtype=int)
+        sims = self._exact(q, idx)
+        order = np.lexsort((idx, -sims))[:k]  # best first; ties by case order
+        return [Match(self.cases[int(idx[j])], float(sims[j]), int(idx[j])) for j in order]
+
+    def brute_force(
+        self, scene: Scene, own_team: str | None = None, k: int = 1, exclude: set[int] | None = None
+    ) -> list[Match]:
+        """The reference: every case scored exactly."""
+        q = scene_arrays(scene, own_team)
+        idx = np.arange(len(self.cases))
+        if exclude:
+            idx = np.array([i for i in idx if int(i) not in exclude], dtype=int)
+        sims = (
+            np.concatenate([self._exact(q, idx[s : s + 4096]) for s in range(0, len(idx), 4096)])
+            if len(idx)
+            else np.zeros(0)
+        )
+        order = np.lexsort((idx, -sims))[:k]
+        return [Match(self.cases[int(idx[j])], float(sims[j]), int(idx[j])) for j in order]
+
+    def best_similarity(self, scene: Scene, own_team: str | None = None) -> float:
+        found = self.nearest(scene, own_team, k=1)
+        return found[0].similarity if found else 0.0

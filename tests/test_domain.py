@@ -1,0 +1,275 @@
+"""The domain core: trace import, case bases, similarity, search, mining, evaluation."""
+
+from __future__ import annotations
+
+import json
+
+import attrs
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fakeserver.importer import import_caselog, import_trace
+from sequences.case import CaseBase, read_casebase, write_casebase
+from sequences.evaluation import evaluate, format_table
+from sequences.mining import mine
+from sequences.problem import Action
+from sequences.scene import BodySense, Scene, SeenObject
+from sequences.search import CaseIndex
+from sequences.seqfile import SequenceFileError
+from sequences.similarity import similarity
+
+from paths import DATA
+
+
+@pytest.fixture(scope="module")
+def carleton():
+    return import_trace(DATA / "turn_last_seen_ball_carleton_1.lsf.gz")
+
+
+@pytest.fixture(scope="module")
+def helios():
+    return import_trace(DATA / "helios_base_l_7.lsf.gz")
+
+
+# ------------------------------------------------------------------------------ import
+
+
+def test_carleton_import_counts(carleton):
+    episode, report = carleton
+    # every dash, turn and kick of the trace is its cycle's first body command, so each is
+    # a case's action; the one move comes before the first sense_body (no cycle yet), and
+    # 3,209 cycles had no body command (no see in them, mostly: Krislet acts on sees)
+    assert report.commands == {"dash": 2515, "turn": 1061, "kick": 46, "move": 1}
+    assert report.cases == 6831 == len(episode.cases)
+    assert report.actions == {"dash": 2515, "turn": 1061, "kick": 46, "none": 3209}
+    assert report.errors == ()
+    assert (episode.team, episode.side, episode.unum, episode.version) == ("Carleton", "l", 1, 9)
+    assert sum(c.scene.objects is not None for c in episode.cases) == 4554  # every see in a cycle
+    kick = next(c for c in episode.cases if c.action.name == "kick")
+    assert any(o.kind == "ball" for o in kick.scene.objects)
+    assert [c.index for c in episode.cases[:5]] == [0, 1, 2, 3, 4]
+    assert episode.predecessors(3, 2) == episode.cases[1:3]
+
+
+def test_helios_and_small_krislet(helios):
+    episode, report = helios
+    assert report.commands == {"dash": 2245, "turn": 1573, "kick": 16, "tackle": 1, "move": 13}
+    assert report.actions["dash"] == 2245 and report.actions["tackle"] == 1
+    small_ep, small = import_trace(DATA / "krislet_small_1.lsf")
+    assert small.dropped_second_commands == 1  # two turns in one cycle: the second did not count
+    assert small.actions["turn"] == 37 and small.commands["turn"] == 38
+    plays = {c.play_mode for c in episode.cases}
+    assert "play_on" in plays and "before_kick_off" in plays
+
+
+def test_bad_trace_lines_are_reported_not_dropped(tmp_path):
+    path = tmp_path / "t.lsf"
+    path.write_text(
+        "(init T (version 9))\n(sense_body 0 (view_mode high normal) (stamina 8000 1) "
+        "(speed 0 0) (head_angle 0) (kick 0) (dash 0) (turn 0) (say 0) (turn_neck 0) (catch 0) "
+        "(move 0) (change_view 0) (arm (movable 0) (expires 0) (target 0 0) (count 0)) "
+        "(focus (target none) (count 0)) (tackle (expires 0) (count 0)))\n(see 0 ((b) 3\n(dash 40)\n"
+    )
+    episode, report = import_trace(path)
+    assert [ln for ln, _ in report.errors] == [3]
+    assert episode.cases[0].action == Action("dash", (40.0,))
+
+
+def test_caselog_import(tmp_path):
+    rec = {
+        "kind": "case",
+        "sequence": "s",
+        "feed": 1,
+        "step": 0,
+        "role": "target",
+        "cycle": 5,
+        "time": 77,
+        "client": {"team": "A", "side": "l", "unum": 3, "version": 19},
+        "problem": {
+            "kind": "problem",
+            "step": 0,
+            "time": 77,
+            "play_mode": "play_on",
+            "see": [{"id": "ball", "dist": 2.0, "dir": 10}],
+            "body": {},
+        },
+        "commands": [],
+        "action": {"name": "kick", "args": [50, 0]},
+    }
+    log = tmp_path / "cases.jsonl"
+    log.write_text(
+        json.dumps(rec)
+        + "\n"
+        + json.dumps({**rec, "step": 1, "problem": {**rec["problem"], "step": 1}})
+        + "\nnot json\n"
+    )
+    episodes, report = import_caselog(log)
+    assert report.cases == 2 and len(report.errors) == 1 and report.errors[0][0] == 3
+    assert episodes[0].cases[0].action.name == "kick" and episodes[0].cases[0].time == 77
+
+
+def test_casebase_round_trip_and_errors(tmp_path, carleton):
+    episode, _ = carleton
+    cb = CaseBase((attrs.evolve(episode, cases=episode.cases[:300]),))
+    path = tmp_path / "cb.jsonl"
+    write_casebase(path, cb)
+    again = read_casebase(path)
+    assert again == cb
+    lines = path.read_text().splitlines()
+    lines[5] = lines[5].replace('"dir":', '"dir":"left","x":', 1)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(
+        SequenceFileError, match=r"cb.jsonl:6: cases\[3\]\.see\[0\]\.dir: expected a number"
+    ):
+        read_casebase(path)
+
+
+# ------------------------------------------------------------------------------ similarity
+
+kinds = st.sampled_from(["ball", "flag", "goal", "player", "line"])
+
+
+@st.composite
+def objects(draw):
+    kind = draw(kinds)
+    marker = ()
+    team = unum = None
+    close = False
+    if kind == "flag":
+        marker = draw(st.sampled_from([("c",), ("r", "t"), ("p", "l", "c"), ("t", "r", "10")]))
+        close = draw(st.booleans()) and draw(st.booleans())
+        marker = () if close else marker
+    elif kind in ("goal", "line"):
+        marker = (draw(st.sampled_from("lr")),)
+    elif kind == "player":
+        team = draw(st.sampled_from([None, "A", "B"]))
+        unum = draw(st.none() | st.integers(1, 11)) if team else None
+    dist = draw(st.none() | st.floats(0, 80))
+    return SeenObject(kind, marker, team, unum, False, close, dist, draw(st.floats(-180, 180)))
+
+
+scenes = st.builds(lambda objs: Scene(tuple(objs), BodySense()), st.lists(objects(), max_size=12))
+
+
+@given(scenes, scenes)
+@settings(max_examples=300, deadline=None)
+def test_similarity_is_symmetric_bounded_and_one_for_identical(a, b):
+    s_ab = similarity(a, b, "A", "A")
+    s_ba = similarity(b, a, "A", "A")
+    assert 0.0 <= s_ab <= 1.0
+    assert s_ab == pytest.approx(s_ba, abs=1e-12)
+    assert similarity(a, a, "A", "A") == pytest.approx(1.0)
+
+
+def test_similarity_by_hand():
+    ball = lambda d: SeenObject("ball", dist=d, dir=0.0)  # noqa: E731
+    flag = SeenObject("flag", ("r", "t"), dist=30.0, dir=0.0)
+    a = Scene((ball(5.0), flag), BodySense())
+    b = Scene((ball(15.0), flag), BodySense())
+    # ball: one pair 10 m apart -> 10/20 = 0.5; flag: identical -> 0; weights 1.0 and 0.3
+    assert similarity(a, b) == pytest.approx(1 - (1.0 * 0.5 + 0.3 * 0.0) / 1.3)
+    c = Scene((flag,), BodySense())  # no ball: the ball type is one object alone -> 1
+    assert similarity(a, c) == pytest.approx(1 - 1.0 / 1.3)
+    other_flag = SeenObject("flag", ("l", "t"), dist=30.0, dir=0.0)
+    d = Scene((ball(5.0), other_flag), BodySense())  # two different flags never pair
+    assert similarity(a, d) == pytest.approx(1 - 0.3 * 1.0 / 1.3)
+    assert similarity(Scene(None), Scene(None)) == 1.0 and similarity(a, Scene(None)) == 0.0
+
+
+# ------------------------------------------------------------------------------ search
+
+
+@pytest.fixture(scope="module")
+def index(carleton, helios):
+    return CaseIndex(CaseBase((carleton[0], helios[0])))
+
+
+def test_vectorised_scoring_equals_the_plain_similarity(index):
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        i, j = (int(x) for x in rng.integers(len(index), size=2))
+        ref = similarity(index.cases[i].scene, index.cases[j].scene, index.teams[i], index.teams[j])
+        q = index.query_arrays(index.cases[i].scene, index.teams[i])
+        assert index._exact(q, np.array([j]))[0] == pytest.approx(ref, abs=1e-12)
+
+
+def test_nearest_equals_brute_force_on_random_queries(index):
+    rng = np.random.default_rng(4)
+    for _ in range(40):
+        i = int(rng.integers(len(index)))
+        scene = index.cases[i].scene
+        if scene.objects is not None:  # perturb it: a query that is not in the base
+            scene = attrs.evolve(
+                scene,
+                objects=tuple(
+                    attrs.evolve(o, dir=o.dir + float(rng.normal(0, 3))) for o in scene.objects
+                ),
+            )
+        got = index.nearest(scene, index.teams[i], k=1, exclude={i})
+        ref = index.brute_force(scene, index.teams[i], k=1, exclude={i})
+        assert got[0].similarity == pytest.approx(ref[0].similarity, abs=1e-12)
+
+
+# ------------------------------------------------------------------------------ mining
+
+
+def test_mining_finds_planted_problems(helios):
+    episode = helios[0]
+    primary = CaseBase((attrs.evolve(episode, cases=episode.cases[:1500]),))
+    # the secondary: known-looking cases, one scene seen nowhere in the primary, and a kick
+    known = list(episode.cases[100:140])
+    weird = attrs.evolve(
+        known[0], scene=Scene((SeenObject("ball", dist=0.4, dir=170.0),), BodySense()), index=40
+    )
+    kick = next(c for c in episode.cases[1500:] if c.action.name == "kick")
+    secondary = CaseBase(
+        (
+            attrs.evolve(
+                episode,
+                id="sec",
+                cases=tuple(
+                    attrs.evolve(c, episode="sec", index=i)
+                    for i, c in enumerate([*known, weird, kick])
+                ),
+            ),
+        )
+    )
+    found = mine(primary, secondary, threshold=0.5, rare_below=0.01)
+    by_index = {p.index: p for p in found}
+    assert 40 in by_index and "uncovered" in by_index[40].reasons
+    assert 41 in by_index and "rare" in by_index[41].reasons and by_index[41].action == "kick"
+    assert all(i not in by_index for i in range(40))  # the primary's own cases are covered
+
+
+# ------------------------------------------------------------------------------ evaluation
+
+
+def test_evaluation_by_hand():
+    # known:    dash dash dash turn turn kick
+    # answered: dash dash turn turn dash dash
+    pairs = [
+        ("dash", "dash"),
+        ("dash", "dash"),
+        ("dash", "turn"),
+        ("turn", "turn"),
+        ("turn", "dash"),
+        ("kick", "dash"),
+    ]
+    ev = evaluate(pairs)
+    s = {x.action: x for x in ev.scores}
+    assert (s["dash"].precision, s["dash"].recall) == (pytest.approx(2 / 4), pytest.approx(2 / 3))
+    assert s["dash"].f == pytest.approx(2 * 0.5 * (2 / 3) / (0.5 + 2 / 3))
+    assert (s["turn"].precision, s["turn"].recall, s["turn"].f) == (0.5, 0.5, 0.5)
+    # kick was never answered: P = 0, F = 0, and it counts in the mean
+    assert (s["kick"].precision, s["kick"].recall, s["kick"].f) == (0.0, 0.0, 0.0)
+    assert ev.global_f == pytest.approx((s["dash"].f + 0.5 + 0.0) / 3)
+    assert ev.confusion == {
+        "dash": {"dash": 2, "turn": 1},
+        "kick": {"dash": 1},
+        "turn": {"dash": 1, "turn": 1},
+    }
+    assert "global F = 0.357 over 3 actions, 6 cases" in format_table(ev)  # (4/7 + 1/2 + 0) / 3
+    perfect = evaluate([("dash", "dash"), ("turn", "turn")])
+    assert perfect.global_f == 1.0
