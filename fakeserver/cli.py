@@ -314,11 +314,11 @@ def _import(args) -> int:
 
 
 def _load_casebase(path):
-    from sequences.case import read_casebase
+    from sequences.cache import load_casebase
     from sequences.seqfile import SequenceFileError
 
     try:
-        return read_casebase(path)
+        return load_casebase(path)
     except SequenceFileError as exc:
         print(f"fakeserver: {exc}", file=sys.stderr)
         return None

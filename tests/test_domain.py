@@ -273,3 +273,24 @@ def test_evaluation_by_hand():
     assert "global F = 0.357 over 3 actions, 6 cases" in format_table(ev)  # (4/7 + 1/2 + 0) / 3
     perfect = evaluate([("dash", "dash"), ("turn", "turn")])
     assert perfect.global_f == 1.0
+
+
+def test_binary_cache_round_trip_and_staleness(tmp_path, carleton):
+    import os
+    import time
+
+    from sequences.cache import cache_path, load_cache, load_casebase
+
+    episode, _ = carleton
+    cb = CaseBase((attrs.evolve(episode, cases=episode.cases[:400]),))
+    path = tmp_path / "cb.jsonl"
+    write_casebase(path, cb)
+    assert load_cache(path) is None  # no cache yet
+    assert load_casebase(path) == cb  # reads the JSON, writes the cache
+    assert cache_path(path).exists()
+    assert load_cache(path) == cb  # the cache gives the same case base
+    # the JSON changes: the cache is stale and not used
+    write_casebase(path, CaseBase((attrs.evolve(episode, cases=episode.cases[:10]),)))
+    os.utime(path, ns=(time.time_ns(), time.time_ns() + 10**9))
+    assert load_cache(path) is None
+    assert len(load_casebase(path)) == 10
