@@ -40,7 +40,7 @@ def mine(
     threshold: float,
     rare_below: float,
     index: CaseIndex | None = None,
-    candidates: int = 96,
+    candidates: int = 256,
 ) -> list[ProblemOfInterest]:
     index = index if index is not None else CaseIndex(primary)
     counts = primary.action_counts()

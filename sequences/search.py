@@ -2,14 +2,17 @@
 
 Two stages:
 
-1. **Prefilter** on fixed-length scene features, with a k-d tree (``scipy.spatial.cKDTree``):
+1. **Prefilter** on fixed-length scene features, with a k-d tree (``scipy.spatial.cKDTree``)
+   giving the ``candidates`` nearest points:
    the agent's pose estimated from the named flags it sees (a 2-D Procrustes fit of the seen,
    head-relative flag positions onto the field's), the ball, the two goals and the number of
    players of each type, each scaled by its type's weight in the similarity. Scenes that are
    near in this space have near flags, ball, goals and player counts.
-2. **Exact scoring** of the ``k`` nearest candidates with :func:`sequences.similarity`'s
-   rules, vectorised over the candidates for the named objects (ball, goals, flags, lines as
-   fixed slots) and by assignment for the players and close objects.
+2. **Branch and bound** over the candidates: an upper bound of each one's similarity,
+   vectorised (the named objects exactly, as fixed slots for ball, goals, flags and lines;
+   for players and close objects the best their counts allow), then exact scores (the
+   similarity's own rules, by assignment for players and close objects), best bound first,
+   until no candidate left can beat the k-th best exact score.
 
 :meth:`CaseIndex.brute_force` scores every case exactly (the reference); ``bench/search.py``
 reports how often the two agree. The features are numpy arrays, built once per case base and
@@ -155,19 +158,18 @@ class CaseIndex:
         self.has_see = np.array([a.has_see for a in arrays], dtype=bool)
         self.features = np.stack([_features(a) for a in arrays]) if n else np.zeros((0, 14))
         self.tree = cKDTree(self.features) if n else None
+        self.res_counts = {
+            t: np.array([len(a.residual.get(t, ())) for a in arrays], dtype=np.int32)
+            for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES)
+        }
 
     def __len__(self) -> int:
         return len(self.cases)
 
     # -- exact scoring, vectorised over candidates -----------------------------------------
 
-    def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
-        """Exact similarity (as :func:`sequences.similarity.similarity`) of the query to the
-        cases ``idx``."""
-        if not q.has_see:
-            return np.where(self.has_see[idx], 0.0, 1.0)
-        num = np.zeros(len(idx))
-        den = np.zeros(len(idx))
+    def _slot_part(self, q: SceneArrays, idx: np.ndarray):
+        """Per slot type, the (cost, units) of the named objects, vectorised (K,)."""
         cxy = self.xy[idx]  # (K, S, 2)
         cpres = ~np.isnan(cxy[:, :, 0])
         qpres = ~np.isnan(q.xy[:, 0])
@@ -176,9 +178,34 @@ class CaseIndex:
         one = cpres ^ qpres[None, :]
         cost = np.where(pair, np.minimum(np.nan_to_num(d), CAP) / CAP, 0.0) + one
         units = pair.astype(float) + one
+        return {
+            t: (cost[:, m].sum(axis=1), units[:, m].sum(axis=1)) for t, m in _TYPE_MASKS.items()
+        }
+
+    def _combine(self, idx, slot, extra_cost, extra_units, q: SceneArrays) -> np.ndarray:
+        num = np.zeros(len(idx))
+        den = np.zeros(len(idx))
+        for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES):
+            tc, tu = slot.get(t, (0.0, 0.0))
+            tc = tc + extra_cost[t]
+            tu = tu + extra_units[t]
+            present = tu > 0
+            w = TYPE_WEIGHTS[t]
+            num += np.where(present, w * tc / np.where(present, tu, 1), 0.0)
+            den += np.where(present, w, 0.0)
+        sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1), 1.0)
+        if not q.has_see:
+            return np.where(self.has_see[idx], 0.0, 1.0)
+        return np.where(self.has_see[idx], sim, 0.0)
+
+    def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
+        """Exact similarity (as :func:`sequences.similarity.similarity`) of the query to the
+        cases ``idx``."""
+        slot = self._slot_part(q, idx) if q.has_see else {}
+        types = (*_SLOT_TYPES, *_RESIDUAL_TYPES)
+        extra_cost = {t: np.zeros(len(idx)) for t in types}
+        extra_units = {t: np.zeros(len(idx)) for t in types}
         # close objects and players: by the similarity module's own rules, per candidate
-        extra_cost = {t: np.zeros(len(idx)) for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES)}
-        extra_units = {t: np.zeros(len(idx)) for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES)}
         for k, i in enumerate(idx):
             res = self.arrays[i].residual
             for t in set(res) | set(q.residual):
@@ -187,22 +214,20 @@ class CaseIndex:
                     c_, u_ = pair_costs(a, b)
                     extra_cost[t][k] += c_
                     extra_units[t][k] += u_
-        for t in _SLOT_TYPES:
-            m = _TYPE_MASKS[t]
-            tc = cost[:, m].sum(axis=1) + extra_cost[t]
-            tu = units[:, m].sum(axis=1) + extra_units[t]
-            present = tu > 0
-            w = TYPE_WEIGHTS[t]
-            num += np.where(present, w * tc / np.where(present, tu, 1), 0.0)
-            den += np.where(present, w, 0.0)
-        for t in _RESIDUAL_TYPES:
-            tu = extra_units[t]
-            present = tu > 0
-            w = TYPE_WEIGHTS[t]
-            num += np.where(present, w * extra_cost[t] / np.where(present, tu, 1), 0.0)
-            den += np.where(present, w, 0.0)
-        sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1), 1.0)
-        return np.where(self.has_see[idx], sim, 0.0)
+        return self._combine(idx, slot, extra_cost, extra_units, q)
+
+    def _upper_bound(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
+        """An upper bound of the exact similarity, vectorised: the named objects exactly, and
+        for the rest the best their counts allow (every possible pair at cost 0, the extra
+        objects alone)."""
+        slot = self._slot_part(q, idx) if q.has_see else {}
+        extra_cost, extra_units = {}, {}
+        for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES):
+            na = len(q.residual.get(t, ()))
+            nb = self.res_counts[t][idx]
+            extra_cost[t] = np.abs(nb - na).astype(float)
+            extra_units[t] = np.maximum(nb, na).astype(float)
+        return self._combine(idx, slot, extra_cost, extra_units, q)
 
     # -- queries ---------------------------------------------------------------------------
 
@@ -214,7 +239,7 @@ class CaseIndex:
         scene: Scene,
         own_team: str | None = None,
         k: int = 1,
-        candidates: int = 96,
+        candidates: int = 256,
         exclude: set[int] | None = None,
     ) -> list[Match]:
         """The ``k`` most similar cases (prefilter ``candidates``, then exact scores)."""
@@ -226,9 +251,27 @@ class CaseIndex:
         idx = np.atleast_1d(idx)
         if exclude:
             idx = np.array([i for i in idx if int(i) not in exclude], dtype=int)
-        sims = self._exact(q, idx)
-        order = np.lexsort((idx, -sims))[:k]  # best first; ties by case order
-        return [Match(self.cases[int(idx[j])], float(sims[j]), int(idx[j])) for j in order]
+        # best first by the upper bound; score exactly until no unscored candidate can beat
+        # the k-th best exact score (branch and bound within the candidates)
+        ub = self._upper_bound(q, idx)
+        order = np.lexsort((idx, -ub))
+        idx, ub = idx[order], ub[order]
+        scored_idx: list[int] = []
+        scored_sim: list[float] = []
+        pos = 0
+        while pos < len(idx):
+            batch = idx[pos : pos + 16]
+            scored_idx += batch.tolist()
+            scored_sim += self._exact(q, batch).tolist()
+            pos += len(batch)
+            if len(scored_sim) >= k:
+                kth = sorted(scored_sim, reverse=True)[k - 1]
+                if pos >= len(idx) or ub[pos] < kth:
+                    break
+        sims = np.array(scored_sim)
+        ids = np.array(scored_idx)
+        best = np.lexsort((ids, -sims))[:k]  # best first; ties by case order
+        return [Match(self.cases[int(ids[j])], float(sims[j]), int(ids[j])) for j in best]
 
     def brute_force(
         self, scene: Scene, own_team: str | None = None, k: int = 1, exclude: set[int] | None = None

@@ -1,0 +1,137 @@
+"""A plain, per-object reference implementation of the connectors, step by step as the
+paper's Algorithm 1 reads (recursing one step at a time), to check the vectorised one against.
+
+It takes the matching from ``match_objects`` (the same rules) and then, one problem at a
+time, moves every stimulus by at most its bound: matched ones toward their match, leavers
+out across the nearest cone edge (gone once beyond it), entrants in from the edge once their
+turn comes (when a leaver of their type goes, or at once when there are more entrants)."""
+
+from __future__ import annotations
+
+import math
+
+from sequences.connectors import ANGULAR, ATTRS, QUANTA, match_objects, step_bounds
+from sequences.field import visible_angle
+from sequences.scene import object_type
+
+
+def _val(o, a):
+    v = getattr(o, a)
+    return math.nan if v is None else float(v)
+
+
+def _toward(x, target, bound, angular):
+    if math.isnan(x) or math.isnan(target):
+        return target
+    d = ((target - x + 180.0) % 360.0 - 180.0) if angular else target - x
+    if abs(d) <= bound + 1e-9:  # within reach: arrive exactly (no rounding residue)
+        return target
+    d = max(-bound, min(bound, d))
+    y = x + d
+    return ((y + 180.0) % 360.0 - 180.0) if angular else y
+
+
+def reference_connectors(ps, pe, alpha, team=None, synch_see=False):
+    a = ps.scene.objects or ()
+    b = pe.scene.objects or ()
+    if ps.scene == pe.scene:
+        return []
+    half = visible_angle(pe.scene.body.view_width, synch_see) / 2.0
+    bounds = step_bounds(alpha)
+    pairs, left, entering = match_objects(a, b, team, team)
+    di = ATTRS.index("dir")
+    # each stimulus: [current values, target values, state]
+    stim = []
+    for i, j in pairs:
+        cur = [_val(a[i], k) for k in ATTRS]
+        tgt = [_val(b[j], k) for k in ATTRS]
+        cur = [t if math.isnan(c) != math.isnan(t) else c for c, t in zip(cur, tgt, strict=True)]
+        stim.append({"cur": cur, "tgt": tgt, "on": True, "kind": "pair", "obj": b[j]})
+    for i in left:
+        cur = [_val(a[i], k) for k in ATTRS]
+        tgt = list(cur)
+        side = 1.0 if cur[di] >= 0 else -1.0
+        if not a[i].close and abs(cur[di]) <= half:
+            tgt[di] = side * (half + QUANTA[di])
+        stim.append(
+            {
+                "cur": cur,
+                "tgt": tgt,
+                "on": True,
+                "kind": "leave",
+                "obj": a[i],
+                "type": object_type(a[i], team),
+                "close": a[i].close,
+            }
+        )
+    for j in entering:
+        tgt = [_val(b[j], k) for k in ATTRS]
+        cur = list(tgt)
+        if not b[j].close:
+            cur[di] = (1.0 if tgt[di] >= 0 else -1.0) * half
+        stim.append(
+            {
+                "cur": cur,
+                "tgt": tgt,
+                "on": False,
+                "kind": "enter",
+                "obj": b[j],
+                "type": object_type(b[j], team),
+                "close": b[j].close,
+                "waiting": True,
+            }
+        )
+    # entrants beyond the number of leavers of their type (or close ones) come in at once
+    for s in stim:
+        if s["kind"] == "enter":
+            t = s["type"]
+            leavers = sum(1 for x in stim if x["kind"] == "leave" and x["type"] == t)
+            entrants = sum(1 for x in stim if x["kind"] == "enter" and x["type"] == t)
+            rank = sum(
+                1
+                for x in stim
+                if x["kind"] == "enter" and x["type"] == t and stim.index(x) < stim.index(s)
+            )
+            s["at_once"] = rank < entrants - leavers  # the first ones, in excess, come at once
+    steps = []
+    for _k in range(1000):
+        gone_now = []
+        for s in stim:
+            if s["kind"] == "enter" and s["on"]:
+                s["cur"] = [
+                    _toward(c, t, bd, ang)
+                    for c, t, bd, ang in zip(s["cur"], s["tgt"], bounds, ANGULAR, strict=True)
+                ]
+            elif s["kind"] != "enter" and s["on"]:
+                s["cur"] = [
+                    _toward(c, t, bd, ang)
+                    for c, t, bd, ang in zip(s["cur"], s["tgt"], bounds, ANGULAR, strict=True)
+                ]
+                if s["kind"] == "leave" and (
+                    s["close"] or abs(s["cur"][di]) > half or s["tgt"] == s["cur"]
+                ):
+                    s["on"] = False
+                    gone_now.append(s["type"])
+        # entrants appear: at once (first step), or as leavers of their type go, in order
+        for s in stim:
+            if s["kind"] == "enter" and s["waiting"]:
+                if s["at_once"]:
+                    s["on"], s["waiting"] = True, False
+                elif s["type"] in gone_now:
+                    gone_now.remove(s["type"])
+                    s["on"], s["waiting"] = True, False
+        steps.append([(s["obj"], list(s["cur"])) for s in stim if s["on"]])
+        done = all(
+            (not s["on"] and s["kind"] == "leave")
+            or (
+                s["on"]
+                and all(
+                    (math.isnan(c) and math.isnan(t)) or c == t
+                    for c, t in zip(s["cur"], s["tgt"], strict=True)
+                )
+            )
+            for s in stim
+        )
+        if done:
+            break
+    return steps
