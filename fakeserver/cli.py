@@ -126,6 +126,29 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     mi.add_argument("-o", "--output", required=True)
 
+    co = sub.add_parser("connect", help="connecting sequences to problems of interest (Algorithm 1)")
+    co.add_argument("--case-base", required=True)
+    co.add_argument("--problems", required=True, help="a problems file (fakeserver mine) or a sequence file")
+    co.add_argument("--alpha", type=float, default=0.05)
+    co.add_argument("--mode", choices=["absolute", "relative"], default="absolute")
+    co.add_argument("--context", type=int, default=0, help="real cases before the nearest one, as warm-up")
+    co.add_argument("-o", "--output", required=True)
+
+    sq = sub.add_parser("sequence", help="a stretch of an observed episode as a sequence with known answers")
+    sq.add_argument("--case-base", required=True)
+    sq.add_argument("--episode", required=True)
+    sq.add_argument("--from", dest="t_from", type=int, required=True)
+    sq.add_argument("--to", dest="t_to", type=int, required=True)
+    sq.add_argument("--order", choices=["original", "random", "reverse"], default="original")
+    sq.add_argument("--seed", type=int, default=0)
+    sq.add_argument("--cut", type=int, default=0, help="cut K cases out of every --every (default 2K)")
+    sq.add_argument("--every", type=int, default=None)
+    sq.add_argument("--connect", action="store_true", help="bridge the cut gaps with connectors")
+    sq.add_argument("--alpha", type=float, default=0.05)
+    sq.add_argument("--timing", choices=["follow", "recorded"], default="follow")
+    sq.add_argument("--id", default=None)
+    sq.add_argument("-o", "--output", required=True)
+
     ev = sub.add_parser(
         "evaluate", help="precision, recall and F of answers against known solutions"
     )
@@ -352,6 +375,56 @@ def _mine(args) -> int:
     return 0
 
 
+def _connect(args) -> int:
+    from sequences.build import connect_problem
+    from sequences.mining import read_problems
+    from sequences.search import CaseIndex
+    from sequences.seqfile import SequenceFileError, write_sequences
+
+    cb = _load_casebase(args.case_base)
+    if cb is None:
+        return 1
+    try:
+        targets = read_problems(args.problems)
+    except (SequenceFileError, OSError) as exc:
+        print(f"fakeserver connect: {exc}", file=sys.stderr)
+        return 1
+    if not 0 < args.alpha <= 1:
+        print("fakeserver connect: --alpha must be in (0, 1]", file=sys.stderr)
+        return 2
+    index = CaseIndex(cb)
+    sequences = [connect_problem(index, p, pid, args.alpha, args.context, args.mode) for pid, p, _rec in targets]
+    write_sequences(args.output, sequences)
+    lengths = [len(s) for s in sequences]
+    print(f"wrote {args.output}: {len(sequences)} sequences, {sum(lengths)} problems"
+          + (f" ({min(lengths)}-{max(lengths)} each)" if lengths else ""))
+    return 0
+
+
+def _sequence(args) -> int:
+    import attrs
+
+    from sequences.build import episode_stretch
+    from sequences.seqfile import write_sequences
+
+    cb = _load_casebase(args.case_base)
+    if cb is None:
+        return 1
+    try:
+        seq = episode_stretch(cb, args.episode, args.t_from, args.t_to, args.order, args.seed,
+                              args.cut, args.every, args.connect, args.alpha, args.id)
+    except (KeyError, ValueError) as exc:
+        print(f"fakeserver sequence: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return 1
+    seq = attrs.evolve(seq, header=attrs.evolve(seq.header, timing=args.timing))
+    write_sequences(args.output, [seq])
+    roles = {}
+    for p in seq.problems:
+        roles[p.role] = roles.get(p.role, 0) + 1
+    print(f"wrote {args.output}: {seq.id}, {len(seq)} problems ({', '.join(f'{k} {v}' for k, v in roles.items())})")
+    return 0
+
+
 def _evaluate(args) -> int:
     from sequences.evaluation import evaluate, format_table
     from sequences.seqfile import SequenceFileError, read_sequences
@@ -427,6 +500,10 @@ def main(argv: list[str] | None = None) -> int:
         return _mine(args)
     if args.command == "evaluate":
         return _evaluate(args)
+    if args.command == "connect":
+        return _connect(args)
+    if args.command == "sequence":
+        return _sequence(args)
     return 2
 
 

@@ -299,7 +299,13 @@ def connectors(
     need = np.ceil(np.nan_to_num(diff / bound_m) - 1e-9).max(axis=1) if M else np.zeros(0)
     need = need.astype(int)
     # leavers: gone at the step their direction passes the edge
-    gone_at = np.where(close_left, 1, need[Lsl]) if nleft else np.zeros(0, int)
+    if nleft:
+        # the first step at which the direction is beyond the edge
+        b_dir = bound_m[Lsl, dir_i]
+        cross = np.floor((half_angle - np.abs(S[Lsl, dir_i])) / b_dir + 1e-9).astype(int) + 1
+        gone_at = np.where(close_left, 1, np.minimum(need[Lsl], np.maximum(cross, 1)))
+    else:
+        gone_at = np.zeros(0, int)
     # entrants appear as leavers of their type go (excess ones at step 1)
     types_left = [object_type(a[i], team) for i in left]
     appear = np.ones(len(entering), dtype=int)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import attrs
 
 from .case import CaseBase
+from .problem import Problem
 from .search import CaseIndex
 
 __all__ = ["ProblemOfInterest", "mine"]
@@ -83,7 +84,6 @@ def write_problems(
     import json
     from pathlib import Path
 
-    from .problem import Problem
     from .seqfile import problem_to_json
 
     cases = {(e.id, c.index): c for e in secondary.episodes for c in e.cases}
@@ -111,3 +111,40 @@ def write_problems(
             }
             rec["reasons"] = list(p.reasons)
             fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+
+
+def read_problems(path) -> list[tuple[str, Problem, dict]]:
+    """(id, problem, record) of each problem of interest in a problems file (or of each
+    problem of a sequence file: any problem can be a problem of interest)."""
+    import json
+    from pathlib import Path
+
+    from .seqfile import SequenceFileError, _Where, problem_from_json, read_sequence_text
+
+    text = Path(path).read_text(encoding="utf-8")
+    first = text.split("\n", 1)[0]
+    try:
+        head = json.loads(first)
+    except json.JSONDecodeError as exc:
+        raise SequenceFileError(str(path), 1, "header", f"not JSON: {exc.msg}") from None
+    if isinstance(head, dict) and head.get("kind") == "sequence":
+        out = []
+        for seq in read_sequence_text(text, str(path)):
+            for i, p in enumerate(seq.problems):
+                out.append((f"{seq.id}:{i}", p, {}))
+        return out
+    if not isinstance(head, dict) or head.get("format") != PROBLEMS_FORMAT:
+        raise SequenceFileError(str(path), 1, "header", f"not a problems file ({PROBLEMS_FORMAT}) nor a sequence file")
+    out = []
+    for lineno, raw in enumerate(text.splitlines()[1:], 2):
+        if not raw.strip():
+            continue
+        where = _Where(str(path), lineno)
+        try:
+            rec = json.loads(raw)
+        except json.JSONDecodeError as exc:
+            where.fail("line", f"not JSON: {exc.msg}")
+        if not isinstance(rec, dict) or "problem" not in rec:
+            where.fail("problem", "missing")
+        out.append((str(rec.get("id", f"poi-{lineno}")), problem_from_json(rec["problem"], where, 0), rec))
+    return out

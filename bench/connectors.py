@@ -1,0 +1,102 @@
+"""Connectors on scene pairs drawn from the shared traces: the vectorised implementation
+against the plain per-object reference of the tests, side by side in one run.
+
+Prints connecting problems per second for both (the arrays; materialising Problem values
+for a file is separate and reported too), their ratio, and whether they agree on every pair;
+writes bench/results/connectors.json.
+
+    python bench/connectors.py [--pairs 300] [--alpha 0.05]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from reference_connectors import reference_connectors  # noqa: E402
+
+from fakeserver.importer import import_trace  # noqa: E402
+from sequences.connectors import connectors  # noqa: E402
+from sequences.problem import Problem  # noqa: E402
+from sequences.scene import Scene  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "data"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, default=300)
+    ap.add_argument("--alpha", type=float, default=0.05)
+    ap.add_argument("--rounds", type=int, default=5)
+    args = ap.parse_args()
+    pools = []
+    for name, team in (("turn_last_seen_ball_carleton_1.lsf.gz", "Carleton"), ("helios_base_l_7.lsf.gz", "HELIOS_base")):
+        ep, _ = import_trace(DATA / name)
+        pools.append(([c for c in ep.cases if c.scene.objects], team))
+    rng = np.random.default_rng(0)
+    pairs = []
+    for _ in range(args.pairs):
+        cases, team = pools[int(rng.integers(len(pools)))]
+        a, b = (cases[int(i)] for i in rng.integers(len(cases), size=2))
+        # the reference walks the seen objects; give both the same body sense
+        pairs.append((Problem(a.scene, a.time), Problem(Scene(b.scene.objects, a.scene.body), b.time), team))
+
+    def run_fast():
+        return [connectors(ps, pe, args.alpha, team=t) for ps, pe, t in pairs]
+
+    def run_ref():
+        return [reference_connectors(ps, pe, args.alpha, team=t) for ps, pe, t in pairs]
+
+    fast_t, ref_t, mat_t = [], [], []
+    for _ in range(args.rounds):
+        s = time.perf_counter()
+        fast = run_fast()
+        fast_t.append(time.perf_counter() - s)
+        s = time.perf_counter()
+        ref = run_ref()
+        ref_t.append(time.perf_counter() - s)
+        s = time.perf_counter()
+        for c in fast:
+            c.problems()
+        mat_t.append(time.perf_counter() - s)
+    steps = sum(len(c) for c in fast)
+    agree = 0
+    for c, r in zip(fast, ref, strict=True):
+        same = len(c) == len(r)
+        for k in range(min(len(c), len(r))):
+            mine = sorted((c.objects[m].name, tuple(np.round(np.nan_to_num(c.values[k, m], nan=-999), 6)))
+                          for m in np.flatnonzero(c.present[k]))
+            theirs = sorted((o.name, tuple(np.round(np.nan_to_num(np.array(v), nan=-999), 6))) for o, v in r[k])
+            same = same and mine == theirs
+        agree += same
+    f, rr, m = statistics.median(fast_t), statistics.median(ref_t), statistics.median(mat_t)
+    results = {
+        "pairs": len(pairs),
+        "alpha": args.alpha,
+        "connecting_problems": steps,
+        "mean_length": round(steps / len(pairs), 1),
+        "vectorised_problems_per_s": round(steps / f),
+        "reference_problems_per_s": round(steps / rr),
+        "speedup": round(rr / f, 1),
+        "with_problem_values_per_s": round(steps / (f + m)),
+        "agree": f"{agree}/{len(pairs)}",
+    }
+    for k, v in results.items():
+        print(f"{k:28s} {v}")
+    out = ROOT / "bench" / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "connectors.json").write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

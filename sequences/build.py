@@ -1,0 +1,113 @@
+"""Making sequences: stretches of observed episodes, and connections to problems of interest.
+
+* :func:`episode_stretch`: the cases of an episode between two times as problems with their
+  known answers, in the original order, shuffled (the paper's ordering experiment, section
+  6.2) or reversed, optionally with gaps cut out and bridged by connectors (section 6.3).
+* :func:`connect_problem`: for one problem of interest, the most similar case of a case base,
+  the ``context`` real cases before it in its episode as warm-up, then the connecting problems
+  from that case to the problem of interest.
+"""
+
+from __future__ import annotations
+
+import attrs
+import numpy as np
+
+from .case import Case, CaseBase, Episode
+from .connectors import connectors
+from .problem import Problem, Sequence, SequenceHeader
+from .search import CaseIndex
+
+__all__ = ["case_problem", "episode_stretch", "connect_problem"]
+
+
+def case_problem(case: Case, role: str = "target") -> Problem:
+    """A case as a problem whose known answer is the case's action."""
+    return Problem(case.scene, case.time, case.play_mode, role, None, case.action)
+
+
+def _header(seq_id: str, episode: Episode, made_by: str, **kw) -> SequenceHeader:
+    return SequenceHeader(seq_id, made_by=made_by, team=episode.team, side=episode.side,
+                          unum=episode.unum, version=episode.version, **kw)
+
+
+def episode_stretch(
+    case_base: CaseBase,
+    episode_id: str,
+    t_from: int,
+    t_to: int,
+    order: str = "original",
+    seed: int = 0,
+    cut: int = 0,
+    every: int | None = None,
+    connect: bool = False,
+    alpha: float = 0.05,
+    seq_id: str | None = None,
+) -> Sequence:
+    """The cases of ``episode_id`` with ``t_from <= time <= t_to`` as a sequence.
+
+    ``cut=K`` removes K cases out of every ``every`` (default 2K: the second half of each
+    block), and ``connect`` bridges each gap with connecting problems (not scored: role
+    ``connecting``). ``order`` is ``original``, ``random`` (seeded) or ``reverse``."""
+    episode = case_base.episode(episode_id)
+    cases = [c for c in episode.cases if t_from <= c.time <= t_to]
+    if not cases:
+        raise ValueError(f"episode {episode_id!r} has no case with {t_from} <= time <= {t_to}")
+    if order not in ("original", "random", "reverse"):
+        raise ValueError(f"order must be original, random or reverse, not {order!r}")
+    if order == "random":
+        perm = np.random.default_rng(seed).permutation(len(cases))
+        cases = [cases[i] for i in perm]
+    elif order == "reverse":
+        cases = cases[::-1]
+    problems: list[Problem] = []
+    if cut > 0:
+        block = every or 2 * cut
+        if not 0 < cut < block:
+            raise ValueError(f"cut must be between 1 and every-1 ({block - 1}), not {cut}")
+        kept = [c for i, c in enumerate(cases) if i % block < block - cut]
+        for i, c in enumerate(kept):
+            if connect and i > 0 and kept[i - 1].index + 1 != c.index:
+                bridge = connectors(case_problem(kept[i - 1]), case_problem(c), alpha, team=episode.team)
+                problems += bridge.problems(role="connecting")[:-1]
+            problems.append(case_problem(c))
+    else:
+        problems = [case_problem(c) for c in cases]
+    name = seq_id or f"{episode_id}:{t_from}-{t_to}:{order}" + (f":cut{cut}" if cut else "") + (":connect" if connect else "")
+    return Sequence(
+        _header(name, episode, "sequence", alpha=alpha if connect else None,
+                extra=(("order", order), ("seed", seed), ("cut", cut), ("every", every or (2 * cut if cut else 0)))),
+        tuple(problems),
+    )
+
+
+def connect_problem(
+    index: CaseIndex,
+    target: Problem,
+    target_id: str,
+    alpha: float = 0.05,
+    context: int = 0,
+    mode: str = "absolute",
+    team: str | None = None,
+) -> Sequence:
+    """Walk from the most similar known case to ``target``: the case's ``context``
+    predecessors (warm-up, role ``context``), the case itself (``context``), the connecting
+    problems (``connecting``) and the target (``target``)."""
+    found = index.nearest(target.scene, team, k=1)
+    if not found:
+        raise ValueError("the case base is empty")
+    source = found[0].case
+    episode = index.case_base.episode(source.episode)
+    warm = [case_problem(c, "context") for c in episode.predecessors(source.index, context)]
+    start = case_problem(source, "context")
+    bridge = connectors(start, target, alpha, mode=mode, team=team or episode.team)
+    steps = bridge.problems(role="connecting")
+    if not steps:  # the case is the target itself
+        steps = [target]
+    problems = [*warm, start, *steps[:-1], attrs.evolve(steps[-1], role="target")]
+    return Sequence(
+        _header(f"connect:{target_id}", episode, "connect", alpha=alpha, source_case=source.key,
+                target=target_id, extra=(("similarity", found[0].similarity), ("mode", mode),
+                                         ("context", context))),
+        tuple(problems),
+    )
