@@ -40,7 +40,10 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     pools = []
-    for name, team in (("turn_last_seen_ball_carleton_1.lsf.gz", "Carleton"), ("helios_base_l_7.lsf.gz", "HELIOS_base")):
+    for name, team in (
+        ("turn_last_seen_ball_carleton_1.lsf.gz", "Carleton"),
+        ("helios_base_l_7.lsf.gz", "HELIOS_base"),
+    ):
         ep, _ = import_trace(DATA / name)
         pools.append(([c for c in ep.cases if c.scene.objects], team))
     rng = np.random.default_rng(0)
@@ -49,7 +52,9 @@ def main() -> None:
         cases, team = pools[int(rng.integers(len(pools)))]
         a, b = (cases[int(i)] for i in rng.integers(len(cases), size=2))
         # the reference walks the seen objects; give both the same body sense
-        pairs.append((Problem(a.scene, a.time), Problem(Scene(b.scene.objects, a.scene.body), b.time), team))
+        pairs.append(
+            (Problem(a.scene, a.time), Problem(Scene(b.scene.objects, a.scene.body), b.time), team)
+        )
 
     def run_fast():
         return [connectors(ps, pe, args.alpha, team=t) for ps, pe, t in pairs]
@@ -74,9 +79,13 @@ def main() -> None:
     for c, r in zip(fast, ref, strict=True):
         same = len(c) == len(r)
         for k in range(min(len(c), len(r))):
-            mine = sorted((c.objects[m].name, tuple(np.round(np.nan_to_num(c.values[k, m], nan=-999), 6)))
-                          for m in np.flatnonzero(c.present[k]))
-            theirs = sorted((o.name, tuple(np.round(np.nan_to_num(np.array(v), nan=-999), 6))) for o, v in r[k])
+            mine = sorted(
+                (c.objects[m].name, tuple(np.round(np.nan_to_num(c.values[k, m], nan=-999), 6)))
+                for m in np.flatnonzero(c.present[k])
+            )
+            theirs = sorted(
+                (o.name, tuple(np.round(np.nan_to_num(np.array(v), nan=-999), 6))) for o, v in r[k]
+            )
             same = same and mine == theirs
         agree += same
     f, rr, m = statistics.median(fast_t), statistics.median(ref_t), statistics.median(mat_t)

@@ -77,7 +77,7 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=150_000)
     ap.add_argument("--queries", type=int, default=200)
     ap.add_argument("--brute", type=int, default=100, help="queries also run by brute force")
-    ap.add_argument("--candidates", type=int, default=256)
+    ap.add_argument("--candidates", type=int, default=512)
     args = ap.parse_args()
     t0 = time.perf_counter()
     cb = build(args.cases)

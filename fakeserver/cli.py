@@ -126,22 +126,32 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     mi.add_argument("-o", "--output", required=True)
 
-    co = sub.add_parser("connect", help="connecting sequences to problems of interest (Algorithm 1)")
+    co = sub.add_parser(
+        "connect", help="connecting sequences to problems of interest (Algorithm 1)"
+    )
     co.add_argument("--case-base", required=True)
-    co.add_argument("--problems", required=True, help="a problems file (fakeserver mine) or a sequence file")
+    co.add_argument(
+        "--problems", required=True, help="a problems file (fakeserver mine) or a sequence file"
+    )
     co.add_argument("--alpha", type=float, default=0.05)
     co.add_argument("--mode", choices=["absolute", "relative"], default="absolute")
-    co.add_argument("--context", type=int, default=0, help="real cases before the nearest one, as warm-up")
+    co.add_argument(
+        "--context", type=int, default=0, help="real cases before the nearest one, as warm-up"
+    )
     co.add_argument("-o", "--output", required=True)
 
-    sq = sub.add_parser("sequence", help="a stretch of an observed episode as a sequence with known answers")
+    sq = sub.add_parser(
+        "sequence", help="a stretch of an observed episode as a sequence with known answers"
+    )
     sq.add_argument("--case-base", required=True)
     sq.add_argument("--episode", required=True)
     sq.add_argument("--from", dest="t_from", type=int, required=True)
     sq.add_argument("--to", dest="t_to", type=int, required=True)
     sq.add_argument("--order", choices=["original", "random", "reverse"], default="original")
     sq.add_argument("--seed", type=int, default=0)
-    sq.add_argument("--cut", type=int, default=0, help="cut K cases out of every --every (default 2K)")
+    sq.add_argument(
+        "--cut", type=int, default=0, help="cut K cases out of every --every (default 2K)"
+    )
     sq.add_argument("--every", type=int, default=None)
     sq.add_argument("--connect", action="store_true", help="bridge the cut gaps with connectors")
     sq.add_argument("--alpha", type=float, default=0.05)
@@ -393,11 +403,16 @@ def _connect(args) -> int:
         print("fakeserver connect: --alpha must be in (0, 1]", file=sys.stderr)
         return 2
     index = CaseIndex(cb)
-    sequences = [connect_problem(index, p, pid, args.alpha, args.context, args.mode) for pid, p, _rec in targets]
+    sequences = [
+        connect_problem(index, p, pid, args.alpha, args.context, args.mode)
+        for pid, p, _rec in targets
+    ]
     write_sequences(args.output, sequences)
     lengths = [len(s) for s in sequences]
-    print(f"wrote {args.output}: {len(sequences)} sequences, {sum(lengths)} problems"
-          + (f" ({min(lengths)}-{max(lengths)} each)" if lengths else ""))
+    print(
+        f"wrote {args.output}: {len(sequences)} sequences, {sum(lengths)} problems"
+        + (f" ({min(lengths)}-{max(lengths)} each)" if lengths else "")
+    )
     return 0
 
 
@@ -411,8 +426,19 @@ def _sequence(args) -> int:
     if cb is None:
         return 1
     try:
-        seq = episode_stretch(cb, args.episode, args.t_from, args.t_to, args.order, args.seed,
-                              args.cut, args.every, args.connect, args.alpha, args.id)
+        seq = episode_stretch(
+            cb,
+            args.episode,
+            args.t_from,
+            args.t_to,
+            args.order,
+            args.seed,
+            args.cut,
+            args.every,
+            args.connect,
+            args.alpha,
+            args.id,
+        )
     except (KeyError, ValueError) as exc:
         print(f"fakeserver sequence: {exc.args[0] if exc.args else exc}", file=sys.stderr)
         return 1
@@ -421,7 +447,9 @@ def _sequence(args) -> int:
     roles = {}
     for p in seq.problems:
         roles[p.role] = roles.get(p.role, 0) + 1
-    print(f"wrote {args.output}: {seq.id}, {len(seq)} problems ({', '.join(f'{k} {v}' for k, v in roles.items())})")
+    print(
+        f"wrote {args.output}: {seq.id}, {len(seq)} problems ({', '.join(f'{k} {v}' for k, v in roles.items())})"
+    )
     return 0
 
 

@@ -27,8 +27,15 @@ def case_problem(case: Case, role: str = "target") -> Problem:
 
 
 def _header(seq_id: str, episode: Episode, made_by: str, **kw) -> SequenceHeader:
-    return SequenceHeader(seq_id, made_by=made_by, team=episode.team, side=episode.side,
-                          unum=episode.unum, version=episode.version, **kw)
+    return SequenceHeader(
+        seq_id,
+        made_by=made_by,
+        team=episode.team,
+        side=episode.side,
+        unum=episode.unum,
+        version=episode.version,
+        **kw,
+    )
 
 
 def episode_stretch(
@@ -68,15 +75,29 @@ def episode_stretch(
         kept = [c for i, c in enumerate(cases) if i % block < block - cut]
         for i, c in enumerate(kept):
             if connect and i > 0 and kept[i - 1].index + 1 != c.index:
-                bridge = connectors(case_problem(kept[i - 1]), case_problem(c), alpha, team=episode.team)
+                bridge = connectors(
+                    case_problem(kept[i - 1]), case_problem(c), alpha, team=episode.team
+                )
                 problems += bridge.problems(role="connecting")[:-1]
             problems.append(case_problem(c))
     else:
         problems = [case_problem(c) for c in cases]
-    name = seq_id or f"{episode_id}:{t_from}-{t_to}:{order}" + (f":cut{cut}" if cut else "") + (":connect" if connect else "")
+    name = seq_id or f"{episode_id}:{t_from}-{t_to}:{order}" + (f":cut{cut}" if cut else "") + (
+        ":connect" if connect else ""
+    )
     return Sequence(
-        _header(name, episode, "sequence", alpha=alpha if connect else None,
-                extra=(("order", order), ("seed", seed), ("cut", cut), ("every", every or (2 * cut if cut else 0)))),
+        _header(
+            name,
+            episode,
+            "sequence",
+            alpha=alpha if connect else None,
+            extra=(
+                ("order", order),
+                ("seed", seed),
+                ("cut", cut),
+                ("every", every or (2 * cut if cut else 0)),
+            ),
+        ),
         tuple(problems),
     )
 
@@ -106,8 +127,14 @@ def connect_problem(
         steps = [target]
     problems = [*warm, start, *steps[:-1], attrs.evolve(steps[-1], role="target")]
     return Sequence(
-        _header(f"connect:{target_id}", episode, "connect", alpha=alpha, source_case=source.key,
-                target=target_id, extra=(("similarity", found[0].similarity), ("mode", mode),
-                                         ("context", context))),
+        _header(
+            f"connect:{target_id}",
+            episode,
+            "connect",
+            alpha=alpha,
+            source_case=source.key,
+            target=target_id,
+            extra=(("similarity", found[0].similarity), ("mode", mode), ("context", context)),
+        ),
         tuple(problems),
     )

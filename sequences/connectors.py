@@ -295,7 +295,8 @@ def connectors(
         )
 
     # steps each stimulus needs
-    diff = np.abs(np.where(ANGULAR, _angdiff(S, E), E - S))
+    signed = np.where(ANGULAR, _angdiff(S, E), E - S)  # (M, A), NaN where not given
+    diff = np.abs(signed)
     need = np.ceil(np.nan_to_num(diff / bound_m) - 1e-9).max(axis=1) if M else np.zeros(0)
     need = need.astype(int)
     # leavers: gone at the step their direction passes the edge
@@ -329,25 +330,21 @@ def connectors(
     n_body = int(np.ceil(np.nan_to_num(bdiff / bbound) - 1e-9).max()) if len(bdiff) else 0
     K = max(n_obj, n_body, 1)
 
-    values = np.empty((K, M, len(ATTRS)))
     present = np.zeros((K, M), dtype=bool)
     if M:
-        walked = _walk(S, E, bound_m, ANGULAR, K)  # (K, M, A)
-        values[:] = walked
+        # one walk for all: a stimulus' own step count s is k for pairs and leavers, and
+        # k - appear for entrants (0 when it appears, at the edge)
+        ks = np.arange(1, K + 1, dtype=float)[:, None]
+        offset = np.zeros(M)
+        offset[Esl] = appear
+        lim = np.maximum(ks - offset[None, :], 0.0)[:, :, None] * bound_m[None]  # (K, M, A)
+        moved = S + np.clip(signed, -lim, lim)
+        moved = np.where(ANGULAR, (moved + 180.0) % 360.0 - 180.0, moved)
+        values = np.where(diff <= lim + 1e-9, E, moved)  # within reach: exactly the end
         present[:, :npair] = True
-        if nleft:
-            ks = np.arange(1, K + 1)[:, None]
-            present[:, Lsl] = ks < gone_at[None, :]
-        if len(entering):
-            ks = np.arange(1, K + 1)[:, None]
-            offs = ks - appear[None, :]  # 0 at the step it appears
-            present[:, Esl] = offs >= 0
-            # an entrant walks from the step it appears (own[0]: at the edge), so at step k
-            # it is at own[k - appear]
-            own = np.concatenate(
-                [S[Esl][None], _walk(S[Esl], E[Esl], bound_m[Esl], ANGULAR, K)], axis=0
-            )
-            at = np.clip(offs, 0, K)
-            values[:, Esl] = own[at, np.arange(len(entering))[None, :]]
+        present[:, Lsl] = ks < gone_at[None, :]
+        present[:, Esl] = ks >= appear[None, :]
+    else:
+        values = np.empty((K, 0, len(ATTRS)))
     body = _walk(B0[None], B1[None], np.broadcast_to(bbound, B0[None].shape), BODY_ANGULAR, K)[:, 0]
     return Connection(tuple(idents), values, present, body, ps, pe)

@@ -41,7 +41,7 @@ def mine(
     threshold: float,
     rare_below: float,
     index: CaseIndex | None = None,
-    candidates: int = 256,
+    candidates: int = 512,
 ) -> list[ProblemOfInterest]:
     index = index if index is not None else CaseIndex(primary)
     counts = primary.action_counts()
@@ -134,7 +134,9 @@ def read_problems(path) -> list[tuple[str, Problem, dict]]:
                 out.append((f"{seq.id}:{i}", p, {}))
         return out
     if not isinstance(head, dict) or head.get("format") != PROBLEMS_FORMAT:
-        raise SequenceFileError(str(path), 1, "header", f"not a problems file ({PROBLEMS_FORMAT}) nor a sequence file")
+        raise SequenceFileError(
+            str(path), 1, "header", f"not a problems file ({PROBLEMS_FORMAT}) nor a sequence file"
+        )
     out = []
     for lineno, raw in enumerate(text.splitlines()[1:], 2):
         if not raw.strip():
@@ -146,5 +148,7 @@ def read_problems(path) -> list[tuple[str, Problem, dict]]:
             where.fail("line", f"not JSON: {exc.msg}")
         if not isinstance(rec, dict) or "problem" not in rec:
             where.fail("problem", "missing")
-        out.append((str(rec.get("id", f"poi-{lineno}")), problem_from_json(rec["problem"], where, 0), rec))
+        out.append(
+            (str(rec.get("id", f"poi-{lineno}")), problem_from_json(rec["problem"], where, 0), rec)
+        )
     return out

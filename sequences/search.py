@@ -47,6 +47,7 @@ _SLOT_INDEX = {s: i for i, s in enumerate(SLOTS)}
 _SLOT_TYPE = np.array([s[0] for s in SLOTS])
 _SLOT_TYPES = ("ball", "goal", "flag", "line")
 _TYPE_MASKS = {t: (t == _SLOT_TYPE) for t in _SLOT_TYPES}
+_TYPE_ONEHOT = np.stack([_TYPE_MASKS[t] for t in _SLOT_TYPES], axis=1).astype(np.float32)
 _FLAG_XY = np.array([(lm.x, lm.y) if lm.kind == "flag" else (np.nan, np.nan) for lm in LANDMARKS])
 _RESIDUAL_TYPES = ("teammate", "opponent", "unknown player")
 
@@ -156,6 +157,9 @@ class CaseIndex:
         n = len(self.cases)
         self.xy = np.stack([a.xy for a in arrays]) if n else np.zeros((0, len(SLOTS), 2))
         self.has_see = np.array([a.has_see for a in arrays], dtype=bool)
+        self.present = ~np.isnan(self.xy[:, :, 0])
+        self.xy0 = np.nan_to_num(self.xy)
+        self.xy32 = self.xy0.astype(np.float32)
         self.features = np.stack([_features(a) for a in arrays]) if n else np.zeros((0, 14))
         self.tree = cKDTree(self.features) if n else None
         self.res_counts = {
@@ -168,18 +172,26 @@ class CaseIndex:
 
     # -- exact scoring, vectorised over candidates -----------------------------------------
 
-    def _slot_part(self, q: SceneArrays, idx: np.ndarray):
-        """Per slot type, the (cost, units) of the named objects, vectorised (K,)."""
-        cxy = self.xy[idx]  # (K, S, 2)
-        cpres = ~np.isnan(cxy[:, :, 0])
+    def _slot_part(self, q: SceneArrays, idx: np.ndarray, fast: bool = False):
+        """Per slot type, the (cost, units) of the named objects, vectorised (K,); in float32
+        when ``fast`` (for the bounds), else float64 (the exact score)."""
+        dtype = np.float32 if fast else np.float64
+        cxy = (self.xy32 if fast else self.xy0)[idx]  # (K, S, 2)
+        cpres = self.present[idx]
         qpres = ~np.isnan(q.xy[:, 0])
-        d = np.hypot(cxy[:, :, 0] - q.xy[None, :, 0], cxy[:, :, 1] - q.xy[None, :, 1])
+        qxy = np.nan_to_num(q.xy).astype(dtype)
+        dx = cxy[:, :, 0] - qxy[None, :, 0]
+        dy = cxy[:, :, 1] - qxy[None, :, 1]
+        d = np.sqrt(dx * dx + dy * dy)
         pair = cpres & qpres[None, :]
-        one = cpres ^ qpres[None, :]
-        cost = np.where(pair, np.minimum(np.nan_to_num(d), CAP) / CAP, 0.0) + one
-        units = pair.astype(float) + one
+        one = (cpres ^ qpres[None, :]).astype(dtype)
+        cost = np.where(pair, np.minimum(d, CAP) / CAP, 0.0).astype(dtype) + one
+        units = pair.astype(dtype) + one
+        onehot = _TYPE_ONEHOT.astype(dtype)
+        tc = cost @ onehot  # (K, 4)
+        tu = units @ onehot
         return {
-            t: (cost[:, m].sum(axis=1), units[:, m].sum(axis=1)) for t, m in _TYPE_MASKS.items()
+            t: (tc[:, k].astype(float), tu[:, k].astype(float)) for k, t in enumerate(_SLOT_TYPES)
         }
 
     def _combine(self, idx, slot, extra_cost, extra_units, q: SceneArrays) -> np.ndarray:
@@ -220,14 +232,14 @@ class CaseIndex:
         """An upper bound of the exact similarity, vectorised: the named objects exactly, and
         for the rest the best their counts allow (every possible pair at cost 0, the extra
         objects alone)."""
-        slot = self._slot_part(q, idx) if q.has_see else {}
+        slot = self._slot_part(q, idx, fast=True) if q.has_see else {}
         extra_cost, extra_units = {}, {}
         for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES):
             na = len(q.residual.get(t, ()))
             nb = self.res_counts[t][idx]
             extra_cost[t] = np.abs(nb - na).astype(float)
             extra_units[t] = np.maximum(nb, na).astype(float)
-        return self._combine(idx, slot, extra_cost, extra_units, q)
+        return self._combine(idx, slot, extra_cost, extra_units, q) + 1e-5  # float32 slack
 
     # -- queries ---------------------------------------------------------------------------
 
@@ -239,7 +251,7 @@ class CaseIndex:
         scene: Scene,
         own_team: str | None = None,
         k: int = 1,
-        candidates: int = 256,
+        candidates: int = 512,
         exclude: set[int] | None = None,
     ) -> list[Match]:
         """The ``k`` most similar cases (prefilter ``candidates``, then exact scores)."""
