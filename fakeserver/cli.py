@@ -159,6 +159,12 @@ def _build_parser() -> argparse.ArgumentParser:
     sq.add_argument("--id", default=None)
     sq.add_argument("-o", "--output", required=True)
 
+    de = sub.add_parser("demo", help="the whole loop with a stub agent and built-in sequences")
+    de.add_argument("--policy", choices=["memory", "reactive"], default="memory")
+    de.add_argument("--version", type=int, default=19)
+    de.add_argument("--workdir", default=None, help="where to leave the sequences and the case log")
+    de.add_argument("--json", action="store_true")
+
     ev = sub.add_parser(
         "evaluate", help="precision, recall and F of answers against known solutions"
     )
@@ -453,6 +459,22 @@ def _sequence(args) -> int:
     return 0
 
 
+def _demo(args) -> int:
+    import io
+
+    from .demo import run_demo
+
+    buf = io.StringIO() if args.json else sys.stdout
+    try:
+        result = run_demo(args.policy, args.version, out=buf, workdir=args.workdir)
+    except RuntimeError as exc:
+        print(f"fakeserver demo: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(result, indent=2))
+    return 0 if result["global_f"] == 1.0 else 1
+
+
 def _evaluate(args) -> int:
     from sequences.evaluation import evaluate, format_table
     from sequences.seqfile import SequenceFileError, read_sequences
@@ -530,6 +552,8 @@ def main(argv: list[str] | None = None) -> int:
         return _evaluate(args)
     if args.command == "connect":
         return _connect(args)
+    if args.command == "demo":
+        return _demo(args)
     if args.command == "sequence":
         return _sequence(args)
     return 2
