@@ -34,7 +34,7 @@ from sequences.scene import BodySense, Scene, SeenObject
 from .protocol import format_see, parse_see
 from .render import see_event, seen_objects
 
-__all__ = ["demo_sequences", "wire_scene", "run_demo"]
+__all__ = ["demo_sequences", "wire_scene", "run_demo", "free_port"]
 
 
 def wire_scene(scene: Scene, version: int) -> Scene:
@@ -113,7 +113,8 @@ def _with_answers(seqs: list[Sequence], policy_name: str, version: int) -> list[
     ]
 
 
-def _free_port(kind) -> int:
+def free_port(kind) -> int:
+    """A free loopback port of ``kind`` (SOCK_DGRAM or SOCK_STREAM), for local runs."""
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -135,7 +136,7 @@ def run_demo(
     seq_file = workdir / "demo_sequences.jsonl"
     write_sequences(seq_file, seqs)
     case_log = workdir / "cases.jsonl"
-    port, cport = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
+    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     print(
         f"sequences: {seq_file} ({len(seqs)} sequences, {sum(len(s) for s in seqs)} problems)",
         file=out,

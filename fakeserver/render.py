@@ -11,7 +11,7 @@ tackle/kick mark from v13; the goalie mark needs short names (v6+).
 
 from __future__ import annotations
 
-from sequences.scene import BodySense, Heard, SeenObject
+from sequences.scene import COUNTERS, BodySense, Heard, SeenObject
 
 from .protocol import Hear, ObjectName, See, SenseBody, VisualObject
 from .protocol.server_messages import parse_object_name  # noqa: F401 - re-exported for users
@@ -98,17 +98,7 @@ def seen_objects(see: See) -> tuple[SeenObject, ...]:
     return tuple(out)
 
 
-_COUNTER_FIELDS = (
-    "kick",
-    "dash",
-    "turn",
-    "say",
-    "turn_neck",
-    "catch",
-    "move",
-    "change_view",
-    "change_focus",
-)
+_COUNTER_FIELDS = COUNTERS
 
 
 def sense_body_event(time: int, body: BodySense) -> SenseBody:

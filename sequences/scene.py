@@ -19,11 +19,24 @@ __all__ = [
     "Heard",
     "Scene",
     "KINDS",
+    "COUNTERS",
     "TYPES",
     "object_type",
 ]
 
 KINDS = ("flag", "goal", "line", "ball", "player")
+#: the command counters a sense_body reports, in its order
+COUNTERS = (
+    "kick",
+    "dash",
+    "turn",
+    "say",
+    "turn_neck",
+    "catch",
+    "move",
+    "change_view",
+    "change_focus",
+)
 #: the paper's object types
 TYPES = ("ball", "goal", "flag", "line", "teammate", "opponent", "unknown player")
 

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from .problem import ROLES, Action, Problem, Sequence, SequenceHeader
-from .scene import BodySense, Heard, Scene, SeenObject
+from .scene import COUNTERS, BodySense, Heard, Scene, SeenObject
 
 __all__ = [
     "FORMAT",
@@ -35,17 +35,7 @@ FORMAT = "rcss-fakeserver/sequence"
 FORMAT_VERSION = 1
 
 _KINDS = ("flag", "goal", "line", "ball", "player")
-_COUNTERS = (
-    "kick",
-    "dash",
-    "turn",
-    "say",
-    "turn_neck",
-    "catch",
-    "move",
-    "change_view",
-    "change_focus",
-)
+_COUNTERS = COUNTERS
 
 
 class SequenceFileError(ValueError):

@@ -11,15 +11,14 @@ import time
 
 import trio
 
+from fakeserver.demo import free_port
 from sequences.seqfile import write_sequences
 
 from helpers import ScriptedAgent, numbered_sequence
 
 
 def _free_port(kind=socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_port(kind)
 
 
 def _cli(*args, timeout=30):

@@ -41,3 +41,48 @@ def test_wire_scene_rounds_as_the_codec():
     s = Scene((SeenObject("ball", dist=5.04, dir=12.6),))
     w = wire_scene(s, 19)
     assert w.objects[0].dist == 5.04 and w.objects[0].dir == 13.0
+
+
+async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    import trio
+
+    from fakeserver.control import handle_request
+    from fakeserver.server import FakeServer, ServeConfig
+    from sequences.seqfile import sequence_to_lines
+
+    from helpers import numbered_sequence
+
+    server = FakeServer(ServeConfig(port=0, clock="synch", case_log=str(tmp_path / "cases.jsonl")))
+    async with trio.open_nursery() as nursery:
+        port = await nursery.start(server.serve)
+        stubs = []
+        for team in ("A", "B"):
+            p = subprocess.Popen([sys.executable, "-m", "expert_adapters.stub", "--port", str(port),
+                                  "--team", team, "--policy", "reactive", "--max-seconds", "60"],
+                                 stdout=subprocess.PIPE, text=True)
+            line = await trio.to_thread.run_sync(p.stdout.readline)
+            assert line.startswith(f"stub: {team} ")
+            stubs.append(p)
+        for team in ("A", "B"):
+            seq = numbered_sequence(400, f"s{team}")
+            await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:1"})
+        with trio.fail_after(30):
+            while server.queue.by_id("sA")[0].presented < 50:
+                await trio.sleep(0.01)
+        stubs[0].kill()  # mid-sequence
+        done_b = await server.wait("sB", timeout=60)
+        done_a = await server.wait("sA", timeout=10)
+        nursery.cancel_scope.cancel()
+    for p in stubs:
+        p.kill()
+        p.wait()
+    assert done_b["feeds"][0]["state"] == "done"
+    assert done_a["feeds"][0]["state"] == "incomplete"
+    records = [json.loads(line) for line in (tmp_path / "cases.jsonl").read_text().splitlines()]
+    kept = [r for r in records if r["kind"] == "case" and r["sequence"] == "sA"]
+    assert 50 <= len(kept) < 400
+    assert sum(r["kind"] == "case" and r["sequence"] == "sB" for r in records) == 400
