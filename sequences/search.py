@@ -262,7 +262,7 @@ class CaseIndex:
         _d, idx = self.tree.query(_features(q), k=m)
         idx = np.atleast_1d(idx)
         if exclude:
-            idx = np.array([i for i in idx if int(i) not in exclude], dtype=int)
+            idx = idx[~np.isin(idx, np.fromiter(exclude, dtype=int))]
         # best first by the upper bound; score exactly until no unscored candidate can beat
         # the k-th best exact score (branch and bound within the candidates)
         ub = self._upper_bound(q, idx)
@@ -271,8 +271,10 @@ class CaseIndex:
         scored_idx: list[int] = []
         scored_sim: list[float] = []
         pos = 0
+        size = 4  # small batches first: most queries are settled by the first few
         while pos < len(idx):
-            batch = idx[pos : pos + 16]
+            batch = idx[pos : pos + size]
+            size = min(2 * size, 32)
             scored_idx += batch.tolist()
             scored_sim += self._exact(q, batch).tolist()
             pos += len(batch)
