@@ -50,6 +50,8 @@ _TYPE_MASKS = {t: (t == _SLOT_TYPE) for t in _SLOT_TYPES}
 _TYPE_ONEHOT = np.stack([_TYPE_MASKS[t] for t in _SLOT_TYPES], axis=1).astype(np.float32)
 _FLAG_XY = np.array([(lm.x, lm.y) if lm.kind == "flag" else (np.nan, np.nan) for lm in LANDMARKS])
 _RESIDUAL_TYPES = ("teammate", "opponent", "unknown player")
+_ALL_TYPES = (*_SLOT_TYPES, *_RESIDUAL_TYPES)
+_WEIGHTS = np.array([TYPE_WEIGHTS[t] for t in _ALL_TYPES])
 
 
 @attrs.frozen(eq=False)
@@ -195,19 +197,21 @@ class CaseIndex:
         }
 
     def _combine(self, idx, slot, extra_cost, extra_units, q: SceneArrays) -> np.ndarray:
-        num = np.zeros(len(idx))
-        den = np.zeros(len(idx))
-        for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES):
-            tc, tu = slot.get(t, (0.0, 0.0))
-            tc = tc + extra_cost[t]
-            tu = tu + extra_units[t]
-            present = tu > 0
-            w = TYPE_WEIGHTS[t]
-            num += np.where(present, w * tc / np.where(present, tu, 1), 0.0)
-            den += np.where(present, w, 0.0)
-        sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1), 1.0)
+        """The similarity from per-type costs and units (arrays over the candidates)."""
         if not q.has_see:
             return np.where(self.has_see[idx], 0.0, 1.0)
+        n = len(idx)
+        tc = np.zeros((n, len(_ALL_TYPES)))
+        tu = np.zeros((n, len(_ALL_TYPES)))
+        for k, t in enumerate(_ALL_TYPES):
+            c, u = slot.get(t, (0.0, 0.0))
+            tc[:, k] = c + extra_cost[t]
+            tu[:, k] = u + extra_units[t]
+        present = tu > 0
+        w = np.where(present, _WEIGHTS, 0.0)
+        num = (w * tc / np.where(present, tu, 1.0)).sum(axis=1)
+        den = w.sum(axis=1)
+        sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1.0), 1.0)
         return np.where(self.has_see[idx], sim, 0.0)
 
     def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
