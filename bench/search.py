@@ -86,20 +86,25 @@ def main() -> None:
     t2 = time.perf_counter()
     rng = np.random.default_rng(1)
     picks = rng.choice(len(index), size=args.queries, replace=False)
-    fast, brute, agree, checked = [], [], 0, 0
-    for n, i in enumerate(picks):
+    queries = []
+    for i in picks:
         i = int(i)
-        scene = jitter(index.cases[i].scene, rng)
-        team = index.teams[i]
+        queries.append((i, jitter(index.cases[i].scene, rng), index.teams[i]))
+    # all indexed queries first, then the brute-force references (a brute-force pass sweeps
+    # every array and would leave the next query to a cold cache)
+    fast, got_sims = [], []
+    for i, scene, team in queries:
         s = time.perf_counter()
         got = index.nearest(scene, team, exclude={i}, candidates=args.candidates)
         fast.append(time.perf_counter() - s)
-        if n < args.brute:
-            s = time.perf_counter()
-            ref = index.brute_force(scene, team, exclude={i})
-            brute.append(time.perf_counter() - s)
-            checked += 1
-            agree += abs(got[0].similarity - ref[0].similarity) < 1e-9
+        got_sims.append(got[0].similarity)
+    brute, agree, checked = [], 0, 0
+    for n, (i, scene, team) in enumerate(queries[: args.brute]):
+        s = time.perf_counter()
+        ref = index.brute_force(scene, team, exclude={i})
+        brute.append(time.perf_counter() - s)
+        checked += 1
+        agree += abs(got_sims[n] - ref[0].similarity) < 1e-9
     results = {
         "cases": len(index),
         "build_s": round(t1 - t0, 1),
