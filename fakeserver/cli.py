@@ -165,6 +165,24 @@ def _build_parser() -> argparse.ArgumentParser:
     de.add_argument("--workdir", default=None, help="where to leave the sequences and the case log")
     de.add_argument("--json", action="store_true")
 
+    ru = sub.add_parser("run", help="daemon, experts, sequences, cases: the loop in one command")
+    ru.add_argument(
+        "--expert",
+        required=True,
+        help="a preset (krislet, cmunited, helios, stub-reactive, "
+        "stub-memory) or a command template with {host} {port} {team} {unum} {goalie}",
+    )
+    ru.add_argument("--expert-dir", default=None, help="where the preset's binary is")
+    ru.add_argument("--cwd", default=None, help="working directory of the experts")
+    ru.add_argument("--players", type=int, default=1)
+    ru.add_argument("--team", default="Expert")
+    ru.add_argument("--goalie-first", action="store_true", help="the first expert plays goalie")
+    ru.add_argument("--sequences", nargs="+", required=True)
+    ru.add_argument("--clock", choices=["synch", "realtime"], default="synch")
+    ru.add_argument("--time-scale", type=float, default=1.0)
+    ru.add_argument("--timeout", type=float, default=3600.0)
+    ru.add_argument("-o", "--output", required=True, help="the case log")
+
     ev = sub.add_parser(
         "evaluate", help="precision, recall and F of answers against known solutions"
     )
@@ -475,6 +493,33 @@ def _demo(args) -> int:
     return 0 if result["global_f"] == 1.0 else 1
 
 
+def _run(args, rcss_words) -> int:
+    from .run import run_loop
+
+    if not 1 <= args.players <= 22:
+        print("fakeserver run: --players must be 1..22", file=sys.stderr)
+        return 2
+    try:
+        run_loop(
+            args.expert,
+            args.players,
+            args.sequences,
+            args.output,
+            team=args.team,
+            expert_dir=args.expert_dir,
+            cwd=args.cwd,
+            clock=args.clock,
+            time_scale=args.time_scale,
+            timeout=args.timeout,
+            rcss=rcss_words,
+            goalie_first=args.goalie_first,
+        )
+    except (RuntimeError, ValueError) as exc:
+        print(f"fakeserver run: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _evaluate(args) -> int:
     from sequences.evaluation import evaluate, format_table
     from sequences.seqfile import SequenceFileError, read_sequences
@@ -535,7 +580,7 @@ def main(argv: list[str] | None = None) -> int:
     rcss_words = [a for a in argv if is_rcss_option(a)]
     rest = [a for a in argv if not is_rcss_option(a)]
     args = _build_parser().parse_args(rest)
-    if rcss_words and args.command != "serve":
+    if rcss_words and args.command not in ("serve", "run"):
         print(f"fakeserver {args.command}: rcssserver options only go with serve", file=sys.stderr)
         return 2
     if args.command == "serve":
@@ -554,6 +599,8 @@ def main(argv: list[str] | None = None) -> int:
         return _connect(args)
     if args.command == "demo":
         return _demo(args)
+    if args.command == "run":
+        return _run(args, rcss_words)
     if args.command == "sequence":
         return _sequence(args)
     return 2

@@ -61,15 +61,31 @@ async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(
         port = await nursery.start(server.serve)
         stubs = []
         for team in ("A", "B"):
-            p = subprocess.Popen([sys.executable, "-m", "expert_adapters.stub", "--port", str(port),
-                                  "--team", team, "--policy", "reactive", "--max-seconds", "60"],
-                                 stdout=subprocess.PIPE, text=True)
+            p = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "expert_adapters.stub",
+                    "--port",
+                    str(port),
+                    "--team",
+                    team,
+                    "--policy",
+                    "reactive",
+                    "--max-seconds",
+                    "60",
+                ],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
             line = await trio.to_thread.run_sync(p.stdout.readline)
             assert line.startswith(f"stub: {team} ")
             stubs.append(p)
         for team in ("A", "B"):
             seq = numbered_sequence(400, f"s{team}")
-            await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:1"})
+            await handle_request(
+                server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:1"}
+            )
         with trio.fail_after(30):
             while server.queue.by_id("sA")[0].presented < 50:
                 await trio.sleep(0.01)
@@ -86,3 +102,55 @@ async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(
     kept = [r for r in records if r["kind"] == "case" and r["sequence"] == "sA"]
     assert 50 <= len(kept) < 400
     assert sum(r["kind"] == "case" and r["sequence"] == "sB" for r in records) == 400
+
+
+def test_run_with_a_preset_and_with_a_template(tmp_path):
+    import sys
+
+    from fakeserver.demo import demo_sequences
+    from fakeserver.run import run_loop
+    from sequences.seqfile import write_sequences
+
+    seqs = demo_sequences()[:2]
+    path = tmp_path / "seqs.jsonl"
+    write_sequences(path, seqs)
+    out = io.StringIO()
+    result = run_loop(
+        "stub-reactive",
+        2,
+        [str(path)],
+        str(tmp_path / "cases.jsonl"),
+        progress=False,
+        out=out,
+        timeout=60,
+    )
+    assert result["cases"] == sum(len(s) for s in seqs)
+    assert all(f["state"] == "done" for f in result["feeds"])
+    assert (tmp_path / "cases.logs" / "agent-2.out").exists()
+    template = f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} --policy memory"
+    result = run_loop(
+        template,
+        1,
+        [str(path)],
+        str(tmp_path / "cases2.jsonl"),
+        progress=False,
+        out=out,
+        timeout=60,
+    )
+    assert result["cases"] == sum(len(s) for s in seqs)
+
+
+def test_adapter_stops_only_what_it_started(tmp_path):
+    import time
+
+    from expert_adapters.adapter import AgentProcess, spec_from
+
+    spec = spec_from("sh -c 'echo started {team} {unum} {port}; sleep 60'")
+    agent = AgentProcess(spec, "127.0.0.1", 6000, "T", 3, False, tmp_path, 1)
+    agent.start()
+    time.sleep(0.3)
+    assert agent.running
+    assert agent.stop(grace=1.0) is not None and not agent.running
+    assert (tmp_path / "agent-1.out").read_text().strip() == "started T 3 6000"
+    with pytest.raises(ValueError, match="neither a preset"):
+        spec_from("no placeholders here")

@@ -1,0 +1,155 @@
+"""``fakeserver run``: the loop in one command.
+
+Starts the daemon, launches the experts (a preset or a command template, see
+:mod:`expert_adapters.adapter`), waits until each has connected, feeds the sequences, shows a
+progress bar while they run, then stops everything (the experts first, terminate then kill,
+only the processes it started) and prints a summary: cases logged, each sequence's state, and
+precision/recall/F against the known answers when the sequences carry them.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from expert_adapters.adapter import AgentProcess, spec_from
+from sequences.evaluation import evaluate, format_table
+
+from .control import ControlClient
+from .demo import free_port
+
+__all__ = ["run_loop"]
+
+
+def run_loop(
+    expert: str,
+    players: int,
+    sequences: list[str],
+    case_log: str,
+    *,
+    team: str = "Expert",
+    expert_dir: str | None = None,
+    cwd: str | None = None,
+    clock: str = "synch",
+    time_scale: float = 1.0,
+    timeout: float = 3600.0,
+    rcss: list[str] | None = None,
+    logdir: str | None = None,
+    progress: bool = True,
+    goalie_first: bool = False,
+    out=sys.stdout,
+) -> dict:
+    spec = spec_from(expert, expert_dir, cwd)
+    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
+    logdir.mkdir(parents=True, exist_ok=True)
+    with (logdir / "server.log").open("ab") as server_log:
+        server = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "fakeserver",
+                "serve",
+                "--port",
+                str(port),
+                "--control-port",
+                str(cport),
+                "--clock",
+                clock,
+                "--time-scale",
+                str(time_scale),
+                "--case-log",
+                case_log,
+                "--log-format",
+                "json",
+                *(rcss or []),
+            ],
+            stderr=server_log,
+        )
+    agents: list[AgentProcess] = []
+    try:
+        client = None
+        deadline = time.monotonic() + 15
+        while client is None and time.monotonic() < deadline:
+            if server.poll() is not None:
+                raise RuntimeError("the fake server exited at start (see its log)")
+            try:
+                client = ControlClient("127.0.0.1", cport, timeout=30)
+            except OSError:
+                time.sleep(0.1)
+        if client is None:
+            raise RuntimeError("the fake server did not start")
+        with client:
+            for n in range(players):
+                a = AgentProcess(
+                    spec, "127.0.0.1", port, team, n + 1, n == 0 and goalie_first, logdir, n + 1
+                )
+                a.start()
+                agents.append(a)
+            deadline = time.monotonic() + 30
+            while len(client.request({"op": "status"})["clients"]) < players:
+                dead = [a for a in agents if not a.running]
+                if dead:
+                    raise RuntimeError(
+                        f"expert {dead[0].number} exited before connecting (see {logdir})"
+                    )
+                if time.monotonic() > deadline:
+                    raise RuntimeError(
+                        f"only {len(client.request({'op': 'status'})['clients'])} of {players} experts connected"
+                    )
+                time.sleep(0.1)
+            total = 0
+            for path in sequences:
+                reply = client.request({"op": "feed", "path": str(Path(path).resolve())})
+                if not reply["ok"]:
+                    raise RuntimeError(reply["error"])
+                total += sum(f["problems"] for f in reply["fed"])
+            _progress(client, total, timeout, progress, out)
+            status = client.request({"op": "status"})
+    finally:
+        for a in agents:
+            a.stop()
+        server.terminate()
+        server.wait(timeout=10)
+    records = [json.loads(line) for line in Path(case_log).read_text().splitlines() if line.strip()]
+    cases = [r for r in records if r["kind"] == "case"]
+    known = [(c["answer"]["name"], c["action"]["name"]) for c in cases if c.get("answer")]
+    result = {"cases": len(cases), "feeds": status["feeds"]}
+    print(f"{len(cases)} cases in {case_log}", file=out)
+    for f in status["feeds"]:
+        print(f"  {f['sequence']}: {f['state']}, {f['presented']}/{f['problems']}", file=out)
+    if known:
+        ev = evaluate(known)
+        print(format_table(ev), file=out)
+        result["global_f"] = ev.global_f
+    return result
+
+
+def _progress(client: ControlClient, total: int, timeout: float, show: bool, out) -> None:
+    deadline = time.monotonic() + timeout
+    if show and getattr(out, "isatty", lambda: False)():
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+        with Progress(
+            "[progress.description]{task.description}",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeRemainingColumn(),
+        ) as bar:
+            task = bar.add_task("problems", total=total)
+            while time.monotonic() < deadline:
+                st = client.request({"op": "status"})
+                bar.update(task, completed=sum(f["presented"] for f in st["feeds"]))
+                if all(f["state"] in ("done", "incomplete") for f in st["feeds"]):
+                    return
+                time.sleep(0.2)
+    else:
+        reply = client.request({"op": "wait", "timeout": timeout}, timeout=timeout + 5)
+        if reply.get("timed_out"):
+            raise RuntimeError("the sequences did not finish in time")
+        return
+    raise RuntimeError("the sequences did not finish in time")
