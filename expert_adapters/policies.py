@@ -12,8 +12,9 @@ between those and what came back through the daemon is a daemon fault.
   the ball, relative to its own body, and how many cycles ago (dead reckoning of its own turns
   and dashes), and a mode with hysteresis (``chase`` becomes ``dribble`` below 1.0 m and only
   goes back above 2.0 m). The same see draws different actions after different histories:
-  with no ball in view it turns to where the ball was last seen (for up to 15 cycles), and in
-  dribble mode it kicks softly (20) where chase mode would dash or kick hard.
+  with no ball in view it keeps dashing (40) if the ball was within 2.5 m at most 3 cycles ago,
+  else turns to where the ball was last seen (for up to 15 cycles); in dribble mode it kicks
+  softly (20) where chase mode would dash or kick hard.
 
 Scenes are :class:`sequences.scene.Scene` values; a scene without a see (``objects`` None) is
 a cycle with nothing new seen.
@@ -104,7 +105,9 @@ class MemoryPolicy:
         else:
             self.since += 1
         if ball is None:
-            if self.last_ball is not None and self.since <= self.memory_cycles:
+            if self.last_ball is not None and self.since <= 3 and self.last_ball[0] < 2.5:
+                action = Action("dash", (40.0,))  # it was just here: keep going
+            elif self.last_ball is not None and self.since <= self.memory_cycles:
                 action = Action("turn", (float(round(self.last_ball[1])) or 30.0,))
             else:
                 action = Action("turn", (60.0,))
