@@ -87,3 +87,23 @@ def test_close_objects_and_lines():
     assert lines[0].dist == pytest.approx(53.0, abs=0.1) and lines[0].dir == 90.0
     behind = see_from(1.0, 0.0, 0.0, version=19, synch_see=True)  # (f c) 1 m behind
     assert any(o.close and o.kind == "flag" for o in behind)
+
+
+def test_codec_distance_quantisation_matches_the_recording():
+    """fakeserver.protocol.numbers.observed_distance (the codec's, section 7) gives the
+    distances rcssserver sent for the landmarks of the s1 idle scene."""
+    import math
+
+    from fakeserver.protocol import observed_distance
+
+    see = _sees(TRANSCRIPTS / "s1_init_v19.jsonl")[0]
+    x, y = initial_position("l", 1)
+    where = {lm.marker: (lm.x, lm.y) for lm in LANDMARKS}
+    checked = 0
+    for o in see.objects:
+        gx, gy = where[o.name.marker]
+        actual = math.hypot(gx - x, gy - y)
+        assert observed_distance(actual, 0.01) == pytest.approx(o.dist, abs=1e-9), o.name.short
+        assert observed_distance(actual, 0.01, focus=actual) == pytest.approx(o.dist, abs=1e-9)
+        checked += 1
+    assert checked >= 20
