@@ -16,6 +16,7 @@ The same module formats commands for the client side (stub agents, proxies).
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 
@@ -478,6 +479,9 @@ def parse_commands(text: str) -> tuple[tuple, bool]:
     return tuple(commands), False
 
 
+# A pure memo: agents send the same few datagrams ("(done)", "(turn_neck 0)") cycle after
+# cycle, and the parse of a datagram never depends on anything else. It changes no result.
+@functools.lru_cache(maxsize=4096)
 def parse_player_datagram(data: bytes) -> PlayerDatagram:
     """One (already decompressed) datagram on a dedicated port, as ``Player::parseMsg`` reads
     it: cut to the 8192-byte receive buffer; a last byte that is not NUL is noted (v8+ get a
@@ -511,6 +515,7 @@ def _num(x: float) -> str:
     return repr(x)
 
 
+@functools.lru_cache(maxsize=4096)
 def format_command(cmd: object) -> str:
     """The text a client sends for ``cmd``."""
     t = type(cmd)
