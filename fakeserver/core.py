@@ -91,6 +91,8 @@ class Client:
     after_sense_body: list = attrs.Factory(list)
     #: the play mode this client is in (each client is shown its own problems)
     play_mode: str = "before_kick_off"
+    #: the distance of the ball in the problem shown this cycle (None: not seen)
+    ball_dist: float | None = None
 
 
 def default_player_types(n: int) -> list[PlayerType]:
@@ -136,11 +138,18 @@ class ServerCore:
         return CycleContext(
             time=self.time,
             play_mode=client.play_mode,
+            ball_kickable=client.ball_dist is not None and client.ball_dist <= self.kickable_area,
             say_msg_size=sp["say_msg_size"],
             goalie_max_moves=sp["goalie_max_moves"],
             player_size=sp["player_size"],
             kick_off_offside=sp["forbid_kick_off_offside"],
         )
+
+    @property
+    def kickable_area(self) -> float:
+        """player_size + kickable_margin + ball_size (the default player type's)."""
+        sp = self.options.server
+        return sp["player_size"] + sp["kickable_margin"] + sp["ball_size"]
 
     # -- cycles ---------------------------------------------------------------------------
 

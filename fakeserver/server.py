@@ -446,6 +446,7 @@ class FakeServer:
         ):
             mode = rt.feed.sequence.header.start_play_mode
         rt.client.play_mode = mode
+        rt.client.ball_dist = _ball_dist(problem) if problem is not None else None
         if mode != rt.heard_mode:
             self._send_event(rt, Hear(t, "referee", mode))
             rt.heard_mode = mode
@@ -634,6 +635,15 @@ async def _sleep_until_precisely(deadline: float, spin: float) -> None:
         await trio.sleep_until(deadline - spin)
     while trio.current_time() < deadline:
         await trio.lowlevel.checkpoint()
+
+
+def _ball_dist(problem: Problem) -> float | None:
+    """The ball's distance in the problem's see (a kick counts only within the kickable
+    area), or None."""
+    for o in problem.scene.objects or ():
+        if o.kind == "ball" and o.dist is not None:
+            return o.dist
+    return None
 
 
 def action_record(cmd) -> dict:

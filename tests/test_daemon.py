@@ -291,3 +291,41 @@ async def test_unix_control_socket(tmp_path):
         nursery.cancel_scope.cancel()
     assert status["ok"] and status["clients"] == []
     assert paused["paused"] is True and resumed["paused"] is False
+
+
+async def test_kick_counts_only_when_the_ball_is_kickable(tmp_path):
+    from fakeserver.protocol import Done, Kick, SenseBody, Think
+    from sequences.problem import Problem, Sequence, SequenceHeader
+    from sequences.scene import BodySense, Scene, SeenObject
+
+    def problem(d):
+        return Problem(
+            Scene((SeenObject("ball", dist=d, dir=0.0),), BodySense(capacity=130600.0)),
+            1,
+            "play_on",
+        )
+
+    seq = Sequence(
+        SequenceHeader("kicks"), tuple(problem(d) for d in (0.5, 0.5, 5.0, 5.0, 0.5, 0.5))
+    )
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, clock="synch")
+        agent = ScriptedAgent(port)
+        await agent.connect()
+        await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
+        kicks = []
+        with trio.move_on_after(10):
+            while True:
+                data, addr = await agent.sock.recvfrom(65536)
+                event = agent.conn.receive_datagram(data)
+                if isinstance(event, SenseBody) and event.time > 0:
+                    kicks.append(event.kick)
+                if isinstance(event, Think):  # a kick every cycle, then (done)
+                    await agent.sock.sendto(agent.conn.send(Kick(50.0, 0.0)), addr)
+                    await agent.sock.sendto(agent.conn.send(Done()), addr)
+                if len(kicks) >= 7:
+                    break
+        nursery.cancel_scope.cancel()
+    agent.close()
+    # sense_body k reports the kicks of cycles before it: counted at 0.5 m, not at 5 m
+    assert kicks[:7] == [0, 1, 2, 2, 2, 3, 4]
