@@ -37,7 +37,7 @@ from .clock import ViewClock, visual_checks_in_cycle
 from .core import Client, Closed, Opened, Send, ServerCore
 from .feeding import Feed, FeedQueue, see_tail
 from .options import RcssOptions, parse_rcss_options
-from .protocol import Hear, Think, format_command, format_sense_body
+from .protocol import BODY_COMMANDS, Hear, Think, format_command, format_sense_body
 from .render import hear_event, sense_body_event
 from .session import SessionState
 from .udp import UdpSocket
@@ -92,6 +92,7 @@ class Runtime:
     log: object = None
     scope: trio.CancelScope | None = None
     closed: bool = False
+    first_body: object | None = None  # the first body command the agent sent this cycle
 
 
 class FakeServer:
@@ -234,6 +235,9 @@ class FakeServer:
         outputs = self.core.receive_dedicated(rt.client.id, rt.client.addr, data)
         handled = self.core.last_handled
         self._note_commands(rt, data, was_compressed)
+        dg = self.core.last_datagram
+        if rt.first_body is None and dg is not None:
+            rt.first_body = next((c for c in dg.commands if type(c) in BODY_COMMANDS), None)
         self._apply(outputs)
         if handled is not None and handled.sense_body_requested:
             self._send_sense_body(rt)
@@ -371,13 +375,14 @@ class FakeServer:
         return classic
 
     def _close_cycle(self, rt: Runtime) -> None:
-        body = rt.client.session.new_cycle()
+        executed = rt.client.session.new_cycle()
+        body, rt.first_body = rt.first_body, None
         commands, rt.commands = rt.commands, []
         if rt.presenting is not None:
             feed, step = rt.presenting
             problem = feed.problems[step]
             self.caselog.append_with(
-                self._case_record(rt, feed, step, problem, commands, body),
+                self._case_record(rt, feed, step, problem, commands, body, executed),
                 "problem",
                 feed.problem_json(step),
             )
@@ -518,7 +523,7 @@ class FakeServer:
     # -- records ---------------------------------------------------------------------------
 
     def _case_record(
-        self, rt: Runtime, feed: Feed, step: int, problem: Problem, commands, body
+        self, rt: Runtime, feed: Feed, step: int, problem: Problem, commands, body, executed
     ) -> dict:
         slot = rt.client.slot
         return {
@@ -537,6 +542,8 @@ class FakeServer:
             },
             "commands": commands,
             "action": action_record(body),
+            # whether rcssserver's rules ran it (a move in play_on, a second body command... do not)
+            "executed": body is not None and executed is body,
             "answer": None
             if problem.answer is None
             else {"name": problem.answer.name, "args": list(problem.answer.args)},
