@@ -156,6 +156,9 @@ def _build_parser() -> argparse.ArgumentParser:
     sq.add_argument("--connect", action="store_true", help="bridge the cut gaps with connectors")
     sq.add_argument("--alpha", type=float, default=0.05)
     sq.add_argument("--timing", choices=["follow", "recorded"], default="follow")
+    sq.add_argument(
+        "--context", type=int, default=0, help="cases before --from as warm-up (not scored)"
+    )
     sq.add_argument("--id", default=None)
     sq.add_argument("-o", "--output", required=True)
 
@@ -199,6 +202,9 @@ def _build_parser() -> argparse.ArgumentParser:
         help="comma-separated actions to average over (default: those known)",
     )
     ev.add_argument("--json", action="store_true")
+    ev.add_argument(
+        "--roles", default="target", help="roles scored (default target; e.g. target,context)"
+    )
 
     st = sub.add_parser("status", help="what a running server is doing")
     st.add_argument("--json", action="store_true")
@@ -462,6 +468,7 @@ def _sequence(args) -> int:
             args.connect,
             args.alpha,
             args.id,
+            args.context,
         )
     except (KeyError, ValueError) as exc:
         print(f"fakeserver sequence: {exc.args[0] if exc.args else exc}", file=sys.stderr)
@@ -536,6 +543,7 @@ def _evaluate(args) -> int:
         return 1
     pairs = []
     unmatched = 0
+    roles = set(args.roles.split(","))
     try:
         fh = open(args.answers, encoding="utf-8")  # noqa: SIM115 - closed below
     except OSError as exc:
@@ -551,7 +559,7 @@ def _evaluate(args) -> int:
                     file=sys.stderr,
                 )
                 return 1
-            if rec.get("kind") != "case":
+            if rec.get("kind") != "case" or rec.get("role", "target") not in roles:
                 continue
             want = (
                 known.get((rec["sequence"], rec["step"]))

@@ -50,8 +50,11 @@ def episode_stretch(
     connect: bool = False,
     alpha: float = 0.05,
     seq_id: str | None = None,
+    context: int = 0,
 ) -> Sequence:
-    """The cases of ``episode_id`` with ``t_from <= time <= t_to`` as a sequence.
+    """The cases of ``episode_id`` with ``t_from <= time <= t_to`` as a sequence, after the
+    ``context`` cases before them (role ``context``: a warm-up for the expert's world model,
+    not scored).
 
     ``cut=K`` removes K cases out of every ``every`` (default 2K: the second half of each
     block), and ``connect`` bridges each gap with connecting problems (not scored: role
@@ -60,6 +63,7 @@ def episode_stretch(
     cases = [c for c in episode.cases if t_from <= c.time <= t_to]
     if not cases:
         raise ValueError(f"episode {episode_id!r} has no case with {t_from} <= time <= {t_to}")
+    warm = [case_problem(c, "context") for c in episode.predecessors(cases[0].index, context)]
     if order not in ("original", "random", "reverse"):
         raise ValueError(f"order must be original, random or reverse, not {order!r}")
     if order == "random":
@@ -82,6 +86,7 @@ def episode_stretch(
             problems.append(case_problem(c))
     else:
         problems = [case_problem(c) for c in cases]
+    problems = warm + problems
     name = seq_id or f"{episode_id}:{t_from}-{t_to}:{order}" + (f":cut{cut}" if cut else "") + (
         ":connect" if connect else ""
     )

@@ -294,3 +294,25 @@ def test_binary_cache_round_trip_and_staleness(tmp_path, carleton):
     os.utime(path, ns=(time.time_ns(), time.time_ns() + 10**9))
     assert load_cache(path) is None
     assert len(load_casebase(path)) == 10
+
+
+def test_episode_stretch_orders_cuts_connects_and_warms_up(helios):
+    from sequences.build import episode_stretch
+
+    cb = CaseBase((helios[0],))
+    orig = episode_stretch(cb, "helios_base_l_7", 250, 300, context=5)
+    roles = [p.role for p in orig.problems]
+    assert roles[:5] == ["context"] * 5 and set(roles[5:]) == {"target"}
+    assert [p.time for p in orig.problems[5:]] == sorted(p.time for p in orig.problems[5:])
+    rnd = episode_stretch(cb, "helios_base_l_7", 250, 300, order="random", seed=3)
+    assert sorted(p.time for p in rnd.problems) == [p.time for p in orig.problems[5:]]
+    assert [p.time for p in rnd.problems] != [p.time for p in orig.problems[5:]]
+    cut = episode_stretch(cb, "helios_base_l_7", 250, 300, cut=5)
+    conn = episode_stretch(cb, "helios_base_l_7", 250, 300, cut=5, connect=True)
+    assert len([p for p in cut.problems if p.role == "target"]) == len(
+        [p for p in conn.problems if p.role == "target"]
+    )
+    assert any(p.role == "connecting" for p in conn.problems) and all(
+        p.role == "target" for p in cut.problems
+    )
+    assert all(p.answer is not None for p in orig.problems)
