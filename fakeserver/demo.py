@@ -13,13 +13,12 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
-import socket
-import subprocess
+import shlex
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import attrs
@@ -34,7 +33,7 @@ from sequences.scene import BodySense, Scene, SeenObject
 from .protocol import format_see, parse_see
 from .render import see_event, seen_objects
 
-__all__ = ["demo_sequences", "wire_scene", "run_demo", "free_port"]
+__all__ = ["demo_sequences", "wire_scene", "run_demo"]
 
 
 def wire_scene(scene: Scene, version: int) -> Scene:
@@ -113,13 +112,6 @@ def _with_answers(seqs: list[Sequence], policy_name: str, version: int) -> list[
     ]
 
 
-def free_port(kind) -> int:
-    """A free loopback port of ``kind`` (SOCK_DGRAM or SOCK_STREAM), for local runs."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run_demo(
     policy: str = "memory",
     version: int = 19,
@@ -130,80 +122,35 @@ def run_demo(
     """Run the loop; print the cases and F; return the evaluation as JSON-ready data."""
     from sequences.seqfile import write_sequences
 
+    from .run import run_loop
+
     workdir = Path(workdir or tempfile.mkdtemp(prefix="fakeserver-demo-"))
     workdir.mkdir(parents=True, exist_ok=True)
     seqs = _with_answers(demo_sequences(), policy, version)
     seq_file = workdir / "demo_sequences.jsonl"
     write_sequences(seq_file, seqs)
     case_log = workdir / "cases.jsonl"
-    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     print(
         f"sequences: {seq_file} ({len(seqs)} sequences, {sum(len(s) for s in seqs)} problems)",
         file=out,
     )
-    server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "fakeserver",
-            "serve",
-            "--port",
-            str(port),
-            "--control-port",
-            str(cport),
-            "--clock",
-            "synch",
-            "--case-log",
-            str(case_log),
-            "--log-level",
-            "warning",
-        ],
-        stderr=subprocess.DEVNULL,
+    stub = (
+        f"{shlex.quote(sys.executable)} -m expert_adapters.stub --host {{host}} --port {{port}} "
+        f"--team {{team}} --policy {policy} --version {version} --max-seconds {timeout}"
     )
-    agent = None
-    try:
-        from .control import ControlClient
-
-        deadline = time.monotonic() + 10
-        client = None
-        while client is None and time.monotonic() < deadline:
-            try:
-                client = ControlClient("127.0.0.1", cport, timeout=timeout)
-            except OSError:
-                time.sleep(0.1)
-        if client is None:
-            raise RuntimeError("the fake server did not start")
-        with client:
-            agent = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "expert_adapters.stub",
-                    "--port",
-                    str(port),
-                    "--policy",
-                    policy,
-                    "--version",
-                    str(version),
-                    "--max-seconds",
-                    str(timeout),
-                ],
-                stdout=subprocess.PIPE,
-                text=True,
-            )
-            print(agent.stdout.readline().strip(), file=out)
-            reply = client.request({"op": "feed", "path": str(seq_file)})
-            if not reply["ok"]:
-                raise RuntimeError(reply["error"])
-            done = client.request({"op": "wait", "timeout": timeout}, timeout=timeout + 5)
-            if not done["ok"]:
-                raise RuntimeError(f"the sequences did not finish: {done.get('error')}")
-    finally:
-        if agent is not None:
-            agent.terminate()
-            agent.wait(timeout=5)
-        server.terminate()
-        server.wait(timeout=10)
+    print(f"expert: the {policy} stub agent, protocol version {version}", file=out)
+    run_loop(
+        stub,
+        1,
+        [str(seq_file)],
+        str(case_log),
+        team="Stub",
+        clock="synch",
+        timeout=timeout,
+        progress=False,
+        out=io.StringIO(),
+        logdir=str(workdir / "logs"),
+    )
     records = [json.loads(line) for line in case_log.read_text().splitlines()]
     cases = [r for r in records if r["kind"] == "case"]
     print(f"cases: {case_log} ({len(cases)} cases)", file=out)

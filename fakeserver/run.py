@@ -20,9 +20,15 @@ from expert_adapters.adapter import AgentProcess, spec_from
 from sequences.evaluation import evaluate, format_table
 
 from .control import ControlClient
-from .demo import free_port
 
-__all__ = ["run_loop"]
+__all__ = ["run_loop", "free_port"]
+
+
+def free_port(kind: int) -> int:
+    """A free loopback port of ``kind`` (SOCK_DGRAM or SOCK_STREAM), for local runs."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def run_loop(
