@@ -114,7 +114,10 @@ def pair_costs(a: list[SeenObject], b: list[SeenObject]) -> tuple[float, int]:
                     continue  # a close landmark pairs only with close landmarks
                 pb = position(ob)
                 cost[r, c] = min(math.hypot(pa[0] - pb[0], pa[1] - pb[1]), CAP) / CAP
-        rows, cols = linear_sum_assignment(cost)
+        # Among the cheapest matchings prefer the one with the most pairs (a pair may cost as
+        # much as two objects alone): the result then depends on the costs only, not on the
+        # order of the objects, which keeps the measure symmetric.
+        rows, cols = linear_sum_assignment(np.where(cost < _NO_PAIR, cost - 1e-9, cost))
         chosen = cost[rows, cols]
         real = chosen < _NO_PAIR
         total += float(chosen[real].sum())
