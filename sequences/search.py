@@ -212,7 +212,7 @@ class CaseIndex:
         num = (w * tc / np.where(present, tu, 1.0)).sum(axis=1)
         den = w.sum(axis=1)
         sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1.0), 1.0)
-        return np.where(self.has_see[idx], sim, 0.0)
+        return np.where(self.has_see[idx], np.clip(sim, 0.0, 1.0), 0.0)
 
     def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
         """Exact similarity (as :func:`sequences.similarity.similarity`) of the query to the

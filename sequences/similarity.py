@@ -156,4 +156,4 @@ def similarity(
         den += w
     if den == 0:
         return 1.0
-    return 1.0 - num / den
+    return min(1.0, max(0.0, 1.0 - num / den))  # in [0, 1] despite rounding
