@@ -26,6 +26,7 @@ import attrs
 from ._hetero import HETERO_TYPES
 from .options import RcssOptions, parse_rcss_options
 from .protocol import (
+    ChangePlayerType,
     Init,
     InitReply,
     MonitorInit,
@@ -177,10 +178,12 @@ class ServerCore:
             return []
         try:
             if isinstance(req, Init):
-                want_side, want_unum = self.placement(req) if self.placement else (None, None)
+                want_side, want_unum, game = (
+                    self.placement(req) if self.placement else (None, None, None)
+                )
                 slot = self.roster.init(req, want_side, want_unum)
                 return self._connect(
-                    addr, slot, InitReply(slot.side, slot.unum, self.play_mode), True
+                    addr, slot, InitReply(slot.side, slot.unum, self.play_mode), True, game
                 )
             assert isinstance(req, Reconnect)
             slot = self.roster.reconnect(req, self.play_mode == "play_on")
@@ -192,28 +195,43 @@ class ServerCore:
         except RemoteProtocolError as exc:
             return [Send(None, addr, _plain(r)) for r in exc.replies]
 
-    def _connect(self, addr: Address, slot: Slot, reply, is_init: bool) -> list:
+    def _connect(self, addr: Address, slot: Slot, reply, is_init: bool, game=None) -> list:
         cid = self._next_id
         self._next_id += 1
         conn = ServerConnection(slot.version)
         client = Client(cid, addr, slot, conn, PlayerSession(slot))
         self.clients[cid] = client
         out: list = [Opened(cid, addr, slot), Send(cid, addr, conn.send(reply))]
-        out += [Send(cid, addr, d) for d in self.init_messages(client)]
+        out += [Send(cid, addr, d) for d in self.init_messages(client, game)]
         if is_init and slot.version >= 18:
             out.append(Send(cid, addr, conn.send(Ok("synch_see"))))
+        if game and slot.version >= 7:
+            # the substitutions the observed player was told of (teammates with their type)
+            for unum, type_id in game.get("change_player_types", ()):
+                out.append(Send(cid, addr, conn.send(ChangePlayerType(unum, type_id))))
         return out
 
-    def init_messages(self, client: Client) -> list[bytes]:
-        """server_param, player_param and the player types, for v7+."""
+    def init_messages(self, client: Client, game: dict | None = None) -> list[bytes]:
+        """server_param, player_param and the player types, for v7+: the fake server's own,
+        or those of the observed game (``game``: a sequence header's ``extra["game"]``)."""
         if client.slot.version < 7:
             return []
         conn = client.conn
+        server, player, types = self.options.server, self.options.player, self.player_types
+        if game:
+            if game.get("server_params"):
+                known = {k: v for k, v in game["server_params"].items() if k in server.SPECS}
+                server = server.from_mapping(known, base=server)
+            if game.get("player_params"):
+                known = {k: v for k, v in game["player_params"].items() if k in player.SPECS}
+                player = player.from_mapping(known, base=player)
+            if game.get("player_types"):
+                types = [PlayerType.from_mapping(t) for t in game["player_types"]]
         msgs = [
-            conn.send(ServerParamMessage(self.options.server)),
-            conn.send(PlayerParamMessage(self.options.player)),
+            conn.send(ServerParamMessage(server)),
+            conn.send(PlayerParamMessage(player)),
         ]
-        msgs += [conn.send(PlayerTypeMessage(t)) for t in self.player_types]
+        msgs += [conn.send(PlayerTypeMessage(t)) for t in types]
         return msgs
 
     # -- a dedicated port -----------------------------------------------------------------

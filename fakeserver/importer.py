@@ -33,8 +33,8 @@ from sequences.seqfile import SequenceFileError, _Where, action_from_json, probl
 
 from .protocol import (
     BODY_COMMANDS,
-    PLAY_MODES,
     Catch,
+    ChangePlayerType,
     Dash,
     Hear,
     Init,
@@ -42,11 +42,15 @@ from .protocol import (
     Kick,
     LongKick,
     Move,
+    PlayerParamMessage,
+    PlayerTypeMessage,
     See,
     SenseBody,
+    ServerParamMessage,
     Tackle,
     Turn,
     format_command,
+    play_mode_of,
 )
 from .render import body_sense, heard, seen_objects
 from .trace import read_trace
@@ -111,6 +115,12 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
     others: list = []
     lines = 0
     play_mode = "before_kick_off"
+    game: dict = {
+        "server_params": None,
+        "player_params": None,
+        "player_types": [],
+        "change_player_types": [],
+    }
 
     def close():
         nonlocal body, see, hears, action, others
@@ -142,12 +152,21 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                     if body is not None:
                         see = e
                 elif t is Hear:
-                    if e.sender == "referee" and e.message in PLAY_MODES:
-                        play_mode = e.message
+                    mode = play_mode_of(e.message) if e.sender == "referee" else None
+                    if mode is not None:
+                        play_mode = mode
                     if body is not None:
                         hears.append(e)
                 elif t is InitReply:
                     side, unum = e.side, e.unum
+                elif t is ServerParamMessage and game["server_params"] is None:
+                    game["server_params"] = e.params.as_dict()
+                elif t is PlayerParamMessage and game["player_params"] is None:
+                    game["player_params"] = e.params.as_dict()
+                elif t is PlayerTypeMessage:
+                    game["player_types"].append(e.player_type.as_dict())
+                elif t is ChangePlayerType:
+                    game["change_player_types"].append([e.unum, e.type_id])
             else:
                 if t is Init:
                     team, version = e.team, int(e.version)
@@ -163,7 +182,17 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                 if body is not None:
                     others.append(_other(e))
     close()
-    episode = Episode(episode_id, tuple(cases), team, side, unum, version, str(path))
+    has_game = game["server_params"] is not None or game["player_types"]
+    episode = Episode(
+        episode_id,
+        tuple(cases),
+        team,
+        side,
+        unum,
+        version,
+        str(path),
+        json.dumps(game, sort_keys=True) if has_game else None,
+    )
     report = ImportReport(
         str(path),
         lines,

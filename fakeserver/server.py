@@ -37,7 +37,7 @@ from .clock import ViewClock, visual_checks_in_cycle
 from .core import Client, Closed, Opened, Send, ServerCore
 from .feeding import Feed, FeedQueue, see_tail
 from .options import RcssOptions, parse_rcss_options
-from .protocol import BODY_COMMANDS, Hear, Think, format_command, format_sense_body
+from .protocol import BODY_COMMANDS, Hear, Think, format_command, format_sense_body, play_mode_of
 from .render import hear_event, sense_body_event
 from .session import SessionState
 from .udp import UdpSocket
@@ -121,19 +121,22 @@ class FakeServer:
     # -- placement (the operator's choice of side and unum) --------------------------------
 
     def _placement(self, init):
+        """(side, unum, game) for an init: ``--place`` first, then with ``--as-observed`` the
+        observed player (and game setup) of the next queued sequence, else rcssserver's."""
         taken = {(rt.client.slot.side, rt.client.slot.unum) for rt in self.runtimes.values()}
         while self._place:
             side, unum = self._place.pop(0)
             if (side, unum) not in taken:
-                return side, unum
+                return side, unum, None
         if not self.config.as_observed:
-            return None, None
+            return None, None, None
         for feed in self.queue.feeds:
             h = feed.sequence.header
             queued = feed.state == "queued" and feed.client is None
             if queued and h.unum is not None and (h.side, h.unum) not in taken:
-                return h.side, h.unum
-        return None, None
+                # the expert plays the observed player, in the observed game's setup
+                return h.side, h.unum, dict(h.extra).get("game")
+        return None, None, None
 
     # -- running ---------------------------------------------------------------------------
 
@@ -453,7 +456,13 @@ class FakeServer:
         rt.client.play_mode = mode
         rt.client.ball_dist = _ball_dist(problem) if problem is not None else None
         if mode != rt.heard_mode:
-            self._send_event(rt, Hear(t, "referee", mode))
+            # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
+            announced = problem is not None and any(
+                h.sender == "referee" and play_mode_of(h.message) == mode
+                for h in problem.scene.heard
+            )
+            if not announced:
+                self._send_event(rt, Hear(t, "referee", mode))
             rt.heard_mode = mode
         self._send_sense_body(rt)
         client = rt.client

@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import json
+
 import attrs
 import numpy as np
 
@@ -26,7 +28,11 @@ def case_problem(case: Case, role: str = "target") -> Problem:
     return Problem(case.scene, case.time, case.play_mode, role, None, case.action)
 
 
-def _header(seq_id: str, episode: Episode, made_by: str, **kw) -> SequenceHeader:
+def _header(seq_id: str, episode: Episode, made_by: str, extra=(), **kw) -> SequenceHeader:
+    """The header of a sequence made from ``episode``: its observed player, and the game's
+    setup (``extra["game"]``) when the episode recorded it."""
+    if episode.game is not None:
+        extra = (*extra, ("game", json.loads(episode.game)))
     return SequenceHeader(
         seq_id,
         made_by=made_by,
@@ -34,6 +40,7 @@ def _header(seq_id: str, episode: Episode, made_by: str, **kw) -> SequenceHeader
         side=episode.side,
         unum=episode.unum,
         version=episode.version,
+        extra=tuple(extra),
         **kw,
     )
 

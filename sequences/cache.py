@@ -74,6 +74,7 @@ def save_cache(path: Path, cb: CaseBase) -> Path:
                 "unum": e.unum,
                 "version": e.version,
                 "source": e.source,
+                "game": e.game,
             }
         )
         for e in cb.episodes
@@ -191,7 +192,14 @@ def load_cache(path: Path) -> CaseBase | None:
     return CaseBase(
         tuple(
             Episode(
-                h["id"], tuple(cases), h["team"], h["side"], h["unum"], h["version"], h["source"]
+                h["id"],
+                tuple(cases),
+                h["team"],
+                h["side"],
+                h["unum"],
+                h["version"],
+                h["source"],
+                h.get("game"),
             )
             for h, cases in zip(heads, per_episode, strict=True)
         )

@@ -67,6 +67,10 @@ class Episode:
     unum: int | None = None
     version: int | None = None
     source: str | None = None
+    #: the observed game's setup, as JSON text: the server parameters and player types the
+    #: expert was given and the change_player_type messages it got (an exact replay needs
+    #: them); None when unknown
+    game: str | None = None
 
     def predecessors(self, index: int, k: int) -> tuple[Case, ...]:
         """The ``k`` cases before case ``index`` (fewer at the episode's start)."""
@@ -176,6 +180,8 @@ def write_casebase(path: Path, cb: CaseBase) -> None:
                 "source": e.source,
                 "cases": len(e.cases),
             }
+            if e.game is not None:
+                head["game"] = json.loads(e.game)
             fh.write(json.dumps(head, separators=(",", ":")) + "\n")
             for c in e.cases:
                 fh.write(json.dumps(case_to_json(c), separators=(",", ":")) + "\n")
@@ -212,6 +218,7 @@ def read_casebase(path: Path) -> CaseBase:
                     current["unum"],
                     current["version"],
                     current["source"],
+                    current["game"],
                 )
             )
 
@@ -244,6 +251,9 @@ def read_casebase(path: Path) -> CaseBase:
                 "version": where.integer(obj, "version", "episode", optional=True),
                 "source": where.string(obj, "source", "episode", optional=True),
                 "cases": where.integer(obj, "cases", "episode", optional=True),
+                "game": None
+                if obj.get("game") is None
+                else json.dumps(obj["game"], sort_keys=True),
                 "line": lineno,
             }
             cases = []

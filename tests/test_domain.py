@@ -316,3 +316,19 @@ def test_episode_stretch_orders_cuts_connects_and_warms_up(helios):
         p.role == "target" for p in cut.problems
     )
     assert all(p.answer is not None for p in orig.problems)
+
+
+def test_play_modes_of_referee_messages(helios):
+    from fakeserver.protocol import play_mode_of
+
+    assert play_mode_of("goal_l_2") == "goal_l" and play_mode_of("kick_in_r") == "kick_in_r"
+    assert (
+        play_mode_of("foul_charge_l") == "foul_charge_l" and play_mode_of("yellow_card_l_5") is None
+    )
+    episode = helios[0]
+    # after the left team's goal at cycle 267 the cases are in goal_l until the kick-off
+    modes = [c.play_mode for c in episode.cases if c.time == 268]
+    assert "goal_l" in modes and "kick_off_r" in modes
+    game = json.loads(episode.game)
+    assert len(game["player_types"]) == 18 and [7, 6] in game["change_player_types"]
+    assert game["server_params"]["auto_mode"] is True

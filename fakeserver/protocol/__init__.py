@@ -27,6 +27,7 @@ from .server_messages import (
     parse_see,
     parse_sense_body,
     parse_server_message,
+    play_mode_of,
 )
 
 __all__ = [
@@ -61,4 +62,5 @@ __all__ = [
     "parse_sense_body",
     "parse_server_message",
     "quantize",
+    "play_mode_of",
 ]

@@ -43,6 +43,7 @@ __all__ = [
     "format_sense_body",
     "object_name",
     "parse_object_name",
+    "play_mode_of",
     "PLAY_MODES",
 ]
 
@@ -107,6 +108,21 @@ PLAY_MODES = (
     "goalie_catch_ball_l",
     "goalie_catch_ball_r",
 )
+
+_GOAL_MESSAGE = re.compile(r"(goal_[lr])_\d+\Z")
+
+
+def play_mode_of(referee_message: str | None) -> str | None:
+    """The play mode a referee message announces: the mode itself (``play_on``,
+    ``kick_in_l`` ...), or ``goal_l`` for ``goal_l_2`` (rcssserver appends the score); None for
+    messages that are not play modes (``foul_l``, ``yellow_card_l_5`` ...)."""
+    if referee_message is None:
+        return None
+    if referee_message in PLAY_MODES:
+        return referee_message
+    m = _GOAL_MESSAGE.match(referee_message)
+    return m.group(1) if m else None
+
 
 # --------------------------------------------------------------------------------------------
 # see
