@@ -11,8 +11,9 @@ Presets (point one at your own build with ``--expert-dir``):
 * ``krislet``: ``java -cp {dir} Krislet -host {host} -port {port} -team {team}``
 * ``cmunited``: ``{dir}/client -host {host} -port {port} -team_name {team}`` (CMUnited-99 and
   its descendants, ORCA among them)
-* ``helios``: ``{dir}/sample_player -h {host} -p {port} -t {team} {goalie}`` with goalie
-  ``-g`` (helios-base; run it from its ``src`` directory so it finds its formations)
+* ``helios``: ``{dir}/sample_player --player-config {dir}/player.conf --config_dir
+  {dir}/formations-dt -h {host} -p {port} -t {team} {goalie}`` with goalie ``-g`` (helios-base;
+  ``{dir}`` is the directory with ``sample_player`` and its formations, e.g. ``build/bin``)
 * ``stub-reactive``, ``stub-memory``: this project's stub agents.
 """
 
@@ -34,7 +35,11 @@ __all__ = ["AgentSpec", "AgentProcess", "PRESETS", "spec_from"]
 PRESETS = {
     "krislet": ("java -cp {dir} Krislet -host {host} -port {port} -team {team}", ""),
     "cmunited": ("{dir}/client -host {host} -port {port} -team_name {team}", ""),
-    "helios": ("{dir}/sample_player -h {host} -p {port} -t {team} {goalie}", "-g"),
+    "helios": (
+        "{dir}/sample_player --player-config {dir}/player.conf --config_dir {dir}/formations-dt "
+        "-h {host} -p {port} -t {team} {goalie}",
+        "-g",
+    ),
     "stub-reactive": (
         f"{shlex.quote(sys.executable)} -m expert_adapters.stub --host {{host}} --port {{port}} "
         "--team {team} --policy reactive {goalie}",

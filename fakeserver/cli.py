@@ -180,6 +180,11 @@ def _build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--players", type=int, default=1)
     ru.add_argument("--team", default="Expert")
     ru.add_argument("--goalie-first", action="store_true", help="the first expert plays goalie")
+    ru.add_argument(
+        "--as-observed",
+        action="store_true",
+        help="each expert plays the observed player of a sequence, in the observed game's setup",
+    )
     ru.add_argument("--sequences", nargs="+", required=True)
     ru.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     ru.add_argument("--time-scale", type=float, default=1.0)
@@ -520,6 +525,7 @@ def _run(args, rcss_words) -> int:
             timeout=args.timeout,
             rcss=rcss_words,
             goalie_first=args.goalie_first,
+            as_observed=args.as_observed,
         )
     except (RuntimeError, ValueError) as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)

@@ -47,6 +47,7 @@ def run_loop(
     logdir: str | None = None,
     progress: bool = True,
     goalie_first: bool = False,
+    as_observed: bool = False,
     out=sys.stdout,
 ) -> dict:
     spec = spec_from(expert, expert_dir, cwd)
@@ -72,6 +73,7 @@ def run_loop(
                 case_log,
                 "--log-format",
                 "json",
+                *(["--as-observed"] if as_observed else []),
                 *(rcss or []),
             ],
             stderr=server_log,
@@ -90,6 +92,9 @@ def run_loop(
         if client is None:
             raise RuntimeError("the fake server did not start")
         with client:
+            total = 0
+            if as_observed:  # queued first, so that each init is placed as observed
+                total = _feed(client, sequences)
             for n in range(players):
                 a = AgentProcess(
                     spec, "127.0.0.1", port, team, n + 1, n == 0 and goalie_first, logdir, n + 1
@@ -108,12 +113,8 @@ def run_loop(
                         f"only {len(client.request({'op': 'status'})['clients'])} of {players} experts connected"
                     )
                 time.sleep(0.1)
-            total = 0
-            for path in sequences:
-                reply = client.request({"op": "feed", "path": str(Path(path).resolve())})
-                if not reply["ok"]:
-                    raise RuntimeError(reply["error"])
-                total += sum(f["problems"] for f in reply["fed"])
+            if not as_observed:
+                total = _feed(client, sequences)
             _progress(client, total, timeout, progress, out)
             status = client.request({"op": "status"})
     finally:
@@ -123,7 +124,11 @@ def run_loop(
         server.wait(timeout=10)
     records = [json.loads(line) for line in Path(case_log).read_text().splitlines() if line.strip()]
     cases = [r for r in records if r["kind"] == "case"]
-    known = [(c["answer"]["name"], c["action"]["name"]) for c in cases if c.get("answer")]
+    known = [
+        (c["answer"]["name"], c["action"]["name"])
+        for c in cases
+        if c.get("answer") and c.get("role", "target") == "target"  # warm-ups are not scored
+    ]
     result = {"cases": len(cases), "feeds": status["feeds"]}
     print(f"{len(cases)} cases in {case_log}", file=out)
     for f in status["feeds"]:
@@ -133,6 +138,16 @@ def run_loop(
         print(format_table(ev), file=out)
         result["global_f"] = ev.global_f
     return result
+
+
+def _feed(client: ControlClient, sequences: list[str]) -> int:
+    total = 0
+    for path in sequences:
+        reply = client.request({"op": "feed", "path": str(Path(path).resolve())})
+        if not reply["ok"]:
+            raise RuntimeError(reply["error"])
+        total += sum(f["problems"] for f in reply["fed"])
+    return total
 
 
 def _progress(client: ControlClient, total: int, timeout: float, show: bool, out) -> None:
