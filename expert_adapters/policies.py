@@ -12,7 +12,9 @@ between those and what came back through the daemon is a daemon fault.
   the ball, relative to its own body, and how many cycles ago (dead reckoning of its own turns
   and dashes), and a mode with hysteresis (``chase`` becomes ``dribble`` below 1.0 m and only
   goes back above 2.0 m). The same see draws different actions after different histories:
-  with no ball in view it keeps dashing (40) if the ball was within 2.5 m at most 3 cycles ago,
+  a ball that came more than 1.5 m nearer since the previous see (and is still beyond 2 m) is
+  met at full speed (dash 100); with no ball in view it keeps dashing (40) if the ball was
+  within 2.5 m at most 3 cycles ago,
   else turns to where the ball was last seen (for up to 15 cycles); in dribble mode it kicks
   softly (20) where chase mode would dash or kick hard.
 
@@ -95,7 +97,10 @@ class MemoryPolicy:
 
     def act(self, scene: Scene) -> Action:
         ball = _ball(scene)
+        approach = 0.0  # how much nearer the ball came since the last see of it
         if ball is not None:
+            if self.last_ball is not None and self.since == 0:
+                approach = self.last_ball[0] - ball.dist
             self.last_ball = (ball.dist, ball.dir)
             self.since = 0
             if self.mode == "chase" and ball.dist < 1.0:
@@ -111,6 +116,8 @@ class MemoryPolicy:
                 action = Action("turn", (float(round(self.last_ball[1])) or 30.0,))
             else:
                 action = Action("turn", (60.0,))
+        elif approach > 1.5 and ball.dist > 2.0:
+            action = Action("dash", (100.0,))  # the ball comes fast: go and meet it
         elif self.mode == "dribble":
             if ball.dist <= 0.9:
                 goal = _goal(scene, self.side)
