@@ -185,6 +185,11 @@ def _build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="each expert plays the observed player of a sequence, in the observed game's setup",
     )
+    ru.add_argument(
+        "--restart-between",
+        action="store_true",
+        help="one sequence file at a time, with the experts restarted before each",
+    )
     ru.add_argument("--sequences", nargs="+", required=True)
     ru.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     ru.add_argument("--time-scale", type=float, default=1.0)
@@ -526,6 +531,7 @@ def _run(args, rcss_words) -> int:
             rcss=rcss_words,
             goalie_first=args.goalie_first,
             as_observed=args.as_observed,
+            restart_between=args.restart_between,
         )
     except (RuntimeError, ValueError) as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)

@@ -48,6 +48,7 @@ def run_loop(
     progress: bool = True,
     goalie_first: bool = False,
     as_observed: bool = False,
+    restart_between: bool = False,
     out=sys.stdout,
 ) -> dict:
     spec = spec_from(expert, expert_dir, cwd)
@@ -93,29 +94,35 @@ def run_loop(
             raise RuntimeError("the fake server did not start")
         with client:
             total = 0
+            total = 0
             if as_observed:  # queued first, so that each init is placed as observed
-                total = _feed(client, sequences)
+                total = _feed(client, sequences[:1] if restart_between else sequences)
             for n in range(players):
                 a = AgentProcess(
                     spec, "127.0.0.1", port, team, n + 1, n == 0 and goalie_first, logdir, n + 1
                 )
                 a.start()
                 agents.append(a)
-            deadline = time.monotonic() + 30
-            while len(client.request({"op": "status"})["clients"]) < players:
-                dead = [a for a in agents if not a.running]
-                if dead:
-                    raise RuntimeError(
-                        f"expert {dead[0].number} exited before connecting (see {logdir})"
-                    )
-                if time.monotonic() > deadline:
-                    raise RuntimeError(
-                        f"only {len(client.request({'op': 'status'})['clients'])} of {players} experts connected"
-                    )
-                time.sleep(0.1)
-            if not as_observed:
-                total = _feed(client, sequences)
-            _progress(client, total, timeout, progress, out)
+            _wait_live(client, agents, players, logdir)
+            if restart_between:
+                # one sequence file at a time, fresh experts for each but the first
+                for k, path in enumerate(sequences):
+                    if k:
+                        for a in agents:
+                            a.stop()
+                        _wait_live(client, [], 0, logdir)  # the daemon has seen them go
+                        if as_observed:
+                            _feed(client, [path])
+                        for a in agents:
+                            a.start()
+                        _wait_live(client, agents, players, logdir)
+                    if not as_observed:
+                        _feed(client, [path])
+                    _progress(client, 0, timeout, False, out)
+            else:
+                if not as_observed:
+                    total = _feed(client, sequences)
+                _progress(client, total, timeout, progress, out)
             status = client.request({"op": "status"})
     finally:
         for a in agents:
@@ -138,6 +145,24 @@ def run_loop(
         print(format_table(ev), file=out)
         result["global_f"] = ev.global_f
     return result
+
+
+def _live(client: ControlClient) -> int:
+    return sum(c["state"] != "gone" for c in client.request({"op": "status"})["clients"])
+
+
+def _wait_live(
+    client: ControlClient, agents: list, n: int, logdir: Path, seconds: float = 30
+) -> None:
+    """Until exactly ``n`` clients are connected (not gone)."""
+    deadline = time.monotonic() + seconds
+    while _live(client) != n:
+        dead = [a for a in agents if not a.running]
+        if dead:
+            raise RuntimeError(f"expert {dead[0].number} exited before connecting (see {logdir})")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{_live(client)} experts connected, expected {n}")
+        time.sleep(0.05)
 
 
 def _feed(client: ControlClient, sequences: list[str]) -> int:

@@ -123,7 +123,7 @@ class FakeServer:
     def _placement(self, init):
         """(side, unum, game) for an init: ``--place`` first, then with ``--as-observed`` the
         observed player (and game setup) of the next queued sequence, else rcssserver's."""
-        taken = {(rt.client.slot.side, rt.client.slot.unum) for rt in self.runtimes.values()}
+        taken = {(rt.client.slot.side, rt.client.slot.unum) for rt in self._live}
         while self._place:
             side, unum = self._place.pop(0)
             if (side, unum) not in taken:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 
+import attrs
 import pytest
 
 from expert_adapters.policies import MemoryPolicy, ReactivePolicy, answers
@@ -154,3 +155,104 @@ def test_adapter_stops_only_what_it_started(tmp_path):
     assert (tmp_path / "agent-1.out").read_text().strip() == "started T 3 6000"
     with pytest.raises(ValueError, match="neither a preset"):
         spec_from("no placeholders here")
+
+
+def test_cli_end_to_end_from_the_shared_traces(tmp_path):
+    """import -> sequence -> connect -> run (stub subprocesses) -> evaluate, all through the
+    CLI: the answers through the wire equal the policy's own offline answers (F = 1.0)."""
+    import json
+    import subprocess
+    import sys
+
+    from expert_adapters.policies import answers as policy_answers
+    from expert_adapters.policies import make_policy
+    from sequences.seqfile import read_sequences, write_sequences
+
+    from paths import DATA
+
+    def cli(*args):
+        r = subprocess.run(
+            [sys.executable, "-m", "fakeserver", *args], capture_output=True, text=True, timeout=120
+        )
+        assert r.returncode == 0, r.stderr
+        return r.stdout
+
+    cb = tmp_path / "cb.jsonl"
+    cli("import", str(DATA / "turn_last_seen_ball_carleton_1.lsf.gz"), "-o", str(cb))
+    targets = tmp_path / "targets.jsonl"
+    cli(
+        "sequence",
+        "--case-base",
+        str(cb),
+        "--episode",
+        "turn_last_seen_ball_carleton_1",
+        "--from",
+        "900",
+        "--to",
+        "903",
+        "-o",
+        str(targets),
+    )
+    conn = tmp_path / "connect.jsonl"
+    out = cli(
+        "connect",
+        "--case-base",
+        str(cb),
+        "--problems",
+        str(targets),
+        "--alpha",
+        "0.05",
+        "-o",
+        str(conn),
+    )
+    assert "sequences" in out
+    seqs = [s for s in read_sequences(conn) if all(p.scene.objects is not None for p in s.problems)]
+    assert seqs
+    for policy in ("reactive", "memory"):
+        flat = [wire_scene(p.scene, 19) for s in seqs for p in s.problems]
+        acts = iter(policy_answers(make_policy(policy), flat))
+        known = [
+            attrs.evolve(s, problems=tuple(attrs.evolve(p, answer=next(acts)) for p in s.problems))
+            for s in seqs
+        ]
+        kfile = tmp_path / f"known-{policy}.jsonl"
+        write_sequences(kfile, known)
+        log = tmp_path / f"cases-{policy}.jsonl"
+        cli("run", "--expert", f"stub-{policy}", "--sequences", str(kfile), "-o", str(log))
+        ev = json.loads(
+            cli("evaluate", "--answers", str(log), "--roles", "context,connecting,target", "--json")
+        )
+        assert ev["global_f"] == 1.0 and ev["cases"] == sum(len(s) for s in seqs), ev
+
+
+def test_run_restarts_the_experts_between_sequence_files(tmp_path):
+    import json
+
+    from fakeserver.demo import demo_sequences
+    from fakeserver.run import run_loop
+    from sequences.seqfile import write_sequences
+
+    paths = []
+    for k, seq in enumerate(demo_sequences()[:3]):
+        path = tmp_path / f"s{k}.jsonl"
+        write_sequences(path, [seq])
+        paths.append(str(path))
+    log = tmp_path / "cases.jsonl"
+    result = run_loop(
+        "stub-reactive",
+        1,
+        paths,
+        str(log),
+        progress=False,
+        out=io.StringIO(),
+        timeout=60,
+        restart_between=True,
+    )
+    assert all(f["state"] == "done" for f in result["feeds"]) and len(result["feeds"]) == 3
+    clients = {
+        (json.loads(line)["client"]["unum"])
+        for line in log.read_text().splitlines()
+        if '"kind":"case"' in line
+    }
+    assert clients == {1, 2, 3}  # a new process, and so a new player, for each file
+    assert (tmp_path / "cases.logs" / "agent-1.out").read_text().count("stub:") == 3
