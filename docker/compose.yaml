@@ -10,7 +10,9 @@ services:
       dockerfile: docker/Dockerfile
     command: ["--log-format", "json", "server::synch_mode=false"]
     volumes:
-      - ./data:/data            # sequences to feed, and cases.jsonl
+      # sequences to feed, and cases.jsonl; the daemon runs as uid 10001, so the host folder
+      # must be writable by it: mkdir -p docker/data && sudo chown 10001 docker/data
+      - ./data:/data
     ports:
       - "127.0.0.1:6000:6000/udp"
       - "127.0.0.1:6010:6010"

@@ -177,6 +177,13 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     ru.add_argument("--expert-dir", default=None, help="where the preset's binary is")
     ru.add_argument("--cwd", default=None, help="working directory of the experts")
+    ru.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an environment variable for the experts (repeat for several)",
+    )
     ru.add_argument("--players", type=int, default=1)
     ru.add_argument("--team", default="Expert")
     ru.add_argument("--goalie-first", action="store_true", help="the first expert plays goalie")
@@ -516,6 +523,13 @@ def _run(args, rcss_words) -> int:
     if not 1 <= args.players <= 22:
         print("fakeserver run: --players must be 1..22", file=sys.stderr)
         return 2
+    env = {}
+    for item in args.env:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            print(f"fakeserver run: --env wants NAME=VALUE, got {item!r}", file=sys.stderr)
+            return 2
+        env[name] = value
     try:
         run_loop(
             args.expert,
@@ -532,6 +546,7 @@ def _run(args, rcss_words) -> int:
             goalie_first=args.goalie_first,
             as_observed=args.as_observed,
             restart_between=args.restart_between,
+            env=env,
         )
     except (RuntimeError, ValueError) as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)

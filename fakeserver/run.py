@@ -49,9 +49,10 @@ def run_loop(
     goalie_first: bool = False,
     as_observed: bool = False,
     restart_between: bool = False,
+    env: dict[str, str] | None = None,
     out=sys.stdout,
 ) -> dict:
-    spec = spec_from(expert, expert_dir, cwd)
+    spec = spec_from(expert, expert_dir, cwd, env)
     port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
     logdir.mkdir(parents=True, exist_ok=True)
