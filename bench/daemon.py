@@ -83,7 +83,15 @@ def _feed_long_sequence(server_port_control: int, problems: int, n_clients: int)
             assert reply["ok"], reply
 
 
-def _run(mode: str, n_clients: int, problems: int, seconds: float, port: int, cport: int) -> dict:
+def _run(
+    mode: str,
+    n_clients: int,
+    problems: int,
+    seconds: float,
+    port: int,
+    cport: int,
+    want_status: bool = False,
+) -> dict:
     fd, log = tempfile.mkstemp(suffix=".jsonl")
     os.close(fd)
     cmd = [
@@ -115,6 +123,12 @@ def _run(mode: str, n_clients: int, problems: int, seconds: float, port: int, cp
         if mode == "synch":
             _feed_long_sequence(cport, problems, n_clients)
         out = json.loads(agents.stdout.readline())
+        status = None
+        if want_status:
+            from fakeserver.control import ControlClient
+
+            with ControlClient("127.0.0.1", cport) as c:
+                status = c.request({"op": "status"})
         agents.wait(timeout=seconds + 10)
         elapsed = time.monotonic() - t_feed
     finally:
@@ -125,7 +139,7 @@ def _run(mode: str, n_clients: int, problems: int, seconds: float, port: int, cp
     Path(log).unlink()
     # the rate between the first and the last case logged, so the feed itself is not counted
     span = (max(walls) - min(walls)) if len(walls) > 1 else elapsed
-    return {"out": out, "cases": len(walls), "elapsed": span}
+    return {"out": out, "cases": len(walls), "elapsed": span, "status": status}
 
 
 def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int) -> dict:
@@ -141,7 +155,7 @@ def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int) 
 
 
 def realtime(n_clients: int, seconds: float, port: int, cport: int) -> dict:
-    r = _run("realtime", n_clients, 0, seconds, port, cport)
+    r = _run("realtime", n_clients, 0, seconds, port, cport, want_status=True)
     periods = []
     for stamps in r["out"]["stamps"]:
         periods += [(b - a) * 1000 for a, b in zip(stamps[5:], stamps[6:], strict=False)]
@@ -153,9 +167,11 @@ def realtime(n_clients: int, seconds: float, port: int, cport: int) -> dict:
         "clients": n_clients,
         "periods": len(periods),
         "mean_period_ms": round(mean, 3),
-        "mean_error_pct": round((mean - 100.0), 3),
+        "mean_error_pct": round((mean - 100.0) / 100.0 * 100.0, 3),
         "median_ms": round(med, 3),
         "p99_jitter_ms": round(p99, 3),
+        # the daemon's own view: how late each cycle started and when its sends were done (ms)
+        "server_side": r["status"]["timing_ms"] if r["status"] else None,
     }
 
 

@@ -21,6 +21,7 @@ heard.
 
 from __future__ import annotations
 
+import collections
 import math
 import time as _time
 
@@ -117,6 +118,7 @@ class FakeServer:
         self._idle_body = sense_body_event(0, BodySense(capacity=130600.0))
         self._live: list[Runtime] = []  # clients not gone, in connection order
         self._place = list(config.place)
+        self.lateness: collections.deque = collections.deque(maxlen=1000)  # last 1000 cycles
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
@@ -300,7 +302,10 @@ class FakeServer:
             if self.paused:
                 await self._resume.wait()
                 start = trio.current_time() - k * step  # no burst of missed cycles
+            late = trio.current_time() - (start + k * step)
             classic = self._begin_cycle(k)
+            # how late the cycle started, and how long presenting it took (ms), for status
+            self.lateness.append((late * 1000.0, (trio.current_time() - start - k * step) * 1000.0))
             for offset, rt in self._classic_sees(k, classic):
                 await _sleep_until_precisely(
                     start + k * step + offset / 1000.0 / scale, self.config.spin
@@ -614,6 +619,7 @@ class FakeServer:
             "time": self.wire_time,
             "paused": self.paused,
             "presented": self.presented,
+            "timing_ms": _timing_summary(self.lateness),
             "cases": self.caselog.records,
             "clients": clients,
             "feeds": [f.summary() for f in self.queue.feeds],
@@ -651,6 +657,25 @@ async def _sleep_until_precisely(deadline: float, spin: float) -> None:
         await trio.sleep_until(deadline - spin)
     while trio.current_time() < deadline:
         await trio.lowlevel.checkpoint()
+
+
+def _timing_summary(samples) -> dict | None:
+    """Median and p99 of how late the last cycles started and when their sends were done."""
+    if not samples:
+        return None
+    late = sorted(x for x, _ in samples)
+    done = sorted(y for _, y in samples)
+
+    def q(xs, f):
+        return round(xs[min(len(xs) - 1, int(f * (len(xs) - 1)))], 3)
+
+    return {
+        "cycles": len(late),
+        "start_late_median": q(late, 0.5),
+        "start_late_p99": q(late, 0.99),
+        "sent_median": q(done, 0.5),
+        "sent_p99": q(done, 0.99),
+    }
 
 
 def _ball_dist(problem: Problem) -> float | None:
