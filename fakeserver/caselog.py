@@ -30,20 +30,19 @@ class CaseLog:
             self._fh = self.path.open("a", encoding="utf-8")
 
     def append(self, record: dict) -> None:
-        self.records += 1
-        if self._fh is None:
-            return
-        self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
-        self._fh.flush()
+        self._write(json.dumps(record, separators=(",", ":")))
 
     def append_with(self, record: dict, key: str, json_text: str) -> None:
         """Append ``record`` with ``key`` set to already-serialised JSON (the problem, which
         is serialised once per sequence rather than once per presentation)."""
+        head = json.dumps(record, separators=(",", ":"))
+        self._write(f'{head[:-1]},"{key}":{json_text}}}')
+
+    def _write(self, line: str) -> None:
         self.records += 1
         if self._fh is None:
             return
-        head = json.dumps(record, separators=(",", ":"))
-        self._fh.write(f'{head[:-1]},"{key}":{json_text}}}\n')
+        self._fh.write(line + "\n")
         self._fh.flush()
 
     def sync(self) -> None:

@@ -1,9 +1,10 @@
 """Sequences waiting and running: the feed queue, and problems prepared for the wire.
 
 A :class:`Feed` is one sequence handed to the daemon, addressed to a client (team and unum)
-or to any free client. Its problems are prepared once, when it is fed: the see text after the
-time, for each protocol version a client may speak, so that the per-cycle path only prepends
-``(see T``.
+or to any free client. What each problem needs on the wire is built once, on its first
+presentation, and kept: the see text after the time (per protocol version and quality), the
+base sense_body, the case log's JSON of the problem; the per-cycle path only prepends
+``(see T`` and fills in the counters.
 """
 
 from __future__ import annotations
@@ -89,11 +90,6 @@ class Feed:
             text = json.dumps(problem_to_json(self.problems[step], step), separators=(",", ":"))
             self._json[step] = text
         return text
-
-    def prepare(self, version: int) -> None:
-        """Render every see for ``version`` now, before the feed's first cycle."""
-        for i in range(len(self.problems)):
-            self.tail(i, version)
 
     def summary(self) -> dict:
         return {

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 from sequences.scene import COUNTERS, BodySense, Heard, SeenObject
 
-from .protocol import Hear, ObjectName, See, SenseBody, VisualObject
-from .protocol.server_messages import parse_object_name  # noqa: F401 - re-exported for users
+from .protocol import Hear, ObjectName, See, SenseBody
 
 __all__ = [
     "see_event",
@@ -188,7 +187,3 @@ def hear_event(time: int, h: Heard) -> Hear:
 
 def heard(h: Hear) -> Heard:
     return Heard(h.sender, h.message, h.direction, h.team, h.unum)
-
-
-def visual_object(o: SeenObject, version: int = 19) -> VisualObject:
-    return see_event(0, (o,), version).objects[0]

@@ -62,10 +62,6 @@ class Roster:
     def team(self, name: str) -> _Team | None:
         return next((t for t in self.teams if t.name == name), None)
 
-    def side_of(self, name: str) -> str | None:
-        t = self.team(name)
-        return t.side if t else None
-
     def _team_for(self, name: str, want_side: str | None = None) -> _Team:
         team = self.team(name)
         if team is not None:

@@ -113,7 +113,6 @@ class FakeServer:
         self._nursery: trio.Nursery | None = None
         self._init_sock = None
         self.port: int | None = None
-        self._stopping = False
         self._wire_time = 0
         self._idle_body = sense_body_event(0, BodySense(capacity=130600.0))
         self._live: list[Runtime] = []  # clients not gone, in connection order
@@ -166,7 +165,6 @@ class FakeServer:
             self.caselog.close()
 
     def shutdown(self) -> None:
-        self._stopping = True
         if self._nursery is not None:
             self._nursery.cancel_scope.cancel()
 
@@ -346,8 +344,7 @@ class FakeServer:
                 s = rt.client.session
                 out += [
                     (t, rt)
-                    for t in checks
-                    if rt.view_clock.classic_due(s.view_width, s.view_quality)
+                    for t in rt.view_clock.sees_in_cycle(k, False, s.view_width, s.view_quality)
                 ]
             elif problem is not None and problem.scene.objects is not None:
                 offset = problem.see_offset_ms if problem.see_offset_ms is not None else checks[0]
@@ -480,7 +477,9 @@ class FakeServer:
         session = client.session
         if session.synch_see:
             if self._timing_follows(rt):
-                if rt.view_clock.synch_due(session.view_width):
+                if rt.view_clock.sees_in_cycle(
+                    self.cycle, True, session.view_width, session.view_quality
+                ):
                     self._send_see(rt)
             elif problem is not None and problem.scene.objects is not None:
                 self._send_see(rt)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from collections.abc import Iterable
 from pathlib import Path
 
 import attrs
@@ -265,7 +264,3 @@ def read_casebase(path: Path) -> CaseBase:
             where.fail("kind", f'expected "episode" or "case", got {json.dumps(kind)}')
     close()
     return CaseBase(tuple(episodes))
-
-
-def merge(bases: Iterable[CaseBase]) -> CaseBase:
-    return CaseBase(tuple(e for b in bases for e in b.episodes))

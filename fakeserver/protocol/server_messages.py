@@ -198,13 +198,6 @@ def _to_int(tok: str) -> int:
         raise MessageParseError(f"expected an integer, got {tok!r}") from None
 
 
-def _to_float(tok: str) -> float:
-    try:
-        return float(tok)
-    except ValueError:
-        raise MessageParseError(f"expected a number, got {tok!r}") from None
-
-
 def _object_row(name_text: str, values: str) -> tuple:
     name = parse_object_name(name_text)
     toks = values.split(" ")
