@@ -36,7 +36,8 @@ def _cases(tmp_path):
 @pytest.mark.parametrize("clock", ["realtime", "synch"])
 async def test_fifty_problems_give_fifty_cases(tmp_path, clock):
     async with trio.open_nursery() as nursery:
-        server, port = await _start(nursery, tmp_path, clock=clock)
+        # 20 ms cycles in realtime: every answer must land in its own cycle, even on a busy CI
+        server, port = await _start(nursery, tmp_path, clock=clock, time_scale=5.0)
         agent = ScriptedAgent(port)
         reply = await agent.connect()
         assert (reply.side, reply.unum, reply.play_mode) == ("l", 1, "before_kick_off")
