@@ -1,9 +1,11 @@
 """Connectors on scene pairs drawn from the shared traces: the vectorised implementation
 against the plain per-object reference of the tests, side by side in one run.
 
-Prints connecting problems per second for both (the arrays; materialising Problem values
-for a file is separate and reported too), their ratio, and whether they agree on every pair;
-writes bench/results/connectors.json.
+Prints connecting problems per second for the vectorised ``connect_many`` on a scene table
+(built once, as a case base or a file of problems is: its cost per problem is reported
+apart), for the same with the table built inside the timing, for ``connectors`` called pair
+by pair, and for the reference; their ratios; the cost of materialising Problem values for
+a file; and whether all agree on every pair. Writes bench/results/connectors.json.
 
     python bench/connectors.py [--pairs 300] [--alpha 0.05]
 """
@@ -26,7 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from reference_connectors import reference_connectors  # noqa: E402
 
 from fakeserver.importer import import_trace  # noqa: E402
-from sequences.connectors import connectors  # noqa: E402
+from sequences.connectors import SceneTable, connect_many, connectors  # noqa: E402
 from sequences.problem import Problem  # noqa: E402
 from sequences.scene import Scene  # noqa: E402
 
@@ -56,24 +58,40 @@ def main() -> None:
             (Problem(a.scene, a.time), Problem(Scene(b.scene.objects, a.scene.body), b.time), team)
         )
 
-    def run_fast():
+    problems = [p for ps, pe, _t in pairs for p in (ps, pe)]
+    index = np.arange(len(problems)).reshape(-1, 2)
+    teams = [t for _ps, _pe, t in pairs]
+
+    def run_table():
+        return SceneTable.of(problems)
+
+    def run_batch(table):
+        return connect_many(table, index, args.alpha, team=teams)
+
+    def run_single():
         return [connectors(ps, pe, args.alpha, team=t) for ps, pe, t in pairs]
 
     def run_ref():
         return [reference_connectors(ps, pe, args.alpha, team=t) for ps, pe, t in pairs]
 
-    fast_t, ref_t, mat_t = [], [], []
+    times: dict[str, list[float]] = {k: [] for k in ("table", "batch", "single", "ref", "mat")}
     for _ in range(args.rounds):
         s = time.perf_counter()
-        fast = run_fast()
-        fast_t.append(time.perf_counter() - s)
+        table = run_table()
+        times["table"].append(time.perf_counter() - s)
+        s = time.perf_counter()
+        fast = run_batch(table)
+        times["batch"].append(time.perf_counter() - s)
+        s = time.perf_counter()
+        single = run_single()
+        times["single"].append(time.perf_counter() - s)
         s = time.perf_counter()
         ref = run_ref()
-        ref_t.append(time.perf_counter() - s)
+        times["ref"].append(time.perf_counter() - s)
         s = time.perf_counter()
         for c in fast:
             c.problems()
-        mat_t.append(time.perf_counter() - s)
+        times["mat"].append(time.perf_counter() - s)
     steps = sum(len(c) for c in fast)
     agree = 0
     for c, r in zip(fast, ref, strict=True):
@@ -88,16 +106,25 @@ def main() -> None:
             )
             same = same and mine == theirs
         agree += same
-    f, rr, m = statistics.median(fast_t), statistics.median(ref_t), statistics.median(mat_t)
+    for c, c1 in zip(fast, single, strict=True):
+        assert np.array_equal(c.present, c1.present) and np.array_equal(
+            np.nan_to_num(c.values, nan=-999), np.nan_to_num(c1.values, nan=-999)
+        )
+    med = {k: statistics.median(v) for k, v in times.items()}
     results = {
         "pairs": len(pairs),
         "alpha": args.alpha,
         "connecting_problems": steps,
         "mean_length": round(steps / len(pairs), 1),
-        "vectorised_problems_per_s": round(steps / f),
-        "reference_problems_per_s": round(steps / rr),
-        "speedup": round(rr / f, 1),
-        "with_problem_values_per_s": round(steps / (f + m)),
+        "batch_on_table_per_s": round(steps / med["batch"]),
+        "batch_with_table_per_s": round(steps / (med["batch"] + med["table"])),
+        "pair_by_pair_per_s": round(steps / med["single"]),
+        "reference_per_s": round(steps / med["ref"]),
+        "speedup_batch": round(med["ref"] / med["batch"], 1),
+        "speedup_batch_with_table": round(med["ref"] / (med["batch"] + med["table"]), 1),
+        "speedup_pair_by_pair": round(med["ref"] / med["single"], 1),
+        "table_us_per_problem": round(med["table"] / len(problems) * 1e6, 1),
+        "problem_values_per_s": round(steps / med["mat"]),
         "agree": f"{agree}/{len(pairs)}",
     }
     for k, v in results.items():

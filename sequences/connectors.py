@@ -5,8 +5,8 @@ steps, so that an expert with a world model meets the problem of interest coming
 situation it knows:
 
 1. every stimulus of Ps is matched with one of the same type in Pe (the same object where
-   both are identified, such as the same flag; the rest by optimal assignment on their
-   positions, :func:`sequences.similarity.pair_costs`' rules);
+   both are identified, such as the same flag; the rest by assignment on their positions,
+   :func:`_match` states the rule);
 2. at each step every matched stimulus moves towards its match, each attribute by at most
    its bound (below);
 3. a Ps stimulus without a match moves out across the nearest edge of the view cone (its
@@ -41,19 +41,23 @@ stimulus enters or leaves.
 The result is arrays (:class:`Connection`): ``values[k, m, a]`` for step k, stimulus m,
 attribute a, ``present[k, m]``, and the body sense per step; :meth:`Connection.problems`
 turns them into :class:`Problem` values for sequence files.
+
+:func:`connect_many` computes many pairs of a :class:`SceneTable` (problems as columns) in
+one pass of array operations; :func:`connectors` is one pair of it.
 """
 
 from __future__ import annotations
 
 import math
+import operator
 
 import attrs
 import numpy as np
 
 from .field import LANDMARKS, visible_angle
 from .problem import Problem
-from .scene import BodySense, Scene, SeenObject, object_type
-from .similarity import _identity, position
+from .scene import Scene, SeenObject
+from .similarity import CAP
 
 __all__ = [
     "ATTRS",
@@ -61,8 +65,9 @@ __all__ = [
     "QUANTA",
     "BODY_ATTRS",
     "Connection",
+    "SceneTable",
+    "connect_many",
     "connectors",
-    "match_objects",
     "step_bounds",
 ]
 
@@ -88,88 +93,293 @@ def _angdiff(a, b):
     return (b - a + 180.0) % 360.0 - 180.0
 
 
-def _values(o: SeenObject) -> list[float]:
-    return [math.nan if getattr(o, k) is None else float(getattr(o, k)) for k in ATTRS]
+_ANG = np.flatnonzero(ANGULAR)
+_BODY_ANG = np.flatnonzero(BODY_ANGULAR)
 
 
-def match_objects(a: tuple[SeenObject, ...], b: tuple[SeenObject, ...], team_a=None, team_b=None):
-    """Pairs (i, j), unmatched start indices, unmatched end indices: by type, identity
-    first, then optimal assignment (as the similarity measure matches)."""
-    from scipy.optimize import linear_sum_assignment
+def _wrap_columns(x: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``x`` with the angles in columns ``cols`` brought into [-180, 180), in place. Only
+    the values outside are touched: a float remainder over every element, NaN included,
+    costs more than the rest of a connection."""
+    ang = x[:, cols]
+    out = (ang >= 180.0) | (ang < -180.0)
+    if out.any():
+        ang[out] = (ang[out] + 180.0) % 360.0 - 180.0
+        x[:, cols] = ang
+    return x
 
-    by_a: dict[str, list[int]] = {}
-    by_b: dict[str, list[int]] = {}
-    for i, o in enumerate(a):
-        by_a.setdefault(object_type(o, team_a), []).append(i)
-    for j, o in enumerate(b):
-        by_b.setdefault(object_type(o, team_b), []).append(j)
-    pairs, left, entering = [], [], []
-    for t in sorted(set(by_a) | set(by_b)):
-        ia, jb = by_a.get(t, []), by_b.get(t, [])
-        names_b: dict = {}
-        for j in jb:
-            k = _identity(b[j])
-            if k is not None:
-                names_b.setdefault(k, []).append(j)
-        rest_a, used = [], set()
-        for i in ia:
-            k = _identity(a[i])
-            same = names_b.get(k) if k is not None else None
-            if same:
-                j = same.pop(0)
-                pairs.append((i, j))
-                used.add(j)
+
+def _signed(a: np.ndarray, b: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``b - a`` per attribute, the shorter way round for the angles in ``cols``."""
+    with np.errstate(invalid="ignore"):
+        return _wrap_columns(b - a, cols)
+
+
+_KIND_TYPE = {"ball": 0, "goal": 1, "flag": 2, "line": 3}  # the paper's types, TYPES order
+_TEAMMATE, _OPPONENT, _UNKNOWN = 4, 5, 6
+_N_TYPES = 7
+_WIDTHS = ("narrow", "normal", "wide")
+_getvalues = operator.attrgetter(*ATTRS)
+_getkey = operator.attrgetter("kind", "marker", "team", "unum", "close")
+_getbody = operator.attrgetter(*BODY_ATTRS)
+
+
+@attrs.frozen(eq=False)
+class SceneTable:
+    """Many problems' seen objects as columns: the form :func:`connect_many` works on.
+
+    Building one walks every seen object once (about a microsecond each); a case base or a
+    file of problems of interest is turned into one table once, and any number of
+    connections between its problems are then computed without touching a Python object.
+    Row r of the columns is ``objects[r]``; problem n owns rows ``offsets[n]:offsets[n+1]``.
+    """
+
+    problems: tuple[Problem, ...]
+    objects: tuple[SeenObject, ...]
+    offsets: np.ndarray  # (N + 1,) int
+    kind_type: np.ndarray  # (R,) int: the paper's type for non-players, -1 for players
+    ident: np.ndarray  # (R,) int: the interned identity, -1 where not fully seen
+    team: np.ndarray  # (R,) int: the interned team name, -1 where not seen
+    close: np.ndarray  # (R,) bool
+    values: np.ndarray  # (R, A) float, NaN where not given
+    xy: np.ndarray  # (R, 2): the position in the agent's frame the matching measures
+    body: np.ndarray  # (N, B) float
+    view_width: np.ndarray  # (N,) int: index in ("narrow", "normal", "wide")
+    teams: dict  # team name -> id
+
+    @classmethod
+    def of(cls, problems) -> SceneTable:
+        problems = tuple(problems)
+        objects = tuple(o for p in problems for o in (p.scene.objects or ()))
+        counts = np.fromiter(
+            (len(p.scene.objects or ()) for p in problems), dtype=np.int64, count=len(problems)
+        )
+        offsets = np.zeros(len(problems) + 1, dtype=np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        keys: dict = {}
+        key_of = np.fromiter(
+            (keys.setdefault(_getkey(o), len(keys)) for o in objects),
+            dtype=np.int64,
+            count=len(objects),
+        )
+        idents: dict = {}
+        teams: dict = {}
+        per_key = np.empty((len(keys), 4), dtype=np.int64)  # kind_type, ident, team, close
+        for (kind, marker, team, unum, close), k in keys.items():
+            if close:
+                ident = -1
+            elif kind == "player":
+                ident = (
+                    -1
+                    if team is None or unum is None
+                    else idents.setdefault(("player", team, unum), len(idents))
+                )
             else:
-                rest_a.append(i)
-        rest_b = [j for j in jb if j not in used]
-        if rest_a and rest_b:
-            cost = np.full((len(rest_a), len(rest_b)), np.inf)
-            for r, i in enumerate(rest_a):
-                pa = position(a[i])
-                for c, j in enumerate(rest_b):
-                    if _identity(a[i]) is not None and _identity(b[j]) is not None:
-                        continue
-                    if a[i].close != b[j].close and a[i].kind != "player":
-                        continue
-                    pb = position(b[j])
-                    cost[r, c] = math.hypot(pa[0] - pb[0], pa[1] - pb[1])
-            finite = np.where(np.isfinite(cost), cost, 1e9)
-            rows, cols = linear_sum_assignment(finite)
-            taken_a, taken_b = set(), set()
-            for r, c in zip(rows, cols, strict=True):
-                if np.isfinite(cost[r, c]):
-                    pairs.append((rest_a[r], rest_b[c]))
-                    taken_a.add(r)
-                    taken_b.add(c)
-            left += [rest_a[r] for r in range(len(rest_a)) if r not in taken_a]
-            entering += [rest_b[c] for c in range(len(rest_b)) if c not in taken_b]
-        else:
-            left += rest_a
-            entering += rest_b
-    return pairs, left, entering
+                ident = idents.setdefault((kind, *marker), len(idents)) if marker else -1
+            team_id = -1 if team is None else teams.setdefault(team, len(teams))
+            per_key[k] = (-1 if kind == "player" else _KIND_TYPE[kind], ident, team_id, close)
+        cols = per_key[key_of] if len(objects) else np.zeros((0, 4), dtype=np.int64)
+        values = np.array([_getvalues(o) for o in objects], dtype=float).reshape(
+            len(objects), len(ATTRS)
+        )
+        d = np.where(np.isnan(values[:, 0]), CAP, values[:, 0])
+        a = np.radians(values[:, 1])
+        xy = np.stack([d * np.cos(a), d * np.sin(a)], axis=1)
+        body = np.array([_getbody(p.scene.body) for p in problems], dtype=float).reshape(
+            len(problems), len(BODY_ATTRS)
+        )
+        widths = np.array([_WIDTHS.index(p.scene.body.view_width) for p in problems], dtype=int)
+        return cls(
+            problems,
+            objects,
+            offsets,
+            cols[:, 0],
+            cols[:, 1],
+            cols[:, 2],
+            cols[:, 3].astype(bool),
+            values,
+            xy,
+            body,
+            widths,
+            teams,
+        )
+
+    def __len__(self) -> int:
+        return len(self.problems)
 
 
-def _walk(start, end, bound, angular, n):
-    """Values at steps 1..n of attributes walking from ``start`` to ``end`` (arrays [m, A]),
-    each moving at most ``bound`` (per attribute, or per element) a step. NaN stays NaN."""
-    k = np.arange(1, n + 1, dtype=float)[:, None, None]
-    diff = np.where(angular, _angdiff(start, end), end - start)
-    moved = start + np.clip(diff, -k * bound, k * bound)
-    moved = np.where(angular, (moved + 180.0) % 360.0 - 180.0, moved)
-    # once within reach, exactly the end (no rounding residue, 180 stays 180)
-    return np.where(np.abs(diff) <= k * bound + 1e-9, end, moved)
+def _segments(starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
+    """The ranges ``starts[i] : starts[i] + lens[i]``, concatenated."""
+    shift = np.cumsum(lens) - lens - starts
+    return np.arange(int(lens.sum()), dtype=np.int64) - np.repeat(shift, lens)
+
+
+def _ranks(groups: np.ndarray) -> np.ndarray:
+    """Each element's rank among the equal ``groups`` before it (in the given order)."""
+    order = np.argsort(groups, kind="stable")
+    g = groups[order]
+    first = np.ones(len(g), dtype=bool)
+    first[1:] = g[1:] != g[:-1]
+    start = np.maximum.accumulate(np.where(first, np.arange(len(g)), 0))
+    ranks = np.empty(len(g), dtype=np.int64)
+    ranks[order] = np.arange(len(g)) - start
+    return ranks
+
+
+def _cross(ga: np.ndarray, gb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every (i, j) with ``ga[i] == gb[j]``, j in its order for each i."""
+    order = np.argsort(gb, kind="stable")
+    sb = gb[order]
+    lo = np.searchsorted(sb, ga, "left")
+    n = np.searchsorted(sb, ga, "right") - lo
+    return np.repeat(np.arange(len(ga)), n), order[_segments(lo, n)]
+
+
+@attrs.frozen
+class _Side:
+    """The seen objects of one side (start or end) of every pair, concatenated."""
+
+    pair: np.ndarray  # the pair each belongs to
+    row: np.ndarray  # its row in the table
+    pos: np.ndarray  # its place in its scene
+    type: np.ndarray  # its paper type for the pair's observer
+
+    @classmethod
+    def of(cls, table: SceneTable, scenes: np.ndarray, own: np.ndarray) -> _Side:
+        starts = table.offsets[scenes]
+        lens = table.offsets[scenes + 1] - starts
+        row = _segments(starts, lens)
+        pair = np.repeat(np.arange(len(scenes)), lens)
+        pos = row - np.repeat(starts, lens)
+        kt = table.kind_type[row]
+        team = table.team[row]
+        mine = own[pair]
+        player = np.where(
+            (team < 0) | (mine == _NO_TEAM), _UNKNOWN, np.where(team == mine, _TEAMMATE, _OPPONENT)
+        )
+        return cls(pair, row, pos, np.where(kt >= 0, kt, player))
+
+
+_NO_TEAM = -2  # an observer whose team is not known
+
+
+def _match(table: SceneTable, a: _Side, b: _Side):
+    """The matching of every pair at once: (a index, b index) of the matched objects, and
+    the masks of unmatched start and end objects.
+
+    Within each type: objects with the same identity first (the k-th of an identity in the
+    start scene with the k-th in the end scene); then, among the rest, a pair may join an
+    unidentified object with any other of its type (both close or neither, unless players),
+    and the pairs chosen are the assignment with the most pairs and the least total distance
+    (scipy's ``linear_sum_assignment``); where only one start or one end object could pair,
+    that is its nearest candidate, the first in scene order at a tie."""
+    ida, idb = table.ident[a.row], table.ident[b.row]
+    n_ident = int(max(ida.max(initial=-1), idb.max(initial=-1))) + 2
+    ka = a.pair * n_ident + ida
+    kb = b.pair * n_ident + idb
+    ra, rb = _ranks(ka), _ranks(kb)
+    n_occ = int(max(ra.max(initial=0), rb.max(initial=0))) + 1
+    known_a, known_b = np.flatnonzero(ida >= 0), np.flatnonzero(idb >= 0)
+    _, ia, ib = np.intersect1d(
+        ka[known_a] * n_occ + ra[known_a],
+        kb[known_b] * n_occ + rb[known_b],
+        assume_unique=True,
+        return_indices=True,
+    )
+    pa, pb = [known_a[ia]], [known_b[ib]]
+    rest_a = np.ones(len(a.row), dtype=bool)
+    rest_b = np.ones(len(b.row), dtype=bool)
+    rest_a[pa[0]] = False
+    rest_b[pb[0]] = False
+    # candidate pairs among the rest: unidentified x any, identified x unidentified
+    ga = a.pair * _N_TYPES + a.type
+    gb = b.pair * _N_TYPES + b.type
+    ua, ia_ = np.flatnonzero(rest_a & (ida < 0)), np.flatnonzero(rest_a & (ida >= 0))
+    ub, rb_ = np.flatnonzero(rest_b & (idb < 0)), np.flatnonzero(rest_b)
+    e1a, e1b = _cross(ga[ua], gb[rb_])
+    e2a, e2b = _cross(ga[ia_], gb[ub])
+    ea = np.concatenate([ua[e1a], ia_[e2a]])
+    eb = np.concatenate([rb_[e1b], ub[e2b]])
+    ok = (table.close[a.row[ea]] == table.close[b.row[eb]]) | (a.type[ea] >= _TEAMMATE)
+    ea, eb = ea[ok], eb[ok]
+    if len(ea):
+        cost = np.hypot(*(table.xy[a.row[ea]] - table.xy[b.row[eb]]).T)
+        g = ga[ea]
+        # how many distinct start and end objects each group's candidates have
+        n_a = _distinct_per_group(g, ea)
+        n_b = _distinct_per_group(g, eb)
+        simple = (n_a == 1) | (n_b == 1)
+        s = np.flatnonzero(simple)
+        order = s[np.lexsort((b.pos[eb[s]], a.pos[ea[s]], cost[s], g[s]))]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = g[order[1:]] != g[order[:-1]]
+        pa.append(ea[order[first]])
+        pb.append(eb[order[first]])
+        hard = np.flatnonzero(~simple)
+        if len(hard):
+            from scipy.optimize import linear_sum_assignment
+
+            hard = hard[np.argsort(g[hard], kind="stable")]
+            hg = g[hard]
+            starts = np.flatnonzero(np.r_[True, hg[1:] != hg[:-1]])
+            ends = np.r_[starts[1:], len(hard)]
+            ua, la, fa = _local_index(hg, ea[hard])
+            ub, lb, fb = _local_index(hg, eb[hard])
+            hc = cost[hard]
+            for n, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+                r_idx, c_idx = la[lo:hi], lb[lo:hi]
+                m = np.full((int(r_idx.max()) + 1, int(c_idx.max()) + 1), 1e9)
+                m[r_idx, c_idx] = hc[lo:hi]
+                allowed = np.zeros(m.shape, dtype=bool)
+                allowed[r_idx, c_idx] = True
+                r, c = linear_sum_assignment(m)
+                keep = allowed[r, c]
+                pa.append(ua[fa[n] + r[keep]])
+                pb.append(ub[fb[n] + c[keep]])
+    pa_, pb_ = np.concatenate(pa), np.concatenate(pb)
+    rest_a[pa_] = False
+    rest_b[pb_] = False
+    return pa_, pb_, rest_a, rest_b
+
+
+def _local_index(g: np.ndarray, member: np.ndarray):
+    """For elements sorted by group ``g``: the distinct ``member`` values of all groups (by
+    group, ascending), each element's index among its group's distinct values, and where
+    each group's distinct values begin."""
+    span = int(member.max()) + 1
+    uniq, inv = np.unique(g.astype(np.int64) * span + member, return_inverse=True)
+    ug = uniq // span
+    first = np.searchsorted(ug, ug, "left")
+    group_first = first[np.r_[True, ug[1:] != ug[:-1]]]
+    return uniq % span, (np.arange(len(uniq)) - first)[inv], group_first
+
+
+def _distinct_per_group(g: np.ndarray, member: np.ndarray) -> np.ndarray:
+    """For each element, how many distinct ``member`` values its group ``g`` holds."""
+    key = g.astype(np.int64) * (int(member.max()) + 1) + member
+    uniq = np.unique(key)
+    ug = uniq // (int(member.max()) + 1)
+    groups, counts = np.unique(ug, return_counts=True)
+    return counts[np.searchsorted(groups, g)]
 
 
 @attrs.frozen(eq=False)
 class Connection:
     """A connecting sequence as arrays (steps 1..K; the last step equals Pe)."""
 
-    objects: tuple[SeenObject, ...]  # identity of each stimulus m (values from its end or start)
+    table: SceneTable
+    rows: np.ndarray  # (M,) the table row naming each stimulus m (its end, or its start)
     values: np.ndarray  # (K, M, A) float, NaN where an attribute is not given
     present: np.ndarray  # (K, M) bool
     body: np.ndarray  # (K, B) float
     start: Problem
     end: Problem
+
+    @property
+    def objects(self) -> tuple[SeenObject, ...]:
+        """The identity of each stimulus m, as the seen object it starts or ends as."""
+        objs = self.table.objects
+        return tuple(objs[r] for r in self.rows.tolist())
 
     def __len__(self) -> int:
         return self.values.shape[0]
@@ -179,14 +389,24 @@ class Connection:
         itself (its role kept)."""
         out = []
         n = len(self)
-        order = sorted(range(len(self.objects)), key=lambda m: _see_order(self.objects[m]))
+        objects = self.objects
+        order = sorted(range(len(objects)), key=lambda m: _see_order(objects[m]))
+        values, present = self.values.tolist(), self.present.tolist()
         for k in range(n - 1):
             objs = []
-            for m in (m for m in order if self.present[k, m]):
-                v = self.values[k, m]
-                vals = {a: (None if math.isnan(v[i]) else float(v[i])) for i, a in enumerate(ATTRS)}
-                vals["dir"] = vals["dir"] if vals["dir"] is not None else 0.0
-                objs.append(attrs.evolve(self.objects[m], **vals))
+            row, shown = values[k], present[k]
+            for m in order:
+                if shown[m]:
+                    o = objects[m]
+                    v = [None if x != x else x for x in row[m]]  # NaN: not given
+                    if v[1] is None:
+                        v[1] = 0.0
+                    # the fields after the identity are ATTRS, in order, then the action
+                    objs.append(
+                        SeenObject(
+                            o.kind, o.marker, o.team, o.unum, o.goalie, o.close, *v, o.action
+                        )
+                    )
             b = self.body[k]
             body_vals = {
                 a: (None if math.isnan(b[i]) else float(b[i])) for i, a in enumerate(BODY_ATTRS)
@@ -216,10 +436,27 @@ def _see_order(o: SeenObject) -> tuple:
     )
 
 
-def _body_vec(b: BodySense) -> np.ndarray:
-    return np.array(
-        [math.nan if getattr(b, k) is None else float(getattr(b, k)) for k in BODY_ATTRS]
-    )
+def _walk(s, e, d, b, reps, steps, angular):
+    """One attribute of n stimuli (start ``s``, end ``e``, ``d`` the signed change, ``b``
+    the bound of a step, a number or one per stimulus) after ``steps`` steps, stimulus i on
+    ``reps[i]`` consecutive rows: ``s`` moved ``b`` a step towards ``e``, and exactly ``e``
+    from the step it is within reach (its step count ``ceil(|d| / b)``); angles kept in
+    [-180, 180). Where ``d`` is NaN the attribute is not given: ``e`` (NaN)."""
+    with np.errstate(invalid="ignore"):
+        reach_at = np.ceil(np.abs(d) / b - 1e-9)
+    reach_at[np.isnan(reach_at)] = 0
+    moved = np.repeat(s, reps)
+    moved += np.repeat(np.copysign(b, d), reps) * steps
+    if angular:
+        # only a stimulus whose way crosses the back (+-180) leaves the range on the way
+        with np.errstate(invalid="ignore"):
+            way_end = s + d
+            cross = (way_end >= 180.0) | (way_end < -180.0)
+        if cross.any():
+            rows = np.flatnonzero(np.repeat(cross, reps))
+            moved[rows] = (moved[rows] + 180.0) % 360.0 - 180.0
+    np.copyto(moved, np.repeat(e, reps), where=steps >= np.repeat(reach_at, reps))
+    return moved
 
 
 def connectors(
@@ -234,117 +471,228 @@ def connectors(
 ) -> Connection:
     """The connecting problems from ``ps`` (excluded) to ``pe`` (included): empty when they
     are equal. ``half_angle`` is half the view cone in degrees (default: from Pe's view width,
-    classic or synch-see)."""
+    classic or synch-see). One pair of :func:`connect_many`."""
+    table = SceneTable.of((ps, pe))
+    return connect_many(
+        table,
+        np.array([[0, 1]]),
+        alpha,
+        mode=mode,
+        team=team,
+        half_angle=half_angle,
+        synch_see=synch_see,
+    )[0]
+
+
+def connect_many(
+    table: SceneTable,
+    pairs,
+    alpha: float = 0.05,
+    *,
+    mode: str = "absolute",
+    team=None,
+    half_angle: float | None = None,
+    synch_see: bool = False,
+) -> list[Connection]:
+    """The connections of many (start, end) pairs of a table's problems at once: ``pairs``
+    is an (P, 2) array of problem indices; ``team`` the observer's team, one for all or one
+    per pair. Pair by pair equal to :func:`connectors`, in a fixed number of array
+    operations whatever P is (only groups where several start and several end objects
+    compete for one another are assigned one by one)."""
     if not 0 < alpha <= 1:
         raise ValueError(f"alpha must be in (0, 1], not {alpha}")
     if mode not in ("absolute", "relative"):
         raise ValueError(f"mode must be 'absolute' or 'relative', not {mode!r}")
-    a = ps.scene.objects or ()
-    b = pe.scene.objects or ()
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    P = len(pairs)
+    if isinstance(team, str) or team is None:
+        team = [team] * P
+    own_all = np.array(
+        [_NO_TEAM if t is None else table.teams.get(t, -3) for t in team], dtype=np.int64
+    )
+    # equal problems need no steps: compare the scenes only where the tables say they may be
+    counts = np.diff(table.offsets)
+    body_eq = (table.body[pairs[:, 0]] == table.body[pairs[:, 1]]) | (
+        np.isnan(table.body[pairs[:, 0]]) & np.isnan(table.body[pairs[:, 1]])
+    )
+    maybe = (counts[pairs[:, 0]] == counts[pairs[:, 1]]) & body_eq.all(axis=1)
+    same = np.zeros(P, dtype=bool)
+    probs = table.problems
+    for p in np.flatnonzero(maybe).tolist():
+        i, j = pairs[p].tolist()
+        same[p] = probs[i].scene == probs[j].scene
+    act = np.flatnonzero(~same)  # the pairs that need steps
+    ia, ib = pairs[act, 0], pairs[act, 1]
+    own = own_all[act]
     if half_angle is None:
-        half_angle = visible_angle(pe.scene.body.view_width, synch_see) / 2.0
-    empty = np.zeros((0, 0, len(ATTRS)))
-    if ps.scene == pe.scene:
-        return Connection((), empty, np.zeros((0, 0), bool), np.zeros((0, len(BODY_ATTRS))), ps, pe)
-    pairs, left, entering = match_objects(a, b, team, team)
-    idents = [b[j] for _i, j in pairs] + [a[i] for i in left] + [b[j] for j in entering]
-    M = len(idents)
-    S = np.array(
-        [_values(a[i]) for i, _j in pairs]
-        + [_values(a[i]) for i in left]
-        + [_values(b[j]) for j in entering]
-    ).reshape(M, len(ATTRS))
-    E = np.array(
-        [_values(b[j]) for _i, j in pairs]
-        + [_values(a[i]) for i in left]
-        + [_values(b[j]) for j in entering]
-    ).reshape(M, len(ATTRS))
-    npair, nleft = len(pairs), len(left)
+        halves = np.array([visible_angle(w, synch_see) / 2.0 for w in _WIDTHS])
+        half = halves[table.view_width[ib]]
+    else:
+        half = np.full(len(act), float(half_angle))
+    sa, sb = _Side.of(table, ia, own), _Side.of(table, ib, own)
+    ma, mb, left, enter = _match(table, sa, sb)
+
+    # the stimuli of all pairs: matched, leaving, entering; by pair
+    li, ei = np.flatnonzero(left), np.flatnonzero(enter)
+    role = np.concatenate([np.zeros(len(ma), int), np.ones(len(li), int), np.full(len(ei), 2)])
+    pair = np.concatenate([sa.pair[ma], sa.pair[li], sb.pair[ei]])
+    srow = np.concatenate([sa.row[ma], sa.row[li], sb.row[ei]])
+    erow = np.concatenate([sb.row[mb], sa.row[li], sb.row[ei]])
+    typ = np.concatenate([sb.type[mb], sa.type[li], sb.type[ei]])
+    pos = np.concatenate([sb.pos[mb], sa.pos[li], sb.pos[ei]])
+    order = np.lexsort((pos, typ, role, pair))
+    role, pair, srow, erow, typ = role[order], pair[order], srow[order], erow[order], typ[order]
+    is_l, is_e = role == 1, role == 2
+    S = table.values[srow]
+    E = table.values[erow]
     # an attribute given on one side only takes the end's presence from the first step
     S = np.where(np.isnan(S) != np.isnan(E), E, S)
     dir_i = ATTRS.index("dir")
-    bound = step_bounds(alpha)
+    h = half[pair]
     if mode == "relative":
-        per = np.abs(np.where(ANGULAR, _angdiff(S, E), E - S)) * alpha
-        per = np.where(np.isnan(per), 0.0, per)
-        bound_m = np.maximum(per, 1e-12)
+        per = np.abs(_signed(S, E, _ANG)) * alpha
+        bound = np.maximum(np.where(np.isnan(per), 0.0, per), 1e-12)
     else:
-        bound_m = np.broadcast_to(bound, S.shape)
-    # leavers: their direction goes to one quantum beyond the nearest edge
-    Lsl = slice(npair, npair + nleft)
-    # close ones, and ones already outside the cone (seen in a wider view), go at once
-    close_left = np.array([a[i].close for i in left], dtype=bool) | (
-        np.abs(S[Lsl, dir_i]) > half_angle
-    )
-    side = np.where(S[Lsl, dir_i] >= 0, 1.0, -1.0)
-    E[Lsl, dir_i] = np.where(close_left, S[Lsl, dir_i], side * (half_angle + QUANTA[dir_i]))
-    if mode == "relative" and nleft:
-        bound_m = bound_m.copy()
-        bound_m[Lsl, dir_i] = np.maximum(
-            np.abs(E[Lsl, dir_i] - S[Lsl, dir_i]) * alpha, QUANTA[dir_i]
-        )
+        bound = np.broadcast_to(step_bounds(alpha), S.shape).copy()
+    # leavers: their direction goes to one quantum beyond the nearest edge; close ones, and
+    # ones already outside the cone (seen in a wider view), go at once
+    close_left = is_l & (table.close[srow] | (np.abs(S[:, dir_i]) > h))
+    side = np.where(S[:, dir_i] >= 0, 1.0, -1.0)
+    E[:, dir_i] = np.where(is_l & ~close_left, side * (h + QUANTA[dir_i]), E[:, dir_i])
     # entrants: from the nearest edge inwards
-    Esl = slice(npair + nleft, M)
-    close_in = np.array([b[j].close for j in entering], dtype=bool)
-    edge = np.where(E[Esl, dir_i] >= 0, 1.0, -1.0) * half_angle
-    S[Esl, dir_i] = np.where(close_in, E[Esl, dir_i], edge)
-    if mode == "relative" and len(entering):
-        bound_m = bound_m.copy()
-        bound_m[Esl, dir_i] = np.maximum(
-            np.abs(E[Esl, dir_i] - S[Esl, dir_i]) * alpha, QUANTA[dir_i]
-        )
-
-    # steps each stimulus needs
-    signed = np.where(ANGULAR, _angdiff(S, E), E - S)  # (M, A), NaN where not given
-    diff = np.abs(signed)
-    need = np.ceil(np.nan_to_num(diff / bound_m) - 1e-9).max(axis=1) if M else np.zeros(0)
-    need = need.astype(int)
-    # leavers: gone at the step their direction passes the edge
-    if nleft:
-        # the first step at which the direction is beyond the edge
-        b_dir = bound_m[Lsl, dir_i]
-        cross = np.floor((half_angle - np.abs(S[Lsl, dir_i])) / b_dir + 1e-9).astype(int) + 1
-        gone_at = np.where(close_left, 1, np.minimum(need[Lsl], np.maximum(cross, 1)))
-    else:
-        gone_at = np.zeros(0, int)
-    # entrants appear as leavers of their type go (excess ones at step 1)
-    types_left = [object_type(a[i], team) for i in left]
-    appear = np.ones(len(entering), dtype=int)
-    order_left = sorted(range(nleft), key=lambda r: (gone_at[r], r))
-    for t in set(object_type(b[j], team) for j in entering):
-        ent = [e for e, j in enumerate(entering) if object_type(b[j], team) == t]
-        lv = [r for r in order_left if types_left[r] == t]
-        # the last entrants swap with the leavers, the first ones (in excess) come at once
-        for e, r in zip(ent[len(ent) - min(len(ent), len(lv)) :], lv, strict=False):
-            appear[e] = gone_at[r]
-    last_in = (appear + need[Esl]) if len(entering) else np.zeros(0, int)
-    n_obj = max([0, *(need[:npair].tolist()), *(gone_at.tolist()), *(last_in.tolist())])
-    B0, B1 = _body_vec(ps.scene.body), _body_vec(pe.scene.body)
-    B0 = np.where(np.isnan(B0) != np.isnan(B1), B1, B0)
-    bbound = step_bounds(alpha, BODY_RANGES, BODY_QUANTA)
+    edge = np.where(E[:, dir_i] >= 0, 1.0, -1.0) * h
+    S[:, dir_i] = np.where(is_e & ~table.close[erow], edge, S[:, dir_i])
     if mode == "relative":
-        bbound = np.maximum(
-            np.abs(np.where(BODY_ANGULAR, _angdiff(B0, B1), B1 - B0)) * alpha, 1e-12
+        moving = is_l | is_e
+        bound[moving, dir_i] = np.maximum(
+            np.abs(E[moving, dir_i] - S[moving, dir_i]) * alpha, QUANTA[dir_i]
         )
-    bdiff = np.abs(np.where(BODY_ANGULAR, _angdiff(B0, B1), B1 - B0))
-    n_body = int(np.ceil(np.nan_to_num(bdiff / bbound) - 1e-9).max()) if len(bdiff) else 0
-    K = max(n_obj, n_body, 1)
+    signed = _signed(S, E, _ANG)  # NaN where not given
+    diff = np.abs(signed)
+    with np.errstate(invalid="ignore"):
+        steps_to = np.fmax.reduce(np.ceil(diff / bound - 1e-9), axis=1, initial=0.0)
+    need = np.nan_to_num(steps_to).astype(int)
+    # leavers: gone at the step their direction passes the edge
+    cross = np.floor((h - np.abs(S[:, dir_i])) / bound[:, dir_i] + 1e-9).astype(int) + 1
+    gone_at = np.where(close_left, 1, np.minimum(need, np.maximum(cross, 1)))
+    # entrants appear as leavers of their type go (the first ones, in excess, at step 1)
+    appear = np.ones(len(role), dtype=int)
+    grp = pair * _N_TYPES + typ
+    lv = np.flatnonzero(is_l)
+    lv = lv[np.lexsort((lv, gone_at[lv], grp[lv]))]  # by group, then when gone, then order
+    en = np.flatnonzero(is_e)  # by group, then scene order
+    if len(lv) and len(en):
+        lg, eg = grp[lv], grp[en]
+        l_first = np.searchsorted(lg, eg, "left")
+        n_l = np.searchsorted(lg, eg, "right") - l_first
+        e_first = np.searchsorted(eg, eg, "left")
+        n_e = np.searchsorted(eg, eg, "right") - e_first
+        q = np.arange(len(en)) - e_first - (n_e - np.minimum(n_e, n_l))
+        swap = q >= 0
+        appear[en[swap]] = gone_at[lv[l_first[swap] + q[swap]]]
+    offset = np.where(is_e, appear, 0)
+    finish = np.where(is_l, gone_at, need + offset)
+    n_obj = np.zeros(len(act), dtype=int)
+    np.maximum.at(n_obj, pair, finish)
 
-    present = np.zeros((K, M), dtype=bool)
-    if M:
-        # one walk for all: a stimulus' own step count s is k for pairs and leavers, and
-        # k - appear for entrants (0 when it appears, at the edge)
-        ks = np.arange(1, K + 1, dtype=float)[:, None]
-        offset = np.zeros(M)
-        offset[Esl] = appear
-        lim = np.maximum(ks - offset[None, :], 0.0)[:, :, None] * bound_m[None]  # (K, M, A)
-        moved = S + np.clip(signed, -lim, lim)
-        moved = np.where(ANGULAR, (moved + 180.0) % 360.0 - 180.0, moved)
-        values = np.where(diff <= lim + 1e-9, E, moved)  # within reach: exactly the end
-        present[:, :npair] = True
-        present[:, Lsl] = ks < gone_at[None, :]
-        present[:, Esl] = ks >= appear[None, :]
+    B0, B1 = table.body[ia], table.body[ib]
+    B0 = np.where(np.isnan(B0) != np.isnan(B1), B1, B0)
+    bsigned = _signed(B0, B1, _BODY_ANG)
+    bdiff = np.abs(bsigned)
+    if mode == "relative":
+        bbound = np.maximum(bdiff * alpha, 1e-12)
     else:
-        values = np.empty((K, 0, len(ATTRS)))
-    body = _walk(B0[None], B1[None], np.broadcast_to(bbound, B0[None].shape), BODY_ANGULAR, K)[:, 0]
-    return Connection(tuple(idents), values, present, body, ps, pe)
+        bbound = np.broadcast_to(step_bounds(alpha, BODY_RANGES, BODY_QUANTA), B0.shape)
+    with np.errstate(invalid="ignore"):
+        n_body = np.ceil(np.nan_to_num(bdiff / bbound) - 1e-9).max(axis=1, initial=0)
+    K = np.maximum(np.maximum(n_obj, n_body.astype(int)), 1)
+    M = np.bincount(pair, minlength=len(act))
+    stim0 = np.cumsum(M) - M
+
+    # every (pair, stimulus, step) in one walk, stimulus by stimulus (each pair's block is
+    # (M, K), seen as (K, M) through a transposed view): repeating per-stimulus values is a
+    # sequential copy, where gathering them row by row would be a random one. A stimulus'
+    # own step count is k, and k minus its appearance for entrants (0 when it appears)
+    Ks = K[pair]
+    row0 = np.cumsum(Ks) - Ks
+    k = np.arange(int(Ks.sum())) - np.repeat(row0 - 1, Ks)
+    steps = np.maximum(k - np.repeat(offset, Ks), 0).astype(float)
+    # attribute by attribute (each a contiguous row of ``values``): distance and direction
+    # for every row, the others only for the stimuli that have any (players, the ball; most
+    # objects are flags, whose other attributes are not given)
+    values = np.full((len(ATTRS), len(k)), np.nan)
+    extra = ~np.isnan(signed[:, 2:]).all(axis=1)
+    rows = np.flatnonzero(np.repeat(extra, Ks))
+    for att in range(len(ATTRS)):
+        bd = bound[:, att] if mode == "relative" else step_bounds(alpha)[att]
+        if att < 2:
+            values[att] = _walk(S[:, att], E[:, att], signed[:, att], bd, Ks, steps, ANGULAR[att])
+        elif len(rows):
+            values[att, rows] = _walk(
+                S[extra, att],
+                E[extra, att],
+                signed[extra, att],
+                bd[extra] if mode == "relative" else bd,
+                Ks[extra],
+                steps[rows],
+                ANGULAR[att],
+            )
+    # shown from step lo to before step hi
+    lo = np.where(is_e, appear, 1)
+    hi = np.where(is_l, gone_at, np.iinfo(np.int64).max)
+    present = (k >= np.repeat(lo, Ks)) & (k < np.repeat(hi, Ks))
+
+    body0 = np.cumsum(K) - K
+    kb = (np.arange(int(K.sum())) - np.repeat(body0 - 1, K)).astype(float)
+    body = np.stack(
+        [
+            _walk(
+                B0[:, att],
+                B1[:, att],
+                bsigned[:, att],
+                bbound[:, att],
+                K,
+                kb,
+                BODY_ANGULAR[att],
+            )
+            for att in range(len(BODY_ATTRS))
+        ],
+        axis=1,
+    )
+
+    ident = np.where(role == 1, srow, erow)
+    out: list[Connection] = []
+    empty_v = np.zeros((0, 0, len(ATTRS)))
+    empty_p = np.zeros((0, 0), bool)
+    empty_b = np.zeros((0, len(BODY_ATTRS)))
+    nothing = np.zeros(0, dtype=np.int64)
+    probs = table.problems
+    n = 0
+    A = len(ATTRS)
+    KM = K * M
+    block0 = np.cumsum(KM) - KM
+    Kl, Ml, b0l, s0l, body0l = (
+        K.tolist(),
+        M.tolist(),
+        block0.tolist(),
+        stim0.tolist(),
+        body0.tolist(),
+    )
+    for p, (i, j) in enumerate(pairs.tolist()):
+        if same[p]:
+            out.append(Connection(table, nothing, empty_v, empty_p, empty_b, probs[i], probs[j]))
+            continue
+        kk, mm, b0, s0, o0 = Kl[n], Ml[n], b0l[n], s0l[n], body0l[n]
+        out.append(
+            Connection(
+                table,
+                ident[s0 : s0 + mm],
+                values[:, b0 : b0 + kk * mm].reshape(A, mm, kk).transpose(2, 1, 0),
+                present[b0 : b0 + kk * mm].reshape(mm, kk).T,
+                body[o0 : o0 + kk],
+                probs[i],
+                probs[j],
+            )
+        )
+        n += 1
+    return out

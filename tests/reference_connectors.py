@@ -1,8 +1,9 @@
 """A plain, per-object reference implementation of the connectors, step by step as the
 paper's Algorithm 1 reads (recursing one step at a time), to check the vectorised one against.
 
-It takes the matching from ``match_objects`` (the same rules) and then, one problem at a
-time, moves every stimulus by at most its bound: matched ones toward their match, leavers
+It matches plainly, object by object (``reference_match``: identity, then the assignment
+rule ``sequences.connectors._match`` states), and then, one problem at a time, moves every
+stimulus by at most its bound: matched ones toward their match, leavers
 out across the nearest cone edge (gone once beyond it), entrants in from the edge once their
 turn comes (when a leaver of their type goes, or at once when there are more entrants)."""
 
@@ -10,9 +11,64 @@ from __future__ import annotations
 
 import math
 
-from sequences.connectors import ANGULAR, ATTRS, QUANTA, match_objects, step_bounds
+from scipy.optimize import linear_sum_assignment
+
+from sequences.connectors import ANGULAR, ATTRS, QUANTA, step_bounds
 from sequences.field import visible_angle
 from sequences.scene import object_type
+from sequences.similarity import _identity, position
+
+
+def reference_match(a, b, team=None):
+    """Pairs (i, j), unmatched start indices, unmatched end indices, type by type: the k-th
+    start object of an identity with the k-th end object of it; then, among the rest, a pair
+    joins an unidentified object with another of its type (both close or neither, unless
+    players); one candidate start (or end) object takes its nearest candidate, else the
+    assignment with the most pairs and the least total distance."""
+    types = sorted({object_type(o, team) for o in (*a, *b)})
+    pairs, left, entering = [], [], []
+    for t in types:
+        ia = [i for i, o in enumerate(a) if object_type(o, team) == t]
+        jb = [j for j, o in enumerate(b) if object_type(o, team) == t]
+        names_b: dict = {}
+        for j in jb:
+            k = _identity(b[j])
+            if k is not None:
+                names_b.setdefault(k, []).append(j)
+        rest_a, used = [], set()
+        for i in ia:
+            k = _identity(a[i])
+            same = names_b.get(k) if k is not None else None
+            if same:
+                j = same.pop(0)
+                pairs.append((i, j))
+                used.add(j)
+            else:
+                rest_a.append(i)
+        rest_b = [j for j in jb if j not in used]
+        edges = {}
+        for i in rest_a:
+            for j in rest_b:
+                if _identity(a[i]) is not None and _identity(b[j]) is not None:
+                    continue
+                if a[i].close != b[j].close and a[i].kind != "player":
+                    continue
+                pa, pb = position(a[i]), position(b[j])
+                edges[i, j] = math.hypot(pa[0] - pb[0], pa[1] - pb[1])
+        rows = sorted({i for i, _ in edges})
+        cols = sorted({j for _, j in edges})
+        chosen = []
+        if len(rows) == 1 or len(cols) == 1:
+            chosen = [min(edges, key=lambda e: (edges[e], e[0], e[1]))]
+        elif edges:
+            m = [[edges.get((i, j), 1e9) for j in cols] for i in rows]
+            for r, c in zip(*linear_sum_assignment(m), strict=True):
+                if (rows[r], cols[c]) in edges:
+                    chosen.append((rows[r], cols[c]))
+        pairs += chosen
+        left += [i for i in rest_a if i not in {i for i, _ in chosen}]
+        entering += [j for j in rest_b if j not in {j for _, j in chosen}]
+    return pairs, left, entering
 
 
 def _val(o, a):
@@ -38,7 +94,7 @@ def reference_connectors(ps, pe, alpha, team=None, synch_see=False):
         return []
     half = visible_angle(pe.scene.body.view_width, synch_see) / 2.0
     bounds = step_bounds(alpha)
-    pairs, left, entering = match_objects(a, b, team, team)
+    pairs, left, entering = reference_match(a, b, team)
     di = ATTRS.index("dir")
     # each stimulus: [current values, target values, state]
     stim = []

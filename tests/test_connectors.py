@@ -14,7 +14,15 @@ from reference_connectors import reference_connectors
 
 from fakeserver.protocol import format_see, parse_see
 from fakeserver.render import see_event
-from sequences.connectors import ANGULAR, ATTRS, QUANTA, connectors, step_bounds
+from sequences.connectors import (
+    ANGULAR,
+    ATTRS,
+    QUANTA,
+    SceneTable,
+    connect_many,
+    connectors,
+    step_bounds,
+)
 from sequences.problem import Problem
 from sequences.scene import BodySense, Scene, SeenObject, object_type
 
@@ -66,10 +74,13 @@ def scene(draw, half=45.0):
                 head=float(draw(st.integers(-180, 180))),
             )
         )
-    for _ in range(draw(st.integers(0, 2))):
+    for team in draw(st.lists(st.sampled_from([None, None, "A", "B"]), max_size=3)):
+        # far players: the team at most, no number (no identity)
         objs.append(
             SeenObject(
                 "player",
+                (),
+                team,
                 dist=round(draw(st.floats(20, 80)), 1),
                 dir=float(draw(st.integers(-44, 44))),
             )
@@ -133,13 +144,7 @@ def test_connector_properties(s1, s2, alpha):
     assert np.array_equal(again.present, c.present)
 
 
-@given(scene(), scene(), alphas)
-@settings(max_examples=150, deadline=None)
-def test_vectorised_equals_the_plain_reference(s1, s2, alpha):
-    s2 = Scene(s2.objects, s1.body)  # the reference walks stimuli only
-    ps, pe = Problem(s1, 1), Problem(s2, 2)
-    c = connectors(ps, pe, alpha, team="A")
-    ref = reference_connectors(ps, pe, alpha, team="A")
+def _same_as_reference(c, ref):
     assert len(ref) == len(c)
     for k, step in enumerate(ref):
         mine = sorted(
@@ -150,6 +155,60 @@ def test_vectorised_equals_the_plain_reference(s1, s2, alpha):
             (o.name, tuple(np.round(np.nan_to_num(np.array(v), nan=-999), 6))) for o, v in step
         )
         assert mine == theirs, k
+
+
+@given(scene(), scene(), alphas)
+@settings(max_examples=150, deadline=None)
+def test_vectorised_equals_the_plain_reference(s1, s2, alpha):
+    s2 = Scene(s2.objects, s1.body)  # the reference walks stimuli only
+    ps, pe = Problem(s1, 1), Problem(s2, 2)
+    _same_as_reference(
+        connectors(ps, pe, alpha, team="A"), reference_connectors(ps, pe, alpha, team="A")
+    )
+
+
+@given(
+    st.lists(scene(), min_size=2, max_size=8),
+    st.lists(st.tuples(st.integers(0, 7), st.integers(0, 7)), min_size=1, max_size=12),
+    st.lists(st.sampled_from(["A", "B", None]), min_size=12, max_size=12),
+    alphas,
+)
+@settings(max_examples=60, deadline=None)
+def test_one_batch_equals_the_reference_pair_by_pair(scenes, pairs, teams, alpha):
+    """connect_many over pairs of one table (repeats, reversed pairs, equal problems, and
+    a different observer team per pair) gives each pair what the reference gives it."""
+    body = scenes[0].body  # the reference walks stimuli only
+    problems = [Problem(Scene(s.objects, body), n) for n, s in enumerate(scenes)]
+    pairs = [(i % len(scenes), j % len(scenes)) for i, j in pairs]
+    teams = teams[: len(pairs)]
+    table = SceneTable.of(problems)
+    got = connect_many(table, pairs, alpha, team=teams)
+    assert len(got) == len(pairs)
+    for c, (i, j), team in zip(got, pairs, teams, strict=True):
+        assert c.start is problems[i] and c.end is problems[j]
+        _same_as_reference(c, reference_connectors(problems[i], problems[j], alpha, team=team))
+
+
+def test_a_repeated_identity_pairs_in_order():
+    """Where a scene names one object twice (not from a real server, but a file may), the
+    k-th of it in the start pairs with the k-th in the end, as the reference does."""
+    f = lambda d: SeenObject("flag", ("c",), dist=d, dir=0.0)  # noqa: E731
+    ps = Problem(Scene((f(10.0), f(20.0), f(30.0))))
+    pe = Problem(Scene((f(12.0), f(22.0))))
+    c = connectors(ps, pe, 0.05)
+    _same_as_reference(c, reference_connectors(ps, pe, 0.05))
+    first = c.problems()[0].scene.objects
+    # 10 -> 12 and 20 -> 22 (within a step); the third leaves, turning away 18 deg a step
+    assert sorted((o.dist, o.dir) for o in first) == [(12.0, 0.0), (22.0, 0.0), (30.0, 18.0)]
+
+
+def test_problems_rebuild_seen_objects_field_by_field():
+    """Connection.problems builds SeenObjects positionally: the fields after the identity
+    must be ATTRS in order, then the action."""
+    import attrs
+
+    names = [f.name for f in attrs.fields(SeenObject)]
+    assert names[6:13] == list(ATTRS) and names[13:] == ["action"]
 
 
 def test_relative_mode_arrives_together():
