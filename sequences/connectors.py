@@ -93,33 +93,35 @@ def _angdiff(a, b):
     return (b - a + 180.0) % 360.0 - 180.0
 
 
-_ANG = np.flatnonzero(ANGULAR)
-_BODY_ANG = np.flatnonzero(BODY_ANGULAR)
+_ANG = np.flatnonzero(ANGULAR).tolist()
+_BODY_ANG = np.flatnonzero(BODY_ANGULAR).tolist()
+_DIR = ATTRS.index("dir")
+_EXTRA_ANG = [a - 2 for a in _ANG if a >= 2]  # the angles among the attributes after dir
 
 
-def _wrap_columns(x: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """``x`` with the angles in columns ``cols`` brought into [-180, 180), in place. Only
-    the values outside are touched: a float remainder over every element, NaN included,
-    costs more than the rest of a connection."""
-    ang = x[:, cols]
-    out = (ang >= 180.0) | (ang < -180.0)
-    if out.any():
-        ang[out] = (ang[out] + 180.0) % 360.0 - 180.0
-        x[:, cols] = ang
+def _wrap_rows(x: np.ndarray, rows) -> np.ndarray:
+    """``x`` with the angles in rows ``rows`` (attributes first) brought into [-180, 180),
+    in place. Only the values outside are touched: a float remainder over every element,
+    NaN included, costs more than the rest of a connection."""
+    for r in rows:
+        v = x[r]
+        with np.errstate(invalid="ignore"):
+            out = (v >= 180.0) | (v < -180.0)
+        if out.any():
+            v[out] = (v[out] + 180.0) % 360.0 - 180.0
     return x
 
 
-def _signed(a: np.ndarray, b: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """``b - a`` per attribute, the shorter way round for the angles in ``cols``."""
-    with np.errstate(invalid="ignore"):
-        return _wrap_columns(b - a, cols)
+def _signed(a: np.ndarray, b: np.ndarray, rows) -> np.ndarray:
+    """``b - a`` per attribute (rows first), the shorter way round for the angles in
+    ``rows``."""
+    return _wrap_rows(b - a, rows)
 
 
 _KIND_TYPE = {"ball": 0, "goal": 1, "flag": 2, "line": 3}  # the paper's types, TYPES order
 _TEAMMATE, _OPPONENT, _UNKNOWN = 4, 5, 6
 _N_TYPES = 7
 _WIDTHS = ("narrow", "normal", "wide")
-_getvalues = operator.attrgetter(*ATTRS)
 _getkey = operator.attrgetter("kind", "marker", "team", "unum", "close")
 _getbody = operator.attrgetter(*BODY_ATTRS)
 
@@ -141,7 +143,7 @@ class SceneTable:
     ident: np.ndarray  # (R,) int: the interned identity, -1 where not fully seen
     team: np.ndarray  # (R,) int: the interned team name, -1 where not seen
     close: np.ndarray  # (R,) bool
-    values: np.ndarray  # (R, A) float, NaN where not given
+    values: np.ndarray  # (A, R) float, attribute by attribute; NaN where not given
     xy: np.ndarray  # (R, 2): the position in the agent's frame the matching measures
     body: np.ndarray  # (N, B) float
     view_width: np.ndarray  # (N,) int: index in ("narrow", "normal", "wide")
@@ -179,11 +181,22 @@ class SceneTable:
             team_id = -1 if team is None else teams.setdefault(team, len(teams))
             per_key[k] = (-1 if kind == "player" else _KIND_TYPE[kind], ident, team_id, close)
         cols = per_key[key_of] if len(objects) else np.zeros((0, 4), dtype=np.int64)
-        values = np.array([_getvalues(o) for o in objects], dtype=float).reshape(
-            len(objects), len(ATTRS)
-        )
-        d = np.where(np.isnan(values[:, 0]), CAP, values[:, 0])
-        a = np.radians(values[:, 1])
+        # one list per attribute, in ATTRS order (a comprehension with plain attribute access
+        # is the fastest way out of a slotted class; None becomes NaN)
+        values = np.array(
+            [
+                [o.dist for o in objects],
+                [o.dir for o in objects],
+                [o.dist_chg for o in objects],
+                [o.dir_chg for o in objects],
+                [o.body for o in objects],
+                [o.head for o in objects],
+                [o.point_dir for o in objects],
+            ],
+            dtype=float,
+        ).reshape(len(ATTRS), len(objects))
+        d = np.where(np.isnan(values[0]), CAP, values[0])
+        a = np.radians(values[1])
         xy = np.stack([d * np.cos(a), d * np.sin(a)], axis=1)
         body = np.array([_getbody(p.scene.body) for p in problems], dtype=float).reshape(
             len(problems), len(BODY_ATTRS)
@@ -303,34 +316,39 @@ def _match(table: SceneTable, a: _Side, b: _Side):
     ok = (table.close[a.row[ea]] == table.close[b.row[eb]]) | (a.type[ea] >= _TEAMMATE)
     ea, eb = ea[ok], eb[ok]
     if len(ea):
-        cost = np.hypot(*(table.xy[a.row[ea]] - table.xy[b.row[eb]]).T)
+        by_group = np.argsort(ga[ea], kind="stable")
+        ea, eb = ea[by_group], eb[by_group]
         g = ga[ea]
-        # how many distinct start and end objects each group's candidates have
-        n_a = _distinct_per_group(g, ea)
-        n_b = _distinct_per_group(g, eb)
-        simple = (n_a == 1) | (n_b == 1)
+        cost = np.hypot(*(table.xy[a.row[ea]] - table.xy[b.row[eb]]).T)
+        starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+        # a group is simple when one start or one end object has all its candidates
+        lone = (np.minimum.reduceat(ea, starts) == np.maximum.reduceat(ea, starts)) | (
+            np.minimum.reduceat(eb, starts) == np.maximum.reduceat(eb, starts)
+        )
+        sizes = np.diff(np.r_[starts, len(g)])
+        simple = np.repeat(lone, sizes)
         s = np.flatnonzero(simple)
         order = s[np.lexsort((b.pos[eb[s]], a.pos[ea[s]], cost[s], g[s]))]
         first = np.ones(len(order), dtype=bool)
         first[1:] = g[order[1:]] != g[order[:-1]]
         pa.append(ea[order[first]])
         pb.append(eb[order[first]])
-        hard = np.flatnonzero(~simple)
+        hard = np.flatnonzero(~simple)  # still by group
         if len(hard):
             from scipy.optimize import linear_sum_assignment
 
-            hard = hard[np.argsort(g[hard], kind="stable")]
             hg = g[hard]
-            starts = np.flatnonzero(np.r_[True, hg[1:] != hg[:-1]])
-            ends = np.r_[starts[1:], len(hard)]
-            ua, la, fa = _local_index(hg, ea[hard])
-            ub, lb, fb = _local_index(hg, eb[hard])
+            h_starts = np.flatnonzero(np.r_[True, hg[1:] != hg[:-1]])
+            h_ends = np.r_[h_starts[1:], len(hard)]
+            ua, la, fa, na = _local_index(hg, ea[hard])
+            ub, lb, fb, nb = _local_index(hg, eb[hard])
             hc = cost[hard]
-            for n, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+            spans = zip(h_starts.tolist(), h_ends.tolist(), na.tolist(), nb.tolist(), strict=True)
+            for n, (lo, hi, rows, cols) in enumerate(spans):
                 r_idx, c_idx = la[lo:hi], lb[lo:hi]
-                m = np.full((int(r_idx.max()) + 1, int(c_idx.max()) + 1), 1e9)
+                m = np.full((rows, cols), 1e9)
                 m[r_idx, c_idx] = hc[lo:hi]
-                allowed = np.zeros(m.shape, dtype=bool)
+                allowed = np.zeros((rows, cols), dtype=bool)
                 allowed[r_idx, c_idx] = True
                 r, c = linear_sum_assignment(m)
                 keep = allowed[r, c]
@@ -344,23 +362,15 @@ def _match(table: SceneTable, a: _Side, b: _Side):
 
 def _local_index(g: np.ndarray, member: np.ndarray):
     """For elements sorted by group ``g``: the distinct ``member`` values of all groups (by
-    group, ascending), each element's index among its group's distinct values, and where
-    each group's distinct values begin."""
+    group, ascending), each element's index among its group's distinct values, where each
+    group's distinct values begin, and how many each group has."""
     span = int(member.max()) + 1
     uniq, inv = np.unique(g.astype(np.int64) * span + member, return_inverse=True)
     ug = uniq // span
     first = np.searchsorted(ug, ug, "left")
     group_first = first[np.r_[True, ug[1:] != ug[:-1]]]
-    return uniq % span, (np.arange(len(uniq)) - first)[inv], group_first
-
-
-def _distinct_per_group(g: np.ndarray, member: np.ndarray) -> np.ndarray:
-    """For each element, how many distinct ``member`` values its group ``g`` holds."""
-    key = g.astype(np.int64) * (int(member.max()) + 1) + member
-    uniq = np.unique(key)
-    ug = uniq // (int(member.max()) + 1)
-    groups, counts = np.unique(ug, return_counts=True)
-    return counts[np.searchsorted(groups, g)]
+    counts = np.diff(np.r_[group_first, len(uniq)])
+    return uniq % span, (np.arange(len(uniq)) - first)[inv], group_first, counts
 
 
 @attrs.frozen(eq=False)
@@ -436,26 +446,41 @@ def _see_order(o: SeenObject) -> tuple:
     )
 
 
-def _walk(s, e, d, b, reps, steps, angular):
-    """One attribute of n stimuli (start ``s``, end ``e``, ``d`` the signed change, ``b``
-    the bound of a step, a number or one per stimulus) after ``steps`` steps, stimulus i on
-    ``reps[i]`` consecutive rows: ``s`` moved ``b`` a step towards ``e``, and exactly ``e``
-    from the step it is within reach (its step count ``ceil(|d| / b)``); angles kept in
-    [-180, 180). Where ``d`` is NaN the attribute is not given: ``e`` (NaN)."""
+def _walk(s, e, d, b, idx, steps, angular, out=None):
+    """Attributes (rows) of n stimuli (columns: start ``s``, end ``e``, ``d`` the signed
+    change, ``b`` the bound of a step, one per row or one per element) after ``steps``
+    steps, on rows whose stimulus is ``idx``: ``s`` moved ``b`` a step towards ``e``, and
+    exactly ``e`` from the step it is within reach (``ceil(|d| / b)``); the angles (row
+    indices ``angular``) kept in [-180, 180). Where ``d`` is NaN the attribute is not given:
+    ``e`` (NaN). Written into ``out`` where given.
+
+    Gathering with one index (``np.take``; ``mode="clip"``, as the indices are valid by
+    construction and numpy buffers an ``out`` it must bounds-check) beats repeating each
+    input, and one scratch buffer a fresh array per operation (fresh memory costs a page
+    fault per 4 KiB)."""
     with np.errstate(invalid="ignore"):
         reach_at = np.ceil(np.abs(d) / b - 1e-9)
     reach_at[np.isnan(reach_at)] = 0
-    moved = np.repeat(s, reps)
-    moved += np.repeat(np.copysign(b, d), reps) * steps
-    if angular:
+    moved = np.take(s, idx, axis=1, out=out, mode="clip")
+    scratch = np.take(
+        np.copysign(b, d)
+        if np.ndim(b) and b.shape == d.shape
+        else np.broadcast_to(np.copysign(b, d), d.shape),
+        idx,
+        axis=1,
+    )
+    scratch *= steps
+    moved += scratch
+    for r in angular:
         # only a stimulus whose way crosses the back (+-180) leaves the range on the way
         with np.errstate(invalid="ignore"):
-            way_end = s + d
+            way_end = s[r] + d[r]
             cross = (way_end >= 180.0) | (way_end < -180.0)
         if cross.any():
-            rows = np.flatnonzero(np.repeat(cross, reps))
-            moved[rows] = (moved[rows] + 180.0) % 360.0 - 180.0
-    np.copyto(moved, np.repeat(e, reps), where=steps >= np.repeat(reach_at, reps))
+            at = np.flatnonzero(cross[idx])
+            moved[r, at] = (moved[r, at] + 180.0) % 360.0 - 180.0
+    reached = steps >= np.take(reach_at, idx, axis=1, out=scratch, mode="clip")
+    np.copyto(moved, np.take(e, idx, axis=1, out=scratch, mode="clip"), where=reached)
     return moved
 
 
@@ -540,40 +565,43 @@ def connect_many(
     erow = np.concatenate([sb.row[mb], sa.row[li], sb.row[ei]])
     typ = np.concatenate([sb.type[mb], sa.type[li], sb.type[ei]])
     pos = np.concatenate([sb.pos[mb], sa.pos[li], sb.pos[ei]])
-    order = np.lexsort((pos, typ, role, pair))
+    key = ((pair * 3 + role) * _N_TYPES + typ) * (int(pos.max(initial=0)) + 1) + pos
+    order = np.argsort(key)
     role, pair, srow, erow, typ = role[order], pair[order], srow[order], erow[order], typ[order]
     is_l, is_e = role == 1, role == 2
-    S = table.values[srow]
-    E = table.values[erow]
+    # stimulus values attribute by attribute: rows are attributes, columns stimuli
+    S = table.values[:, srow]
+    E = table.values[:, erow]
     # an attribute given on one side only takes the end's presence from the first step
     S = np.where(np.isnan(S) != np.isnan(E), E, S)
-    dir_i = ATTRS.index("dir")
     h = half[pair]
     if mode == "relative":
         per = np.abs(_signed(S, E, _ANG)) * alpha
         bound = np.maximum(np.where(np.isnan(per), 0.0, per), 1e-12)
     else:
-        bound = np.broadcast_to(step_bounds(alpha), S.shape).copy()
+        bound = step_bounds(alpha)[:, None]
     # leavers: their direction goes to one quantum beyond the nearest edge; close ones, and
     # ones already outside the cone (seen in a wider view), go at once
-    close_left = is_l & (table.close[srow] | (np.abs(S[:, dir_i]) > h))
-    side = np.where(S[:, dir_i] >= 0, 1.0, -1.0)
-    E[:, dir_i] = np.where(is_l & ~close_left, side * (h + QUANTA[dir_i]), E[:, dir_i])
+    s_dir, e_dir = S[_DIR], E[_DIR]  # views: writing them writes S and E
+    close_left = is_l & (table.close[srow] | (np.abs(s_dir) > h))
+    side = np.where(s_dir >= 0, 1.0, -1.0)
+    e_dir[:] = np.where(is_l & ~close_left, side * (h + QUANTA[_DIR]), e_dir)
     # entrants: from the nearest edge inwards
-    edge = np.where(E[:, dir_i] >= 0, 1.0, -1.0) * h
-    S[:, dir_i] = np.where(is_e & ~table.close[erow], edge, S[:, dir_i])
+    edge = np.where(e_dir >= 0, 1.0, -1.0) * h
+    s_dir[:] = np.where(is_e & ~table.close[erow], edge, s_dir)
     if mode == "relative":
         moving = is_l | is_e
-        bound[moving, dir_i] = np.maximum(
-            np.abs(E[moving, dir_i] - S[moving, dir_i]) * alpha, QUANTA[dir_i]
+        bound[_DIR, moving] = np.maximum(
+            np.abs(e_dir[moving] - s_dir[moving]) * alpha, QUANTA[_DIR]
         )
     signed = _signed(S, E, _ANG)  # NaN where not given
     diff = np.abs(signed)
     with np.errstate(invalid="ignore"):
-        steps_to = np.fmax.reduce(np.ceil(diff / bound - 1e-9), axis=1, initial=0.0)
+        steps_to = np.fmax.reduce(np.ceil(diff / bound - 1e-9), axis=0, initial=0.0)
     need = np.nan_to_num(steps_to).astype(int)
     # leavers: gone at the step their direction passes the edge
-    cross = np.floor((h - np.abs(S[:, dir_i])) / bound[:, dir_i] + 1e-9).astype(int) + 1
+    b_dir = bound[_DIR] if mode == "relative" else bound[_DIR, 0]
+    cross = np.floor((h - np.abs(s_dir)) / b_dir + 1e-9).astype(int) + 1
     gone_at = np.where(close_left, 1, np.minimum(need, np.maximum(cross, 1)))
     # entrants appear as leavers of their type go (the first ones, in excess, at step 1)
     appear = np.ones(len(role), dtype=int)
@@ -597,7 +625,7 @@ def connect_many(
 
     B0, B1 = table.body[ia], table.body[ib]
     B0 = np.where(np.isnan(B0) != np.isnan(B1), B1, B0)
-    bsigned = _signed(B0, B1, _BODY_ANG)
+    bsigned = _signed(B0.T, B1.T, _BODY_ANG).T
     bdiff = np.abs(bsigned)
     if mode == "relative":
         bbound = np.maximum(bdiff * alpha, 1e-12)
@@ -610,55 +638,42 @@ def connect_many(
     stim0 = np.cumsum(M) - M
 
     # every (pair, stimulus, step) in one walk, stimulus by stimulus (each pair's block is
-    # (M, K), seen as (K, M) through a transposed view): repeating per-stimulus values is a
-    # sequential copy, where gathering them row by row would be a random one. A stimulus'
-    # own step count is k, and k minus its appearance for entrants (0 when it appears)
+    # (M, K), seen as (K, M) through a transposed view), so that row r belongs to stimulus
+    # idx[r]. A stimulus' own step count is k, and k minus its appearance for entrants (0
+    # when it appears, at the edge)
     Ks = K[pair]
     row0 = np.cumsum(Ks) - Ks
-    k = np.arange(int(Ks.sum())) - np.repeat(row0 - 1, Ks)
-    steps = np.maximum(k - np.repeat(offset, Ks), 0).astype(float)
-    # attribute by attribute (each a contiguous row of ``values``): distance and direction
-    # for every row, the others only for the stimuli that have any (players, the ball; most
-    # objects are flags, whose other attributes are not given)
-    values = np.full((len(ATTRS), len(k)), np.nan)
-    extra = ~np.isnan(signed[:, 2:]).all(axis=1)
-    rows = np.flatnonzero(np.repeat(extra, Ks))
-    for att in range(len(ATTRS)):
-        bd = bound[:, att] if mode == "relative" else step_bounds(alpha)[att]
-        if att < 2:
-            values[att] = _walk(S[:, att], E[:, att], signed[:, att], bd, Ks, steps, ANGULAR[att])
-        elif len(rows):
-            values[att, rows] = _walk(
-                S[extra, att],
-                E[extra, att],
-                signed[extra, att],
-                bd[extra] if mode == "relative" else bd,
-                Ks[extra],
-                steps[rows],
-                ANGULAR[att],
-            )
+    idx = np.repeat(np.arange(len(Ks)), Ks)
+    k = np.arange(len(idx), dtype=float)
+    k -= (row0 - 1)[idx]
+    steps = k - offset[idx]
+    np.maximum(steps, 0.0, out=steps)
+    # distance and direction for every row, the other attributes only for the stimuli that
+    # have any (players, the ball; most objects are flags, whose other attributes are not
+    # given): rows of ``values`` are attributes
+    values = np.empty((len(ATTRS), len(idx)))
+    bd = bound if mode == "relative" else bound[:, :1]
+    _walk(S[:2], E[:2], signed[:2], bd[:2], idx, steps, [_DIR], out=values[:2])
+    extra = ~np.isnan(signed[2:]).all(axis=0)
+    if extra.any():
+        values[2:] = np.nan
+        at = np.flatnonzero(extra[idx])
+        sub = (np.cumsum(extra) - 1)[idx[at]]  # index among the stimuli with extras
+        bx = bd[2:, extra] if mode == "relative" else bd[2:]
+        values[2:, at] = _walk(
+            S[2:, extra], E[2:, extra], signed[2:, extra], bx, sub, steps[at], _EXTRA_ANG
+        )
+    else:
+        values[2:] = np.nan
     # shown from step lo to before step hi
     lo = np.where(is_e, appear, 1)
     hi = np.where(is_l, gone_at, np.iinfo(np.int64).max)
-    present = (k >= np.repeat(lo, Ks)) & (k < np.repeat(hi, Ks))
+    present = (k >= lo[idx]) & (k < hi[idx])
 
     body0 = np.cumsum(K) - K
-    kb = (np.arange(int(K.sum())) - np.repeat(body0 - 1, K)).astype(float)
-    body = np.stack(
-        [
-            _walk(
-                B0[:, att],
-                B1[:, att],
-                bsigned[:, att],
-                bbound[:, att],
-                K,
-                kb,
-                BODY_ANGULAR[att],
-            )
-            for att in range(len(BODY_ATTRS))
-        ],
-        axis=1,
-    )
+    bidx = np.repeat(np.arange(len(K)), K)
+    kb = (np.arange(len(bidx)) - (body0 - 1)[bidx]).astype(float)
+    body = _walk(B0.T, B1.T, bsigned.T, bbound.T, bidx, kb, _BODY_ANG).T
 
     ident = np.where(role == 1, srow, erow)
     out: list[Connection] = []
