@@ -433,7 +433,7 @@ def _mine(args) -> int:
 
 
 def _connect(args) -> int:
-    from sequences.build import connect_problem
+    from sequences.build import connect_problems
     from sequences.mining import read_problems
     from sequences.search import CaseIndex
     from sequences.seqfile import SequenceFileError, write_sequences
@@ -450,10 +450,9 @@ def _connect(args) -> int:
         print("fakeserver connect: --alpha must be in (0, 1]", file=sys.stderr)
         return 2
     index = CaseIndex(cb)
-    sequences = [
-        connect_problem(index, p, pid, args.alpha, args.context, args.mode)
-        for pid, p, _rec in targets
-    ]
+    sequences = connect_problems(
+        index, [(pid, p) for pid, p, _rec in targets], args.alpha, args.context, args.mode
+    )
     write_sequences(args.output, sequences)
     lengths = [len(s) for s in sequences]
     print(

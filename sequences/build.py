@@ -3,9 +3,9 @@
 * :func:`episode_stretch`: the cases of an episode between two times as problems with their
   known answers, in the original order, shuffled (the paper's ordering experiment, section
   6.2) or reversed, optionally with gaps cut out and bridged by connectors (section 6.3).
-* :func:`connect_problem`: for one problem of interest, the most similar case of a case base,
-  the ``context`` real cases before it in its episode as warm-up, then the connecting problems
-  from that case to the problem of interest.
+* :func:`connect_problems`: for each problem of interest, the most similar case of a case
+  base, the ``context`` real cases before it in its episode as warm-up, then the connecting
+  problems from that case to the problem of interest (all connections in one batch).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import attrs
 import numpy as np
 
 from .case import Case, CaseBase, Episode
-from .connectors import connectors
+from .connectors import SceneTable, connect_many
 from .problem import Problem, Sequence, SequenceHeader
 from .search import CaseIndex
 
-__all__ = ["case_problem", "episode_stretch", "connect_problem"]
+__all__ = ["case_problem", "episode_stretch", "connect_problem", "connect_problems"]
 
 
 def case_problem(case: Case, role: str = "target") -> Problem:
@@ -84,12 +84,19 @@ def episode_stretch(
         if not 0 < cut < block:
             raise ValueError(f"cut must be between 1 and every-1 ({block - 1}), not {cut}")
         kept = [c for i, c in enumerate(cases) if i % block < block - cut]
+        gaps = [
+            i for i in range(1, len(kept)) if connect and kept[i - 1].index + 1 != kept[i].index
+        ]
+        bridges = {}
+        if gaps:
+            table = SceneTable.of([case_problem(c) for c in kept])
+            pairs = np.array([(i - 1, i) for i in gaps])
+            for i, bridge in zip(
+                gaps, connect_many(table, pairs, alpha, team=episode.team), strict=True
+            ):
+                bridges[i] = bridge.problems(role="connecting")[:-1]
         for i, c in enumerate(kept):
-            if connect and i > 0 and kept[i - 1].index + 1 != c.index:
-                bridge = connectors(
-                    case_problem(kept[i - 1]), case_problem(c), alpha, team=episode.team
-                )
-                problems += bridge.problems(role="connecting")[:-1]
+            problems += bridges.get(i, [])
             problems.append(case_problem(c))
     else:
         problems = [case_problem(c) for c in cases]
@@ -123,30 +130,68 @@ def connect_problem(
     mode: str = "absolute",
     team: str | None = None,
 ) -> Sequence:
-    """Walk from the most similar known case to ``target``: the case's ``context``
-    predecessors (warm-up, role ``context``), the case itself (``context``), the connecting
-    problems (``connecting``) and the target (``target``)."""
-    found = index.nearest(target.scene, team, k=1)
-    if not found:
+    """One problem of :func:`connect_problems`."""
+    return connect_problems(index, [(target_id, target)], alpha, context, mode, team)[0]
+
+
+def connect_problems(
+    index: CaseIndex,
+    targets,
+    alpha: float = 0.05,
+    context: int = 0,
+    mode: str = "absolute",
+    team: str | None = None,
+) -> list[Sequence]:
+    """For each (id, problem of interest) in ``targets``, walk from the most similar known
+    case to it: the case's ``context`` predecessors (warm-up, role ``context``), the case
+    itself (``context``), the connecting problems (``connecting``) and the target
+    (``target``). All the connections are computed in one :func:`connect_many`."""
+    if not len(index):
         raise ValueError("the case base is empty")
-    source = found[0].case
-    episode = index.case_base.episode(source.episode)
-    warm = [case_problem(c, "context") for c in episode.predecessors(source.index, context)]
-    start = case_problem(source, "context")
-    bridge = connectors(start, target, alpha, mode=mode, team=team or episode.team)
-    steps = bridge.problems(role="connecting")
-    if not steps:  # the case is the target itself
-        steps = [target]
-    problems = [*warm, start, *steps[:-1], attrs.evolve(steps[-1], role="target")]
-    return Sequence(
-        _header(
-            f"connect:{target_id}",
-            episode,
-            "connect",
-            alpha=alpha,
-            source_case=source.key,
-            target=target_id,
-            extra=(("similarity", found[0].similarity), ("mode", mode), ("context", context)),
-        ),
-        tuple(problems),
+    targets = list(targets)
+    found = []
+    for _tid, target in targets:
+        match = index.nearest(target.scene, team, k=1)
+        if not match:
+            raise ValueError("the case base is empty")
+        found.append(match[0])
+    episodes = [index.case_base.episode(m.case.episode) for m in found]
+    starts = [case_problem(m.case, "context") for m in found]
+    table = SceneTable.of([*starts, *(t for _tid, t in targets)])
+    n = len(targets)
+    bridges = connect_many(
+        table,
+        np.stack([np.arange(n), np.arange(n) + n], axis=1),
+        alpha,
+        mode=mode,
+        team=[team or e.team for e in episodes],
     )
+    out = []
+    for (target_id, target), match, episode, start, bridge in zip(
+        targets, found, episodes, starts, bridges, strict=True
+    ):
+        source = match.case
+        warm = [case_problem(c, "context") for c in episode.predecessors(source.index, context)]
+        steps = bridge.problems(role="connecting")
+        if not steps:  # the case is the target itself
+            steps = [target]
+        problems = [*warm, start, *steps[:-1], attrs.evolve(steps[-1], role="target")]
+        out.append(
+            Sequence(
+                _header(
+                    f"connect:{target_id}",
+                    episode,
+                    "connect",
+                    alpha=alpha,
+                    source_case=source.key,
+                    target=target_id,
+                    extra=(
+                        ("similarity", match.similarity),
+                        ("mode", mode),
+                        ("context", context),
+                    ),
+                ),
+                tuple(problems),
+            )
+        )
+    return out

@@ -318,6 +318,31 @@ def test_episode_stretch_orders_cuts_connects_and_warms_up(helios):
     assert all(p.answer is not None for p in orig.problems)
 
 
+def test_connecting_many_problems_equals_connecting_each(index, helios):
+    """connect_problems makes all connections in one batch; each sequence is what
+    connect_problem makes of its target alone, and walks from the nearest case to it."""
+    from sequences.build import connect_problem, connect_problems
+    from sequences.problem import Problem
+    from sequences.scene import Scene
+
+    cases = [c for c in helios[0].cases if c.scene.objects][100:400:60]
+    # every other object of a known scene: a problem no case equals
+    targets = [
+        (f"t{k}", Problem(Scene(c.scene.objects[::2], c.scene.body), c.time))
+        for k, c in enumerate(cases)
+    ]
+    batch = connect_problems(index, targets, 0.05, context=2)
+    assert len(batch) == len(targets)
+    for seq, (tid, target) in zip(batch, targets, strict=True):
+        alone = connect_problem(index, target, tid, 0.05, context=2)
+        assert seq == alone
+        assert seq.problems[-1].role == "target" and seq.problems[-1].scene == target.scene
+        assert [p.role for p in seq.problems[:3]] == ["context"] * 3
+        found = index.nearest(target.scene, None, k=1)[0]
+        assert seq.header.source_case == found.case.key
+    assert all(any(p.role == "connecting" for p in s.problems) for s in batch)
+
+
 def test_play_modes_of_referee_messages(helios):
     from fakeserver.protocol import play_mode_of
 
