@@ -1,6 +1,10 @@
 """The daemon's speed and timing, with agents in another process over loopback UDP.
 
-    python bench/daemon.py [--problems 5000] [--realtime-seconds 5]
+    python bench/daemon.py [--problems 12000] [--realtime-seconds 6] [--agents c,python]
+
+Agents: ``c`` (bench/agent.c, compiled here with cc: an agent that costs next to nothing, so
+the figures are the daemon's) and ``python`` (a selector loop, like the simple Python
+clients the rcssserver figures below were measured with).
 
 * synch mode: problems per second with 1 client and with 22, each answering every (think) at
   once with a body command and (done) (rcssserver 19 with one such client: 6,000 cycles/s
@@ -83,6 +87,19 @@ def _feed_long_sequence(server_port_control: int, problems: int, n_clients: int)
             assert reply["ok"], reply
 
 
+def agent_command(kind: str) -> list[str]:
+    """The agents' command line: ``c`` is bench/agent.c, compiled here into a temporary
+    directory (the daemon, not the agent, should be what is measured), ``python`` the
+    selector loop above."""
+    if kind == "python":
+        return [sys.executable, "-c", AGENTS]
+    out = Path(tempfile.mkdtemp()) / "agent"
+    subprocess.run(
+        ["cc", "-O2", "-o", str(out), str(ROOT / "bench" / "agent.c")], check=True, timeout=60
+    )
+    return [str(out)]
+
+
 def _run(
     mode: str,
     n_clients: int,
@@ -91,6 +108,7 @@ def _run(
     port: int,
     cport: int,
     want_status: bool = False,
+    agent: list[str] | None = None,
 ) -> dict:
     fd, log = tempfile.mkstemp(suffix=".jsonl")
     os.close(fd)
@@ -114,7 +132,7 @@ def _run(
     try:
         time.sleep(1.0)
         agents = subprocess.Popen(
-            [sys.executable, "-c", AGENTS, str(port), str(n_clients), mode, str(seconds)],
+            [*(agent or agent_command("python")), str(port), str(n_clients), mode, str(seconds)],
             stdout=subprocess.PIPE,
             text=True,
         )
@@ -142,8 +160,8 @@ def _run(
     return {"out": out, "cases": len(walls), "elapsed": span, "status": status}
 
 
-def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int) -> dict:
-    r = _run("synch", n_clients, problems, seconds, port, cport)
+def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int, agent) -> dict:
+    r = _run("synch", n_clients, problems, seconds, port, cport, agent=agent)
     # cases logged within the run's window, per second, over all clients
     return {
         "clients": n_clients,
@@ -154,8 +172,8 @@ def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int) 
     }
 
 
-def realtime(n_clients: int, seconds: float, port: int, cport: int) -> dict:
-    r = _run("realtime", n_clients, 0, seconds, port, cport, want_status=True)
+def realtime(n_clients: int, seconds: float, port: int, cport: int, agent) -> dict:
+    r = _run("realtime", n_clients, 0, seconds, port, cport, want_status=True, agent=agent)
     periods = []
     for stamps in r["out"]["stamps"]:
         periods += [(b - a) * 1000 for a, b in zip(stamps[5:], stamps[6:], strict=False)]
@@ -182,14 +200,24 @@ def main() -> None:
     ap.add_argument("--realtime-seconds", type=float, default=6.0)
     ap.add_argument("--port", type=int, default=16000)
     ap.add_argument("--control-port", type=int, default=16010)
+    ap.add_argument(
+        "--agents",
+        default="c,python",
+        help="agent kinds to measure with, in order: c (bench/agent.c, needs cc), python",
+    )
     args = ap.parse_args()
-    results = {
-        "synch_1": synch(1, args.problems, args.synch_seconds, args.port, args.control_port),
-        "synch_22": synch(
-            22, args.problems // 10, args.synch_seconds, args.port + 1, args.control_port + 1
-        ),
-        "realtime_22": realtime(22, args.realtime_seconds, args.port + 2, args.control_port + 2),
-    }
+    results = {}
+    port, cport = args.port, args.control_port
+    for kind in args.agents.split(","):
+        agent = agent_command(kind)
+        results[f"synch_1_{kind}"] = synch(1, args.problems, args.synch_seconds, port, cport, agent)
+        results[f"synch_22_{kind}"] = synch(
+            22, args.problems // 10, args.synch_seconds, port + 1, cport + 1, agent
+        )
+        results[f"realtime_22_{kind}"] = realtime(
+            22, args.realtime_seconds, port + 2, cport + 2, agent
+        )
+        port, cport = port + 3, cport + 3
     for name, r in results.items():
         print(name, json.dumps(r))
     out = ROOT / "bench" / "results"

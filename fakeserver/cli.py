@@ -69,6 +69,14 @@ def _build_parser() -> argparse.ArgumentParser:
         help="realtime faster than real time (2 = 50 ms cycles)",
     )
     s.add_argument(
+        "--synch-spin",
+        type=float,
+        default=0.2,
+        metavar="MS",
+        help="synch mode: read the clients' sockets this long without yielding before "
+        "waiting for (done) (default 0.2 ms; 0 never spins)",
+    )
+    s.add_argument(
         "--case-log",
         default="cases.jsonl",
         help="JSON-lines case log, appended (default cases.jsonl)",
@@ -247,6 +255,9 @@ def _serve(args, rcss_words: list[str]) -> int:
     if args.time_scale <= 0:
         print("fakeserver serve: --time-scale must be positive", file=sys.stderr)
         return 2
+    if not 0 <= args.synch_spin <= 100:
+        print("fakeserver serve: --synch-spin must be between 0 and 100 ms", file=sys.stderr)
+        return 2
     place = []
     for p in args.place:
         side, _, unum = p.partition(":")
@@ -265,6 +276,7 @@ def _serve(args, rcss_words: list[str]) -> int:
         options=options,
         as_observed=args.as_observed,
         place=tuple(place),
+        synch_spin=args.synch_spin / 1000.0,
     )
     server = FakeServer(config)
 

@@ -63,13 +63,16 @@ async def handle_request(server, req) -> dict:
                     text = lines
                 else:
                     raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
-                sequences = read_sequence_text(text, "<inline>")
+                sequences = await trio.to_thread.run_sync(read_sequence_text, text, "<inline>")
                 source = "inline"
             else:
                 raise ValueError('feed needs "path" or "sequence"')
         except (SequenceFileError, ValueError) as exc:
             return {"ok": False, "error": str(exc)}
-        fed = [server.queue.add(seq, source, to).summary() for seq in sequences]
+        feeds = [server.queue.new(seq, source, to) for seq in sequences]
+        # what each problem needs on the wire, built now rather than in its cycle
+        await trio.to_thread.run_sync(lambda: [f.prepare(server.versions_for(f)) for f in feeds])
+        fed = [server.queue.enqueue(f).summary() for f in feeds]
         for f in fed:
             log.info(
                 "fed", sequence=f["sequence"], problems=f["problems"], to=f["to"], source=source

@@ -1,10 +1,11 @@
 """Sequences waiting and running: the feed queue, and problems prepared for the wire.
 
 A :class:`Feed` is one sequence handed to the daemon, addressed to a client (team and unum)
-or to any free client. What each problem needs on the wire is built once, on its first
-presentation, and kept: the see text after the time (per protocol version and quality), the
-base sense_body, the case log's JSON of the problem; the per-cycle path only prepends
-``(see T`` and fills in the counters.
+or to any free client. What each problem needs on the wire is built before its cycle and
+kept: the see text after the time (per protocol version and quality), the base sense_body,
+the case log's JSON of the problem. :meth:`Feed.prepare` builds them for the versions
+expected, when the sequence is fed (in a worker thread); anything else is built on first
+use. The per-cycle path only prepends ``(see T`` and fills in the counters.
 """
 
 from __future__ import annotations
@@ -91,6 +92,15 @@ class Feed:
             self._json[step] = text
         return text
 
+    def prepare(self, versions) -> None:
+        """Build every problem's case-log JSON, base sense_body and, for each protocol
+        version in ``versions``, its see text (normal quality)."""
+        for step in range(len(self.problems)):
+            self.problem_json(step)
+            self.base_sense_body(step)
+            for version in versions:
+                self.tail(step, version)
+
     def summary(self) -> dict:
         return {
             "feed": self.number,
@@ -112,8 +122,15 @@ class FeedQueue:
     _next: int = 1
 
     def add(self, sequence: Sequence, source: str, to: tuple[str, int] | None) -> Feed:
+        return self.enqueue(self.new(sequence, source, to))
+
+    def new(self, sequence: Sequence, source: str, to: tuple[str, int] | None) -> Feed:
+        """A numbered feed, not queued yet (to be prepared first)."""
         feed = Feed(self._next, sequence, source, to)
         self._next += 1
+        return feed
+
+    def enqueue(self, feed: Feed) -> Feed:
         self.feeds.append(feed)
         return feed
 

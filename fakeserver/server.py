@@ -70,6 +70,8 @@ class ServeConfig:
     #: seconds before a cycle boundary at which the clock stops sleeping and yields instead
     #: (epoll wakes up to 1 ms late); 0 with a virtual clock
     spin: float = 0.0015
+    #: synch mode: seconds to read the clients' sockets without yielding before waiting
+    synch_spin: float = 0.0002
 
     @property
     def step_s(self) -> float:
@@ -118,6 +120,9 @@ class FakeServer:
         self._live: list[Runtime] = []  # clients not gone, in connection order
         self._place = list(config.place)
         self.lateness: collections.deque = collections.deque(maxlen=1000)  # last 1000 cycles
+        #: log records of closed cycles and ended sequences, written in order once the
+        #: cycle's datagrams are out (:meth:`_flush_log`): the agent's time, not its wait
+        self._pending_log: list[tuple] = []
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
@@ -162,7 +167,19 @@ class FakeServer:
             sock.close()
             for rt in self.runtimes.values():
                 rt.sock.close()
+            self._flush_log()
             self.caselog.close()
+
+    def versions_for(self, feed: Feed) -> set[int]:
+        """The protocol versions a feed's see texts are likely needed in: its addressee's,
+        else every connected client's, and the observed player's."""
+        live = [rt.client.slot for rt in self._live]
+        if feed.to is not None:
+            live = [s for s in live if (s.team, s.unum) == feed.to] or live
+        versions = {s.version for s in live}
+        if feed.sequence.header.version is not None:
+            versions.add(feed.sequence.header.version)
+        return versions
 
     def shutdown(self) -> None:
         if self._nursery is not None:
@@ -248,10 +265,8 @@ class FakeServer:
             self._check_all_done()
 
     def _note_commands(self, rt: Runtime, data: bytes, compressed: bool) -> None:
-        dg = self.core.last_datagram
-        raw = "<zlib>" if compressed else data.split(b"\0", 1)[0].decode("latin-1")
-        parsed = [] if dg is None else [format_command(c) for c in dg.commands]
-        rt.commands.append({"raw": raw, "parsed": parsed, "error": bool(dg and dg.syntax_error)})
+        # kept as received; formatted for the log when the record is written
+        rt.commands.append((data, compressed, self.core.last_datagram))
 
     def _closed(self, cid: int, reason: str) -> None:
         rt = self.runtimes.get(cid)
@@ -271,6 +286,7 @@ class FakeServer:
         if rt in self._live:
             self._live.remove(rt)
         rt.log.warning("client gone", reason=reason)
+        self._flush_log()
         if rt.scope is not None:
             rt.scope.cancel()  # its receive loop closes the socket
         if self.config.clock == "synch":
@@ -304,6 +320,7 @@ class FakeServer:
             classic = self._begin_cycle(k)
             # how late the cycle started, and how long presenting it took (ms), for status
             self.lateness.append((late * 1000.0, (trio.current_time() - start - k * step) * 1000.0))
+            self._flush_log()
             for offset, rt in self._classic_sees(k, classic):
                 await _sleep_until_precisely(
                     start + k * step + offset / 1000.0 / scale, self.config.spin
@@ -313,6 +330,7 @@ class FakeServer:
 
     async def _synch_loop(self) -> None:
         k = 0
+        yielded = _time.perf_counter()
         while True:
             if self.paused:
                 await self._resume.wait()
@@ -327,10 +345,39 @@ class FakeServer:
             active = self._active()
             for rt in active:
                 self._send_event(rt, Think())
-            if any(not rt.client.session.done for rt in self._active()):
+            self._flush_log()
+            if not self._spin_for_done(self.config.synch_spin):
                 with trio.move_on_after(SYNCH_MAX_WAIT):
                     await self._done_event.wait()
+                yielded = _time.perf_counter()
+            elif _time.perf_counter() - yielded > 0.001:
+                # the spin never yields: let the control socket and the init port in
+                await trio.lowlevel.checkpoint()
+                yielded = _time.perf_counter()
             k += 1
+
+    def _spin_for_done(self, seconds: float) -> bool:
+        """Read the clients' sockets without yielding until every client sent (done) or
+        ``seconds`` passed: an agent that answers at once is served without a trip through
+        the scheduler (rcssserver with ``synch_micro_sleep=0`` spins the same way). True if
+        every client is done."""
+        waiting = [rt for rt in self._active() if not rt.client.session.done]
+        if not waiting:
+            return True
+        deadline = _time.perf_counter() + seconds
+        while True:
+            for rt in waiting:
+                try:
+                    batch = rt.sock.recv_ready(RECV_SIZE)
+                except OSError:
+                    continue  # its receive loop reports the vanished client
+                for data in batch:
+                    self._receive(rt, data)
+            waiting = [rt for rt in waiting if not rt.client.session.done and not rt.closed]
+            if not waiting:
+                return True
+            if _time.perf_counter() >= deadline:
+                return False
 
     def _classic_sees(self, k: int, classic: list[Runtime]) -> list[tuple[float, Runtime]]:
         """(offset ms, client) of this cycle's classic sees, in time order: at the visual
@@ -386,10 +433,14 @@ class FakeServer:
         if rt.presenting is not None:
             feed, step = rt.presenting
             problem = feed.problems[step]
-            self.caselog.append_with(
-                self._case_record(rt, feed, step, problem, commands, body, executed),
-                "problem",
-                feed.problem_json(step),
+            # the record is built when written: what it needs, as of now
+            self._pending_log.append(
+                (
+                    "case",
+                    (rt.client.slot, feed, step, problem, commands, body, executed),
+                    self.wire_time,
+                    _time.time(),
+                )
             )
             feed.presented += 1
             self.presented += 1
@@ -535,17 +586,17 @@ class FakeServer:
 
     # -- records ---------------------------------------------------------------------------
 
+    @staticmethod
     def _case_record(
-        self, rt: Runtime, feed: Feed, step: int, problem: Problem, commands, body, executed
+        slot, feed: Feed, step: int, problem: Problem, commands, body, executed, cycle, wall
     ) -> dict:
-        slot = rt.client.slot
         return {
             "kind": "case",
             "sequence": feed.id,
             "feed": feed.number,
             "step": step,
             "role": problem.role,
-            "cycle": self.wire_time,
+            "cycle": cycle,
             "time": problem.time,
             "client": {
                 "team": slot.team,
@@ -553,32 +604,30 @@ class FakeServer:
                 "unum": slot.unum,
                 "version": slot.version,
             },
-            "commands": commands,
+            "commands": [_command_record(*c) for c in commands],
             "action": action_record(body),
             # whether rcssserver's rules ran it (a move in play_on, a second body command... do not)
             "executed": body is not None and executed is body,
             "answer": None
             if problem.answer is None
             else {"name": problem.answer.name, "args": list(problem.answer.args)},
-            "wall": round(_time.time(), 6),
+            "wall": round(wall, 6),
         }
 
     def _end_record(
         self, feed: Feed, rt: Runtime, complete: bool, reason: str | None = None
     ) -> None:
-        self.caselog.append(
-            {
-                "kind": "sequence_end",
-                "sequence": feed.id,
-                "feed": feed.number,
-                "complete": complete,
-                "presented": feed.presented,
-                "problems": len(feed.problems),
-                "reason": reason,
-                "client": {"team": rt.client.slot.team, "unum": rt.client.slot.unum},
-            }
-        )
-        self.caselog.sync()
+        record = {
+            "kind": "sequence_end",
+            "sequence": feed.id,
+            "feed": feed.number,
+            "complete": complete,
+            "presented": feed.presented,
+            "problems": len(feed.problems),
+            "reason": reason,
+            "client": {"team": rt.client.slot.team, "unum": rt.client.slot.unum},
+        }
+        self._pending_log.append(("end", record, None, None))
         (rt.log.info if complete else rt.log.warning)(
             "sequence end",
             sequence=feed.id,
@@ -586,6 +635,20 @@ class FakeServer:
             presented=feed.presented,
             cycle=self.cycle,
         )
+
+    def _flush_log(self) -> None:
+        """Write the pending records in order: each case flushed, the file fsync'ed after a
+        sequence's end."""
+        pending, self._pending_log = self._pending_log, []
+        for kind, record, cycle, wall in pending:
+            if kind == "case":
+                feed, step = record[1], record[2]
+                self.caselog.append_with(
+                    self._case_record(*record, cycle, wall), "problem", feed.problem_json(step)
+                )
+            else:
+                self.caselog.append(record)
+                self.caselog.sync()
 
     # -- status and waiting --------------------------------------------------------------------
 
@@ -684,6 +747,13 @@ def _ball_dist(problem: Problem) -> float | None:
         if o.kind == "ball" and o.dist is not None:
             return o.dist
     return None
+
+
+def _command_record(data: bytes, compressed: bool, dg) -> dict:
+    """A datagram of the cycle as the case log shows it: raw text, parsed commands."""
+    raw = "<zlib>" if compressed else data.split(b"\0", 1)[0].decode("latin-1")
+    parsed = [] if dg is None else [format_command(c) for c in dg.commands]
+    return {"raw": raw, "parsed": parsed, "error": bool(dg and dg.syntax_error)}
 
 
 def action_record(cmd) -> dict:

@@ -56,6 +56,11 @@ class UdpSocket:
     async def recv_batch(self, size: int = 65536) -> list[bytes]:
         """Wait for at least one datagram, return every one queued (connected sockets)."""
         await trio.lowlevel.wait_readable(self._sock)
+        return self.recv_ready(size)
+
+    def recv_ready(self, size: int = 65536) -> list[bytes]:
+        """Every datagram already queued, without waiting (connected sockets); OSError
+        (ECONNREFUSED: the peer's port is gone) goes to the caller."""
         out = []
         while len(out) < _BATCH:
             try:
