@@ -18,7 +18,7 @@ from sequences.problem import Problem, Sequence
 from sequences.scene import SeenObject
 from sequences.seqfile import problem_to_json
 
-from .protocol import SenseBody, format_see
+from .protocol import SenseBody, SenseBodyTemplate, format_see
 from .render import see_event, sense_body_event
 
 __all__ = ["Feed", "FeedQueue", "see_tail", "low_quality"]
@@ -55,6 +55,7 @@ class Feed:
     _tails: dict = attrs.Factory(dict)
     _bodies: dict = attrs.Factory(dict)
     _json: dict = attrs.Factory(dict)
+    _templates: dict = attrs.Factory(dict)
 
     @property
     def id(self) -> str:
@@ -84,6 +85,15 @@ class Feed:
             event = self._bodies[step] = sense_body_event(0, self.problems[step].scene.body)
         return event
 
+    def sense_body_template(self, step: int, version: int) -> SenseBodyTemplate:
+        """The problem's sense_body for ``version`` with the counters left open, built once."""
+        key = (step, version)
+        template = self._templates.get(key)
+        if template is None:
+            template = SenseBodyTemplate.of(self.base_sense_body(step), version)
+            self._templates[key] = template
+        return template
+
     def problem_json(self, step: int) -> str:
         """The problem as its sequence-file JSON text, for the case log, built once."""
         text = self._json.get(step)
@@ -100,6 +110,7 @@ class Feed:
             self.base_sense_body(step)
             for version in versions:
                 self.tail(step, version)
+                self.sense_body_template(step, version)
 
     def summary(self) -> dict:
         return {

@@ -38,7 +38,15 @@ from .clock import ViewClock, visual_checks_in_cycle
 from .core import Client, Closed, Opened, Send, ServerCore
 from .feeding import Feed, FeedQueue, see_tail
 from .options import RcssOptions, parse_rcss_options
-from .protocol import BODY_COMMANDS, Hear, Think, format_command, format_sense_body, play_mode_of
+from .protocol import (
+    BODY_COMMANDS,
+    Hear,
+    SenseBodyTemplate,
+    Think,
+    format_command,
+    format_sense_body,
+    play_mode_of,
+)
 from .render import hear_event, sense_body_event
 from .session import SessionState
 from .udp import UdpSocket
@@ -117,6 +125,7 @@ class FakeServer:
         self.port: int | None = None
         self._wire_time = 0
         self._idle_body = sense_body_event(0, BodySense(capacity=130600.0))
+        self._idle_templates: dict = {}
         self._live: list[Runtime] = []  # clients not gone, in connection order
         self._place = list(config.place)
         self.lateness: collections.deque = collections.deque(maxlen=1000)  # last 1000 cycles
@@ -536,18 +545,22 @@ class FakeServer:
                 self._send_see(rt)
 
     def _send_sense_body(self, rt: Runtime) -> None:
+        version = rt.client.slot.version
         if rt.presenting is not None:
             feed, step = rt.presenting
-            base = feed.base_sense_body(step)
+            if not self._timing_follows(rt):  # as recorded
+                event = attrs.evolve(feed.base_sense_body(step), time=self.wire_time)
+                self._send_raw(rt, rt.client.conn.send_text(format_sense_body(event, version)))
+                return
+            template = feed.sense_body_template(step, version)
         else:
-            base = self._idle_body
-        if rt.presenting is None or self._timing_follows(rt):
-            event = rt.client.session.sense_body(base, self.wire_time)
-        else:
-            event = attrs.evolve(base, time=self.wire_time)
-        self._send_raw(
-            rt, rt.client.conn.send_text(format_sense_body(event, rt.client.slot.version))
-        )
+            template = self._idle_templates.get(version)
+            if template is None:
+                template = SenseBodyTemplate.of(self._idle_body, version)
+                self._idle_templates[version] = template
+        # the counters, view mode and focus as the player's own commands left them
+        text = rt.client.session.sense_body_text(template, self.wire_time)
+        self._send_raw(rt, rt.client.conn.send_text(text))
 
     def _send_see(self, rt: Runtime) -> None:
         client = rt.client

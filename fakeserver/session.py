@@ -219,6 +219,31 @@ class PlayerSession:
             tackle_count=c.tackle,
         )
 
+    def sense_body_text(self, template, time: int) -> str:
+        """:meth:`sense_body` with the commands followed, formatted: ``template`` is the
+        problem's :class:`SenseBodyTemplate` for this player's version."""
+        c = self.counters
+        return template.format(
+            time,
+            self.view_quality,
+            self.view_width,
+            (
+                c.kick,
+                c.dash,
+                c.turn,
+                c.say,
+                c.turn_neck,
+                c.catch,
+                c.move,
+                c.change_view,
+                c.change_focus,
+            ),
+            c.arm,
+            self.focus_target,
+            c.focus,
+            c.tackle,
+        )
+
     # -- commands -------------------------------------------------------------------------
 
     def handle(self, dg: PlayerDatagram, ctx: CycleContext) -> Handled:

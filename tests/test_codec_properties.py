@@ -421,3 +421,53 @@ def test_player_type_round_trips(values, type_id):
 def test_player_params_round_trip(values):
     pp = PlayerParams.from_mapping(values)
     assert PlayerParams.parse(pp.format(19), 19) == pp
+
+
+@given(
+    st.sampled_from([1, 4, 5, 6, 7, 8, 12, 13, 14, 18, 19]),
+    st.lists(
+        st.sampled_from(
+            [
+                "(dash 50)",
+                "(turn 30)",
+                "(kick 20 0)",
+                "(turn_neck 10)",
+                "(change_view wide)",
+                "(change_view narrow low)",
+                "(say hi)",
+                "(attentionto our 3)",
+                "(pointto 5 10)",
+                "(tackle 30)",
+                "(catch 0)",
+                "(move 0 0)",
+            ]
+        ),
+        max_size=12,
+    ),
+    st.floats(0, 8000).map(lambda x: round(x, 1)),
+)
+@settings(max_examples=100, deadline=None)
+def test_a_sense_body_template_formats_as_the_whole_event(version, commands, stamina):
+    """The daemon's per-cycle path (a SenseBodyTemplate of the problem, counters filled in
+    from the session) writes what formatting the session's whole sense_body event writes."""
+    import attrs as _attrs
+
+    from fakeserver.protocol import SenseBodyTemplate, format_sense_body
+    from fakeserver.protocol.client_messages import parse_player_datagram
+    from fakeserver.render import sense_body_event
+    from fakeserver.roster import Slot
+    from fakeserver.session import CycleContext, PlayerSession
+    from sequences.scene import BodySense
+
+    session = PlayerSession(Slot("A", "l", 3, version))
+    base = sense_body_event(0, BodySense(stamina=stamina, capacity=120000.0, speed=0.3))
+    for k, cmd in enumerate(commands):
+        session.handle(parse_player_datagram(cmd.encode() + b"\0"), CycleContext(k, "play_on"))
+        if k % 3 == 2:
+            session.new_cycle()
+    template = SenseBodyTemplate.of(base, version)
+    expected = format_sense_body(session.sense_body(base, 42), version)
+    assert session.sense_body_text(template, 42) == expected
+    # and the template keeps nothing of the counters it was made from
+    other = _attrs.evolve(base, dash=7, kick=3)
+    assert SenseBodyTemplate.of(other, version) == template

@@ -20,6 +20,7 @@ from .numbers import format_double, observed_distance, quantize
 from .params import PlayerParams, PlayerType, ServerParams
 from .server_messages import (
     PLAY_MODES,
+    SenseBodyTemplate,
     format_see,
     format_sense_body,
     format_server_message,
@@ -51,6 +52,7 @@ __all__ = [
     "format_init",
     "format_double",
     "format_see",
+    "SenseBodyTemplate",
     "format_sense_body",
     "format_server_message",
     "object_name",

@@ -12,6 +12,8 @@ from __future__ import annotations
 import functools
 import re
 
+import attrs
+
 from .errors import LocalProtocolError, MessageParseError
 from .events import (
     ChangePlayerType,
@@ -35,6 +37,7 @@ from .events import (
 from .params import PlayerParams, PlayerType, ServerParams
 
 __all__ = [
+    "SenseBodyTemplate",
     "parse_server_message",
     "format_server_message",
     "parse_see",
@@ -458,55 +461,115 @@ def format_sense_body(sb: SenseBody, version: int) -> str:
     """The sense_body layout of ``version`` (bodysender.cpp): v5 adds head_angle and turn_neck,
     v6 the speed direction, v7 catch/move/change_view, v8 arm/focus/tackle, v12 collision,
     v13 the stamina capacity, v14 foul, v18 change_focus and focus_point."""
-    if version < 1:
-        raise LocalProtocolError(f"no sense_body for version {version}")
-    out = [f"(sense_body {sb.time} (view_mode {sb.view_quality} {sb.view_width})"]
-    if version >= 13:
-        out.append(" (stamina %g %g %g)" % (sb.stamina, sb.effort, _z(sb.capacity, 130600.0)))
-    else:
-        out.append(" (stamina %g %g)" % (sb.stamina, sb.effort))
-    if version >= 6:
-        out.append(" (speed %g %d)" % (sb.speed, _z(sb.speed_dir)))
-    else:
-        out.append(" (speed %g)" % sb.speed)
-    if version >= 5:
-        out.append(" (head_angle %d)" % _z(sb.head_angle))
-    out.append(f" (kick {sb.kick}) (dash {sb.dash}) (turn {sb.turn}) (say {sb.say})")
-    if version >= 5:
-        out.append(f" (turn_neck {_z(sb.turn_neck)})")
-    if version >= 7:
-        out.append(
-            f" (catch {_z(sb.catch)}) (move {_z(sb.move)}) (change_view {_z(sb.change_view)})"
-        )
-    if version >= 18:
-        out.append(f" (change_focus {_z(sb.change_focus)})")
-    if version >= 8:
-        focus = "none" if sb.focus_target is None else f"{sb.focus_target[0]} {sb.focus_target[1]}"
-        out.append(
-            " (arm (movable %d) (expires %d) (target %g %d) (count %d))"
-            % (
+    return SenseBodyTemplate.of(sb, version).format(
+        sb.time,
+        sb.view_quality,
+        sb.view_width,
+        (
+            sb.kick,
+            sb.dash,
+            sb.turn,
+            sb.say,
+            sb.turn_neck,
+            sb.catch,
+            sb.move,
+            sb.change_view,
+            sb.change_focus,
+        ),
+        sb.arm_count,
+        sb.focus_target,
+        sb.focus_count,
+        sb.tackle_count,
+    )
+
+
+@attrs.frozen
+class SenseBodyTemplate:
+    """A sense_body of one version with the parts that only the body sense decides
+    (stamina, speed, head angle, arm, tackle expiry, collision, foul, focus point) formatted
+    once, and the parts a player's own commands change (time, view mode, the command
+    counters, arm and tackle counts, focus) filled in by :meth:`format`: the daemon keeps a
+    template per problem and version, and formats only the counters each cycle."""
+
+    version: int
+    body: str  # stamina, speed, head_angle
+    arm: str  # the arm up to its count (v8+)
+    tackle_expires: int
+    tail: str  # collision, foul, focus_point and the closing parenthesis
+
+    @classmethod
+    def of(cls, sb: SenseBody, version: int) -> SenseBodyTemplate:
+        if version < 1:
+            raise LocalProtocolError(f"no sense_body for version {version}")
+        out = []
+        if version >= 13:
+            out.append(" (stamina %g %g %g)" % (sb.stamina, sb.effort, _z(sb.capacity, 130600.0)))
+        else:
+            out.append(" (stamina %g %g)" % (sb.stamina, sb.effort))
+        if version >= 6:
+            out.append(" (speed %g %d)" % (sb.speed, _z(sb.speed_dir)))
+        else:
+            out.append(" (speed %g)" % sb.speed)
+        if version >= 5:
+            out.append(" (head_angle %d)" % _z(sb.head_angle))
+        arm = ""
+        if version >= 8:
+            arm = " (arm (movable %d) (expires %d) (target %g %d) (count " % (
                 _z(sb.arm_movable),
                 _z(sb.arm_expires),
                 _z(sb.arm_target_dist, 0.0),
                 _z(sb.arm_target_dir),
-                _z(sb.arm_count),
             )
-        )
-        out.append(f" (focus (target {focus}) (count {_z(sb.focus_count)}))")
-        out.append(f" (tackle (expires {_z(sb.tackle_expires)}) (count {_z(sb.tackle_count)}))")
-    if version >= 12:
-        if sb.collision:
-            out.append(" (collision " + " ".join(f"({c})" for c in sb.collision) + ")")
-        else:
-            out.append(" (collision none)")
-    if version >= 14:
-        out.append(f" (foul (charged {_z(sb.foul_charged)}) (card {_z(sb.foul_card, 'none')}))")
-    if version >= 18:
-        out.append(
-            " (focus_point %g %g)" % (_z(sb.focus_point_dist, 0.0), _z(sb.focus_point_dir, 0.0))
-        )
-    out.append(")")
-    return "".join(out)
+        tail = []
+        if version >= 12:
+            if sb.collision:
+                tail.append(" (collision " + " ".join(f"({c})" for c in sb.collision) + ")")
+            else:
+                tail.append(" (collision none)")
+        if version >= 14:
+            tail.append(
+                f" (foul (charged {_z(sb.foul_charged)}) (card {_z(sb.foul_card, 'none')}))"
+            )
+        if version >= 18:
+            tail.append(
+                " (focus_point %g %g)" % (_z(sb.focus_point_dist, 0.0), _z(sb.focus_point_dir, 0.0))
+            )
+        tail.append(")")
+        return cls(version, "".join(out), arm, _z(sb.tackle_expires), "".join(tail))
+
+    def format(
+        self,
+        time: int,
+        view_quality: str,
+        view_width: str,
+        counters: tuple,
+        arm_count,
+        focus_target,
+        focus_count,
+        tackle_count,
+    ) -> str:
+        """The text, with ``counters`` the (kick, dash, turn, say, turn_neck, catch, move,
+        change_view, change_focus) counts (None as 0)."""
+        version = self.version
+        kick, dash, turn, say, turn_neck, catch, move, change_view, change_focus = counters
+        out = [
+            f"(sense_body {time} (view_mode {view_quality} {view_width}){self.body}"
+            f" (kick {kick}) (dash {dash}) (turn {turn}) (say {say})"
+        ]
+        if version >= 5:
+            out.append(f" (turn_neck {_z(turn_neck)})")
+        if version >= 7:
+            out.append(f" (catch {_z(catch)}) (move {_z(move)}) (change_view {_z(change_view)})")
+        if version >= 18:
+            out.append(f" (change_focus {_z(change_focus)})")
+        if version >= 8:
+            focus = "none" if focus_target is None else f"{focus_target[0]} {focus_target[1]}"
+            out.append(
+                f"{self.arm}{_z(arm_count)})) (focus (target {focus}) (count {_z(focus_count)}))"
+                f" (tackle (expires {self.tackle_expires}) (count {_z(tackle_count)}))"
+            )
+        out.append(self.tail)
+        return "".join(out)
 
 
 # --------------------------------------------------------------------------------------------
