@@ -1,12 +1,15 @@
 /* A benchmark agent in C: N players on loopback UDP that do nothing but answer, so that
  * the daemon, not the agent, is what bench/daemon.py measures.
  *
- *   agent PORT N synch|realtime SECONDS
+ *   agent PORT N synch|realtime|realtime-poll SECONDS
  *
  * Each player sends (init TEAM (version 19)) to PORT, talks to the port the reply came
  * from, and sends (change_view narrow). In synch mode it answers every (think) with
  * (dash 50) and (done) at once; in realtime mode it stamps every sense_body with
- * CLOCK_MONOTONIC. It prints "ready" once all are connected, runs SECONDS, and prints one
+ * CLOCK_MONOTONIC; realtime-poll does the same but, from 2 ms before each sense_body is
+ * due (100 ms after the last), polls its sockets in a busy loop instead of sleeping in
+ * epoll_wait, so that the stamps do not include the time a sleeping (virtual) CPU takes to
+ * wake up. It prints "ready" once all are connected, runs SECONDS, and prints one
  * JSON line: {"thinks": T, "stamps": [[seconds, ...] per player]}.
  *
  * Loopback only; the run is bounded by SECONDS and each player by 100000 stamps.
@@ -40,12 +43,13 @@ static void die(const char *what) {
 
 int main(int argc, char **argv) {
     if (argc != 5) {
-        fprintf(stderr, "usage: agent PORT N synch|realtime SECONDS\n");
+        fprintf(stderr, "usage: agent PORT N synch|realtime|realtime-poll SECONDS\n");
         return 2;
     }
     int port = atoi(argv[1]);
     int n = atoi(argv[2]);
     int synch = strcmp(argv[3], "synch") == 0;
+    int poll_mode = strcmp(argv[3], "realtime-poll") == 0;
     double seconds = atof(argv[4]);
     if (n < 1 || n > MAX_PLAYERS) {
         fprintf(stderr, "N must be 1..%d\n", MAX_PLAYERS);
@@ -84,7 +88,29 @@ int main(int argc, char **argv) {
     long thinks = 0;
     double end = now() + seconds;
     struct epoll_event events[MAX_PLAYERS];
-    while (now() < end) {
+    double due = 0; /* when the next sense_body of player 0 is due */
+    while (poll_mode && now() < end) {
+        double t = now();
+        if (due > 0 && t < due - 0.002) {
+            double until = due - 0.002;
+            struct timespec ts = {.tv_sec = (time_t)until};
+            ts.tv_nsec = (long)((until - (double)ts.tv_sec) * 1e9);
+            clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
+        }
+        for (int i = 0; i < n; i++) {
+            for (;;) {
+                ssize_t got = recv(socks[i], buf, sizeof buf, MSG_DONTWAIT);
+                if (got < 0) break;
+                if (got >= 11 && memcmp(buf, "(sense_body", 11) == 0 && counts[i] < MAX_STAMPS) {
+                    double at = now();
+                    stamps[i][counts[i]++] = at;
+                    if (i == 0) due = at + 0.1;
+                }
+            }
+        }
+        if (due > 0 && now() > due + 0.02) due = 0; /* lost the beat: poll until it comes */
+    }
+    while (!poll_mode && now() < end) {
         int k = epoll_wait(ep, events, MAX_PLAYERS, 200);
         if (k < 0 && errno != EINTR) die("epoll_wait");
         for (int e = 0; e < k; e++) {

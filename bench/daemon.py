@@ -4,7 +4,10 @@
 
 Agents: ``c`` (bench/agent.c, compiled here with cc: an agent that costs next to nothing, so
 the figures are the daemon's) and ``python`` (a selector loop, like the simple Python
-clients the rcssserver figures below were measured with).
+clients the rcssserver figures below were measured with). With ``c`` the real-time run is
+made twice: stamped by agents sleeping in epoll_wait, and by agents polling their sockets
+(``realtime_22_c_poll``), whose stamps do not include the time a sleeping virtual CPU takes
+to wake up.
 
 * synch mode: problems per second with 1 client and with 22, each answering every (think) at
   once with a body command and (done) (rcssserver 19 with one such client: 6,000 cycles/s
@@ -109,6 +112,7 @@ def _run(
     cport: int,
     want_status: bool = False,
     agent: list[str] | None = None,
+    agent_mode: str | None = None,
 ) -> dict:
     fd, log = tempfile.mkstemp(suffix=".jsonl")
     os.close(fd)
@@ -132,7 +136,13 @@ def _run(
     try:
         time.sleep(1.0)
         agents = subprocess.Popen(
-            [*(agent or agent_command("python")), str(port), str(n_clients), mode, str(seconds)],
+            [
+                *(agent or agent_command("python")),
+                str(port),
+                str(n_clients),
+                agent_mode or mode,
+                str(seconds),
+            ],
             stdout=subprocess.PIPE,
             text=True,
         )
@@ -172,8 +182,18 @@ def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int, 
     }
 
 
-def realtime(n_clients: int, seconds: float, port: int, cport: int, agent) -> dict:
-    r = _run("realtime", n_clients, 0, seconds, port, cport, want_status=True, agent=agent)
+def realtime(n_clients: int, seconds: float, port: int, cport: int, agent, agent_mode=None) -> dict:
+    r = _run(
+        "realtime",
+        n_clients,
+        0,
+        seconds,
+        port,
+        cport,
+        want_status=True,
+        agent=agent,
+        agent_mode=agent_mode,
+    )
     periods = []
     for stamps in r["out"]["stamps"]:
         periods += [(b - a) * 1000 for a, b in zip(stamps[5:], stamps[6:], strict=False)]
@@ -217,7 +237,12 @@ def main() -> None:
         results[f"realtime_22_{kind}"] = realtime(
             22, args.realtime_seconds, port + 2, cport + 2, agent
         )
-        port, cport = port + 3, cport + 3
+        if kind == "c":
+            # the same, stamped by a receiver that polls instead of sleeping in epoll_wait
+            results["realtime_22_c_poll"] = realtime(
+                22, args.realtime_seconds, port + 3, cport + 3, agent, "realtime-poll"
+            )
+        port, cport = port + 4, cport + 4
     for name, r in results.items():
         print(name, json.dumps(r))
     out = ROOT / "bench" / "results"

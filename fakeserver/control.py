@@ -72,7 +72,7 @@ async def handle_request(server, req) -> dict:
         feeds = [server.queue.new(seq, source, to) for seq in sequences]
         # what each problem needs on the wire, built now rather than in its cycle
         await trio.to_thread.run_sync(lambda: [f.prepare(server.versions_for(f)) for f in feeds])
-        fed = [server.queue.enqueue(f).summary() for f in feeds]
+        fed = [f.summary() for f in server.enqueue(feeds)]
         for f in fed:
             log.info(
                 "fed", sequence=f["sequence"], problems=f["problems"], to=f["to"], source=source

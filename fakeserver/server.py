@@ -22,6 +22,7 @@ heard.
 from __future__ import annotations
 
 import collections
+import gc
 import math
 import time as _time
 
@@ -178,6 +179,16 @@ class FakeServer:
                 rt.sock.close()
             self._flush_log()
             self.caselog.close()
+
+    def enqueue(self, feeds: list[Feed]) -> list[Feed]:
+        """Queue prepared feeds. What they hold lives as long as the feed and holds no
+        cycles, so it is moved out of the garbage collector's sight (``gc.freeze``): a full
+        collection then scans only what the cycles make, not every problem fed, and does
+        not stall a cycle."""
+        for feed in feeds:
+            self.queue.enqueue(feed)
+        gc.freeze()
+        return feeds
 
     def versions_for(self, feed: Feed) -> set[int]:
         """The protocol versions a feed's see texts are likely needed in: its addressee's,
@@ -427,9 +438,14 @@ class FakeServer:
             self._advance(rt)
         if self.started:  # from the first sequence on, one more each cycle: 1, 2, ...
             self._wire_time += 1
+        # every client's sense_body first, then the rest of the cycle's messages: the time a
+        # sense_body leaves does not depend on how much the clients before it were sent
+        active = list(self._active())
+        for rt in active:
+            self._present_head(rt)
         classic = []
-        for rt in self._active():
-            self._present(rt)
+        for rt in active:
+            self._present_rest(rt)
             if not rt.client.session.synch_see:
                 classic.append(rt)
         self.core.time = self.wire_time
@@ -505,7 +521,8 @@ class FakeServer:
     def _timing_follows(self, rt: Runtime) -> bool:
         return rt.feed is None or rt.feed.sequence.header.timing == "follow"
 
-    def _present(self, rt: Runtime) -> None:
+    def _present_head(self, rt: Runtime) -> None:
+        """The referee's play mode where it changed, and the sense_body."""
         problem = self._problem(rt)
         t = self.wire_time
         mode = problem.play_mode if problem is not None else rt.heard_mode
@@ -527,6 +544,12 @@ class FakeServer:
                 self._send_event(rt, Hear(t, "referee", mode))
             rt.heard_mode = mode
         self._send_sense_body(rt)
+
+    def _present_rest(self, rt: Runtime) -> None:
+        """What follows the sense_body: replies due after it, the problem's hears, and the
+        see for synch-see players."""
+        problem = self._problem(rt)
+        t = self.wire_time
         client = rt.client
         for event in client.after_sense_body:
             self._send_event(rt, attrs.evolve(event, time=t))
