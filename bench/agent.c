@@ -1,13 +1,15 @@
 /* A benchmark agent in C: N players on loopback UDP that do nothing but answer, so that
  * the daemon, not the agent, is what bench/daemon.py measures.
  *
- *   agent PORT N synch|realtime|realtime-poll SECONDS
+ *   agent PORT N synch|synch-poll|realtime|realtime-poll SECONDS
  *
  * Each player sends (init TEAM (version 19)) to PORT, talks to the port the reply came
  * from, and sends (change_view narrow). In synch mode it answers every (think) with
- * (dash 50) and (done) at once; in realtime mode it stamps every sense_body with
- * CLOCK_MONOTONIC; realtime-poll does the same but, from 2 ms before each sense_body is
- * due (100 ms after the last), polls its sockets in a busy loop instead of sleeping in
+ * (dash 50) and (done) at once (synch-poll: polling its sockets in a busy loop instead of
+ * sleeping in epoll_wait, so that no wake-up of a sleeping CPU lies between a (think) and
+ * its answer); in realtime mode it stamps every sense_body with
+ * CLOCK_MONOTONIC; realtime-poll does the same but, from 3 ms before each sense_body is
+ * due (on the 100 ms grid of the first), polls its sockets in a busy loop instead of sleeping in
  * epoll_wait, so that the stamps do not include the time a sleeping (virtual) CPU takes to
  * wake up. It prints "ready" once all are connected, runs SECONDS, and prints one
  * JSON line: {"thinks": T, "stamps": [[seconds, ...] per player]}.
@@ -43,12 +45,13 @@ static void die(const char *what) {
 
 int main(int argc, char **argv) {
     if (argc != 5) {
-        fprintf(stderr, "usage: agent PORT N synch|realtime|realtime-poll SECONDS\n");
+        fprintf(stderr, "usage: agent PORT N synch|synch-poll|realtime|realtime-poll SECONDS\n");
         return 2;
     }
     int port = atoi(argv[1]);
     int n = atoi(argv[2]);
-    int synch = strcmp(argv[3], "synch") == 0;
+    int synch = strcmp(argv[3], "synch") == 0 || strcmp(argv[3], "synch-poll") == 0;
+    int synch_poll = strcmp(argv[3], "synch-poll") == 0;
     int poll_mode = strcmp(argv[3], "realtime-poll") == 0;
     double seconds = atof(argv[4]);
     if (n < 1 || n > MAX_PLAYERS) {
@@ -88,11 +91,24 @@ int main(int argc, char **argv) {
     long thinks = 0;
     double end = now() + seconds;
     struct epoll_event events[MAX_PLAYERS];
-    double due = 0; /* when the next sense_body of player 0 is due */
+    while (synch_poll && now() < end) {
+        for (int i = 0; i < n; i++) {
+            ssize_t got = recv(socks[i], buf, sizeof buf, MSG_DONTWAIT);
+            if (got >= 7 && memcmp(buf, "(think)", 7) == 0) {
+                thinks++;
+                send(socks[i], "(dash 50)", 10, 0);
+                send(socks[i], "(done)", 7, 0);
+            }
+        }
+    }
+    double due = 0, anchor = 0; /* the next sense_body of player 0 is due on a 100 ms grid */
     while (poll_mode && now() < end) {
         double t = now();
-        if (due > 0 && t < due - 0.002) {
-            double until = due - 0.002;
+        int all_in = 1; /* every player has this cycle's sense_body: nothing to wait for */
+        for (int i = 1; i < n; i++)
+            if (counts[i] < counts[0]) all_in = 0;
+        if (due > 0 && t < due - 0.003 && (all_in || t > due - 0.08)) {
+            double until = due - 0.003;
             struct timespec ts = {.tv_sec = (time_t)until};
             ts.tv_nsec = (long)((until - (double)ts.tv_sec) * 1e9);
             clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
@@ -104,13 +120,17 @@ int main(int argc, char **argv) {
                 if (got >= 11 && memcmp(buf, "(sense_body", 11) == 0 && counts[i] < MAX_STAMPS) {
                     double at = now();
                     stamps[i][counts[i]++] = at;
-                    if (i == 0) due = at + 0.1;
+                    if (i == 0) {
+                        if (anchor == 0) anchor = at;
+                        /* the grid of the first stamp: a late stamp does not move it */
+                        double m = (double)(long)((at - anchor) / 0.1 + 0.5);
+                        due = anchor + (m + 1) * 0.1;
+                    }
                 }
             }
         }
-        if (due > 0 && now() > due + 0.02) due = 0; /* lost the beat: poll until it comes */
     }
-    while (!poll_mode && now() < end) {
+    while (!poll_mode && !synch_poll && now() < end) {
         int k = epoll_wait(ep, events, MAX_PLAYERS, 200);
         if (k < 0 && errno != EINTR) die("epoll_wait");
         for (int e = 0; e < k; e++) {

@@ -4,10 +4,10 @@
 
 Agents: ``c`` (bench/agent.c, compiled here with cc: an agent that costs next to nothing, so
 the figures are the daemon's) and ``python`` (a selector loop, like the simple Python
-clients the rcssserver figures below were measured with). With ``c`` the real-time run is
-made twice: stamped by agents sleeping in epoll_wait, and by agents polling their sockets
-(``realtime_22_c_poll``), whose stamps do not include the time a sleeping virtual CPU takes
-to wake up.
+clients the rcssserver figures below were measured with). With ``c`` the one-client synch
+run and the real-time run are made twice: with agents sleeping in epoll_wait, and with
+agents polling their sockets (``*_c_poll``; in real time from 3 ms before each sense_body
+is due), so that the time a sleeping virtual CPU takes to wake up is not counted.
 
 * synch mode: problems per second with 1 client and with 22, each answering every (think) at
   once with a body command and (done) (rcssserver 19 with one such client: 6,000 cycles/s
@@ -170,15 +170,35 @@ def _run(
     return {"out": out, "cases": len(walls), "elapsed": span, "status": status}
 
 
-def synch(n_clients: int, problems: int, seconds: float, port: int, cport: int, agent) -> dict:
-    r = _run("synch", n_clients, problems, seconds, port, cport, agent=agent)
-    # cases logged within the run's window, per second, over all clients
+def synch(
+    n_clients: int,
+    problems: int,
+    seconds: float,
+    port: int,
+    cport: int,
+    agent,
+    agent_mode=None,
+    repeat: int = 1,
+) -> dict:
+    """Problems per second over ``repeat`` runs (a fresh daemon each): the median, and the
+    slowest and fastest run (the machines are shared: one run is one sample)."""
+    rates, cases = [], 0
+    for _ in range(repeat):
+        r = _run(
+            "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode
+        )
+        # cases logged within the run's window, per second, over all clients
+        rates.append(r["cases"] / r["elapsed"])
+        cases = r["cases"]
+    med = statistics.median(rates)
     return {
         "clients": n_clients,
-        "cases": r["cases"],
-        "seconds": round(r["elapsed"], 2),
-        "problems_per_s": round(r["cases"] / r["elapsed"], 1),
-        "cycles_per_s": round(r["cases"] / n_clients / r["elapsed"], 1),
+        "cases": cases,
+        "runs": repeat,
+        "problems_per_s": round(med, 1),
+        "slowest": round(min(rates), 1),
+        "fastest": round(max(rates), 1),
+        "cycles_per_s": round(med / n_clients, 1),
     }
 
 
@@ -220,6 +240,7 @@ def main() -> None:
     ap.add_argument("--realtime-seconds", type=float, default=6.0)
     ap.add_argument("--port", type=int, default=16000)
     ap.add_argument("--control-port", type=int, default=16010)
+    ap.add_argument("--repeat", type=int, default=5, help="one-client synch runs (median)")
     ap.add_argument(
         "--agents",
         default="c,python",
@@ -230,7 +251,9 @@ def main() -> None:
     port, cport = args.port, args.control_port
     for kind in args.agents.split(","):
         agent = agent_command(kind)
-        results[f"synch_1_{kind}"] = synch(1, args.problems, args.synch_seconds, port, cport, agent)
+        results[f"synch_1_{kind}"] = synch(
+            1, args.problems, args.synch_seconds, port, cport, agent, repeat=args.repeat
+        )
         results[f"synch_22_{kind}"] = synch(
             22, args.problems // 10, args.synch_seconds, port + 1, cport + 1, agent
         )
@@ -238,7 +261,18 @@ def main() -> None:
             22, args.realtime_seconds, port + 2, cport + 2, agent
         )
         if kind == "c":
-            # the same, stamped by a receiver that polls instead of sleeping in epoll_wait
+            # the same with agents that poll instead of sleeping in epoll_wait: no wake-up of
+            # a sleeping (virtual) CPU between a (think) and its answer, or in a stamp
+            results["synch_1_c_poll"] = synch(
+                1,
+                args.problems,
+                args.synch_seconds,
+                port + 1,
+                cport + 1,
+                agent,
+                "synch-poll",
+                repeat=args.repeat,
+            )
             results["realtime_22_c_poll"] = realtime(
                 22, args.realtime_seconds, port + 3, cport + 3, agent, "realtime-poll"
             )

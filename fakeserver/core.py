@@ -94,6 +94,8 @@ class Client:
     play_mode: str = "before_kick_off"
     #: the distance of the ball in the problem shown this cycle (None: not seen)
     ball_dist: float | None = None
+    #: the last context made for this client, and what it was made of
+    _context: tuple = (None, None)
 
 
 def default_player_types(n: int) -> list[PlayerType]:
@@ -135,8 +137,14 @@ class ServerCore:
         return None
 
     def context(self, client: Client) -> CycleContext:
+        """What the client's session needs to know of this cycle (made once a cycle: the
+        time, the client's play mode and ball decide it, the options are fixed)."""
+        key = (self.time, client.play_mode, client.ball_dist)
+        made, ctx = client._context
+        if made == key:
+            return ctx
         sp = self.options.server
-        return CycleContext(
+        ctx = CycleContext(
             time=self.time,
             play_mode=client.play_mode,
             ball_kickable=client.ball_dist is not None and client.ball_dist <= self.kickable_area,
@@ -145,6 +153,8 @@ class ServerCore:
             player_size=sp["player_size"],
             kick_off_offside=sp["forbid_kick_off_offside"],
         )
+        client._context = (key, ctx)
+        return ctx
 
     @property
     def kickable_area(self) -> float:

@@ -56,6 +56,7 @@ class Feed:
     _bodies: dict = attrs.Factory(dict)
     _json: dict = attrs.Factory(dict)
     _templates: dict = attrs.Factory(dict)
+    _balls: dict = attrs.Factory(dict)
 
     @property
     def id(self) -> str:
@@ -94,6 +95,16 @@ class Feed:
             self._templates[key] = template
         return template
 
+    def ball_dist(self, step: int) -> float | None:
+        """The ball's distance in the problem's see (a kick counts only within the kickable
+        area), or None."""
+        if step not in self._balls:
+            objs = self.problems[step].scene.objects or ()
+            self._balls[step] = next(
+                (o.dist for o in objs if o.kind == "ball" and o.dist is not None), None
+            )
+        return self._balls[step]
+
     def problem_json(self, step: int) -> str:
         """The problem as its sequence-file JSON text, for the case log, built once."""
         text = self._json.get(step)
@@ -108,6 +119,7 @@ class Feed:
         for step in range(len(self.problems)):
             self.problem_json(step)
             self.base_sense_body(step)
+            self.ball_dist(step)
             for version in versions:
                 self.tail(step, version)
                 self.sense_body_template(step, version)

@@ -100,11 +100,11 @@ class Runtime:
     commands: list = attrs.Factory(list)  # (raw text, parsed) this cycle
     last_see_tail: str | None = None
     reported_silence: bool = False
-    idle_tail: str | None = None
     log: object = None
     scope: trio.CancelScope | None = None
     closed: bool = False
     first_body: object | None = None  # the first body command the agent sent this cycle
+    think: tuple = (-1, b"")  # (compression level, the (think) datagram)
 
 
 class FakeServer:
@@ -127,6 +127,7 @@ class FakeServer:
         self._wire_time = 0
         self._idle_body = sense_body_event(0, BodySense(capacity=130600.0))
         self._idle_templates: dict = {}
+        self._idle_tails: dict = {}
         self._live: list[Runtime] = []  # clients not gone, in connection order
         self._place = list(config.place)
         self.lateness: collections.deque = collections.deque(maxlen=1000)  # last 1000 cycles
@@ -244,6 +245,7 @@ class FakeServer:
         self.runtimes[out.client] = rt
         self._live.append(rt)
         bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
+        self._idle_tail(rt)
         self._nursery.start_soon(self._client_loop, rt)
 
     def _send(self, out: Send) -> None:
@@ -362,9 +364,8 @@ class FakeServer:
             classic = self._begin_cycle(k)
             for _offset, rt in self._classic_sees(k, classic):
                 self._send_see(rt)
-            active = self._active()
-            for rt in active:
-                self._send_event(rt, Think())
+            for rt in self._active():
+                self._send_raw(rt, self._think(rt))
             self._flush_log()
             if not self._spin_for_done(self.config.synch_spin):
                 with trio.move_on_after(SYNCH_MAX_WAIT):
@@ -375,6 +376,16 @@ class FakeServer:
                 await trio.lowlevel.checkpoint()
                 yielded = _time.perf_counter()
             k += 1
+
+    @staticmethod
+    def _think(rt: Runtime) -> bytes:
+        """``(think)`` as this client's datagram (made again only when compression changes)."""
+        level, data = rt.think
+        if level != rt.client.conn.compression:
+            level = rt.client.conn.compression
+            data = rt.client.conn.send(Think())
+            rt.think = (level, data)
+        return data
 
     def _spin_for_done(self, seconds: float) -> bool:
         """Read the clients' sockets without yielding until every client sent (done) or
@@ -533,7 +544,9 @@ class FakeServer:
         ):
             mode = rt.feed.sequence.header.start_play_mode
         rt.client.play_mode = mode
-        rt.client.ball_dist = _ball_dist(problem) if problem is not None else None
+        rt.client.ball_dist = (
+            rt.presenting[0].ball_dist(rt.presenting[1]) if problem is not None else None
+        )
         if mode != rt.heard_mode:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
             announced = problem is not None and any(
@@ -602,12 +615,17 @@ class FakeServer:
         self._send_raw(rt, client.conn.send_text(f"(see {self.wire_time}{tail}"))
 
     def _idle_tail(self, rt: Runtime) -> str:
-        if rt.idle_tail is None:
-            slot = rt.client.slot
+        """What a player standing at its initial place sees (by side, unum, version and view
+        cone; made when it connects, not in the first cycle: 22 of them cost milliseconds)."""
+        slot = rt.client.slot
+        synch_see = rt.client.session.synch_see
+        key = (slot.side, slot.unum, slot.version, synch_see)
+        tail = self._idle_tails.get(key)
+        if tail is None:
             x, y = initial_position(slot.side, slot.unum)
-            objects = see_from(x, y, version=slot.version, synch_see=rt.client.session.synch_see)
-            rt.idle_tail = see_tail(objects, slot.version)
-        return rt.idle_tail
+            objects = see_from(x, y, version=slot.version, synch_see=synch_see)
+            tail = self._idle_tails[key] = see_tail(objects, slot.version)
+        return tail
 
     def _send_event(self, rt: Runtime, event) -> None:
         self._send_raw(rt, rt.client.conn.send(event))
@@ -774,15 +792,6 @@ def _timing_summary(samples) -> dict | None:
         "sent_median": q(done, 0.5),
         "sent_p99": q(done, 0.99),
     }
-
-
-def _ball_dist(problem: Problem) -> float | None:
-    """The ball's distance in the problem's see (a kick counts only within the kickable
-    area), or None."""
-    for o in problem.scene.objects or ():
-        if o.kind == "ball" and o.dist is not None:
-            return o.dist
-    return None
 
 
 def _command_record(data: bytes, compressed: bool, dg) -> dict:
