@@ -7,6 +7,9 @@ apart), for the same with the table built inside the timing, for ``connectors`` 
 by pair, and for the reference; their ratios; the cost of materialising Problem values for
 a file; and whether all agree on every pair. Writes bench/results/connectors.json.
 
+The allocator is set as fakeserver's command line sets it (``fakeserver.alloc``: freed memory
+kept for reuse), unless ``--default-allocator``.
+
     python bench/connectors.py [--pairs 300] [--alpha 0.05]
 """
 
@@ -27,6 +30,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from reference_connectors import reference_connectors  # noqa: E402
 
+from fakeserver.alloc import keep_freed_memory  # noqa: E402
 from fakeserver.importer import import_trace  # noqa: E402
 from sequences.connectors import SceneTable, connect_many, connectors  # noqa: E402
 from sequences.problem import Problem  # noqa: E402
@@ -40,7 +44,13 @@ def main() -> None:
     ap.add_argument("--pairs", type=int, default=300)
     ap.add_argument("--alpha", type=float, default=0.05)
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument(
+        "--default-allocator",
+        action="store_true",
+        help="leave glibc's allocator as it is (fakeserver's command line keeps freed memory)",
+    )
     args = ap.parse_args()
+    tuned = False if args.default_allocator else keep_freed_memory()
     pools = []
     for name, team in (
         ("turn_last_seen_ball_carleton_1.lsf.gz", "Carleton"),
@@ -126,6 +136,7 @@ def main() -> None:
         "table_us_per_problem": round(med["table"] / len(problems) * 1e6, 1),
         "problem_values_per_s": round(steps / med["mat"]),
         "agree": f"{agree}/{len(pairs)}",
+        "allocator": "keeps freed memory, as the CLI" if tuned else "glibc default",
     }
     for k, v in results.items():
         print(f"{k:28s} {v}")

@@ -620,8 +620,10 @@ def _evaluate(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .alloc import keep_freed_memory
     from .options import is_rcss_option
 
+    keep_freed_memory()  # numpy temporaries reuse freed memory instead of faulting pages in
     argv = list(sys.argv[1:] if argv is None else argv)
     rcss_words = [a for a in argv if is_rcss_option(a)]
     rest = [a for a in argv if not is_rcss_option(a)]

@@ -97,3 +97,5 @@ def test_errors_are_one_clear_line(tmp_path):
     assert nobody.returncode == 1 and "no server on the control socket" in nobody.stderr
     place = _cli("serve", "--place", "x:99")
     assert place.returncode == 2 and "--place wants SIDE:UNUM" in place.stderr
+    spin = _cli("serve", "--synch-spin", "-1")
+    assert spin.returncode == 2 and "--synch-spin must be between 0 and 100 ms" in spin.stderr

@@ -330,3 +330,70 @@ async def test_kick_counts_only_when_the_ball_is_kickable(tmp_path):
     agent.close()
     # sense_body k reports the kicks of cycles before it: counted at 0.5 m, not at 5 m
     assert kicks[:7] == [0, 1, 2, 2, 2, 3, 4]
+
+
+_ANSWER_AT_ONCE = r"""
+import socket, sys, time
+port, seconds = int(sys.argv[1]), float(sys.argv[2])
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+s.sendto(b"(init Fast (version 19))\0", ("127.0.0.1", port))
+s.settimeout(5)
+data, addr = s.recvfrom(65536)
+s.connect(addr)
+s.settimeout(0.5)
+end = time.monotonic() + seconds
+while time.monotonic() < end:
+    try:
+        data = s.recv(65536)
+    except (socket.timeout, OSError):
+        continue
+    if data.startswith(b"(think)"):
+        s.send(b"(dash 50)\0")
+        s.send(b"(done)\0")
+"""
+
+
+async def test_the_synch_spin_still_serves_the_control_socket(tmp_path):
+    """With an agent in another process that answers every (think) at once, the clock reads
+    its socket without yielding (the synch spin); the control socket must still be served
+    while the sequence runs, not only after it."""
+    import subprocess
+    import sys
+
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, clock="synch", synch_spin=0.005)
+        cport = await nursery.start(serve_control, server, "127.0.0.1", 0)
+        agent = subprocess.Popen([sys.executable, "-c", _ANSWER_AT_ONCE, str(port), "30"])
+        try:
+            with trio.fail_after(10):
+                while not server.status()["clients"]:
+                    await trio.sleep(0.01)
+            n = 3000
+            seq = numbered_sequence(n, "long")
+            fed = await handle_request(
+                server, {"op": "feed", "sequence": list(sequence_to_lines(seq))}
+            )
+            assert fed["ok"], fed
+
+            def poll():
+                seen = []
+                with ControlClient("127.0.0.1", cport) as c:
+                    for _ in range(2000):  # bounded: at most 2000 requests
+                        st = c.request({"op": "status"})
+                        seen.append(st["presented"])
+                        if st["presented"] >= n:
+                            break
+                return seen
+
+            seen = await trio.to_thread.run_sync(poll)
+            assert any(0 < p < n for p in seen), seen[-5:]  # answered while it ran
+            done = await server.wait("long", timeout=60)
+            assert done["feeds"][0]["state"] == "done"
+        finally:
+            agent.kill()
+            agent.wait(timeout=10)
+            nursery.cancel_scope.cancel()
+    cases = [c for c in _cases(tmp_path) if c["kind"] == "case"]
+    assert len(cases) == 3000 and [c["step"] for c in cases] == list(range(3000))
+    assert all(c["action"]["name"] == "dash" for c in cases)
