@@ -250,7 +250,11 @@ def main() -> None:
     results = {}
     port, cport = args.port, args.control_port
     for kind in args.agents.split(","):
-        agent = agent_command(kind)
+        try:
+            agent = agent_command(kind)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            print(f"skipping the {kind} agent: cannot build bench/agent.c ({exc})")
+            continue
         results[f"synch_1_{kind}"] = synch(
             1, args.problems, args.synch_seconds, port, cport, agent, repeat=args.repeat
         )

@@ -134,6 +134,8 @@ class FakeServer:
         #: log records of closed cycles and ended sequences, written in order once the
         #: cycle's datagrams are out (:meth:`_flush_log`): the agent's time, not its wait
         self._pending_log: list[tuple] = []
+        #: synch mode: the cycle's datagrams while they are made, sent together after
+        self._outbox: list | None = None
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
@@ -361,11 +363,18 @@ class FakeServer:
                 # for we do the same rather than spin
                 await trio.sleep(0.05)
             self._done_event = trio.Event()
+            # the cycle's datagrams are made first and sent back to back: an agent woken by
+            # its sense_body then finds its see and (think) queued, rather than going back to
+            # sleep between them (each wake-up of a sleeping CPU costs both sides)
+            self._outbox = []
             classic = self._begin_cycle(k)
             for _offset, rt in self._classic_sees(k, classic):
                 self._send_see(rt)
             for rt in self._active():
                 self._send_raw(rt, self._think(rt))
+            outbox, self._outbox = self._outbox, None
+            for rt, data in outbox:
+                self._send_now(rt, data)
             self._flush_log()
             if not self._spin_for_done(self.config.synch_spin):
                 with trio.move_on_after(SYNCH_MAX_WAIT):
@@ -631,6 +640,12 @@ class FakeServer:
         self._send_raw(rt, rt.client.conn.send(event))
 
     def _send_raw(self, rt: Runtime, data: bytes) -> None:
+        if self._outbox is not None:
+            self._outbox.append((rt, data))
+        else:
+            self._send_now(rt, data)
+
+    def _send_now(self, rt: Runtime, data: bytes) -> None:
         if rt.client.session.state is SessionState.GONE:
             return
         try:
