@@ -58,6 +58,8 @@ log = structlog.get_logger("fakeserver")
 
 #: rcssserver's synch-mode wait for (done): 25 * 50 ms
 SYNCH_MAX_WAIT = 1.25
+#: seconds before a realtime boundary from which the clock waits without yielding
+HARD_SPIN = 0.0002
 RECV_SIZE = 65536  # larger than rcssserver's 8192 buffer: the codec cuts as rcssserver does
 
 
@@ -786,8 +788,13 @@ async def _sleep_until_precisely(deadline: float, spin: float) -> None:
         return
     if deadline - trio.current_time() > spin:
         await trio.sleep_until(deadline - spin)
-    while trio.current_time() < deadline:
+    # yield to the other tasks until just before the boundary, then wait it out without
+    # yielding: a task run at the boundary (a datagram to handle, a control request) would
+    # make the cycle that much late
+    while trio.current_time() < deadline - HARD_SPIN:
         await trio.lowlevel.checkpoint()
+    while trio.current_time() < deadline:
+        pass
 
 
 def _timing_summary(samples) -> dict | None:
