@@ -70,8 +70,12 @@ async def handle_request(server, req) -> dict:
         except (SequenceFileError, ValueError) as exc:
             return {"ok": False, "error": str(exc)}
         feeds = [server.queue.new(seq, source, to) for seq in sequences]
-        # what each problem needs on the wire, built now rather than in its cycle
-        await trio.to_thread.run_sync(lambda: [f.prepare(server.versions_for(f)) for f in feeds])
+        # what each problem needs on the wire, built now rather than in its cycle (the
+        # versions asked of the server here: the thread touches no state of the loop's)
+        versions = [server.versions_for(f) for f in feeds]
+        await trio.to_thread.run_sync(
+            lambda: [f.prepare(v) for f, v in zip(feeds, versions, strict=True)]
+        )
         fed = [f.summary() for f in server.enqueue(feeds)]
         for f in fed:
             log.info(

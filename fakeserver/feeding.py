@@ -144,9 +144,6 @@ class FeedQueue:
     feeds: list[Feed] = attrs.Factory(list)
     _next: int = 1
 
-    def add(self, sequence: Sequence, source: str, to: tuple[str, int] | None) -> Feed:
-        return self.enqueue(self.new(sequence, source, to))
-
     def new(self, sequence: Sequence, source: str, to: tuple[str, int] | None) -> Feed:
         """A numbered feed, not queued yet (to be prepared first)."""
         feed = Feed(self._next, sequence, source, to)

@@ -261,14 +261,13 @@ class FakeServer:
             self._send_raw(rt, out.data)
 
     async def _client_loop(self, rt: Runtime) -> None:
-        cid = rt.client.id
         with trio.CancelScope() as scope:
             rt.scope = scope
             while rt.client.session.state is not SessionState.GONE:
                 try:
                     batch = await rt.sock.recv_batch(RECV_SIZE)
                 except OSError as exc:  # ECONNREFUSED: the agent's port is gone
-                    self._closed(cid, f"vanished ({exc.strerror or exc})")
+                    self._vanished(rt, exc)
                     break
                 for data in batch:
                     self._receive(rt, data)
@@ -293,6 +292,10 @@ class FakeServer:
     def _note_commands(self, rt: Runtime, data: bytes, compressed: bool) -> None:
         # kept as received; formatted for the log when the record is written
         rt.commands.append((data, compressed, self.core.last_datagram))
+
+    def _vanished(self, rt: Runtime, exc: OSError) -> None:
+        """A receive found the agent's port gone (ECONNREFUSED)."""
+        self._closed(rt.client.id, f"vanished ({exc.strerror or exc})")
 
     def _closed(self, cid: int, reason: str) -> None:
         rt = self.runtimes.get(cid)
@@ -411,8 +414,9 @@ class FakeServer:
             for rt in waiting:
                 try:
                     batch = rt.sock.recv_ready(RECV_SIZE)
-                except OSError:
-                    continue  # its receive loop reports the vanished client
+                except OSError as exc:  # the error is the socket's once: report it here
+                    self._vanished(rt, exc)
+                    continue
                 for data in batch:
                     self._receive(rt, data)
             waiting = [rt for rt in waiting if not rt.client.session.done and not rt.closed]

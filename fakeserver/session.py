@@ -192,12 +192,9 @@ class PlayerSession:
         self.done = False
         return body
 
-    def sense_body(self, base: SenseBody, time: int, follow_commands: bool = True) -> SenseBody:
-        """``base`` (the problem's body sense) as this player must see it. With
-        ``follow_commands`` the counters, the view mode and the focus follow the player's own
-        commands (rcssserver's rules); otherwise ``base`` is kept as recorded."""
-        if not follow_commands:
-            return attrs.evolve(base, time=time)
+    def sense_body(self, base: SenseBody, time: int) -> SenseBody:
+        """``base`` (the problem's body sense) as this player must see it: the counters, the
+        view mode and the focus follow the player's own commands (rcssserver's rules)."""
         c = self.counters
         return attrs.evolve(
             base,
