@@ -57,7 +57,7 @@ import numpy as np
 from .field import LANDMARKS, visible_angle
 from .problem import Problem
 from .scene import Scene, SeenObject
-from .similarity import CAP
+from .similarity import CAP, _identity
 
 __all__ = [
     "ATTRS",
@@ -89,10 +89,6 @@ def step_bounds(
     return np.maximum(np.floor(alpha * ranges / quanta + 1e-9) * quanta, quanta)
 
 
-def _angdiff(a, b):
-    return (b - a + 180.0) % 360.0 - 180.0
-
-
 _ANG = np.flatnonzero(ANGULAR).tolist()
 _BODY_ANG = np.flatnonzero(BODY_ANGULAR).tolist()
 _DIR = ATTRS.index("dir")
@@ -110,6 +106,14 @@ def _wrap_rows(x: np.ndarray, rows) -> np.ndarray:
         if out.any():
             v[out] = (v[out] + 180.0) % 360.0 - 180.0
     return x
+
+
+def _steps_to(diff: np.ndarray, bound, axis: int) -> np.ndarray:
+    """Steps of ``bound`` each to cover ``diff`` in every attribute along ``axis`` (NaN:
+    not given, no steps)."""
+    with np.errstate(invalid="ignore"):
+        steps = np.fmax.reduce(np.ceil(diff / bound - 1e-9), axis=axis, initial=0.0)
+    return np.nan_to_num(steps).astype(int)
 
 
 def _signed(a: np.ndarray, b: np.ndarray, rows) -> np.ndarray:
@@ -168,16 +172,9 @@ class SceneTable:
         teams: dict = {}
         per_key = np.empty((len(keys), 4), dtype=np.int64)  # kind_type, ident, team, close
         for (kind, marker, team, unum, close), k in keys.items():
-            if close:
-                ident = -1
-            elif kind == "player":
-                ident = (
-                    -1
-                    if team is None or unum is None
-                    else idents.setdefault(("player", team, unum), len(idents))
-                )
-            else:
-                ident = idents.setdefault((kind, *marker), len(idents)) if marker else -1
+            # the similarity measure's rule of what names an object, by kind
+            name = _identity(SeenObject(kind, marker, team, unum, close=close))
+            ident = -1 if name is None else idents.setdefault((kind, name), len(idents))
             team_id = -1 if team is None else teams.setdefault(team, len(teams))
             per_key[k] = (-1 if kind == "player" else _KIND_TYPE[kind], ident, team_id, close)
         cols = per_key[key_of] if len(objects) else np.zeros((0, 4), dtype=np.int64)
@@ -579,7 +576,7 @@ def connect_many(
         per = np.abs(_signed(S, E, _ANG)) * alpha
         bound = np.maximum(np.where(np.isnan(per), 0.0, per), 1e-12)
     else:
-        bound = step_bounds(alpha)[:, None]
+        bound = step_bounds(alpha)[:, None]  # (A, 1): the same for every stimulus
     # leavers: their direction goes to one quantum beyond the nearest edge; close ones, and
     # ones already outside the cone (seen in a wider view), go at once
     s_dir, e_dir = S[_DIR], E[_DIR]  # views: writing them writes S and E
@@ -596,12 +593,9 @@ def connect_many(
         )
     signed = _signed(S, E, _ANG)  # NaN where not given
     diff = np.abs(signed)
-    with np.errstate(invalid="ignore"):
-        steps_to = np.fmax.reduce(np.ceil(diff / bound - 1e-9), axis=0, initial=0.0)
-    need = np.nan_to_num(steps_to).astype(int)
+    need = _steps_to(diff, bound, axis=0)
     # leavers: gone at the step their direction passes the edge
-    b_dir = bound[_DIR] if mode == "relative" else bound[_DIR, 0]
-    cross = np.floor((h - np.abs(s_dir)) / b_dir + 1e-9).astype(int) + 1
+    cross = np.floor((h - np.abs(s_dir)) / bound[_DIR] + 1e-9).astype(int) + 1
     gone_at = np.where(close_left, 1, np.minimum(need, np.maximum(cross, 1)))
     # entrants appear as leavers of their type go (the first ones, in excess, at step 1)
     appear = np.ones(len(role), dtype=int)
@@ -631,9 +625,7 @@ def connect_many(
         bbound = np.maximum(bdiff * alpha, 1e-12)
     else:
         bbound = np.broadcast_to(step_bounds(alpha, BODY_RANGES, BODY_QUANTA), B0.shape)
-    with np.errstate(invalid="ignore"):
-        n_body = np.ceil(np.nan_to_num(bdiff / bbound) - 1e-9).max(axis=1, initial=0)
-    K = np.maximum(np.maximum(n_obj, n_body.astype(int)), 1)
+    K = np.maximum(np.maximum(n_obj, _steps_to(bdiff, bbound, axis=1)), 1)
     M = np.bincount(pair, minlength=len(act))
     stim0 = np.cumsum(M) - M
 
@@ -652,19 +644,16 @@ def connect_many(
     # have any (players, the ball; most objects are flags, whose other attributes are not
     # given): rows of ``values`` are attributes
     values = np.empty((len(ATTRS), len(idx)))
-    bd = bound if mode == "relative" else bound[:, :1]
-    _walk(S[:2], E[:2], signed[:2], bd[:2], idx, steps, [_DIR], out=values[:2])
+    _walk(S[:2], E[:2], signed[:2], bound[:2], idx, steps, [_DIR], out=values[:2])
+    values[2:] = np.nan
     extra = ~np.isnan(signed[2:]).all(axis=0)
     if extra.any():
-        values[2:] = np.nan
         at = np.flatnonzero(extra[idx])
         sub = (np.cumsum(extra) - 1)[idx[at]]  # index among the stimuli with extras
-        bx = bd[2:, extra] if mode == "relative" else bd[2:]
+        bx = bound[2:, extra] if mode == "relative" else bound[2:]
         values[2:, at] = _walk(
             S[2:, extra], E[2:, extra], signed[2:, extra], bx, sub, steps[at], _EXTRA_ANG
         )
-    else:
-        values[2:] = np.nan
     # shown from step lo to before step hi
     lo = np.where(is_e, appear, 1)
     hi = np.where(is_l, gone_at, np.iinfo(np.int64).max)
@@ -681,7 +670,6 @@ def connect_many(
     empty_p = np.zeros((0, 0), bool)
     empty_b = np.zeros((0, len(BODY_ATTRS)))
     nothing = np.zeros(0, dtype=np.int64)
-    probs = table.problems
     n = 0
     A = len(ATTRS)
     KM = K * M
