@@ -149,12 +149,8 @@ def connect_problems(
     if not len(index):
         raise ValueError("the case base is empty")
     targets = list(targets)
-    found = []
-    for _tid, target in targets:
-        match = index.nearest(target.scene, team, k=1)
-        if not match:
-            raise ValueError("the case base is empty")
-        found.append(match[0])
+    # a case base that is not empty always has a nearest case
+    found = [index.nearest(target.scene, team, k=1)[0] for _tid, target in targets]
     episodes = [index.case_base.episode(m.case.episode) for m in found]
     starts = [case_problem(m.case, "context") for m in found]
     table = SceneTable.of([*starts, *(t for _tid, t in targets)])
