@@ -74,7 +74,7 @@ print(json.dumps({"thinks": thinks, "stamps": stamps}), flush=True)
 
 
 def _feed_long_sequence(server_port_control: int, problems: int, n_clients: int) -> None:
-    from fakeserver.control import ControlClient
+    from fakeserver.daemon.control import ControlClient
     from sequences.seqfile import sequence_to_lines
 
     from helpers import numbered_sequence
@@ -153,7 +153,7 @@ def _run(
         out = json.loads(agents.stdout.readline())
         status = None
         if want_status:
-            from fakeserver.control import ControlClient
+            from fakeserver.daemon.control import ControlClient
 
             with ControlClient("127.0.0.1", cport) as c:
                 status = c.request({"op": "status"})

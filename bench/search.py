@@ -25,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fakeserver.importer import import_trace  # noqa: E402
+from fakeserver.bridge.importer import import_trace  # noqa: E402
 from sequences.case import CaseBase  # noqa: E402
 from sequences.search import CaseIndex  # noqa: E402
 

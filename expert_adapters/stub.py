@@ -18,6 +18,7 @@ import socket
 import sys
 import time
 
+from fakeserver.bridge.render import seen_objects
 from fakeserver.protocol import (
     Bye,
     ChangeView,
@@ -34,7 +35,6 @@ from fakeserver.protocol import (
     Think,
     Turn,
 )
-from fakeserver.render import seen_objects
 from sequences.scene import Scene
 
 from .policies import make_policy

@@ -11,7 +11,7 @@ import time
 
 import trio
 
-from fakeserver.run import free_port
+from fakeserver.commands.run import free_port
 from sequences.seqfile import write_sequences
 
 from helpers import ScriptedAgent, numbered_sequence

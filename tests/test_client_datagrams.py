@@ -11,8 +11,8 @@ import json
 
 import pytest
 
-from fakeserver.core import Closed, Opened, Send, ServerCore
-from fakeserver.options import parse_rcss_options
+from fakeserver.core.options import parse_rcss_options
+from fakeserver.core.servercore import Closed, Opened, Send, ServerCore
 from fakeserver.protocol import (
     Init,
     MonitorInit,

@@ -452,11 +452,11 @@ def test_a_sense_body_template_formats_as_the_whole_event(version, commands, sta
     from the session) writes what formatting the session's whole sense_body event writes."""
     import attrs as _attrs
 
+    from fakeserver.bridge.render import sense_body_event
+    from fakeserver.core.roster import Slot
+    from fakeserver.core.session import CycleContext, PlayerSession
     from fakeserver.protocol import SenseBodyTemplate, format_sense_body
     from fakeserver.protocol.client_messages import parse_player_datagram
-    from fakeserver.render import sense_body_event
-    from fakeserver.roster import Slot
-    from fakeserver.session import CycleContext, PlayerSession
     from sequences.scene import BodySense
 
     session = PlayerSession(Slot("A", "l", 3, version))

@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference_connectors import reference_connectors
 
+from fakeserver.bridge.render import see_event
 from fakeserver.protocol import format_see, parse_see
-from fakeserver.render import see_event
 from sequences.connectors import (
     ANGULAR,
     ATTRS,

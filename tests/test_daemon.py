@@ -8,10 +8,10 @@ import json
 import pytest
 import trio
 
-from fakeserver.control import ControlClient, handle_request, serve_control
-from fakeserver.options import parse_rcss_options
+from fakeserver.core.options import parse_rcss_options
+from fakeserver.daemon.control import ControlClient, handle_request, serve_control
+from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.protocol import ChangeView, Hear, See, SenseBody
-from fakeserver.server import FakeServer, ServeConfig
 from sequences.seqfile import sequence_to_lines, write_sequences
 
 from helpers import ScriptedAgent, numbered_sequence
@@ -238,7 +238,7 @@ def test_conf_files_and_includes(tmp_path):
     options = parse_rcss_options([f"include={top}", "server::goal_width=20"])
     assert options.server["synch_mode"] is True and options.server["port"] == 6100
     assert options.player["player_types"] == 7 and options.server["goal_width"] == 20.0
-    from fakeserver.options import OptionError
+    from fakeserver.core.options import OptionError
 
     bad = tmp_path / "bad.conf"
     bad.write_text("server::no_such_thing = 1\n")

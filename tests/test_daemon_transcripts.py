@@ -9,8 +9,8 @@ import json
 import pytest
 import trio
 
-from fakeserver.options import parse_rcss_options
-from fakeserver.server import FakeServer, ServeConfig
+from fakeserver.core.options import parse_rcss_options
+from fakeserver.daemon.daemon import FakeServer, ServeConfig
 
 from paths import TRANSCRIPTS
 from transcripts import meta

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fakeserver.importer import import_caselog, import_trace
+from fakeserver.bridge.importer import import_caselog, import_trace
 from sequences.case import CaseBase, read_casebase, write_casebase
 from sequences.evaluation import evaluate, format_table
 from sequences.mining import mine

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
+from fakeserver.bridge.render import see_event
 from fakeserver.protocol import format_see, parse_see, unframe
-from fakeserver.render import see_event
 from sequences.field import LANDMARKS, initial_position, see_from
 
 from paths import TRANSCRIPTS

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from fakeserver.options import parse_rcss_options
+from fakeserver.core.options import parse_rcss_options
 from fakeserver.protocol import (
     InitReply,
     Ok,

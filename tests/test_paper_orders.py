@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from expert_adapters.policies import answers, make_policy
-from fakeserver.demo import wire_scene
-from fakeserver.run import run_loop
+from fakeserver.commands.demo import wire_scene
+from fakeserver.commands.run import run_loop
 from sequences.connectors import connectors
 from sequences.evaluation import evaluate
 from sequences.problem import Problem, Sequence, SequenceHeader

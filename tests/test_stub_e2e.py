@@ -10,7 +10,7 @@ import attrs
 import pytest
 
 from expert_adapters.policies import MemoryPolicy, ReactivePolicy, answers
-from fakeserver.demo import demo_sequences, run_demo, wire_scene
+from fakeserver.commands.demo import demo_sequences, run_demo, wire_scene
 from sequences.scene import Scene, SeenObject
 
 
@@ -51,8 +51,8 @@ async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(
 
     import trio
 
-    from fakeserver.control import handle_request
-    from fakeserver.server import FakeServer, ServeConfig
+    from fakeserver.daemon.control import handle_request
+    from fakeserver.daemon.daemon import FakeServer, ServeConfig
     from sequences.seqfile import sequence_to_lines
 
     from helpers import numbered_sequence
@@ -108,8 +108,8 @@ async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(
 def test_run_with_a_preset_and_with_a_template(tmp_path):
     import sys
 
-    from fakeserver.demo import demo_sequences
-    from fakeserver.run import run_loop
+    from fakeserver.commands.demo import demo_sequences
+    from fakeserver.commands.run import run_loop
     from sequences.seqfile import write_sequences
 
     seqs = demo_sequences()[:2]
@@ -228,8 +228,8 @@ def test_cli_end_to_end_from_the_shared_traces(tmp_path):
 def test_run_restarts_the_experts_between_sequence_files(tmp_path):
     import json
 
-    from fakeserver.demo import demo_sequences
-    from fakeserver.run import run_loop
+    from fakeserver.commands.demo import demo_sequences
+    from fakeserver.commands.run import run_loop
     from sequences.seqfile import write_sequences
 
     paths = []

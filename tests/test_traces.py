@@ -7,8 +7,8 @@ from collections import Counter
 
 import pytest
 
+from fakeserver.bridge.trace import read_trace
 from fakeserver.protocol import Dash, Kick, Move, See, SenseBody, Tackle, Turn
-from fakeserver.trace import read_trace
 
 from paths import DATA
 

@@ -127,7 +127,7 @@ def parse_init_port(data: bytes) -> Init | Reconnect | MonitorInit | None:
 
     Returns None for an empty datagram (rcssserver ignores it). Raises RemoteProtocolError with
     the exact replies for every rejection the message alone decides (team and slot checks are
-    the server's, see :class:`fakeserver.roster.Roster`)."""
+    the server's, see :class:`fakeserver.core.roster.Roster`)."""
     if not data:
         return None
     msg = _init_port_text(data)

@@ -18,8 +18,8 @@ from sequences.problem import Problem, Sequence
 from sequences.scene import SeenObject
 from sequences.seqfile import problem_to_json
 
-from .protocol import SenseBody, SenseBodyTemplate, format_see
-from .render import see_event, sense_body_event
+from ..bridge.render import see_event, sense_body_event
+from ..protocol import SenseBody, SenseBodyTemplate, format_see
 
 __all__ = ["Feed", "FeedQueue", "see_tail", "low_quality"]
 

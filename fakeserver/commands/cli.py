@@ -240,9 +240,9 @@ def _build_parser() -> argparse.ArgumentParser:
 def _serve(args, rcss_words: list[str]) -> int:
     import trio
 
-    from .control import handle_request, serve_control
-    from .options import OptionError, parse_rcss_options
-    from .server import FakeServer, ServeConfig
+    from ..core.options import OptionError, parse_rcss_options
+    from ..daemon.control import handle_request, serve_control
+    from ..daemon.daemon import FakeServer, ServeConfig
 
     configure_logging(args.log_format, args.log_level)
     try:
@@ -305,7 +305,7 @@ def _serve(args, rcss_words: list[str]) -> int:
 
 
 def _client(args):
-    from .control import ControlClient
+    from ..daemon.control import ControlClient
 
     try:
         return ControlClient(args.control_host, args.control_port, args.control_unix)
@@ -382,7 +382,7 @@ def _status(args) -> int:
 def _import(args) -> int:
     from sequences.case import write_casebase
 
-    from .importer import import_any
+    from ..bridge.importer import import_any
 
     cb, reports = import_any(args.traces)
     errors = 0
@@ -620,8 +620,8 @@ def _evaluate(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ..core.options import is_rcss_option
     from .alloc import keep_freed_memory
-    from .options import is_rcss_option
 
     keep_freed_memory()  # numpy temporaries reuse freed memory instead of faulting pages in
     argv = list(sys.argv[1:] if argv is None else argv)

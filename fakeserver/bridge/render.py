@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from sequences.scene import COUNTERS, BodySense, Heard, SeenObject
 
-from .protocol import Hear, ObjectName, See, SenseBody
+from ..protocol import Hear, ObjectName, See, SenseBody
 
 __all__ = [
     "see_event",

@@ -30,8 +30,8 @@ from sequences.field import see_from
 from sequences.problem import Problem, Sequence, SequenceHeader
 from sequences.scene import BodySense, Scene, SeenObject
 
-from .protocol import format_see, parse_see
-from .render import see_event, seen_objects
+from ..bridge.render import see_event, seen_objects
+from ..protocol import format_see, parse_see
 
 __all__ = ["demo_sequences", "wire_scene", "run_demo"]
 

@@ -30,7 +30,7 @@ import enum
 
 import attrs
 
-from .protocol.events import (
+from ..protocol.events import (
     BODY_COMMANDS,
     AttentionTo,
     Bye,

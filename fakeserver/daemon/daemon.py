@@ -34,12 +34,13 @@ from sequences.field import initial_position, see_from
 from sequences.problem import Problem
 from sequences.scene import BodySense
 
-from .caselog import CaseLog
-from .clock import ViewClock, visual_checks_in_cycle
-from .core import Client, Closed, Opened, Send, ServerCore
-from .feeding import Feed, FeedQueue, see_tail
-from .options import RcssOptions, parse_rcss_options
-from .protocol import (
+from ..bridge.render import hear_event, sense_body_event
+from ..core.clock import ViewClock, visual_checks_in_cycle
+from ..core.feeding import Feed, FeedQueue, see_tail
+from ..core.options import RcssOptions, parse_rcss_options
+from ..core.servercore import Client, Closed, Opened, Send, ServerCore
+from ..core.session import SessionState
+from ..protocol import (
     BODY_COMMANDS,
     Hear,
     SenseBodyTemplate,
@@ -48,8 +49,7 @@ from .protocol import (
     format_sense_body,
     play_mode_of,
 )
-from .render import hear_event, sense_body_event
-from .session import SessionState
+from .caselog import CaseLog
 from .udp import UdpSocket
 
 __all__ = ["ServeConfig", "FakeServer"]

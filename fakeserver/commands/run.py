@@ -19,7 +19,7 @@ from pathlib import Path
 from expert_adapters.adapter import AgentProcess, spec_from
 from sequences.evaluation import evaluate, format_table
 
-from .control import ControlClient
+from ..daemon.control import ControlClient
 
 __all__ = ["run_loop", "free_port"]
 

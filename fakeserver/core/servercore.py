@@ -23,9 +23,7 @@ from collections.abc import Callable
 
 import attrs
 
-from ._hetero import HETERO_TYPES
-from .options import RcssOptions, parse_rcss_options
-from .protocol import (
+from ..protocol import (
     ChangePlayerType,
     Init,
     InitReply,
@@ -44,7 +42,9 @@ from .protocol import (
     frame,
     parse_init_port,
 )
-from .protocol.events import Error
+from ..protocol.events import Error
+from ._hetero import HETERO_TYPES
+from .options import RcssOptions, parse_rcss_options
 from .roster import Roster, Slot
 from .session import CycleContext, Handled, PlayerSession, SessionState
 

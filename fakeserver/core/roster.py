@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import attrs
 
-from .protocol.client_messages import ERR_FORM, ERR_NO_SUCH
-from .protocol.errors import RemoteProtocolError
-from .protocol.events import Error, Init, Reconnect
+from ..protocol.client_messages import ERR_FORM, ERR_NO_SUCH
+from ..protocol.errors import RemoteProtocolError
+from ..protocol.events import Error, Init, Reconnect
 
 __all__ = ["Slot", "Roster", "MAX_PLAYERS", "ERR_NO_MORE_PLAYER", "ERR_NO_MORE_TEAM"]
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import attrs
 
-from .protocol.errors import LocalProtocolError
-from .protocol.params import PLAYER_PARAM_SPECS, SERVER_PARAM_SPECS, PlayerParams, ServerParams
+from ..protocol.errors import LocalProtocolError
+from ..protocol.params import PLAYER_PARAM_SPECS, SERVER_PARAM_SPECS, PlayerParams, ServerParams
 
 __all__ = ["OptionError", "RcssOptions", "parse_rcss_options", "is_rcss_option"]
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import attrs
 
-from .protocol import (
+from ..protocol import (
     Init,
     MessageParseError,
     RawMessage,

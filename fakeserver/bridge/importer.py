@@ -31,7 +31,7 @@ from sequences.problem import Action
 from sequences.scene import Scene
 from sequences.seqfile import SequenceFileError, _Where, action_from_json, problem_from_json
 
-from .protocol import (
+from ..protocol import (
     BODY_COMMANDS,
     Catch,
     ChangePlayerType,
