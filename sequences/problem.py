@@ -13,11 +13,29 @@ import attrs
 
 from .scene import Scene
 
-__all__ = ["Action", "Problem", "SequenceHeader", "Sequence", "ROLES", "BODY_ACTIONS"]
+__all__ = [
+    "Action",
+    "Problem",
+    "SequenceHeader",
+    "Sequence",
+    "ROLES",
+    "BODY_ACTIONS",
+    "ACTION_ARITY",
+]
 
 ROLES = ("context", "connecting", "target")
 #: the body actions of the paper's cases, and "none" for a cycle without one
 BODY_ACTIONS = ("dash", "turn", "kick", "catch", "move", "tackle", "none")
+#: how many arguments each action takes (``fakeserver.bridge.actions`` says which are which)
+ACTION_ARITY = {
+    "dash": (1, 2, 4),
+    "turn": (1,),
+    "kick": (2,),
+    "catch": (1,),
+    "move": (2,),
+    "tackle": (1, 2),
+    "none": (0,),
+}
 
 
 @attrs.frozen
@@ -33,6 +51,8 @@ class Action:
     def __attrs_post_init__(self) -> None:
         if self.name not in BODY_ACTIONS:
             raise ValueError(f"unknown body action {self.name!r}")
+        if len(self.args) not in ACTION_ARITY[self.name]:
+            raise ValueError(f"{self.name} takes {ACTION_ARITY[self.name]} arguments, not {self.args}")
 
 
 @attrs.frozen

@@ -14,7 +14,7 @@ import math
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from .problem import ROLES, Action, Problem, Sequence, SequenceHeader
+from .problem import ACTION_ARITY, BODY_ACTIONS, ROLES, Action, Problem, Sequence, SequenceHeader
 from .scene import COUNTERS, BodySense, Heard, Scene, SeenObject
 
 __all__ = [
@@ -55,10 +55,12 @@ class _Where:
     def fail(self, field: str, message: str):
         raise SequenceFileError(self.path, self.line, field, message)
 
-    def number(self, obj: dict, key: str, field: str, *, optional: bool = False) -> float | None:
+    def number(
+        self, obj: dict, key: str, field: str, *, optional: bool = False, default=None
+    ) -> float | None:
         if key not in obj or obj[key] is None:
             if optional:
-                return None
+                return default
             self.fail(f"{field}.{key}", "missing")
         v = obj[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -245,12 +247,10 @@ def body_from_json(obj, where: _Where, field: str) -> BodySense:
             choices=("narrow", "normal", "wide"),
             default="normal",
         ),
-        stamina=where.number(obj, "stamina", field, optional=True) or 8000.0,
-        effort=where.number(obj, "effort", field, optional=True)
-        if obj.get("effort") is not None
-        else 1.0,
+        stamina=where.number(obj, "stamina", field, optional=True, default=8000.0),
+        effort=where.number(obj, "effort", field, optional=True, default=1.0),
         capacity=where.number(obj, "capacity", field, optional=True),
-        speed=where.number(obj, "speed", field, optional=True) or 0.0,
+        speed=where.number(obj, "speed", field, optional=True, default=0.0),
         speed_dir=where.number(obj, "speed_dir", field, optional=True),
         head_angle=where.number(obj, "head_angle", field, optional=True),
         counters=tuple(sorted(counters.items())),
@@ -296,9 +296,7 @@ def action_to_json(a: Action) -> dict:
 
 def action_from_json(obj, where: _Where, field: str) -> Action:
     obj = where.mapping(obj, field)
-    name = where.string(
-        obj, "name", field, choices=("dash", "turn", "kick", "catch", "move", "tackle", "none")
-    )
+    name = where.string(obj, "name", field, choices=BODY_ACTIONS)
     args = obj.get("args", [])
     if not isinstance(args, list) or not all(
         isinstance(x, (int, float)) and not isinstance(x, bool) for x in args
@@ -317,6 +315,9 @@ def action_from_json(obj, where: _Where, field: str) -> Action:
         ):
             where.fail(f"{field}.others[{i}]", "expected [name, [args...]]")
         pairs.append((item[0], tuple(item[1])))
+    if len(args) not in ACTION_ARITY[name]:
+        counts = " or ".join(str(n) for n in ACTION_ARITY[name])
+        where.fail(f"{field}.args", f"{name} takes {counts} arguments, got {len(args)}")
     return Action(name, tuple(float(x) for x in args), tuple(pairs))
 
 

@@ -57,11 +57,11 @@ def _replay(name: str):
         dest = str(step["dest_port"])
         if dest not in ("6000", "dedicated/last"):  # a stranger writes to a client's port
             victim = next(n for n in port_of if n != name_)
-            out = core.receive_dedicated(port_of[victim], addr, data)
+            out = core.receive_dedicated(port_of[victim], addr, data).outputs
         elif dest == "6000" or name_ not in port_of:
-            out = core.receive_init_port(addr, data)
+            out = core.receive_init_port(addr, data).outputs
         else:
-            out = core.receive_dedicated(port_of[name_], addr, data)
+            out = core.receive_dedicated(port_of[name_], addr, data).outputs
         produced = []
         for o in out:
             if isinstance(o, Opened):
@@ -74,11 +74,16 @@ def _replay(name: str):
         for c in core.clients.values():
             while c.after_sense_body:
                 produced.append((False, c.conn.send(c.after_sense_body.pop(0))))
+        # the summaries hold no sense_body (they count each as periodic, the one a
+        # (sense_body) asks for too: test_core.py checks that one)
         produced = [
-            (init_port, d) for init_port, d in produced if not d.decode("latin-1").startswith(_SKIP)
+            (init_port, d)
+            for init_port, d in produced
+            if not d.decode("latin-1").startswith((*_SKIP, "(sense_body"))
         ]
         results.append((step, produced, _recorded(step)))
-        core.end_cycle()  # the recorded steps are 250 ms or more apart
+        for c in core.live:  # the recorded steps are 250 ms or more apart: a new cycle
+            c.session.new_cycle()
     return results
 
 

@@ -9,7 +9,6 @@ the reactive stub they make no difference."""
 from __future__ import annotations
 
 import io
-import json
 import math
 
 import attrs
@@ -19,6 +18,7 @@ import pytest
 from expert_adapters.policies import answers, make_policy
 from fakeserver.commands.demo import wire_scene
 from fakeserver.commands.run import run_loop
+from sequences.caselog import read_caselog
 from sequences.connectors import connectors
 from sequences.evaluation import evaluate
 from sequences.problem import Problem, Sequence, SequenceHeader
@@ -83,10 +83,8 @@ def _f(policy: str, tmp_path) -> dict[str, float]:
             out=io.StringIO(),
             timeout=90,
         )
-        cases = [
-            json.loads(line) for line in log.read_text().splitlines() if '"kind":"case"' in line
-        ]
-        pairs = [(c["answer"]["name"], c["action"]["name"]) for c in cases if c["role"] == "target"]
+        cases = read_caselog(log).cases
+        pairs = [(c.answer.name, c.action.name) for c in cases if c.role == "target"]
         assert len(pairs) == sum(p.role == "target" for p in seq.problems)
         out[name] = evaluate(pairs).global_f
     return out

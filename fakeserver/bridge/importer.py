@@ -27,35 +27,28 @@ from pathlib import Path
 import attrs
 
 from sequences.case import Case, CaseBase, Episode
+from sequences.caselog import ClientRef, is_caselog, read_caselog
 from sequences.problem import Action
 from sequences.scene import Scene
-from sequences.seqfile import SequenceFileError, _Where, action_from_json, problem_from_json
 
 from ..protocol import (
     BODY_COMMANDS,
-    Catch,
     ChangePlayerType,
-    Dash,
     Hear,
     Init,
     InitReply,
-    Kick,
-    LongKick,
-    Move,
     PlayerParamMessage,
     PlayerTypeMessage,
     See,
     SenseBody,
     ServerParamMessage,
-    Tackle,
-    Turn,
-    format_command,
     play_mode_of,
 )
+from .actions import action_of, other_command
 from .render import body_sense, heard, seen_objects
 from .trace import read_trace
 
-__all__ = ["ImportReport", "import_trace", "import_caselog", "command_action"]
+__all__ = ["ImportReport", "import_trace", "import_caselog", "import_any"]
 
 
 @attrs.frozen
@@ -67,35 +60,6 @@ class ImportReport:
     commands: dict  # every body command in the trace -> count
     dropped_second_commands: int  # body commands that were not their cycle's first
     errors: tuple  # (line, message)
-
-
-def command_action(cmd) -> Action:
-    """A body command as the case's action."""
-    t = type(cmd)
-    if t is Dash:
-        if cmd.power is not None:
-            args = (cmd.power,) if cmd.direction is None else (cmd.power, cmd.direction)
-        else:
-            legs = cmd.left or cmd.right or (0.0, 0.0)
-            args = tuple(legs)
-        return Action("dash", tuple(float(a) for a in args))
-    if t is Turn:
-        return Action("turn", (cmd.moment,))
-    if t is Kick or t is LongKick:
-        return Action("kick", (cmd.power, cmd.direction))
-    if t is Catch:
-        return Action("catch", (cmd.direction,))
-    if t is Move:
-        return Action("move", (cmd.x, cmd.y))
-    if t is Tackle:
-        return Action("tackle", (cmd.power,))
-    raise ValueError(f"not a body command: {cmd!r}")
-
-
-def _other(cmd) -> tuple[str, tuple]:
-    text = format_command(cmd)[1:-1]
-    name, _, rest = text.partition(" ")
-    return name, tuple(rest.split()) if rest else ()
 
 
 def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, ImportReport]:
@@ -172,15 +136,15 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                     team, version = e.team, int(e.version)
                     continue
                 if t in BODY_COMMANDS:
-                    commands[command_action(e).name] += 1
+                    commands[action_of(e).name] += 1
                     if body is None:
                         continue  # before the first cycle (the initial move)
                     if action is None:
-                        action = command_action(e)
+                        action = action_of(e)
                         continue
                     dropped += 1
                 if body is not None:
-                    others.append(_other(e))
+                    others.append(other_command(e))
     close()
     has_game = game["server_params"] is not None or game["player_types"]
     episode = Episode(
@@ -206,57 +170,42 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
 
 
 def import_caselog(path: Path) -> tuple[list[Episode], ImportReport]:
-    """The daemon's case log: one case per record, an episode per (client, sequence)."""
-    path = Path(path)
+    """The daemon's case log: one case per record (the problem's scene, the logged action,
+    the problem's original time), an episode per (client, sequence, feed)."""
     name = str(path)
-    episodes: dict[tuple, list] = {}
-    meta: dict[tuple, dict] = {}
-    errors = []
-    lines = 0
-    with path.open(encoding="utf-8") as fh:
-        for lineno, raw in enumerate(fh, 1):
-            lines += 1
-            if not raw.strip():
-                continue
-            where = _Where(name, lineno)
-            try:
-                rec = json.loads(raw)
-                if rec.get("kind") != "case":
-                    continue
-                client = rec["client"]
-                key = (client["team"], client["unum"], rec["sequence"], rec.get("feed", 0))
-                problem = problem_from_json(rec["problem"], where, rec["problem"]["step"])
-                action = action_from_json(rec["action"], where, "action")
-            except (ValueError, KeyError, TypeError) as exc:
-                msg = (
-                    str(exc)
-                    if isinstance(exc, SequenceFileError)
-                    else f"{name}:{lineno}: bad case record: {exc!r}"
-                )
-                errors.append((lineno, msg))
-                continue
-            eid = f"{key[0]}_{key[1]}_{key[2]}_{key[3]}"
-            lst = episodes.setdefault(key, [])
-            meta.setdefault(
-                key,
-                {
-                    "team": client["team"],
-                    "side": client.get("side"),
-                    "unum": client["unum"],
-                    "version": client.get("version"),
-                },
-            )
-            lst.append(Case(problem.scene, action, problem.time, eid, len(lst), problem.play_mode))
-    out = []
-    for key, cases in episodes.items():
-        m = meta[key]
-        eid = f"{key[0]}_{key[1]}_{key[2]}_{key[3]}"
-        out.append(Episode(eid, tuple(cases), m["team"], m["side"], m["unum"], m["version"], name))
+    log = read_caselog(path)
+    episodes: dict[tuple, list[Case]] = {}
+    meta: dict[tuple, ClientRef] = {}
+    for rec in log.cases:
+        key = (rec.client.team, rec.client.unum, rec.sequence, rec.feed)
+        eid = "_".join(str(k) for k in key)
+        cases = episodes.setdefault(key, [])
+        meta.setdefault(key, rec.client)
+        p = rec.problem
+        cases.append(Case(p.scene, rec.action, p.time, eid, len(cases), p.play_mode))
+    out = [
+        Episode(
+            "_".join(str(k) for k in key),
+            tuple(cases),
+            meta[key].team,
+            meta[key].side,
+            meta[key].unum,
+            meta[key].version,
+            name,
+        )
+        for key, cases in episodes.items()
+    ]
     total = [c for e in out for c in e.cases]
+    errors = tuple((e.line, str(e)) for e in log.errors)
     report = ImportReport(
-        name, lines, len(total), dict(Counter(c.action.name for c in total)), {}, 0, tuple(errors)
+        name, _count_lines(path), len(total), dict(Counter(c.action.name for c in total)), {}, 0, errors
     )
     return out, report
+
+
+def _count_lines(path: Path) -> int:
+    with open(path, "rb") as fh:
+        return sum(1 for _ in fh)
 
 
 def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
@@ -264,7 +213,7 @@ def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
     reports = []
     for p in paths:
         p = Path(p)
-        if _is_caselog(p):
+        if p.name.endswith(".jsonl") and is_caselog(p):
             eps, rep = import_caselog(p)
             episodes += eps
         else:
@@ -272,14 +221,3 @@ def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
             episodes.append(ep)
         reports.append(rep)
     return CaseBase(tuple(episodes)), reports
-
-
-def _is_caselog(path: Path) -> bool:
-    if not path.name.endswith(".jsonl"):
-        return False
-    with path.open(encoding="utf-8", errors="replace") as fh:
-        first = fh.readline()
-    try:
-        return json.loads(first).get("kind") in ("case", "sequence_end")
-    except (ValueError, AttributeError):
-        return False

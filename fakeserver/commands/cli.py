@@ -579,35 +579,26 @@ def _evaluate(args) -> int:
     except SequenceFileError as exc:
         print(f"fakeserver evaluate: {exc}", file=sys.stderr)
         return 1
+    from sequences.caselog import read_caselog
+
+    log = read_caselog(args.answers)
+    if log.errors:
+        print(f"fakeserver evaluate: {log.errors[0]}", file=sys.stderr)
+        return 1
     pairs = []
     unmatched = 0
     roles = set(args.roles.split(","))
-    try:
-        fh = open(args.answers, encoding="utf-8")  # noqa: SIM115 - closed below
-    except OSError as exc:
-        print(f"fakeserver evaluate: {args.answers}: cannot read: {exc.strerror}", file=sys.stderr)
-        return 1
-    with fh:
-        for lineno, line in enumerate(fh, 1):
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError as exc:
-                print(
-                    f"fakeserver evaluate: {args.answers}:{lineno}: not JSON: {exc.msg}",
-                    file=sys.stderr,
-                )
-                return 1
-            if rec.get("kind") != "case" or rec.get("role", "target") not in roles:
-                continue
-            want = (
-                known.get((rec["sequence"], rec["step"]))
-                if args.known
-                else (rec.get("answer") or {}).get("name")
-            )
-            if want is None:
-                unmatched += 1
-                continue
-            pairs.append((want, rec["action"]["name"]))
+    for rec in log.cases:
+        if rec.role not in roles:
+            continue
+        if args.known:
+            want = known.get((rec.sequence, rec.step))
+        else:
+            want = None if rec.answer is None else rec.answer.name
+        if want is None:
+            unmatched += 1
+            continue
+        pairs.append((want, rec.action.name))
     actions = args.actions.split(",") if args.actions else None
     ev = evaluate(pairs, actions)
     if args.json:

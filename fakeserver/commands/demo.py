@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import io
-import json
 import math
 import shlex
 import sys
@@ -24,13 +23,14 @@ from pathlib import Path
 import attrs
 
 from expert_adapters.policies import answers, make_policy
+from sequences.caselog import read_caselog
 from sequences.connectors import connectors
 from sequences.evaluation import evaluate, format_table
-from sequences.field import see_from
 from sequences.problem import Problem, Sequence, SequenceHeader
 from sequences.scene import BodySense, Scene, SeenObject
 
 from ..bridge.render import see_event, seen_objects
+from ..bridge.view import see_from
 from ..protocol import format_see, parse_see
 
 __all__ = ["demo_sequences", "wire_scene", "run_demo"]
@@ -151,20 +151,17 @@ def run_demo(
         out=io.StringIO(),
         logdir=str(workdir / "logs"),
     )
-    records = [json.loads(line) for line in case_log.read_text().splitlines()]
-    cases = [r for r in records if r["kind"] == "case"]
+    cases = read_caselog(case_log).cases
     print(f"cases: {case_log} ({len(cases)} cases)", file=out)
     print(
         f"{'sequence':16s} {'step':>4s} {'role':10s} {'answered':14s} {'must answer':14s}", file=out
     )
     for c in cases[:: max(1, len(cases) // 20)]:
-        got = " ".join([c["action"]["name"], *(f"{a:g}" for a in c["action"]["args"])])
-        want = " ".join([c["answer"]["name"], *(f"{a:g}" for a in c["answer"]["args"])])
-        print(f"{c['sequence']:16s} {c['step']:4d} {c['role']:10s} {got:14s} {want:14s}", file=out)
-    ev = evaluate([(c["answer"]["name"], c["action"]["name"]) for c in cases])
-    exact = sum(
-        c["action"] == {"name": c["answer"]["name"], "args": c["answer"]["args"]} for c in cases
-    )
+        got = " ".join([c.action.name, *(f"{a:g}" for a in c.action.args)])
+        want = " ".join([c.answer.name, *(f"{a:g}" for a in c.answer.args)])
+        print(f"{c.sequence:16s} {c.step:4d} {c.role:10s} {got:14s} {want:14s}", file=out)
+    ev = evaluate([(c.answer.name, c.action.name) for c in cases])
+    exact = sum(c.action == c.answer for c in cases)
     print(format_table(ev), file=out)
     print(f"answers equal to the policy's own, arguments included: {exact}/{len(cases)}", file=out)
     return {**ev.as_json(), "exact": exact, "workdir": str(workdir)}

@@ -9,7 +9,6 @@ precision/recall/F against the known answers when the sequences carry them.
 
 from __future__ import annotations
 
-import json
 import socket
 import subprocess
 import sys
@@ -17,6 +16,7 @@ import time
 from pathlib import Path
 
 from expert_adapters.adapter import AgentProcess, spec_from
+from sequences.caselog import read_caselog
 from sequences.evaluation import evaluate, format_table
 
 from ..daemon.control import ControlClient
@@ -130,12 +130,11 @@ def run_loop(
             a.stop()
         server.terminate()
         server.wait(timeout=10)
-    records = [json.loads(line) for line in Path(case_log).read_text().splitlines() if line.strip()]
-    cases = [r for r in records if r["kind"] == "case"]
+    cases = read_caselog(case_log).cases
     known = [
-        (c["answer"]["name"], c["action"]["name"])
+        (c.answer.name, c.action.name)
         for c in cases
-        if c.get("answer") and c.get("role", "target") == "target"  # warm-ups are not scored
+        if c.answer is not None and c.role == "target"  # warm-ups are not scored
     ]
     result = {"cases": len(cases), "feeds": status["feeds"]}
     print(f"{len(cases)} cases in {case_log}", file=out)

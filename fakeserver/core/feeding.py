@@ -10,6 +10,7 @@ use. The per-cycle path only prepends ``(see T`` and fills in the counters.
 
 from __future__ import annotations
 
+import enum
 import json
 
 import attrs
@@ -21,7 +22,26 @@ from sequences.seqfile import problem_to_json
 from ..bridge.render import see_event, sense_body_event
 from ..protocol import SenseBody, SenseBodyTemplate, format_see
 
-__all__ = ["Feed", "FeedQueue", "see_tail", "low_quality"]
+__all__ = ["Feed", "FeedQueue", "FeedState", "FEED_TRANSITIONS", "see_tail", "low_quality"]
+
+
+class FeedState(enum.Enum):
+    QUEUED = "queued"  # waiting for a client
+    RUNNING = "running"  # being presented to its client
+    DONE = "done"  # every problem presented
+    INCOMPLETE = "incomplete"  # its client went away first
+
+    @property
+    def finished(self) -> bool:
+        return self in (FeedState.DONE, FeedState.INCOMPLETE)
+
+
+#: the only changes a feed's state makes (as :data:`fakeserver.core.session.TRANSITIONS`)
+FEED_TRANSITIONS: dict[tuple[FeedState, str], FeedState] = {
+    (FeedState.QUEUED, "start"): FeedState.RUNNING,
+    (FeedState.RUNNING, "finish"): FeedState.DONE,
+    (FeedState.RUNNING, "abandon"): FeedState.INCOMPLETE,
+}
 
 
 def see_tail(objects: tuple[SeenObject, ...], version: int) -> str:
@@ -48,7 +68,7 @@ class Feed:
     sequence: Sequence
     source: str  # file path or "inline"
     to: tuple[str, int] | None = None  # (team, unum); None: any free client
-    state: str = "queued"  # queued | running | done | incomplete
+    _state: FeedState = FeedState.QUEUED
     client: int | None = None
     step: int = 0  # the next problem to present
     presented: int = 0
@@ -61,6 +81,19 @@ class Feed:
     @property
     def id(self) -> str:
         return self.sequence.header.id
+
+    @property
+    def state(self) -> FeedState:
+        return self._state
+
+    def transition(self, event: str) -> FeedState:
+        """Change state by ``event`` (``start``, ``finish``, ``abandon``); anything the table
+        does not allow raises."""
+        new = FEED_TRANSITIONS.get((self._state, event))
+        if new is None:
+            raise ValueError(f"feed {self.number} ({self.id}): no {event!r} when {self._state.value}")
+        self._state = new
+        return new
 
     @property
     def problems(self) -> tuple[Problem, ...]:
@@ -130,7 +163,7 @@ class Feed:
             "sequence": self.id,
             "source": self.source,
             "to": None if self.to is None else f"{self.to[0]}:{self.to[1]}",
-            "state": self.state,
+            "state": self.state.value,
             "client": self.client,
             "problems": len(self.problems),
             "presented": self.presented,
@@ -158,10 +191,10 @@ class FeedQueue:
         """The first queued feed addressed to (team, unum), else the first addressed to
         anyone."""
         for feed in self.feeds:
-            if feed.state == "queued" and feed.to == (team, unum):
+            if feed.state is FeedState.QUEUED and feed.to == (team, unum):
                 return feed
         for feed in self.feeds:
-            if feed.state == "queued" and feed.to is None:
+            if feed.state is FeedState.QUEUED and feed.to is None:
                 return feed
         return None
 
@@ -170,4 +203,4 @@ class FeedQueue:
 
     @property
     def pending(self) -> list[Feed]:
-        return [f for f in self.feeds if f.state in ("queued", "running")]
+        return [f for f in self.feeds if not f.state.finished]

@@ -1,8 +1,11 @@
 """The server's logic without sockets or clocks: datagrams in, datagrams out.
 
-The trio daemon (:mod:`fakeserver.server`) is a thin shell around :class:`ServerCore`: it
-hands every datagram it receives, with the sender's address and the port it came to, to the
-core, and sends what the core returns. Tests drive the same core with plain calls.
+The trio daemon (:mod:`fakeserver.daemon.daemon`) is a thin shell around :class:`ServerCore`:
+it hands every datagram it receives, with the sender's address and the port it came to, to
+the core and applies what the core returns; at each cycle boundary it asks the core for the
+cycle (:meth:`ServerCore.begin_cycle`) and sends it. Every call returns everything it
+produced, as h11's ``next_event`` and ``send`` do: nothing is left to be read back from
+attributes afterwards. Tests drive the same core with plain calls.
 
 What the core decides (``PROTOCOL_NOTES.md`` sections 1-5):
 
@@ -11,10 +14,12 @@ What the core decides (``PROTOCOL_NOTES.md`` sections 1-5):
   from the client's new dedicated port (errors from the init port);
 * a datagram to the init port from a known client: version 8+ gets
   ``(error only_init_allowed_on_init_port)`` from its dedicated port and nothing runs; below 8
-  it runs as if sent to the dedicated port;
+  it runs as if sent to the dedicated port (and is logged as the client's like any other);
 * a datagram to a dedicated port from anyone but its client is dropped (the real server's
   socket is connected);
-* a client's commands run through its :class:`PlayerSession`.
+* a client's commands run through its :class:`PlayerSession`;
+* each cycle: the last cycle's cases are closed, each client's sequence advances, and the
+  cycle's messages are made (:mod:`fakeserver.core.presentation`).
 """
 
 from __future__ import annotations
@@ -23,6 +28,10 @@ from collections.abc import Callable
 
 import attrs
 
+from sequences.caselog import CaseRecord, ClientRef, SequenceEndRecord
+from sequences.problem import Problem
+
+from ..bridge.actions import action_of, first_body_command, logged_datagram
 from ..protocol import (
     ChangePlayerType,
     Init,
@@ -38,20 +47,41 @@ from ..protocol import (
     RemoteProtocolError,
     ServerConnection,
     ServerParamMessage,
+    Think,
     format_server_message,
     frame,
-    parse_init_port,
 )
+from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
-from ._hetero import HETERO_TYPES
+from .clock import ViewClock
+from .feeding import Feed, FeedQueue, FeedState
 from .options import RcssOptions, parse_rcss_options
+from .player_types import default_player_types
+from .presentation import Presenter
 from .roster import Roster, Slot
-from .session import CycleContext, Handled, PlayerSession, SessionState
+from .session import CycleContext, Handled, PlayerSession
 
-__all__ = ["Address", "Send", "Opened", "Closed", "Client", "ServerCore"]
+__all__ = [
+    "Address",
+    "Send",
+    "Opened",
+    "Closed",
+    "Received",
+    "SequenceStarted",
+    "SequenceEnded",
+    "Silent",
+    "PendingCase",
+    "Cycle",
+    "Client",
+    "ServerCore",
+    "default_player_types",
+]
 
 Address = tuple[str, int]
 ERR_ONLY_INIT = Error("only_init_allowed_on_init_port")
+
+
+# -- what the core returns ------------------------------------------------------------------
 
 
 @attrs.frozen
@@ -76,9 +106,81 @@ class Opened:
 
 @attrs.frozen
 class Closed:
-    """The client's dedicated port is closed (bye); later datagrams to it get nothing."""
+    """The client is gone (bye, vanished, replaced by a reconnect): the shell closes its
+    dedicated port; later datagrams to it get nothing."""
 
     client: int
+    reason: str
+
+
+@attrs.frozen
+class SequenceStarted:
+    client: int
+    feed: Feed
+    cycle: int
+
+
+@attrs.frozen
+class SequenceEnded:
+    client: int
+    feed: Feed
+    complete: bool
+    cycle: int
+    reason: str | None = None
+
+
+@attrs.frozen
+class Silent:
+    """The client sent no body command for ``cycles`` cycles in a row while fed."""
+
+    client: int
+    cycles: int
+    cycle: int
+
+
+@attrs.frozen
+class PendingCase:
+    """A closed cycle's case, with what its record is made of: the record itself
+    (:meth:`ServerCore.case_record`) is made after the next cycle's datagrams are out."""
+
+    client: ClientRef
+    feed: Feed
+    step: int
+    commands: tuple  # (datagram bytes, came compressed, parsed datagram) of the cycle
+    body: object | None  # the first body command sent in the cycle
+    executed: object | None  # the body command rcssserver's rules ran
+    cycle: int  # the wire cycle
+    wall: float
+
+
+@attrs.frozen
+class Received:
+    """What one received datagram did: the outputs to apply in order; whose command it was
+    (``client``, None for an init-port request), the parsed datagram and what the session
+    ran (None where no session handled it); the log records and notes it produced (a bye
+    ends the client's sequence)."""
+
+    outputs: tuple = ()
+    client: int | None = None
+    datagram: PlayerDatagram | None = None
+    handled: Handled | None = None
+    records: tuple = ()
+    notes: tuple = ()
+
+
+@attrs.frozen
+class Cycle:
+    """One cycle as the core made it: the datagrams of its start, in order (every client's
+    sense_body first, then the rest), the classic sees due later in it (offset ms, client)
+    in time order, and the records and notes of the cycle that closed."""
+
+    sends: tuple[Send, ...] = ()
+    classic_sees: tuple[tuple[float, int], ...] = ()
+    records: tuple = ()  # PendingCase | SequenceEndRecord, in order
+    notes: tuple = ()  # SequenceStarted | SequenceEnded | Silent | Closed
+
+
+# -- clients --------------------------------------------------------------------------------
 
 
 @attrs.define
@@ -94,34 +196,54 @@ class Client:
     play_mode: str = "before_kick_off"
     #: the distance of the ball in the problem shown this cycle (None: not seen)
     ball_dist: float | None = None
+    #: the play mode the agent last heard from the referee
+    heard_mode: str = "before_kick_off"
+    view_clock: ViewClock = attrs.Factory(ViewClock)
+    feed: Feed | None = None
+    presenting: tuple[Feed, int] | None = None  # (feed, step) shown this cycle
+    #: (bytes, came compressed, parsed) of every datagram this cycle
+    commands: list = attrs.Factory(list)
+    first_body: object | None = None  # the first body command the agent sent this cycle
+    last_see_tail: str | None = None
+    reported_silence: bool = False
+    think: tuple = (-1, b"")  # (compression level, the (think) datagram)
     #: the last context made for this client, and what it was made of
     _context: tuple = (None, None)
 
+    @property
+    def ref(self) -> ClientRef:
+        s = self.slot
+        return ClientRef(s.team, s.unum, s.side, s.version)
 
-def default_player_types(n: int) -> list[PlayerType]:
-    """Player types 0..n-1: the default type, then the heterogeneous types of a real
-    rcssserver 19 start (recorded in ``_hetero.py``; rcssserver draws them at random per start,
-    so any fixed draw is as real as another and keeps runs reproducible)."""
-    types = [PlayerType.default(0)]
-    for i in range(1, n):
-        values = HETERO_TYPES[(i - 1) % len(HETERO_TYPES)]
-        types.append(PlayerType((i, *values[1:])))
-    return types
+
+# -- the core -------------------------------------------------------------------------------
 
 
 @attrs.define
 class ServerCore:
     options: RcssOptions = attrs.Factory(lambda: parse_rcss_options([]))
     roster: Roster = attrs.Factory(Roster)
+    #: every client there was, by id (gone ones stay for status)
     clients: dict[int, Client] = attrs.Factory(dict)
-    play_mode: str = "before_kick_off"
-    time: int = 0
-    #: the operator's choice of side and unum for the next init, by team (None: rcssserver's)
-    placement: Callable[[Init], tuple[str | None, int | None]] | None = None
+    queue: FeedQueue = attrs.Factory(FeedQueue)
     player_types: list[PlayerType] = attrs.Factory(list)
-    #: the last datagram a session handled, and its outcome (for the case log)
-    last_datagram: PlayerDatagram | None = None
-    last_handled: Handled | None = None
+    #: (side, unum) for the first inits, in order (``--place l:7``); then rcssserver's order
+    place: list[tuple[str, int]] = attrs.Factory(list)
+    #: place inits at the side and unum of the observed player of the next queued sequence
+    as_observed: bool = False
+    #: report a client after this many cycles in a row without a body command
+    silence_report: int = 50
+    play_mode: str = "before_kick_off"
+    #: the cycle number on the wire: 0 until the first sequence starts, then one more each
+    #: cycle (it never goes back, whatever the problems' own times)
+    wire_time: int = 0
+    cycle: int = 0  # cycles run
+    started: bool = False  # a sequence has started: the wire time counts
+    presented: int = 0
+    presenter: Presenter = attrs.Factory(Presenter)
+    #: the operator's choice of side and unum for an init (None: ``place``/``as_observed``)
+    placement: Callable[[Init], tuple] | None = None
+    _live: list[Client] = attrs.Factory(list)  # clients not gone, in connection order
     _next_id: int = 1
 
     def __attrs_post_init__(self) -> None:
@@ -130,22 +252,27 @@ class ServerCore:
 
     # -- lookup ---------------------------------------------------------------------------
 
+    @property
+    def live(self) -> list[Client]:
+        """The clients not gone, in connection order."""
+        return self._live
+
     def client_at(self, addr: Address) -> Client | None:
-        for c in self.clients.values():
-            if c.addr == addr and c.session.state is not SessionState.GONE:
+        for c in self._live:
+            if c.addr == addr:
                 return c
         return None
 
     def context(self, client: Client) -> CycleContext:
         """What the client's session needs to know of this cycle (made once a cycle: the
         time, the client's play mode and ball decide it, the options are fixed)."""
-        key = (self.time, client.play_mode, client.ball_dist)
+        key = (self.wire_time, client.play_mode, client.ball_dist)
         made, ctx = client._context
         if made == key:
             return ctx
         sp = self.options.server
         ctx = CycleContext(
-            time=self.time,
+            time=self.wire_time,
             play_mode=client.play_mode,
             ball_kickable=client.ball_dist is not None and client.ball_dist <= self.kickable_area,
             say_msg_size=sp["say_msg_size"],
@@ -162,48 +289,77 @@ class ServerCore:
         sp = self.options.server
         return sp["player_size"] + sp["kickable_margin"] + sp["ball_size"]
 
-    # -- cycles ---------------------------------------------------------------------------
+    def all_done(self) -> bool:
+        """Synch mode: every live client sent ``(done)`` this cycle."""
+        return all(c.session.done for c in self._live)
 
-    def end_cycle(self) -> dict[int, object]:
-        """Close the current cycle for every session: returns each client's body command
-        (None where it sent none). Before kick-off the wire time stays 0."""
-        return {cid: c.session.new_cycle() for cid, c in self.clients.items()}
+    # -- placement (the operator's choice of side and unum) --------------------------------
+
+    def _placement(self, init: Init) -> tuple:
+        """(side, unum, game) for an init: ``place`` first, then with ``as_observed`` the
+        observed player (and game setup) of the next queued sequence, else rcssserver's."""
+        if self.placement is not None:
+            return self.placement(init)
+        taken = {(c.slot.side, c.slot.unum) for c in self._live}
+        while self.place:
+            side, unum = self.place.pop(0)
+            if (side, unum) not in taken:
+                return side, unum, None
+        if not self.as_observed:
+            return None, None, None
+        for feed in self.queue.feeds:
+            h = feed.sequence.header
+            queued = feed.state is FeedState.QUEUED and feed.client is None
+            if queued and h.unum is not None and (h.side, h.unum) not in taken:
+                # the expert plays the observed player, in the observed game's setup
+                return h.side, h.unum, dict(h.extra).get("game")
+        return None, None, None
+
+    def versions_for(self, feed: Feed) -> set[int]:
+        """The protocol versions a feed's see texts are likely needed in: its addressee's,
+        else every connected client's, and the observed player's."""
+        live = [c.slot for c in self._live]
+        if feed.to is not None:
+            live = [s for s in live if (s.team, s.unum) == feed.to] or live
+        versions = {s.version for s in live}
+        if feed.sequence.header.version is not None:
+            versions.add(feed.sequence.header.version)
+        return versions
 
     # -- the init port --------------------------------------------------------------------
 
-    def receive_init_port(self, addr: Address, data: bytes) -> list:
+    def receive_init_port(self, addr: Address, data: bytes) -> Received:
         known = self.client_at(addr)
         if known is not None:
             if known.slot.version >= 8:
-                return [Send(known.id, known.addr, known.conn.send(ERR_ONLY_INIT))]
+                return Received((Send(known.id, known.addr, known.conn.send(ERR_ONLY_INIT)),))
             return self.receive_dedicated(known.id, addr, data)
         try:
-            req = parse_init_port(data)
+            req = _parse_init_port(data)
         except RemoteProtocolError as exc:
-            return [Send(None, addr, _plain(r)) for r in exc.replies]
-        if req is None:
-            return []
-        if isinstance(req, MonitorInit):
+            return Received(tuple(Send(None, addr, _plain(r)) for r in exc.replies))
+        if req is None or isinstance(req, MonitorInit):
             # monitors are not served; rcssserver would stream (show ...) to it
-            return []
+            return Received()
         try:
             if isinstance(req, Init):
-                want_side, want_unum, game = (
-                    self.placement(req) if self.placement else (None, None, None)
-                )
+                want_side, want_unum, game = self._placement(req)
                 slot = self.roster.init(req, want_side, want_unum)
-                return self._connect(
-                    addr, slot, InitReply(slot.side, slot.unum, self.play_mode), True, game
-                )
+                reply = InitReply(slot.side, slot.unum, self.play_mode)
+                return Received(tuple(self._connect(addr, slot, reply, True, game)))
             assert isinstance(req, Reconnect)
             slot = self.roster.reconnect(req, self.play_mode == "play_on")
-            for c in list(self.clients.values()):
-                if c.slot.team == slot.team and c.slot.unum == slot.unum:
-                    c.session.state = SessionState.GONE  # the new address takes the slot over
-                    slot = c.slot
-            return self._connect(addr, slot, ReconnectReply(slot.side, self.play_mode), False)
         except RemoteProtocolError as exc:
-            return [Send(None, addr, _plain(r)) for r in exc.replies]
+            return Received(tuple(Send(None, addr, _plain(r)) for r in exc.replies))
+        records: list = []
+        notes: list = []
+        outputs: list = []
+        for c in list(self._live):
+            if c.slot.team == slot.team and c.slot.unum == slot.unum:
+                slot = c.slot  # the new address takes the slot over
+                outputs += self.close_client(c.id, "replaced by a reconnect", records, notes)
+        outputs += self._connect(addr, slot, ReconnectReply(slot.side, self.play_mode), False)
+        return Received(tuple(outputs), records=tuple(records), notes=tuple(notes))
 
     def _connect(self, addr: Address, slot: Slot, reply, is_init: bool, game=None) -> list:
         cid = self._next_id
@@ -211,6 +367,7 @@ class ServerCore:
         conn = ServerConnection(slot.version)
         client = Client(cid, addr, slot, conn, PlayerSession(slot))
         self.clients[cid] = client
+        self._live.append(client)
         out: list = [Opened(cid, addr, slot), Send(cid, addr, conn.send(reply))]
         out += [Send(cid, addr, d) for d in self.init_messages(client, game)]
         if is_init and slot.version >= 18:
@@ -219,6 +376,7 @@ class ServerCore:
             # the substitutions the observed player was told of (teammates with their type)
             for unum, type_id in game.get("change_player_types", ()):
                 out.append(Send(cid, addr, conn.send(ChangePlayerType(unum, type_id))))
+        self.presenter.idle_tail(client)  # made now rather than in a busy first cycle
         return out
 
     def init_messages(self, client: Client, game: dict | None = None) -> list[bytes]:
@@ -246,23 +404,171 @@ class ServerCore:
 
     # -- a dedicated port -----------------------------------------------------------------
 
-    def receive_dedicated(self, client_id: int, addr: Address, data: bytes) -> list:
+    def receive_dedicated(self, client_id: int, addr: Address, data: bytes) -> Received:
         client = self.clients.get(client_id)
-        if client is None or addr != client.addr or client.session.state is SessionState.GONE:
-            return []  # a stranger, or a closed port: the real kernel drops it
+        if client is None or addr != client.addr or client.session.gone:
+            return Received()  # a stranger, or a closed port: the real kernel drops it
+        compressed = client.conn.compression > 0
         dg = client.conn.receive_datagram(data)
-        self.last_datagram = dg
         handled: Handled = client.session.handle(dg, self.context(client))
-        out: list = []
-        for event in handled.now:
-            out.append(Send(client.id, client.addr, client.conn.send(event)))
+        # kept as received; formatted for the case log when its record is made
+        client.commands.append((data, compressed, dg))
+        if client.first_body is None:
+            client.first_body = first_body_command(dg)
+        out: list = [Send(client.id, client.addr, client.conn.send(e)) for e in handled.now]
         client.after_sense_body.extend(handled.after_sense_body)
-        if client.session.state is SessionState.GONE:
-            out.append(Closed(client.id))
-        self.last_handled = handled
-        return out
+        if handled.sense_body_requested:
+            out.append(Send(client.id, client.addr, self.presenter.sense_body(client, self.wire_time)))
+        records: list = []
+        notes: list = []
+        if client.session.gone:
+            out += self.close_client(client.id, "bye", records, notes)
+        return Received(tuple(out), client.id, dg, handled, tuple(records), tuple(notes))
+
+    def close_client(
+        self, client_id: int, reason: str, records: list | None = None, notes: list | None = None
+    ) -> list:
+        """The client is gone (bye, vanished, a failed send, replaced): its session ends and
+        its running sequence is incomplete. Returns the outputs ([Closed] once, [] after);
+        the sequence's end record and notes go to ``records`` and ``notes``."""
+        client = self.clients.get(client_id)
+        if client is None or client not in self._live:
+            return []
+        records = [] if records is None else records
+        notes = [] if notes is None else notes
+        if not client.session.gone:
+            client.session.transition("gone")
+        if client.feed is not None and client.feed.state is FeedState.RUNNING:
+            self._end(client, False, records, notes, reason)
+        client.presenting = None
+        self._live.remove(client)
+        return [Closed(client.id, reason)]
+
+    # -- cycles ---------------------------------------------------------------------------
+
+    def begin_cycle(self, k: int, wall: float = 0.0) -> Cycle:
+        """Close the last cycle and make this one (``k``: cycles since the start; ``wall``:
+        the Unix time now, for the records)."""
+        self.cycle = k
+        records: list = []
+        notes: list = []
+        for c in self._live:
+            self._close_cycle(c, wall, records, notes)
+        for c in self._live:
+            self._advance(c, notes)
+        if self.started:  # from the first sequence on, one more each cycle: 1, 2, ...
+            self.wire_time += 1
+        t = self.wire_time
+        sends: list[Send] = []
+        # every client's sense_body first, then the rest of the cycle's messages: the time a
+        # sense_body leaves does not depend on how much the clients before it were sent
+        for c in self._live:
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, t)]
+        sees: list[tuple[float, int]] = []
+        for c in self._live:
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, t)]
+            sees += [(offset, c.id) for offset in self.presenter.classic_sees(c, k)]
+        sees.sort(key=lambda item: item[0])
+        return Cycle(tuple(sends), tuple(sees), tuple(records), tuple(notes))
+
+    def see(self, client_id: int) -> Send | None:
+        """The client's see now (a classic see at its time in the cycle)."""
+        c = self.clients.get(client_id)
+        if c is None or c.session.gone:
+            return None
+        return Send(c.id, c.addr, self.presenter.see(c, self.wire_time))
+
+    def think(self, client_id: int) -> Send | None:
+        """``(think)`` for the client (made again only when its compression changes)."""
+        c = self.clients.get(client_id)
+        if c is None or c.session.gone:
+            return None
+        level, data = c.think
+        if level != c.conn.compression:
+            level = c.conn.compression
+            data = c.conn.send(Think())
+            c.think = (level, data)
+        return Send(c.id, c.addr, data)
+
+    def _close_cycle(self, c: Client, wall: float, records: list, notes: list) -> None:
+        executed = c.session.new_cycle()
+        body, c.first_body = c.first_body, None
+        commands, c.commands = c.commands, []
+        if c.presenting is not None:
+            feed, step = c.presenting
+            records.append(
+                PendingCase(c.ref, feed, step, tuple(commands), body, executed, self.wire_time, wall)
+            )
+            feed.presented += 1
+            self.presented += 1
+            c.presenting = None
+            if feed.step >= len(feed.problems) and feed.state is FeedState.RUNNING:
+                self._end(c, True, records, notes)
+                c.session.transition("end_sequence")
+        session = c.session
+        if session.silent_cycles >= self.silence_report and not c.reported_silence and c.feed:
+            c.reported_silence = True
+            notes.append(Silent(c.id, session.silent_cycles, self.cycle))
+        elif session.silent_cycles == 0:
+            c.reported_silence = False
+
+    def _end(self, c: Client, complete: bool, records: list, notes: list, reason=None) -> None:
+        feed = c.feed
+        feed.transition("finish" if complete else "abandon")
+        records.append(
+            SequenceEndRecord(
+                feed.id,
+                feed.number,
+                complete,
+                feed.presented,
+                len(feed.problems),
+                c.ref,
+                reason,
+            )
+        )
+        notes.append(SequenceEnded(c.id, feed, complete, self.cycle, reason))
+        c.feed = None
+
+    def _advance(self, c: Client, notes: list) -> None:
+        if c.feed is None:
+            feed = self.queue.take_for(c.slot.team, c.slot.unum)
+            if feed is None:
+                return
+            feed.transition("start")
+            feed.client = c.id
+            c.feed = feed
+            c.session.transition("start_sequence")
+            c.last_see_tail = None
+            self.started = True
+            notes.append(SequenceStarted(c.id, feed, self.cycle))
+        feed = c.feed
+        c.presenting = (feed, feed.step)
+        feed.step += 1
+
+    # -- records ----------------------------------------------------------------------------
+
+    @staticmethod
+    def case_record(p: PendingCase) -> CaseRecord:
+        """The case log's record of a closed cycle."""
+        problem: Problem = p.feed.problems[p.step]
+        return CaseRecord(
+            sequence=p.feed.id,
+            feed=p.feed.number,
+            step=p.step,
+            role=problem.role,
+            cycle=p.cycle,
+            time=problem.time,
+            client=p.client,
+            problem=problem,
+            action=action_of(p.body),
+            executed=p.body is not None and p.executed is p.body,
+            commands=tuple(logged_datagram(*c) for c in p.commands),
+            answer=problem.answer,
+            wall=p.wall,
+        )
 
 
 def _plain(event) -> bytes:
     """An error from the init port: version-independent, never compressed."""
     return frame(format_server_message(event, 19))
+

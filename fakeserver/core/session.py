@@ -141,7 +141,7 @@ class Counters:
 @attrs.define
 class PlayerSession:
     slot: Slot
-    state: SessionState = SessionState.CONNECTED
+    _state: SessionState = SessionState.CONNECTED
     counters: Counters = attrs.Factory(Counters)
     view_width: str = "normal"
     view_quality: str = "high"
@@ -170,14 +170,24 @@ class PlayerSession:
 
     # -- the state table ------------------------------------------------------------------
 
+    @property
+    def state(self) -> SessionState:
+        """Read-only: only :meth:`transition` changes it."""
+        return self._state
+
     def transition(self, event: str) -> SessionState:
-        new = TRANSITIONS.get((self.state, event))
+        """The one place the state changes, by the table; anything else raises."""
+        new = TRANSITIONS.get((self._state, event))
         if new is None:
             raise ValueError(
-                f"session of {self.slot.team} {self.slot.unum}: no {event!r} in state {self.state.value}"
+                f"session of {self.slot.team} {self.slot.unum}: no {event!r} in state {self._state.value}"
             )
-        self.state = new
+        self._state = new
         return new
+
+    @property
+    def gone(self) -> bool:
+        return self._state is SessionState.GONE
 
     # -- cycles ---------------------------------------------------------------------------
 
@@ -338,7 +348,7 @@ class PlayerSession:
             self.done = True
             return None
         if t is Bye:
-            self.state = SessionState.GONE
+            self.transition("gone")
             return None
         # Ear: remembered, no reply
         self.ear[(cmd.team, cmd.mode)] = cmd.on

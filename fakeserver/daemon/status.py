@@ -1,0 +1,72 @@
+"""The daemon's status, made in one place: what ``fakeserver status`` and the control
+socket's ``status`` answer (``docs/control.md``), and the cycle timing behind it."""
+
+from __future__ import annotations
+
+import collections
+
+import attrs
+import numpy as np
+
+__all__ = ["CycleTiming", "status_of"]
+
+
+@attrs.define
+class CycleTiming:
+    """How late each of the last cycles started, and when its sends were done (ms after
+    the boundary)."""
+
+    samples: collections.deque = attrs.Factory(lambda: collections.deque(maxlen=1000))
+
+    def add(self, late_ms: float, sent_ms: float) -> None:
+        self.samples.append((late_ms, sent_ms))
+
+    def summary(self) -> dict | None:
+        """Median and p99 of both (nearest-rank quantiles of the last 1000 cycles)."""
+        if not self.samples:
+            return None
+        arr = np.asarray(self.samples)
+        q = np.quantile(arr, [0.5, 0.99], axis=0, method="lower")
+        return {
+            "cycles": len(arr),
+            "start_late_median": round(float(q[0, 0]), 3),
+            "start_late_p99": round(float(q[1, 0]), 3),
+            "sent_median": round(float(q[0, 1]), 3),
+            "sent_p99": round(float(q[1, 1]), 3),
+        }
+
+
+def _client_status(client) -> dict:
+    slot, s = client.slot, client.session
+    return {
+        "client": client.id,
+        "team": slot.team,
+        "side": slot.side,
+        "unum": slot.unum,
+        "version": slot.version,
+        "goalie": slot.goalie,
+        "state": s.state.value,
+        "sequence": None if client.feed is None else client.feed.id,
+        "step": None if client.feed is None else client.feed.step,
+        "silent_cycles": s.silent_cycles,
+        "view": f"{s.view_width} {s.view_quality}",
+        "synch_see": s.synch_see,
+    }
+
+
+def status_of(server) -> dict:
+    """The status of a running :class:`~fakeserver.daemon.daemon.FakeServer`."""
+    core = server.core
+    return {
+        "ok": True,
+        "port": server.port,
+        "clock": server.config.clock,
+        "cycle": core.cycle,
+        "time": core.wire_time,
+        "paused": server.paused,
+        "presented": core.presented,
+        "timing_ms": server.timing.summary(),
+        "cases": server.caselog.records,
+        "clients": [_client_status(c) for c in core.clients.values()],
+        "feeds": [f.summary() for f in core.queue.feeds],
+    }

@@ -1,0 +1,343 @@
+"""The case log: what an expert answered to each presented problem, one JSON line a record.
+
+One format, one writer (:class:`CaseLogWriter`), one reader (:func:`read_caselog`); the
+daemon writes it, and ``evaluate``, ``import``, ``run``, ``demo`` and the tests read it
+through here (``docs/caselog.md``). The file starts with a header line, as sequence files
+and case bases do::
+
+    {"kind":"caselog","format":"rcss-fakeserver/caselog","format_version":1}
+    {"kind":"case","sequence":"s1","feed":1,"step":0,"role":"target","cycle":3,"time":120,
+     "client":{...},"commands":[...],"action":{...},"executed":true,"answer":{...},
+     "wall":...,"problem":{...}}
+    {"kind":"sequence_end","sequence":"s1","feed":1,"complete":true,"presented":20,...}
+
+A case record is self-contained: the problem as presented (S), the action the expert took
+(A), the problem's original time and the wire cycle (T), with every datagram of the cycle.
+The writer only appends, flushes every record and can fsync, so a killed daemon leaves whole
+lines, and a restart appends after them (the header is written once, to a new file). Logs
+written before the header existed are read too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import attrs
+
+from .problem import Action, Problem
+from .seqfile import (
+    SequenceFileError,
+    _Where,
+    action_from_json,
+    action_to_json,
+    problem_from_json,
+    problem_to_json,
+)
+
+__all__ = [
+    "CASELOG_FORMAT",
+    "CASELOG_VERSION",
+    "ClientRef",
+    "LoggedDatagram",
+    "CaseRecord",
+    "SequenceEndRecord",
+    "CaseLogContents",
+    "CaseLogWriter",
+    "case_record_line",
+    "end_record_line",
+    "iter_caselog",
+    "read_caselog",
+    "is_caselog",
+]
+
+CASELOG_FORMAT = "rcss-fakeserver/caselog"
+CASELOG_VERSION = 1
+_HEADER = json.dumps(
+    {"kind": "caselog", "format": CASELOG_FORMAT, "format_version": CASELOG_VERSION},
+    separators=(",", ":"),
+)
+
+
+@attrs.frozen
+class ClientRef:
+    """The client a record is of, as the server placed it."""
+
+    team: str
+    unum: int
+    side: str | None = None
+    version: int | None = None
+
+
+@attrs.frozen
+class LoggedDatagram:
+    """One datagram the expert sent in the cycle: its text as received (``<zlib>`` for a
+    compressed one), each command as the codec read it, and whether it had a syntax error."""
+
+    raw: str
+    parsed: tuple[str, ...] = ()
+    error: bool = False
+
+
+@attrs.frozen
+class CaseRecord:
+    sequence: str
+    feed: int
+    step: int
+    role: str
+    cycle: int  # the wire cycle it was presented in
+    time: int  # the problem's original time
+    client: ClientRef
+    problem: Problem
+    action: Action  # the first body command of the cycle (``none``: none)
+    #: whether rcssserver's rules ran the action (a move in play_on does not run)
+    executed: bool = False
+    commands: tuple[LoggedDatagram, ...] = ()
+    answer: Action | None = None  # the known answer, where the sequence had one
+    wall: float = 0.0  # Unix time the cycle closed
+
+
+@attrs.frozen
+class SequenceEndRecord:
+    sequence: str
+    feed: int
+    complete: bool
+    presented: int
+    problems: int
+    client: ClientRef
+    reason: str | None = None
+
+
+@attrs.frozen
+class CaseLogContents:
+    cases: tuple[CaseRecord, ...] = ()
+    ends: tuple[SequenceEndRecord, ...] = ()
+    #: lines that could not be read, each naming the file, line and field
+    errors: tuple[SequenceFileError, ...] = ()
+
+
+# ------------------------------------------------------------------------------ writing
+
+
+def _client_json(c: ClientRef) -> dict:
+    return {"team": c.team, "side": c.side, "unum": c.unum, "version": c.version}
+
+
+def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
+    """One case record as its log line (no newline). ``problem_json`` is the problem already
+    serialised (``problem_to_json`` as compact JSON): a sequence's problems are serialised
+    once, not once per presentation."""
+    head = {
+        "kind": "case",
+        "sequence": r.sequence,
+        "feed": r.feed,
+        "step": r.step,
+        "role": r.role,
+        "cycle": r.cycle,
+        "time": r.time,
+        "client": _client_json(r.client),
+        "commands": [
+            {"raw": d.raw, "parsed": list(d.parsed), "error": d.error} for d in r.commands
+        ],
+        "action": action_to_json(r.action),
+        "executed": r.executed,
+        "answer": None if r.answer is None else action_to_json(r.answer),
+        "wall": round(r.wall, 6),
+    }
+    if problem_json is None:
+        problem_json = json.dumps(problem_to_json(r.problem, r.step), separators=(",", ":"))
+    text = json.dumps(head, separators=(",", ":"))
+    return f'{text[:-1]},"problem":{problem_json}}}'
+
+
+def end_record_line(r: SequenceEndRecord) -> str:
+    return json.dumps(
+        {
+            "kind": "sequence_end",
+            "sequence": r.sequence,
+            "feed": r.feed,
+            "complete": r.complete,
+            "presented": r.presented,
+            "problems": r.problems,
+            "reason": r.reason,
+            "client": _client_json(r.client),
+        },
+        separators=(",", ":"),
+    )
+
+
+class CaseLogWriter:
+    """Appends records to a case log (or only counts them, without a path)."""
+
+    def __init__(self, path: Path | str | None) -> None:
+        self.path = Path(path) if path is not None else None
+        self._fh = None
+        self.records = 0
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = self.path.open("a", encoding="utf-8")
+            if self._fh.tell() == 0:
+                self._fh.write(_HEADER + "\n")
+                self._fh.flush()
+
+    def write_case(self, record: CaseRecord, problem_json: str | None = None) -> None:
+        self._write(case_record_line(record, problem_json))
+
+    def write_end(self, record: SequenceEndRecord) -> None:
+        self._write(end_record_line(record))
+
+    def _write(self, line: str) -> None:
+        self.records += 1
+        if self._fh is not None:
+            self._fh.write(line + "\n")
+            self._fh.flush()
+
+    def sync(self) -> None:
+        if self._fh is not None:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self.sync()
+            self._fh.close()
+            self._fh = None
+
+
+# ------------------------------------------------------------------------------ reading
+
+
+def _client_from_json(obj, where: _Where, field: str) -> ClientRef:
+    obj = where.mapping(obj, field)
+    return ClientRef(
+        team=where.string(obj, "team", field),
+        unum=where.integer(obj, "unum", field),
+        side=where.string(obj, "side", field, optional=True),
+        version=where.integer(obj, "version", field, optional=True),
+    )
+
+
+def _datagram_from_json(obj, where: _Where, field: str) -> LoggedDatagram:
+    obj = where.mapping(obj, field)
+    parsed = obj.get("parsed", [])
+    if not isinstance(parsed, list) or not all(isinstance(p, str) for p in parsed):
+        where.fail(f"{field}.parsed", "expected a list of strings")
+    error = obj.get("error", False)
+    if not isinstance(error, bool):
+        where.fail(f"{field}.error", f"expected true or false, got {json.dumps(error)}")
+    return LoggedDatagram(where.string(obj, "raw", field), tuple(parsed), error)
+
+
+def _bool(obj: dict, key: str, where: _Where, field: str, default: bool) -> bool:
+    v = obj.get(key, default)
+    if not isinstance(v, bool):
+        where.fail(f"{field}.{key}", f"expected true or false, got {json.dumps(v)}")
+    return v
+
+
+def _case_from_json(obj: dict, where: _Where) -> CaseRecord:
+    step = where.integer(obj, "step", "case")
+    commands = obj.get("commands", [])
+    if not isinstance(commands, list):
+        where.fail("case.commands", "expected a list")
+    if "problem" not in obj:
+        where.fail("case.problem", "missing")
+    if "action" not in obj:
+        where.fail("case.action", "missing")
+    problem = problem_from_json(obj["problem"], where, step)
+    answer = obj.get("answer")
+    return CaseRecord(
+        sequence=where.string(obj, "sequence", "case"),
+        feed=where.integer(obj, "feed", "case", optional=True, default=0),
+        step=step,
+        role=where.string(obj, "role", "case", optional=True, default=problem.role),
+        cycle=where.integer(obj, "cycle", "case", optional=True, default=0),
+        time=where.integer(obj, "time", "case", optional=True, default=problem.time),
+        client=_client_from_json(obj.get("client"), where, "case.client"),
+        problem=problem,
+        action=action_from_json(obj["action"], where, "case.action"),
+        executed=_bool(obj, "executed", where, "case", False),
+        commands=tuple(
+            _datagram_from_json(d, where, f"case.commands[{i}]") for i, d in enumerate(commands)
+        ),
+        answer=None if answer is None else action_from_json(answer, where, "case.answer"),
+        wall=where.number(obj, "wall", "case", optional=True, default=0.0),
+    )
+
+
+def _end_from_json(obj: dict, where: _Where) -> SequenceEndRecord:
+    return SequenceEndRecord(
+        sequence=where.string(obj, "sequence", "sequence_end"),
+        feed=where.integer(obj, "feed", "sequence_end", optional=True, default=0),
+        complete=_bool(obj, "complete", where, "sequence_end", False),
+        presented=where.integer(obj, "presented", "sequence_end", optional=True, default=0),
+        problems=where.integer(obj, "problems", "sequence_end", optional=True, default=0),
+        client=_client_from_json(obj.get("client"), where, "sequence_end.client"),
+        reason=where.string(obj, "reason", "sequence_end", optional=True),
+    )
+
+
+def iter_caselog(path: Path | str) -> Iterator[CaseRecord | SequenceEndRecord | SequenceFileError]:
+    """Every record of a case log in order; a line that cannot be read yields the error
+    (naming the file, line and field) in its place, and reading goes on."""
+    name = str(path)
+    try:
+        fh = open(path, encoding="utf-8", newline=None)  # noqa: SIM115 - closed below
+    except OSError as exc:
+        yield SequenceFileError(name, 0, "file", f"cannot read: {exc.strerror}")
+        return
+    with fh:
+        for lineno, raw in enumerate(fh, 1):
+            line = raw.strip()
+            if not line:
+                continue
+            where = _Where(name, lineno)
+            try:
+                try:
+                    obj = json.loads(line)
+                except json.JSONDecodeError as exc:
+                    where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+                kind = obj.get("kind") if isinstance(obj, dict) else None
+                if kind == "caselog":
+                    if obj.get("format") != CASELOG_FORMAT:
+                        where.fail("header.format", f"expected {CASELOG_FORMAT}")
+                    if obj.get("format_version") != CASELOG_VERSION:
+                        where.fail(
+                            "header.format_version", f"this reader knows version {CASELOG_VERSION}"
+                        )
+                elif kind == "case":
+                    yield _case_from_json(obj, where)
+                elif kind == "sequence_end":
+                    yield _end_from_json(obj, where)
+                else:
+                    where.fail("kind", f'expected "case" or "sequence_end", got {json.dumps(kind)}')
+            except SequenceFileError as exc:
+                yield exc
+
+
+def read_caselog(path: Path | str) -> CaseLogContents:
+    """The whole case log, with the lines that could not be read apart."""
+    cases, ends, errors = [], [], []
+    for item in iter_caselog(path):
+        if isinstance(item, CaseRecord):
+            cases.append(item)
+        elif isinstance(item, SequenceEndRecord):
+            ends.append(item)
+        else:
+            errors.append(item)
+    return CaseLogContents(tuple(cases), tuple(ends), tuple(errors))
+
+
+def is_caselog(path: Path | str) -> bool:
+    """Does the file's first line look like a case log (header, or a record of one)?"""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            first = fh.readline()
+    except OSError:
+        return False
+    try:
+        return json.loads(first).get("kind") in ("caselog", "case", "sequence_end")
+    except (ValueError, AttributeError):
+        return False
