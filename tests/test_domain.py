@@ -357,3 +357,16 @@ def test_play_modes_of_referee_messages(helios):
     game = json.loads(episode.game)
     assert len(game["player_types"]) == 18 and [7, 6] in game["change_player_types"]
     assert game["server_params"]["auto_mode"] is True
+
+
+def test_a_tired_player_stays_tired_in_a_sequence_file():
+    from sequences.seqfile import read_sequence_text, sequence_to_lines
+
+    from helpers import numbered_sequence
+
+    seq = numbered_sequence(1)
+    lines = list(sequence_to_lines(seq))
+    lines[1] = lines[1].replace('"stamina":8000', '"stamina":0')
+    assert '"stamina":0' in lines[1]
+    (back,) = read_sequence_text("\n".join(lines))
+    assert back.problems[0].scene.body.stamina == 0.0

@@ -1,0 +1,226 @@
+"""The sans-IO server core driven with plain calls: what each call returns, the state tables,
+and the one action rule from a client's datagram to the case log and back through import."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fakeserver.bridge.actions import action_of, command_of
+from fakeserver.bridge.importer import import_caselog
+from fakeserver.core.feeding import FeedState
+from fakeserver.core.servercore import Closed, Opened, Received, Send, ServerCore
+from fakeserver.core.session import SessionState
+from fakeserver.protocol import (
+    Bye,
+    ClientConnection,
+    Dash,
+    Init,
+    Kick,
+    LongKick,
+    Move,
+    Tackle,
+    Turn,
+    format_command,
+    frame,
+)
+from fakeserver.protocol.events import Catch
+from sequences.caselog import CaseLogWriter, read_caselog
+from sequences.problem import ACTION_ARITY, Action
+
+from helpers import numbered_sequence
+
+ADDR = ("127.0.0.1", 40001)
+
+
+def _connect(core: ServerCore, version: int = 19, addr=ADDR) -> int:
+    conn = ClientConnection(version)
+    got = core.receive_init_port(addr, conn.send(Init("T", float(version))))
+    assert isinstance(got, Received)
+    opened = [o for o in got.outputs if isinstance(o, Opened)]
+    assert len(opened) == 1
+    return opened[0].client
+
+
+def _feed(core: ServerCore, n: int = 3):
+    feed = core.queue.new(numbered_sequence(n), "test", None)
+    core.queue.enqueue(feed)
+    return feed
+
+
+def _run_cycles(core: ServerCore, cid: int, datagrams: list[bytes], k0: int = 0):
+    """Present one cycle per datagram, the datagram sent inside it; then close the last."""
+    records = []
+    for k, data in enumerate(datagrams, k0):
+        records += core.begin_cycle(k).records
+        core.receive_dedicated(cid, ADDR, data)
+    records += core.begin_cycle(k0 + len(datagrams)).records
+    return records
+
+
+def test_a_receive_returns_what_it_parsed_and_ran():
+    core = ServerCore()
+    cid = _connect(core)
+    got = core.receive_dedicated(cid, ADDR, b"(dash 50)(turn_neck 10)(sense_body)\0")
+    assert got.client == cid
+    assert [type(c) for c in got.datagram.commands] == [
+        Dash,
+        type(got.datagram.commands[1]),
+        type(got.datagram.commands[2]),
+    ]
+    assert got.handled.body == Dash(50.0)
+    # the requested sense_body is among the outputs, nothing is left to read back
+    texts = [o.data for o in got.outputs if isinstance(o, Send)]
+    assert len(texts) == 1 and texts[0].startswith(b"(sense_body 0 ")
+    # a stranger on the client's port gets nothing and changes nothing
+    assert core.receive_dedicated(cid, ("127.0.0.1", 9), b"(dash 1)\0") == Received()
+
+
+def test_commands_on_the_init_port_below_v8_are_the_clients_action(tmp_path):
+    core = ServerCore()
+    cid = _connect(core, version=7)
+    _feed(core, 1)
+    core.begin_cycle(0)
+    got = core.receive_init_port(ADDR, b"(turn 30)\0")  # v7 may send commands to 6000
+    assert got.client == cid and got.handled.body == Turn(30.0)
+    records = core.begin_cycle(1).records
+    record = core.case_record(records[0])
+    assert record.action == Action("turn", (30.0,)) and record.executed
+    assert record.commands[0].raw == "(turn 30)"
+
+
+def test_v8_commands_on_the_init_port_are_refused_and_not_run():
+    core = ServerCore()
+    cid = _connect(core, version=19)
+    got = core.receive_init_port(ADDR, b"(turn 30)\0")
+    assert got.handled is None
+    assert [o.data for o in got.outputs] == [b"(error only_init_allowed_on_init_port)\0"]
+    assert core.clients[cid].commands == []
+
+
+def test_bye_closes_the_client_and_ends_its_sequence_incomplete():
+    core = ServerCore()
+    cid = _connect(core)
+    feed = _feed(core, 5)
+    core.begin_cycle(0)
+    got = core.receive_dedicated(cid, ADDR, frame(format_command(Bye())))
+    assert Closed(cid, "bye") in got.outputs
+    assert feed.state is FeedState.INCOMPLETE
+    (end,) = got.records
+    assert not end.complete and end.reason == "bye" and end.presented == 0
+    assert core.clients[cid].session.state is SessionState.GONE
+    assert core.live == []
+    # closing again does nothing
+    assert core.close_client(cid, "again") == []
+
+
+def test_the_state_tables_refuse_what_they_do_not_allow():
+    core = ServerCore()
+    cid = _connect(core)
+    session = core.clients[cid].session
+    with pytest.raises(ValueError, match="end_sequence"):
+        session.transition("end_sequence")  # nothing is playing
+    with pytest.raises(AttributeError):
+        session.state = SessionState.GONE  # read-only: only the table changes it
+    feed = _feed(core)
+    with pytest.raises(ValueError, match="finish"):
+        feed.transition("finish")  # a queued feed cannot be done
+    session.transition("gone")
+    with pytest.raises(ValueError):
+        session.transition("start_sequence")  # gone is final
+
+
+def test_a_sequence_runs_to_done_through_the_core():
+    core = ServerCore()
+    cid = _connect(core)
+    feed = _feed(core, 3)
+    records = _run_cycles(core, cid, [b"(dash 1)\0", b"(dash 2)\0", b"(kick 10 0)\0"])
+    cases = [core.case_record(r) for r in records if hasattr(r, "step")]
+    assert [c.action for c in cases] == [
+        Action("dash", (1.0,)),
+        Action("dash", (2.0,)),
+        Action("kick", (10.0, 0.0)),
+    ]
+    assert feed.state is FeedState.DONE
+    assert core.clients[cid].session.state is SessionState.IDLE
+    assert records[-1].complete and records[-1].presented == 3
+
+
+num = st.floats(-1e4, 1e4, allow_nan=False, allow_infinity=False).map(lambda x: round(x, 4))
+body_commands = st.one_of(
+    st.builds(Dash, num),
+    st.builds(Dash, num, num),
+    st.builds(lambda a, b: Dash(left=a, right=b, legs_order="lr"), st.tuples(num, num), st.tuples(num, num)),
+    st.builds(lambda a: Dash(left=a, legs_order="l"), st.tuples(num, num)),
+    st.builds(lambda a: Dash(right=a, legs_order="r"), st.tuples(num, num)),
+    st.builds(Turn, num),
+    st.builds(Kick, num, num),
+    st.builds(LongKick, num, num),
+    st.builds(Catch, num),
+    st.builds(Move, num, num),
+    st.builds(Tackle, num, st.none() | st.booleans()),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(body_commands, min_size=1, max_size=6))
+def test_every_body_command_logged_and_imported_is_the_same_action(tmp_path_factory, cmds):
+    """The daemon's record of a cycle, written and read back by ``fakeserver import``, gives
+    the action the importer gives the command in a trace; every record becomes a case."""
+    path = tmp_path_factory.mktemp("log") / "cases.jsonl"
+    core = ServerCore()
+    cid = _connect(core)
+    _feed(core, len(cmds))
+    datagrams = [frame(format_command(c)) for c in cmds]
+    records = _run_cycles(core, cid, datagrams)
+    writer = CaseLogWriter(path)
+    for r in records:
+        if hasattr(r, "step"):
+            writer.write_case(core.case_record(r))
+        else:
+            writer.write_end(r)
+    writer.close()
+    log = read_caselog(path)
+    assert not log.errors
+    # what the codec reads back of each datagram is what the client meant
+    wanted = [action_of(core.clients[cid].conn.receive_datagram(d).commands[0]) for d in datagrams]
+    assert [c.action for c in log.cases] == wanted
+    episodes, report = import_caselog(path)
+    assert report.cases == len(cmds) and not report.errors
+    assert [c.action for e in episodes for c in e.cases] == wanted
+
+
+actions = st.sampled_from(sorted(ACTION_ARITY)).flatmap(
+    lambda name: st.sampled_from(ACTION_ARITY[name]).flatmap(
+        lambda n: st.tuples(*[num] * n).map(lambda args: Action(name, args))
+    )
+)
+
+
+@given(actions)
+def test_an_action_is_its_command(action):
+    if action.name == "tackle" and len(action.args) == 2:
+        action = Action("tackle", (action.args[0], float(action.args[1] > 0)))
+    assert action_of(command_of(action)) == action
+
+
+def test_a_case_log_without_header_is_still_read(tmp_path):
+    core = ServerCore()
+    cid = _connect(core)
+    _feed(core, 1)
+    path = tmp_path / "cases.jsonl"
+    writer = CaseLogWriter(path)
+    for r in _run_cycles(core, cid, [b"(tackle 30 on)\0"]):
+        if hasattr(r, "step"):
+            writer.write_case(core.case_record(r))
+    writer.close()
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith('{"kind":"caselog","format":"rcss-fakeserver/caselog"')
+    old = tmp_path / "old.jsonl"
+    old.write_text("\n".join(lines[1:]) + "\n")
+    (case,) = read_caselog(old).cases
+    assert case.action == Action("tackle", (30.0, 1.0))
+    # a restart appends, without a second header
+    CaseLogWriter(path).close()
+    assert path.read_text().count('"kind":"caselog"') == 1
