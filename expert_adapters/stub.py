@@ -18,38 +18,26 @@ import socket
 import sys
 import time
 
+from fakeserver.bridge.actions import command_of
 from fakeserver.bridge.render import seen_objects
 from fakeserver.protocol import (
     Bye,
     ChangeView,
     ClientConnection,
-    Dash,
     Done,
     Hear,
     Init,
     InitReply,
-    Kick,
     MessageParseError,
     See,
     SynchSee,
     Think,
-    Turn,
 )
 from sequences.scene import Scene
 
 from .policies import make_policy
 
-__all__ = ["main", "command_of"]
-
-
-def command_of(action):
-    if action.name == "dash":
-        return Dash(action.args[0])
-    if action.name == "turn":
-        return Turn(action.args[0])
-    if action.name == "kick":
-        return Kick(action.args[0], action.args[1])
-    raise ValueError(f"the stub has no {action.name}")
+__all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -107,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
             if event.time != answered or event.time == 0:
                 answered = event.time
                 action = policy.act(Scene(seen_objects(event)))
-                sock.sendto(conn.send(command_of(action)), server)
+                command = command_of(action)
+                if command is not None:  # a policy may choose to do nothing
+                    sock.sendto(conn.send(command), server)
         elif t is Think:
             sock.sendto(conn.send(Done()), server)
         elif t is Hear and event.sender == "referee" and event.message == "time_over":

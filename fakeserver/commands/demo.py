@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import io
+import json
 import math
 import shlex
 import sys
@@ -165,3 +166,27 @@ def run_demo(
     print(format_table(ev), file=out)
     print(f"answers equal to the policy's own, arguments included: {exact}/{len(cases)}", file=out)
     return {**ev.as_json(), "exact": exact, "workdir": str(workdir)}
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("demo", help="the whole loop with a stub agent and built-in sequences")
+    p.add_argument("--policy", choices=["memory", "reactive"], default="memory")
+    p.add_argument("--version", type=int, default=19)
+    p.add_argument("--workdir", default=None, help="where to leave the sequences and the case log")
+    p.add_argument("--json", action="store_true")
+
+
+def main(args, rcss_words: list[str]) -> int:
+    import io
+
+    from .demo import run_demo
+
+    buf = io.StringIO() if args.json else sys.stdout
+    try:
+        result = run_demo(args.policy, args.version, out=buf, workdir=args.workdir)
+    except RuntimeError as exc:
+        print(f"fakeserver demo: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(result, indent=2))
+    return 0 if result["global_f"] == 1.0 else 1

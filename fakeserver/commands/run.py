@@ -199,3 +199,77 @@ def _progress(client: ControlClient, total: int, timeout: float, show: bool, out
             raise RuntimeError("the sequences did not finish in time")
         return
     raise RuntimeError("the sequences did not finish in time")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="daemon, experts, sequences, cases: the loop in one command")
+    p.add_argument(
+        "--expert",
+        required=True,
+        help="a preset (krislet, cmunited, helios, stub-reactive, "
+        "stub-memory) or a command template with {host} {port} {team} {unum} {goalie}",
+    )
+    p.add_argument("--expert-dir", default=None, help="where the preset's binary is")
+    p.add_argument("--cwd", default=None, help="working directory of the experts")
+    p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an environment variable for the experts (repeat for several)",
+    )
+    p.add_argument("--players", type=int, default=1)
+    p.add_argument("--team", default="Expert")
+    p.add_argument("--goalie-first", action="store_true", help="the first expert plays goalie")
+    p.add_argument(
+        "--as-observed",
+        action="store_true",
+        help="each expert plays the observed player of a sequence, in the observed game's setup",
+    )
+    p.add_argument(
+        "--restart-between",
+        action="store_true",
+        help="one sequence file at a time, with the experts restarted before each",
+    )
+    p.add_argument("--sequences", nargs="+", required=True)
+    p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
+    p.add_argument("--time-scale", type=float, default=1.0)
+    p.add_argument("--timeout", type=float, default=3600.0)
+    p.add_argument("-o", "--output", required=True, help="the case log")
+
+
+def main(args, rcss_words: list[str]) -> int:
+    from .run import run_loop
+
+    if not 1 <= args.players <= 22:
+        print("fakeserver run: --players must be 1..22", file=sys.stderr)
+        return 2
+    env = {}
+    for item in args.env:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            print(f"fakeserver run: --env wants NAME=VALUE, got {item!r}", file=sys.stderr)
+            return 2
+        env[name] = value
+    try:
+        run_loop(
+            args.expert,
+            args.players,
+            args.sequences,
+            args.output,
+            team=args.team,
+            expert_dir=args.expert_dir,
+            cwd=args.cwd,
+            clock=args.clock,
+            time_scale=args.time_scale,
+            timeout=args.timeout,
+            rcss=rcss_words,
+            goalie_first=args.goalie_first,
+            as_observed=args.as_observed,
+            restart_between=args.restart_between,
+            env=env,
+        )
+    except (RuntimeError, ValueError) as exc:
+        print(f"fakeserver run: {exc}", file=sys.stderr)
+        return 1
+    return 0

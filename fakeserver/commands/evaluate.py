@@ -1,0 +1,75 @@
+"""``fakeserver evaluate``: precision, recall and F of a case log's answers."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "evaluate", help="precision, recall and F of answers against known solutions"
+    )
+    p.add_argument("--answers", required=True, help="a case log of the daemon")
+    p.add_argument(
+        "--known",
+        nargs="*",
+        default=[],
+        help="sequence files with the known answers (default: the answers recorded with each case)",
+    )
+    p.add_argument(
+        "--actions",
+        default=None,
+        help="comma-separated actions to average over (default: those known)",
+    )
+    p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--roles", default="target", help="roles scored (default target; e.g. target,context)"
+    )
+
+
+def main(args, rcss_words: list[str]) -> int:
+    from sequences.evaluation import evaluate, format_table
+    from sequences.seqfile import SequenceFileError, read_sequences
+
+    known = {}
+    try:
+        for path in args.known:
+            for seq in read_sequences(path):
+                for i, p in enumerate(seq.problems):
+                    if p.answer is not None:
+                        known[(seq.id, i)] = p.answer.name
+    except SequenceFileError as exc:
+        print(f"fakeserver evaluate: {exc}", file=sys.stderr)
+        return 1
+    from sequences.caselog import read_caselog
+
+    log = read_caselog(args.answers)
+    if log.errors:
+        print(f"fakeserver evaluate: {log.errors[0]}", file=sys.stderr)
+        return 1
+    pairs = []
+    unmatched = 0
+    roles = set(args.roles.split(","))
+    for rec in log.cases:
+        if rec.role not in roles:
+            continue
+        if args.known:
+            want = known.get((rec.sequence, rec.step))
+        else:
+            want = None if rec.answer is None else rec.answer.name
+        if want is None:
+            unmatched += 1
+            continue
+        pairs.append((want, rec.action.name))
+    actions = args.actions.split(",") if args.actions else None
+    ev = evaluate(pairs, actions)
+    if args.json:
+        print(json.dumps({**ev.as_json(), "without_known_answer": unmatched}, indent=2))
+    else:
+        print(format_table(ev))
+        if unmatched:
+            print(f"({unmatched} cases had no known answer and were not counted)")
+    return 0

@@ -1,0 +1,56 @@
+"""``fakeserver feed``: queue sequence files on a running server, and wait for them."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import add_control_args, control_client
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("feed", help="queue sequence files on a running server")
+    p.add_argument("files", nargs="+")
+    p.add_argument(
+        "--to",
+        default=None,
+        help="TEAM:UNUM of the client to present them to (default: any free client)",
+    )
+    p.add_argument("--wait", action="store_true", help="wait until they are done")
+    p.add_argument("--timeout", type=float, default=None)
+    add_control_args(p)
+
+
+def main(args, rcss_words: list[str]) -> int:
+    from pathlib import Path
+
+    client = control_client(args)
+    if client is None:
+        return 1
+    ids = []
+    with client:
+        for path in args.files:
+            req = {"op": "feed", "path": str(Path(path).resolve())}
+            if args.to:
+                req["to"] = args.to
+            reply = client.request(req)
+            if not reply["ok"]:
+                print(f"fakeserver feed: {reply['error']}", file=sys.stderr)
+                return 1
+            for f in reply["fed"]:
+                ids.append(f["sequence"])
+                print(f"fed {f['sequence']} ({f['problems']} problems) from {path}")
+        if args.wait:
+            for sid in dict.fromkeys(ids):
+                reply = client.request(
+                    {"op": "wait", "sequence": sid, "timeout": args.timeout}, timeout=None
+                )
+                for f in reply.get("feeds", []):
+                    print(
+                        f"{f['sequence']}: {f['state']}, {f['presented']}/{f['problems']} presented"
+                    )
+                if not reply["ok"]:
+                    print(f"fakeserver feed: {reply.get('error')}", file=sys.stderr)
+                    return 1
+    return 0

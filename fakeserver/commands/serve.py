@@ -1,0 +1,128 @@
+"""``fakeserver serve``: the fake rcssserver (UDP 6000) and its control socket."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import add_control_args, configure_logging
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "serve",
+        help="run the fake server (UDP 6000) and its control socket",
+        description="Run the fake rcssserver. rcssserver-style options "
+        "(server::port=6000, player::player_types=7, include=FILE) are accepted too.",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="init port (default server::port, 6000)")
+    p.add_argument(
+        "--clock",
+        choices=["realtime", "synch"],
+        default=None,
+        help="realtime (100 ms cycles) or synch ((think)/(done)); default from server::synch_mode",
+    )
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="realtime faster than real time (2 = 50 ms cycles)",
+    )
+    p.add_argument(
+        "--synch-spin",
+        type=float,
+        default=0.2,
+        metavar="MS",
+        help="synch mode: read the clients' sockets this long without yielding before "
+        "waiting for (done) (default 0.2 ms; 0 never spins)",
+    )
+    p.add_argument(
+        "--case-log",
+        default="cases.jsonl",
+        help="JSON-lines case log, appended (default cases.jsonl)",
+    )
+    p.add_argument(
+        "--as-observed",
+        action="store_true",
+        help="give each init the side and unum of the observed player of the next queued sequence",
+    )
+    p.add_argument(
+        "--place",
+        action="append",
+        default=[],
+        metavar="SIDE:UNUM",
+        help="give the next init this side (l or r) and unum; repeat for several",
+    )
+    p.add_argument("--sequences", nargs="*", default=[], help="sequence files to queue at start")
+    p.add_argument("--log-format", choices=["console", "json"], default="console")
+    p.add_argument("--log-level", default="info")
+    add_control_args(p)
+
+
+def main(args, rcss_words: list[str]) -> int:
+    import trio
+
+    from ..core.options import OptionError, parse_rcss_options
+    from ..daemon.control import handle_request, serve_control
+    from ..daemon.daemon import FakeServer, ServeConfig
+
+    configure_logging(args.log_format, args.log_level)
+    try:
+        options = parse_rcss_options(rcss_words)
+    except OptionError as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        return 2
+    sp = options.server
+    clock = args.clock or ("synch" if sp["synch_mode"] else "realtime")
+    if args.time_scale <= 0:
+        print("fakeserver serve: --time-scale must be positive", file=sys.stderr)
+        return 2
+    if not 0 <= args.synch_spin <= 100:
+        print("fakeserver serve: --synch-spin must be between 0 and 100 ms", file=sys.stderr)
+        return 2
+    place = []
+    for p in args.place:
+        side, _, unum = p.partition(":")
+        if side not in ("l", "r") or not unum.isdigit() or not 1 <= int(unum) <= 11:
+            print(
+                f"fakeserver serve: --place wants SIDE:UNUM such as l:7, got {p!r}", file=sys.stderr
+            )
+            return 2
+        place.append((side, int(unum)))
+    config = ServeConfig(
+        host=args.host,
+        port=args.port if args.port is not None else sp["port"],
+        clock=clock,
+        time_scale=args.time_scale,
+        case_log=args.case_log,
+        options=options,
+        as_observed=args.as_observed,
+        place=tuple(place),
+        synch_spin=args.synch_spin / 1000.0,
+    )
+    server = FakeServer(config)
+
+    async def run():
+        async with trio.open_nursery() as nursery:
+            await nursery.start(
+                serve_control, server, args.control_host, args.control_port, args.control_unix
+            )
+            for path in args.sequences:
+                reply = await handle_request(server, {"op": "feed", "path": path})
+                if not reply["ok"]:
+                    print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
+                    nursery.cancel_scope.cancel()
+                    return
+            await server.serve()
+            nursery.cancel_scope.cancel()
+
+    try:
+        trio.run(run)
+    except KeyboardInterrupt:
+        pass
+    except OSError as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        return 1
+    return 0
