@@ -13,14 +13,15 @@ Versions below 7 get none of these messages.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Mapping
+from importlib import resources
 from types import MappingProxyType
 
 import attrs
 
-from . import _paramdata
 from .errors import LocalProtocolError, MessageParseError
 from .numbers import format_value
 
@@ -49,10 +50,15 @@ def _specs(rows) -> Mapping[str, ParamSpec]:
     return MappingProxyType({r[0]: ParamSpec(*r) for r in rows})
 
 
-SERVER_PARAM_SPECS: Mapping[str, ParamSpec] = _specs(_paramdata.SERVER_PARAMS)
-PLAYER_PARAM_SPECS: Mapping[str, ParamSpec] = _specs(_paramdata.PLAYER_PARAMS)
+#: rcssserver 19.0.0's parameter tables, package data made by ``data/make_params.py`` from
+#: its help output and source and checked against the recorded transcripts; read once
+_TABLES = json.loads(resources.files(__package__).joinpath("data/params.json").read_text("utf-8"))
+SERVER_PARAM_SPECS: Mapping[str, ParamSpec] = _specs(_TABLES["server_params"])
+PLAYER_PARAM_SPECS: Mapping[str, ParamSpec] = _specs(_TABLES["player_params"])
 #: (key, first version) of the player_type message, id first.
-PLAYER_TYPE_KEYS: tuple[tuple[str, int], ...] = _paramdata.PLAYER_TYPE_KEYS
+PLAYER_TYPE_KEYS: tuple[tuple[str, int], ...] = tuple(
+    (k, v) for k, v in _TABLES["player_type_keys"]
+)
 
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z")
 
@@ -234,7 +240,7 @@ class ServerParams(_ParamSetMixin):
     SPECS = SERVER_PARAM_SPECS
     INDEX = _index_of(SERVER_PARAM_SPECS)
     HEAD = "server_param"
-    V7_FIELDS = _paramdata.SERVER_PARAM_V7_FIELDS
+    V7_FIELDS = tuple(_TABLES["server_param_v7_fields"])
 
     def _v7_value(self, field: str) -> object:
         if not field.startswith("="):
@@ -278,11 +284,11 @@ class PlayerParams(_ParamSetMixin):
     SPECS = PLAYER_PARAM_SPECS
     INDEX = _index_of(PLAYER_PARAM_SPECS)
     HEAD = "player_param"
-    V7_FIELDS = _paramdata.PLAYER_PARAM_V7_FIELDS
+    V7_FIELDS = tuple(_TABLES["player_param_v7_fields"])
 
 
 _TYPE_INDEX = MappingProxyType({k: i for i, (k, _v) in enumerate(PLAYER_TYPE_KEYS)})
-_DEFAULT_TYPE = tuple(v for _k, v in _paramdata.DEFAULT_PLAYER_TYPE)
+_DEFAULT_TYPE = tuple(v for _k, v in _TABLES["default_player_type"])
 
 
 @attrs.frozen
