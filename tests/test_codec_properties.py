@@ -466,8 +466,35 @@ def test_a_sense_body_template_formats_as_the_whole_event(version, commands, sta
         if k % 3 == 2:
             session.new_cycle()
     template = SenseBodyTemplate.of(base, version)
-    expected = format_sense_body(session.sense_body(base, 42), version)
+    expected = format_sense_body(reference_sense_body(session, base, 42), version)
     assert session.sense_body_text(template, 42) == expected
     # and the template keeps nothing of the counters it was made from
     other = _attrs.evolve(base, dash=7, kick=3)
     assert SenseBodyTemplate.of(other, version) == template
+
+
+def reference_sense_body(session, base, time: int):
+    import attrs as _attrs
+
+    """The plain reference for the daemon's template path: ``base`` (the problem's body sense) as this player must see it: the counters, the
+    view mode and the focus follow the player's own commands (rcssserver's rules)."""
+    c = session.counters
+    return _attrs.evolve(
+        base,
+        time=time,
+        view_quality=session.view_quality,
+        view_width=session.view_width,
+        kick=c.kick,
+        dash=c.dash,
+        turn=c.turn,
+        say=c.say,
+        turn_neck=c.turn_neck,
+        catch=c.catch,
+        move=c.move,
+        change_view=c.change_view,
+        change_focus=c.change_focus,
+        arm_count=c.arm,
+        focus_target=session.focus_target,
+        focus_count=c.focus,
+        tackle_count=c.tackle,
+    )

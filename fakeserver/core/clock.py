@@ -22,7 +22,6 @@ __all__ = [
     "synch_interval",
     "visual_checks_in_cycle",
     "ViewClock",
-    "cycle_start",
 ]
 
 TICK_MS = 10.0
@@ -58,9 +57,6 @@ def visual_checks_in_cycle(
         n += 1
     return out
 
-
-def cycle_start(start: float, cycle: int, step_s: float) -> float:
-    return start + cycle * step_s
 
 
 @attrs.define

@@ -201,6 +201,3 @@ class FeedQueue:
     def by_id(self, sequence_id: str) -> list[Feed]:
         return [f for f in self.feeds if f.id == sequence_id]
 
-    @property
-    def pending(self) -> list[Feed]:
-        return [f for f in self.feeds if not f.state.finished]

@@ -53,7 +53,6 @@ from ..protocol.events import (
     Say,
     Score,
     ScoreRequest,
-    SenseBody,
     SenseBodyRequest,
     SynchSee,
     Tackle,
@@ -202,33 +201,10 @@ class PlayerSession:
         self.done = False
         return body
 
-    def sense_body(self, base: SenseBody, time: int) -> SenseBody:
-        """``base`` (the problem's body sense) as this player must see it: the counters, the
-        view mode and the focus follow the player's own commands (rcssserver's rules)."""
-        c = self.counters
-        return attrs.evolve(
-            base,
-            time=time,
-            view_quality=self.view_quality,
-            view_width=self.view_width,
-            kick=c.kick,
-            dash=c.dash,
-            turn=c.turn,
-            say=c.say,
-            turn_neck=c.turn_neck,
-            catch=c.catch,
-            move=c.move,
-            change_view=c.change_view,
-            change_focus=c.change_focus,
-            arm_count=c.arm,
-            focus_target=self.focus_target,
-            focus_count=c.focus,
-            tackle_count=c.tackle,
-        )
-
     def sense_body_text(self, template, time: int) -> str:
-        """:meth:`sense_body` with the commands followed, formatted: ``template`` is the
-        problem's :class:`SenseBodyTemplate` for this player's version."""
+        """The problem's body sense as this player must see it, formatted: the counters, the
+        view mode and the focus follow the player's own commands (rcssserver's rules).
+        ``template`` is the problem's :class:`SenseBodyTemplate` for this player's version."""
         c = self.counters
         return template.format(
             time,
