@@ -23,9 +23,28 @@ from .search import CaseIndex
 __all__ = ["case_problem", "episode_stretch", "connect_problem", "connect_problems"]
 
 
-def case_problem(case: Case, role: str = "target") -> Problem:
-    """A case as a problem whose known answer is the case's action."""
-    return Problem(case.scene, case.time, case.play_mode, role, None, case.action)
+def case_problem(case: Case, role: str = "target", after: Case | None = None) -> Problem:
+    """A case as a problem whose known answer is the case's action. ``after``: the case
+    presented just before it; where that is its predecessor in the episode and the recorded
+    clock stood still between them, so does the wire time."""
+    stopped = (
+        case.clock_stopped
+        and after is not None
+        and after.episode == case.episode
+        and after.index + 1 == case.index
+    )
+    return Problem(
+        case.scene, case.time, case.play_mode, role, case.see_offset_ms, case.action, stopped
+    )
+
+
+def case_problems(cases, role: str = "target", after: Case | None = None) -> list[Problem]:
+    """Cases as consecutive problems (:func:`case_problem`, each after the one before)."""
+    out = []
+    for c in cases:
+        out.append(case_problem(c, role, after))
+        after = c
+    return out
 
 
 def _header(seq_id: str, episode: Episode, made_by: str, extra=(), **kw) -> SequenceHeader:
@@ -70,7 +89,8 @@ def episode_stretch(
     cases = [c for c in episode.cases if t_from <= c.time <= t_to]
     if not cases:
         raise ValueError(f"episode {episode_id!r} has no case with {t_from} <= time <= {t_to}")
-    warm = [case_problem(c, "context") for c in episode.predecessors(cases[0].index, context)]
+    before = episode.predecessors(cases[0].index, context)
+    warm = case_problems(before, "context")
     if order not in ("original", "random", "reverse"):
         raise ValueError(f"order must be original, random or reverse, not {order!r}")
     if order == "random":
@@ -97,9 +117,10 @@ def episode_stretch(
                 bridges[i] = bridge.problems(role="connecting")[:-1]
         for i, c in enumerate(kept):
             problems += bridges.get(i, [])
-            problems.append(case_problem(c))
+            previous = kept[i - 1] if i else (before[-1] if before else None)
+            problems.append(case_problem(c, after=previous))
     else:
-        problems = [case_problem(c) for c in cases]
+        problems = case_problems(cases, after=before[-1] if before else None)
     problems = warm + problems
     name = seq_id or f"{episode_id}:{t_from}-{t_to}:{order}" + (f":cut{cut}" if cut else "") + (
         ":connect" if connect else ""
@@ -167,7 +188,7 @@ def connect_problems(
         targets, found, episodes, starts, bridges, strict=True
     ):
         source = match.case
-        warm = [case_problem(c, "context") for c in episode.predecessors(source.index, context)]
+        warm = case_problems(episode.predecessors(source.index, context), "context")
         steps = bridge.problems(role="connecting")
         if not steps:  # the case is the target itself
             steps = [target]

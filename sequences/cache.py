@@ -177,7 +177,14 @@ def load_cache(path: Path) -> CaseBase | None:
             tuple((n, tuple(x)) for n, x in a.get("others", ())),
         )
         hear = tuple(
-            Heard(h["sender"], h.get("message"), h.get("direction"), h.get("team"), h.get("unum"))
+            Heard(
+                h["sender"],
+                h.get("message"),
+                h.get("direction"),
+                h.get("team"),
+                h.get("unum"),
+                h.get("offset_ms"),
+            )
             for h in d.get("hear", ())
         )
         case = Case(
@@ -187,6 +194,8 @@ def load_cache(path: Path) -> CaseBase | None:
             d["episode"],
             d["index"],
             d.get("play_mode", "play_on"),
+            d.get("see_offset_ms"),
+            d.get("clock_stopped", False),
         )
         per_episode[ei].append(case)
     return CaseBase(

@@ -51,6 +51,10 @@ class Case:
     episode: str = ""
     index: int = 0  # position in its episode
     play_mode: str = "play_on"  # as the agent last heard it from the referee
+    #: when in the cycle the see came (ms after the sense_body), where the trace says
+    see_offset_ms: float | None = None
+    #: the game clock stood still: this cycle has the time of the one before
+    clock_stopped: bool = False
 
     @property
     def key(self) -> str:
@@ -115,6 +119,10 @@ def case_to_json(c: Case) -> dict:
     if c.scene.heard:
         out["hear"] = [heard_to_json(h) for h in c.scene.heard]
     out["action"] = action_to_json(c.action)
+    if c.see_offset_ms is not None:
+        out["see_offset_ms"] = c.see_offset_ms
+    if c.clock_stopped:
+        out["clock_stopped"] = True
     return out
 
 
@@ -151,6 +159,8 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
         episode,
         index,
         where.string(obj, "play_mode", field, optional=True, default="play_on"),
+        where.number(obj, "see_offset_ms", field, optional=True),
+        obj.get("clock_stopped") is True,
     )
 
 

@@ -97,6 +97,9 @@ class CaseRecord:
     commands: tuple[LoggedDatagram, ...] = ()
     answer: Action | None = None  # the known answer, where the sequence had one
     wall: float = 0.0  # Unix time the cycle closed
+    #: cycles the problem was shown for (a feed's ``hold``); the action is the first body
+    #: command over all of them
+    held: int = 1
 
 
 @attrs.frozen
@@ -146,6 +149,8 @@ def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
         "answer": None if r.answer is None else action_to_json(r.answer),
         "wall": round(r.wall, 6),
     }
+    if r.held != 1:
+        head["held"] = r.held
     if problem_json is None:
         problem_json = json.dumps(problem_to_json(r.problem, r.step), separators=(",", ":"))
     text = json.dumps(head, separators=(",", ":"))
@@ -264,6 +269,7 @@ def _case_from_json(obj: dict, where: _Where) -> CaseRecord:
         ),
         answer=None if answer is None else action_from_json(answer, where, "case.answer"),
         wall=where.number(obj, "wall", "case", optional=True, default=0.0),
+        held=where.integer(obj, "held", "case", optional=True, default=1),
     )
 
 

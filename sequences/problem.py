@@ -61,7 +61,11 @@ class Problem:
 
     ``see_offset_ms`` is when in the cycle the see came (0 for synch-see; for classic see it
     varies with the view mode and matters to agents that time their commands); None lets the
-    daemon follow the agent's own view schedule."""
+    daemon follow the agent's own view schedule.
+
+    ``clock_stopped``: the recorded game clock stood still at this problem (after a goal, an
+    offside, a foul, before a kick-off rcssserver keeps sending the same time), so the wire
+    time does not advance for it."""
 
     scene: Scene
     time: int = 0  # the original cycle; never sent on the wire
@@ -69,6 +73,7 @@ class Problem:
     role: str = "target"
     see_offset_ms: float | None = None
     answer: Action | None = None
+    clock_stopped: bool = False
 
     def __attrs_post_init__(self) -> None:
         if self.role not in ROLES:

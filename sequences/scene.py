@@ -137,13 +137,18 @@ class BodySense:
 @attrs.frozen
 class Heard:
     """One hear message of the cycle: ``sender`` is ``referee``, ``self``, ``player`` or a coach
-    name; ``direction``, ``team`` (``our``/``opp``) and ``unum`` for players."""
+    name; ``direction``, ``team`` (``our``/``opp``) and ``unum`` for players.
+
+    ``offset_ms`` is when it came, in ms from the cycle's sense_body: negative before it (the
+    referee announces a new play mode in the step, just before the sense_body of the cycle it
+    opens), None where the source did not say (it then follows the sense_body)."""
 
     sender: str
     message: str | None = None
     direction: float | None = None
     team: str | None = None
     unum: int | None = None
+    offset_ms: float | None = None
 
 
 @attrs.frozen

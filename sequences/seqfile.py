@@ -266,7 +266,7 @@ def body_from_json(obj, where: _Where, field: str) -> BodySense:
 
 def heard_to_json(h: Heard) -> dict:
     out: dict = {"sender": h.sender}
-    for key in ("message", "direction", "team", "unum"):
+    for key in ("message", "direction", "team", "unum", "offset_ms"):
         v = getattr(h, key)
         if v is not None:
             out[key] = v
@@ -275,7 +275,7 @@ def heard_to_json(h: Heard) -> dict:
 
 def heard_from_json(obj, where: _Where, field: str) -> Heard:
     obj = where.mapping(obj, field)
-    unknown = set(obj) - {"sender", "message", "direction", "team", "unum"}
+    unknown = set(obj) - {"sender", "message", "direction", "team", "unum", "offset_ms"}
     if unknown:
         where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
     return Heard(
@@ -284,7 +284,16 @@ def heard_from_json(obj, where: _Where, field: str) -> Heard:
         direction=where.number(obj, "direction", field, optional=True),
         team=where.string(obj, "team", field, optional=True, choices=("our", "opp")),
         unum=where.integer(obj, "unum", field, optional=True),
+        offset_ms=_offset(where, obj, field, "offset_ms", -1000.0),
     )
+
+
+def _offset(where: _Where, obj: dict, field: str, key: str, low: float) -> float | None:
+    """A time in the cycle in ms, ``low <= offset < 1000`` (None when not given)."""
+    v = where.number(obj, key, field, optional=True)
+    if v is not None and not low <= v < 1000:
+        where.fail(f"{field}.{key}", f"expected {low:g} <= offset < 1000, got {v}")
+    return v
 
 
 def action_to_json(a: Action) -> dict:
@@ -340,6 +349,8 @@ def problem_to_json(p: Problem, step: int) -> dict:
         out["hear"] = [heard_to_json(h) for h in p.scene.heard]
     if p.answer is not None:
         out["answer"] = action_to_json(p.answer)
+    if p.clock_stopped:
+        out["clock_stopped"] = True
     return out
 
 
@@ -362,6 +373,7 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         "see_offset_ms",
         "hear",
         "answer",
+        "clock_stopped",
     }
     unknown = set(obj) - known
     if unknown:
@@ -384,10 +396,11 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         body_from_json(obj["body"], where, f"{field}.body"),
         tuple(heard_from_json(h, where, f"{field}.hear[{i}]") for i, h in enumerate(hear)),
     )
-    offset = where.number(obj, "see_offset_ms", field, optional=True)
-    if offset is not None and not 0 <= offset < 1000:
-        where.fail(f"{field}.see_offset_ms", f"expected 0 <= offset < 1000, got {offset}")
+    offset = _offset(where, obj, field, "see_offset_ms", 0.0)
     answer = obj.get("answer")
+    stopped = obj.get("clock_stopped", False)
+    if not isinstance(stopped, bool):
+        where.fail(f"{field}.clock_stopped", f"expected true or false, got {json.dumps(stopped)}")
     return Problem(
         scene=scene,
         time=where.integer(obj, "time", field, optional=True, default=0),
@@ -395,6 +408,7 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         role=where.string(obj, "role", field, optional=True, choices=ROLES, default="target"),
         see_offset_ms=offset,
         answer=None if answer is None else action_from_json(answer, where, f"{field}.answer"),
+        clock_stopped=stopped,
     )
 
 

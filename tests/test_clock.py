@@ -8,9 +8,9 @@ import statistics
 import pytest
 import trio
 
-from fakeserver.core.clock import ViewClock, visual_checks_in_cycle
 from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.protocol import Think
+from fakeserver.protocol.timing import ViewClock, visual_checks_in_cycle
 
 from helpers import ScriptedAgent
 

@@ -351,9 +351,15 @@ def test_play_modes_of_referee_messages(helios):
         play_mode_of("foul_charge_l") == "foul_charge_l" and play_mode_of("yellow_card_l_5") is None
     )
     episode = helios[0]
-    # after the left team's goal at cycle 267 the cases are in goal_l until the kick-off
-    modes = [c.play_mode for c in episode.cases if c.time == 268]
-    assert "goal_l" in modes and "kick_off_r" in modes
+    # after the left team's goal at cycle 267 the clock stands at 268 in goal_l; the
+    # referee's kick_off_r comes in the step that opens cycle 269 (just before its
+    # sense_body), and the kick-off is taken inside it (play_on)
+    at_268 = [c for c in episode.cases if c.time == 268]
+    assert {c.play_mode for c in at_268} == {"goal_l"} and len(at_268) == 51
+    assert all(c.clock_stopped for c in at_268[1:]) and not at_268[0].clock_stopped
+    (kick_off,) = [c for c in episode.cases if c.time == 269]
+    referee = [(h.message, h.offset_ms) for h in kick_off.scene.heard if h.sender == "referee"]
+    assert kick_off.play_mode == "kick_off_r" and referee == [("kick_off_r", -0.1), ("play_on", None)]
     game = json.loads(episode.game)
     assert len(game["player_types"]) == 18 and [7, 6] in game["change_player_types"]
     assert game["server_params"]["auto_mode"] is True

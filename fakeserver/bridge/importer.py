@@ -8,6 +8,10 @@ The pairing rule (which stimuli a command answers; ``docs/casebase.md``):
   with the cycle's sense_body and what was heard in it), the agent's *first* body command sent
   in it (rcssserver executes only the first: a second one is kept with the other commands),
   and the cycle's time;
+* a referee message sent in the step that opened a cycle (it arrives just before the cycle's
+  sense_body) belongs to that cycle, and the case's play mode is the one in force when the
+  cycle opened (a mode the referee calls inside the cycle, a ``play_on`` when a set play is
+  taken, is among its hears and the next cycle's mode);
 * a cycle without a body command is a case with the action ``none``; messages before the
   first sense_body (the init and the parameters) make no case.
 
@@ -38,12 +42,16 @@ from ..protocol import (
     Init,
     InitReply,
     PlayerParamMessage,
+    PlayerParams,
     PlayerTypeMessage,
     See,
     SenseBody,
     ServerParamMessage,
+    ServerParams,
+    SynchSee,
     play_mode_of,
 )
+from ..protocol.timing import classic_see_offsets
 from .actions import action_of, other_command
 from .render import body_sense, heard, seen_objects
 from .trace import read_trace
@@ -62,21 +70,59 @@ class ImportReport:
     errors: tuple  # (line, message)
 
 
+#: a referee message this close before a sense_body (or, without arrival times, with no
+#: other server message between them) was sent in the step that opened that cycle
+REFEREE_BEFORE_S = 0.010
+#: where a trace has no arrival times: the referee is heard just before the sense_body
+REFEREE_OFFSET_MS = -0.1
+#: play modes the referee sets at a step to restart play (their hear opens the next cycle
+#: even while the clock stands still); play_on, offsides and fouls are called when a player
+#: kicks, inside a cycle
+_RESTARTS = ("kick_off", "free_kick", "indirect_free_kick", "corner_kick", "goal_kick", "kick_in")
+
+
+def _opens_next_cycle(h: Hear, t_hear: float | None, cycle_time: int, t_next: float | None) -> bool:
+    """Does a referee hear with only referee hears after it in its cycle belong to the next
+    cycle (sent in the step that opened it)? By arrival time where the trace has them; else
+    by its time (later than the cycle's) or its kind (a restart)."""
+    if t_hear is not None and t_next is not None:
+        return t_next - t_hear <= REFEREE_BEFORE_S
+    mode = play_mode_of(h.message) or ""
+    return h.time > cycle_time or mode.startswith(_RESTARTS)
+
+
+@attrs.define
+class _Cycle:
+    """The cycle being read: from one sense_body to the next."""
+
+    body: SenseBody
+    t: float | None  # arrival time of its sense_body (s), where the trace has them
+    mode: str  # the play mode in force when it opened (a case's play mode)
+    see: See | None = None
+    t_see: float | None = None
+    hears: list = attrs.Factory(list)  # (Hear, offset ms or None)
+    action: Action | None = None
+    others: list = attrs.Factory(list)
+
+
 def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, ImportReport]:
+    """One observed player's trace as an episode of cases (the pairing rule above).
+
+    Timing is kept as the trace has it: each see's offset in its cycle (from the arrival
+    times of a ``.jsonl`` recording; by rcssserver's visual-check rule from which cycles had
+    a see in an ``.lsf``), each hear's offset, and where the game clock stood still. A
+    referee message that came in the step opening a cycle, just before its sense_body,
+    belongs to that cycle (its play mode is the cycle's)."""
     path = Path(path)
     episode_id = episode_id or path.name.split(".")[0]
     team = side = unum = version = None
-    cases: list[Case] = []
+    synch_see = False
+    cycles: list[tuple[_Cycle, str]] = []  # closed cycles with their play mode
     errors = []
     commands = Counter()
     dropped = 0
-    # the open cycle
-    body = None
-    time = 0
-    see = None
-    hears: list = []
-    action = None
-    others: list = []
+    cur: _Cycle | None = None
+    tail: list = []  # referee hears with no other server message after them yet
     lines = 0
     play_mode = "before_kick_off"
     game: dict = {
@@ -86,20 +132,20 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
         "change_player_types": [],
     }
 
-    def close():
-        nonlocal body, see, hears, action, others
-        if body is None:
-            return
-        act = action if action is not None else Action()
-        if others:
-            act = attrs.evolve(act, others=tuple(others))
-        scene = Scene(
-            None if see is None else seen_objects(see),
-            body_sense(body),
-            tuple(heard(h) for h in hears),
-        )
-        cases.append(Case(scene, act, time, episode_id, len(cases), play_mode))
-        body, see, hears, action, others = None, None, [], None, []
+    def heard_now(h: Hear) -> None:
+        nonlocal play_mode
+        mode = play_mode_of(h.message) if h.sender == "referee" else None
+        if mode is not None:
+            play_mode = mode
+
+    def settle_tail() -> None:
+        for h, _t in tail:
+            heard_now(h)
+        tail.clear()
+
+    def params_of(e, kind) -> dict:
+        names = set(kind.names_sent(version or 7))
+        return {k: v for k, v in e.params.as_dict().items() if k in names}
 
     for line in read_trace(path):
         lines += 1
@@ -110,23 +156,48 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
             t = type(e)
             if line.direction == "s2c":
                 if t is SenseBody:
-                    close()
-                    body, time = e, e.time
-                elif t is See:
-                    if body is not None:
-                        see = e
-                elif t is Hear:
-                    mode = play_mode_of(e.message) if e.sender == "referee" else None
-                    if mode is not None:
-                        play_mode = mode
-                    if body is not None:
-                        hears.append(e)
+                    # the referee hears that end the last cycle opened this one
+                    now = -1 if cur is None else cur.body.time
+                    moved = [(h, th) for h, th in tail if _opens_next_cycle(h, th, now, line.t)]
+                    for h, th in tail:
+                        if (h, th) not in moved:
+                            heard_now(h)
+                    tail.clear()
+                    if cur is not None:
+                        cur.hears = [(h, o) for h, o in cur.hears if all(h is not m for m, _ in moved)]
+                        cycles.append((cur, cur.mode))
+                    for h, _th in moved:
+                        heard_now(h)
+                    cur = _Cycle(e, line.t, play_mode)
+                    for h, th in moved:
+                        offset = (
+                            REFEREE_OFFSET_MS
+                            if th is None or line.t is None
+                            else round((th - line.t) * 1000.0, 1)
+                        )
+                        cur.hears.append((h, offset))
+                    continue
+                if t is Hear:
+                    if e.sender == "referee":
+                        tail.append((e, line.t))
+                    else:
+                        settle_tail()
+                    if cur is not None:
+                        offset = None
+                        if line.t is not None and cur.t is not None:
+                            offset = round((line.t - cur.t) * 1000.0, 1)
+                        cur.hears.append((e, offset))
+                    continue
+                settle_tail()
+                if t is See:
+                    if cur is not None:
+                        cur.see, cur.t_see = e, line.t
                 elif t is InitReply:
                     side, unum = e.side, e.unum
                 elif t is ServerParamMessage and game["server_params"] is None:
-                    game["server_params"] = e.params.as_dict()
+                    game["server_params"] = params_of(e, ServerParams)
                 elif t is PlayerParamMessage and game["player_params"] is None:
-                    game["player_params"] = e.params.as_dict()
+                    game["player_params"] = params_of(e, PlayerParams)
                 elif t is PlayerTypeMessage:
                     game["player_types"].append(e.player_type.as_dict())
                 elif t is ChangePlayerType:
@@ -134,19 +205,26 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
             else:
                 if t is Init:
                     team, version = e.team, int(e.version)
+                    synch_see = version >= 18
                     continue
+                if t is SynchSee:
+                    synch_see = True
                 if t in BODY_COMMANDS:
                     commands[action_of(e).name] += 1
-                    if body is None:
+                    if cur is None:
                         continue  # before the first cycle (the initial move)
-                    if action is None:
-                        action = action_of(e)
+                    if cur.action is None:
+                        cur.action = action_of(e)
                         continue
                     dropped += 1
-                if body is not None:
-                    others.append(other_command(e))
-    close()
+                if cur is not None:
+                    cur.others.append(other_command(e))
+    if cur is not None:
+        cycles.append((cur, cur.mode))
+    cases = _cases(cycles, episode_id, synch_see)
     has_game = game["server_params"] is not None or game["player_types"]
+    if has_game and version is not None and version < 8:
+        game["positional"] = True  # a v7 trace: the parameters it carried, no more
     episode = Episode(
         episode_id,
         tuple(cases),
@@ -167,6 +245,38 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
         tuple(errors),
     )
     return episode, report
+
+
+def _cases(cycles: list[tuple[_Cycle, str]], episode_id: str, synch_see: bool) -> list[Case]:
+    """The cases of the read cycles, with the see offsets (rcssserver's rule where the trace
+    has no arrival times) and the clock's stops."""
+    timed = all(c.t is not None for c, _ in cycles)
+    if timed:
+        see_offsets = [
+            None if c.see is None else round((c.t_see - c.t) * 1000.0, 1) for c, _ in cycles
+        ]
+    elif synch_see:
+        see_offsets = [None if c.see is None else 0.0 for c, _ in cycles]
+    else:
+        see_offsets = classic_see_offsets(
+            [c.see is not None for c, _ in cycles],
+            [(c.body.view_width, c.body.view_quality) for c, _ in cycles],
+        )
+    out: list[Case] = []
+    for (c, mode), see_offset in zip(cycles, see_offsets, strict=True):
+        act = c.action if c.action is not None else Action()
+        if c.others:
+            act = attrs.evolve(act, others=tuple(c.others))
+        scene = Scene(
+            None if c.see is None else seen_objects(c.see),
+            body_sense(c.body),
+            tuple(attrs.evolve(heard(h), offset_ms=o) for h, o in c.hears),
+        )
+        stopped = bool(out) and out[-1].time == c.body.time
+        out.append(
+            Case(scene, act, c.body.time, episode_id, len(out), mode, see_offset, stopped)
+        )
+    return out
 
 
 def import_caselog(path: Path) -> tuple[list[Episode], ImportReport]:

@@ -68,6 +68,8 @@ class Feed:
     sequence: Sequence
     source: str  # file path or "inline"
     to: tuple[str, int] | None = None  # (team, unum); None: any free client
+    #: cycles each problem is shown for, the answer taken over them (``--hold``)
+    hold: int = 1
     _state: FeedState = FeedState.QUEUED
     client: int | None = None
     step: int = 0  # the next problem to present
@@ -167,6 +169,7 @@ class Feed:
             "client": self.client,
             "problems": len(self.problems),
             "presented": self.presented,
+            **({"hold": self.hold} if self.hold > 1 else {}),
         }
 
 
@@ -177,9 +180,11 @@ class FeedQueue:
     feeds: list[Feed] = attrs.Factory(list)
     _next: int = 1
 
-    def new(self, sequence: Sequence, source: str, to: tuple[str, int] | None) -> Feed:
+    def new(
+        self, sequence: Sequence, source: str, to: tuple[str, int] | None, hold: int = 1
+    ) -> Feed:
         """A numbered feed, not queued yet (to be prepared first)."""
-        feed = Feed(self._next, sequence, source, to)
+        feed = Feed(self._next, sequence, source, to, hold)
         self._next += 1
         return feed
 

@@ -1,14 +1,23 @@
 """What one client is sent in a cycle: the problem of its sequence, or the idle scene.
 
 Sans-IO like the rest of the core: every function returns the datagrams (bytes) to send to
-the client, in order, and changes only the client's presentation state (what play mode it
-last heard, what see it was last shown, its view schedule).
+the client, in order, and changes only the client's presentation state (its wire time, what
+play mode it last heard, what see it was last shown, its view schedule).
 
-Per cycle and client (rcssserver's order within a cycle): the referee's play mode where it
-changed, the sense_body (counters, view mode and focus as the player's own commands left
-them), the replies due after it (the v8+ own hear), the problem's hears, and the see: right
-after the sense_body for synch-see players, at the cycle's visual checks for the others (or
-at the problem's own offset where the sequence's timing is ``recorded``).
+Per cycle and client, in rcssserver's order: the referee's hears that opened the cycle (a new
+play mode is announced in the step, just before the sense_body), the sense_body (counters,
+view mode and focus as the player's own commands left them), the replies due after it (the
+v8+ own hear of the player's ``say``), the problem's other hears, and the see: right after
+the sense_body for synch-see players, at the cycle's visual checks for the others. Where the
+sequence's timing is ``recorded``, every message of the problem comes at its recorded
+offset instead (:meth:`Presenter.later`).
+
+The wire time (:meth:`Presenter.advance_time`) never goes back and stands still where
+rcssserver's does: before kick-off, while the client is idle, and where the problem says the
+recorded clock stood still.
+
+A recorded ``self`` hear is the echo of what the observed player said then; it is not
+replayed: the session echoes what this expert says.
 """
 
 from __future__ import annotations
@@ -22,10 +31,14 @@ from sequences.scene import BodySense
 from ..bridge.render import hear_event, sense_body_event
 from ..bridge.view import see_from
 from ..protocol import Hear, SenseBodyTemplate, format_sense_body, play_mode_of
-from .clock import visual_checks_in_cycle
+from ..protocol.timing import visual_checks_in_cycle
 from .feeding import see_tail
 
-__all__ = ["Presenter"]
+__all__ = ["Presenter", "IMMEDIATE_MS"]
+
+#: recorded messages this soon after the sense_body go out with it (rcssserver sends a
+#: cycle's hears and synch-see see in the same tick as its sense_body)
+IMMEDIATE_MS = 3.0
 
 
 @attrs.define
@@ -53,8 +66,30 @@ class Presenter:
 
     # -- the parts of a cycle ---------------------------------------------------------------
 
+    @staticmethod
+    def advance_time(client) -> int:
+        """The client's wire time for the cycle about to be presented (set and returned)."""
+        problem = Presenter.problem(client)
+        if problem is None:
+            return client.wire_time  # idle: the clock stands, as before kick-off
+        first = client.presenting[1] == 0 and client.held == 0
+        if first and client.wire_time == 0 and problem.play_mode == "before_kick_off":
+            return 0  # rcssserver's clock starts at the kick-off
+        if not first and problem.clock_stopped:
+            return client.wire_time
+        client.wire_time += 1
+        return client.wire_time
+
+    @staticmethod
+    def _hears(problem) -> list:
+        """The problem's hears to present, in the order they came (a recorded ``self`` echo
+        is left out: the session echoes what this expert says)."""
+        hears = [h for h in problem.scene.heard if h.sender != "self"]
+        return sorted(hears, key=lambda h: 0.0 if h.offset_ms is None else h.offset_ms)
+
     def head(self, client, wire_time: int) -> list[bytes]:
-        """The referee's play mode where it changed, and the sense_body."""
+        """The referee's hears that opened the cycle (a new play mode where no recorded hear
+        announces it), and the sense_body."""
         out: list[bytes] = []
         problem = self.problem(client)
         mode = problem.play_mode if problem is not None else client.heard_mode
@@ -77,6 +112,13 @@ class Presenter:
             if not announced:
                 out.append(client.conn.send(Hear(wire_time, "referee", mode)))
             client.heard_mode = mode
+        if problem is not None:
+            for h in self._hears(problem):
+                if h.offset_ms is not None and h.offset_ms < 0:
+                    out.append(client.conn.send(hear_event(wire_time, h)))
+                heard = play_mode_of(h.message) if h.sender == "referee" else None
+                if heard is not None:
+                    client.heard_mode = heard  # by the cycle's end the agent has heard it
         out.append(self.sense_body(client, wire_time))
         return out
 
@@ -89,8 +131,11 @@ class Presenter:
             out.append(client.conn.send(attrs.evolve(event, time=wire_time)))
         client.after_sense_body.clear()
         if problem is not None:
-            for h in problem.scene.heard:
-                out.append(client.conn.send(hear_event(wire_time, h)))
+            follows = self.timing_follows(client)
+            for h in self._hears(problem):
+                offset = h.offset_ms
+                if offset is None or (offset >= 0 and (follows or offset <= IMMEDIATE_MS)):
+                    out.append(client.conn.send(hear_event(wire_time, h)))
         session = client.session
         if session.synch_see:
             if self.timing_follows(client):
@@ -102,21 +147,42 @@ class Presenter:
                 out.append(self.see(client, wire_time))
         return out
 
-    def classic_sees(self, client, cycle: int) -> list[float]:
-        """Offsets (ms into the cycle) of the client's classic sees: at the visual checks
-        where its view mode makes one due, or, for recorded timing, at the problem's own
-        offset."""
+    def later(self, client, cycle: int) -> list[tuple[float, str, int]]:
+        """What the client is sent later in the cycle, as (offset ms, kind, index): its
+        classic sees (``see``, at the visual checks where its view mode makes one due, or,
+        for recorded timing, at the problem's own offset) and, for recorded timing, the
+        problem's hears that came later than the sense_body (``hear``, index into
+        :meth:`_hears`). In time order (a see before a hear of the same offset)."""
+        out: list[tuple[float, str, int]] = []
         s = client.session
-        if s.synch_see:
-            return []
-        if self.timing_follows(client):
-            return client.view_clock.sees_in_cycle(cycle, False, s.view_width, s.view_quality)
         problem = self.problem(client)
-        if problem is None or problem.scene.objects is None:
-            return []
-        if problem.see_offset_ms is not None:
-            return [problem.see_offset_ms]
-        return visual_checks_in_cycle(cycle)[:1]
+        follows = self.timing_follows(client)
+        if not s.synch_see:
+            if follows:
+                out += [
+                    (t, "see", 0)
+                    for t in client.view_clock.sees_in_cycle(
+                        cycle, False, s.view_width, s.view_quality
+                    )
+                ]
+            elif problem is not None and problem.scene.objects is not None:
+                offset = problem.see_offset_ms
+                out.append((visual_checks_in_cycle(cycle)[0] if offset is None else offset, "see", 0))
+        if problem is not None and not follows:
+            for i, h in enumerate(self._hears(problem)):
+                if h.offset_ms is not None and h.offset_ms > IMMEDIATE_MS:
+                    out.append((h.offset_ms, "hear", i))
+        out.sort(key=lambda item: (item[0], item[1] != "see"))
+        return out
+
+    def later_message(self, client, kind: str, index: int, wire_time: int) -> bytes | None:
+        """The datagram of one of :meth:`later`'s items, made when it is due."""
+        if kind == "see":
+            return self.see(client, wire_time)
+        problem = self.problem(client)
+        if problem is None:
+            return None
+        return client.conn.send(hear_event(wire_time, self._hears(problem)[index]))
 
     # -- messages ---------------------------------------------------------------------------
 

@@ -53,7 +53,7 @@ from ..protocol import (
 )
 from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
-from .clock import ViewClock
+from ..protocol.timing import ViewClock
 from .feeding import Feed, FeedQueue, FeedState
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
@@ -151,6 +151,7 @@ class PendingCase:
     executed: object | None  # the body command rcssserver's rules ran
     cycle: int  # the wire cycle
     wall: float
+    held: int = 1  # cycles the problem was shown (``hold``)
 
 
 @attrs.frozen
@@ -171,11 +172,12 @@ class Received:
 @attrs.frozen
 class Cycle:
     """One cycle as the core made it: the datagrams of its start, in order (every client's
-    sense_body first, then the rest), the classic sees due later in it (offset ms, client)
-    in time order, and the records and notes of the cycle that closed."""
+    sense_body first, then the rest), what is due later in it (offset ms, client, kind,
+    index: ask :meth:`ServerCore.later_message` for it then) in time order, and the records
+    and notes of the cycle that closed."""
 
     sends: tuple[Send, ...] = ()
-    classic_sees: tuple[tuple[float, int], ...] = ()
+    later: tuple[tuple[float, int, str, int], ...] = ()
     records: tuple = ()  # PendingCase | SequenceEndRecord, in order
     notes: tuple = ()  # SequenceStarted | SequenceEnded | Silent | Closed
 
@@ -207,6 +209,10 @@ class Client:
     last_see_tail: str | None = None
     reported_silence: bool = False
     think: tuple = (-1, b"")  # (compression level, the (think) datagram)
+    #: the time this client is shown (each client's clock stands still on its own)
+    wire_time: int = 0
+    held: int = 0  # cycles the problem shown has been held for already
+    held_executed: object | None = None  # the first body command run while it was held
     #: the last context made for this client, and what it was made of
     _context: tuple = (None, None)
 
@@ -234,9 +240,6 @@ class ServerCore:
     #: report a client after this many cycles in a row without a body command
     silence_report: int = 50
     play_mode: str = "before_kick_off"
-    #: the cycle number on the wire: 0 until the first sequence starts, then one more each
-    #: cycle (it never goes back, whatever the problems' own times)
-    wire_time: int = 0
     cycle: int = 0  # cycles run
     started: bool = False  # a sequence has started: the wire time counts
     presented: int = 0
@@ -257,6 +260,12 @@ class ServerCore:
         """The clients not gone, in connection order."""
         return self._live
 
+    @property
+    def wire_time(self) -> int:
+        """The latest time on the wire (each client has its own, :attr:`Client.wire_time`:
+        it never goes back and stands still where rcssserver's would)."""
+        return max((c.wire_time for c in self.clients.values()), default=0)
+
     def client_at(self, addr: Address) -> Client | None:
         for c in self._live:
             if c.addr == addr:
@@ -266,13 +275,13 @@ class ServerCore:
     def context(self, client: Client) -> CycleContext:
         """What the client's session needs to know of this cycle (made once a cycle: the
         time, the client's play mode and ball decide it, the options are fixed)."""
-        key = (self.wire_time, client.play_mode, client.ball_dist)
+        key = (client.wire_time, client.play_mode, client.ball_dist)
         made, ctx = client._context
         if made == key:
             return ctx
         sp = self.options.server
         ctx = CycleContext(
-            time=self.wire_time,
+            time=client.wire_time,
             play_mode=client.play_mode,
             ball_kickable=client.ball_dist is not None and client.ball_dist <= self.kickable_area,
             say_msg_size=sp["say_msg_size"],
@@ -418,7 +427,8 @@ class ServerCore:
         out: list = [Send(client.id, client.addr, client.conn.send(e)) for e in handled.now]
         client.after_sense_body.extend(handled.after_sense_body)
         if handled.sense_body_requested:
-            out.append(Send(client.id, client.addr, self.presenter.sense_body(client, self.wire_time)))
+            text = self.presenter.sense_body(client, client.wire_time)
+            out.append(Send(client.id, client.addr, text))
         records: list = []
         notes: list = []
         if client.session.gone:
@@ -456,27 +466,26 @@ class ServerCore:
             self._close_cycle(c, wall, records, notes)
         for c in self._live:
             self._advance(c, notes)
-        if self.started:  # from the first sequence on, one more each cycle: 1, 2, ...
-            self.wire_time += 1
-        t = self.wire_time
+            self.presenter.advance_time(c)
         sends: list[Send] = []
         # every client's sense_body first, then the rest of the cycle's messages: the time a
         # sense_body leaves does not depend on how much the clients before it were sent
         for c in self._live:
-            sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, t)]
-        sees: list[tuple[float, int]] = []
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, c.wire_time)]
+        later: list[tuple[float, int, str, int]] = []
         for c in self._live:
-            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, t)]
-            sees += [(offset, c.id) for offset in self.presenter.classic_sees(c, k)]
-        sees.sort(key=lambda item: item[0])
-        return Cycle(tuple(sends), tuple(sees), tuple(records), tuple(notes))
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time)]
+            later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
+        later.sort(key=lambda item: item[0])
+        return Cycle(tuple(sends), tuple(later), tuple(records), tuple(notes))
 
-    def see(self, client_id: int) -> Send | None:
-        """The client's see now (a classic see at its time in the cycle)."""
+    def later_message(self, client_id: int, kind: str = "see", index: int = 0) -> Send | None:
+        """A message due later in the cycle (:attr:`Cycle.later`), made now."""
         c = self.clients.get(client_id)
         if c is None or c.session.gone:
             return None
-        return Send(c.id, c.addr, self.presenter.see(c, self.wire_time))
+        data = self.presenter.later_message(c, kind, index, c.wire_time)
+        return None if data is None else Send(c.id, c.addr, data)
 
     def think(self, client_id: int) -> Send | None:
         """``(think)`` for the client (made again only when its compression changes)."""
@@ -492,12 +501,23 @@ class ServerCore:
 
     def _close_cycle(self, c: Client, wall: float, records: list, notes: list) -> None:
         executed = c.session.new_cycle()
+        if c.presenting is not None and c.held + 1 < c.presenting[0].hold:
+            # held for another cycle: the answer is the first body command over them all
+            c.held += 1
+            if c.held_executed is None:
+                c.held_executed = executed
+            return
+        if c.held_executed is not None:
+            executed = c.held_executed
+        held, c.held, c.held_executed = c.held + 1, 0, None
         body, c.first_body = c.first_body, None
         commands, c.commands = c.commands, []
         if c.presenting is not None:
             feed, step = c.presenting
             records.append(
-                PendingCase(c.ref, feed, step, tuple(commands), body, executed, self.wire_time, wall)
+                PendingCase(
+                    c.ref, feed, step, tuple(commands), body, executed, c.wire_time, wall, held
+                )
             )
             feed.presented += 1
             self.presented += 1
@@ -530,6 +550,8 @@ class ServerCore:
         c.feed = None
 
     def _advance(self, c: Client, notes: list) -> None:
+        if c.held:  # the same problem again
+            return
         if c.feed is None:
             feed = self.queue.take_for(c.slot.team, c.slot.unum)
             if feed is None:
@@ -565,6 +587,7 @@ class ServerCore:
             commands=tuple(logged_datagram(*c) for c in p.commands),
             answer=problem.answer,
             wall=p.wall,
+            held=p.held,
         )
 
 

@@ -48,6 +48,9 @@ async def handle_request(server, req) -> dict:
     if op == "feed":
         try:
             to = parse_to(req.get("to"))
+            hold = req.get("hold", 1)
+            if isinstance(hold, bool) or not isinstance(hold, int) or not 1 <= hold <= 100:
+                raise ValueError(f'"hold" must be a whole number of cycles 1..100, got {json.dumps(hold)}')
             if "path" in req and "sequence" in req:
                 raise ValueError('give "path" or "sequence", not both')
             if "path" in req:
@@ -69,7 +72,7 @@ async def handle_request(server, req) -> dict:
                 raise ValueError('feed needs "path" or "sequence"')
         except (SequenceFileError, ValueError) as exc:
             return {"ok": False, "error": str(exc)}
-        feeds = [server.queue.new(seq, source, to) for seq in sequences]
+        feeds = [server.queue.new(seq, source, to, hold) for seq in sequences]
         # what each problem needs on the wire, built now rather than in its cycle (the
         # versions asked of the server here: the thread touches no state of the loop's)
         versions = [server.versions_for(f) for f in feeds]

@@ -8,7 +8,8 @@ Clock modes:
 
 * ``realtime``: a cycle every ``simulator_step`` (100 ms, divided by ``--time-scale``), cycle
   boundaries computed from one monotonic start; the core's cycle is sent at each boundary,
-  its classic sees at their offsets within the cycle (rcssserver's 37.5 ms visual checks).
+  what is due later in it at its offset (classic sees at rcssserver's 37.5 ms visual checks,
+  or where the recording had them).
 * ``synch``: ``server::synch_mode``: each cycle sends the core's cycle, the classic sees due
   in it, then ``(think)``, and goes on as soon as every client sent ``(done)``, after 1250 ms
   at most.
@@ -346,13 +347,13 @@ class FakeServer:
             # how late the cycle started, and how long presenting it took (ms), for status
             self.timing.add(late * 1000.0, (trio.current_time() - start - k * step) * 1000.0)
             self._flush_log()
-            for offset, cid in cycle.classic_sees:
+            for offset, cid, kind, index in cycle.later:
                 await _sleep_until_precisely(
                     start + k * step + offset / 1000.0 / scale, self.config.spin
                 )
-                see = self.core.see(cid)
-                if see is not None:
-                    self._send(see)
+                message = self.core.later_message(cid, kind, index)
+                if message is not None:
+                    self._send(message)
             k += 1
 
     async def _synch_loop(self) -> None:
@@ -371,10 +372,10 @@ class FakeServer:
             # sleep between them (each wake-up of a sleeping CPU costs both sides)
             self._outbox = []
             cycle = self._begin_cycle(k)
-            for _offset, cid in cycle.classic_sees:
-                see = self.core.see(cid)
-                if see is not None:
-                    self._send(see)
+            for _offset, cid, kind, index in cycle.later:
+                message = self.core.later_message(cid, kind, index)
+                if message is not None:
+                    self._send(message)
             for c in list(self.core.live):
                 think = self.core.think(c.id)
                 if think is not None:

@@ -161,6 +161,14 @@ class _ParamSetMixin:
     def as_dict(self) -> dict[str, object]:
         return dict(zip(self.SPECS, self.values, strict=True))
 
+    @classmethod
+    def names_sent(cls, version: int) -> tuple[str, ...]:
+        """The parameters a message for ``version`` carries (v7: its positional fields; the
+        rest of a parsed v7 message's values are only defaults)."""
+        if version >= 8:
+            return tuple(n for n, s in cls.SPECS.items() if s.named and s.version <= version)
+        return tuple(f for f in cls.V7_FIELDS if not f.startswith("=")) + cls.V7_DERIVED_INPUTS
+
     def sent_names(self, version: int) -> list[str]:
         """The names a client of ``version`` (8+) gets, sorted as rcssserver sorts them."""
         return [n for n, s in self.SPECS.items() if s.named and s.version <= version]
@@ -241,6 +249,8 @@ class ServerParams(_ParamSetMixin):
     INDEX = _index_of(SERVER_PARAM_SPECS)
     HEAD = "server_param"
     V7_FIELDS = tuple(_TABLES["server_param_v7_fields"])
+    #: parameters a v7 message gives through a derived field (half time, sent in cycles)
+    V7_DERIVED_INPUTS = ("half_time",)
 
     def _v7_value(self, field: str) -> object:
         if not field.startswith("="):
@@ -285,6 +295,7 @@ class PlayerParams(_ParamSetMixin):
     INDEX = _index_of(PLAYER_PARAM_SPECS)
     HEAD = "player_param"
     V7_FIELDS = tuple(_TABLES["player_param_v7_fields"])
+    V7_DERIVED_INPUTS = ()
 
 
 _TYPE_INDEX = MappingProxyType({k: i for i, (k, _v) in enumerate(PLAYER_TYPE_KEYS)})

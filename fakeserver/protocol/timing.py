@@ -1,4 +1,5 @@
-"""When things happen within cycles: rcssserver's timers as pure functions.
+"""When things happen within cycles: rcssserver's timers as pure functions (no clock here:
+every function takes the cycle and returns offsets).
 
 Real-time mode (``StandardTimer``): 10 ms ticks; a simulation step and a sense_body every
 ``simulator_step`` (100 ms); a classic visual check every ``send_step / 4`` = 37.5 ms, each on
@@ -18,6 +19,7 @@ import math
 import attrs
 
 __all__ = [
+    "classic_see_offsets",
     "classic_interval",
     "synch_interval",
     "visual_checks_in_cycle",
@@ -92,3 +94,40 @@ class ViewClock:
         return [
             t for t in visual_checks_in_cycle(cycle) if self.classic_due(view_width, view_quality)
         ]
+
+
+def classic_see_offsets(
+    has_see: list[bool], views: list[tuple[str, str]]
+) -> list[float | None]:
+    """When in each cycle a classic see came, by rcssserver's rule, for a trace that says
+    which cycles had a see but not when (``.lsf``).
+
+    ``has_see[j]`` and ``views[j]`` (view width and quality, from the cycle's sense_body) for
+    consecutive cycles j. The server's visual checks fall on a 300 ms pattern (8 checks over
+    3 cycles) and a player's see comes every ``classic_interval`` checks, so the schedule is
+    fixed by two unknowns: which cycle of the pattern the trace starts in, and how many
+    checks the player's counter had. Every such phase is simulated with
+    :class:`ViewClock` and the one that puts the sees in the cycles the trace has them in
+    (the most of them) gives the offsets: the last see of each cycle (the one a case keeps),
+    None in a cycle without one."""
+    n = len(has_see)
+    if n == 0:
+        return []
+    best: tuple[int, list] | None = None
+    for start in range(3):
+        checks = [visual_checks_in_cycle(start + j) for j in range(3)]
+        longest = max(classic_interval(w, q) for w, q in views) if views else 8
+        for count in range(longest):
+            clock = ViewClock(count=count)
+            offsets: list[float | None] = []
+            score = 0
+            for j in range(n):
+                width, quality = views[j]
+                due = [t for t in checks[j % 3] if clock.classic_due(width, quality)]
+                offsets.append(due[-1] if due else None)
+                score += bool(due) == has_see[j]
+            if best is None or score > best[0]:
+                best = (score, offsets)
+            if score == n:
+                return [o if s else None for o, s in zip(offsets, has_see, strict=True)]
+    return [o if s else None for o, s in zip(best[1], has_see, strict=True)]
