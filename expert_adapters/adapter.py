@@ -9,8 +9,11 @@ only the processes it started (its own process group).
 Presets (point one at your own build with ``--expert-dir``):
 
 * ``krislet``: ``java -cp {dir} Krislet -host {host} -port {port} -team {team}``
-* ``cmunited``: ``{dir}/client -host {host} -port {port} -team_name {team}`` (CMUnited-99 and
-  its descendants, ORCA among them)
+* ``cmunited``: ``{dir}/orcaclient {goalie} -file client.conf -file orca.conf -file
+  server.conf -host {host} -port {port} -team_name {team}`` with goalie ``-goalie``, run in
+  ``{dir}`` (ORCA 2001, of the CMUnited-99 lineage; its configuration files are relative), on
+  a server with ``player::player_types=7 player::allow_mult_default_type=true`` (ORCA keeps
+  7 player types; those options are added unless given);
 * ``helios``: ``{dir}/sample_player --player-config {dir}/player.conf --config_dir
   {dir}/formations-dt -h {host} -p {port} -t {team} {goalie}`` with goalie ``-g`` (helios-base;
   ``{dir}`` is the directory with ``sample_player`` and its formations, e.g. ``build/bin``)
@@ -30,22 +33,38 @@ from pathlib import Path
 
 import attrs
 
-__all__ = ["AgentSpec", "AgentProcess", "PRESETS", "spec_from"]
+__all__ = ["AgentSpec", "AgentProcess", "Preset", "PRESETS", "spec_from"]
+
+@attrs.frozen
+class Preset:
+    template: str
+    goalie_flag: str = ""
+    #: the agent runs in ``{dir}`` (it reads files relative to it)
+    in_dir: bool = False
+    #: rcssserver options the agent needs from the server (added unless given)
+    server_options: tuple[str, ...] = ()
+
 
 PRESETS = {
-    "krislet": ("java -cp {dir} Krislet -host {host} -port {port} -team {team}", ""),
-    "cmunited": ("{dir}/client -host {host} -port {port} -team_name {team}", ""),
-    "helios": (
+    "krislet": Preset("java -cp {dir} Krislet -host {host} -port {port} -team {team}"),
+    "cmunited": Preset(
+        "{dir}/orcaclient {goalie} -file client.conf -file orca.conf -file server.conf "
+        "-host {host} -port {port} -team_name {team}",
+        "-goalie",
+        in_dir=True,
+        server_options=("player::player_types=7", "player::allow_mult_default_type=true"),
+    ),
+    "helios": Preset(
         "{dir}/sample_player --player-config {dir}/player.conf --config_dir {dir}/formations-dt "
         "-h {host} -p {port} -t {team} {goalie}",
         "-g",
     ),
-    "stub-reactive": (
+    "stub-reactive": Preset(
         f"{shlex.quote(sys.executable)} -m expert_adapters.stub --host {{host}} --port {{port}} "
         "--team {team} --policy reactive {goalie}",
         "--goalie",
     ),
-    "stub-memory": (
+    "stub-memory": Preset(
         f"{shlex.quote(sys.executable)} -m expert_adapters.stub --host {{host}} --port {{port}} "
         "--team {team} --policy memory {goalie}",
         "--goalie",
@@ -60,6 +79,7 @@ class AgentSpec:
     cwd: str | None = None
     env: tuple[tuple[str, str], ...] = ()
     directory: str = "."
+    server_options: tuple[str, ...] = ()
 
     def command(self, host: str, port: int, team: str, unum: int, goalie: bool) -> list[str]:
         text = self.template.format(
@@ -80,15 +100,25 @@ def spec_from(
     env: dict[str, str] | None = None,
 ) -> AgentSpec:
     """A preset's name, or a command template of one's own."""
+    directory = directory or "."
     if expert in PRESETS:
-        template, goalie = PRESETS[expert]
+        preset = PRESETS[expert]
     else:
         if "{port}" not in expert:
             raise ValueError(
                 f"{expert!r} is neither a preset ({', '.join(PRESETS)}) nor a template with {{port}}"
             )
-        template, goalie = expert, ""
-    return AgentSpec(template, goalie, cwd, tuple(sorted((env or {}).items())), directory or ".")
+        preset = Preset(expert)
+    if cwd is None and preset.in_dir:
+        cwd = directory
+    return AgentSpec(
+        preset.template,
+        preset.goalie_flag,
+        cwd,
+        tuple(sorted((env or {}).items())),
+        directory,
+        preset.server_options,
+    )
 
 
 class AgentProcess:

@@ -1,14 +1,29 @@
 """A scripted stub agent: a real process speaking UDP to rcssserver or to the fake server.
 
     python -m expert_adapters.stub --host 127.0.0.1 --port 6000 --team Stub
-                                   [--version 19] [--goalie] --policy reactive|memory
+                                   [--version 19] [--goalie] --policy reactive|memory|see-age
+                                   [--act-on see|deadline:MS|timer:MS] [--wait-while-stopped]
 
 It behaves on the wire like a well-behaved agent: it sends its init, reads the parameters,
 asks for a narrow view (so that a see comes every cycle in synch-see mode, v18+, or after
-``(synch_see)``, which it sends for older versions), answers each cycle's see with one body
-command of its policy (:mod:`expert_adapters.policies`), sends ``(done)`` after every
-``(think)`` in synch mode, and says ``(bye)`` when the play mode becomes ``time_over`` or after
-``--max-seconds``. Built on the project's codec.
+``(synch_see)``, which it sends for older versions unless ``--classic-see``), answers with
+one body command of its policy (:mod:`expert_adapters.policies`) a cycle, sends ``(done)``
+after every ``(think)`` in synch mode, and says ``(bye)`` when the play mode becomes
+``time_over`` or after ``--max-seconds``. Built on the project's codec.
+
+When it answers, the behaviours real agents have that a fake server must get right:
+
+* ``--act-on see`` (the default): as soon as a see arrives, once a cycle;
+* ``--act-on deadline:MS``: after each sense_body it waits for the cycle's see up to MS ms,
+  and acts on it when it comes in time, else at MS on the see it had (as CMUnited-99's
+  lineage does: its answers depend on when the see arrives in the cycle);
+* ``--act-on timer:MS``: every MS ms from its own clock, on the latest see, whatever arrives
+  (as Krislet does: which cycles get an answer is a matter of phase);
+* ``--wait-while-stopped``: no body command in a cycle whose sense_body has the time of the
+  one before (as ORCA waits while the game clock stands still).
+
+``--policy see-age`` answers ``(turn 1)`` when the see it acts on came in the current cycle
+and ``(turn 0)`` otherwise: its answers are the timing of its sees.
 """
 
 from __future__ import annotations
@@ -30,14 +45,37 @@ from fakeserver.protocol import (
     InitReply,
     MessageParseError,
     See,
+    SenseBody,
     SynchSee,
     Think,
 )
+from sequences.problem import Action
 from sequences.scene import Scene
 
 from .policies import make_policy
 
 __all__ = ["main"]
+
+
+def _act_on(text: str) -> tuple[str, float]:
+    mode, _, ms = text.partition(":")
+    if mode == "see" and not ms:
+        return "see", 0.0
+    if mode in ("deadline", "timer") and ms:
+        try:
+            value = float(ms)
+        except ValueError:
+            value = -1.0
+        if value > 0:
+            return mode, value / 1000.0
+    raise argparse.ArgumentTypeError(f"--act-on takes see, deadline:MS or timer:MS, not {text!r}")
+
+
+class _SeeAge:
+    """``turn 1`` on a see of the current cycle, ``turn 0`` on an older one."""
+
+    def act(self, fresh: bool) -> Action:
+        return Action("turn", (1.0 if fresh else 0.0,))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,7 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--team", default="Stub")
     ap.add_argument("--version", type=int, default=19)
     ap.add_argument("--goalie", action="store_true")
-    ap.add_argument("--policy", choices=["reactive", "memory"], default="reactive")
+    ap.add_argument("--policy", choices=["reactive", "memory", "see-age"], default="reactive")
+    ap.add_argument("--act-on", type=_act_on, default=("see", 0.0))
+    ap.add_argument("--wait-while-stopped", action="store_true")
+    ap.add_argument("--classic-see", action="store_true", help="keep the version's see timing")
     ap.add_argument("--max-seconds", type=float, default=3600.0)
     args = ap.parse_args(argv)
 
@@ -67,41 +108,78 @@ def main(argv: list[str] | None = None) -> int:
     if not isinstance(reply, InitReply):
         print(f"stub: init refused: {reply}", file=sys.stderr)
         return 1
-    policy = make_policy(args.policy, reply.side)
+    see_age = args.policy == "see-age"
+    policy = _SeeAge() if see_age else make_policy(args.policy, reply.side)
+    mode, period = args.act_on
     print(
-        f"stub: {args.team} {reply.side} {reply.unum} v{args.version} policy {args.policy}",
+        f"stub: {args.team} {reply.side} {reply.unum} v{args.version} policy {args.policy} "
+        f"acts on {mode}" + (f" {period * 1000:g} ms" if period else ""),
         flush=True,
     )
-    if args.version < 18:
+    if args.version < 18 and not args.classic_see:
         sock.sendto(conn.send(SynchSee()), server)
     sock.sendto(conn.send(ChangeView("narrow")), server)
-    answered = None
-    deadline = time.monotonic() + args.max_seconds
-    sock.settimeout(0.5)
-    while time.monotonic() < deadline:
+    scene = Scene(None)  # the latest see
+    cycle = 0  # sense_bodies so far
+    see_cycle = -1  # the cycle the latest see came in
+    answered = -1  # the last cycle answered
+    times: list[int] = []  # sense_body times, for a stopped clock
+    deadline = None  # deadline mode: when to act without this cycle's see
+    now = time.monotonic
+    next_tick = now() + period if mode == "timer" else None
+    stop_at = now() + args.max_seconds
+
+    def act() -> None:
+        nonlocal answered
+        answered = cycle
+        if args.wait_while_stopped and len(times) >= 2 and times[-1] == times[-2]:
+            return  # the clock stands still: wait
+        fresh = see_cycle == cycle
+        action = policy.act(fresh) if see_age else policy.act(scene)
+        command = command_of(action)
+        if command is not None:  # a policy may choose to do nothing
+            sock.sendto(conn.send(command), server)
+
+    while now() < stop_at:
+        waits = [0.5]
+        if deadline is not None:
+            waits.append(deadline - now())
+        if next_tick is not None:
+            waits.append(next_tick - now())
+        sock.settimeout(max(0.0005, min(waits)))
         try:
             data, addr = sock.recvfrom(65536)
         except TimeoutError:
-            continue
-        if addr != server:
-            continue
-        try:
-            event = conn.receive_datagram(data)
-        except MessageParseError as exc:
-            print(f"stub: cannot read a datagram: {exc}", file=sys.stderr)
-            continue
-        t = type(event)
-        if t is See:
-            if event.time != answered or event.time == 0:
-                answered = event.time
-                action = policy.act(Scene(seen_objects(event)))
-                command = command_of(action)
-                if command is not None:  # a policy may choose to do nothing
-                    sock.sendto(conn.send(command), server)
-        elif t is Think:
-            sock.sendto(conn.send(Done()), server)
-        elif t is Hear and event.sender == "referee" and event.message == "time_over":
-            break
+            data, addr = None, None
+        if data is not None and addr == server:
+            try:
+                event = conn.receive_datagram(data)
+            except MessageParseError as exc:
+                print(f"stub: cannot read a datagram: {exc}", file=sys.stderr)
+                event = None
+            t = type(event)
+            if t is SenseBody:
+                cycle += 1
+                times.append(event.time)
+                deadline = now() + period if mode == "deadline" else None
+            elif t is See:
+                scene, see_cycle = Scene(seen_objects(event)), cycle
+                if mode == "see" and answered != cycle:
+                    act()
+                elif mode == "deadline" and deadline is not None and answered != cycle:
+                    deadline = None
+                    act()
+            elif t is Think:
+                sock.sendto(conn.send(Done()), server)
+            elif t is Hear and event.sender == "referee" and event.message == "time_over":
+                break
+        if deadline is not None and now() >= deadline:
+            deadline = None
+            if answered != cycle:
+                act()
+        if next_tick is not None and now() >= next_tick:
+            next_tick += period
+            act()
     sock.sendto(conn.send(Bye()), server)
     return 0
 

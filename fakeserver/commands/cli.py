@@ -28,7 +28,7 @@ SUBCOMMANDS = {
     "status": "status",
 }
 #: the subcommands that take rcssserver-style options
-TAKES_RCSS_OPTIONS = ("serve", "run")
+TAKES_RCSS_OPTIONS = ("serve", "run", "sequence")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     rest = [a for a in argv if not is_rcss_option(a)]
     args = _build_parser().parse_args(rest)
     if rcss_words and args.command not in TAKES_RCSS_OPTIONS:
-        print(f"fakeserver {args.command}: rcssserver options only go with serve", file=sys.stderr)
+        print(f"fakeserver {args.command}: rcssserver options only go with serve, run and sequence", file=sys.stderr)
         return 2
     module = import_module(f"{__package__}.{SUBCOMMANDS[args.command]}")
     return module.main(args, rcss_words)

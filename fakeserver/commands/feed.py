@@ -19,6 +19,13 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--wait", action="store_true", help="wait until they are done")
     p.add_argument("--timeout", type=float, default=None)
+    p.add_argument(
+        "--hold",
+        type=int,
+        default=1,
+        metavar="K",
+        help="show each problem for K cycles and take the first answer over them",
+    )
     add_control_args(p)
 
 
@@ -34,6 +41,8 @@ def main(args, rcss_words: list[str]) -> int:
             req = {"op": "feed", "path": str(Path(path).resolve())}
             if args.to:
                 req["to"] = args.to
+            if args.hold != 1:
+                req["hold"] = args.hold
             reply = client.request(req)
             if not reply["ok"]:
                 print(f"fakeserver feed: {reply['error']}", file=sys.stderr)

@@ -50,9 +50,11 @@ def run_loop(
     as_observed: bool = False,
     restart_between: bool = False,
     env: dict[str, str] | None = None,
+    hold: int = 1,
     out=sys.stdout,
 ) -> dict:
     spec = spec_from(expert, expert_dir, cwd, env)
+    rcss = _with_preset_options(spec.server_options, rcss or [])
     port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
     logdir.mkdir(parents=True, exist_ok=True)
@@ -76,7 +78,7 @@ def run_loop(
                 "--log-format",
                 "json",
                 *(["--as-observed"] if as_observed else []),
-                *(rcss or []),
+                *rcss,
             ],
             stderr=server_log,
         )
@@ -95,15 +97,19 @@ def run_loop(
             raise RuntimeError("the fake server did not start")
         with client:
             total = 0
-            total = 0
+            places = [(n + 1, n == 0 and goalie_first) for n in range(players)]
             if as_observed:  # queued first, so that each init is placed as observed
-                total = _feed(client, sequences[:1] if restart_between else sequences)
-            for n in range(players):
-                a = AgentProcess(
-                    spec, "127.0.0.1", port, team, n + 1, n == 0 and goalie_first, logdir, n + 1
-                )
+                queued = sequences[:1] if restart_between else sequences
+                total = _feed(client, queued, hold)
+                places = _observed_places(queued, players, goalie_first)
+            for n, (unum, goalie) in enumerate(places):
+                a = AgentProcess(spec, "127.0.0.1", port, team, unum, goalie, logdir, n + 1)
                 a.start()
                 agents.append(a)
+                if as_observed:
+                    # one at a time: the n-th init takes the n-th observed player, the one
+                    # its command line ({unum}, {goalie}) names
+                    _wait_live(client, agents, n + 1, logdir)
             _wait_live(client, agents, players, logdir)
             if restart_between:
                 # one sequence file at a time, fresh experts for each but the first
@@ -113,16 +119,18 @@ def run_loop(
                             a.stop()
                         _wait_live(client, [], 0, logdir)  # the daemon has seen them go
                         if as_observed:
-                            _feed(client, [path])
-                        for a in agents:
+                            _feed(client, [path], hold)
+                        for n, a in enumerate(agents):
                             a.start()
+                            if as_observed:
+                                _wait_live(client, agents, n + 1, logdir)
                         _wait_live(client, agents, players, logdir)
                     if not as_observed:
-                        _feed(client, [path])
+                        _feed(client, [path], hold)
                     _progress(client, 0, timeout, False, out)
             else:
                 if not as_observed:
-                    total = _feed(client, sequences)
+                    total = _feed(client, sequences, hold)
                 _progress(client, total, timeout, progress, out)
             status = client.request({"op": "status"})
     finally:
@@ -165,10 +173,41 @@ def _wait_live(
         time.sleep(0.05)
 
 
-def _feed(client: ControlClient, sequences: list[str]) -> int:
+def _with_preset_options(preset: tuple[str, ...], given: list[str]) -> list[str]:
+    """The preset's server options the user did not give otherwise, then the user's."""
+    named = {w.lstrip("-").split("=", 1)[0] for w in given}
+    return [w for w in preset if w.split("=", 1)[0] not in named] + list(given)
+
+
+def _observed_places(paths: list[str], players: int, goalie_first: bool) -> list[tuple[int, bool]]:
+    """(unum, goalie) of the observed players the first ``players`` inits will be placed as
+    (the daemon places each init at the observed player of the next queued sequence whose
+    place is free), for the experts' command lines; rcssserver's order after those."""
+    from sequences.seqfile import read_sequences
+
+    places: list[tuple[int, bool]] = []
+    seen: set = set()
+    for path in paths:
+        for seq in read_sequences(path):
+            h = seq.header
+            if h.unum is not None and (h.side, h.unum) not in seen:
+                seen.add((h.side, h.unum))
+                places.append((h.unum, h.goalie))
+    places = places[:players]
+    taken = {u for u, _ in places}
+    rest = [u for u in range(1, 12) if u not in taken]
+    while len(places) < players:
+        places.append((rest.pop(0), goalie_first and not places))
+    return places
+
+
+def _feed(client: ControlClient, sequences: list[str], hold: int = 1) -> int:
     total = 0
     for path in sequences:
-        reply = client.request({"op": "feed", "path": str(Path(path).resolve())})
+        request = {"op": "feed", "path": str(Path(path).resolve())}
+        if hold > 1:
+            request["hold"] = hold
+        reply = client.request(request)
         if not reply["ok"]:
             raise RuntimeError(reply["error"])
         total += sum(f["problems"] for f in reply["fed"])
@@ -235,6 +274,14 @@ def add_parser(sub) -> None:
     p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     p.add_argument("--time-scale", type=float, default=1.0)
     p.add_argument("--timeout", type=float, default=3600.0)
+    p.add_argument(
+        "--hold",
+        type=int,
+        default=1,
+        metavar="K",
+        help="show each problem for K cycles and take the first answer over them (for agents "
+        "that act on their own timer, as Krislet does)",
+    )
     p.add_argument("-o", "--output", required=True, help="the case log")
 
 
@@ -243,6 +290,9 @@ def main(args, rcss_words: list[str]) -> int:
 
     if not 1 <= args.players <= 22:
         print("fakeserver run: --players must be 1..22", file=sys.stderr)
+        return 2
+    if not 1 <= args.hold <= 100:
+        print("fakeserver run: --hold must be 1..100 cycles", file=sys.stderr)
         return 2
     env = {}
     for item in args.env:
@@ -268,6 +318,7 @@ def main(args, rcss_words: list[str]) -> int:
             as_observed=args.as_observed,
             restart_between=args.restart_between,
             env=env,
+            hold=args.hold,
         )
     except (RuntimeError, ValueError) as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from ..core.options import OptionError, parse_rcss_options
 from .common import load_casebase
 
 __all__ = ["add_parser", "main"]
@@ -11,7 +12,12 @@ __all__ = ["add_parser", "main"]
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "sequence", help="a stretch of an observed episode as a sequence with known answers"
+        "sequence",
+        help="a stretch of an observed episode as a sequence with known answers",
+        description="A stretch of an observed episode as a sequence with known answers. "
+        "rcssserver-style words (server::kick_off_wait=20 player::allow_mult_default_type=true) "
+        "supply game parameters the trace could not carry (a v7 trace's positional messages "
+        "lack many): they go into the sequence's game setup.",
     )
     p.add_argument("--case-base", required=True)
     p.add_argument("--episode", required=True)
@@ -61,7 +67,15 @@ def main(args, rcss_words: list[str]) -> int:
         print(f"fakeserver sequence: {exc.args[0] if exc.args else exc}", file=sys.stderr)
         return 1
     seq = attrs.evolve(seq, header=attrs.evolve(seq.header, timing=args.timing))
+    if rcss_words:
+        try:
+            seq = supply_game(seq, rcss_words)
+        except (OptionError, ValueError) as exc:
+            print(f"fakeserver sequence: {exc}", file=sys.stderr)
+            return 2
     write_sequences(args.output, [seq])
+    for line in describe_game(seq):
+        print(line)
     roles = {}
     for p in seq.problems:
         roles[p.role] = roles.get(p.role, 0) + 1
@@ -69,3 +83,42 @@ def main(args, rcss_words: list[str]) -> int:
         f"wrote {args.output}: {seq.id}, {len(seq)} problems ({', '.join(f'{k} {v}' for k, v in roles.items())})"
     )
     return 0
+
+
+def supply_game(seq, rcss_words: list[str]):
+    """The sequence with ``rcss_words`` (``server::NAME=VALUE``...) in its game setup, named
+    in ``supplied``."""
+    import attrs
+
+    given = parse_rcss_options(rcss_words).given_values()
+    extra = dict(seq.header.extra)
+    game = dict(extra.get("game") or {})
+    for module in ("server", "player"):
+        if given[module]:
+            game[f"{module}_params"] = {**(game.get(f"{module}_params") or {}), **given[module]}
+    game["supplied"] = sorted({*game.get("supplied", ()), *parse_rcss_options(rcss_words).given})
+    extra["game"] = game
+    return attrs.evolve(seq, header=attrs.evolve(seq.header, extra=tuple(extra.items())))
+
+
+def describe_game(seq) -> list[str]:
+    """What the sequence's game setup holds and what it leaves to the server presenting it."""
+    from ..protocol import PlayerParams, ServerParams
+
+    game = dict(seq.header.extra).get("game")
+    if not game:
+        return ["no game setup in the episode: the expert gets the server's own parameters"]
+    lines = []
+    for module, kind in (("server", ServerParams), ("player", PlayerParams)):
+        have = game.get(f"{module}_params") or {}
+        missing = [n for n in kind.SPECS if n not in have]
+        if missing:
+            lines.append(
+                f"game setup: {len(have)} of {len(kind.SPECS)} {module} parameters from the "
+                f"trace{' and the command line' if game.get('supplied') else ''}; the other "
+                f"{len(missing)} are assumed: the presenting server's own (its {module}::NAME=VALUE "
+                f"options, else rcssserver 19's defaults), e.g. {', '.join(missing[:4])}"
+            )
+    if game.get("supplied"):
+        lines.append(f"supplied here: {', '.join(game['supplied'])}")
+    return lines

@@ -35,6 +35,17 @@ class RcssOptions:
     server: ServerParams
     player: PlayerParams
     ignored: tuple[str, ...] = ()
+    #: the options given (``server::NAME``, ``player::NAME``), in order: the rest are defaults
+    given: tuple[str, ...] = ()
+
+    def given_values(self) -> dict[str, dict[str, object]]:
+        """What was given, by module: ``{"server": {name: value}, "player": {...}}``."""
+        out: dict[str, dict[str, object]] = {"server": {}, "player": {}}
+        for key in self.given:
+            module, name = key.split("::", 1)
+            params = self.server if module == "server" else self.player
+            out[module][name] = params[name]
+        return out
 
 
 def is_rcss_option(arg: str) -> bool:
@@ -67,9 +78,12 @@ def parse_rcss_options(
     server_values: dict[str, object] = {}
     player_values: dict[str, object] = {}
     ignored: list[str] = []
+    given: dict[str, None] = {}
 
     def apply(module: str, name: str, value: str, where: str, default_module: str) -> None:
         module = module or default_module
+        if module in ("server", "player"):
+            given[f"{module}::{name}"] = None
         if module == "server":
             if name not in SERVER_PARAM_SPECS:
                 raise OptionError(f"{where}: unknown option server::{name}")
@@ -127,4 +141,4 @@ def parse_rcss_options(
         player_params = PlayerParams.from_mapping(player_values, base=player)
     except LocalProtocolError as exc:
         raise OptionError(str(exc)) from None
-    return RcssOptions(server_params, player_params, tuple(ignored))
+    return RcssOptions(server_params, player_params, tuple(ignored), tuple(given))

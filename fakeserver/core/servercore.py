@@ -71,6 +71,7 @@ __all__ = [
     "SequenceEnded",
     "Silent",
     "PendingCase",
+    "GameSetup",
     "Cycle",
     "Client",
     "ServerCore",
@@ -136,6 +137,19 @@ class Silent:
     client: int
     cycles: int
     cycle: int
+
+
+@attrs.frozen
+class GameSetup:
+    """A client was given an observed game's setup: how many parameters came from it, which
+    of those were supplied with the sequence (not by the trace), and which of the others this
+    server's own options set (the rest are rcssserver's defaults)."""
+
+    client: int
+    observed: dict  # module -> count of parameters from the game
+    supplied: tuple[str, ...]
+    assumed_from_options: tuple[str, ...]
+    assumed_defaults: int
 
 
 @attrs.frozen
@@ -355,7 +369,9 @@ class ServerCore:
                 want_side, want_unum, game = self._placement(req)
                 slot = self.roster.init(req, want_side, want_unum)
                 reply = InitReply(slot.side, slot.unum, self.play_mode)
-                return Received(tuple(self._connect(addr, slot, reply, True, game)))
+                notes: list = []
+                outputs = self._connect(addr, slot, reply, True, game, notes)
+                return Received(tuple(outputs), notes=tuple(notes))
             assert isinstance(req, Reconnect)
             slot = self.roster.reconnect(req, self.play_mode == "play_on")
         except RemoteProtocolError as exc:
@@ -370,7 +386,9 @@ class ServerCore:
         outputs += self._connect(addr, slot, ReconnectReply(slot.side, self.play_mode), False)
         return Received(tuple(outputs), records=tuple(records), notes=tuple(notes))
 
-    def _connect(self, addr: Address, slot: Slot, reply, is_init: bool, game=None) -> list:
+    def _connect(
+        self, addr: Address, slot: Slot, reply, is_init: bool, game=None, notes=None
+    ) -> list:
         cid = self._next_id
         self._next_id += 1
         conn = ServerConnection(slot.version)
@@ -386,7 +404,24 @@ class ServerCore:
             for unum, type_id in game.get("change_player_types", ()):
                 out.append(Send(cid, addr, conn.send(ChangePlayerType(unum, type_id))))
         self.presenter.idle_tail(client)  # made now rather than in a busy first cycle
+        if game and notes is not None:
+            notes.append(self._game_setup(cid, game))
         return out
+
+    def _game_setup(self, cid: int, game: dict) -> GameSetup:
+        observed, from_options, defaults = {}, [], 0
+        given = set(self.options.given)
+        for module, params in (("server", self.options.server), ("player", self.options.player)):
+            have = game.get(f"{module}_params") or {}
+            observed[module] = sum(1 for k in have if k in params.SPECS)
+            for name in params.SPECS:
+                if name in have:
+                    continue
+                if f"{module}::{name}" in given:
+                    from_options.append(f"{module}::{name}={params[name]}")
+                else:
+                    defaults += 1
+        return GameSetup(cid, observed, tuple(game.get("supplied", ())), tuple(from_options), defaults)
 
     def init_messages(self, client: Client, game: dict | None = None) -> list[bytes]:
         """server_param, player_param and the player types, for v7+: the fake server's own,

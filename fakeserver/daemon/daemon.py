@@ -34,6 +34,7 @@ from ..core.feeding import Feed
 from ..core.options import RcssOptions, parse_rcss_options
 from ..core.servercore import (
     Closed,
+    GameSetup,
     Opened,
     PendingCase,
     Send,
@@ -214,6 +215,14 @@ class FakeServer:
                 )
             elif t is Silent:
                 bound.warning("silent", cycles=n.cycles, cycle=n.cycle)
+            elif t is GameSetup:
+                bound.info(
+                    "game setup",
+                    observed=n.observed,
+                    supplied=list(n.supplied),
+                    assumed_from_options=list(n.assumed_from_options),
+                    assumed_defaults=n.assumed_defaults,
+                )
         if any(type(n) in (SequenceStarted, SequenceEnded) for n in notes):
             self._changed.set()
             self._changed = trio.Event()

@@ -1,0 +1,225 @@
+"""Fidelity: a recorded stretch reaches the wire with the recording's timing. The sans-IO core
+driven with plain calls (what each cycle sends, with which time), and trace import against
+the recorded arrival times."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fakeserver.bridge.importer import import_trace
+from fakeserver.core.servercore import ServerCore
+from fakeserver.protocol import (
+    ClientConnection,
+    Hear,
+    Init,
+    SenseBody,
+    parse_server_message,
+)
+from fakeserver.protocol.timing import classic_see_offsets
+from sequences.build import episode_stretch
+from sequences.case import CaseBase
+from sequences.problem import Action, Problem, Sequence, SequenceHeader
+from sequences.scene import BodySense, Heard, Scene, SeenObject
+
+ADDR = ("127.0.0.1", 40001)
+
+
+def _client(core: ServerCore, version: int = 19) -> int:
+    got = core.receive_init_port(ADDR, ClientConnection(version).send(Init("T", float(version))))
+    return next(o.client for o in got.outputs if type(o).__name__ == "Opened")
+
+
+def _problem(t: int, stopped=False, mode="play_on", heard=(), see_offset=None) -> Problem:
+    see = (SeenObject("ball", dist=5.0, dir=0.0),)
+    scene = Scene(see, BodySense(capacity=130600.0), tuple(heard))
+    return Problem(scene, t, mode, "target", see_offset, Action("dash", (1.0,)), stopped)
+
+
+def _feed(core, problems, **header):
+    feed = core.queue.new(Sequence(SequenceHeader("s", **header), tuple(problems)), "t", None)
+    core.queue.enqueue(feed)
+    return feed
+
+
+def _events(core, cid, cycle, version=19):
+    """Every datagram of the cycle to the client, parsed, in order (start, then later)."""
+    out = []
+    for s in cycle.sends:
+        if s.client == cid:
+            out.append(parse_server_message(s.data.rstrip(b"\0").decode("latin-1"), version))
+    for offset, client, kind, index in cycle.later:
+        if client == cid:
+            msg = core.later_message(client, kind, index)
+            out.append((offset, parse_server_message(msg.data.rstrip(b"\0").decode("latin-1"), version)))
+    return out
+
+
+def _times(events) -> list[int]:
+    return [e.time for e in events if isinstance(e, SenseBody)]
+
+
+def test_the_wire_time_stands_still_where_the_recorded_clock_did():
+    core = ServerCore()
+    cid = _client(core)
+    stops = [False, False, True, True, False, True, False]
+    _feed(core, [_problem(100 + i, s) for i, s in enumerate(stops)])
+    times = []
+    for k in range(len(stops) + 3):  # and idle after the sequence
+        times += _times(_events(core, cid, core.begin_cycle(k)))
+    assert times == [1, 2, 2, 2, 3, 3, 4, 4, 4, 4]
+
+
+def test_before_kick_off_the_clock_stays_at_zero_and_idle_it_stands():
+    core = ServerCore()
+    cid = _client(core)
+    times = [_times(_events(core, cid, core.begin_cycle(k))) for k in range(3)]
+    assert times == [[0], [0], [0]]
+    _feed(core, [_problem(0, mode="before_kick_off"), _problem(0, True, "before_kick_off"), _problem(1)])
+    times = [_times(_events(core, cid, core.begin_cycle(k))) for k in range(3, 7)]
+    assert times == [[0], [0], [1], [1]]
+
+
+def test_connecting_steps_do_not_stop_the_clock():
+    """Connecting problems all carry their end's time; only clock_stopped stops the clock."""
+    core = ServerCore()
+    cid = _client(core)
+    _feed(core, [_problem(500), *[_problem(900) for _ in range(4)]])
+    times = [_times(_events(core, cid, core.begin_cycle(k)))[0] for k in range(5)]
+    assert times == [1, 2, 3, 4, 5]
+
+
+def test_referee_hears_that_opened_the_cycle_come_before_its_sense_body():
+    core = ServerCore()
+    cid = _client(core)
+    goal = Heard("referee", "goal_l_1", offset_ms=-0.1)
+    mate = Heard("player", "hello", 30.0, "our", 3, offset_ms=0.1)
+    own = Heard("self", "what the observed player said", offset_ms=0.1)
+    _feed(core, [_problem(10), _problem(11, mode="goal_l", heard=(goal, mate, own))])
+    core.begin_cycle(0)
+    events = _events(core, cid, core.begin_cycle(1))
+    kinds = [(type(e).__name__, getattr(e, "message", None)) for e in events]
+    # the referee before the sense_body; no second play-mode hear; the recorded self echo
+    # is not replayed; the teammate after the sense_body, before the see
+    assert kinds == [
+        ("Hear", "goal_l_1"),
+        ("SenseBody", None),
+        ("Hear", "hello"),
+        ("See", None),
+    ]
+
+
+def test_a_mid_cycle_referee_call_does_not_repeat_in_the_next_cycle():
+    core = ServerCore()
+    cid = _client(core)
+    play_on = Heard("referee", "play_on", offset_ms=9.0)
+    _feed(core, [_problem(10, mode="kick_off_l", heard=(play_on,)), _problem(11)])
+    first = _events(core, cid, core.begin_cycle(0))
+    second = _events(core, cid, core.begin_cycle(1))
+    assert [e.message for e in first if isinstance(e, Hear)] == ["kick_off_l", "play_on"]
+    assert [e for e in second if isinstance(e, Hear)] == []
+
+
+def test_with_recorded_timing_every_message_comes_at_its_offset():
+    core = ServerCore()
+    cid = _client(core, version=7)
+    later_referee = Heard("referee", "play_on", offset_ms=9.0)
+    _feed(
+        core,
+        [_problem(10, heard=(later_referee,), see_offset=40.0), _problem(11, see_offset=90.0)],
+        timing="recorded",
+    )
+    first = _events(core, cid, core.begin_cycle(0), 7)
+    second = _events(core, cid, core.begin_cycle(1), 7)
+    timed = [(o, type(e).__name__) for o, e in (x for x in first if isinstance(x, tuple))]
+    assert timed == [(9.0, "Hear"), (40.0, "See")]
+    assert [(o, type(e).__name__) for o, e in (x for x in second if isinstance(x, tuple))] == [
+        (90.0, "See")
+    ]
+
+
+def test_a_held_problem_is_answered_over_its_cycles(tmp_path):
+    core = ServerCore()
+    cid = _client(core)
+    problems = [_problem(10), _problem(11)]
+    feed = core.queue.new(Sequence(SequenceHeader("s"), tuple(problems)), "t", None, hold=3)
+    core.queue.enqueue(feed)
+    records = []
+    answers = [None, b"(turn 5)\0", b"(dash 9)\0", None, None, b"(kick 1 2)\0"]
+    for k, data in enumerate(answers):
+        records += core.begin_cycle(k).records
+        if data is not None:
+            core.receive_dedicated(cid, ADDR, data)
+    records += core.begin_cycle(len(answers)).records
+    cases = [core.case_record(r) for r in records if hasattr(r, "step")]
+    assert [(c.step, c.action, c.held) for c in cases] == [
+        (0, Action("turn", (5.0,)), 3),
+        (1, Action("kick", (1.0, 2.0)), 3),
+    ]
+    assert [len(c.commands) for c in cases] == [2, 1]
+
+
+# -- import against the recorded arrival times ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def orca(data_dir):
+    timed, _ = import_trace(data_dir / "orca_l_7.jsonl.gz")
+    untimed, _ = import_trace(data_dir / "orca_l_7.lsf.gz")
+    return timed, untimed
+
+
+def test_lsf_see_offsets_by_rcssserver_rule_match_the_arrival_times(orca):
+    timed, untimed = orca
+    assert len(timed.cases) == len(untimed.cases) == 3954
+    pairs = [(a.see_offset_ms, b.see_offset_ms) for a, b in zip(timed.cases, untimed.cases, strict=True)]
+    # a see in the same cycles, at the same visual check: within a tick (10 ms) of arrival
+    assert all((a is None) == (b is None) for a, b in pairs)
+    diffs = sorted(abs(a - b) for a, b in pairs if a is not None)
+    assert len(diffs) == 2636 and diffs[len(diffs) // 2] < 1.0 and diffs[-1] < 11.0
+
+
+def test_the_rule_alone_reproduces_the_recorded_see_pattern(orca):
+    timed, _ = orca
+    has = [c.see_offset_ms is not None for c in timed.cases]
+    views = [(c.scene.body.view_width, c.scene.body.view_quality) for c in timed.cases]
+    offsets = classic_see_offsets(has, views)
+    assert [o is not None for o in offsets] == has
+    assert set(offsets) - {None} <= {0.0, 20.0, 30.0, 40.0, 50.0, 70.0, 80.0, 90.0}
+
+
+def test_import_keeps_the_stopped_clock_and_the_referee_in_the_cycle_it_opened(orca):
+    timed, untimed = orca
+    for episode in (timed, untimed):
+        cases = episode.cases
+        assert sum(c.clock_stopped for c in cases) == 953  # 3,954 sense_body, 3,000 cycles
+        assert all(c.time == cases[c.index - 1].time for c in cases if c.clock_stopped)
+    # the goal at 757: the referee's goal_l_1 opens the cycle whose time is 758
+    (goal,) = [c for c in timed.cases if any(h.message == "goal_l_1" for h in c.scene.heard)]
+    assert goal.time == 758 and goal.play_mode == "goal_l"
+    assert [h.offset_ms for h in goal.scene.heard if h.message == "goal_l_1"][0] < 0
+    assert timed.cases[goal.index - 1].play_mode == "play_on"
+    modes = sum(a.play_mode == b.play_mode for a, b in zip(timed.cases, untimed.cases, strict=True))
+    assert modes >= 3940  # the .lsf rule for referee messages, against the arrival times
+
+
+def test_a_v7_game_setup_holds_only_what_the_trace_carried(orca):
+    timed, _ = orca
+    game = json.loads(timed.game)
+    assert game["positional"] is True
+    assert "allow_mult_default_type" not in game["player_params"]
+    assert "kick_off_wait" not in game["server_params"]
+    assert game["server_params"]["half_time"] == 150
+
+
+def test_a_recorded_stretch_keeps_its_clock_stops_and_offsets(orca):
+    timed, _ = orca
+    seq = episode_stretch(CaseBase((timed,)), timed.id, 740, 800, context=5)
+    stopped = [p.clock_stopped for p in seq.problems]
+    cases = [c for c in timed.cases if 740 <= c.time <= 800]
+    assert sum(stopped[5:]) == sum(c.clock_stopped for c in cases[1:])
+    assert [p.see_offset_ms for p in seq.problems[5:]] == [c.see_offset_ms for c in cases]
+    cut = episode_stretch(CaseBase((timed,)), timed.id, 740, 800, order="random", seed=3)
+    # out of order, no problem follows its predecessor: the clock never stops
+    assert sum(p.clock_stopped for p in cut.problems) <= 2

@@ -1,0 +1,108 @@
+"""Fidelity end to end: stretches of the recorded ORCA game presented through the daemon over
+loopback UDP to stub agents with the behaviours that make real agents sensitive to timing
+(``expert_adapters/stub.py``): one that waits while the clock stands still, one that acts on
+when its see arrives, one that acts on its own timer."""
+
+from __future__ import annotations
+
+import io
+import sys
+
+import attrs
+import pytest
+
+from expert_adapters.policies import ReactivePolicy, answers
+from fakeserver.bridge.importer import import_trace
+from fakeserver.commands.run import _observed_places, _with_preset_options, run_loop
+from sequences.build import episode_stretch
+from sequences.case import CaseBase
+from sequences.caselog import read_caselog
+from sequences.seqfile import write_sequences
+
+from helpers import numbered_sequence
+
+STUB = f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}}"
+
+
+@pytest.fixture(scope="module")
+def orca(data_dir):
+    episode, _ = import_trace(data_dir / "orca_l_7.jsonl.gz")
+    return CaseBase((episode,))
+
+
+def _run(tmp_path, seqs, stub_args: str, **kw):
+    path = tmp_path / "seq.jsonl"
+    write_sequences(path, seqs)
+    log = tmp_path / "cases.jsonl"
+    run_loop(
+        f"{STUB} {stub_args}",
+        1,
+        [str(path)],
+        str(log),
+        team="Stub",
+        progress=False,
+        out=io.StringIO(),
+        timeout=120,
+        logdir=str(tmp_path / "logs"),
+        **kw,
+    )
+    return read_caselog(log).cases
+
+
+def test_an_agent_that_waits_while_the_clock_stands_still(tmp_path, orca):
+    """The goal at 757: 50 cycles at 758. The stub answers every cycle but those whose
+    sense_body repeats the time: exactly the problems where the recorded clock stood still."""
+    seq = episode_stretch(orca, "orca_l_7", 745, 770, context=3)
+    stopped = sum(p.clock_stopped for p in seq.problems)
+    assert stopped >= 45
+    cases = _run(tmp_path, [seq], "--policy reactive --wait-while-stopped", clock="synch")
+    assert len(cases) == len(seq.problems)
+    silent = [c.action.name == "none" for c in cases]
+    assert silent == [c.problem.clock_stopped for c in cases]
+
+
+def test_an_agent_that_acts_on_when_its_see_arrives(tmp_path, orca):
+    """ORCA's classic sees come 40 or 90 ms into the cycle. A v7 stub that waits 65 ms for
+    its see answers turn 1 on a see that came in time and turn 0 otherwise: with recorded
+    timing its answers are the recording's see timing, cycle by cycle."""
+    seq = episode_stretch(orca, "orca_l_7", 700, 735)
+    seq = attrs.evolve(seq, header=attrs.evolve(seq.header, timing="recorded", version=7))
+    offsets = [p.see_offset_ms for p in seq.problems]
+    assert {round(o) for o in offsets if o is not None} >= {40, 90}
+    cases = _run(
+        tmp_path,
+        [seq],
+        "--version 7 --classic-see --policy see-age --act-on deadline:65",
+        clock="realtime",
+    )
+    want = [1.0 if o is not None and o < 65 else 0.0 for o in offsets]
+    got = [c.action.args[0] if c.action.name == "turn" else None for c in cases]
+    assert got == want
+
+
+def test_a_timer_driven_agent_answers_every_held_problem(tmp_path):
+    """A stub that acts every 200 ms on its own clock answers some 100 ms cycles and not
+    others; each problem held for 3 cycles gets its answer, the policy's for that problem."""
+    seq = numbered_sequence(8, "timer")
+    policy_says = answers(ReactivePolicy("l"), [p.scene for p in seq.problems])
+    cases = _run(tmp_path, [seq], "--policy reactive --act-on timer:200", clock="realtime", hold=3)
+    assert [c.held for c in cases] == [3] * 8
+    assert [c.action for c in cases] == policy_says
+
+
+def test_observed_places_name_the_players_the_inits_will_take(tmp_path, orca):
+    a = episode_stretch(orca, "orca_l_7", 700, 705)
+    b = attrs.evolve(a, header=attrs.evolve(a.header, id="b", unum=1, goalie=True))
+    path = tmp_path / "s.jsonl"
+    write_sequences(path, [a, b, a])
+    assert _observed_places([str(path)], 2, False) == [(7, False), (1, True)]
+    assert _observed_places([str(path)], 3, False) == [(7, False), (1, True), (2, False)]
+
+
+def test_a_presets_server_options_yield_to_the_users():
+    preset = ("player::player_types=7", "player::allow_mult_default_type=true")
+    assert _with_preset_options(preset, []) == list(preset)
+    assert _with_preset_options(preset, ["player::player_types=18"]) == [
+        "player::allow_mult_default_type=true",
+        "player::player_types=18",
+    ]
