@@ -34,7 +34,14 @@ def case_problem(case: Case, role: str = "target", after: Case | None = None) ->
         and after.index + 1 == case.index
     )
     return Problem(
-        case.scene, case.time, case.play_mode, role, case.see_offset_ms, case.action, stopped
+        case.scene,
+        case.time,
+        case.play_mode,
+        role,
+        case.see_offset_ms,
+        case.action,
+        stopped,
+        case.cycle_ms,
     )
 
 

@@ -196,6 +196,7 @@ def load_cache(path: Path) -> CaseBase | None:
             d.get("play_mode", "play_on"),
             d.get("see_offset_ms"),
             d.get("clock_stopped", False),
+            d.get("cycle_ms"),
         )
         per_episode[ei].append(case)
     return CaseBase(

@@ -55,6 +55,8 @@ class Case:
     see_offset_ms: float | None = None
     #: the game clock stood still: this cycle has the time of the one before
     clock_stopped: bool = False
+    #: how long the cycle lasted (ms from its sense_body to the next), where the trace says
+    cycle_ms: float | None = None
 
     @property
     def key(self) -> str:
@@ -123,6 +125,8 @@ def case_to_json(c: Case) -> dict:
         out["see_offset_ms"] = c.see_offset_ms
     if c.clock_stopped:
         out["clock_stopped"] = True
+    if c.cycle_ms is not None:
+        out["cycle_ms"] = c.cycle_ms
     return out
 
 
@@ -161,6 +165,7 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
         where.string(obj, "play_mode", field, optional=True, default="play_on"),
         where.number(obj, "see_offset_ms", field, optional=True),
         obj.get("clock_stopped") is True,
+        where.number(obj, "cycle_ms", field, optional=True),
     )
 
 

@@ -65,7 +65,11 @@ class Problem:
 
     ``clock_stopped``: the recorded game clock stood still at this problem (after a goal, an
     offside, a foul, before a kick-off rcssserver keeps sending the same time), so the wire
-    time does not advance for it."""
+    time does not advance for it.
+
+    ``cycle_ms``: how long the recorded cycle lasted (rcssserver's real cycles run about 1%
+    long, so an agent's own timer drifts against them); with recorded timing the daemon's
+    cycle lasts as long."""
 
     scene: Scene
     time: int = 0  # the original cycle; never sent on the wire
@@ -74,6 +78,7 @@ class Problem:
     see_offset_ms: float | None = None
     answer: Action | None = None
     clock_stopped: bool = False
+    cycle_ms: float | None = None
 
     def __attrs_post_init__(self) -> None:
         if self.role not in ROLES:

@@ -351,6 +351,8 @@ def problem_to_json(p: Problem, step: int) -> dict:
         out["answer"] = action_to_json(p.answer)
     if p.clock_stopped:
         out["clock_stopped"] = True
+    if p.cycle_ms is not None:
+        out["cycle_ms"] = p.cycle_ms
     return out
 
 
@@ -374,6 +376,7 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         "hear",
         "answer",
         "clock_stopped",
+        "cycle_ms",
     }
     unknown = set(obj) - known
     if unknown:
@@ -409,7 +412,15 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         see_offset_ms=offset,
         answer=None if answer is None else action_from_json(answer, where, f"{field}.answer"),
         clock_stopped=stopped,
+        cycle_ms=_cycle_ms(where, obj, field),
     )
+
+
+def _cycle_ms(where: _Where, obj: dict, field: str) -> float | None:
+    v = where.number(obj, "cycle_ms", field, optional=True)
+    if v is not None and not 1.0 <= v <= 10000.0:
+        where.fail(f"{field}.cycle_ms", f"expected 1 <= cycle_ms <= 10000, got {v}")
+    return v
 
 
 # ------------------------------------------------------------------------------ headers

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import attrs
 import pytest
 
 from fakeserver.bridge.importer import import_trace
@@ -223,3 +224,26 @@ def test_a_recorded_stretch_keeps_its_clock_stops_and_offsets(orca):
     cut = episode_stretch(CaseBase((timed,)), timed.id, 740, 800, order="random", seed=3)
     # out of order, no problem follows its predecessor: the clock never stops
     assert sum(p.clock_stopped for p in cut.problems) <= 2
+
+
+def test_with_recorded_timing_a_cycle_lasts_as_the_recorded_one():
+    core = ServerCore()
+    cid = _client(core)
+    problems = [attrs.evolve(_problem(10 + i), cycle_ms=100.0 + i) for i in range(3)]
+    _feed(core, problems, timing="recorded")
+    assert [core.begin_cycle(k).length_ms for k in range(4)] == [100.0, 101.0, 102.0, None]
+    core2 = ServerCore()
+    _client(core2)
+    _feed(core2, problems)  # follow: the daemon's own simulator_step
+    assert core2.begin_cycle(0).length_ms is None
+    assert cid
+
+
+def test_import_keeps_the_recorded_cycle_lengths(orca):
+    timed, untimed = orca
+    lengths = [c.cycle_ms for c in timed.cases[:-1]]
+    assert all(x is not None for x in lengths) and timed.cases[-1].cycle_ms is None
+    mean = sum(lengths) / len(lengths)
+    # rcssserver's real cycles run about 1% long (sleep overshoot)
+    assert 100.5 < mean < 102.0 and min(lengths) > 90.0 and max(lengths) < 130.0
+    assert all(c.cycle_ms is None for c in untimed.cases)

@@ -262,8 +262,12 @@ def _cases(cycles: list[tuple[_Cycle, str]], episode_id: str, synch_see: bool) -
             [c.see is not None for c, _ in cycles],
             [(c.body.view_width, c.body.view_quality) for c, _ in cycles],
         )
+    lengths: list[float | None] = [None] * len(cycles)  # the last one's end is not traced
+    if timed:
+        for j in range(len(cycles) - 1):
+            lengths[j] = round((cycles[j + 1][0].t - cycles[j][0].t) * 1000.0, 2)
     out: list[Case] = []
-    for (c, mode), see_offset in zip(cycles, see_offsets, strict=True):
+    for (c, mode), see_offset, cycle_ms in zip(cycles, see_offsets, lengths, strict=True):
         act = c.action if c.action is not None else Action()
         if c.others:
             act = attrs.evolve(act, others=tuple(c.others))
@@ -274,7 +278,7 @@ def _cases(cycles: list[tuple[_Cycle, str]], episode_id: str, synch_see: bool) -
         )
         stopped = bool(out) and out[-1].time == c.body.time
         out.append(
-            Case(scene, act, c.body.time, episode_id, len(out), mode, see_offset, stopped)
+            Case(scene, act, c.body.time, episode_id, len(out), mode, see_offset, stopped, cycle_ms)
         )
     return out
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from ..core.options import OptionError, parse_rcss_options
@@ -33,10 +34,27 @@ def add_parser(sub) -> None:
     p.add_argument("--alpha", type=float, default=0.05)
     p.add_argument("--timing", choices=["follow", "recorded"], default="follow")
     p.add_argument(
-        "--context", type=int, default=0, help="cases before --from as warm-up (not scored)"
+        "--context",
+        type=_context,
+        default=0,
+        help="cases before --from as warm-up (not scored); 'all': every case of the episode "
+        "before it, the expert's whole history (world-model agents need it to reach the "
+        "observed player's state)",
     )
     p.add_argument("--id", default=None)
     p.add_argument("-o", "--output", required=True)
+
+
+def _context(text: str) -> int:
+    if text == "all":
+        return 10**9  # every case before the stretch
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--context takes a number of cases or 'all', not {text!r}")
+    return value
 
 
 def main(args, rcss_words: list[str]) -> int:

@@ -30,7 +30,7 @@ from sequences.scene import BodySense
 
 from ..bridge.render import hear_event, sense_body_event
 from ..bridge.view import see_from
-from ..protocol import Hear, SenseBodyTemplate, format_sense_body, play_mode_of
+from ..protocol import Hear, SenseBodyTemplate, play_mode_of
 from ..protocol.timing import visual_checks_in_cycle
 from .feeding import see_tail
 
@@ -61,7 +61,10 @@ class Presenter:
 
     @staticmethod
     def timing_follows(client) -> bool:
-        """Sees follow the agent's own view schedule (else: as the sequence recorded them)."""
+        """Sees follow the agent's own view schedule (else: each problem's see and hears at
+        their recorded offsets). Either way the sense_body's counters and view mode follow the
+        agent's own commands, as rcssserver counts them: a recording's counters count the
+        observed player's commands since its kick-off, not this expert's."""
         return client.feed is None or client.feed.sequence.header.timing == "follow"
 
     # -- the parts of a cycle ---------------------------------------------------------------
@@ -147,6 +150,14 @@ class Presenter:
                 out.append(self.see(client, wire_time))
         return out
 
+    def cycle_ms(self, client) -> float | None:
+        """How long the client's cycle lasts where its recorded problem says (recorded
+        timing only), else None."""
+        problem = self.problem(client)
+        if problem is None or self.timing_follows(client):
+            return None
+        return problem.cycle_ms
+
     def later(self, client, cycle: int) -> list[tuple[float, str, int]]:
         """What the client is sent later in the cycle, as (offset ms, kind, index): its
         classic sees (``see``, at the visual checks where its view mode makes one due, or,
@@ -190,9 +201,6 @@ class Presenter:
         version = client.slot.version
         if client.presenting is not None:
             feed, step = client.presenting
-            if not self.timing_follows(client):  # as recorded
-                event = attrs.evolve(feed.base_sense_body(step), time=wire_time)
-                return client.conn.send_text(format_sense_body(event, version))
             template = feed.sense_body_template(step, version)
         else:
             template = self._idle_templates.get(version)

@@ -24,8 +24,6 @@ What the core decides (``PROTOCOL_NOTES.md`` sections 1-5):
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import attrs
 
 from sequences.caselog import CaseRecord, ClientRef, SequenceEndRecord
@@ -194,6 +192,9 @@ class Cycle:
     later: tuple[tuple[float, int, str, int], ...] = ()
     records: tuple = ()  # PendingCase | SequenceEndRecord, in order
     notes: tuple = ()  # SequenceStarted | SequenceEnded | Silent | Closed
+    #: how long this cycle lasts in ms where the problems shown say (recorded timing: as
+    #: long as the recorded cycle, the longest of them); None: ``simulator_step``
+    length_ms: float | None = None
 
 
 # -- clients --------------------------------------------------------------------------------
@@ -255,11 +256,9 @@ class ServerCore:
     silence_report: int = 50
     play_mode: str = "before_kick_off"
     cycle: int = 0  # cycles run
-    started: bool = False  # a sequence has started: the wire time counts
+    started: bool = False  # a sequence has started (before that, synch mode idles)
     presented: int = 0
     presenter: Presenter = attrs.Factory(Presenter)
-    #: the operator's choice of side and unum for an init (None: ``place``/``as_observed``)
-    placement: Callable[[Init], tuple] | None = None
     _live: list[Client] = attrs.Factory(list)  # clients not gone, in connection order
     _next_id: int = 1
 
@@ -321,8 +320,6 @@ class ServerCore:
     def _placement(self, init: Init) -> tuple:
         """(side, unum, game) for an init: ``place`` first, then with ``as_observed`` the
         observed player (and game setup) of the next queued sequence, else rcssserver's."""
-        if self.placement is not None:
-            return self.placement(init)
         taken = {(c.slot.side, c.slot.unum) for c in self._live}
         while self.place:
             side, unum = self.place.pop(0)
@@ -512,7 +509,9 @@ class ServerCore:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time)]
             later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda item: item[0])
-        return Cycle(tuple(sends), tuple(later), tuple(records), tuple(notes))
+        lengths = [self.presenter.cycle_ms(c) for c in self._live]
+        length = max((x for x in lengths if x is not None), default=None)
+        return Cycle(tuple(sends), tuple(later), tuple(records), tuple(notes), length)
 
     def later_message(self, client_id: int, kind: str = "see", index: int = 0) -> Send | None:
         """A message due later in the cycle (:attr:`Cycle.later`), made now."""

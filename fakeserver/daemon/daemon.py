@@ -344,25 +344,28 @@ class FakeServer:
     async def _realtime_loop(self) -> None:
         step = self.config.step_s
         scale = self.config.time_scale
-        start = trio.current_time()
+        # each boundary is the one before plus the cycle's length: ``simulator_step``, or as
+        # long as the recorded cycle shown (rcssserver's real cycles run about 1% long, and
+        # an agent's own timer drifts against them); sums of exact floats, no drift
+        boundary = trio.current_time()
         k = 0
         while True:
-            await _sleep_until_precisely(start + k * step, self.config.spin)
+            await _sleep_until_precisely(boundary, self.config.spin)
             if self.paused:
                 await self._resume.wait()
-                start = trio.current_time() - k * step  # no burst of missed cycles
-            late = trio.current_time() - (start + k * step)
+                boundary = trio.current_time()  # no burst of missed cycles
+            late = trio.current_time() - boundary
             cycle = self._begin_cycle(k)
             # how late the cycle started, and how long presenting it took (ms), for status
-            self.timing.add(late * 1000.0, (trio.current_time() - start - k * step) * 1000.0)
+            self.timing.add(late * 1000.0, (trio.current_time() - boundary) * 1000.0)
             self._flush_log()
             for offset, cid, kind, index in cycle.later:
-                await _sleep_until_precisely(
-                    start + k * step + offset / 1000.0 / scale, self.config.spin
-                )
+                await _sleep_until_precisely(boundary + offset / 1000.0 / scale, self.config.spin)
                 message = self.core.later_message(cid, kind, index)
                 if message is not None:
                     self._send(message)
+            length = step if cycle.length_ms is None else cycle.length_ms / 1000.0 / scale
+            boundary += length
             k += 1
 
     async def _synch_loop(self) -> None:
