@@ -42,6 +42,7 @@ def case_problem(case: Case, role: str = "target", after: Case | None = None) ->
         case.action,
         stopped,
         case.cycle_ms,
+        case.since_init_ms,
     )
 
 

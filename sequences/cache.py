@@ -197,6 +197,7 @@ def load_cache(path: Path) -> CaseBase | None:
             d.get("see_offset_ms"),
             d.get("clock_stopped", False),
             d.get("cycle_ms"),
+            d.get("since_init_ms"),
         )
         per_episode[ei].append(case)
     return CaseBase(

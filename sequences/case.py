@@ -57,6 +57,8 @@ class Case:
     clock_stopped: bool = False
     #: how long the cycle lasted (ms from its sense_body to the next), where the trace says
     cycle_ms: float | None = None
+    #: when its sense_body came, in ms after the player's init reply, where the trace says
+    since_init_ms: float | None = None
 
     @property
     def key(self) -> str:
@@ -127,6 +129,8 @@ def case_to_json(c: Case) -> dict:
         out["clock_stopped"] = True
     if c.cycle_ms is not None:
         out["cycle_ms"] = c.cycle_ms
+    if c.since_init_ms is not None:
+        out["since_init_ms"] = c.since_init_ms
     return out
 
 
@@ -166,6 +170,7 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
         where.number(obj, "see_offset_ms", field, optional=True),
         obj.get("clock_stopped") is True,
         where.number(obj, "cycle_ms", field, optional=True),
+        where.number(obj, "since_init_ms", field, optional=True),
     )
 
 

@@ -69,7 +69,9 @@ class Problem:
 
     ``cycle_ms``: how long the recorded cycle lasted (rcssserver's real cycles run about 1%
     long, so an agent's own timer drifts against them); with recorded timing the daemon's
-    cycle lasts as long."""
+    cycle lasts as long. ``since_init_ms``: when its sense_body came after the observed
+    player's init reply: the phase of the recorded cycles against the agent's own timer,
+    which starts when it gets its init reply."""
 
     scene: Scene
     time: int = 0  # the original cycle; never sent on the wire
@@ -79,6 +81,7 @@ class Problem:
     answer: Action | None = None
     clock_stopped: bool = False
     cycle_ms: float | None = None
+    since_init_ms: float | None = None
 
     def __attrs_post_init__(self) -> None:
         if self.role not in ROLES:

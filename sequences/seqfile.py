@@ -353,6 +353,8 @@ def problem_to_json(p: Problem, step: int) -> dict:
         out["clock_stopped"] = True
     if p.cycle_ms is not None:
         out["cycle_ms"] = p.cycle_ms
+    if p.since_init_ms is not None:
+        out["since_init_ms"] = p.since_init_ms
     return out
 
 
@@ -377,6 +379,7 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         "answer",
         "clock_stopped",
         "cycle_ms",
+        "since_init_ms",
     }
     unknown = set(obj) - known
     if unknown:
@@ -413,7 +416,15 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         answer=None if answer is None else action_from_json(answer, where, f"{field}.answer"),
         clock_stopped=stopped,
         cycle_ms=_cycle_ms(where, obj, field),
+        since_init_ms=_since_init(where, obj, field),
     )
+
+
+def _since_init(where: _Where, obj: dict, field: str) -> float | None:
+    v = where.number(obj, "since_init_ms", field, optional=True)
+    if v is not None and v < 0:
+        where.fail(f"{field}.since_init_ms", f"expected a time after the init, got {v}")
+    return v
 
 
 def _cycle_ms(where: _Where, obj: dict, field: str) -> float | None:

@@ -12,7 +12,7 @@ from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.protocol import Think
 from fakeserver.protocol.timing import ViewClock, visual_checks_in_cycle
 
-from helpers import ScriptedAgent
+from helpers import ScriptedAgent, numbered_sequence
 
 
 def _see_times(width, quality, synch, cycles=120):
@@ -131,3 +131,42 @@ async def test_realtime_cycle_period_is_100ms(tmp_path):
     periods = _periods(stamps)
     assert len(periods) >= 12
     assert statistics.median(periods) == pytest.approx(0.100, abs=0.005)
+
+
+async def test_a_lone_expert_gets_the_recorded_phase_and_cycle_lengths(autojump_clock, tmp_path):
+    """Recorded timing: the first cycle comes where the recording's did after the init reply,
+    and each cycle lasts as long as its recorded one (then the nominal 100 ms, idle)."""
+    import attrs
+
+    from fakeserver.daemon.control import handle_request
+    from sequences.seqfile import sequence_to_lines
+
+    server = FakeServer(ServeConfig(port=0, spin=0, case_log=str(tmp_path / "c.jsonl")))
+    starts = []
+    original = server._begin_cycle
+
+    def spy(k):
+        starts.append(trio.current_time())
+        return original(k)
+
+    server._begin_cycle = spy
+    seq = numbered_sequence(3, "phase", timing="recorded")
+    problems = [
+        attrs.evolve(p, cycle_ms=101.0 + i, since_init_ms=70.8 + 101.0 * i)
+        for i, p in enumerate(seq.problems)
+    ]
+    seq = attrs.evolve(seq, problems=tuple(problems))
+    async with trio.open_nursery() as nursery:
+        port = await nursery.start(server.serve)
+        await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
+        await trio.sleep(0.033)  # somewhere inside a cycle
+        agent = ScriptedAgent(port)
+        await agent.connect()
+        connected = trio.current_time()
+        await trio.sleep(1.0)
+        nursery.cancel_scope.cancel()
+    after = [t - connected for t in starts if t > connected]
+    assert after[0] == pytest.approx(0.0708, abs=0.002)
+    gaps = [round((b - a) * 1000.0, 3) for a, b in zip(after, after[1:], strict=False)]
+    assert gaps[:4] == [101.0, 102.0, 103.0, 100.0]
+    agent.close()

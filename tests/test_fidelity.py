@@ -247,3 +247,25 @@ def test_import_keeps_the_recorded_cycle_lengths(orca):
     # rcssserver's real cycles run about 1% long (sleep overshoot)
     assert 100.5 < mean < 102.0 and min(lengths) > 90.0 and max(lengths) < 130.0
     assert all(c.cycle_ms is None for c in untimed.cases)
+
+
+def test_the_first_recorded_cycle_keeps_its_phase_after_the_init_reply(orca):
+    timed, untimed = orca
+    # ORCA's first sense_body came 70.8 ms after its init reply; later ones by the cycles
+    assert timed.cases[0].since_init_ms == pytest.approx(70.8, abs=0.05)
+    assert all(b.since_init_ms > a.since_init_ms for a, b in zip(timed.cases, timed.cases[1:], strict=False))
+    assert untimed.cases[0].since_init_ms is None
+    core = ServerCore()
+    cid = _client(core, version=7)
+    first = attrs.evolve(_problem(0), since_init_ms=70.8)
+    later = attrs.evolve(_problem(0), since_init_ms=30470.8)
+    for problems, timing, want in (
+        ([first], "recorded", 70.8),
+        ([later], "recorded", 70.8),  # within the cycle: the phase against a timer
+        ([first], "follow", None),
+        ([_problem(0)], "recorded", None),
+    ):
+        core.queue.feeds.clear()
+        _feed(core, problems, timing=timing)
+        got = core.first_phase_ms(cid, 100.0)
+        assert got == (None if want is None else pytest.approx(want)), (timing, problems[0])

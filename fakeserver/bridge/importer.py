@@ -122,6 +122,7 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
     commands = Counter()
     dropped = 0
     cur: _Cycle | None = None
+    t_reply: float | None = None  # when the init reply came, where the trace has times
     tail: list = []  # referee hears with no other server message after them yet
     lines = 0
     play_mode = "before_kick_off"
@@ -194,6 +195,7 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                         cur.see, cur.t_see = e, line.t
                 elif t is InitReply:
                     side, unum = e.side, e.unum
+                    t_reply = line.t
                 elif t is ServerParamMessage and game["server_params"] is None:
                     game["server_params"] = params_of(e, ServerParams)
                 elif t is PlayerParamMessage and game["player_params"] is None:
@@ -221,7 +223,7 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                     cur.others.append(other_command(e))
     if cur is not None:
         cycles.append((cur, cur.mode))
-    cases = _cases(cycles, episode_id, synch_see)
+    cases = _cases(cycles, episode_id, synch_see, t_reply)
     has_game = game["server_params"] is not None or game["player_types"]
     if has_game and version is not None and version < 8:
         game["positional"] = True  # a v7 trace: the parameters it carried, no more
@@ -247,7 +249,9 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
     return episode, report
 
 
-def _cases(cycles: list[tuple[_Cycle, str]], episode_id: str, synch_see: bool) -> list[Case]:
+def _cases(
+    cycles: list[tuple[_Cycle, str]], episode_id: str, synch_see: bool, t_reply: float | None
+) -> list[Case]:
     """The cases of the read cycles, with the see offsets (rcssserver's rule where the trace
     has no arrival times) and the clock's stops."""
     timed = all(c.t is not None for c, _ in cycles)
@@ -277,8 +281,20 @@ def _cases(cycles: list[tuple[_Cycle, str]], episode_id: str, synch_see: bool) -
             tuple(attrs.evolve(heard(h), offset_ms=o) for h, o in c.hears),
         )
         stopped = bool(out) and out[-1].time == c.body.time
+        since = None if t_reply is None or c.t is None else round((c.t - t_reply) * 1000.0, 2)
         out.append(
-            Case(scene, act, c.body.time, episode_id, len(out), mode, see_offset, stopped, cycle_ms)
+            Case(
+                scene,
+                act,
+                c.body.time,
+                episode_id,
+                len(out),
+                mode,
+                see_offset,
+                stopped,
+                cycle_ms,
+                since,
+            )
         )
     return out
 

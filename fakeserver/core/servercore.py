@@ -311,6 +311,22 @@ class ServerCore:
         sp = self.options.server
         return sp["player_size"] + sp["kickable_margin"] + sp["ball_size"]
 
+    def first_phase_ms(self, client_id: int, step_ms: float) -> float | None:
+        """Where the client's first problem falls after its init reply in the recording (ms),
+        for a sequence with recorded timing that says: the phase of the recorded cycles
+        against the agent's own timer, which starts when it gets its init reply. Later than
+        one cycle, the phase within a cycle (``step_ms``) of it."""
+        c = self.clients.get(client_id)
+        if c is None:
+            return None
+        feed = self.queue.take_for(c.slot.team, c.slot.unum)
+        if feed is None or feed.sequence.header.timing != "recorded" or not feed.problems:
+            return None
+        since = feed.problems[0].since_init_ms
+        if since is None:
+            return None
+        return since if since < step_ms else since % step_ms
+
     def all_done(self) -> bool:
         """Synch mode: every live client sent ``(done)`` this cycle."""
         return all(c.session.done for c in self._live)

@@ -119,6 +119,10 @@ class FakeServer:
         self._pending_log: list = []
         #: synch mode: the cycle's datagrams while they are made, sent together after
         self._outbox: list | None = None
+        #: realtime: a new time for the next cycle boundary (:meth:`_rephase`), and the
+        #: scope of the sleep until the boundary, to wake it
+        self._next_boundary: float | None = None
+        self._boundary_sleep: trio.CancelScope | None = None
 
     # -- running ---------------------------------------------------------------------------
 
@@ -241,6 +245,22 @@ class FakeServer:
         self.runtimes[out.client] = rt
         bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
         self._nursery.start_soon(self._client_loop, rt)
+        self._rephase(out.client)
+
+    def _rephase(self, cid: int) -> None:
+        """A lone expert whose first sequence has recorded timing: its first cycle starts
+        where the recording's did after the init reply (now), as an exact replay times it, so
+        that the recorded cycles have the same phase against the agent's own timer."""
+        if self.config.clock != "realtime" or len(self.core.live) != 1:
+            return
+        step_ms = self.config.options.server["simulator_step"]
+        phase = self.core.first_phase_ms(cid, step_ms)
+        if phase is None:
+            return
+        self._next_boundary = trio.current_time() + phase / 1000.0 / self.config.time_scale
+        self.runtimes[cid].log.info("phase", first_cycle_ms=phase)
+        if self._boundary_sleep is not None:
+            self._boundary_sleep.cancel()
 
     def _send(self, out: Send) -> None:
         if out.client is None:
@@ -350,7 +370,7 @@ class FakeServer:
         boundary = trio.current_time()
         k = 0
         while True:
-            await _sleep_until_precisely(boundary, self.config.spin)
+            boundary = await self._sleep_to_boundary(boundary)
             if self.paused:
                 await self._resume.wait()
                 boundary = trio.current_time()  # no burst of missed cycles
@@ -367,6 +387,18 @@ class FakeServer:
             length = step if cycle.length_ms is None else cycle.length_ms / 1000.0 / scale
             boundary += length
             k += 1
+
+    async def _sleep_to_boundary(self, boundary: float) -> float:
+        """Sleep until the boundary, or until the one :meth:`_rephase` set; returns it."""
+        while True:
+            if self._next_boundary is not None:
+                boundary, self._next_boundary = self._next_boundary, None
+            with trio.CancelScope() as scope:
+                self._boundary_sleep = scope
+                await _sleep_until_precisely(boundary, self.config.spin)
+            self._boundary_sleep = None
+            if not scope.cancelled_caught:
+                return boundary
 
     async def _synch_loop(self) -> None:
         k = 0
