@@ -63,12 +63,16 @@ class _Where:
                 return default
             self.fail(f"{field}.{key}", "missing")
         v = obj[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        try:
+            number = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+        except OverflowError:  # an integer of hundreds of digits
+            number = None
+        if number is None or not math.isfinite(number):
             self.fail(
                 f"{field}.{key}",
-                f"expected a number{' or null' if optional else ''}, got {json.dumps(v)}",
+                f"expected a number{' or null' if optional else ''}, got {json.dumps(v)[:40]}",
             )
-        return float(v)
+        return number
 
     def integer(self, obj: dict, key: str, field: str, *, optional: bool = False, default=None):
         if key not in obj or obj[key] is None:
@@ -296,8 +300,18 @@ def _offset(where: _Where, obj: dict, field: str, key: str, low: float) -> float
     return v
 
 
+#: how a non-finite argument is written (an agent may send ``(dash 1e309)``: strtod's inf)
+_NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
+def _arg_json(x: float):
+    if math.isfinite(x):
+        return x
+    return "nan" if x != x else ("inf" if x > 0 else "-inf")
+
+
 def action_to_json(a: Action) -> dict:
-    out: dict = {"name": a.name, "args": list(a.args)}
+    out: dict = {"name": a.name, "args": [_arg_json(x) for x in a.args]}
     if a.others:
         out["others"] = [[n, list(args)] for n, args in a.others]
     return out
@@ -308,9 +322,14 @@ def action_from_json(obj, where: _Where, field: str) -> Action:
     name = where.string(obj, "name", field, choices=BODY_ACTIONS)
     args = obj.get("args", [])
     if not isinstance(args, list) or not all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) for x in args
+        (isinstance(x, (int, float)) and not isinstance(x, bool)) or x in _NON_FINITE
+        for x in args
     ):
         where.fail(f"{field}.args", f"expected a list of numbers, got {json.dumps(args)[:40]}")
+    try:
+        args = [_NON_FINITE[x] if isinstance(x, str) else float(x) for x in args]
+    except OverflowError:
+        where.fail(f"{field}.args", "a number beyond the double range")
     others = obj.get("others", [])
     if not isinstance(others, list):
         where.fail(f"{field}.others", "expected a list of [name, args] pairs")

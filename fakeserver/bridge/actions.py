@@ -28,9 +28,11 @@ from sequences.problem import Action
 
 from ..protocol import (
     BODY_COMMANDS,
+    MAX_MESSAGE,
     Catch,
     Dash,
     Kick,
+    LocalProtocolError,
     LongKick,
     Move,
     PlayerDatagram,
@@ -105,8 +107,18 @@ def other_command(cmd) -> tuple[str, tuple[str, ...]]:
 
 
 def logged_datagram(data: bytes, compressed: bool, dg: PlayerDatagram | None) -> LoggedDatagram:
-    """A datagram an expert sent, as the case log keeps it: its text up to the first NUL
-    (``<zlib>`` when it came compressed), each command as the codec read it."""
-    raw = "<zlib>" if compressed else data.split(b"\0", 1)[0].decode("latin-1")
-    parsed = () if dg is None else tuple(format_command(c) for c in dg.commands)
+    """A datagram an expert sent, as the case log keeps it: its text up to the first NUL and
+    at most rcssserver's 8192-byte buffer (the real server reads no more; ``<zlib>`` when it
+    came compressed), each command as the codec read it."""
+    raw = "<zlib>" if compressed else data[:MAX_MESSAGE].split(b"\0", 1)[0].decode("latin-1")
+    parsed = () if dg is None else tuple(_command_text(c) for c in dg.commands)
     return LoggedDatagram(raw, parsed, bool(dg and dg.syntax_error))
+
+
+def _command_text(cmd) -> str:
+    """The codec's form of a command; for one the protocol cannot carry (``(dash 1e309)`` is
+    read as strtod reads it, an infinity), its fields."""
+    try:
+        return format_command(cmd)
+    except LocalProtocolError:
+        return repr(cmd)

@@ -51,6 +51,7 @@ from ..protocol import (
     SynchSee,
     play_mode_of,
 )
+from ..protocol.numbers import c_int
 from ..protocol.timing import classic_see_offsets
 from .actions import action_of, other_command
 from .render import body_sense, heard, seen_objects
@@ -206,7 +207,7 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                     game["change_player_types"].append([e.unum, e.type_id])
             else:
                 if t is Init:
-                    team, version = e.team, int(e.version)
+                    team, version = e.team, c_int(e.version)
                     synch_see = version >= 18
                     continue
                 if t is SynchSee:

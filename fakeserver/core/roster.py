@@ -23,6 +23,7 @@ import attrs
 from ..protocol.client_messages import ERR_FORM, ERR_NO_SUCH
 from ..protocol.errors import RemoteProtocolError
 from ..protocol.events import Error, Init, Reconnect
+from ..protocol.numbers import c_int
 
 __all__ = ["Slot", "Roster", "MAX_PLAYERS", "ERR_NO_MORE_PLAYER", "ERR_NO_MORE_TEAM"]
 
@@ -80,7 +81,7 @@ class Roster:
 
     def init(self, init: Init, want_side: str | None = None, want_unum: int | None = None) -> Slot:
         team = self._team_for(init.team, want_side)
-        version = int(init.version)
+        version = c_int(init.version)  # rcssserver's (int): NaN, inf and 1e309 fail below
         if not 1 <= version <= 19:
             raise RemoteProtocolError("bad version", (ERR_NO_MORE_PLAYER,))
         if init.goalie and team.goalie() is not None:

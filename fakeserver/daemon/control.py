@@ -14,6 +14,7 @@ nothing; a bad sequence file's error names the file, line and field.
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 import structlog
@@ -25,6 +26,10 @@ __all__ = ["serve_control", "ControlClient", "handle_request", "parse_to"]
 
 log = structlog.get_logger("fakeserver.control")
 MAX_LINE = 64 * 1024 * 1024
+#: seconds a control connection may stay silent between requests
+IDLE_TIMEOUT = 600.0
+#: the longest wait a request may ask for, in seconds (a week)
+MAX_WAIT = 7 * 24 * 3600.0
 
 
 def parse_to(text) -> tuple[str, int] | None:
@@ -91,9 +96,14 @@ async def handle_request(server, req) -> dict:
         if seq is not None and not isinstance(seq, str):
             return {"ok": False, "error": '"sequence" must be a sequence id'}
         if timeout is not None and (
-            isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or timeout < 0
+            isinstance(timeout, bool)
+            or not isinstance(timeout, (int, float))
+            or not 0 <= timeout <= MAX_WAIT  # NaN fails too
         ):
-            return {"ok": False, "error": '"timeout" must be a number of seconds'}
+            return {
+                "ok": False,
+                "error": f'"timeout" must be a number of seconds from 0 to {MAX_WAIT:g}',
+            }
         return await server.wait(seq, timeout)
     if op == "pause":
         server.pause()
@@ -110,29 +120,33 @@ async def handle_request(server, req) -> dict:
 
 
 async def _connection(server, stream: trio.abc.Stream) -> None:
-    buf = b""
+    """One client of the control socket: a request a line, a reply a line. The buffer is
+    searched only where new bytes came (linear in the input); a line longer than
+    ``MAX_LINE`` gets an error reply and the connection closed; a connection that sends
+    nothing for ``IDLE_TIMEOUT`` seconds while no request of it runs is closed."""
+    buf = bytearray()
+    scanned = 0  # bytes of buf known to hold no newline
     async with stream:
         while True:
-            try:
-                chunk = await stream.receive_some(65536)
-            except trio.BrokenResourceError:
-                return
-            if not chunk:
+            with trio.move_on_after(IDLE_TIMEOUT) as idle:
+                try:
+                    chunk = await stream.receive_some(65536)
+                except (trio.BrokenResourceError, trio.ClosedResourceError):
+                    return
+            if idle.cancelled_caught or not chunk:
                 return
             buf += chunk
-            if len(buf) > MAX_LINE:
-                await stream.send_all(b'{"ok": false, "error": "request line too long"}\n')
-                return
-            while b"\n" in buf:
-                line, buf = buf.split(b"\n", 1)
+            while True:
+                nl = buf.find(b"\n", scanned)
+                if nl < 0:
+                    scanned = len(buf)
+                    break
+                line = bytes(buf[:nl])
+                del buf[: nl + 1]
+                scanned = 0
                 if not line.strip():
                     continue
-                try:
-                    req = json.loads(line)
-                except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                    reply = {"ok": False, "error": f"not a JSON line: {exc}"}
-                else:
-                    reply = await handle_request(server, req)
+                reply = await _reply(server, line)
                 try:
                     await stream.send_all((json.dumps(reply) + "\n").encode())
                 except (trio.BrokenResourceError, trio.ClosedResourceError):
@@ -140,6 +154,26 @@ async def _connection(server, stream: trio.abc.Stream) -> None:
                 if reply.get("shutdown"):
                     server.shutdown()
                     return
+            if len(buf) > MAX_LINE:
+                with contextlib.suppress(trio.BrokenResourceError, trio.ClosedResourceError):
+                    await stream.send_all(
+                        b'{"ok": false, "error": "request line too long (at most %d bytes)"}\n'
+                        % MAX_LINE
+                    )
+                return
+
+
+async def _reply(server, line: bytes) -> dict:
+    try:
+        req = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        return {"ok": False, "error": f"not a JSON line: {exc}"}
+    try:
+        return await handle_request(server, req)
+    except Exception as exc:  # one bad request ends that request only
+        op = str(req.get("op"))[:40] if isinstance(req, dict) else None
+        log.exception("control request failed", op=op)
+        return {"ok": False, "error": f"the request failed: {exc!r}"[:500]}
 
 
 async def serve_control(

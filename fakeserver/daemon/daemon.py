@@ -308,7 +308,11 @@ class FakeServer:
     async def _init_port_loop(self) -> None:
         while True:
             for data, addr in await self._init_sock.recvfrom_batch(RECV_SIZE):
-                self._handle(self.core.receive_init_port(addr, data))
+                try:
+                    self._handle(self.core.receive_init_port(addr, data))
+                except Exception:  # one datagram never ends the daemon
+                    log.exception("init port datagram failed", addr=f"{addr[0]}:{addr[1]}",
+                                  data=data[:200].decode("latin-1"))  # fmt: skip
 
     async def _client_loop(self, rt: Runtime) -> None:
         with trio.CancelScope() as scope:
@@ -327,7 +331,11 @@ class FakeServer:
 
     def _receive(self, rt: Runtime, data: bytes) -> None:
         client = self.core.clients[rt.client_id]
-        self._handle(self.core.receive_dedicated(rt.client_id, client.addr, data))
+        try:
+            self._handle(self.core.receive_dedicated(rt.client_id, client.addr, data))
+        except Exception as exc:  # ends that client (its sequence incomplete), not the daemon
+            rt.log.exception("datagram failed", cycle=self.core.cycle, data=data[:200].decode("latin-1"))
+            self._close(rt.client_id, f"internal error: {exc!r}"[:200])
 
     def _handle(self, received) -> None:
         if received.records:

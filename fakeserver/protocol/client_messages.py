@@ -312,9 +312,8 @@ class _Parser:
 
     def number(self) -> float:
         kind, value = self.take()
-        if kind == INT:
-            return float(int(value))
-        if kind == REAL:
+        if kind in (INT, REAL):
+            # as strtod reads it: a number beyond the double range is an infinity
             return float(value)
         raise _Syntax("expected a number")
 

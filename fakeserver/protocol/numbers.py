@@ -23,6 +23,7 @@ __all__ = [
     "observed_distances",
     "observed_changes",
     "rad2ideg_round",
+    "c_int",
 ]
 
 #: rcssserver's ``EPS`` (param.h)
@@ -103,6 +104,14 @@ def observed_changes(
     dir_chg = 0.0 if dir_chg == 0.0 else quantize(dir_chg, dir_qstep)
     dist_chg = noisy_dist * quantize(dist_chg / actual_dist, 0.02)
     return dist_chg, dir_chg
+
+
+def c_int(x: float) -> int:
+    """C's ``(int)`` of a double as x86-64 computes it (``cvttsd2si``): truncated toward zero,
+    and INT_MIN for NaN, the infinities and anything outside the 32-bit range."""
+    if not math.isfinite(x) or not -(2**31) <= x < 2**31:
+        return -(2**31)
+    return int(x)
 
 
 def rad2ideg_round(rad: float) -> int:
