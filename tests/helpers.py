@@ -6,6 +6,7 @@ from __future__ import annotations
 import trio
 
 from fakeserver.protocol import (
+    ChangeView,
     ClientConnection,
     Dash,
     Done,
@@ -97,3 +98,101 @@ class ScriptedAgent:
 
     def close(self):
         self.sock.close()
+
+
+async def fuzz_daemon(
+    case_log, n: int, seed: int = 0, time_scale: float = 5.0, problems=200, rate=3000.0
+):
+    """A running daemon under fire: a well-behaved agent answers a sequence of ``problems``
+    while hostile clients (``expert_adapters.fuzz``) send ``n`` datagrams, half to the init
+    port and half from an initialised client to its dedicated port (re-initialised when a
+    datagram of it said bye), ``rate`` a second (they share the daemon's event loop here, so
+    a rate a separate process could reach would starve the agent instead of testing the
+    daemon). Returns what a test or a benchmark checks: whether the daemon
+    was still serving, the well-behaved agent's cases, and the case log's lines."""
+    import contextlib
+    import json as _json
+    import random
+    import time as _time
+
+    from expert_adapters.fuzz import datagrams
+    from fakeserver.daemon.control import handle_request
+    from fakeserver.daemon.daemon import FakeServer, ServeConfig
+    from sequences.seqfile import sequence_to_lines
+
+    server = FakeServer(ServeConfig(port=0, time_scale=time_scale, case_log=str(case_log)))
+    rng = random.Random(seed)
+    hostile = datagrams(rng)
+    sent = 0
+    started = _time.perf_counter()
+    async with trio.open_nursery() as nursery:
+        port = await nursery.start(server.serve)
+        agent = ScriptedAgent(port, team="Good")
+        await agent.connect()
+        # a see every cycle (synch-see, narrow), so it answers every problem
+        await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
+        seq = numbered_sequence(problems, "good")
+        await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": "Good:1"})
+        nursery.start_soon(agent.run, 600.0)
+        init_sock = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
+        await init_sock.bind(("127.0.0.1", 0))
+        mine = None
+        inits = 0
+        while sent < n:
+            if mine is None:  # (again, once the daemon closed the last one: a bye, a reconnect)
+                inits += 1
+                s = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
+                await s.bind(("127.0.0.1", 0))
+                await s.sendto(b"(init TeamF (version 19))\0", ("127.0.0.1", port))
+                with trio.move_on_after(1.0):
+                    _data, addr = await s.recvfrom(65536)
+                    mine = (s, addr)
+                if mine is None or mine[0] is not s:
+                    mine = (s, ("127.0.0.1", port))
+            for _ in range(10):
+                data = next(hostile)
+                if sent % 2:
+                    with contextlib.suppress(OSError):  # over the socket's limit: refused
+                        await init_sock.sendto(data, ("127.0.0.1", port))
+                else:
+                    try:
+                        await mine[0].sendto(data, mine[1])
+                    except ConnectionRefusedError:  # the daemon closed this client
+                        mine[0].close()
+                        mine = None
+                    except OSError:
+                        pass  # over the socket's limit: refused
+                sent += 1
+                if mine is None:
+                    break
+            await trio.sleep(10 / rate)
+        fuzz_seconds = _time.perf_counter() - started
+        with trio.move_on_after(problems * 0.1 / time_scale * 3 + 10):
+            await server.wait("good")
+        alive = not server._nursery.cancel_scope.cancel_called
+        status = server.status()
+        nursery.cancel_scope.cancel()
+    agent.close()
+    init_sock.close()
+    if mine is not None:
+        mine[0].close()
+    lines = case_log.read_text(encoding="utf-8").splitlines()
+    records = []
+    bad_lines = 0
+    for line in lines:
+        try:
+            records.append(_json.loads(line))
+        except ValueError:
+            bad_lines += 1
+    good = [r for r in records if r.get("kind") == "case" and r["client"]["team"] == "Good"]
+    return {
+        "sent": sent,
+        "hostile_inits": inits,
+        "fuzz_seconds": fuzz_seconds,
+        "alive": alive and status["ok"],
+        "good_cases": good,
+        "good_feed": next(f for f in status["feeds"] if f["sequence"] == "good"),
+        "lines": len(lines),
+        "bad_lines": bad_lines,
+        "longest_line": max((len(x) for x in lines), default=0),
+    }

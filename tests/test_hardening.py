@@ -161,3 +161,138 @@ async def test_a_silent_connection_is_closed(tmp_path, monkeypatch):
         with trio.fail_after(5):
             assert await stream.receive_some(100) == b""  # closed by the server
         nursery.cancel_scope.cancel()
+
+
+def test_a_reconnect_cannot_take_a_playing_clients_slot():
+    core, cid = _connected()  # presenting a play_on problem
+    thief = ("127.0.0.1", 40999)
+    got = core.receive_init_port(thief, b"(reconnect T 1)\0")
+    assert got.outputs == (Send(None, thief, b"(error cannot_reconnect_while_playon)\0"),)
+    assert [c.id for c in core.live] == [cid]
+    for k in range(2, 6):  # the sequence ends: idle, the slot may be reconnected to
+        core.begin_cycle(k)
+    got = core.receive_init_port(thief, b"(reconnect T 1)\0")
+    assert any(type(o).__name__ == "Opened" for o in got.outputs)
+
+
+def test_at_shutdown_every_running_sequence_ends_incomplete():
+    core, cid = _connected()
+    (end,) = core.shutdown_records()
+    assert not end.complete and end.reason == "shutdown" and end.problems == 3
+    assert core.shutdown_records() == []
+
+
+async def test_a_path_with_a_nul_gets_a_clear_error(tmp_path):
+    server = FakeServer(ServeConfig(port=0, case_log=str(tmp_path / "c.jsonl")))
+    reply = await handle_request(server, {"op": "feed", "path": "a\0b.jsonl"})
+    assert reply == {"ok": False, "error": '"path" must be a file name (a string without NUL)'}
+
+
+def _processes_with(word: str) -> list[int]:
+    from pathlib import Path
+
+    found = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmdline = (proc / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if word.encode() in cmdline:
+                found.append(int(proc.name))
+    return found
+
+
+def test_run_stopped_by_sigterm_stops_its_experts_and_daemon(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from sequences.seqfile import write_sequences
+
+    seq = tmp_path / "s.jsonl"
+    write_sequences(seq, [numbered_sequence(600, "long")])
+    log = tmp_path / "cases.jsonl"
+    team = f"Term{time.monotonic_ns() % 100000}"
+    run = subprocess.Popen(
+        [sys.executable, "-m", "fakeserver", "run", "--expert", "stub-reactive", "--team", team,
+         "--clock", "realtime", "--sequences", str(seq), "-o", str(log)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not (log.exists() and '"kind":"case"' in log.read_text()):
+        time.sleep(0.1)
+    assert _processes_with(f"--team {team}") or _processes_with(team)
+    run.send_signal(signal.SIGTERM)
+    _out, err = run.communicate(timeout=30)
+    assert run.returncode == 130, err.decode()[-500:]
+    time.sleep(0.5)
+    assert _processes_with(team) == []  # the stub expert and the daemon are gone
+    lines = log.read_text().splitlines()
+    assert '"kind":"sequence_end"' in lines[-1] and '"complete":false' in lines[-1]
+
+
+def test_a_request_without_a_timeout_waits_as_long_as_its_reply_takes():
+    """What ``fakeserver feed`` does with a large file: the connection's own timeout is
+    short, the request's is none, and the reply that comes later is read."""
+    import socket
+    import threading
+
+    from fakeserver.daemon.control import ControlClient
+
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+
+    def slow_server():
+        conn, _ = listener.accept()
+        with conn:
+            conn.recv(1000)
+            time.sleep(0.6)  # three times the connection's timeout
+            conn.sendall(b'{"ok": true, "fed": []}\n')
+
+    import time
+
+    thread = threading.Thread(target=slow_server, daemon=True)
+    thread.start()
+    client = ControlClient("127.0.0.1", port, timeout=0.2)
+    try:
+        assert client.request({"op": "feed", "path": "big.jsonl"}, timeout=None)["ok"] is True
+    finally:
+        client.close()
+        listener.close()
+    thread.join(5)
+
+
+def test_the_udp_port_answers_once_the_control_socket_does(tmp_path):
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    from fakeserver.commands.run import free_port
+    from fakeserver.daemon.control import ControlClient
+
+    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port",
+         str(cport), "--case-log", str(tmp_path / "c.jsonl")],
+        stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                ControlClient("127.0.0.1", cport, timeout=1).close()
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the control socket never answered"
+                time.sleep(0.02)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.settimeout(2)
+            s.sendto(b"(init Early (version 19))\0", ("127.0.0.1", port))
+            data, _ = s.recvfrom(65536)
+        assert data.startswith(b"(init l 1 before_kick_off)")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)

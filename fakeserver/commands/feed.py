@@ -43,7 +43,14 @@ def main(args, rcss_words: list[str]) -> int:
                 req["to"] = args.to
             if args.hold != 1:
                 req["hold"] = args.hold
-            reply = client.request(req)
+            try:  # a large file takes the server a while to read: as long as it takes
+                reply = client.request(req, timeout=args.timeout)
+            except TimeoutError:
+                print(f"fakeserver feed: {path}: no answer in {args.timeout:g} s", file=sys.stderr)
+                return 1
+            except OSError as exc:
+                print(f"fakeserver feed: {path}: {exc.strerror or exc}", file=sys.stderr)
+                return 1
             if not reply["ok"]:
                 print(f"fakeserver feed: {reply['error']}", file=sys.stderr)
                 return 1
@@ -52,9 +59,13 @@ def main(args, rcss_words: list[str]) -> int:
                 print(f"fed {f['sequence']} ({f['problems']} problems) from {path}")
         if args.wait:
             for sid in dict.fromkeys(ids):
-                reply = client.request(
-                    {"op": "wait", "sequence": sid, "timeout": args.timeout}, timeout=None
-                )
+                try:
+                    reply = client.request(
+                        {"op": "wait", "sequence": sid, "timeout": args.timeout}, timeout=None
+                    )
+                except OSError as exc:
+                    print(f"fakeserver feed: waiting for {sid}: {exc}", file=sys.stderr)
+                    return 1
                 for f in reply.get("feeds", []):
                     print(
                         f"{f['sequence']}: {f['state']}, {f['presented']}/{f['problems']} presented"

@@ -9,6 +9,8 @@ precision/recall/F against the known answers when the sequences carry them.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import socket
 import subprocess
 import sys
@@ -31,7 +33,32 @@ def free_port(kind: int) -> int:
         return s.getsockname()[1]
 
 
-def run_loop(
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (a ``timeout`` around the command, a supervisor) ends the run as Ctrl-C does:
+    through the ``finally`` that stops the experts' process groups and the daemon."""
+
+    def handler(signum, _frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: nothing to install
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def run_loop(*args, **kwargs) -> dict:
+    """:func:`_run_loop`, stopped cleanly by SIGTERM as by Ctrl-C."""
+    with _sigterm_as_interrupt():
+        return _run_loop(*args, **kwargs)
+
+
+def _run_loop(
     expert: str,
     players: int,
     sequences: list[str],
@@ -323,4 +350,7 @@ def main(args, rcss_words: list[str]) -> int:
     except (RuntimeError, ValueError) as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt as exc:
+        print(f"fakeserver run: stopped ({exc or 'interrupted'}); experts and daemon stopped", file=sys.stderr)
+        return 130
     return 0

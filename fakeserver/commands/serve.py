@@ -62,6 +62,8 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
+    import signal
+
     import trio
 
     from ..core.options import OptionError, parse_rcss_options
@@ -106,17 +108,32 @@ def main(args, rcss_words: list[str]) -> int:
 
     async def run():
         async with trio.open_nursery() as nursery:
-            await nursery.start(
-                serve_control, server, args.control_host, args.control_port, args.control_unix
-            )
+
+            async def daemon(task_status=trio.TASK_STATUS_IGNORED):
+                await server.serve(task_status=task_status)
+                nursery.cancel_scope.cancel()  # shut down: the control socket too
+
+            async def on_signals():
+                # SIGTERM shuts down as the control socket's shutdown does: running sequences
+                # end incomplete in the case log, which is flushed and closed
+                with trio.open_signal_receiver(signal.SIGTERM) as signals:
+                    async for _ in signals:
+                        server.shutdown()
+                        return
+
+            # the UDP port is bound before the control socket answers: a client told the
+            # server is up can init at once
+            await nursery.start(daemon)
+            nursery.start_soon(on_signals)
             for path in args.sequences:
                 reply = await handle_request(server, {"op": "feed", "path": path})
                 if not reply["ok"]:
                     print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
                     nursery.cancel_scope.cancel()
                     return
-            await server.serve()
-            nursery.cancel_scope.cancel()
+            await nursery.start(
+                serve_control, server, args.control_host, args.control_port, args.control_unix
+            )
 
     try:
         trio.run(run)

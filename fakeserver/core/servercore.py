@@ -327,6 +327,21 @@ class ServerCore:
             return None
         return since if since < step_ms else since % step_ms
 
+    @property
+    def in_play_on(self) -> bool:
+        """The fake server's play mode for rcssserver's reconnect rule: play_on while any
+        client is shown a problem in play_on (each client has its own play mode; a reconnect
+        must not take a playing client's slot over)."""
+        return any(c.presenting is not None and c.play_mode == "play_on" for c in self._live)
+
+    def shutdown_records(self, reason: str = "shutdown") -> list:
+        """The server stops: every running sequence ends incomplete; their end records."""
+        records: list = []
+        for c in self._live:
+            if c.feed is not None and c.feed.state is FeedState.RUNNING:
+                self._end(c, False, records, [], reason)
+        return records
+
     def all_done(self) -> bool:
         """Synch mode: every live client sent ``(done)`` this cycle."""
         return all(c.session.done for c in self._live)
@@ -386,7 +401,7 @@ class ServerCore:
                 outputs = self._connect(addr, slot, reply, True, game, notes)
                 return Received(tuple(outputs), notes=tuple(notes))
             assert isinstance(req, Reconnect)
-            slot = self.roster.reconnect(req, self.play_mode == "play_on")
+            slot = self.roster.reconnect(req, self.in_play_on)
         except RemoteProtocolError as exc:
             return Received(tuple(Send(None, addr, _plain(r)) for r in exc.replies))
         records: list = []

@@ -59,8 +59,8 @@ async def handle_request(server, req) -> dict:
             if "path" in req and "sequence" in req:
                 raise ValueError('give "path" or "sequence", not both')
             if "path" in req:
-                if not isinstance(req["path"], str):
-                    raise ValueError('"path" must be a string')
+                if not isinstance(req["path"], str) or "\0" in req["path"]:
+                    raise ValueError('"path" must be a file name (a string without NUL)')
                 sequences = await trio.to_thread.run_sync(read_sequences, req["path"])
                 source = req["path"]
             elif "sequence" in req:
@@ -225,8 +225,11 @@ class ControlClient:
             self.sock = socket.create_connection((host, port), timeout=timeout)
         self.file = self.sock.makefile("rwb")
 
-    def request(self, req: dict, timeout: float | None = None) -> dict:
-        if timeout is not None:
+    def request(self, req: dict, timeout: float | None | object = ...) -> dict:
+        """Send a request and read its reply. ``timeout``: seconds to wait for the reply
+        (None: as long as it takes; left out: the connection's timeout). Raises
+        ``TimeoutError`` or ``OSError``."""
+        if timeout is not ...:
             self.sock.settimeout(timeout)
         self.file.write((json.dumps(req) + "\n").encode())
         self.file.flush()

@@ -155,6 +155,7 @@ class FakeServer:
             sock.close()
             for rt in self.runtimes.values():
                 rt.sock.close()
+            self._pending_log += self.core.shutdown_records()
             self._flush_log()
             self.caselog.close()
 

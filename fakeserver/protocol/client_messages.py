@@ -95,7 +95,10 @@ def _strtod(s: str, i: int) -> tuple[float, int] | None:
             body = tok.lstrip("+-")
             if "p" not in body.lower():
                 body += "p0"
-            value = sign * float.fromhex(body)
+            try:
+                value = sign * float.fromhex(body)
+            except OverflowError:  # strtod gives HUGE_VAL
+                value = sign * math.inf
         else:
             value = float(tok)
     except ValueError:
