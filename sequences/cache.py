@@ -194,10 +194,8 @@ def load_cache(path: Path) -> CaseBase | None:
             d["episode"],
             d["index"],
             d.get("play_mode", "play_on"),
-            d.get("see_offset_ms"),
-            d.get("clock_stopped", False),
-            d.get("cycle_ms"),
-            d.get("since_init_ms"),
+            **{k: d.get(k) for k in ("see_offset_ms", "cycle_ms", "since_init_ms")},
+            clock_stopped=d.get("clock_stopped", False),
         )
         per_episode[ei].append(case)
     return CaseBase(

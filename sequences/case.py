@@ -35,6 +35,8 @@ from .seqfile import (
     heard_to_json,
     object_from_json,
     object_to_json,
+    timing_from_json,
+    timing_to_json,
 )
 
 __all__ = ["Case", "Episode", "CaseBase", "CASEBASE_FORMAT", "read_casebase", "write_casebase"]
@@ -123,14 +125,7 @@ def case_to_json(c: Case) -> dict:
     if c.scene.heard:
         out["hear"] = [heard_to_json(h) for h in c.scene.heard]
     out["action"] = action_to_json(c.action)
-    if c.see_offset_ms is not None:
-        out["see_offset_ms"] = c.see_offset_ms
-    if c.clock_stopped:
-        out["clock_stopped"] = True
-    if c.cycle_ms is not None:
-        out["cycle_ms"] = c.cycle_ms
-    if c.since_init_ms is not None:
-        out["since_init_ms"] = c.since_init_ms
+    out.update(timing_to_json(c))
     return out
 
 
@@ -167,10 +162,7 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
         episode,
         index,
         where.string(obj, "play_mode", field, optional=True, default="play_on"),
-        where.number(obj, "see_offset_ms", field, optional=True),
-        obj.get("clock_stopped") is True,
-        where.number(obj, "cycle_ms", field, optional=True),
-        where.number(obj, "since_init_ms", field, optional=True),
+        **timing_from_json(obj, where, field),
     )
 
 

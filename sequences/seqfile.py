@@ -362,19 +362,47 @@ def problem_to_json(p: Problem, step: int) -> dict:
         "see": None if p.scene.objects is None else [object_to_json(o) for o in p.scene.objects],
         "body": body_to_json(p.scene.body),
     }
-    if p.see_offset_ms is not None:
-        out["see_offset_ms"] = p.see_offset_ms
     if p.scene.heard:
         out["hear"] = [heard_to_json(h) for h in p.scene.heard]
     if p.answer is not None:
         out["answer"] = action_to_json(p.answer)
-    if p.clock_stopped:
-        out["clock_stopped"] = True
-    if p.cycle_ms is not None:
-        out["cycle_ms"] = p.cycle_ms
-    if p.since_init_ms is not None:
-        out["since_init_ms"] = p.since_init_ms
+    out.update(timing_to_json(p))
     return out
+
+
+#: the recording's timing, as cases and problems both carry it (``docs/sequences.md``)
+TIMING_FIELDS = ("see_offset_ms", "clock_stopped", "cycle_ms", "since_init_ms")
+
+
+def timing_to_json(x) -> dict:
+    """The timing fields of a case or a problem that say something."""
+    out: dict = {}
+    for key in ("see_offset_ms", "cycle_ms", "since_init_ms"):
+        v = getattr(x, key)
+        if v is not None:
+            out[key] = v
+    if x.clock_stopped:
+        out["clock_stopped"] = True
+    return out
+
+
+def timing_from_json(obj: dict, where: _Where, field: str) -> dict:
+    """The timing fields, checked, as keyword arguments of a case or a problem."""
+    stopped = obj.get("clock_stopped", False)
+    if not isinstance(stopped, bool):
+        where.fail(f"{field}.clock_stopped", f"expected true or false, got {json.dumps(stopped)}")
+    since = where.number(obj, "since_init_ms", field, optional=True)
+    if since is not None and since < 0:
+        where.fail(f"{field}.since_init_ms", f"expected a time after the init, got {since}")
+    cycle = where.number(obj, "cycle_ms", field, optional=True)
+    if cycle is not None and not 1.0 <= cycle <= 10000.0:
+        where.fail(f"{field}.cycle_ms", f"expected 1 <= cycle_ms <= 10000, got {cycle}")
+    return {
+        "see_offset_ms": _offset(where, obj, field, "see_offset_ms", 0.0),
+        "clock_stopped": stopped,
+        "cycle_ms": cycle,
+        "since_init_ms": since,
+    }
 
 
 def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
@@ -393,12 +421,9 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         "play_mode",
         "see",
         "body",
-        "see_offset_ms",
         "hear",
         "answer",
-        "clock_stopped",
-        "cycle_ms",
-        "since_init_ms",
+        *TIMING_FIELDS,
     }
     unknown = set(obj) - known
     if unknown:
@@ -421,36 +446,15 @@ def problem_from_json(obj, where: _Where, expected_step: int) -> Problem:
         body_from_json(obj["body"], where, f"{field}.body"),
         tuple(heard_from_json(h, where, f"{field}.hear[{i}]") for i, h in enumerate(hear)),
     )
-    offset = _offset(where, obj, field, "see_offset_ms", 0.0)
     answer = obj.get("answer")
-    stopped = obj.get("clock_stopped", False)
-    if not isinstance(stopped, bool):
-        where.fail(f"{field}.clock_stopped", f"expected true or false, got {json.dumps(stopped)}")
     return Problem(
         scene=scene,
         time=where.integer(obj, "time", field, optional=True, default=0),
         play_mode=where.string(obj, "play_mode", field, optional=True, default="play_on"),
         role=where.string(obj, "role", field, optional=True, choices=ROLES, default="target"),
-        see_offset_ms=offset,
         answer=None if answer is None else action_from_json(answer, where, f"{field}.answer"),
-        clock_stopped=stopped,
-        cycle_ms=_cycle_ms(where, obj, field),
-        since_init_ms=_since_init(where, obj, field),
+        **timing_from_json(obj, where, field),
     )
-
-
-def _since_init(where: _Where, obj: dict, field: str) -> float | None:
-    v = where.number(obj, "since_init_ms", field, optional=True)
-    if v is not None and v < 0:
-        where.fail(f"{field}.since_init_ms", f"expected a time after the init, got {v}")
-    return v
-
-
-def _cycle_ms(where: _Where, obj: dict, field: str) -> float | None:
-    v = where.number(obj, "cycle_ms", field, optional=True)
-    if v is not None and not 1.0 <= v <= 10000.0:
-        where.fail(f"{field}.cycle_ms", f"expected 1 <= cycle_ms <= 10000, got {v}")
-    return v
 
 
 # ------------------------------------------------------------------------------ headers

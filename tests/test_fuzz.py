@@ -7,6 +7,7 @@ import contextlib
 import json
 import random
 
+import pytest
 import trio
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -25,19 +26,11 @@ hostile = st.one_of(
 )
 
 
+@pytest.mark.parametrize("side", [ServerConnection, ClientConnection])
 @settings(max_examples=300, deadline=None)
 @given(st.sampled_from([3, 7, 8, 13, 18, 19]), st.lists(hostile, min_size=1, max_size=5))
-def test_a_server_connection_raises_only_protocol_errors(version, data):
-    conn = ServerConnection(version)
-    for d in data:
-        with contextlib.suppress(ProtocolError):
-            conn.receive_datagram(d)
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from([3, 7, 8, 13, 18, 19]), st.lists(hostile, min_size=1, max_size=5))
-def test_a_client_connection_raises_only_protocol_errors(version, data):
-    conn = ClientConnection(version)
+def test_either_side_of_the_codec_raises_only_protocol_errors(side, version, data):
+    conn = side(version)
     for d in data:
         with contextlib.suppress(ProtocolError):
             conn.receive_datagram(d)
