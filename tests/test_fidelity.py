@@ -269,3 +269,21 @@ def test_the_first_recorded_cycle_keeps_its_phase_after_the_init_reply(orca):
         _feed(core, problems, timing=timing)
         got = core.first_phase_ms(cid, 100.0)
         assert got == (None if want is None else pytest.approx(want)), (timing, problems[0])
+
+
+def test_a_kick_counts_in_a_cycle_without_a_see_when_the_last_see_had_the_ball_close():
+    core = ServerCore()
+    cid = _client(core)
+    near = Scene((SeenObject("ball", dist=0.4, dir=-10.0),), BodySense(capacity=130600.0))
+    blind = Scene(None, BodySense(capacity=130600.0))
+    far = Scene((SeenObject("ball", dist=9.0, dir=0.0),), BodySense(capacity=130600.0))
+    _feed(core, [Problem(s, 10 + i) for i, s in enumerate((near, blind, far, blind))])
+    kicks = []
+    for k in range(4):
+        events = _events(core, cid, core.begin_cycle(k))
+        kicks.append(next(e for e in events if isinstance(e, SenseBody)).kick)
+        core.receive_dedicated(cid, ADDR, b"(kick 50 0)\0")
+    last = _events(core, cid, core.begin_cycle(4))
+    kicks.append(next(e for e in last if isinstance(e, SenseBody)).kick)
+    # near: counts; blind after near: counts; far: does not; blind after far: does not
+    assert kicks == [0, 1, 2, 2, 2]

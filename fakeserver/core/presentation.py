@@ -103,9 +103,13 @@ class Presenter:
         ):
             mode = client.feed.sequence.header.start_play_mode
         client.play_mode = mode
-        client.ball_dist = (
-            client.presenting[0].ball_dist(client.presenting[1]) if problem is not None else None
-        )
+        if problem is None:
+            client.ball_dist = None
+        elif problem.scene.objects is not None:
+            client.ball_dist = client.presenting[0].ball_dist(client.presenting[1])
+        # else no see in this cycle: the ball is where the last see showed it (a kick of it
+        # runs, and counts in sense_body, as it did on the real server: CMUnited-lineage
+        # agents send a kick again when the counter says the last one did not run)
         if mode != client.heard_mode:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
             announced = problem is not None and any(
