@@ -99,3 +99,18 @@ def test_errors_are_one_clear_line(tmp_path):
     assert place.returncode == 2 and "--place wants SIDE:UNUM" in place.stderr
     spin = _cli("serve", "--synch-spin", "-1")
     assert spin.returncode == 2 and "--synch-spin must be between 0 and 100 ms" in spin.stderr
+
+
+def test_import_of_a_crlf_trace_names_its_episode_and_sequence_takes_it_whole(tmp_path, data_dir):
+    crlf = tmp_path / "krislet_crlf.lsf"
+    text = (data_dir / "krislet_small_1.lsf").read_text(encoding="latin-1")
+    crlf.write_bytes(text.replace("\n", "\r\n").encode("latin-1"))
+    cb = tmp_path / "cb.jsonl"
+    done = _cli("import", str(crlf), "-o", str(cb))
+    assert done.returncode == 0, done.stderr
+    assert "260 cases" in done.stdout and not done.stderr.strip()
+    assert "episode krislet_crlf: Carleton l 1, 260 cases" in done.stdout
+    seq = tmp_path / "all.jsonl"
+    done = _cli("sequence", "--case-base", str(cb), "--episode", "krislet_crlf", "-o", str(seq))
+    assert done.returncode == 0, done.stderr
+    assert "260 problems" in done.stdout

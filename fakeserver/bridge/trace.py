@@ -93,7 +93,7 @@ def read_trace(path: Path, version: int | None = None) -> Iterator[TraceLine]:
     current = version or 3
     with open_text(path) as fh:
         for lineno, raw in enumerate(fh, 1):
-            raw = raw.rstrip("\n")
+            raw = raw.rstrip("\r\n")  # Windows line ends (other labs' traces) too
             if not raw.strip():
                 continue
             t = None

@@ -38,4 +38,7 @@ def main(args, rcss_words: list[str]) -> int:
         f"wrote {args.output}: {len(cb.episodes)} episodes, {len(cb)} cases"
         + (f"; {errors} bad lines reported above" if errors else "")
     )
+    for e in cb.episodes:  # the names `fakeserver sequence --episode` takes
+        times = f"times {e.cases[0].time}-{e.cases[-1].time}" if e.cases else "no cases"
+        print(f"  episode {e.id}: {e.team} {e.side} {e.unum}, {len(e.cases)} cases, {times}")
     return 0

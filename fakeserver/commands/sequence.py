@@ -22,8 +22,12 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--case-base", required=True)
     p.add_argument("--episode", required=True)
-    p.add_argument("--from", dest="t_from", type=int, required=True)
-    p.add_argument("--to", dest="t_to", type=int, required=True)
+    p.add_argument(
+        "--from", dest="t_from", type=int, default=None, help="first time (default: the first)"
+    )
+    p.add_argument(
+        "--to", dest="t_to", type=int, default=None, help="last time (default: the last)"
+    )
     p.add_argument("--order", choices=["original", "random", "reverse"], default="original")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
@@ -67,11 +71,14 @@ def main(args, rcss_words: list[str]) -> int:
     if cb is None:
         return 1
     try:
+        cases = cb.episode(args.episode).cases
+        t_from = args.t_from if args.t_from is not None else min((c.time for c in cases), default=0)
+        t_to = args.t_to if args.t_to is not None else max((c.time for c in cases), default=0)
         seq = episode_stretch(
             cb,
             args.episode,
-            args.t_from,
-            args.t_to,
+            t_from,
+            t_to,
             args.order,
             args.seed,
             args.cut,
