@@ -1,1 +1,1 @@
-"""commands"""
+"""The ``fakeserver`` command line: one module per subcommand (``cli.SUBCOMMANDS``)."""
