@@ -6,8 +6,9 @@
 
 Not the product: a plain tool that answers the agent's init from a dedicated port and then
 sends the recording's server datagrams again, byte for byte, at their recorded times after
-the agent's init. The agent's first body command in each recorded cycle (from one
-sense_body to the next, the importer's pairing rule) is scored against the recorded one
+the agent's init. The replay is imported as a recording is (``fakeserver import``'s pairing
+rule: a cycle's action is the first body command after its sense_body), and each cycle's
+action is scored against the recorded one
 with the project's evaluation (global F over every action, none and move included), for the
 cycles whose time is in ``--from``..``--to``. ``bench/fidelity.py`` is the same stretch through
 the product. Prints the figures and writes ``bench/results/replay-<episode>.json``.
@@ -22,15 +23,15 @@ import shlex
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fakeserver.bridge.actions import action_of, first_body_command  # noqa: E402
+from fakeserver.bridge.importer import import_trace  # noqa: E402
 from fakeserver.bridge.trace import open_text  # noqa: E402
-from fakeserver.protocol import parse_player_datagram  # noqa: E402
 from sequences.evaluation import evaluate  # noqa: E402
 
 
@@ -39,17 +40,10 @@ def recorded(path: Path) -> list[dict]:
         return [json.loads(line) for line in fh if line.strip()]
 
 
-def cycles_of(events: list[tuple[float, str, str]]) -> list[tuple[int, str]]:
-    """(time, first body action) of each cycle of a stream of (t, dir, raw)."""
-    out: list[list] = []
-    for _t, direction, raw in events:
-        if direction == "s2c" and raw.startswith("(sense_body "):
-            out.append([int(raw.split()[1]), None])
-        elif direction == "c2s" and out and out[-1][1] is None:
-            cmd = first_body_command(parse_player_datagram(raw.encode("latin-1") + b"\0"))
-            if cmd is not None:
-                out[-1][1] = action_of(cmd).name
-    return [(t, a or "none") for t, a in out]
+def actions_of(trace: Path) -> list[tuple[int, str]]:
+    """(time, action) of each cycle of a trace, by ``fakeserver import``'s pairing rule."""
+    episode, _report = import_trace(trace)
+    return [(c.time, c.action.name) for c in episode.cases]
 
 
 def replay(rows: list[dict], template: str, cwd: str | None, team: str, until_s: float) -> list:
@@ -63,8 +57,9 @@ def replay(rows: list[dict], template: str, cwd: str | None, team: str, until_s:
     stream: list[tuple[float, str, str]] = []
     try:
         init_sock.settimeout(20)
-        _data, addr = init_sock.recvfrom(65536)
+        data, addr = init_sock.recvfrom(65536)
         t0 = time.monotonic()
+        stream.append((0.0, "c2s", data.split(b"\0", 1)[0].decode("latin-1")))
         t_init = next(r["t"] for r in rows if r["dir"] == "c2s")
         dedicated = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         dedicated.bind(("127.0.0.1", 0))
@@ -115,12 +110,18 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = recorded(Path(args.trace))
     team = args.team or rows[0]["raw"].split()[1]
-    want = cycles_of([(r["t"], r["dir"], r["raw"]) for r in rows])
+    want = actions_of(Path(args.trace))
     last = max(i for i, (t, _a) in enumerate(want) if t <= args.t_to)
     sb_times = [r["t"] for r in rows if r["dir"] == "s2c" and r["raw"].startswith("(sense_body ")]
     until = sb_times[min(last + 1, len(sb_times) - 1)] - next(r["t"] for r in rows if r["dir"] == "c2s")
     started = time.monotonic()
-    got = cycles_of(replay(rows, args.expert, args.cwd, team, until + 0.05))
+    stream = replay(rows, args.expert, args.cwd, team, until + 0.05)
+    with tempfile.TemporaryDirectory() as tmp:  # the replay as a proxy recording, imported
+        replayed = Path(tmp) / "replay.jsonl"
+        replayed.write_text(
+            "".join(json.dumps({"t": t, "dir": d, "raw": raw}) + "\n" for t, d, raw in stream)
+        )
+        got = actions_of(replayed)
     pairs = [(w[1], g[1]) for w, g in zip(want, got, strict=False) if args.t_from <= w[0] <= args.t_to]
     f = evaluate(pairs).global_f
     result = {

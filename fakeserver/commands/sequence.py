@@ -115,13 +115,14 @@ def supply_game(seq, rcss_words: list[str]):
     in ``supplied``."""
     import attrs
 
-    given = parse_rcss_options(rcss_words).given_values()
+    options = parse_rcss_options(rcss_words)
+    given = options.given_values()
     extra = dict(seq.header.extra)
     game = dict(extra.get("game") or {})
     for module in ("server", "player"):
         if given[module]:
             game[f"{module}_params"] = {**(game.get(f"{module}_params") or {}), **given[module]}
-    game["supplied"] = sorted({*game.get("supplied", ()), *parse_rcss_options(rcss_words).given})
+    game["supplied"] = sorted({*game.get("supplied", ()), *options.given})
     extra["game"] = game
     return attrs.evolve(seq, header=attrs.evolve(seq.header, extra=tuple(extra.items())))
 
