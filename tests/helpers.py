@@ -3,6 +3,7 @@ real UDP built on the codec."""
 
 from __future__ import annotations
 
+import attrs
 import trio
 
 from fakeserver.protocol import (
@@ -131,7 +132,12 @@ async def fuzz_daemon(
         await agent.connect()
         # a see every cycle (synch-see, narrow), so it answers every problem
         await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
-        seq = numbered_sequence(problems, "good")
+        seq = numbered_sequence(problems + 1, "good")
+        # the first problem is a warm-up: the agent's answer to the idle scene before it may
+        # land in its cycle; the ``problems`` targets after it are scored
+        seq = attrs.evolve(
+            seq, problems=(attrs.evolve(seq.problems[0], role="context"), *seq.problems[1:])
+        )
         await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": "Good:1"})
         nursery.start_soon(agent.run, 600.0)
         init_sock = trio.socket.socket(trio.socket.AF_INET, trio.socket.SOCK_DGRAM)
@@ -184,7 +190,11 @@ async def fuzz_daemon(
             records.append(_json.loads(line))
         except ValueError:
             bad_lines += 1
-    good = [r for r in records if r.get("kind") == "case" and r["client"]["team"] == "Good"]
+    good = [
+        r
+        for r in records
+        if r.get("kind") == "case" and r["client"]["team"] == "Good" and r["role"] == "target"
+    ]
     return {
         "sent": sent,
         "hostile_inits": inits,

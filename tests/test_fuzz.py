@@ -65,7 +65,7 @@ async def test_a_running_daemon_under_fire_keeps_serving(tmp_path):
     got = await fuzz_daemon(tmp_path / "cases.jsonl", n=6000, seed=1)
     assert got["sent"] == 6000 and got["fuzz_seconds"] < 30
     assert got["alive"]
-    assert got["good_feed"]["state"] == "done" and got["good_feed"]["presented"] == 200
+    assert got["good_feed"]["state"] == "done" and got["good_feed"]["presented"] == 201
     # the well-behaved agent answered every one of its problems, each in its cycle
     actions = [c["action"]["name"] for c in got["good_cases"]]
     assert actions == ["dash"] * 200
