@@ -84,6 +84,15 @@ def _classify(text: str, version: int) -> tuple[str, tuple, str | None]:
     return "c2s", commands, None
 
 
+def _lines(fh):
+    """The file's lines; a gzip stream cut short (a recording proxy that was killed) ends
+    after its last whole line instead of raising."""
+    try:
+        yield from fh
+    except EOFError:
+        return
+
+
 def read_trace(path: Path, version: int | None = None) -> Iterator[TraceLine]:
     """Every line of a trace as a :class:`TraceLine`. The protocol version comes from the
     agent's own init line (``version`` overrides it)."""
@@ -92,7 +101,7 @@ def read_trace(path: Path, version: int | None = None) -> Iterator[TraceLine]:
     is_jsonl = path.name.endswith((".jsonl", ".jsonl.gz"))
     current = version or 3
     with open_text(path) as fh:
-        for lineno, raw in enumerate(fh, 1):
+        for lineno, raw in enumerate(_lines(fh), 1):
             raw = raw.rstrip("\r\n")  # Windows line ends (other labs' traces) too
             if not raw.strip():
                 continue

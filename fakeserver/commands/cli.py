@@ -26,6 +26,7 @@ SUBCOMMANDS = {
     "run": "run",
     "evaluate": "evaluate",
     "status": "status",
+    "observe": "observe",
 }
 #: the subcommands that take rcssserver-style options
 TAKES_RCSS_OPTIONS = ("serve", "run", "sequence")
