@@ -43,6 +43,7 @@ def case_problem(case: Case, role: str = "target", after: Case | None = None) ->
         stopped,
         case.cycle_ms,
         case.since_init_ms,
+        case.answer_offset_ms,
     )
 
 

@@ -61,6 +61,9 @@ class Case:
     cycle_ms: float | None = None
     #: when its sense_body came, in ms after the player's init reply, where the trace says
     since_init_ms: float | None = None
+    #: when the observed player's first body command of the cycle came, in ms after the
+    #: cycle's sense_body, where the trace says (its phase against the server's cycle)
+    answer_offset_ms: float | None = None
 
     @property
     def key(self) -> str:

@@ -71,7 +71,9 @@ class Problem:
     long, so an agent's own timer drifts against them); with recorded timing the daemon's
     cycle lasts as long. ``since_init_ms``: when its sense_body came after the observed
     player's init reply: the phase of the recorded cycles against the agent's own timer,
-    which starts when it gets its init reply."""
+    which starts when it gets its init reply. ``answer_offset_ms``: when the observed
+    player's first body command of the cycle came after its sense_body: what the daemon
+    locks its cycle phase to, for an agent that acts on its own timer."""
 
     scene: Scene
     time: int = 0  # the original cycle; never sent on the wire
@@ -82,6 +84,7 @@ class Problem:
     clock_stopped: bool = False
     cycle_ms: float | None = None
     since_init_ms: float | None = None
+    answer_offset_ms: float | None = None
 
     def __attrs_post_init__(self) -> None:
         if self.role not in ROLES:

@@ -371,13 +371,13 @@ def problem_to_json(p: Problem, step: int) -> dict:
 
 
 #: the recording's timing, as cases and problems both carry it (``docs/sequences.md``)
-TIMING_FIELDS = ("see_offset_ms", "clock_stopped", "cycle_ms", "since_init_ms")
+TIMING_FIELDS = ("see_offset_ms", "clock_stopped", "cycle_ms", "since_init_ms", "answer_offset_ms")
 
 
 def timing_to_json(x) -> dict:
     """The timing fields of a case or a problem that say something."""
     out: dict = {}
-    for key in ("see_offset_ms", "cycle_ms", "since_init_ms"):
+    for key in ("see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms"):
         v = getattr(x, key)
         if v is not None:
             out[key] = v
@@ -397,11 +397,15 @@ def timing_from_json(obj: dict, where: _Where, field: str) -> dict:
     cycle = where.number(obj, "cycle_ms", field, optional=True)
     if cycle is not None and not 1.0 <= cycle <= 10000.0:
         where.fail(f"{field}.cycle_ms", f"expected 1 <= cycle_ms <= 10000, got {cycle}")
+    answer = where.number(obj, "answer_offset_ms", field, optional=True)
+    if answer is not None and not 0.0 <= answer <= 10000.0:
+        where.fail(f"{field}.answer_offset_ms", f"expected 0 <= answer_offset_ms <= 10000, got {answer}")
     return {
         "see_offset_ms": _offset(where, obj, field, "see_offset_ms", 0.0),
         "clock_stopped": stopped,
         "cycle_ms": cycle,
         "since_init_ms": since,
+        "answer_offset_ms": answer,
     }
 
 

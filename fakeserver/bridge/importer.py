@@ -103,6 +103,7 @@ class _Cycle:
     t_see: float | None = None
     hears: list = attrs.Factory(list)  # (Hear, offset ms or None)
     action: Action | None = None
+    t_action: float | None = None  # arrival of its first body command (s), where traced
     others: list = attrs.Factory(list)
 
 
@@ -217,7 +218,7 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
                     if cur is None:
                         continue  # before the first cycle (the initial move)
                     if cur.action is None:
-                        cur.action = action_of(e)
+                        cur.action, cur.t_action = action_of(e), line.t
                         continue
                     dropped += 1
                 if cur is not None:
@@ -283,6 +284,7 @@ def _cases(
         )
         stopped = bool(out) and out[-1].time == c.body.time
         since = None if t_reply is None or c.t is None else round((c.t - t_reply) * 1000.0, 2)
+        answer = None if c.t_action is None or c.t is None else round((c.t_action - c.t) * 1000.0, 2)
         out.append(
             Case(
                 scene,
@@ -295,6 +297,7 @@ def _cases(
                 stopped,
                 cycle_ms,
                 since,
+                answer,
             )
         )
     return out

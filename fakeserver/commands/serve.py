@@ -39,6 +39,12 @@ def add_parser(sub) -> None:
         "waiting for (done) (default 0.2 ms; 0 never spins)",
     )
     p.add_argument(
+        "--no-phase-lock",
+        action="store_true",
+        help="realtime: do not lock the cycle phase to a lone expert's own timer (where the "
+        "sequence says when the observed player answered; docs/serve.md)",
+    )
+    p.add_argument(
         "--case-log",
         default="cases.jsonl",
         help="JSON-lines case log, appended (default cases.jsonl)",
@@ -103,6 +109,7 @@ def main(args, rcss_words: list[str]) -> int:
         as_observed=args.as_observed,
         place=tuple(place),
         synch_spin=args.synch_spin / 1000.0,
+        phase_lock=not args.no_phase_lock,
     )
     server = FakeServer(config)
 

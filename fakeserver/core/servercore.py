@@ -544,6 +544,15 @@ class ServerCore:
         length = max((x for x in lengths if x is not None), default=None)
         return Cycle(tuple(sends), tuple(later), tuple(records), tuple(notes), length)
 
+    def presented_problem(self, client_id: int):
+        """The problem the client is shown this cycle (None between sequences, or while a
+        problem is held for several cycles)."""
+        c = self.clients.get(client_id)
+        if c is None or c.presenting is None:
+            return None
+        feed, step = c.presenting
+        return None if feed.hold != 1 else feed.problems[step]
+
     def later_message(self, client_id: int, kind: str = "see", index: int = 0) -> Send | None:
         """A message due later in the cycle (:attr:`Cycle.later`), made now."""
         c = self.clients.get(client_id)

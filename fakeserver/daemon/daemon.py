@@ -32,6 +32,7 @@ from sequences.caselog import CaseLogWriter, SequenceEndRecord
 
 from ..core.feeding import Feed
 from ..core.options import RcssOptions, parse_rcss_options
+from ..core.phase import PhaseLock
 from ..core.servercore import (
     Closed,
     GameSetup,
@@ -77,6 +78,9 @@ class ServeConfig:
     spin: float = 0.0015
     #: synch mode: seconds to read the clients' sockets without yielding before waiting
     synch_spin: float = 0.0002
+    #: realtime, a lone expert, recorded timing: lock the cycle phase to the expert's own
+    #: timer (:mod:`fakeserver.core.phase`)
+    phase_lock: bool = True
 
     @property
     def step_s(self) -> float:
@@ -123,6 +127,12 @@ class FakeServer:
         #: scope of the sleep until the boundary, to wake it
         self._next_boundary: float | None = None
         self._boundary_sleep: trio.CancelScope | None = None
+        #: realtime: the lock of the cycle phase to a lone expert's own timer, where the
+        #: recording says when it answered (:mod:`fakeserver.core.phase`); the start of the
+        #: cycle being shown and the shift owed to the next boundary
+        self._phase = PhaseLock() if config.clock == "realtime" and config.phase_lock else None
+        self._cycle_start: float | None = None
+        self._phase_shift_s = 0.0
 
     # -- running ---------------------------------------------------------------------------
 
@@ -332,8 +342,11 @@ class FakeServer:
 
     def _receive(self, rt: Runtime, data: bytes) -> None:
         client = self.core.clients[rt.client_id]
+        answered = client.first_body is not None
         try:
             self._handle(self.core.receive_dedicated(rt.client_id, client.addr, data))
+            if not answered and client.first_body is not None and self._phase is not None:
+                self._phase_answer(rt)
         except Exception as exc:  # ends that client (its sequence incomplete), not the daemon
             rt.log.exception("datagram failed", cycle=self.core.cycle, data=data[:200].decode("latin-1"))
             self._close(rt.client_id, f"internal error: {exc!r}"[:200])
@@ -350,6 +363,23 @@ class FakeServer:
             and self.core.clients[received.client].session.done
         ):
             self._check_all_done()
+
+    def _phase_answer(self, rt: Runtime) -> None:
+        """The cycle's first body command from a lone expert under recorded timing: when it
+        came against when it came in the recording (:class:`~fakeserver.core.phase.PhaseLock`)."""
+        if len(self.core.live) != 1 or self._cycle_start is None:
+            return
+        problem = self.core.presented_problem(rt.client_id)
+        if problem is None or problem.answer_offset_ms is None:
+            return
+        live_ms = (trio.current_time() - self._cycle_start) * 1000.0 * self.config.time_scale
+        before = self._phase.state
+        shift = self._phase.add(live_ms, problem.answer_offset_ms)
+        if shift:
+            self._phase_shift_s += shift / 1000.0 / self.config.time_scale
+            rt.log.info("phase shift", cycle=self.core.cycle, shift_ms=round(shift, 2), lock=self._phase.state)
+        elif self._phase.state != before:
+            rt.log.info("phase lock", cycle=self.core.cycle, lock=self._phase.state)
 
     def _vanished(self, rt: Runtime, exc: OSError) -> None:
         """A receive found the agent's port gone (ECONNREFUSED)."""
@@ -384,6 +414,7 @@ class FakeServer:
                 await self._resume.wait()
                 boundary = trio.current_time()  # no burst of missed cycles
             late = trio.current_time() - boundary
+            self._cycle_start = boundary
             cycle = self._begin_cycle(k)
             # how late the cycle started, and how long presenting it took (ms), for status
             self.timing.add(late * 1000.0, (trio.current_time() - boundary) * 1000.0)
@@ -394,7 +425,8 @@ class FakeServer:
                 if message is not None:
                     self._send(message)
             length = step if cycle.length_ms is None else cycle.length_ms / 1000.0 / scale
-            boundary += length
+            boundary += length + self._phase_shift_s
+            self._phase_shift_s = 0.0
             k += 1
 
     async def _sleep_to_boundary(self, boundary: float) -> float:
