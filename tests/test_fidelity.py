@@ -287,3 +287,41 @@ def test_a_kick_counts_in_a_cycle_without_a_see_when_the_last_see_had_the_ball_c
     kicks.append(next(e for e in last if isinstance(e, SenseBody)).kick)
     # near: counts; blind after near: counts; far: does not; blind after far: does not
     assert kicks == [0, 1, 2, 2, 2]
+
+
+def test_a_kick_runs_where_the_recording_says_it_ran():
+    """The observed player kicked, and the next recorded sense_body's counter says whether it
+    ran: that decides for the expert's kick, whatever the last see showed (the ball moves
+    between sees: in the ORCA game the kick at 701 ran with the ball out of reach at 700's see)."""
+    core = ServerCore()
+    cid = _client(core)
+    far = (SeenObject("ball", dist=3.0, dir=0.0),)
+
+    def p(t, kicks, see=far):
+        body = BodySense(capacity=130600.0, counters=(("kick", kicks),))
+        return Problem(Scene(see, body), t, "play_on", "target", None, Action("kick", (50.0, 0.0)))
+
+    # recorded: the kick at 11 ran (4 -> 5), the one at 12 did not (5 -> 5); 13 has no next
+    _feed(core, [p(10, 4), p(11, 4, None), p(12, 5), p(13, 5)])
+    kicks = []
+    for k in range(4):
+        events = _events(core, cid, core.begin_cycle(k))
+        kicks.append(next(e for e in events if isinstance(e, SenseBody)).kick)
+        core.receive_dedicated(cid, ADDR, b"(kick 50 0)\0")
+    last = _events(core, cid, core.begin_cycle(4))
+    kicks.append(next(e for e in last if isinstance(e, SenseBody)).kick)
+    # 10: the recording says it did not run (4 -> 4); 11 ran; 12 did not; 13: the ball is 3 m off
+    assert kicks == [0, 0, 1, 1, 1]
+
+
+def test_a_referee_call_just_before_the_sense_body_stays_before_it():
+    """In the ORCA game play_on came 20 us before sense_body 1005 and imports as offset -0.0:
+    it must still go out before the sense_body, after the drop_ball before it."""
+    core = ServerCore()
+    cid = _client(core, version=7)
+    heard = (Heard("referee", "drop_ball", offset_ms=-2.2), Heard("referee", "play_on", offset_ms=-0.0))
+    _feed(core, [_problem(1004, mode="kick_in_r"), _problem(1005, heard=heard)], timing="recorded")
+    core.begin_cycle(0)
+    events = _events(core, cid, core.begin_cycle(1), version=7)
+    kinds = [(type(e).__name__, getattr(e, "message", None)) for e in events if not isinstance(e, tuple)]
+    assert kinds[:3] == [("Hear", "drop_ball"), ("Hear", "play_on"), ("SenseBody", None)]

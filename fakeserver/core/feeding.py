@@ -140,6 +140,24 @@ class Feed:
             )
         return self._balls[step]
 
+    def recorded_kick_ran(self, step: int) -> bool | None:
+        """Whether the observed player's kick in this problem ran on the real server, where
+        the recording says: its answer is a kick and the next problem, the next recorded
+        cycle, has the kick counter (True: the counter went up). None where it cannot say
+        (then the ball's distance in the last see decides)."""
+        problems = self.problems
+        if step + 1 >= len(problems):
+            return None
+        p, q = problems[step], problems[step + 1]
+        if p.answer is None or p.answer.name != "kick" or p.scene.body is None or q.scene.body is None:
+            return None
+        if q.time != p.time + 1 and not (q.clock_stopped and q.time == p.time):
+            return None  # not the next recorded cycle
+        before, after = dict(p.scene.body.counters), dict(q.scene.body.counters)
+        if "kick" not in before or "kick" not in after:
+            return None
+        return after["kick"] > before["kick"]
+
     def problem_json(self, step: int) -> str:
         """The problem as its sequence-file JSON text, for the case log, built once."""
         text = self._json.get(step)

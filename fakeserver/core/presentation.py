@@ -22,6 +22,8 @@ replayed: the session echoes what this expert says.
 
 from __future__ import annotations
 
+import math
+
 import attrs
 
 from sequences.field import initial_position
@@ -42,6 +44,7 @@ IMMEDIATE_MS = 3.0
 
 
 @attrs.define
+
 class Presenter:
     """The idle scene's prepared texts, shared by every client (keyed by version, side,
     unum and view cone), and the presentation of a cycle to one client."""
@@ -105,11 +108,16 @@ class Presenter:
         client.play_mode = mode
         if problem is None:
             client.ball_dist = None
-        elif problem.scene.objects is not None:
-            client.ball_dist = client.presenting[0].ball_dist(client.presenting[1])
-        # else no see in this cycle: the ball is where the last see showed it (a kick of it
-        # runs, and counts in sense_body, as it did on the real server: CMUnited-lineage
-        # agents send a kick again when the counter says the last one did not run)
+            client.kick_runs = None
+        else:
+            if problem.scene.objects is not None:
+                client.ball_dist = client.presenting[0].ball_dist(client.presenting[1])
+            # else no see in this cycle: the ball is where the last see showed it
+            # a kick runs, and counts in sense_body, as it did on the real server where the
+            # recording says (CMUnited-lineage agents send a kick again when the counter says
+            # the last one did not run; the ball moves between sees, so the last see's
+            # distance is only the fallback)
+            client.kick_runs = client.presenting[0].recorded_kick_ran(client.presenting[1])
         if mode != client.heard_mode:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
             announced = problem is not None and any(
@@ -121,7 +129,7 @@ class Presenter:
             client.heard_mode = mode
         if problem is not None:
             for h in self._hears(problem):
-                if h.offset_ms is not None and h.offset_ms < 0:
+                if _before_sense_body(h.offset_ms):
                     out.append(client.conn.send(hear_event(wire_time, h)))
                 heard = play_mode_of(h.message) if h.sender == "referee" else None
                 if heard is not None:
@@ -141,7 +149,7 @@ class Presenter:
             follows = self.timing_follows(client)
             for h in self._hears(problem):
                 offset = h.offset_ms
-                if offset is None or (offset >= 0 and (follows or offset <= IMMEDIATE_MS)):
+                if offset is None or (not _before_sense_body(offset) and (follows or offset <= IMMEDIATE_MS)):
                     out.append(client.conn.send(hear_event(wire_time, h)))
         session = client.session
         if session.synch_see:
@@ -241,3 +249,9 @@ class Presenter:
             objects = see_from(x, y, version=slot.version, synch_see=synch_see)
             tail = self._idle_tails[key] = see_tail(objects, slot.version)
         return tail
+
+
+def _before_sense_body(offset_ms: float | None) -> bool:
+    """A hear recorded before its cycle's sense_body (a negative offset; -0.0 too: the
+    referee's play_on can come 20 us before the sense_body, and rounds to -0.0)."""
+    return offset_ms is not None and math.copysign(1.0, offset_ms) < 0

@@ -213,6 +213,8 @@ class Client:
     play_mode: str = "before_kick_off"
     #: the distance of the ball in the problem shown this cycle (None: not seen)
     ball_dist: float | None = None
+    #: whether a kick runs this cycle, where the recording says (None: by ``ball_dist``)
+    kick_runs: bool | None = None
     #: the play mode the agent last heard from the referee
     heard_mode: str = "before_kick_off"
     view_clock: ViewClock = attrs.Factory(ViewClock)
@@ -288,7 +290,7 @@ class ServerCore:
     def context(self, client: Client) -> CycleContext:
         """What the client's session needs to know of this cycle (made once a cycle: the
         time, the client's play mode and ball decide it, the options are fixed)."""
-        key = (client.wire_time, client.play_mode, client.ball_dist)
+        key = (client.wire_time, client.play_mode, client.ball_dist, client.kick_runs)
         made, ctx = client._context
         if made == key:
             return ctx
@@ -296,7 +298,11 @@ class ServerCore:
         ctx = CycleContext(
             time=client.wire_time,
             play_mode=client.play_mode,
-            ball_kickable=client.ball_dist is not None and client.ball_dist <= self.kickable_area,
+            ball_kickable=(
+                client.kick_runs
+                if client.kick_runs is not None
+                else client.ball_dist is not None and client.ball_dist <= self.kickable_area
+            ),
             say_msg_size=sp["say_msg_size"],
             goalie_max_moves=sp["goalie_max_moves"],
             player_size=sp["player_size"],
