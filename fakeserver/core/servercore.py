@@ -53,6 +53,7 @@ from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
 from ..protocol.timing import ViewClock
 from .feeding import Feed, FeedQueue, FeedState
+from .monitor import MonitorClient, PlayerShow, show_text, view_angle
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
 from .presentation import Presenter
@@ -100,7 +101,7 @@ class Opened:
 
     client: int
     addr: Address
-    slot: Slot
+    slot: Slot | None  # None: a monitor
 
 
 @attrs.frozen
@@ -248,6 +249,7 @@ class ServerCore:
     roster: Roster = attrs.Factory(Roster)
     #: every client there was, by id (gone ones stay for status)
     clients: dict[int, Client] = attrs.Factory(dict)
+    monitors: dict[int, MonitorClient] = attrs.Factory(dict)
     queue: FeedQueue = attrs.Factory(FeedQueue)
     player_types: list[PlayerType] = attrs.Factory(list)
     #: (side, unum) for the first inits, in order (``--place l:7``); then rcssserver's order
@@ -395,9 +397,10 @@ class ServerCore:
             req = _parse_init_port(data)
         except RemoteProtocolError as exc:
             return Received(tuple(Send(None, addr, _plain(r)) for r in exc.replies))
-        if req is None or isinstance(req, MonitorInit):
-            # monitors are not served; rcssserver would stream (show ...) to it
+        if req is None:
             return Received()
+        if isinstance(req, MonitorInit):
+            return self._monitor_init(addr, req)
         try:
             if isinstance(req, Init):
                 want_side, want_unum, game = self._placement(req)
@@ -504,12 +507,79 @@ class ServerCore:
             out += self.close_client(client.id, "bye", records, notes)
         return Received(tuple(out), client.id, dg, handled, tuple(records), tuple(notes))
 
+    # -- monitors (fakeserver.core.monitor) -----------------------------------------------
+
+    def _monitor_init(self, addr: Address, req: MonitorInit) -> Received:
+        version = int(req.version) if req.version == req.version else 0  # NaN: not a version
+        if not 3 <= version <= 5:  # binary (1, 2) and JSON (-1) monitors
+            return Received((Send(None, addr, _plain(Error("illegal_client_version"))),))
+        mid = self._next_id
+        self._next_id += 1
+        self.monitors[mid] = MonitorClient(mid, addr, version)
+        server, player = self.options.server, self.options.player
+        texts = [server.format_monitor(), player.format(19)]
+        texts += [t.format(19) for t in self.player_types]
+        return Received((Opened(mid, addr, None), *(Send(mid, addr, frame(t)) for t in texts)))
+
+    def monitor_show(self, mon: MonitorClient) -> bytes:
+        first = self._live[0] if self._live else None
+        live = {(c.slot.side, c.slot.unum): c for c in self._live}
+        players = []
+        for team in sorted(self.roster.teams, key=lambda t: t.side):
+            for unum in sorted(team.slots):
+                slot = team.slots[unum]
+                c = live.get((slot.side, unum))
+                if c is None:
+                    players.append(PlayerShow(slot.side, unum, False))
+                    continue
+                s = c.session
+                k = s.counters
+                body = None
+                problem = self.presented_problem(c.id)
+                if problem is not None:
+                    body = problem.scene.body
+                players.append(
+                    PlayerShow(
+                        slot.side, unum, True, slot.goalie, 0,
+                        "h" if s.view_quality == "high" else "l",
+                        view_angle(s.view_width, s.synch_see, self.options.server["visible_angle"]),
+                        *(
+                            (body.stamina, body.effort, body.recovery, body.capacity)
+                            if body is not None and body.stamina is not None
+                            else (self.options.server["stamina_max"], 1.0, 1.0,
+                                  self.options.server["stamina_capacity"])
+                        ),
+                        (k.kick, k.dash, k.turn, k.catch, k.move, k.turn_neck, k.change_view,
+                         k.say, k.tackle, k.arm, k.focus, k.change_focus),
+                    )
+                )  # fmt: skip
+        teams = {t.side: t.name for t in self.roster.teams}
+        time = first.wire_time if first is not None else 0
+        mode = first.play_mode if first is not None else "before_kick_off"
+        return frame(show_text(mon.version, time, mode, teams.get("l"), teams.get("r"), players))
+
+    def receive_monitor(self, mid: int, addr: Address, data: bytes) -> Received:
+        """A monitor's datagram: ``(dispbye)`` ends it; its other commands (kick-off, drop
+        ball, moving players) would change a shared world the fake server does not have,
+        and are ignored."""
+        mon = self.monitors.get(mid)
+        if mon is None or mon.gone or addr != mon.addr:
+            return Received()
+        if data.split(b"\0", 1)[0].strip().startswith(b"(dispbye"):
+            mon.gone = True
+            del self.monitors[mid]
+            return Received((Closed(mid, "bye"),))
+        return Received()
+
     def close_client(
         self, client_id: int, reason: str, records: list | None = None, notes: list | None = None
     ) -> list:
         """The client is gone (bye, vanished, a failed send, replaced): its session ends and
         its running sequence is incomplete. Returns the outputs ([Closed] once, [] after);
         the sequence's end record and notes go to ``records`` and ``notes``."""
+        if client_id in self.monitors:
+            del self.monitors[client_id]
+            return [Closed(client_id, reason)]
         client = self.clients.get(client_id)
         if client is None or client not in self._live:
             return []
@@ -546,6 +616,8 @@ class ServerCore:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time)]
             later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda item: item[0])
+        for mon in self.monitors.values():
+            sends.append(Send(mon.id, mon.addr, self.monitor_show(mon)))
         lengths = [self.presenter.cycle_ms(c) for c in self._live]
         length = max((x for x in lengths if x is not None), default=None)
         return Cycle(tuple(sends), tuple(later), tuple(records), tuple(notes), length)

@@ -245,18 +245,22 @@ class FakeServer:
     def _open(self, out: Opened) -> None:
         sock = UdpSocket(self.config.host, 0)
         sock.connect(out.addr)
-        bound = log.bind(
-            client=out.client,
-            team=out.slot.team,
-            side=out.slot.side,
-            unum=out.slot.unum,
-            version=out.slot.version,
-        )
+        if out.slot is None:  # a monitor
+            bound = log.bind(client=out.client, monitor=self.core.monitors[out.client].version)
+        else:
+            bound = log.bind(
+                client=out.client,
+                team=out.slot.team,
+                side=out.slot.side,
+                unum=out.slot.unum,
+                version=out.slot.version,
+            )
         rt = Runtime(out.client, sock, bound)
         self.runtimes[out.client] = rt
         bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
         self._nursery.start_soon(self._client_loop, rt)
-        self._rephase(out.client)
+        if out.slot is not None:
+            self._rephase(out.client)
 
     def _rephase(self, cid: int) -> None:
         """A lone expert whose first sequence has recorded timing: its first cycle starts
@@ -341,6 +345,10 @@ class FakeServer:
         rt.sock.close()
 
     def _receive(self, rt: Runtime, data: bytes) -> None:
+        mon = self.core.monitors.get(rt.client_id)
+        if mon is not None:
+            self._handle(self.core.receive_monitor(mon.id, mon.addr, data))
+            return
         client = self.core.clients[rt.client_id]
         answered = client.first_body is not None
         try:

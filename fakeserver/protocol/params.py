@@ -184,6 +184,13 @@ class _ParamSetMixin:
         body = "".join(f"({n} {format_value(d[n])})" for n in self.sent_names(version))
         return f"({self.HEAD} {body})"
 
+    def format_monitor(self) -> str:
+        """The message a monitor gets: every named parameter, also those no player version
+        is sent (``coach_msg_file``, ``max_monitors``)."""
+        d = self.as_dict()
+        body = "".join(f"({n} {format_value(d[n])})" for n, s in self.SPECS.items() if s.named)
+        return f"({self.HEAD} {body})"
+
     def _v7_value(self, field: str) -> object:
         return self[field]
 
