@@ -78,6 +78,7 @@ def _run_loop(
     restart_between: bool = False,
     env: dict[str, str] | None = None,
     hold: int = 1,
+    relay_say: bool = False,
     out=sys.stdout,
 ) -> dict:
     spec = spec_from(expert, expert_dir, cwd, env)
@@ -105,6 +106,7 @@ def _run_loop(
                 "--log-format",
                 "json",
                 *(["--as-observed"] if as_observed else []),
+                *(["--relay-say"] if relay_say else []),
                 *rcss,
             ],
             stderr=server_log,
@@ -309,6 +311,11 @@ def add_parser(sub) -> None:
         help="show each problem for K cycles and take the first answer over them (for agents "
         "that act on their own timer, as Krislet does)",
     )
+    p.add_argument(
+        "--relay-say",
+        action="store_true",
+        help="relay the experts' says to each other by rcssserver's hearing rules",
+    )
     p.add_argument("-o", "--output", required=True, help="the case log")
 
 
@@ -346,6 +353,7 @@ def main(args, rcss_words: list[str]) -> int:
             restart_between=args.restart_between,
             env=env,
             hold=args.hold,
+            relay_say=args.relay_say,
         )
     except (RuntimeError, ValueError) as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)

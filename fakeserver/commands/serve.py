@@ -39,6 +39,12 @@ def add_parser(sub) -> None:
         "waiting for (done) (default 0.2 ms; 0 never spins)",
     )
     p.add_argument(
+        "--relay-say",
+        action="store_true",
+        help="relay each player's say to the other players as hear, by rcssserver's hearing "
+        "rules (off by default: a problem's hear comes from its sequence)",
+    )
+    p.add_argument(
         "--no-phase-lock",
         action="store_true",
         help="realtime: do not lock the cycle phase to a lone expert's own timer (where the "
@@ -110,6 +116,7 @@ def main(args, rcss_words: list[str]) -> int:
         place=tuple(place),
         synch_spin=args.synch_spin / 1000.0,
         phase_lock=not args.no_phase_lock,
+        relay_say=args.relay_say,
     )
     server = FakeServer(config)
 

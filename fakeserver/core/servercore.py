@@ -24,6 +24,8 @@ What the core decides (``PROTOCOL_NOTES.md`` sections 1-5):
 
 from __future__ import annotations
 
+import random
+
 import attrs
 
 from sequences.caselog import CaseRecord, ClientRef, SequenceEndRecord
@@ -43,6 +45,7 @@ from ..protocol import (
     Reconnect,
     ReconnectReply,
     RemoteProtocolError,
+    Say,
     ServerConnection,
     ServerParamMessage,
     Think,
@@ -52,6 +55,8 @@ from ..protocol import (
 from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
 from ..protocol.timing import ViewClock
+from . import audio
+from .audio import Hearing
 from .feeding import Feed, FeedQueue, FeedState
 from .monitor import MonitorClient, PlayerShow, show_text, view_angle
 from .options import RcssOptions, parse_rcss_options
@@ -231,6 +236,7 @@ class Client:
     wire_time: int = 0
     held: int = 0  # cycles the problem shown has been held for already
     held_executed: object | None = None  # the first body command run while it was held
+    hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
     #: the last context made for this client, and what it was made of
     _context: tuple = (None, None)
 
@@ -258,6 +264,9 @@ class ServerCore:
     as_observed: bool = False
     #: report a client after this many cycles in a row without a body command
     silence_report: int = 50
+    #: relay each player's say to the others by rcssserver's hearing rules (:mod:`.audio`)
+    relay_say: bool = False
+    seed: int = 0
     play_mode: str = "before_kick_off"
     cycle: int = 0  # cycles run
     started: bool = False  # a sequence has started (before that, synch mode idles)
@@ -265,10 +274,12 @@ class ServerCore:
     presenter: Presenter = attrs.Factory(Presenter)
     _live: list[Client] = attrs.Factory(list)  # clients not gone, in connection order
     _next_id: int = 1
+    _rng: random.Random | None = attrs.field(init=False, default=None)  # seeded: relay, placing
 
     def __attrs_post_init__(self) -> None:
         if not self.player_types:
             self.player_types = default_player_types(self.options.player["player_types"])
+        self._rng = random.Random(self.seed)
 
     # -- lookup ---------------------------------------------------------------------------
 
@@ -501,11 +512,47 @@ class ServerCore:
         if handled.sense_body_requested:
             text = self.presenter.sense_body(client, client.wire_time)
             out.append(Send(client.id, client.addr, text))
+        if self.relay_say:
+            for cmd in dg.commands:
+                if type(cmd) is Say and len(cmd.message) <= self.options.server["say_msg_size"]:
+                    out += self._relay(client, cmd.message)
         records: list = []
         notes: list = []
         if client.session.gone:
             out += self.close_client(client.id, "bye", records, notes)
         return Received(tuple(out), client.id, dg, handled, tuple(records), tuple(notes))
+
+    def _relay(self, speaker: Client, message: str) -> list[Send]:
+        """What a say makes the other players hear (:mod:`.audio`): v1-v7 at once, v8+ at
+        the next cycle. The listeners in random order, as rcssserver shuffles them."""
+        out: list[Send] = []
+        sp = self.options.server
+        listeners = [c for c in self._live if c is not speaker and not c.session.gone]
+        self._rng.shuffle(listeners)
+        for c in listeners:
+            if c.slot.version >= 8:
+                audio.cache(c, speaker, message, c.hearing, sp)
+                continue
+            hear = audio.heard_now(c, speaker, message, c.hearing, sp)
+            if hear is not None:
+                out.append(Send(c.id, c.addr, c.conn.send(hear)))
+        return out
+
+    def _hearing_cycle(self) -> None:
+        """The cycle's step for hearing: capacity regained, players placed as rcssserver's
+        referee places them before kick-off, v8+ cached messages delivered after the
+        sense_body."""
+        sp = self.options.server
+        for c in self._live:
+            s = c.session
+            wrong_half = (s.slot.side == "l" and s.pos[0] > 0) or (s.slot.side == "r" and s.pos[0] < 0)
+            if c.play_mode == "before_kick_off" and sp["forbid_kick_off_offside"] and wrong_half:
+                # Referee::placePlayersInTheirField: anywhere in its own half
+                x = self._rng.uniform(0.0, 52.5)
+                s.pos = (-x if s.slot.side == "l" else x, self._rng.uniform(-34.0, 34.0))
+            c.hearing.regain(sp["hear_inc"], sp["hear_max"])
+            if c.slot.version >= 8 and c.hearing.cached:
+                c.after_sense_body.extend(audio.heard_next_cycle(c, c.hearing, sp, self._rng))
 
     # -- monitors (fakeserver.core.monitor) -----------------------------------------------
 
@@ -606,6 +653,8 @@ class ServerCore:
         for c in self._live:
             self._advance(c, notes)
             self.presenter.advance_time(c)
+        if self.relay_say:
+            self._hearing_cycle()
         sends: list[Send] = []
         # every client's sense_body first, then the rest of the cycle's messages: the time a
         # sense_body leaves does not depend on how much the clients before it were sent

@@ -30,6 +30,8 @@ import enum
 
 import attrs
 
+from sequences.field import initial_position
+
 from ..protocol.events import (
     BODY_COMMANDS,
     AttentionTo,
@@ -148,6 +150,16 @@ class PlayerSession:
     gaussian_see: bool = False
     compression: int = 0
     focus_target: tuple[str, int] | None = None
+    #: where the player stands and faces for hearing (``--relay-say``): its initial place,
+    #: moved by its moves; its body turned by its turns at the cycle's end (the daemon does
+    #: not simulate dashes). rcssserver's hear direction is from the committed body angle.
+    pos: tuple[float, float] | None = None
+    body_dir: float = 0.0
+    _turn: float = 0.0
+    #: ``(ear ...)``: per side, whether full and short messages are heard (v8+; rcssserver's
+    #: defaults: complete on, partial off)
+    ear_complete: dict = attrs.Factory(lambda: {"l": True, "r": True})
+    ear_partial: dict = attrs.Factory(lambda: {"l": False, "r": False})
     pointing: tuple[float, float] | None = None
     ear: dict = attrs.Factory(dict)
     clang: tuple[int, int] | None = None
@@ -162,6 +174,8 @@ class PlayerSession:
     def __attrs_post_init__(self) -> None:
         if self.slot.version >= 18:
             self.synch_see = True  # Player::initObservationMode
+        if self.pos is None:
+            self.pos = initial_position(self.slot.side, self.slot.unum)
 
     @property
     def version(self) -> int:
@@ -194,6 +208,9 @@ class PlayerSession:
         """Close the cycle: returns its body command (None if none) and clears the per-cycle
         flags."""
         body = self._body_this_cycle
+        if self._turn:
+            self.body_dir = (self.body_dir + self._turn + 180.0) % 360.0 - 180.0
+            self._turn = 0.0
         self.silent_cycles = 0 if body is not None else self.silent_cycles + 1
         self._body_this_cycle = None
         self.body_done = False
@@ -326,8 +343,16 @@ class PlayerSession:
         if t is Bye:
             self.transition("gone")
             return None
-        # Ear: remembered, no reply
+        # Ear: remembered, no reply (Player::ear, AudioSenderPlayerv8::setEar)
         self.ear[(cmd.team, cmd.mode)] = cmd.on
+        side = None if cmd.team is None else self._side_of(cmd.team)
+        if cmd.team is not None and side is None:
+            return None  # a team it does not know of
+        for s in ("l", "r") if side is None else (side,):
+            if cmd.mode != "p":
+                self.ear_complete[s] = cmd.on
+            if cmd.mode != "c":
+                self.ear_partial[s] = cmd.on
         return None
 
     def _side_of(self, team: str) -> str | None:
@@ -360,10 +385,13 @@ class PlayerSession:
             else:
                 return None  # not executed: no count, the body command stays free
             c.move += 1
+            sign = 1.0 if self.slot.side == "l" else -1.0
+            self.pos = (cmd.x * sign, cmd.y * sign)
         elif t is Dash:
             c.dash += 1
         elif t is Turn:
             c.turn += 1
+            self._turn = max(-180.0, min(180.0, float(cmd.moment)))  # at speed 0
         elif t is Kick or t is LongKick:
             if ctx.play_mode not in _NO_KICK_MODES and ctx.ball_kickable:
                 c.kick += 1

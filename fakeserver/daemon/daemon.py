@@ -81,6 +81,8 @@ class ServeConfig:
     #: realtime, a lone expert, recorded timing: lock the cycle phase to the expert's own
     #: timer (:mod:`fakeserver.core.phase`)
     phase_lock: bool = True
+    #: relay each player's say to the others by rcssserver's hearing rules
+    relay_say: bool = False
 
     @property
     def step_s(self) -> float:
@@ -106,6 +108,8 @@ class FakeServer:
             place=list(config.place),
             as_observed=config.as_observed,
             silence_report=config.silence_report,
+            relay_say=config.relay_say,
+            seed=config.seed,
         )
         self.queue = self.core.queue
         self.caselog = CaseLogWriter(config.case_log)

@@ -1,0 +1,120 @@
+"""Relaying a player's ``say`` to the others (``--relay-say``), sans-IO, by rcssserver's
+hearing rules (``audio.cpp``, ``Player::canHearFullFrom``, ``Stadium::sendPlayerAudio``).
+
+A problem's hear normally comes from its sequence, so relaying is a choice, off by default.
+With it, every other connected player hears what a player says as rcssserver would have it
+hear it:
+
+* only within ``audio_cut_dist`` (50 m) of the speaker;
+* a listener hears at most ``hear_max`` full messages from each team, regaining ``hear_inc``
+  a cycle and spending ``hear_decay`` a message (1, 1, 1 by default: one message from its own
+  team and one from the other a cycle);
+* v1-v7 listeners hear at once, in the speaker's cycle (v1-v6 ``(hear T DIR msg)`` with the
+  direction cut to an integer, v7 ``(hear T DIR "msg")`` rounded); beyond the capacity they
+  hear nothing;
+* v8+ listeners hear at the next cycle, after its sense_body, in random order (the speaker
+  of ``attentionto`` first), ``(hear T DIR our UNUM "msg")`` / ``(hear T DIR opp "msg")``;
+  beyond the capacity the short forms ``(hear T our UNUM)`` / ``(hear T opp)`` where ``ear``
+  has partial messages on for that side (off by default), and only from sides whose ``ear``
+  is on;
+* the direction is from the listener's body to the speaker. The fake server keeps no shared
+  world: positions are the players' initial places off the field, moved by their moves
+  (before kick-off rcssserver puts a player standing in the other half anywhere in its own,
+  and so does the daemon, with its seed); bodies turn by their turns. Dashes move nobody.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import attrs
+
+from ..protocol import Hear
+
+__all__ = ["Hearing", "direction", "heard_now", "heard_next_cycle"]
+
+
+@attrs.define
+class Hearing:
+    """One listener's audio state."""
+
+    teammate: int = 1  # capacity left for full messages from its own team
+    opponent: int = 1
+    #: v8+: messages waiting for the next cycle: (speaker side, unum, position, message)
+    cached: list = attrs.Factory(list)
+
+    def regain(self, inc: int, most: int) -> None:
+        self.teammate = min(most, self.teammate + inc)
+        self.opponent = min(most, self.opponent + inc)
+
+
+def direction(listener_pos, listener_body: float, speaker_pos, rounded: bool) -> int:
+    """rcssserver's ``angleFromBody`` in whole degrees: cut toward zero (``Rad2IDeg``) or
+    rounded half to even (``Rad2IDegRound``: rint)."""
+    dx, dy = speaker_pos[0] - listener_pos[0], speaker_pos[1] - listener_pos[1]
+    a = math.degrees(math.atan2(dy, dx)) - listener_body
+    if a < -180.0:  # normalize_angle: -180 and 180 both stay as they are
+        a += 360.0
+    elif a > 180.0:
+        a -= 360.0
+    return int(round(a)) if rounded else int(a)
+
+
+def _in_reach(a, b, cut: float) -> bool:
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 <= cut * cut
+
+
+def heard_now(listener, speaker, message: str, hearing: Hearing, params) -> Hear | None:
+    """A v1-v7 listener: the hear it gets at once, or None (out of reach, no capacity)."""
+    ls, ss = listener.session, speaker.session
+    if not _in_reach(ls.pos, ss.pos, params["audio_cut_dist"]):
+        return None
+    own = listener.slot.team == speaker.slot.team
+    left = hearing.teammate if own else hearing.opponent
+    if left < params["hear_decay"]:
+        return None
+    if own:
+        hearing.teammate -= params["hear_decay"]
+    else:
+        hearing.opponent -= params["hear_decay"]
+    dir_ = direction(ls.pos, ls.body_dir, ss.pos, rounded=listener.slot.version >= 7)
+    return Hear(listener.wire_time, "player", message, float(dir_))
+
+
+def cache(listener, speaker, message: str, hearing: Hearing, params) -> None:
+    """A v8+ listener: what it will hear at the next cycle (AudioSenderPlayerv8)."""
+    ls, ss = listener.session, speaker.session
+    side = speaker.slot.side
+    if not _in_reach(ls.pos, ss.pos, params["audio_cut_dist"]):
+        return
+    if not (ls.ear_complete[side] or ls.ear_partial[side]):
+        return  # ear off for that side: never cached
+    hearing.cached.append((side, speaker.slot.unum, ss.pos, message, speaker.slot.team))
+
+
+def heard_next_cycle(listener, hearing: Hearing, params, rng: random.Random) -> list[Hear]:
+    """A v8+ listener's cached messages, as it hears them at the new cycle."""
+    out: list[Hear] = []
+    msgs = hearing.cached
+    hearing.cached = []
+    focus = listener.session.focus_target
+    ls = listener.session
+    while msgs:
+        mine = [i for i, m in enumerate(msgs) if focus is not None and (m[0], m[1]) == focus]
+        pool = mine or range(len(msgs))
+        side, unum, pos, message, team = msgs.pop(list(pool)[rng.randrange(len(pool))])
+        own = team == listener.slot.team
+        left = hearing.teammate if own else hearing.opponent
+        if left >= params["hear_decay"]:
+            if not ls.ear_complete[side]:
+                continue
+            dir_ = float(direction(ls.pos, ls.body_dir, pos, rounded=False))
+            out.append(Hear(listener.wire_time, "player", message, dir_, "our" if own else "opp", unum if own else None))
+            if own:
+                hearing.teammate -= params["hear_decay"]
+            else:
+                hearing.opponent -= params["hear_decay"]
+        elif ls.ear_partial[side]:
+            out.append(Hear(listener.wire_time, "player", None, None, "our" if own else "opp", unum if own else None))
+    return out
