@@ -3,31 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 
-import structlog
+from ..daemon.logs import configure_logging
 
 __all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase"]
-
-
-def configure_logging(fmt: str = "console", level: str = "info") -> None:
-    """structlog to stderr: JSON lines for machines, readable lines for people."""
-    processors = [
-        structlog.contextvars.merge_contextvars,
-        structlog.processors.add_log_level,
-        structlog.processors.TimeStamper(fmt="iso", utc=True),
-    ]
-    if fmt == "json":
-        processors.append(structlog.processors.JSONRenderer())
-    else:
-        processors.append(structlog.dev.ConsoleRenderer(colors=sys.stderr.isatty()))
-    structlog.configure(
-        processors=processors,
-        wrapper_class=structlog.make_filtering_bound_logger(getattr(logging, level.upper())),
-        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
-        cache_logger_on_first_use=False,
-    )
 
 
 def add_control_args(p: argparse.ArgumentParser) -> None:

@@ -46,7 +46,9 @@ def main(args, rcss_words: list[str]) -> int:
         print(f"fakeserver observe: {exc}", file=sys.stderr)
         return 2
     try:
-        proxy = ObserveProxy(server, listen, args.output, only=only, compress=not args.no_gzip)
+        proxy = ObserveProxy(
+            server, listen, args.output, only=only, compress=not args.no_gzip, log_format=args.log_format
+        )
     except OSError as exc:
         print(f"fakeserver observe: cannot listen on {args.listen}: {exc.strerror or exc}", file=sys.stderr)
         return 1

@@ -37,6 +37,7 @@ from pathlib import Path
 import structlog
 
 from ..bridge.recording import PlayerRecorder, RecordedLines
+from .logs import configure_logging
 
 __all__ = ["ObserveProxy", "Only", "parse_only"]
 
@@ -191,8 +192,9 @@ def _burst(data: bytes) -> list:
     return payload
 
 
-def _writer(conn, out_dir: str, only_items, compress: bool) -> None:
+def _writer(conn, out_dir: str, only_items, compress: bool, log_format: str) -> None:
     """The writer process: bursts from the pipe until it closes (or says ``end``)."""
+    configure_logging(log_format)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the
     signal.signal(signal.SIGTERM, signal.SIG_IGN)  # forwarder decides when recording ends
     with contextlib.suppress(OSError):
@@ -228,6 +230,7 @@ class ObserveProxy:
         compress: bool = True,
         clock=time.monotonic,
         quiet: float = QUIET,
+        log_format: str = "console",
     ) -> None:
         self.quiet = quiet
         host = socket.gethostbyname(server[0])
@@ -255,7 +258,7 @@ class ObserveProxy:
         with contextlib.suppress(OSError):
             fcntl.fcntl(self._pipe.fileno(), _F_SETPIPE_SZ, 1 << 20)
         self._proc = ctx.Process(
-            target=_writer, args=(child, str(self.out_dir), only.items, compress), daemon=False
+            target=_writer, args=(child, str(self.out_dir), only.items, compress, log_format), daemon=False
         )
         self._proc.start()
         child.close()
