@@ -42,6 +42,19 @@ def udp(port: int = 0) -> socket.socket:
 # ------------------------------------------------------------------------------- the server
 
 
+def read_commands(sel, until: float, delays: list[float]) -> None:
+    """Every agent command that comes until ``until``: its one-way delay (each carries its
+    send time, ``(dash T)``)."""
+    while (now := time.monotonic()) < until:
+        for key, _ in sel.select(until - now):
+            while True:
+                try:
+                    data = key.fileobj.recv(65536)
+                except BlockingIOError:
+                    break
+                delays.append(time.monotonic() - float(data[6:].split(b")", 1)[0]))
+
+
 def serve(port_file: str, players: int, cycles: int) -> None:
     init = udp()
     Path(port_file).write_text(str(init.getsockname()[1]))
@@ -57,36 +70,18 @@ def serve(port_file: str, players: int, cycles: int) -> None:
     for sock, _ in dedicated:
         sel.register(sock, selectors.EVENT_READ)
     c2s: list[float] = []
-    got = 0
     start = time.monotonic() + 0.3
     for cycle in range(1, cycles + 1):
         due = start + cycle * 0.1
-        while (now := time.monotonic()) < due:  # read the agents' commands until the cycle
-            for key, _ in sel.select(due - now):
-                while True:
-                    try:
-                        data = key.fileobj.recv(65536)
-                    except BlockingIOError:
-                        break
-                    got += 1
-                    c2s.append(time.monotonic() - float(data[6:].split(b")", 1)[0]))
+        read_commands(sel, due, c2s)  # the agents' commands until the cycle
         for sock, addr in dedicated:
             sock.sendto(f"(sense_body {cycle} (stamp {time.monotonic():.9f}) (view_mode high normal))\0".encode(), addr)
         for sock, addr in dedicated:
             sock.sendto(f"(see {cycle} (stamp {time.monotonic():.9f}) {SEE_PAD})\0".encode(), addr)
-    end = time.monotonic() + 0.5
-    while (now := time.monotonic()) < end:
-        for key, _ in sel.select(end - now):
-            while True:
-                try:
-                    data = key.fileobj.recv(65536)
-                except BlockingIOError:
-                    break
-                got += 1
-                c2s.append(time.monotonic() - float(data[6:].split(b")", 1)[0]))
+    read_commands(sel, time.monotonic() + 0.5, c2s)
     for sock, addr in dedicated:
         sock.sendto(b"(bye)\0", addr)
-    print(json.dumps({"c2s": c2s, "received": got}))
+    print(json.dumps({"c2s": c2s, "received": len(c2s)}))
 
 
 # ------------------------------------------------------------------------------- the agents

@@ -271,6 +271,17 @@ def test_the_first_recorded_cycle_keeps_its_phase_after_the_init_reply(orca):
         assert got == (None if want is None else pytest.approx(want)), (timing, problems[0])
 
 
+def _kick_counts(core, cid, n):
+    """The sense_body kick counter of n cycles and the one after, the expert kicking in each."""
+    kicks = []
+    for k in range(n + 1):
+        events = _events(core, cid, core.begin_cycle(k))
+        kicks.append(next(e for e in events if isinstance(e, SenseBody)).kick)
+        if k < n:
+            core.receive_dedicated(cid, ADDR, b"(kick 50 0)\0")
+    return kicks
+
+
 def test_a_kick_counts_in_a_cycle_without_a_see_when_the_last_see_had_the_ball_close():
     core = ServerCore()
     cid = _client(core)
@@ -278,13 +289,7 @@ def test_a_kick_counts_in_a_cycle_without_a_see_when_the_last_see_had_the_ball_c
     blind = Scene(None, BodySense(capacity=130600.0))
     far = Scene((SeenObject("ball", dist=9.0, dir=0.0),), BodySense(capacity=130600.0))
     _feed(core, [Problem(s, 10 + i) for i, s in enumerate((near, blind, far, blind))])
-    kicks = []
-    for k in range(4):
-        events = _events(core, cid, core.begin_cycle(k))
-        kicks.append(next(e for e in events if isinstance(e, SenseBody)).kick)
-        core.receive_dedicated(cid, ADDR, b"(kick 50 0)\0")
-    last = _events(core, cid, core.begin_cycle(4))
-    kicks.append(next(e for e in last if isinstance(e, SenseBody)).kick)
+    kicks = _kick_counts(core, cid, 4)
     # near: counts; blind after near: counts; far: does not; blind after far: does not
     assert kicks == [0, 1, 2, 2, 2]
 
@@ -303,13 +308,7 @@ def test_a_kick_runs_where_the_recording_says_it_ran():
 
     # recorded: the kick at 11 ran (4 -> 5), the one at 12 did not (5 -> 5); 13 has no next
     _feed(core, [p(10, 4), p(11, 4, None), p(12, 5), p(13, 5)])
-    kicks = []
-    for k in range(4):
-        events = _events(core, cid, core.begin_cycle(k))
-        kicks.append(next(e for e in events if isinstance(e, SenseBody)).kick)
-        core.receive_dedicated(cid, ADDR, b"(kick 50 0)\0")
-    last = _events(core, cid, core.begin_cycle(4))
-    kicks.append(next(e for e in last if isinstance(e, SenseBody)).kick)
+    kicks = _kick_counts(core, cid, 4)
     # 10: the recording says it did not run (4 -> 4); 11 ran; 12 did not; 13: the ball is 3 m off
     assert kicks == [0, 0, 1, 1, 1]
 
