@@ -612,6 +612,24 @@ def read_sequence_text(text: str, path: str = "<inline>") -> list[Sequence]:
     return sequences
 
 
+def read_headers(path: Path) -> list[SequenceHeader]:
+    """The sequence headers of a file, without reading its problems: header lines are the
+    ones whose first key is ``kind`` (as this module writes them); a file written otherwise
+    is read whole."""
+    path = Path(path)
+    headers: list[SequenceHeader] = []
+    try:
+        with path.open(encoding="utf-8") as fh:
+            for lineno, raw in enumerate(fh, 1):
+                if raw.lstrip().startswith('{"kind"'):
+                    obj = json.loads(raw)
+                    if isinstance(obj, dict) and obj.get("kind") == "sequence":
+                        headers.append(header_from_json(obj, _Where(str(path), lineno))[0])
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        headers = []
+    return headers or [s.header for s in read_sequences(path)]
+
+
 def read_sequences(path: Path) -> list[Sequence]:
     path = Path(path)
     try:

@@ -376,3 +376,14 @@ def test_a_tired_player_stays_tired_in_a_sequence_file():
     assert '"stamina":0' in lines[1]
     (back,) = read_sequence_text("\n".join(lines))
     assert back.problems[0].scene.body.stamina == 0.0
+
+
+def test_read_headers_reads_the_headers_alone(tmp_path):
+    from sequences.seqfile import read_headers, read_sequences, write_sequences
+
+    from helpers import numbered_sequence
+
+    path = tmp_path / "s.jsonl"
+    write_sequences(path, [numbered_sequence(5, "a", team="T", unum=7), numbered_sequence(3, "b")])
+    assert read_headers(path) == [s.header for s in read_sequences(path)]
+    assert [h.id for h in read_headers(path)] == ["a", "b"]

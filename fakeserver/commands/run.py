@@ -212,13 +212,12 @@ def _observed_places(paths: list[str], players: int, goalie_first: bool) -> list
     """(unum, goalie) of the observed players the first ``players`` inits will be placed as
     (the daemon places each init at the observed player of the next queued sequence whose
     place is free), for the experts' command lines; rcssserver's order after those."""
-    from sequences.seqfile import read_sequences
+    from sequences.seqfile import read_headers
 
     places: list[tuple[int, bool]] = []
     seen: set = set()
     for path in paths:
-        for seq in read_sequences(path):
-            h = seq.header
+        for h in read_headers(path):
             if h.unum is not None and (h.side, h.unum) not in seen:
                 seen.add((h.side, h.unum))
                 places.append((h.unum, h.goalie))
