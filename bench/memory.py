@@ -1,0 +1,105 @@
+"""Resident memory of the daemon against problems queued (issue #12's memory goal: 150,000
+problems queued in under 500 MB, about 3 KB a problem).
+
+    python bench/memory.py [--problems 150000] [--limit-mb 4000]
+
+Starts ``fakeserver serve --clock synch`` with no client (so every feed stays queued), makes
+one long sequence from a shared trace (helios-base 7, the whole game: 3,718 problems with
+their sees, as a campaign's sequences are), feeds it again and again over the control
+socket, and reads the daemon's VmRSS from /proc after each feed: a line from 0 to
+``--problems``. Stops early at ``--limit-mb`` to spare the machine. Prints the table and the
+KB a problem, writes ``bench/results/memory.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fakeserver.commands.run import free_port  # noqa: E402
+from fakeserver.daemon.control import ControlClient  # noqa: E402
+
+TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS")
+
+
+def fakeserver(*args: str) -> None:
+    subprocess.run([sys.executable, "-m", "fakeserver", *args], check=True, capture_output=True, cwd=ROOT)
+
+
+def main(argv=None) -> int:
+    import socket
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problems", type=int, default=150_000)
+    ap.add_argument("--limit-mb", type=float, default=4000.0)
+    ap.add_argument("--trace", default=str(TRACE))
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        cb, seq = Path(tmp) / "cb.jsonl", Path(tmp) / "game.jsonl"
+        fakeserver("import", args.trace, "-o", str(cb))
+        episode = Path(args.trace).name.split(".")[0]
+        fakeserver("sequence", "--case-base", str(cb), "--episode", episode, "--timing", "recorded", "-o", str(seq))
+        per_feed = sum(1 for _ in seq.open()) - 1
+        port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+        server = subprocess.Popen(
+            [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port", str(cport),
+             "--clock", "synch", "--case-log", str(Path(tmp) / "cases.jsonl"), "--log-format", "json"],
+            stderr=subprocess.DEVNULL, cwd=ROOT,
+        )
+        rows = []
+        try:
+            client = None
+            for _ in range(150):
+                try:
+                    client = ControlClient("127.0.0.1", cport, timeout=600)
+                    break
+                except OSError:
+                    time.sleep(0.1)
+            if client is None:
+                raise SystemExit("the daemon did not start")
+            time.sleep(0.5)
+            rows.append({"problems": 0, "rss_mb": round(rss_mb(server.pid), 1), "feed_s": 0.0})
+            queued = 0
+            with client:
+                while queued + per_feed <= args.problems:
+                    t0 = time.monotonic()
+                    reply = client.request({"op": "feed", "path": str(seq)})
+                    if not reply.get("ok"):
+                        raise SystemExit(f"feed failed: {reply}")
+                    queued += per_feed
+                    rss = rss_mb(server.pid)
+                    rows.append({"problems": queued, "rss_mb": round(rss, 1), "feed_s": round(time.monotonic() - t0, 2)})
+                    print(f"{queued:>8} problems queued: {rss:8.1f} MB resident ({rows[-1]['feed_s']} s to feed)", flush=True)
+                    if rss > args.limit_mb:
+                        print(f"stopped at {args.limit_mb:.0f} MB")
+                        break
+        finally:
+            server.terminate()
+            server.wait(timeout=60)
+    base = rows[0]["rss_mb"]
+    last = rows[-1]
+    per_problem_kb = (last["rss_mb"] - base) * 1024.0 / max(1, last["problems"])
+    print(f"idle {base} MB; {per_problem_kb:.1f} KB resident a problem queued (goal: under 500 MB at 150,000, about 3 KB)")
+    out = ROOT / "bench" / "results" / "memory.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps({"per_feed": per_feed, "rows": rows, "kb_per_problem": round(per_problem_kb, 2)}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
