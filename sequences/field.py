@@ -112,11 +112,13 @@ def initial_position(side: str, unum: int) -> tuple[float, float]:
     return (-x if side == "l" else x, -37.0)
 
 
-def visible_angle(view_width: str, synch_see: bool) -> float:
-    """The view cone's full width in degrees (``Player::change_view``; visible_angle 90)."""
+def visible_angle(view_width: str, synch_see: bool, normal: float = 90.0) -> float:
+    """The view cone's full width in degrees (``Player::change_view``): half, once or twice
+    server::visible_angle (``normal``, 90 by default) for narrow, normal and wide; synch-see
+    widens narrow and normal to 60 and 120."""
     if synch_see:
         return {"narrow": 60.0, "normal": 120.0, "wide": 180.0}[view_width]
-    return {"narrow": 45.0, "normal": 90.0, "wide": 180.0}[view_width]
+    return {"narrow": normal / 2, "normal": normal, "wide": normal * 2}[view_width]
 
 
 def norm_deg(a: np.ndarray) -> np.ndarray:

@@ -44,7 +44,7 @@ def datagram_text(data: bytes) -> tuple[str, bool]:
     """(text, compressed): the datagram's text as recorded, inflated if it came as zlib, with
     every NUL removed."""
     compressed = False
-    if len(data) >= 2 and data[0] == 0x78 and data[:1] != b"(":
+    if len(data) >= 2 and data[0] == 0x78:  # a zlib header; a message starts with "("
         try:
             data = decompress(data)
             compressed = True

@@ -32,7 +32,7 @@ import attrs
 
 from ..protocol import Hear
 
-__all__ = ["Hearing", "direction", "heard_now", "heard_next_cycle"]
+__all__ = ["Hearing", "direction", "heard_now", "cache", "heard_next_cycle"]
 
 
 @attrs.define
@@ -41,12 +41,29 @@ class Hearing:
 
     teammate: int = 1  # capacity left for full messages from its own team
     opponent: int = 1
-    #: v8+: messages waiting for the next cycle: (speaker side, unum, position, message)
+    #: v8+: messages waiting for the next cycle: (speaker side, unum, position, message,
+    #: speaker team)
     cached: list = attrs.Factory(list)
 
     def regain(self, inc: int, most: int) -> None:
         self.teammate = min(most, self.teammate + inc)
         self.opponent = min(most, self.opponent + inc)
+
+    def can_hear(self, own_team: bool, decay: int) -> bool:
+        """Capacity is left for a full message from its own team or the other
+        (``Player::canHearFullFrom``)."""
+        return (self.teammate if own_team else self.opponent) >= decay
+
+    def spend(self, own_team: bool, decay: int) -> bool:
+        """Hear one full message, if there is capacity left for it
+        (``decrementHearCapacity``)."""
+        if not self.can_hear(own_team, decay):
+            return False
+        if own_team:
+            self.teammate -= decay
+        else:
+            self.opponent -= decay
+        return True
 
 
 def direction(listener_pos, listener_body: float, speaker_pos, rounded: bool) -> int:
@@ -70,14 +87,8 @@ def heard_now(listener, speaker, message: str, hearing: Hearing, params) -> Hear
     ls, ss = listener.session, speaker.session
     if not _in_reach(ls.pos, ss.pos, params["audio_cut_dist"]):
         return None
-    own = listener.slot.team == speaker.slot.team
-    left = hearing.teammate if own else hearing.opponent
-    if left < params["hear_decay"]:
+    if not hearing.spend(listener.slot.team == speaker.slot.team, params["hear_decay"]):
         return None
-    if own:
-        hearing.teammate -= params["hear_decay"]
-    else:
-        hearing.opponent -= params["hear_decay"]
     dir_ = direction(ls.pos, ls.body_dir, ss.pos, rounded=listener.slot.version >= 7)
     return Hear(listener.wire_time, "player", message, float(dir_))
 
@@ -105,16 +116,11 @@ def heard_next_cycle(listener, hearing: Hearing, params, rng: random.Random) -> 
         pool = mine or range(len(msgs))
         side, unum, pos, message, team = msgs.pop(list(pool)[rng.randrange(len(pool))])
         own = team == listener.slot.team
-        left = hearing.teammate if own else hearing.opponent
-        if left >= params["hear_decay"]:
-            if not ls.ear_complete[side]:
-                continue
-            dir_ = float(direction(ls.pos, ls.body_dir, pos, rounded=False))
-            out.append(Hear(listener.wire_time, "player", message, dir_, "our" if own else "opp", unum if own else None))
-            if own:
-                hearing.teammate -= params["hear_decay"]
-            else:
-                hearing.opponent -= params["hear_decay"]
+        if hearing.can_hear(own, params["hear_decay"]):  # a full one, if complete ones are heard
+            if ls.ear_complete[side]:
+                hearing.spend(own, params["hear_decay"])
+                dir_ = float(direction(ls.pos, ls.body_dir, pos, rounded=False))
+                out.append(Hear(listener.wire_time, "player", message, dir_, "our" if own else "opp", unum if own else None))
         elif ls.ear_partial[side]:
             out.append(Hear(listener.wire_time, "player", None, None, "our" if own else "opp", unum if own else None))
     return out

@@ -21,7 +21,7 @@ import attrs
 
 from ..protocol import PLAY_MODES
 
-__all__ = ["MonitorClient", "PlayerShow", "show_text", "view_angle"]
+__all__ = ["MonitorClient", "PlayerShow", "show_text"]
 
 
 @attrs.define
@@ -29,7 +29,6 @@ class MonitorClient:
     id: int
     addr: tuple[str, int]
     version: int
-    gone: bool = False
 
 
 @attrs.frozen
@@ -39,7 +38,7 @@ class PlayerShow:
     standing: bool
     goalie: bool = False
     type_id: int = 0
-    #: "h"/"l" and the visible angle in degrees (:func:`view_angle`)
+    #: "h"/"l" and the visible angle in degrees (``sequences.field.visible_angle``)
     quality: str = "h"
     angle: float = 90.0
     stamina: float = 8000.0
@@ -49,14 +48,6 @@ class PlayerShow:
     #: kick dash turn catch move turn_neck change_view say tackle pointto attentionto
     #: change_focus
     counts: tuple[int, ...] = (0,) * 12
-
-
-def view_angle(width: str, synch_see: bool, visible_angle: float = 90.0) -> float:
-    """The visible angle rcssserver reports for a view width (synch-see widens normal and
-    narrow: 60/120/180 against 45/90/180)."""
-    if synch_see:
-        return {"narrow": 60.0, "normal": 120.0, "wide": 180.0}[width]
-    return {"narrow": visible_angle / 2, "normal": visible_angle, "wide": visible_angle * 2}[width]
 
 
 def _num(x: float) -> str:

@@ -44,7 +44,6 @@ IMMEDIATE_MS = 3.0
 
 
 @attrs.define
-
 class Presenter:
     """The idle scene's prepared texts, shared by every client (keyed by version, side,
     unum and view cone), and the presentation of a cycle to one client."""
@@ -110,13 +109,12 @@ class Presenter:
             client.ball_dist = None
             client.kick_runs = None
         else:
-            if problem.scene.objects is not None:
+            if problem.scene.objects is not None:  # else the ball is where the last see had it
                 client.ball_dist = client.presenting[0].ball_dist(client.presenting[1])
-            # else no see in this cycle: the ball is where the last see showed it
-            # a kick runs, and counts in sense_body, as it did on the real server where the
-            # recording says (CMUnited-lineage agents send a kick again when the counter says
-            # the last one did not run; the ball moves between sees, so the last see's
-            # distance is only the fallback)
+            # a kick runs, and counts in sense_body, where the recording says it ran on the
+            # real server (CMUnited-lineage agents send a kick again when the counter says the
+            # last one did not run); the ball moves between sees, so the last see's distance
+            # is only the fallback
             client.kick_runs = client.presenting[0].recorded_kick_ran(client.presenting[1])
         if mode != client.heard_mode:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)

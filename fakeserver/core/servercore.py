@@ -29,6 +29,7 @@ import random
 import attrs
 
 from sequences.caselog import CaseRecord, ClientRef, SequenceEndRecord
+from sequences.field import visible_angle
 from sequences.problem import Problem
 
 from ..bridge.actions import action_of, first_body_command, logged_datagram
@@ -58,7 +59,7 @@ from ..protocol.timing import ViewClock
 from . import audio
 from .audio import Hearing
 from .feeding import Feed, FeedQueue, FeedState
-from .monitor import MonitorClient, PlayerShow, show_text, view_angle
+from .monitor import MonitorClient, PlayerShow, show_text
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
 from .presentation import Presenter
@@ -589,7 +590,7 @@ class ServerCore:
                     PlayerShow(
                         slot.side, unum, True, slot.goalie, 0,
                         "h" if s.view_quality == "high" else "l",
-                        view_angle(s.view_width, s.synch_see, self.options.server["visible_angle"]),
+                        visible_angle(s.view_width, s.synch_see, self.options.server["visible_angle"]),
                         *(
                             (body.stamina, body.effort, body.recovery, body.capacity)
                             if body is not None and body.stamina is not None
@@ -610,10 +611,9 @@ class ServerCore:
         ball, moving players) would change a shared world the fake server does not have,
         and are ignored."""
         mon = self.monitors.get(mid)
-        if mon is None or mon.gone or addr != mon.addr:
+        if mon is None or addr != mon.addr:
             return Received()
         if data.split(b"\0", 1)[0].strip().startswith(b"(dispbye"):
-            mon.gone = True
             del self.monitors[mid]
             return Received((Closed(mid, "bye"),))
         return Received()

@@ -161,7 +161,6 @@ class PlayerSession:
     ear_complete: dict = attrs.Factory(lambda: {"l": True, "r": True})
     ear_partial: dict = attrs.Factory(lambda: {"l": False, "r": False})
     pointing: tuple[float, float] | None = None
-    ear: dict = attrs.Factory(dict)
     clang: tuple[int, int] | None = None
     done: bool = False  # synch mode: (done) received this cycle
     # per-cycle
@@ -344,7 +343,6 @@ class PlayerSession:
             self.transition("gone")
             return None
         # Ear: remembered, no reply (Player::ear, AudioSenderPlayerv8::setEar)
-        self.ear[(cmd.team, cmd.mode)] = cmd.on
         side = None if cmd.team is None else self._side_of(cmd.team)
         if cmd.team is not None and side is None:
             return None  # a team it does not know of

@@ -44,13 +44,12 @@ __all__ = ["ObserveProxy", "Only", "parse_only"]
 log = structlog.get_logger("fakeserver.observe")
 
 _RECV = 65536
-_DRAIN = 64
 _HANDOFF = 1024  # datagrams held for the writer before it gets them even without a pause
 #: how long the wire must be quiet before the writer is handed what came (seconds). A cycle's
 #: datagrams come in bursts (sense_body and see at its start, the agents' answers soon after):
 #: recording between bursts keeps the writer's work off the forwarding path on a small machine.
 QUIET = 0.002
-_F_SETPIPE_SZ = 1031  # fcntl.F_SETPIPE_SZ (Python 3.10+ names it; Linux only)  # datagrams read from one socket before the others get their turn
+_F_SETPIPE_SZ = 1031  # fcntl.F_SETPIPE_SZ (Python 3.10+ names it; Linux only)
 
 
 class Only:

@@ -180,15 +180,16 @@ class _ParamSetMixin:
         if version == 7:
             values = [format_value(self._v7_value(f)) for f in self.V7_FIELDS]
             return f"({self.HEAD} " + " ".join(values) + ")"
-        d = self.as_dict()
-        body = "".join(f"({n} {format_value(d[n])})" for n in self.sent_names(version))
-        return f"({self.HEAD} {body})"
+        return self._named(self.sent_names(version))
 
     def format_monitor(self) -> str:
         """The message a monitor gets: every named parameter, also those no player version
         is sent (``coach_msg_file``, ``max_monitors``)."""
+        return self._named([n for n, s in self.SPECS.items() if s.named])
+
+    def _named(self, names) -> str:
         d = self.as_dict()
-        body = "".join(f"({n} {format_value(d[n])})" for n, s in self.SPECS.items() if s.named)
+        body = "".join(f"({n} {format_value(d[n])})" for n in names)
         return f"({self.HEAD} {body})"
 
     def _v7_value(self, field: str) -> object:
