@@ -69,6 +69,10 @@ async def test_a_monitor_gets_the_parameters_and_then_a_show_every_cycle(tmp_pat
         await old.sendto(b"(dispinit)\0", ("127.0.0.1", port))
         with trio.fail_after(5):
             refused, where = await old.recvfrom(65536)
+        # a version no int holds (strtod's infinity) is refused the same way, not a failure
+        await old.sendto(b"(dispinit version 1e999)\0", ("127.0.0.1", port))
+        with trio.fail_after(5):
+            huge, _ = await old.recvfrom(65536)
         await mon.sendto(b"(dispbye)\0", ("127.0.0.1", next(iter(sources))))
         nursery.cancel_scope.cancel()
     assert sources and port not in sources  # all from a dedicated port
@@ -83,3 +87,4 @@ async def test_a_monitor_gets_the_parameters_and_then_a_show_every_cycle(tmp_pat
     assert show.startswith("(show 0 (pm 1) (tm TeamA null 0 0) ((b) 0 0 0 0) ((l 1) 0 0x9 -3 -37 ")
     assert "(v h 120)" in show  # a v19 player is in synch-see: normal view is 120 degrees
     assert refused == b"(error illegal_client_version)\0" and where[1] == port
+    assert huge == b"(error illegal_client_version)\0"

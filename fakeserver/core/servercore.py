@@ -55,6 +55,7 @@ from ..protocol import (
 )
 from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
+from ..protocol.numbers import c_int
 from ..protocol.timing import ViewClock
 from . import audio
 from .audio import Hearing
@@ -558,7 +559,7 @@ class ServerCore:
     # -- monitors (fakeserver.core.monitor) -----------------------------------------------
 
     def _monitor_init(self, addr: Address, req: MonitorInit) -> Received:
-        version = int(req.version) if req.version == req.version else 0  # NaN: not a version
+        version = c_int(req.version)  # rcssserver's (int): NaN, inf and 1e309 fail below
         if not 3 <= version <= 5:  # binary (1, 2) and JSON (-1) monitors
             return Received((Send(None, addr, _plain(Error("illegal_client_version"))),))
         mid = self._next_id
