@@ -137,3 +137,21 @@ async def test_without_relay_nobody_hears_another_player(tmp_path):
                     heard.append(data)
         nursery.cancel_scope.cancel()
     assert heard == []
+
+
+def test_a_player_connects_with_its_full_hearing_capacity():
+    """rcssserver's Player starts with hear_max of each team (here 2): both says before the
+    first cycle are heard, a third is not."""
+    from fakeserver.core.servercore import Opened, Send, ServerCore
+    from fakeserver.protocol import ClientConnection, Init
+
+    core = ServerCore(options=parse_rcss_options(["server::hear_max=2"]), relay_say=True)
+    ids = []
+    for port in (40001, 40002):
+        got = core.receive_init_port(("127.0.0.1", port), ClientConnection(7).send(Init("T", 7.0)))
+        ids.append(next(o.client for o in got.outputs if isinstance(o, Opened)))
+    heard = []
+    for word in (b"one", b"two", b"three"):
+        got = core.receive_dedicated(ids[0], ("127.0.0.1", 40001), b"(say " + word + b")\0")
+        heard += [o.data for o in got.outputs if isinstance(o, Send) and o.client == ids[1]]
+    assert heard == [b'(hear 0 0 "one")\0', b'(hear 0 0 "two")\0']

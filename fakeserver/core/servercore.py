@@ -443,6 +443,8 @@ class ServerCore:
         self._next_id += 1
         conn = ServerConnection(slot.version)
         client = Client(cid, addr, slot, conn, PlayerSession(slot))
+        most = self.options.server["hear_max"]
+        client.hearing = Hearing(most, most)  # Player(): full capacity at connection
         self.clients[cid] = client
         self._live.append(client)
         out: list = [Opened(cid, addr, slot), Send(cid, addr, conn.send(reply))]
