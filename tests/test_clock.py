@@ -55,7 +55,8 @@ def test_visual_checks_fall_on_10ms_ticks():
     assert sum(len(visual_checks_in_cycle(k)) for k in range(3)) == 8  # 300 ms / 37.5 ms
 
 
-async def test_cycle_boundaries_do_not_drift(autojump_clock, tmp_path):
+def _server_with_cycle_starts(tmp_path):
+    """A daemon (no spin, for the virtual clock) and the list its cycle starts go into."""
     server = FakeServer(ServeConfig(port=0, spin=0, case_log=str(tmp_path / "c.jsonl")))
     starts = []
     original = server._begin_cycle
@@ -65,6 +66,11 @@ async def test_cycle_boundaries_do_not_drift(autojump_clock, tmp_path):
         return original(k)
 
     server._begin_cycle = spy
+    return server, starts
+
+
+async def test_cycle_boundaries_do_not_drift(autojump_clock, tmp_path):
+    server, starts = _server_with_cycle_starts(tmp_path)
     async with trio.open_nursery() as nursery:
         await nursery.start(server.serve)
         await trio.sleep(100.05)  # 1000 cycles of virtual time
@@ -141,15 +147,7 @@ async def test_a_lone_expert_gets_the_recorded_phase_and_cycle_lengths(autojump_
     from fakeserver.daemon.control import handle_request
     from sequences.seqfile import sequence_to_lines
 
-    server = FakeServer(ServeConfig(port=0, spin=0, case_log=str(tmp_path / "c.jsonl")))
-    starts = []
-    original = server._begin_cycle
-
-    def spy(k):
-        starts.append(trio.current_time())
-        return original(k)
-
-    server._begin_cycle = spy
+    server, starts = _server_with_cycle_starts(tmp_path)
     seq = numbered_sequence(3, "phase", timing="recorded")
     problems = [
         attrs.evolve(p, cycle_ms=101.0 + i, since_init_ms=70.8 + 101.0 * i)
