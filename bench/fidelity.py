@@ -58,7 +58,8 @@ def score(cases) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--expert", required=True, help="a preset or a command template")
-    ap.add_argument("--expert-dir", default=None)
+    ap.add_argument("--expert-dir", default=None, help="where a preset's binary is")
+    ap.add_argument("--cwd", default=None, help="the experts' working directory (a command template)")
     ap.add_argument("--trace", required=True)
     ap.add_argument("--from", dest="t_from", type=int, default=300)
     ap.add_argument("--to", dest="t_to", type=int, default=1100)
@@ -90,6 +91,7 @@ def main(argv=None) -> int:
         started = time.monotonic()
         fakeserver(
             "run", "--expert", args.expert, *(["--expert-dir", args.expert_dir] if args.expert_dir else []),
+            *(["--cwd", args.cwd] if args.cwd else []),
             "--team", team, "--as-observed", "--clock", "realtime", "--time-scale", str(args.time_scale),
             "--sequences", str(seq), "-o", str(log), *args.rcss,
         )  # fmt: skip

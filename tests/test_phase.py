@@ -50,10 +50,12 @@ def test_an_agent_that_answers_on_arrival_is_left_alone():
     assert abs(np.median(diffs[-50:]) - 2.0) < 0.5
 
 
-def test_small_steady_differences_are_not_chased():
+def test_small_steady_differences_are_probed_once_then_left():
+    """Too small a difference to tell: one probe of the first shift's size; an agent that
+    answers on arrival does not follow it, and is left alone."""
     lock = PhaseLock()
     run(lock, lambda start, answer_after: answer_after, 1.0, 1.6)
-    assert lock.shifts == []
+    assert lock.shifts == [lock.min_shift_ms] and lock.state == "off"
 
 
 def test_a_spread_window_decides_nothing():
@@ -61,3 +63,53 @@ def test_a_spread_window_decides_nothing():
     rng = np.random.default_rng(1)
     for _ in range(120):
         assert lock.add(float(rng.uniform(0, 20)), 5.0) == 0.0
+
+
+def test_an_answer_is_timed_by_its_arrival_not_by_when_it_was_read():
+    """The daemon's loop may be busy when the agent's answer comes; the lock must see when it
+    came (a kernel stamp), or it locks the phase that many milliseconds off."""
+    import socket
+    import sys
+    import time
+
+    import pytest
+
+    from fakeserver.daemon.udp import UdpSocket
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("kernel arrival stamps are Linux's")
+    daemon_side = UdpSocket("127.0.0.1", 0)
+    agent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        agent.bind(("127.0.0.1", 0))
+        daemon_side.connect(agent.getsockname())
+        agent.connect(daemon_side.getsockname())
+        assert daemon_side.stamp_arrivals()
+        agent.send(b"(turn 10)\0")
+        time.sleep(0.05)  # the loop is elsewhere
+        agent.send(b"(dash 80)\0")
+        deadline = time.monotonic() + 2.0
+        got = []
+        while len(got) < 2 and time.monotonic() < deadline:
+            got += daemon_side.recv_ready_stamped()
+        assert [d for d, _age in got] == [b"(turn 10)\0", b"(dash 80)\0"]
+        first, second = (age for _d, age in got)
+        assert 0.045 <= first < 2.0
+        assert 0.0 <= second < first - 0.04
+    finally:
+        agent.close()
+        daemon_side.close()
+
+
+@given(recorded=st.floats(0, 20), live=st.floats(0, 20), seed=st.integers(0, 1000))
+@settings(max_examples=40, deadline=None)
+def test_once_locked_the_phase_is_held_to_a_fraction_of_a_millisecond(recorded, live, seed):
+    """With 0.3 ms of jitter on each answer, tracking the median of the last differences
+    keeps the timer within 0.15 ms of its recorded phase (the first shift alone leaves up to
+    the fine step)."""
+    lock = PhaseLock()
+    diffs = run(lock, timer_agent_offset, recorded, live, cycles=600, seed=seed)
+    tail = diffs[-200:]
+    near = np.where(np.abs(tail) > 10.0, np.abs(np.abs(tail) - 20.0), tail)  # the wrap: a period off
+    assert lock.state == "locked"
+    assert abs(float(np.median(near))) < 0.15

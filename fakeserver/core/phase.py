@@ -12,6 +12,12 @@ sense_body with when it answered in the recording, and asks the shell to start t
 later (or sooner) by the median difference. Locking is tried, not assumed: after a shift the
 agent's offsets must move by it; an agent that answers on arrival (its offset does not depend
 on the phase: helios-base, the stub agents) is left alone from then on.
+
+Once locked it keeps tracking: the last ``track`` differences (each moved by the shifts made
+since it was taken), their median corrected as soon as it is ``track_shift_ms`` off. Some
+agents' behaviour hangs on a fraction of a millisecond: ORCA, recorded, got a play_on 0.4 ms
+before one of its ticks and, because of it, stood still for 101 cycles; a lock that stopped at
+half a millisecond drew that silence in some runs and not in others.
 """
 
 from __future__ import annotations
@@ -34,12 +40,18 @@ class PhaseLock:
     max_spread_ms: float = 2.5
     #: the largest shift at once (ms): a lock is a correction, not a new schedule
     max_shift_ms: float = 50.0
+    #: locked: the differences tracked, and the median that is corrected (ms); a tracking
+    #: step is at most ``track_max_ms``
+    track: int = 60
+    track_shift_ms: float = 0.1
+    track_max_ms: float = 2.0
     #: "locking", "locked" (the last shift moved the offsets as asked) or "off" (they did not
     #: move: the agent answers on arrival)
     state: str = "locking"
     shifts: list = attrs.Factory(list)  # every shift made (ms)
     _diffs: list = attrs.Factory(list)
     _expect: float | None = None  # the median the last shift should have brought
+    _history: list = attrs.Factory(list)  # locked: the last ``track`` differences
 
     def add(self, live_ms: float, recorded_ms: float) -> float:
         """One cycle's first answer: ``live_ms`` after the daemon's sense_body,
@@ -50,6 +62,8 @@ class PhaseLock:
         self._diffs.append(live_ms - recorded_ms)
         if len(self._diffs) < self.window:
             return 0.0
+        if self.state == "locked" and self._expect is None:
+            return self._track()
         d = np.asarray(self._diffs)
         self._diffs.clear()
         q25, med, q75 = (float(x) for x in np.quantile(d, (0.25, 0.5, 0.75)))
@@ -61,9 +75,34 @@ class PhaseLock:
                 return 0.0
             self.state = "locked"
         self._expect = None
-        if abs(med) < (self.fine_shift_ms if self.state == "locked" else self.min_shift_ms):
+        if self.state == "locked":
+            self._history = [float(x) for x in d]
+        if self.state == "locked" and abs(med) < self.fine_shift_ms:
             return 0.0
+        if self.state == "locking" and abs(med) < self.min_shift_ms:
+            # too near to tell a timer from an agent that answers on arrival: probe with a
+            # shift of the first size, and see whether the answers follow it
+            shift = self.min_shift_ms
+            self.shifts.append(shift)
+            self._expect = med - shift
+            return shift
         shift = float(np.clip(med, -self.max_shift_ms, self.max_shift_ms))
         self.shifts.append(shift)
         self._expect = med - shift
+        self._history = []
+        return shift
+
+    def _track(self) -> float:
+        """Locked: the median of the last ``track`` differences, corrected when it is off by
+        ``track_shift_ms`` or more (the differences kept move by the shift)."""
+        self._history = (self._history + self._diffs)[-self.track :]
+        self._diffs.clear()
+        h = np.asarray(self._history)
+        q25, med, q75 = (float(x) for x in np.quantile(h, (0.25, 0.5, 0.75)))
+        if q75 - q25 > self.max_spread_ms or abs(med) < self.track_shift_ms:
+            return 0.0
+        shift = float(np.clip(med, -self.track_max_ms, self.track_max_ms))
+        self.shifts.append(shift)
+        # a cycle started ``shift`` later draws the answer ``shift`` sooner after it
+        self._history = [x - shift for x in self._history]
         return shift

@@ -249,6 +249,10 @@ class FakeServer:
     def _open(self, out: Opened) -> None:
         sock = UdpSocket(self.config.host, 0)
         sock.connect(out.addr)
+        if self._phase is not None and self.config.spin > 0:
+            # the lock times answers by their arrival, not by when the loop got to them
+            # (a real clock only: a virtual one has no kernel stamps to agree with)
+            sock.stamp_arrivals()
         if out.slot is None:  # a monitor
             bound = log.bind(client=out.client, monitor=self.core.monitors[out.client].version)
         else:
@@ -338,17 +342,19 @@ class FakeServer:
             rt.scope = scope
             while not rt.closed:
                 try:
-                    batch = await rt.sock.recv_batch(RECV_SIZE)
+                    batch = await rt.sock.recv_stamped_batch(RECV_SIZE)
                 except OSError as exc:  # ECONNREFUSED: the agent's port is gone
                     self._vanished(rt, exc)
                     break
-                for data in batch:
-                    self._receive(rt, data)
+                for data, age in batch:
+                    self._receive(rt, data, age)
                     if rt.closed:
                         break
         rt.sock.close()
 
-    def _receive(self, rt: Runtime, data: bytes) -> None:
+    def _receive(self, rt: Runtime, data: bytes, age: float = 0.0) -> None:
+        """One datagram from a client's port; ``age``: seconds since it arrived (kernel
+        stamp), where the socket stamps arrivals."""
         mon = self.core.monitors.get(rt.client_id)
         if mon is not None:
             self._handle(self.core.receive_monitor(mon.id, mon.addr, data))
@@ -358,7 +364,7 @@ class FakeServer:
         try:
             self._handle(self.core.receive_dedicated(rt.client_id, client.addr, data))
             if not answered and client.first_body is not None and self._phase is not None:
-                self._phase_answer(rt)
+                self._phase_answer(rt, trio.current_time() - age)
         except Exception as exc:  # ends that client (its sequence incomplete), not the daemon
             rt.log.exception("datagram failed", cycle=self.core.cycle, data=data[:200].decode("latin-1"))
             self._close(rt.client_id, f"internal error: {exc!r}"[:200])
@@ -376,15 +382,15 @@ class FakeServer:
         ):
             self._check_all_done()
 
-    def _phase_answer(self, rt: Runtime) -> None:
+    def _phase_answer(self, rt: Runtime, arrived: float) -> None:
         """The cycle's first body command from a lone expert under recorded timing: when it
-        came against when it came in the recording (:class:`~fakeserver.core.phase.PhaseLock`)."""
+        arrived against when it came in the recording (:class:`~fakeserver.core.phase.PhaseLock`)."""
         if len(self.core.live) != 1 or self._cycle_start is None:
             return
         problem = self.core.presented_problem(rt.client_id)
         if problem is None or problem.answer_offset_ms is None:
             return
-        live_ms = (trio.current_time() - self._cycle_start) * 1000.0 * self.config.time_scale
+        live_ms = (arrived - self._cycle_start) * 1000.0 * self.config.time_scale
         before = self._phase.state
         shift = self._phase.add(live_ms, problem.answer_offset_ms)
         if shift:

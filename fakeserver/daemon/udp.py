@@ -10,16 +10,24 @@ dropped, as the kernel would drop it on a real network.
 from __future__ import annotations
 
 import socket
+import struct
+import sys
+import time
 
 import trio
 
 __all__ = ["UdpSocket"]
 
 _BATCH = 256
+#: Linux's SO_TIMESTAMPNS (asm-generic, x86 and arm): the kernel stamps each datagram with
+#: the CLOCK_REALTIME it arrived at, as a struct timespec in the ancillary data
+_SO_TIMESTAMPNS = 35
+_TIMESPEC = struct.Struct("@qq")
+_ANC_SIZE = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
 
 
 class UdpSocket:
-    __slots__ = ("_sock", "dropped")
+    __slots__ = ("_sock", "dropped", "stamped")
 
     def __init__(self, host: str, port: int = 0) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -32,6 +40,21 @@ class UdpSocket:
             raise
         self._sock = sock
         self.dropped = 0
+        #: the kernel stamps arrivals (:meth:`stamp_arrivals`)
+        self.stamped = False
+
+    def stamp_arrivals(self) -> bool:
+        """Ask the kernel to stamp each datagram with when it arrived (Linux); True if it
+        will. :meth:`recv_ready_stamped` then says how long a datagram waited in the queue:
+        a task that was busy when the datagram came does not make it look late."""
+        if not sys.platform.startswith("linux") or not _ANC_SIZE:
+            return False
+        try:
+            self._sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+        except OSError:
+            return False
+        self.stamped = True
+        return True
 
     def getsockname(self) -> tuple[str, int]:
         return self._sock.getsockname()
@@ -67,6 +90,29 @@ class UdpSocket:
                 out.append(self._sock.recv(size))
             except BlockingIOError:
                 break
+        return out
+
+    async def recv_stamped_batch(self, size: int = 65536) -> list[tuple[bytes, float]]:
+        """:meth:`recv_batch` with each datagram's age (seconds it waited since the kernel
+        stamped its arrival; 0.0 where it is not stamped)."""
+        await trio.lowlevel.wait_readable(self._sock)
+        return self.recv_ready_stamped(size)
+
+    def recv_ready_stamped(self, size: int = 65536) -> list[tuple[bytes, float]]:
+        if not self.stamped:
+            return [(data, 0.0) for data in self.recv_ready(size)]
+        out = []
+        while len(out) < _BATCH:
+            try:
+                data, anc, _flags, _addr = self._sock.recvmsg(size, _ANC_SIZE)
+            except BlockingIOError:
+                break
+            age = 0.0
+            for level, kind, cdata in anc:
+                if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(cdata) >= _TIMESPEC.size:
+                    sec, nsec = _TIMESPEC.unpack_from(cdata)
+                    age = max(0.0, time.time() - (sec + nsec * 1e-9))
+            out.append((data, age))
         return out
 
     async def recvfrom_batch(self, size: int = 65536) -> list[tuple[bytes, tuple]]:
