@@ -33,6 +33,8 @@ class ProblemOfInterest:
     nearest: str | None  # the nearest primary case, EPISODE:INDEX
     action: str
     action_share: float  # the action's share of the primary case base
+    #: the observer's team in the problem's scene (which players are teammates)
+    team: str | None = None
 
 
 def mine(
@@ -68,6 +70,7 @@ def mine(
                         found[0].case.key if found else None,
                         case.action.name,
                         share,
+                        episode.team,
                     )
                 )
     return out
@@ -76,41 +79,56 @@ def mine(
 PROBLEMS_FORMAT = "rcss-fakeserver/problems"
 
 
+class ProblemsWriter:
+    """A problems file written as the problems come: the header first, then one line each,
+    flushed at once (a killed writer loses at most the line it was writing). ``count`` in the
+    header is None when the number is not known beforehand (runtime identification)."""
+
+    def __init__(self, path, meta: dict, count: int | None = None) -> None:
+        import json
+        from pathlib import Path
+
+        self._json = json
+        self._fh = Path(path).open("w", encoding="utf-8")  # noqa: SIM115 (closed by close())
+        self.written = 0
+        head = {"kind": "problems", "format": PROBLEMS_FORMAT, "format_version": 1, "count": count, **meta}
+        self._fh.write(json.dumps(head) + "\n")
+        self._fh.flush()
+
+    def write(self, p: ProblemOfInterest, problem: Problem) -> None:
+        from .seqfile import problem_to_json
+
+        rec = {
+            "kind": "problem_of_interest",
+            "id": f"poi-{self.written}",
+            **attrs.asdict(p),
+            "problem": problem_to_json(attrs.evolve(problem, role="target"), 0),
+        }
+        rec["reasons"] = list(p.reasons)
+        self._fh.write(self._json.dumps(rec, separators=(",", ":")) + "\n")
+        self._fh.flush()
+        self.written += 1
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def write_problems(
     path, problems: list[ProblemOfInterest], secondary: CaseBase, meta: dict
 ) -> None:
     """The problems of interest as JSON lines: a header, then one line each with its reasons,
     score, source, and the problem itself (as in a sequence file) for ``fakeserver connect``."""
-    import json
-    from pathlib import Path
-
-    from .seqfile import problem_to_json
-
     cases = {(e.id, c.index): c for e in secondary.episodes for c in e.cases}
-    with Path(path).open("w", encoding="utf-8") as fh:
-        fh.write(
-            json.dumps(
-                {
-                    "kind": "problems",
-                    "format": PROBLEMS_FORMAT,
-                    "format_version": 1,
-                    "count": len(problems),
-                    **meta,
-                }
-            )
-            + "\n"
-        )
-        for i, p in enumerate(problems):
+    with ProblemsWriter(path, meta, len(problems)) as out:
+        for p in problems:
             case = cases[(p.episode, p.index)]
-            problem = Problem(case.scene, case.time, case.play_mode, "target")
-            rec = {
-                "kind": "problem_of_interest",
-                "id": f"poi-{i}",
-                **attrs.asdict(p),
-                "problem": problem_to_json(problem, 0),
-            }
-            rec["reasons"] = list(p.reasons)
-            fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+            out.write(p, Problem(case.scene, case.time, case.play_mode, "target"))
 
 
 def read_problems(path) -> list[tuple[str, Problem, dict]]:

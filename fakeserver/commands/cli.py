@@ -27,6 +27,7 @@ SUBCOMMANDS = {
     "evaluate": "evaluate",
     "status": "status",
     "observe": "observe",
+    "imitate": "imitate",
 }
 #: the subcommands that take rcssserver-style options
 TAKES_RCSS_OPTIONS = ("serve", "run", "sequence")
