@@ -114,3 +114,37 @@ def test_import_of_a_crlf_trace_names_its_episode_and_sequence_takes_it_whole(tm
     done = _cli("sequence", "--case-base", str(cb), "--episode", "krislet_crlf", "-o", str(seq))
     assert done.returncode == 0, done.stderr
     assert "260 problems" in done.stdout
+
+
+def test_the_clock_asked_for_is_the_clock_the_agents_are_told():
+    """``serve --clock synch`` without ``server::synch_mode=true``: server_param says synch
+    mode (helios-base answers (think) only then); ``--clock realtime`` over
+    ``server::synch_mode=true`` says it is off."""
+    for clock, words, want in (("synch", [], b"(synch_mode 1)"), ("realtime", ["server::synch_mode=true"], b"(synch_mode 0)")):
+        port, cport = _free_port(), _free_port(socket.SOCK_STREAM)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port", str(cport),
+             "--clock", clock, *words],
+            stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        agent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            agent.bind(("127.0.0.1", 0))
+            agent.settimeout(0.5)
+            got = b""
+            deadline = time.monotonic() + 15
+            while b"(server_param" not in got and time.monotonic() < deadline:
+                agent.sendto(b"(init Clock (version 19))\0", ("127.0.0.1", port))
+                for _ in range(6):
+                    try:
+                        data, _addr = agent.recvfrom(65536)
+                    except TimeoutError:
+                        break
+                    if data.startswith(b"(server_param"):
+                        got = data
+                        break
+            assert want in got, (clock, got[:200])
+        finally:
+            agent.close()
+            proc.terminate()
+            proc.wait(timeout=10)

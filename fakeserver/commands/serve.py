@@ -22,7 +22,7 @@ def add_parser(sub) -> None:
         "--clock",
         choices=["realtime", "synch"],
         default=None,
-        help="realtime (100 ms cycles) or synch ((think)/(done)); default from server::synch_mode",
+        help="realtime (100 ms cycles) or synch ((think)/(done)); default from server::synch_mode, which follows it",
     )
     p.add_argument(
         "--time-scale",
@@ -90,6 +90,11 @@ def main(args, rcss_words: list[str]) -> int:
         return 2
     sp = options.server
     clock = args.clock or ("synch" if sp["synch_mode"] else "realtime")
+    if bool(sp["synch_mode"]) != (clock == "synch"):
+        # the agents are told the clock they get: server_param's synch_mode follows --clock
+        # (an agent such as helios-base answers (think) only when it says synch mode)
+        options = parse_rcss_options([*rcss_words, f"server::synch_mode={str(clock == 'synch').lower()}"])
+        sp = options.server
     if args.time_scale <= 0:
         print("fakeserver serve: --time-scale must be positive", file=sys.stderr)
         return 2
