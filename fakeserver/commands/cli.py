@@ -28,9 +28,10 @@ SUBCOMMANDS = {
     "status": "status",
     "observe": "observe",
     "imitate": "imitate",
+    "acquire": "acquire",
 }
 #: the subcommands that take rcssserver-style options
-TAKES_RCSS_OPTIONS = ("serve", "run", "sequence")
+TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     rest = [a for a in argv if not is_rcss_option(a)]
     args = _build_parser().parse_args(rest)
     if rcss_words and args.command not in TAKES_RCSS_OPTIONS:
-        print(f"fakeserver {args.command}: rcssserver options only go with serve, run and sequence", file=sys.stderr)
+        print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence and acquire", file=sys.stderr)
         return 2
     module = import_module(f"{__package__}.{SUBCOMMANDS[args.command]}")
     return module.main(args, rcss_words)

@@ -1,0 +1,320 @@
+"""``fakeserver acquire``: the active loop, round after round, in a campaign folder.
+
+One round: identify problems of interest (mining a secondary case base, and runtime problems
+files written by ``fakeserver imitate``), connect each to its nearest case, present them to
+the expert through the daemon (the ``run`` machinery), add the expert's answers as new cases
+(episode ``active-rN``), and measure coverage and offline imitation F on a held-out test set,
+before and after. See ``docs/acquire.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("acquire", help="the active loop: identify, connect, present, learn, measure (rounds)")
+    p.add_argument("--case-base", required=True, help="the first case base")
+    p.add_argument("--expert", required=True, help="a preset or a command template, as in run")
+    p.add_argument("--expert-dir", default=None)
+    p.add_argument("--cwd", default=None)
+    p.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--players", type=int, default=1)
+    p.add_argument("--team", default="Expert")
+    p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
+    p.add_argument("--time-scale", type=float, default=1.0)
+    p.add_argument(
+        "--as-observed",
+        action="store_true",
+        help="each sequence to an expert placed as its observed player (team, side, unum), as in run",
+    )
+    p.add_argument("--secondary", nargs="+", default=None, help="a secondary case base or traces to mine")
+    p.add_argument("--problems", nargs="+", default=None, help="runtime problems files (fakeserver imitate --log-uncovered)")
+    p.add_argument("--test", nargs="+", default=None, help="held-out test traces or case bases")
+    p.add_argument("--split", type=float, default=None, help="hold out each episode's last part of the first case base")
+    p.add_argument("--threshold", type=float, default=0.8)
+    p.add_argument("--rare-below", type=float, default=0.05)
+    p.add_argument("--alpha", type=float, default=0.05)
+    p.add_argument("--context", type=int, default=0, help="real cases before each connection")
+    p.add_argument("--max-problems", type=int, default=100, help="problems put to the expert a round")
+    p.add_argument("--connecting-cases", action="store_true", help="add the answers to connecting problems too")
+    p.add_argument("--rounds", type=int, default=1)
+    p.add_argument("--k", type=int, default=1)
+    p.add_argument("--adapt", choices=["direction", "none"], default="direction")
+    p.add_argument("-o", "--output", required=True, help="the campaign folder")
+    p.add_argument("--resume", action="store_true", help="go on in an existing campaign folder")
+    p.add_argument("--timeout", type=float, default=3600.0, help="seconds a round's presentation may take")
+
+
+def _fail(msg: str, code: int = 2) -> int:
+    print(f"fakeserver acquire: {msg}", file=sys.stderr)
+    return code
+
+
+def main(args, rcss_words: list[str]) -> int:
+    from sequences.case import read_casebase, write_casebase
+    from sequences.imitation import split_by_time
+
+    from .common import load_casebase
+    from .imitate import _load
+
+    if args.rounds < 1 or args.max_problems < 1:
+        return _fail("--rounds and --max-problems are at least 1")
+    if (args.test is None) == (args.split is None):
+        return _fail("give --test TRACE... or --split FRACTION for the held-out test set")
+    if args.secondary is None and args.problems is None:
+        return _fail("give --secondary (to mine) and/or --problems (runtime problems files)")
+    camp = Path(args.output)
+    state = camp / "campaign.json"
+    if state.exists() and not args.resume:
+        return _fail(f"{camp} holds a campaign already: --resume to go on, or another folder")
+    camp.mkdir(parents=True, exist_ok=True)
+    first = load_casebase(args.case_base)
+    if first is None:
+        return 1
+    if args.split is not None:
+        try:
+            first, test = split_by_time(first, args.split)
+        except ValueError as exc:
+            return _fail(f"--split: {exc}")
+    else:
+        test = _load(args.test)
+        if test is None:
+            return 1
+    secondary = _load(args.secondary) if args.secondary else None
+    if args.secondary and secondary is None:
+        return 1
+    runtime = []
+    for path in args.problems or ():
+        from sequences.mining import read_problems
+        from sequences.seqfile import SequenceFileError
+
+        try:
+            runtime += read_problems(path)
+        except (SequenceFileError, OSError) as exc:
+            return _fail(str(exc), 1)
+    setup = {k: v for k, v in vars(args).items() if k not in ("resume",)}
+    state.write_text(json.dumps({"setup": setup, "started": time.time()}, indent=1) + "\n", encoding="utf-8")
+    rows = []
+    cb0_path = camp / "casebase-0.jsonl"
+    if not cb0_path.exists():
+        write_casebase(cb0_path, first)
+    cb = first
+    r0 = camp / "round-0.json"
+    if args.resume and r0.exists():
+        rows.append(json.loads(r0.read_text()))
+    else:
+        rows.append(_measure(0, cb, test, args, {"added": 0}))
+        r0.write_text(json.dumps(rows[0], indent=1) + "\n", encoding="utf-8")
+    _say(rows[0])
+    for r in range(1, args.rounds + 1):
+        rd = camp / f"round-{r}"
+        done = rd / "done.json"
+        if args.resume and done.exists():
+            rows.append(json.loads(done.read_text()))
+            cb = read_casebase(camp / f"casebase-{r}.jsonl")
+            print(f"round {r}: done before, kept")
+            continue
+        if rd.exists():
+            shutil.rmtree(rd)  # an interrupted round is presented again from its start
+        rd.mkdir(parents=True)
+        row, cb = _round(r, rd, cb, secondary, runtime, test, args, rcss_words)
+        if row is None:
+            return 1
+        write_casebase(camp / f"casebase-{r}.jsonl", cb)
+        done.write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
+        rows.append(row)
+        _say(row)
+    _report(camp, rows, args)
+    print(f"wrote {camp / 'report.md'}")
+    return 0
+
+
+def _say(row: dict) -> None:
+    print(
+        f"round {row['round']}: {row['cases']} cases ({row['added']} added), coverage {row['coverage']:.3f} "
+        f"at T {row['threshold']}, offline global F {row['global_f']:.3f}",
+        flush=True,
+    )
+
+
+def _measure(r: int, cb, test, args, extra: dict) -> dict:
+    from sequences.imitation import Imitator, labelled_cases, offline_evaluation
+    from sequences.search import CaseIndex
+
+    rep = offline_evaluation(Imitator(CaseIndex(cb), args.threshold, args.k, args.adapt), labelled_cases(test))
+    return {
+        "round": r,
+        "cases": len(cb),
+        "threshold": args.threshold,
+        "coverage": rep.coverage,
+        "global_f": rep.evaluation.global_f,
+        "f": {s.action: s.f for s in rep.evaluation.scores},
+        "sweep": [list(x) for x in rep.sweep],
+        "test_cases": rep.cases,
+        **extra,
+    }
+
+
+def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
+    from collections import Counter
+
+    from sequences.acquire import answers_as_episodes, grown, select_targets
+    from sequences.build import connect_problems
+    from sequences.case import CaseBase, write_casebase
+    from sequences.caselog import read_caselog
+    from sequences.mining import ProblemOfInterest, ProblemsWriter, mine
+    from sequences.problem import Problem
+    from sequences.search import CaseIndex
+    from sequences.seqfile import write_sequences
+
+    started = time.monotonic()
+    index = CaseIndex(cb)
+    mined = []
+    if secondary is not None:
+        cases = {(e.id, c.index): (c, e.team) for e in secondary.episodes for c in e.cases}
+        for poi in mine(cb, secondary, args.threshold, args.rare_below, index=index):
+            case, team = cases[(poi.episode, poi.index)]
+            # the secondary case's action is the known answer: the report counts how many rare
+            # problems the expert answered with the rare action
+            mined.append((poi, Problem(case.scene, case.time, case.play_mode, "target", answer=case.action), team))
+    # runtime problems still below T against the case base as it is now
+    still = []
+    for pid, problem, rec in runtime:
+        sim = index.best_similarity(problem.scene, rec.get("team"))
+        if sim < args.threshold:
+            still.append((pid, problem, {**rec, "best_similarity": sim}))
+    targets = select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
+    if not targets:
+        print(f"round {r}: nothing left to ask (no problem of interest)")
+        return _measure(r, cb, test, args, {"added": 0, "targets": 0}), cb
+    with ProblemsWriter(rd / "problems.jsonl", {"source": "acquire", "round": r}, len(targets)) as out:
+        for t in targets:
+            out.write(
+                ProblemOfInterest(t.source, 0, t.problem.time, t.reasons, t.best_similarity, None, "none", 0.0, t.team),
+                t.problem,
+            )
+    seqs = []
+    for team in sorted({t.team for t in targets}, key=str):
+        mine_ = [(t.id, t.problem) for t in targets if t.team == team]
+        seqs += connect_problems(index, mine_, args.alpha, args.context, team=team)
+    write_sequences(rd / "sequences.jsonl", seqs)
+    env = dict(e.split("=", 1) for e in args.env if "=" in e)
+    print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
+          f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
+    with (rd / "run.txt").open("w", encoding="utf-8") as run_out:
+        result = _present(args, rd, rcss_words, env, run_out)
+    print(f"round {r}: {result.get('cases')} cases logged ({rd / 'run.txt'} has the run's summary)", flush=True)
+    records = list(read_caselog(rd / "cases.jsonl").cases)
+    by_id = {t.id: t for t in targets}
+    episodes = answers_as_episodes(r, records, by_id, args.connecting_cases, args.expert)
+    write_casebase(rd / "added.jsonl", CaseBase(tuple(episodes)))
+    cb = grown(cb, episodes)
+    # what the expert answered to the rare problems, by the action mining found rare
+    rare_targets = {t.id: t for t in targets if "rare" in t.reasons}
+    answered = Counter()
+    asked = Counter()
+    for rec in records:
+        t = rare_targets.get(rec.sequence.removeprefix("connect:"))
+        if rec.role == "target" and t is not None:
+            want = rec.answer.name if rec.answer is not None else None
+            asked[want] += 1
+            if rec.action.name == want:
+                answered[want] += 1
+    row = _measure(
+        r,
+        cb,
+        test,
+        args,
+        {
+            "added": sum(len(e.cases) for e in episodes),
+            "targets": len(targets),
+            "uncovered_targets": sum("uncovered" in t.reasons for t in targets),
+            "rare_targets": len(rare_targets),
+            "rare_answered": {k: {"asked": asked[k], "answered_so": answered[k]} for k in sorted(asked, key=str)},
+            "answers": dict(Counter(rec.action.name for rec in records if rec.role == "target")),
+            "presented": result.get("cases"),
+            "seconds": round(time.monotonic() - started, 1),
+        },
+    )
+    return row, cb
+
+
+def _present(args, rd: Path, rcss_words, env, out) -> dict:
+    from .run import run_loop
+
+    return run_loop(
+        args.expert,
+        args.players,
+        [str(rd / "sequences.jsonl")],
+        str(rd / "cases.jsonl"),
+        team=args.team,
+        expert_dir=args.expert_dir,
+        cwd=args.cwd,
+        clock=args.clock,
+        time_scale=args.time_scale,
+        timeout=args.timeout,
+        rcss=rcss_words,
+        env=env or None,
+        as_observed=args.as_observed,
+        progress=sys.stderr.isatty(),
+        out=out,
+    )
+
+
+def _asked_before(camp: Path, r: int) -> set[str]:
+    """The sources of the problems rounds 1 to r-1 put to the expert."""
+    asked = set()
+    for k in range(1, r):
+        path = camp / f"round-{k}" / "problems.jsonl"
+        if path.exists():
+            for line in path.read_text(encoding="utf-8").splitlines()[1:]:
+                asked.add(json.loads(line)["episode"])
+    return asked
+
+
+def _report(camp: Path, rows: list[dict], args) -> None:
+    from .plots import coverage_plot, rounds_plot
+
+    (camp / "rounds.json").write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+    rounds_plot(camp / "rounds.png", rows)
+    coverage_plot(camp / "coverage.png", [(f"round {x['round']}", [tuple(s) for s in x["sweep"]]) for x in rows], args.threshold)
+    actions = sorted({a for x in rows for a in x["f"]})
+    lines = [
+        "# Active case acquisition",
+        "",
+        f"Expert `{args.expert}`; first case base `{args.case_base}`; threshold T = {args.threshold}; "
+        f"rare: share below {args.rare_below}; alpha {args.alpha}; at most {args.max_problems} problems a round; "
+        f"test set: {'each episode held out after ' + format(args.split, 'g') if args.split is not None else ', '.join(args.test)}.",
+        "",
+        "| round | cases | added | problems (uncovered / rare) | rare answered as rare | coverage at T | global F | "
+        + " | ".join(f"F {a}" for a in actions)
+        + " |",
+        "| --- | --- | --- | --- | --- | --- | --- | " + " | ".join("---" for _a in actions) + " |",
+    ]
+    for x in rows:
+        rare = x.get("rare_answered") or {}
+        rare_txt = ", ".join(f"{k}: {v['answered_so']} of {v['asked']}" for k, v in rare.items()) or ""
+        probs = f"{x.get('targets', 0)} ({x.get('uncovered_targets', 0)} / {x.get('rare_targets', 0)})" if x["round"] else ""
+        lines.append(
+            f"| {x['round']} | {x['cases']} | {x['added']} | {probs} | {rare_txt} | {x['coverage']:.3f} | {x['global_f']:.3f} | "
+            + " | ".join(f"{x['f'].get(a, 0.0):.3f}" for a in actions)
+            + " |"
+        )
+    lines += [
+        "",
+        "![coverage and F per round](rounds.png)",
+        "",
+        "![coverage against T, per round](coverage.png)",
+        "",
+        "Each round's folder holds its problems (`problems.jsonl`), the sequences presented "
+        "(`sequences.jsonl`), the expert's case log (`cases.jsonl`) and the cases added (`added.jsonl`); "
+        "`casebase-N.jsonl` is the case base after round N.",
+    ]
+    (camp / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
