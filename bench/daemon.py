@@ -134,7 +134,19 @@ def _run(
     ]
     server = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(1.0)
+        # the UDP port is bound before the control socket answers: wait for that (a fixed
+        # sleep lost the agents' inits on a slow start)
+        from fakeserver.daemon.control import ControlClient as _Control
+
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                with _Control("127.0.0.1", cport):
+                    break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
         agents = subprocess.Popen(
             [
                 *(agent or agent_command("python")),

@@ -9,6 +9,7 @@ Reading validates everything; writing produces exactly what reading accepts.
 
 from __future__ import annotations
 
+import collections.abc
 import json
 import math
 from collections.abc import Iterable, Iterator
@@ -564,25 +565,78 @@ def write_sequences(path: Path, sequences: Iterable[Sequence]) -> int:
     return n
 
 
-def read_sequence_text(text: str, path: str = "<inline>") -> list[Sequence]:
-    """Parse sequence file content (one or more sequences)."""
+class CompactProblems(collections.abc.Sequence):
+    """A sequence's problems held as their (checked) JSON lines, decoded when asked for: a
+    daemon with 150,000 problems queued holds each in about 1.5 KB instead of its objects
+    (about 10 KB). The last few decoded are kept (a cycle asks for the same problem many
+    times); each line was read once already, so decoding it again cannot fail."""
+
+    __slots__ = ("_lines", "_path", "_first_line", "_recent")
+
+    _KEEP = 8
+
+    def __init__(self, lines: list[bytes], path: str, first_line: list[int]) -> None:
+        self._lines = lines
+        self._path = path
+        self._first_line = first_line  # the file line of each problem, for messages
+        self._recent: dict[int, Problem] = {}
+
+    def __len__(self) -> int:
+        return len(self._lines)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[k] for k in range(*i.indices(len(self))))
+        if i < 0:
+            i += len(self._lines)
+        p = self._recent.get(i)
+        if p is None:
+            if not 0 <= i < len(self._lines):
+                raise IndexError(i)
+            obj = json.loads(self._lines[i])
+            p = problem_from_json(obj, _Where(self._path, self._first_line[i]), i)
+            if len(self._recent) >= self._KEEP:
+                del self._recent[next(iter(self._recent))]
+            self._recent[i] = p
+        return p
+
+    def __eq__(self, other) -> bool:
+        return tuple(self) == tuple(other)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._lines))
+
+    def __repr__(self) -> str:
+        return f"CompactProblems({len(self)} problems from {self._path})"
+
+
+def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False) -> list[Sequence]:
+    """Parse sequence file content (one or more sequences). ``compact``: each sequence's
+    problems are held as their JSON lines (:class:`CompactProblems`), every line checked as
+    it is read."""
     sequences: list[Sequence] = []
     header: SequenceHeader | None = None
     expected: int | None = None
     problems: list[Problem] = []
+    lines: list[bytes] = []
+    line_numbers: list[int] = []
     header_line = 0
 
     def close(lineno: int) -> None:
         if header is None:
             return
-        if expected is not None and expected != len(problems):
+        n = len(lines) if compact else len(problems)
+        if expected is not None and expected != n:
             raise SequenceFileError(
                 path,
                 header_line,
                 "header.problems",
-                f"says {expected} problems, the file has {len(problems)}",
+                f"says {expected} problems, the file has {n}",
             )
-        sequences.append(Sequence(header, tuple(problems)))
+        if compact:
+            sequences.append(Sequence(header, CompactProblems(lines, path, line_numbers)))
+        else:
+            sequences.append(Sequence(header, tuple(problems)))
 
     for lineno, raw in enumerate(text.splitlines(), 1):
         if not raw.strip():
@@ -597,15 +651,23 @@ def read_sequence_text(text: str, path: str = "<inline>") -> list[Sequence]:
             header, expected = header_from_json(obj, where)
             header_line = lineno
             problems = []
+            lines, line_numbers = [], []
             continue
         if header is None:
             where.fail("header", "the file must start with a sequence header line")
         try:
-            problems.append(problem_from_json(obj, where, len(problems)))
+            step = len(lines) if compact else len(problems)
+            problem = problem_from_json(obj, where, step)
         except ValueError as exc:
             if isinstance(exc, SequenceFileError):
                 raise
-            where.fail(f"problems[{len(problems)}]", str(exc))
+            where.fail(f"problems[{step}]", str(exc))
+        if compact:
+            # re-encoded compactly: the same JSON, without a file's spacing
+            lines.append(json.dumps(obj, separators=(",", ":")).encode("utf-8"))
+            line_numbers.append(lineno)
+        else:
+            problems.append(problem)
     if header is None:
         raise SequenceFileError(path, 1, "header", "empty file: no sequence header")
     close(0)
@@ -630,7 +692,7 @@ def read_headers(path: Path) -> list[SequenceHeader]:
     return headers or [s.header for s in read_sequences(path)]
 
 
-def read_sequences(path: Path) -> list[Sequence]:
+def read_sequences(path: Path, compact: bool = False) -> list[Sequence]:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -638,4 +700,4 @@ def read_sequences(path: Path) -> list[Sequence]:
         raise SequenceFileError(str(path), 0, "file", f"cannot read: {exc.strerror}") from None
     except UnicodeDecodeError as exc:
         raise SequenceFileError(str(path), 0, "file", f"not UTF-8: {exc.reason}") from None
-    return read_sequence_text(text, str(path))
+    return read_sequence_text(text, str(path), compact)

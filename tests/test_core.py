@@ -224,3 +224,39 @@ def test_a_case_log_without_header_is_still_read(tmp_path):
     # a restart appends, without a second header
     CaseLogWriter(path).close()
     assert path.read_text().count('"kind":"caselog"') == 1
+
+
+def test_a_long_feed_holds_its_problems_as_lines_and_prepares_only_near_its_step(tmp_path):
+    """Issue #12's memory: a fed sequence is held as its JSON lines, what the wire needs is
+    made for a window ahead and let go behind, and a finished feed keeps its summary only;
+    what is presented and logged is the same as from the problems themselves."""
+    from fakeserver.core.feeding import FORGET_EVERY, KEEP_BEHIND, PREPARE_AHEAD
+    from sequences.seqfile import CompactProblems, read_sequences, write_sequences
+
+    n = PREPARE_AHEAD + 3 * FORGET_EVERY + 5
+    path = tmp_path / "long.jsonl"
+    write_sequences(path, [numbered_sequence(n, "long")])
+    (seq,) = read_sequences(path, compact=True)
+    (plain,) = read_sequences(path)
+    assert isinstance(seq.problems, CompactProblems) and len(seq.problems) == n
+    assert tuple(seq.problems) == plain.problems  # decoded again, the same problems
+    core = ServerCore()
+    cid = _connect(core)
+    feed = core.queue.new(seq, str(path), None)
+    feed.prepare({19})
+    assert len(feed._json) == PREPARE_AHEAD  # a window, not the whole feed
+    core.queue.enqueue(feed)
+    records, most = [], 0
+    for k in range(n + 1):
+        records += core.begin_cycle(k).records
+        core.receive_dedicated(cid, ADDR, b"(dash 1)\0")
+        made = {key[0] for key in feed._tails} | set(feed._bodies)
+        most = max(most, len(made))
+        # nothing is kept far behind the step presented
+        assert all(step >= feed.step - 1 - KEEP_BEHIND - FORGET_EVERY for step in made)
+        cases = [core.case_record(r) for r in records if hasattr(r, "step")]
+    assert most <= PREPARE_AHEAD + FORGET_EVERY + KEEP_BEHIND + 2
+    assert [c.problem for c in cases] == list(plain.problems)
+    assert feed.state is FeedState.DONE
+    core.queue.retire(feed.number)
+    assert feed.problems == () and feed.summary()["problems"] == n and not feed._tails

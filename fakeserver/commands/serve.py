@@ -45,6 +45,13 @@ def add_parser(sub) -> None:
         "rules (off by default: a problem's hear comes from its sequence)",
     )
     p.add_argument(
+        "--prepared-problems",
+        type=int,
+        default=10_000,
+        help="problems held decoded and prepared in full (fastest); past this many queued, a "
+        "feed is held as its JSON lines and prepared just ahead of its step (about 2 KB a problem)",
+    )
+    p.add_argument(
         "--no-phase-lock",
         action="store_true",
         help="realtime: do not lock the cycle phase to a lone expert's own timer (where the "
@@ -122,6 +129,7 @@ def main(args, rcss_words: list[str]) -> int:
         synch_spin=args.synch_spin / 1000.0,
         phase_lock=not args.no_phase_lock,
         relay_say=args.relay_say,
+        prepared_problems=max(0, args.prepared_problems),
     )
     server = FakeServer(config)
 

@@ -17,7 +17,7 @@ import attrs
 
 from sequences.problem import Problem, Sequence
 from sequences.scene import SeenObject
-from sequences.seqfile import problem_to_json
+from sequences.seqfile import CompactProblems, problem_to_json
 
 from ..bridge.render import see_event, sense_body_event
 from ..protocol import SenseBody, SenseBodyTemplate, format_see
@@ -60,6 +60,15 @@ def low_quality(objects: tuple[SeenObject, ...]) -> tuple[SeenObject, ...]:
     )
 
 
+#: problems prepared when a feed is queued; the rest in the cycles before theirs
+PREPARE_AHEAD = 64
+#: what was prepared is let go in steps of this many problems, a few cycles behind
+FORGET_EVERY = 64
+#: how many problems behind the one presented stay prepared (its case record is written in
+#: the next cycle)
+KEEP_BEHIND = 4
+
+
 @attrs.define
 class Feed:
     """One sequence in the daemon: queued, running, done or incomplete."""
@@ -79,6 +88,13 @@ class Feed:
     _json: dict = attrs.Factory(dict)
     _templates: dict = attrs.Factory(dict)
     _balls: dict = attrs.Factory(dict)
+    #: how many problems it has (kept when a finished feed lets its problems go)
+    size: int = attrs.field(init=False)
+    #: the steps behind this one hold nothing prepared any more (:meth:`forget_behind`)
+    _kept_from: int = 0
+
+    def __attrs_post_init__(self) -> None:
+        self.size = len(self.sequence.problems)
 
     @property
     def id(self) -> str:
@@ -166,16 +182,45 @@ class Feed:
             self._json[step] = text
         return text
 
+    @property
+    def compact(self) -> bool:
+        """Its problems are held as their JSON lines (:class:`~sequences.seqfile.CompactProblems`)."""
+        return isinstance(self.sequence.problems, CompactProblems)
+
     def prepare(self, versions) -> None:
-        """Build every problem's case-log JSON, base sense_body and, for each protocol
-        version in ``versions``, its see text (normal quality)."""
-        for step in range(len(self.problems)):
+        """Build the problems' case-log JSON, base sense_body and, for each protocol version
+        in ``versions``, their see text (normal quality): all of them for a feed whose
+        problems are held decoded; for one held as lines (:attr:`compact`) the first
+        ``PREPARE_AHEAD``, the rest made as its step comes (each accessor makes what it
+        lacks) and let go behind (:meth:`forget_behind`)."""
+        n = len(self.problems)
+        for step in range(min(PREPARE_AHEAD, n) if self.compact else n):
             self.problem_json(step)
             self.base_sense_body(step)
             self.ball_dist(step)
             for version in versions:
                 self.tail(step, version)
                 self.sense_body_template(step, version)
+
+    def forget_behind(self, step: int) -> None:
+        """Let go of what was prepared for the problems before ``step`` (the case log has
+        written them: at most a cycle or two behind the one presented); a feed held decoded
+        keeps everything until it is retired."""
+        if step - self._kept_from < FORGET_EVERY or not self.compact:
+            return
+        for cache in (self._tails, self._templates):
+            for key in [k for k in cache if k[0] < step]:
+                del cache[key]
+        for cache in (self._bodies, self._json, self._balls):
+            for key in [k for k in cache if k < step]:
+                del cache[key]
+        self._kept_from = step
+
+    def retire(self) -> None:
+        """A finished feed keeps its summary only: its problems and all made of them go."""
+        self.sequence = attrs.evolve(self.sequence, problems=())
+        for cache in (self._tails, self._templates, self._bodies, self._json, self._balls):
+            cache.clear()
 
     def summary(self) -> dict:
         return {
@@ -185,7 +230,7 @@ class Feed:
             "to": None if self.to is None else f"{self.to[0]}:{self.to[1]}",
             "state": self.state.value,
             "client": self.client,
-            "problems": len(self.problems),
+            "problems": self.size,
             "presented": self.presented,
             **({"hold": self.hold} if self.hold > 1 else {}),
         }
@@ -220,6 +265,12 @@ class FeedQueue:
             if feed.state is FeedState.QUEUED and feed.to is None:
                 return feed
         return None
+
+    def retire(self, number: int) -> None:
+        """Feed ``number`` is finished and its records written: keep its summary only."""
+        for feed in self.feeds:
+            if feed.number == number and feed.state.finished:
+                feed.retire()
 
     def by_id(self, sequence_id: str) -> list[Feed]:
         return [f for f in self.feeds if f.id == sequence_id]

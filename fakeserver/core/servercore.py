@@ -59,7 +59,7 @@ from ..protocol.numbers import c_int
 from ..protocol.timing import ViewClock
 from . import audio
 from .audio import Hearing
-from .feeding import Feed, FeedQueue, FeedState
+from .feeding import KEEP_BEHIND, Feed, FeedQueue, FeedState
 from .monitor import MonitorClient, PlayerShow, show_text
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
@@ -770,6 +770,7 @@ class ServerCore:
         feed = c.feed
         c.presenting = (feed, feed.step)
         feed.step += 1
+        feed.forget_behind(feed.step - 1 - KEEP_BEHIND)
 
     # -- records ----------------------------------------------------------------------------
 

@@ -61,7 +61,8 @@ async def handle_request(server, req) -> dict:
             if "path" in req:
                 if not isinstance(req["path"], str) or "\0" in req["path"]:
                     raise ValueError('"path" must be a file name (a string without NUL)')
-                sequences = await trio.to_thread.run_sync(read_sequences, req["path"])
+                compact = server.held_prepared() >= server.config.prepared_problems
+                sequences = await trio.to_thread.run_sync(lambda: read_sequences(req["path"], compact))
                 source = req["path"]
             elif "sequence" in req:
                 lines = req["sequence"]
@@ -71,7 +72,8 @@ async def handle_request(server, req) -> dict:
                     text = lines
                 else:
                     raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
-                sequences = await trio.to_thread.run_sync(read_sequence_text, text, "<inline>")
+                compact = server.held_prepared() >= server.config.prepared_problems
+                sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
                 source = "inline"
             else:
                 raise ValueError('feed needs "path" or "sequence"')
@@ -79,7 +81,8 @@ async def handle_request(server, req) -> dict:
             return {"ok": False, "error": str(exc)}
         feeds = [server.queue.new(seq, source, to, hold) for seq in sequences]
         # what each problem needs on the wire, built now rather than in its cycle (the
-        # versions asked of the server here: the thread touches no state of the loop's)
+        # versions asked of the server here: the thread touches no state of the loop's); a
+        # feed held as lines only for its first problems (the rest as its step comes)
         versions = [server.versions_for(f) for f in feeds]
         await trio.to_thread.run_sync(
             lambda: [f.prepare(v) for f, v in zip(feeds, versions, strict=True)]

@@ -20,7 +20,6 @@ this module owns the sockets, the clock, the case log file and the structured lo
 
 from __future__ import annotations
 
-import gc
 import math
 import time as _time
 
@@ -83,6 +82,10 @@ class ServeConfig:
     phase_lock: bool = True
     #: relay each player's say to the others by rcssserver's hearing rules
     relay_say: bool = False
+    #: problems held decoded and fully prepared before a cycle needs them (the fastest to
+    #: present); a feed read while the queue holds this many or more is held as its JSON
+    #: lines and prepared a few problems ahead of its step (about 2 KB a problem, not 13)
+    prepared_problems: int = 10_000
 
     @property
     def step_s(self) -> float:
@@ -174,14 +177,16 @@ class FakeServer:
             self.caselog.close()
 
     def enqueue(self, feeds: list[Feed]) -> list[Feed]:
-        """Queue prepared feeds. What they hold lives as long as the feed and holds no
-        cycles, so it is moved out of the garbage collector's sight (``gc.freeze``): a full
-        collection then scans only what the cycles make, not every problem fed, and does
-        not stall a cycle."""
+        """Queue prepared feeds. A feed holds its problems as JSON lines (bytes, which the
+        garbage collector does not track) and what is prepared of the next few, so a long
+        queue adds nothing for a full collection to scan."""
         for feed in feeds:
             self.queue.enqueue(feed)
-        gc.freeze()
         return feeds
+
+    def held_prepared(self) -> int:
+        """Problems of the feeds not finished that are held decoded (not as lines)."""
+        return sum(f.size for f in self.queue.feeds if not f.state.finished and not f.compact)
 
     def versions_for(self, feed: Feed) -> set[int]:
         return self.core.versions_for(feed)
@@ -220,7 +225,7 @@ class FakeServer:
                 bound.info(
                     "sequence start",
                     sequence=n.feed.id,
-                    problems=len(n.feed.problems),
+                    problems=n.feed.size,
                     cycle=n.cycle,
                 )
             elif t is SequenceEnded:
@@ -543,6 +548,7 @@ class FakeServer:
                 assert type(record) is SequenceEndRecord
                 self.caselog.write_end(record)
                 self.caselog.sync()
+                self.queue.retire(record.feed)  # its records are written: keep its summary
 
     # -- status and waiting --------------------------------------------------------------------
 
