@@ -97,7 +97,17 @@ def answers_as_episodes(
         team = t.team if t is not None else None
         p = rec.problem
         cases = by_team.setdefault(team, [])
-        cases.append(Case(p.scene, rec.action, p.time, "", len(cases), p.play_mode))
+        cases.append(
+            Case(
+                p.scene,
+                rec.action,
+                p.time,
+                "",
+                len(cases),
+                p.play_mode,
+                source=f"active: round {round_no}, {rec.sequence} step {rec.step} ({rec.role}), {expert}",
+            )
+        )
     episodes = []
     for team, cases in sorted(by_team.items(), key=lambda kv: str(kv[0])):
         eid = f"active-r{round_no}" + (f"-{team}" if team and len(by_team) > 1 else "")

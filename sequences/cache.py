@@ -194,7 +194,7 @@ def load_cache(path: Path) -> CaseBase | None:
             d["episode"],
             d["index"],
             d.get("play_mode", "play_on"),
-            **{k: d.get(k) for k in ("see_offset_ms", "cycle_ms", "since_init_ms")},
+            **{k: d.get(k) for k in ("see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "source")},
             clock_stopped=d.get("clock_stopped", False),
         )
         per_episode[ei].append(case)

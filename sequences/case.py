@@ -64,6 +64,9 @@ class Case:
     #: when the observed player's first body command of the cycle came, in ms after the
     #: cycle's sense_body, where the trace says (its phase against the server's cycle)
     answer_offset_ms: float | None = None
+    #: where the case came from, where it is not its episode's recording (``fakeserver
+    #: acquire``: the round, the sequence and the expert that answered)
+    source: str | None = None
 
     @property
     def key(self) -> str:
@@ -129,6 +132,8 @@ def case_to_json(c: Case) -> dict:
         out["hear"] = [heard_to_json(h) for h in c.scene.heard]
     out["action"] = action_to_json(c.action)
     out.update(timing_to_json(c))
+    if c.source is not None:
+        out["source"] = c.source
     return out
 
 
@@ -166,6 +171,7 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
         index,
         where.string(obj, "play_mode", field, optional=True, default="play_on"),
         **timing_from_json(obj, where, field),
+        source=where.string(obj, "source", field, optional=True, default=None),
     )
 
 

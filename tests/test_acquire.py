@@ -79,6 +79,9 @@ def test_a_round_of_acquire_with_the_memory_stub_raises_coverage_and_adds_rare_a
     assert rare["kick"]["answered_so"] > 0  # the stub kicked where mining said kicks are rare
     added = read_casebase(camp / "round-1" / "added.jsonl")
     assert added.episodes[0].id == "active-r1" and "round 1" in added.episodes[0].source
+    # each case says which round, which sequence and which expert it came from
+    first_case = added.episodes[0].cases[0]
+    assert first_case.source.startswith("active: round 1, connect:r1-p") and "stub-memory" in first_case.source
     assert added.action_counts()["kick"] >= rare["kick"]["answered_so"]
     assert len(read_casebase(camp / "casebase-1.jsonl")) == len(read_casebase(first)) + 600
     report = (camp / "report.md").read_text()

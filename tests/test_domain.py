@@ -387,3 +387,21 @@ def test_read_headers_reads_the_headers_alone(tmp_path):
     write_sequences(path, [numbered_sequence(5, "a", team="T", unum=7), numbered_sequence(3, "b")])
     assert read_headers(path) == [s.header for s in read_sequences(path)]
     assert [h.id for h in read_headers(path)] == ["a", "b"]
+
+
+def test_the_binary_cache_keeps_every_timing_field_and_a_cases_source(tmp_path, carleton):
+    """The phase lock needs answer_offset_ms: a case base read the second time (from its
+    cache) lost it, and a sequence made from it left the lock nothing to lock to."""
+    from sequences.cache import load_cache, load_casebase
+
+    episode, _ = carleton
+    cases = tuple(
+        attrs.evolve(c, answer_offset_ms=9.5 + i, see_offset_ms=40.0, cycle_ms=100.9, since_init_ms=70.0 + 100 * i,
+                     clock_stopped=i % 7 == 0, source=f"active: round 1, s{i}" if i % 2 else None)
+        for i, c in enumerate(episode.cases[:50])
+    )  # fmt: skip
+    cb = CaseBase((attrs.evolve(episode, cases=cases),))
+    path = tmp_path / "cb.jsonl"
+    write_casebase(path, cb)
+    assert load_casebase(path) == cb
+    assert load_cache(path) == cb
