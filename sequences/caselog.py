@@ -20,8 +20,10 @@ written before the header existed are read too.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -173,12 +175,46 @@ def end_record_line(r: SequenceEndRecord) -> str:
     )
 
 
+class _BackgroundSync:
+    """fsync of a file on a thread of its own, asked for without waiting: a daemon's event
+    loop flushes each record at once (a killed daemon loses nothing written) and leaves the
+    wait for the disk to this thread."""
+
+    def __init__(self, fd: int) -> None:
+        self._fd = os.dup(fd)
+        self._want = threading.Event()
+        self._stop = False
+        self.done = 0  # fsyncs made
+        self._thread = threading.Thread(target=self._run, name="caselog-fsync", daemon=True)
+        self._thread.start()
+
+    def request(self) -> None:
+        self._want.set()
+
+    def _run(self) -> None:
+        while True:
+            self._want.wait()
+            self._want.clear()
+            with contextlib.suppress(OSError):
+                os.fsync(self._fd)
+                self.done += 1
+            if self._stop:
+                return
+
+    def close(self) -> None:
+        self._stop = True
+        self._want.set()
+        self._thread.join(timeout=30)
+        os.close(self._fd)
+
+
 class CaseLogWriter:
     """Appends records to a case log (or only counts them, without a path)."""
 
     def __init__(self, path: Path | str | None) -> None:
         self.path = Path(path) if path is not None else None
         self._fh = None
+        self._syncer: _BackgroundSync | None = None
         self.records = 0
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -199,13 +235,23 @@ class CaseLogWriter:
             self._fh.write(line + "\n")
             self._fh.flush()
 
-    def sync(self) -> None:
-        if self._fh is not None:
-            self._fh.flush()
+    def sync(self, wait: bool = True) -> None:
+        """Flush, and fsync: now, or (``wait=False``) on a thread of its own."""
+        if self._fh is None:
+            return
+        self._fh.flush()
+        if wait:
             os.fsync(self._fh.fileno())
+            return
+        if self._syncer is None:
+            self._syncer = _BackgroundSync(self._fh.fileno())
+        self._syncer.request()
 
     def close(self) -> None:
         if self._fh is not None:
+            if self._syncer is not None:
+                self._syncer.close()
+                self._syncer = None
             self.sync()
             self._fh.close()
             self._fh = None

@@ -260,3 +260,25 @@ def test_a_long_feed_holds_its_problems_as_lines_and_prepares_only_near_its_step
     assert feed.state is FeedState.DONE
     core.queue.retire(feed.number)
     assert feed.problems == () and feed.summary()["problems"] == n and not feed._tails
+
+
+def test_the_case_log_fsyncs_off_the_callers_thread_and_loses_nothing(tmp_path):
+    """#12: the daemon's loop flushes each record and asks for the fsync without waiting; a
+    thread of the writer's makes it, and closing waits for it."""
+    import threading
+
+    from sequences.caselog import ClientRef, SequenceEndRecord
+
+    path = tmp_path / "cases.jsonl"
+    writer = CaseLogWriter(path)
+    ref = ClientRef("T", 1, "l", 19)
+    for k in range(50):
+        writer.write_end(SequenceEndRecord(f"s{k}", k, True, 1, 1, ref))
+        writer.sync(wait=False)
+        # each record is in the file (flushed) as soon as it was written
+        assert path.read_text().count('"kind":"sequence_end"') == k + 1
+    assert any(t.name == "caselog-fsync" for t in threading.enumerate())
+    syncer = writer._syncer
+    writer.close()
+    assert syncer.done >= 1 and not syncer._thread.is_alive()
+    assert len(read_caselog(path).ends) == 50

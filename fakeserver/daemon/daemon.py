@@ -537,7 +537,7 @@ class FakeServer:
 
     def _flush_log(self) -> None:
         """Write the pending records in order: each case flushed, the file fsync'ed after a
-        sequence's end."""
+        sequence's end (on a thread of the writer's: the loop does not wait for the disk)."""
         pending, self._pending_log = self._pending_log, []
         for record in pending:
             if type(record) is PendingCase:
@@ -547,7 +547,7 @@ class FakeServer:
             else:
                 assert type(record) is SequenceEndRecord
                 self.caselog.write_end(record)
-                self.caselog.sync()
+                self.caselog.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
                 self.queue.retire(record.feed)  # its records are written: keep its summary
 
     # -- status and waiting --------------------------------------------------------------------
