@@ -85,6 +85,13 @@ def test_an_answer_is_timed_by_its_arrival_not_by_when_it_was_read():
         daemon_side.connect(agent.getsockname())
         agent.connect(daemon_side.getsockname())
         assert daemon_side.stamp_arrivals()
+        # Linux turns arrival stamping on lazily: a datagram that comes before it is on is
+        # stamped when it is read. Once one has come through, it is on.
+        agent.send(b"(warm)\0")
+        deadline = time.monotonic() + 2.0
+        while not daemon_side.recv_ready_stamped() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        time.sleep(0.01)
         agent.send(b"(turn 10)\0")
         time.sleep(0.05)  # the loop is elsewhere
         agent.send(b"(dash 80)\0")

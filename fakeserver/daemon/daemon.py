@@ -20,6 +20,7 @@ this module owns the sockets, the clock, the case log file and the structured lo
 
 from __future__ import annotations
 
+import gc
 import math
 import time as _time
 
@@ -177,11 +178,15 @@ class FakeServer:
             self.caselog.close()
 
     def enqueue(self, feeds: list[Feed]) -> list[Feed]:
-        """Queue prepared feeds. A feed holds its problems as JSON lines (bytes, which the
-        garbage collector does not track) and what is prepared of the next few, so a long
-        queue adds nothing for a full collection to scan."""
+        """Queue prepared feeds. What they hold lives as long as the feed and holds no
+        cycles, so it is moved out of the garbage collector's sight (``gc.freeze``: frozen
+        objects are still freed by their reference counts when a feed is retired): a full
+        collection then scans only what the cycles make, not every problem fed (nor the
+        modules), and does not stall a cycle. A feed held as lines adds bytes, which the
+        collector does not track anyway."""
         for feed in feeds:
             self.queue.enqueue(feed)
+        gc.freeze()
         return feeds
 
     def held_prepared(self) -> int:
