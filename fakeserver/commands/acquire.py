@@ -66,6 +66,12 @@ def main(args, rcss_words: list[str]) -> int:
 
     if args.rounds < 1 or args.max_problems < 1:
         return _fail("--rounds and --max-problems are at least 1")
+    if not 1 <= args.players <= 22:
+        return _fail("--players must be 1..22")
+    for item in args.env:
+        name, sep, _value = item.partition("=")
+        if not sep or not name:
+            return _fail(f"--env wants NAME=VALUE, got {item!r}")
     if (args.test is None) == (args.split is None):
         return _fail("give --test TRACE... or --split FRACTION for the held-out test set")
     if args.secondary is None and args.problems is None:
@@ -205,7 +211,7 @@ def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
         mine_ = [(t.id, t.problem) for t in targets if t.team == team]
         seqs += connect_problems(index, mine_, args.alpha, args.context, team=team)
     write_sequences(rd / "sequences.jsonl", seqs)
-    env = dict(e.split("=", 1) for e in args.env if "=" in e)
+    env = dict(e.split("=", 1) for e in args.env)  # checked NAME=VALUE in main
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
           f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
     with (rd / "run.txt").open("w", encoding="utf-8") as run_out:
