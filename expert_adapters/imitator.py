@@ -123,7 +123,7 @@ class Player:
             if self.view != "normal":
                 out.append(self.conn.send(ChangeView(self.view)))
         elif t is SenseBody:
-            out += self._finish_cycle(now)  # a cycle not decided yet: decide on what it had
+            out += self._finish_cycle()  # a cycle not decided yet: decide on what it had
             self.time, self.body = event.time, body_sense(event)
             self.see, self.heard_now = None, []
             self.cycle_started, self.decided = now, False
@@ -138,7 +138,7 @@ class Player:
             if event.sender == "referee" and event.message:
                 self._referee(event.message)
         elif t is Think:
-            out += self._finish_cycle(now)
+            out += self._finish_cycle()
             out.append(self.conn.send(Done()))
         return out
 
@@ -154,19 +154,20 @@ class Player:
             self.moved = False
         self.play_mode = mode
 
-    def due(self, now: float) -> list[bytes]:
-        """A cycle without a see: decide ``act_after`` after its sense_body."""
-        if not self.decided and self.cycle_started is not None and now - self.cycle_started >= self.act_after:
-            return self._decide()
-        return []
-
     def deadline(self) -> float | None:
+        """When a cycle not decided yet (no see came) is decided: ``act_after`` after its
+        sense_body; None when there is none."""
         if self.decided or self.cycle_started is None:
             return None
         return self.cycle_started + self.act_after
 
-    def _finish_cycle(self, now: float) -> list[bytes]:
-        return self._decide() if not self.decided and self.cycle_started is not None else []
+    def due(self, now: float) -> list[bytes]:
+        """A cycle without a see, decided at its deadline."""
+        deadline = self.deadline()
+        return self._decide() if deadline is not None and now >= deadline else []
+
+    def _finish_cycle(self) -> list[bytes]:
+        return self._decide() if self.deadline() is not None else []
 
     def _kick_off_move(self) -> list[bytes]:
         if self.play_mode not in _KICK_OFF_MODES or self.moved or self.unum is None:
@@ -220,11 +221,12 @@ def run_players(
             {"source": "runtime", "team": team, "threshold": imitator.threshold, "k": imitator.k},
         )
 
+    counts = imitator.index.case_base.action_counts()  # once: the case base does not change
+    total = max(1, sum(counts.values()))
+
     def uncovered(player: Player, scene: Scene, d: Decision) -> None:
         if writer is None:
             return
-        counts = imitator.index.case_base.action_counts()
-        total = max(1, sum(counts.values()))
         poi = ProblemOfInterest(
             f"runtime:{team}_{player.side}_{player.unum}",
             player.cycles,

@@ -37,7 +37,7 @@ from collections import Counter
 import attrs
 import numpy as np
 
-from .case import Case, CaseBase, Episode
+from .case import Case, CaseBase
 from .evaluation import Evaluation, evaluate
 from .problem import Action
 from .scene import Scene, SeenObject
@@ -51,7 +51,6 @@ __all__ = [
     "offline_evaluation",
     "split_by_time",
     "labelled_cases",
-    "merged",
     "coverage_sweep",
     "COVERAGE_THRESHOLDS",
 ]
@@ -273,9 +272,3 @@ def split_by_time(cb: CaseBase, fraction: float) -> tuple[CaseBase, CaseBase]:
 
 def labelled_cases(cb: CaseBase) -> list[tuple[Case, str | None]]:
     return [(c, e.team) for e in cb.episodes for c in e.cases]
-
-
-def merged(cb: CaseBase, episodes: list[Episode]) -> CaseBase:
-    """``cb`` with ``episodes`` added (an episode of the same id is replaced)."""
-    ids = {e.id for e in episodes}
-    return CaseBase(tuple(e for e in cb.episodes if e.id not in ids) + tuple(episodes))

@@ -14,11 +14,21 @@ it was closest to, and where it came from (episode and time).
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import attrs
 
 from .case import CaseBase
 from .problem import Problem
 from .search import CaseIndex
+from .seqfile import (
+    SequenceFileError,
+    _Where,
+    problem_from_json,
+    problem_to_json,
+    read_sequence_text,
+)
 
 __all__ = ["ProblemOfInterest", "mine"]
 
@@ -85,10 +95,6 @@ class ProblemsWriter:
     header is None when the number is not known beforehand (runtime identification)."""
 
     def __init__(self, path, meta: dict, count: int | None = None) -> None:
-        import json
-        from pathlib import Path
-
-        self._json = json
         self._fh = Path(path).open("w", encoding="utf-8")  # noqa: SIM115 (closed by close())
         self.written = 0
         head = {"kind": "problems", "format": PROBLEMS_FORMAT, "format_version": 1, "count": count, **meta}
@@ -96,8 +102,6 @@ class ProblemsWriter:
         self._fh.flush()
 
     def write(self, p: ProblemOfInterest, problem: Problem) -> None:
-        from .seqfile import problem_to_json
-
         rec = {
             "kind": "problem_of_interest",
             "id": f"poi-{self.written}",
@@ -105,7 +109,7 @@ class ProblemsWriter:
             "problem": problem_to_json(attrs.evolve(problem, role="target"), 0),
         }
         rec["reasons"] = list(p.reasons)
-        self._fh.write(self._json.dumps(rec, separators=(",", ":")) + "\n")
+        self._fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         self._fh.flush()
         self.written += 1
 
@@ -134,11 +138,6 @@ def write_problems(
 def read_problems(path) -> list[tuple[str, Problem, dict]]:
     """(id, problem, record) of each problem of interest in a problems file (or of each
     problem of a sequence file: any problem can be a problem of interest)."""
-    import json
-    from pathlib import Path
-
-    from .seqfile import SequenceFileError, _Where, problem_from_json, read_sequence_text
-
     text = Path(path).read_text(encoding="utf-8")
     first = text.split("\n", 1)[0]
     try:

@@ -617,26 +617,22 @@ def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False)
     sequences: list[Sequence] = []
     header: SequenceHeader | None = None
     expected: int | None = None
-    problems: list[Problem] = []
-    lines: list[bytes] = []
+    problems: list = []  # Problem, or (compact) the problem's line as bytes
     line_numbers: list[int] = []
     header_line = 0
 
     def close(lineno: int) -> None:
         if header is None:
             return
-        n = len(lines) if compact else len(problems)
-        if expected is not None and expected != n:
+        if expected is not None and expected != len(problems):
             raise SequenceFileError(
                 path,
                 header_line,
                 "header.problems",
-                f"says {expected} problems, the file has {n}",
+                f"says {expected} problems, the file has {len(problems)}",
             )
-        if compact:
-            sequences.append(Sequence(header, CompactProblems(lines, path, line_numbers)))
-        else:
-            sequences.append(Sequence(header, tuple(problems)))
+        held = CompactProblems(problems, path, line_numbers) if compact else tuple(problems)
+        sequences.append(Sequence(header, held))
 
     for lineno, raw in enumerate(text.splitlines(), 1):
         if not raw.strip():
@@ -650,21 +646,18 @@ def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False)
             close(lineno)
             header, expected = header_from_json(obj, where)
             header_line = lineno
-            problems = []
-            lines, line_numbers = [], []
+            problems, line_numbers = [], []
             continue
         if header is None:
             where.fail("header", "the file must start with a sequence header line")
         try:
-            step = len(lines) if compact else len(problems)
-            problem = problem_from_json(obj, where, step)
+            problem = problem_from_json(obj, where, len(problems))
         except ValueError as exc:
             if isinstance(exc, SequenceFileError):
                 raise
-            where.fail(f"problems[{step}]", str(exc))
+            where.fail(f"problems[{len(problems)}]", str(exc))
         if compact:
-            # re-encoded compactly: the same JSON, without a file's spacing
-            lines.append(json.dumps(obj, separators=(",", ":")).encode("utf-8"))
+            problems.append(raw.strip().encode("utf-8"))  # checked: decoded again when asked for
             line_numbers.append(lineno)
         else:
             problems.append(problem)

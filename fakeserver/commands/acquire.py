@@ -60,6 +60,7 @@ def _fail(msg: str, code: int = 2) -> int:
 def main(args, rcss_words: list[str]) -> int:
     from sequences.case import read_casebase, write_casebase
     from sequences.imitation import split_by_time
+    from sequences.search import CaseIndex
 
     from .common import load_casebase
     from .imitate import _load
@@ -112,11 +113,13 @@ def main(args, rcss_words: list[str]) -> int:
     if not cb0_path.exists():
         write_casebase(cb0_path, first)
     cb = first
+    index = None  # the search over cb, built once per case base (a round's start and its measure)
     r0 = camp / "round-0.json"
     if args.resume and r0.exists():
         rows.append(json.loads(r0.read_text()))
     else:
-        rows.append(_measure(0, cb, test, args, {"added": 0}))
+        index = CaseIndex(cb)
+        rows.append(_measure(0, index, test, args, {"added": 0}))
         r0.write_text(json.dumps(rows[0], indent=1) + "\n", encoding="utf-8")
     _say(rows[0])
     for r in range(1, args.rounds + 1):
@@ -124,15 +127,13 @@ def main(args, rcss_words: list[str]) -> int:
         done = rd / "done.json"
         if args.resume and done.exists():
             rows.append(json.loads(done.read_text()))
-            cb = read_casebase(camp / f"casebase-{r}.jsonl")
+            cb, index = read_casebase(camp / f"casebase-{r}.jsonl"), None
             print(f"round {r}: done before, kept")
             continue
         if rd.exists():
             shutil.rmtree(rd)  # an interrupted round is presented again from its start
         rd.mkdir(parents=True)
-        row, cb = _round(r, rd, cb, secondary, runtime, test, args, rcss_words)
-        if row is None:
-            return 1
+        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, rcss_words)
         write_casebase(camp / f"casebase-{r}.jsonl", cb)
         done.write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
         rows.append(row)
@@ -150,14 +151,14 @@ def _say(row: dict) -> None:
     )
 
 
-def _measure(r: int, cb, test, args, extra: dict) -> dict:
+def _measure(r: int, index, test, args, extra: dict) -> dict:
+    """The held-out test set against the case base ``index`` searches."""
     from sequences.imitation import Imitator, labelled_cases, offline_evaluation
-    from sequences.search import CaseIndex
 
-    rep = offline_evaluation(Imitator(CaseIndex(cb), args.threshold, args.k, args.adapt), labelled_cases(test))
+    rep = offline_evaluation(Imitator(index, args.threshold, args.k, args.adapt), labelled_cases(test))
     return {
         "round": r,
-        "cases": len(cb),
+        "cases": len(index),
         "threshold": args.threshold,
         "coverage": rep.coverage,
         "global_f": rep.evaluation.global_f,
@@ -168,7 +169,9 @@ def _measure(r: int, cb, test, args, extra: dict) -> dict:
     }
 
 
-def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
+def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words):
+    """One round from the case base ``cb`` (``index`` searches it); returns its row, the
+    grown case base and the search over that."""
     from collections import Counter
 
     from sequences.acquire import answers_as_episodes, grown, select_targets
@@ -181,7 +184,6 @@ def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
     from sequences.seqfile import write_sequences
 
     started = time.monotonic()
-    index = CaseIndex(cb)
     mined = []
     if secondary is not None:
         cases = {(e.id, c.index): (c, e.team) for e in secondary.episodes for c in e.cases}
@@ -199,7 +201,7 @@ def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
     targets = select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
     if not targets:
         print(f"round {r}: nothing left to ask (no problem of interest)")
-        return _measure(r, cb, test, args, {"added": 0, "targets": 0}), cb
+        return _measure(r, index, test, args, {"added": 0, "targets": 0}), cb, index
     with ProblemsWriter(rd / "problems.jsonl", {"source": "acquire", "round": r}, len(targets)) as out:
         for t in targets:
             out.write(
@@ -222,6 +224,7 @@ def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
     episodes = answers_as_episodes(r, records, by_id, args.connecting_cases, args.expert)
     write_casebase(rd / "added.jsonl", CaseBase(tuple(episodes)))
     cb = grown(cb, episodes)
+    index = CaseIndex(cb)
     # what the expert answered to the rare problems, by the action mining found rare
     rare_targets = {t.id: t for t in targets if "rare" in t.reasons}
     answered = Counter()
@@ -235,7 +238,7 @@ def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
                 answered[want] += 1
     row = _measure(
         r,
-        cb,
+        index,
         test,
         args,
         {
@@ -249,7 +252,7 @@ def _round(r, rd: Path, cb, secondary, runtime, test, args, rcss_words):
             "seconds": round(time.monotonic() - started, 1),
         },
     )
-    return row, cb
+    return row, cb, index
 
 
 def _present(args, rd: Path, rcss_words, env, out) -> dict:

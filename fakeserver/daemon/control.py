@@ -58,10 +58,11 @@ async def handle_request(server, req) -> dict:
                 raise ValueError(f'"hold" must be a whole number of cycles 1..100, got {json.dumps(hold)}')
             if "path" in req and "sequence" in req:
                 raise ValueError('give "path" or "sequence", not both')
+            # past the problems held decoded, a file is held as its lines (docs/serve.md)
+            compact = server.held_prepared() >= server.config.prepared_problems
             if "path" in req:
                 if not isinstance(req["path"], str) or "\0" in req["path"]:
                     raise ValueError('"path" must be a file name (a string without NUL)')
-                compact = server.held_prepared() >= server.config.prepared_problems
                 sequences = await trio.to_thread.run_sync(lambda: read_sequences(req["path"], compact))
                 source = req["path"]
             elif "sequence" in req:
@@ -72,7 +73,6 @@ async def handle_request(server, req) -> dict:
                     text = lines
                 else:
                     raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
-                compact = server.held_prepared() >= server.config.prepared_problems
                 sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
                 source = "inline"
             else:

@@ -76,11 +76,6 @@ class UdpSocket:
         except BlockingIOError:
             self.dropped += 1
 
-    async def recv_batch(self, size: int = 65536) -> list[bytes]:
-        """Wait for at least one datagram, return every one queued (connected sockets)."""
-        await trio.lowlevel.wait_readable(self._sock)
-        return self.recv_ready(size)
-
     def recv_ready(self, size: int = 65536) -> list[bytes]:
         """Every datagram already queued, without waiting (connected sockets); OSError
         (ECONNREFUSED: the peer's port is gone) goes to the caller."""
@@ -93,8 +88,9 @@ class UdpSocket:
         return out
 
     async def recv_stamped_batch(self, size: int = 65536) -> list[tuple[bytes, float]]:
-        """:meth:`recv_batch` with each datagram's age (seconds it waited since the kernel
-        stamped its arrival; 0.0 where it is not stamped)."""
+        """Wait for at least one datagram, return every one queued (connected sockets), each
+        with its age: seconds it waited since the kernel stamped its arrival (0.0 where it is
+        not stamped)."""
         await trio.lowlevel.wait_readable(self._sock)
         return self.recv_ready_stamped(size)
 
