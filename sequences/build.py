@@ -20,7 +20,7 @@ from .connectors import SceneTable, connect_many
 from .problem import Problem, Sequence, SequenceHeader
 from .search import CaseIndex
 
-__all__ = ["case_problem", "episode_stretch", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "episode_header", "episode_stretch", "connect_problem", "connect_problems"]
 
 
 def case_problem(case: Case, role: str = "target", after: Case | None = None) -> Problem:
@@ -56,7 +56,7 @@ def case_problems(cases, role: str = "target", after: Case | None = None) -> lis
     return out
 
 
-def _header(seq_id: str, episode: Episode, made_by: str, extra=(), **kw) -> SequenceHeader:
+def episode_header(seq_id: str, episode: Episode, made_by: str, extra=(), **kw) -> SequenceHeader:
     """The header of a sequence made from ``episode``: its observed player, and the game's
     setup (``extra["game"]``) when the episode recorded it."""
     if episode.game is not None:
@@ -135,7 +135,7 @@ def episode_stretch(
         ":connect" if connect else ""
     )
     return Sequence(
-        _header(
+        episode_header(
             name,
             episode,
             "sequence",
@@ -204,7 +204,7 @@ def connect_problems(
         problems = [*warm, start, *steps[:-1], attrs.evolve(steps[-1], role="target")]
         out.append(
             Sequence(
-                _header(
+                episode_header(
                     f"connect:{target_id}",
                     episode,
                     "connect",

@@ -11,9 +11,11 @@ tackle/kick mark from v13; the goalie mark needs short names (v6+).
 
 from __future__ import annotations
 
-from sequences.scene import COUNTERS, BodySense, Heard, SeenObject
+import attrs
 
-from ..protocol import Hear, ObjectName, See, SenseBody
+from sequences.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
+
+from ..protocol import Hear, ObjectName, See, SenseBody, format_see, parse_see
 
 __all__ = [
     "see_event",
@@ -22,6 +24,7 @@ __all__ = [
     "seen_objects",
     "body_sense",
     "heard",
+    "wire_scene",
 ]
 
 _LINE_FLAG_MARKERS = frozenset(["t", "b", "r", "l"])
@@ -187,3 +190,12 @@ def hear_event(time: int, h: Heard) -> Hear:
 
 def heard(h: Hear) -> Heard:
     return Heard(h.sender, h.message, h.direction, h.team, h.unum)
+
+
+def wire_scene(scene: Scene, version: int) -> Scene:
+    """The scene as an agent of ``version`` reads it off the wire: through the codec's
+    formatting and parsing (its rounding of distances and directions)."""
+    if scene.objects is None:
+        return scene
+    see = parse_see(format_see(see_event(0, scene.objects, version), version))
+    return attrs.evolve(scene, objects=seen_objects(see))

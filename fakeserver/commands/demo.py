@@ -30,19 +30,10 @@ from sequences.evaluation import evaluate, format_table
 from sequences.problem import Problem, Sequence, SequenceHeader
 from sequences.scene import BodySense, Scene, SeenObject
 
-from ..bridge.render import see_event, seen_objects
+from ..bridge.render import wire_scene
 from ..bridge.view import see_from
-from ..protocol import format_see, parse_see
 
 __all__ = ["demo_sequences", "wire_scene", "run_demo"]
-
-
-def wire_scene(scene: Scene, version: int) -> Scene:
-    """The scene as an agent of ``version`` reads it off the wire (the codec's rounding)."""
-    if scene.objects is None:
-        return scene
-    see = parse_see(format_see(see_event(0, scene.objects, version), version))
-    return attrs.evolve(scene, objects=seen_objects(see))
 
 
 def _scene(x: float, y: float, body: float, ball: tuple[float, float] | None) -> Scene:

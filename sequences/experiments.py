@@ -1,0 +1,453 @@
+"""The paper's Section 6 as experiment designs, and their scoring (``fakeserver experiment``
+presents them; ``docs/experiments.md``).
+
+A design is a list of :class:`Trial`: a sequence to present, with the experiment, the
+condition and the run it belongs to in its header (``extra``), so that a campaign's sequence
+file alone says what every case log line was for. The scored problems of a trial are its
+``target`` ones; ``context`` and ``connecting`` problems are shown, not scored.
+
+* :func:`ordering_trials` (Table 1, rows 1-2): each episode whole, in original order and in
+  random order (a new seed each run).
+* :func:`connecting_trials` (Section 6.2, rows 3-4): a random case, the 20 cases ending at it,
+  1-10 of those just before it removed; the gap bridged by Algorithm 1 (``with``) or left
+  open (``without``); the last case scored (``score="every"``: every real case).
+* :func:`mining_trials` (Section 6.3): secondary problems whose action is rare in the primary
+  (``mined``) against as many drawn at random (``random``), each connected from its nearest
+  primary case.
+* :func:`depth_trials` (future work): a target after 0, 1, 2, 4, ... real cycles of context.
+* :func:`hidden_state` (future work): near-identical problems answered differently.
+
+Every design is seeded; :func:`shard` splits one into disjoint parts whose union is the
+whole, so that ``--shard K/N`` runs on N machines give the unsharded campaign's figures.
+Scoring (:func:`score`) gives per run the paper's measures (:mod:`sequences.evaluation`),
+and per condition their mean over runs with a 95% confidence interval.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict
+from collections.abc import Iterable
+
+import attrs
+import numpy as np
+
+from .build import case_problem, case_problems, connect_problems, episode_header
+from .case import Case, CaseBase
+from .caselog import CaseLogContents
+from .connectors import SceneTable, connect_many
+from .evaluation import evaluate
+from .problem import Sequence, SequenceHeader
+from .search import CaseIndex
+
+__all__ = [
+    "EXPERIMENTS",
+    "PAPER_ACTIONS",
+    "PAPER_TABLE1",
+    "PAPER_MINING",
+    "DEPTHS",
+    "Trial",
+    "Answer",
+    "HiddenPair",
+    "trial_of",
+    "ordering_trials",
+    "connecting_trials",
+    "mining_trials",
+    "depth_trials",
+    "shard",
+    "parse_shard",
+    "answers_from_caselog",
+    "answered_ids",
+    "score",
+    "mean_interval",
+    "hidden_state",
+]
+
+EXPERIMENTS = ("ordering", "connecting", "mining", "depth", "hidden-state")
+#: the actions the paper's global F is the mean over
+PAPER_ACTIONS = ("dash", "turn", "kick")
+#: the paper's Table 1 (global F, CMUnited as the expert)
+PAPER_TABLE1 = {
+    ("ordering", "original"): 0.82,
+    ("ordering", "random"): 0.54,
+    ("connecting", "with"): 0.80,
+    ("connecting", "without"): 0.68,
+}
+#: Section 6.3: how many of 883 problems the expert answered with a kick
+PAPER_MINING = {"mined": (634, 883), "random": (67, 883)}
+DEPTHS = (0, 1, 2, 4, 8, 16, 32)
+
+
+@attrs.frozen
+class Trial:
+    """One sequence of an experiment: which condition of which run it presents."""
+
+    experiment: str
+    condition: str
+    run: int
+    sequence: Sequence
+
+    @property
+    def id(self) -> str:
+        return self.sequence.id
+
+
+def _tagged(seq: Sequence, trial_id: str, experiment: str, condition: str, run: int, **more) -> Sequence:
+    extra = dict(seq.header.extra)
+    extra.update({"experiment": experiment, "condition": condition, "run": run, **more})
+    header = attrs.evolve(seq.header, id=trial_id, extra=tuple(extra.items()))
+    return Sequence(header, seq.problems)
+
+
+def trial_of(header: SequenceHeader) -> tuple[str, str, int] | None:
+    """(experiment, condition, run) of a trial's sequence header; None for other sequences."""
+    extra = dict(header.extra)
+    if "experiment" not in extra or "condition" not in extra:
+        return None
+    return str(extra["experiment"]), str(extra["condition"]), int(extra.get("run", 0))
+
+
+def _rng(seed: int, experiment: str, run: int) -> np.random.Generator:
+    return np.random.default_rng([seed, EXPERIMENTS.index(experiment), run])
+
+
+def _shuffled(trials: list[Trial], rng: np.random.Generator) -> list[Trial]:
+    """A run's trials in a seeded random order: a world-model expert keeps its state from one
+    sequence to the next, so no condition always follows another."""
+    return [trials[i] for i in rng.permutation(len(trials))]
+
+
+# ------------------------------------------------------------------------------- designs
+
+
+def ordering_trials(
+    cb: CaseBase, runs: int = 1, seed: int = 0, max_cases: int | None = None
+) -> list[Trial]:
+    """Each episode (its first ``max_cases`` cases when given) in original and in random
+    order, every case scored; the random order has a new seed each run."""
+    out = []
+    for run in range(runs):
+        rng = _rng(seed, "ordering", run)
+        trials = []
+        for e in cb.episodes:
+            if not e.cases:
+                continue
+            cases = list(e.cases[:max_cases] if max_cases else e.cases)
+            for order in ("original", "random"):
+                if order == "random":
+                    cases = [cases[i] for i in rng.permutation(len(cases))]
+                tid = f"ordering/r{run:02d}/{e.id}/{order}"
+                seq = Sequence(episode_header(tid, e, "experiment"), tuple(case_problems(cases)))
+                trials.append(Trial("ordering", order, run, _tagged(seq, tid, "ordering", order, run)))
+        out += _shuffled(trials, rng)
+    return out
+
+
+def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
+    """(episode number, case index) of every case with at least ``before`` cases before it."""
+    return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(e.cases))]
+
+
+def connecting_trials(
+    cb: CaseBase,
+    runs: int = 25,
+    per_run: int = 100,
+    seed: int = 0,
+    alpha: float = 0.05,
+    window: int = 20,
+    remove: tuple[int, int] = (1, 10),
+    score: str = "last",
+) -> list[Trial]:
+    """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
+    ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
+    removed, and two sequences: ``with`` the gap bridged by Algorithm 1 at ``alpha``,
+    ``without`` it. ``score``: ``last`` (the paper: the last case is the target, the others
+    context) or ``every`` (every real case is scored)."""
+    if score not in ("last", "every"):
+        raise ValueError(f"score must be last or every, not {score!r}")
+    lo, hi = remove
+    if not 1 <= lo <= hi <= window - 2:
+        raise ValueError(f"remove must be within 1..{window - 2}, not {lo}..{hi}")
+    pool = _eligible(cb, window - 1)
+    if not pool:
+        raise ValueError(f"no episode has {window} cases")
+    out = []
+    role = "target" if score == "every" else "context"
+    for run in range(runs):
+        rng = _rng(seed, "connecting", run)
+        picks = rng.choice(len(pool), size=per_run, replace=len(pool) < per_run)
+        cuts = rng.integers(lo, hi + 1, size=per_run)
+        kept_all: list[list[Case]] = []
+        for p, k in zip(picks.tolist(), cuts.tolist(), strict=True):
+            n, i = pool[p]
+            cases = cb.episodes[n].cases[i - window + 1 : i + 1]
+            kept_all.append([*cases[: window - 1 - k], cases[-1]])
+        # every gap of the run in one batch of Algorithm 1
+        ends = [(case_problem(kept[-2]), case_problem(kept[-1])) for kept in kept_all]
+        table = SceneTable.of([q for pair in ends for q in pair])
+        pairs = np.arange(2 * len(ends)).reshape(-1, 2)
+        teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
+        bridges = connect_many(table, pairs, alpha, team=teams)
+        trials = []
+        for t, (kept, bridge, p, k) in enumerate(
+            zip(kept_all, bridges, picks.tolist(), cuts.tolist(), strict=True)
+        ):
+            episode = cb.episodes[pool[p][0]]
+            real = case_problems(kept[:-1], role)
+            last = case_problem(kept[-1], "target", after=kept[-2])
+            steps = bridge.problems(role="connecting")[:-1]
+            for condition, problems in (("with", [*real, *steps, last]), ("without", [*real, last])):
+                tid = f"connecting/r{run:02d}/t{t:03d}/{condition}"
+                header = episode_header(
+                    tid, episode, "experiment", alpha=alpha if condition == "with" else None,
+                    target=kept[-1].key,
+                )
+                seq = _tagged(
+                    Sequence(header, tuple(problems)), tid, "connecting", condition, run,
+                    removed=k, score=score, connecting=len(steps),
+                )
+                trials.append(Trial("connecting", condition, run, seq))
+        out += _shuffled(trials, rng)
+    return out
+
+
+def mining_trials(
+    primary: CaseBase,
+    secondary: CaseBase,
+    rare: str = "kick",
+    alpha: float = 0.05,
+    context: int = 0,
+    seed: int = 0,
+    limit: int | None = None,
+    index: CaseIndex | None = None,
+) -> list[Trial]:
+    """Section 6.3: the secondary cases whose action is ``rare`` (``mined``; at most
+    ``limit``, drawn at random when there are more), against as many secondary cases drawn at
+    random (``random``); each connected from its nearest primary case (``context`` of that
+    case's predecessors first) at ``alpha``."""
+    rng = _rng(seed, "mining", 0)
+    cases = [(e, c) for e in secondary.episodes for c in e.cases]
+    mined = [j for j, (_e, c) in enumerate(cases) if c.action.name == rare]
+    if not mined:
+        raise ValueError(f"the secondary case base has no {rare!r} case")
+    if limit is not None and len(mined) > limit:
+        mined = sorted(rng.choice(mined, size=limit, replace=False).tolist())
+    drawn = sorted(rng.choice(len(cases), size=len(mined), replace=len(cases) < len(mined)).tolist())
+    index = index if index is not None else CaseIndex(primary)
+    trials = []
+    for condition, chosen in (("mined", mined), ("random", drawn)):
+        targets = [(cases[j][1].key, case_problem(cases[j][1])) for j in chosen]
+        # the observer's team per problem (which players are teammates for the similarity)
+        by_team = defaultdict(list)
+        for j, tgt in zip(chosen, targets, strict=True):
+            by_team[cases[j][0].team].append(tgt)
+        for team, group in by_team.items():
+            for t, seq in enumerate(connect_problems(index, group, alpha, context, team=team)):
+                key = group[t][0]
+                tid = f"mining/r00/{condition}/{key}"
+                trials.append(Trial("mining", condition, 0, _tagged(seq, tid, "mining", condition, 0, rare=rare)))
+    return _shuffled(trials, rng)
+
+
+def depth_trials(
+    cb: CaseBase, targets: int = 100, depths: Iterable[int] = DEPTHS, seed: int = 0, runs: int = 1
+) -> list[Trial]:
+    """The same ``targets`` cases (drawn once) each after ``d`` real cases of context for
+    every ``d`` in ``depths``; condition ``d<d>``."""
+    depths = sorted(set(int(d) for d in depths))
+    if not depths or depths[0] < 0:
+        raise ValueError("depths are counts of cycles, 0 or more")
+    pool = _eligible(cb, depths[-1])
+    if not pool:
+        raise ValueError(f"no episode has {depths[-1] + 1} cases")
+    picks = _rng(seed, "depth", 0).choice(len(pool), size=targets, replace=len(pool) < targets)
+    out = []
+    for run in range(runs):
+        rng = _rng(seed, "depth", run + 1)
+        trials = []
+        for t, p in enumerate(picks.tolist()):
+            n, i = pool[p]
+            episode = cb.episodes[n]
+            target = episode.cases[i]
+            for d in depths:
+                before = episode.predecessors(i, d)
+                problems = [*case_problems(before, "context"), case_problem(target, after=before[-1] if before else None)]
+                tid = f"depth/r{run:02d}/t{t:03d}/d{d:02d}"
+                header = episode_header(tid, episode, "experiment", target=target.key)
+                seq = _tagged(Sequence(header, tuple(problems)), tid, "depth", f"d{d}", run, depth=d)
+                trials.append(Trial("depth", f"d{d}", run, seq))
+        out += _shuffled(trials, rng)
+    return out
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``K/N`` (1 <= K <= N) as (K, N)."""
+    k, sep, n = text.partition("/")
+    try:
+        k_, n_ = int(k), int(n)
+    except ValueError:
+        raise ValueError(f"a shard is K/N, as 2/5, not {text!r}") from None
+    if not sep or not 1 <= k_ <= n_:
+        raise ValueError(f"a shard is K/N with 1 <= K <= N, not {text!r}")
+    return k_, n_
+
+
+def shard(trials: list[Trial], k: int, n: int) -> list[Trial]:
+    """The ``k``-th of ``n`` disjoint parts (1-based), whole units of a run: the trials
+    sharing a ``tNNN`` (a connecting pick with and without, one depth target at every depth)
+    stay together, so that each part is a fair sample of the conditions."""
+    def unit(t: Trial) -> str:
+        return t.id.rsplit("/", 1)[0]
+
+    units = sorted({unit(t) for t in trials})
+    mine = {u for j, u in enumerate(units) if j % n == k - 1}
+    return [t for t in trials if unit(t) in mine]
+
+
+# ------------------------------------------------------------------------------- scoring
+
+
+@attrs.frozen
+class Answer:
+    """One scored problem of a trial: the known action and the one the expert answered."""
+
+    trial: str
+    experiment: str
+    condition: str
+    run: int
+    step: int
+    known: str
+    answered: str
+
+
+def answers_from_caselog(
+    logs: Iterable[CaseLogContents], headers: dict[str, SequenceHeader]
+) -> tuple[list[Answer], Counter]:
+    """The scored answers of every trial presented whole (the last complete presentation
+    where it was presented more than once, after an expert died), and how many
+    presentations of each trial did not finish (``Counter`` by trial id)."""
+    complete: dict[str, tuple[int, int]] = {}  # trial -> (log number, feed) of its last whole run
+    unfinished: Counter = Counter()
+    logs = list(logs)
+    for n, log in enumerate(logs):
+        for end in log.ends:
+            if end.sequence not in headers:
+                continue
+            if end.complete:
+                complete[end.sequence] = (n, end.feed)
+            else:
+                unfinished[end.sequence] += 1
+    out = []
+    for n, log in enumerate(logs):
+        for c in log.cases:
+            if complete.get(c.sequence) != (n, c.feed) or c.role != "target" or c.answer is None:
+                continue
+            exp, cond, run = trial_of(headers[c.sequence])
+            out.append(Answer(c.sequence, exp, cond, run, c.step, c.answer.name, c.action.name))
+    return out, unfinished
+
+
+def answered_ids(logs: Iterable[CaseLogContents]) -> set[str]:
+    """The sequences some log holds a complete presentation of."""
+    return {e.sequence for log in logs for e in log.ends if e.complete}
+
+
+def mean_interval(values: list[float], level: float = 0.95) -> dict:
+    """Mean, standard deviation and the ``level`` confidence interval of the mean (Student's
+    t over runs); no interval from one run."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=float)
+    n = len(v)
+    out = {"mean": float(v.mean()) if n else None, "runs": n, "sd": None, "low": None, "high": None}
+    if n >= 2:
+        sd = float(v.std(ddof=1))
+        half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
+        out.update(sd=sd, low=out["mean"] - half, high=out["mean"] + half)
+    return out
+
+
+def _paper(pairs) -> list[str]:
+    known = {k for k, _a in pairs}
+    return [a for a in PAPER_ACTIONS if a in known]
+
+
+def score(answers: list[Answer], rare: str | None = None) -> dict:
+    """Per (experiment, condition): every run's global F over the paper's actions (dash, turn
+    and kick, those among the known answers) and over every known action (none and move
+    included), their means with 95% intervals over runs, and the pooled per-action scores
+    and confusion matrix of all runs. ``rare``: how many targets were answered with it."""
+    groups: dict[tuple[str, str], dict[int, list[tuple[str, str]]]] = defaultdict(lambda: defaultdict(list))
+    for a in answers:
+        groups[(a.experiment, a.condition)][a.run].append((a.known, a.answered))
+    out = {}
+    for (exp, cond), runs in sorted(groups.items()):
+        per_paper, per_all = [], []
+        for run in sorted(runs):
+            pairs = runs[run]
+            per_paper.append(evaluate(pairs, _paper(pairs)).global_f)
+            per_all.append(evaluate(pairs).global_f)
+        pooled = [p for run in sorted(runs) for p in runs[run]]
+        row = {
+            "experiment": exp,
+            "condition": cond,
+            "scored": len(pooled),
+            "runs": {str(r): {"paper_f": f, "all_f": g, "scored": len(runs[r])}
+                     for r, f, g in zip(sorted(runs), per_paper, per_all, strict=True)},
+            "paper_f": mean_interval(per_paper),
+            "all_f": mean_interval(per_all),
+            "paper_actions": _paper(pooled),
+            "pooled_paper": evaluate(pooled, _paper(pooled)).as_json(),
+            "pooled_all": evaluate(pooled).as_json(),
+            "paper": PAPER_TABLE1.get((exp, cond)),
+        }
+        if rare is not None:
+            row["rare"] = {"action": rare, "answered": sum(a == rare for _k, a in pooled), "of": len(pooled)}
+            if exp == "mining" and cond in PAPER_MINING:
+                row["rare"]["paper"] = list(PAPER_MINING[cond])
+        out[f"{exp}/{cond}"] = row
+    return out
+
+
+# --------------------------------------------------------------------------- hidden state
+
+
+@attrs.frozen
+class HiddenPair:
+    """Two near-identical problems answered differently: the expert's answer depended on
+    something the scene does not show (its memory, its own timer, a message)."""
+
+    similarity: float
+    a: Case
+    b: Case
+
+
+def hidden_state(
+    cb: CaseBase,
+    bound: float = 0.95,
+    limit: int = 50,
+    sample: int | None = None,
+    seed: int = 0,
+    index: CaseIndex | None = None,
+    k: int = 8,
+) -> list[HiddenPair]:
+    """Pairs of cases of ``cb`` more similar than ``bound`` whose actions differ (by name),
+    most similar first, at most ``limit``; each case queried against the others (its ``k``
+    nearest), ``sample`` of them at random when given. A pair is listed once."""
+    index = index if index is not None else CaseIndex(cb)
+    n = len(index)
+    queries = np.arange(n)
+    if sample is not None and sample < n:
+        queries = np.sort(np.random.default_rng(seed).choice(n, size=sample, replace=False))
+    found: dict[tuple[int, int], float] = {}
+    for q in queries.tolist():
+        case, team = index.cases[q], index.teams[q]
+        if case.scene.objects is None:
+            continue
+        for m in index.nearest(case.scene, team, k=k + 1, exclude={q}):
+            if m.similarity < bound:
+                break
+            if m.case.action.name != case.action.name:
+                found[(min(q, m.position), max(q, m.position))] = m.similarity
+    ranked = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))[:limit]
+    return [HiddenPair(s, index.cases[i], index.cases[j]) for (i, j), s in ranked]
