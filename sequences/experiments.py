@@ -61,6 +61,7 @@ __all__ = [
     "score",
     "mean_interval",
     "hidden_state",
+    "answers_case_base",
 ]
 
 EXPERIMENTS = ("ordering", "connecting", "mining", "depth", "hidden-state")
@@ -354,7 +355,7 @@ def answered_ids(logs: Iterable[CaseLogContents]) -> set[str]:
 
 def mean_interval(values: list[float], level: float = 0.95) -> dict:
     """Mean, standard deviation and the ``level`` confidence interval of the mean (Student's
-    t over runs); no interval from one run."""
+    t over runs, clipped to [0, 1]: the values are F-measures); no interval from one run."""
     from scipy import stats
 
     v = np.asarray(values, dtype=float)
@@ -363,7 +364,7 @@ def mean_interval(values: list[float], level: float = 0.95) -> dict:
     if n >= 2:
         sd = float(v.std(ddof=1))
         half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
-        out.update(sd=sd, low=out["mean"] - half, high=out["mean"] + half)
+        out.update(sd=sd, low=max(0.0, out["mean"] - half), high=min(1.0, out["mean"] + half))
     return out
 
 
@@ -451,3 +452,24 @@ def hidden_state(
                 found[(min(q, m.position), max(q, m.position))] = m.similarity
     ranked = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))[:limit]
     return [HiddenPair(s, index.cases[i], index.cases[j]) for (i, j), s in ranked]
+
+
+def answers_case_base(logs: Iterable[CaseLogContents]) -> CaseBase:
+    """What experts answered in campaigns as a case base: one episode per client (team and
+    unum), its cases in the order they were presented, each the problem's scene with the
+    expert's action (so :func:`hidden_state` can look for its hidden state too)."""
+    from .case import Episode
+
+    by_client: dict[tuple, list] = defaultdict(list)
+    for log in logs:
+        for rec in log.cases:
+            by_client[(rec.client.team, rec.client.unum)].append(rec)
+    episodes = []
+    for (team, unum), recs in sorted(by_client.items(), key=lambda kv: (str(kv[0][0]), kv[0][1])):
+        eid = f"answers-{team}-{unum}"
+        cases = tuple(
+            Case(r.problem.scene, r.action, r.problem.time, eid, i, r.problem.play_mode, source=r.sequence)
+            for i, r in enumerate(recs)
+        )
+        episodes.append(Episode(eid, cases, team=team, side=recs[0].client.side, unum=unum))
+    return CaseBase(tuple(episodes))

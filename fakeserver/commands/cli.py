@@ -29,9 +29,10 @@ SUBCOMMANDS = {
     "observe": "observe",
     "imitate": "imitate",
     "acquire": "acquire",
+    "experiment": "experiment",
 }
 #: the subcommands that take rcssserver-style options
-TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire")
+TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire", "experiment")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     rest = [a for a in argv if not is_rcss_option(a)]
     args = _build_parser().parse_args(rest)
     if rcss_words and args.command not in TAKES_RCSS_OPTIONS:
-        print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence and acquire", file=sys.stderr)
+        print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence, acquire and experiment", file=sys.stderr)
         return 2
     module = import_module(f"{__package__}.{SUBCOMMANDS[args.command]}")
     return module.main(args, rcss_words)

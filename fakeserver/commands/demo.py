@@ -1,4 +1,14 @@
-"""``fakeserver demo``: the whole loop on a fresh machine, with nothing to download.
+"""``fakeserver demo``: the paper in miniature on a fresh machine, with nothing to download.
+
+:func:`run_demo` (the default): the memory stub agent is observed playing two small
+simulated games (:mod:`expert_adapters.simulation`: the case base the package makes itself),
+then the paper's ordering and connecting experiments (``fakeserver experiment``) are run on
+that case base with the memory stub as the expert, at small scale; it prints the Table-1
+comparison and where the reports and plots are, and checks every answer against what the
+policy must answer offline, shown the same problems in the same order (any difference is a
+daemon fault).
+
+:func:`run_loop_demo` (``fakeserver demo --loop``): the loop in its plainest form.
 
 1. A built-in sequence set, made here from the field model: a player near the centre circle
    sees the ball come towards it, lose it for a few cycles behind its back and find it again,
@@ -33,7 +43,7 @@ from sequences.scene import BodySense, Scene, SeenObject
 from ..bridge.render import wire_scene
 from ..bridge.view import see_from
 
-__all__ = ["demo_sequences", "wire_scene", "run_demo"]
+__all__ = ["demo_sequences", "wire_scene", "run_demo", "run_loop_demo", "replay_offline"]
 
 
 def _scene(x: float, y: float, body: float, ball: tuple[float, float] | None) -> Scene:
@@ -104,7 +114,7 @@ def _with_answers(seqs: list[Sequence], policy_name: str, version: int) -> list[
     ]
 
 
-def run_demo(
+def run_loop_demo(
     policy: str = "memory",
     version: int = 19,
     out=sys.stdout,
@@ -159,25 +169,124 @@ def run_demo(
     return {**ev.as_json(), "exact": exact, "workdir": str(workdir)}
 
 
+def replay_offline(folders: list[Path], policy: str, version: int = 19) -> tuple[int, int]:
+    """(answers equal to the policy's own, answers): each expert's cases of the campaigns, in
+    the order it was shown them, replayed through a fresh policy (as a stub process starts)."""
+    from sequences.caselog import read_caselog
+
+    by_client: dict = {}
+    for folder in folders:
+        for path in sorted((Path(folder) / "cases").glob("attempt-*.jsonl")):
+            for rec in read_caselog(path).cases:
+                by_client.setdefault((str(folder), path.name, rec.client.team, rec.client.unum), []).append(rec)
+    same = total = 0
+    for recs in by_client.values():
+        recs.sort(key=lambda r: (r.feed, r.step))
+        want = answers(make_policy(policy), [wire_scene(r.problem.scene, version) for r in recs])
+        same += sum(w == r.action for w, r in zip(want, recs, strict=True))
+        total += len(recs)
+    return same, total
+
+
+#: the demo's scale: simulated games, ordering runs, connecting runs x sequences a run
+DEMO_SCALE = {"games": 2, "cycles": 600, "ordering_runs": 3, "connecting_runs": 5, "per_run": 40}
+
+
+def run_demo(
+    policy: str = "memory",
+    workdir: Path | None = None,
+    players: int = 1,
+    out=sys.stdout,
+    timeout: float = 300.0,
+    seed: int = 0,
+) -> dict:
+    """The paper in miniature: ordering and connecting with the ``policy`` stub as the expert,
+    on the case base of that stub observed in simulated games. The reports' data, and the
+    offline check."""
+    import time
+
+    from expert_adapters.simulation import observed_case_base
+    from sequences.case import write_casebase
+    from sequences.experiments import PAPER_TABLE1
+
+    from .experiment import run_campaign
+    from .experiment_report import table1_lines, write_report
+
+    t0 = time.monotonic()
+    workdir = Path(workdir or tempfile.mkdtemp(prefix="fakeserver-demo-"))
+    workdir.mkdir(parents=True, exist_ok=True)
+    sc = DEMO_SCALE
+    cb = observed_case_base(policy, sc["games"], sc["cycles"], seed)
+    cb_path = workdir / "casebase.jsonl"
+    write_casebase(cb_path, cb)
+    counts = cb.action_counts()
+    print(
+        f"case base: {cb_path}: the {policy} stub observed in {sc['games']} simulated games, "
+        f"{len(cb)} cases ({', '.join(f'{n} {a}' for a, n in counts.most_common())})",
+        file=out,
+    )
+    expert = {"expert": f"stub-{policy}", "players": players, "team": "Stub", "clock": "synch", "timeout": timeout}
+    base = {"seed": seed, "case_base": str(cb_path.resolve())}
+    designs = {
+        "ordering": {"experiment": "ordering", **base, "runs": sc["ordering_runs"], "max_cases": None},
+        "connecting": {
+            "experiment": "connecting", **base, "runs": sc["connecting_runs"], "per_run": sc["per_run"],
+            "alpha": 0.05, "window": 20, "remove": [1, 10], "score": "last",
+        },
+    }
+    scores: dict = {}
+    presented = 0
+    for name, design in designs.items():
+        print(f"experiment {name}: the {policy} stub as the expert, {players} in one daemon, synch clock", file=out)
+        data = run_campaign(design, cb, workdir / name, expert, progress=True, out=out)
+        scores.update(data["scores"])
+        presented += data["presentation"]["problems"]
+    same, total = replay_offline([workdir / n for n in designs], policy)
+    meta = {"experiment": "ordering and connecting (the demo)", "expert": f"stub-{policy}", "players": players,
+            "clock": "synch", "case_base": str(cb_path), "seed": seed}
+    write_report(workdir, scores, meta, {"problems": presented})
+    print("", file=out)
+    print("\n".join(table1_lines(scores)), file=out)
+    print("", file=out)
+    order = [scores[k]["paper_f"]["mean"] for k in ("ordering/original", "connecting/with", "connecting/without", "ordering/random")]
+    paper = [PAPER_TABLE1[k] for k in (("ordering", "original"), ("connecting", "with"), ("connecting", "without"), ("ordering", "random"))]
+    print(
+        "as in the paper, original > with connecting > without > random: "
+        + ("yes" if all(a > b for a, b in zip(order, order[1:], strict=False)) else "no")
+        + f" (here {' > '.join(f'{v:.3f}' for v in order)}; paper {' > '.join(f'{v:.2f}' for v in paper)})",
+        file=out,
+    )
+    print(f"answers equal to the policy's own on the same problems in the same order: {same}/{total}", file=out)
+    print(f"report: {workdir / 'report.md'} (plots in {workdir / 'plots'}); each experiment's in {workdir}/<name>/", file=out)
+    print(f"{presented} problems presented, {time.monotonic() - t0:.1f} s in all", file=out)
+    return {"scores": scores, "exact": same, "cases": total, "workdir": str(workdir), "order": order}
+
+
 def add_parser(sub) -> None:
-    p = sub.add_parser("demo", help="the whole loop with a stub agent and built-in sequences")
+    p = sub.add_parser("demo", help="the paper in miniature: ordering and connecting with a stub expert")
     p.add_argument("--policy", choices=["memory", "reactive"], default="memory")
-    p.add_argument("--version", type=int, default=19)
-    p.add_argument("--workdir", default=None, help="where to leave the sequences and the case log")
+    p.add_argument("--players", type=int, default=1, help="stub experts in one daemon (1..22)")
+    p.add_argument("--loop", action="store_true", help="the plain loop instead: built-in sequences, one stub")
+    p.add_argument("--version", type=int, default=19, help="protocol version of the stub (--loop)")
+    p.add_argument("--workdir", default=None, help="where to leave the case base, campaigns and report")
     p.add_argument("--json", action="store_true")
 
 
 def main(args, rcss_words: list[str]) -> int:
-    import io
-
-    from .demo import run_demo
-
     buf = io.StringIO() if args.json else sys.stdout
+    if not 1 <= args.players <= 22:
+        print("fakeserver demo: --players must be 1..22", file=sys.stderr)
+        return 2
     try:
-        result = run_demo(args.policy, args.version, out=buf, workdir=args.workdir)
-    except RuntimeError as exc:
+        if args.loop:
+            result = run_loop_demo(args.policy, args.version, out=buf, workdir=args.workdir)
+            ok = result["global_f"] == 1.0
+        else:
+            result = run_demo(args.policy, args.workdir, args.players, out=buf)
+            ok = result["exact"] == result["cases"]
+    except (RuntimeError, ValueError) as exc:
         print(f"fakeserver demo: {exc}", file=sys.stderr)
         return 1
     if args.json:
         print(json.dumps(result, indent=2))
-    return 0 if result["global_f"] == 1.0 else 1
+    return 0 if ok else 1

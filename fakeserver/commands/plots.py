@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["coverage_plot", "rounds_plot"]
+__all__ = ["coverage_plot", "rounds_plot", "conditions_plot", "per_action_plot", "depth_plot"]
 
 
 def _pyplot():
@@ -50,6 +50,71 @@ def rounds_plot(path, rounds: list[dict]) -> None:
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def conditions_plot(path, rows: list[dict], paper: dict | None = None) -> None:
+    """Global F per condition (mean over runs, 95% interval as error bars), the paper's
+    figure beside each where it has one. ``rows``: label, mean, low, high."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(rows) + 2), 4), dpi=100)
+    xs = range(len(rows))
+    means = [r["mean"] or 0.0 for r in rows]
+    err = [
+        [max(0.0, m - (r["low"] if r["low"] is not None else m)) for m, r in zip(means, rows, strict=True)],
+        [max(0.0, (r["high"] if r["high"] is not None else m) - m) for m, r in zip(means, rows, strict=True)],
+    ]
+    ax.bar(xs, means, yerr=err, capsize=4, color="tab:blue", alpha=0.8, label="this expert")
+    marks = [(x, r["paper"]) for x, r in zip(xs, rows, strict=True) if r.get("paper") is not None]
+    if marks:
+        ax.scatter([x for x, _p in marks], [p for _x, p in marks], color="tab:red", marker="D", zorder=3, label="paper (CMUnited)")
+    ax.set_xticks(list(xs))
+    ax.set_xticklabels([r["label"] for r in rows], rotation=15)
+    ax.set_ylabel("global F (dash, turn, kick)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def per_action_plot(path, conditions: list[tuple[str, dict]]) -> None:
+    """F per action, grouped by action, one bar per condition (``{action: F}``)."""
+    plt = _pyplot()
+    actions = sorted({a for _c, fs in conditions for a in fs})
+    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(actions) + 2), 4), dpi=100)
+    width = 0.8 / max(1, len(conditions))
+    for k, (label, fs) in enumerate(conditions):
+        ax.bar([i + k * width for i in range(len(actions))], [fs.get(a, 0.0) for a in actions], width, label=label)
+    ax.set_xticks([i + 0.4 - width / 2 for i in range(len(actions))])
+    ax.set_xticklabels(actions)
+    ax.set_ylabel("F (pooled over runs)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def depth_plot(path, curves: list[tuple[str, list[tuple[int, float, float | None, float | None]]]]) -> None:
+    """Global F against the context length, one curve per expert: (depth, mean, low, high)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    for label, pts in curves:
+        xs = [p[0] for p in pts]
+        ax.plot(xs, [p[1] for p in pts], marker="o", label=label)
+        if all(p[2] is not None for p in pts):
+            ax.fill_between(xs, [p[2] for p in pts], [p[3] for p in pts], alpha=0.2)
+    ax.set_xscale("symlog", linthresh=1)
+    ax.set_xlabel("real cycles of context before the target")
+    ax.set_ylabel("global F (dash, turn, kick)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend()
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -23,7 +23,7 @@ from sequences.evaluation import evaluate, format_table
 
 from ..daemon.control import ControlClient
 
-__all__ = ["run_loop", "free_port"]
+__all__ = ["run_loop", "free_port", "start_daemon"]
 
 
 def free_port(kind: int) -> int:
@@ -50,6 +50,48 @@ def _sigterm_as_interrupt():
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+def start_daemon(
+    case_log: str, logdir: Path, clock: str, time_scale: float, options: list[str]
+) -> tuple[subprocess.Popen, int, ControlClient]:
+    """``fakeserver serve`` as a subprocess on free loopback ports, its log in ``logdir``;
+    (process, UDP port, a connected control client) once it answers."""
+    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    with (Path(logdir) / "server.log").open("ab") as server_log:
+        server = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "fakeserver",
+                "serve",
+                "--port",
+                str(port),
+                "--control-port",
+                str(cport),
+                "--clock",
+                clock,
+                "--time-scale",
+                str(time_scale),
+                "--case-log",
+                case_log,
+                "--log-format",
+                "json",
+                *options,
+            ],
+            stderr=server_log,
+        )
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        if server.poll() is not None:
+            raise RuntimeError(f"the fake server exited at start (see {logdir}/server.log)")
+        try:
+            return server, port, ControlClient("127.0.0.1", cport, timeout=30)
+        except OSError:
+            time.sleep(0.1)
+    server.terminate()
+    server.wait(timeout=10)
+    raise RuntimeError("the fake server did not start")
 
 
 def run_loop(*args, **kwargs) -> dict:
@@ -83,47 +125,12 @@ def _run_loop(
 ) -> dict:
     spec = spec_from(expert, expert_dir, cwd, env)
     rcss = _with_preset_options(spec.server_options, rcss or [])
-    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
     logdir.mkdir(parents=True, exist_ok=True)
-    with (logdir / "server.log").open("ab") as server_log:
-        server = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "fakeserver",
-                "serve",
-                "--port",
-                str(port),
-                "--control-port",
-                str(cport),
-                "--clock",
-                clock,
-                "--time-scale",
-                str(time_scale),
-                "--case-log",
-                case_log,
-                "--log-format",
-                "json",
-                *(["--as-observed"] if as_observed else []),
-                *(["--relay-say"] if relay_say else []),
-                *rcss,
-            ],
-            stderr=server_log,
-        )
+    options = [*(["--as-observed"] if as_observed else []), *(["--relay-say"] if relay_say else [])]
+    server, port, client = start_daemon(case_log, logdir, clock, time_scale, [*options, *rcss])
     agents: list[AgentProcess] = []
     try:
-        client = None
-        deadline = time.monotonic() + 15
-        while client is None and time.monotonic() < deadline:
-            if server.poll() is not None:
-                raise RuntimeError("the fake server exited at start (see its log)")
-            try:
-                client = ControlClient("127.0.0.1", cport, timeout=30)
-            except OSError:
-                time.sleep(0.1)
-        if client is None:
-            raise RuntimeError("the fake server did not start")
         with client:
             total = 0
             places = [(n + 1, n == 0 and goalie_first) for n in range(players)]

@@ -5,6 +5,7 @@ One request a line, one reply a line (``docs/control.md``)::
     {"op": "feed", "path": "seq.jsonl", "to": "TeamA:7"}      -> {"ok": true, "fed": [...]}
     {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines)
     {"op": "status"}                                            -> clients, feeds, counters
+    {"op": "status", "feeds": "counts"}                         (feeds counted by state)
     {"op": "wait", "sequence": "seq-1", "timeout": 30}         -> when done (or timed out)
     {"op": "pause"} / {"op": "resume"} / {"op": "shutdown"}
 
@@ -49,7 +50,10 @@ async def handle_request(server, req) -> dict:
         return {"ok": False, "error": 'a request is a JSON object with an "op"'}
     op = req.get("op")
     if op == "status":
-        return server.status()
+        feeds = req.get("feeds", "all")
+        if feeds not in ("all", "counts"):
+            return {"ok": False, "error": f'"feeds" must be "all" or "counts", got {json.dumps(feeds)}'}
+        return server.status(feeds)
     if op == "feed":
         try:
             to = parse_to(req.get("to"))

@@ -557,8 +557,8 @@ class FakeServer:
 
     # -- status and waiting --------------------------------------------------------------------
 
-    def status(self) -> dict:
-        return status_of(self)
+    def status(self, feeds: str = "all") -> dict:
+        return status_of(self, feeds)
 
     async def wait(self, sequence: str | None = None, timeout: float | None = None) -> dict:
         """Until the sequence (every feed with that id), or every feed, is done or incomplete."""

@@ -54,8 +54,21 @@ def _client_status(client) -> dict:
     }
 
 
-def status_of(server) -> dict:
-    """The status of a running :class:`~fakeserver.daemon.daemon.FakeServer`."""
+def _feed_counts(feeds) -> dict:
+    """The feeds counted by state, the problems presented and queued, and the unfinished
+    feeds' summaries (what a campaign polls, without a line per feed)."""
+    counts = collections.Counter(f.state.value for f in feeds)
+    return {
+        "states": {s: counts.get(s, 0) for s in ("queued", "running", "done", "incomplete")},
+        "presented": sum(f.presented for f in feeds),
+        "problems": sum(f.size for f in feeds),
+        "incomplete": [f.summary() for f in feeds if f.state.value == "incomplete"],
+    }
+
+
+def status_of(server, feeds: str = "all") -> dict:
+    """The status of a running :class:`~fakeserver.daemon.daemon.FakeServer`; ``feeds``:
+    ``all`` (a summary per feed) or ``counts`` (:func:`_feed_counts`)."""
     core = server.core
     return {
         "ok": True,
@@ -68,5 +81,9 @@ def status_of(server) -> dict:
         "timing_ms": server.timing.summary(),
         "cases": server.caselog.records,
         "clients": [_client_status(c) for c in core.clients.values()],
-        "feeds": [f.summary() for f in core.queue.feeds],
+        **(
+            {"feeds": [f.summary() for f in core.queue.feeds]}
+            if feeds == "all"
+            else {"feed_counts": _feed_counts(core.queue.feeds)}
+        ),
     }

@@ -1,0 +1,192 @@
+"""A campaign's report: ``report.md`` for people, ``report.json`` for machines, and PNG plots
+linked from the markdown (``fakeserver experiment``; ``docs/experiments.md``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from sequences.experiments import PAPER_MINING, PAPER_TABLE1
+
+__all__ = ["write_report", "table1_lines", "ordered_keys"]
+
+_ORDER = ["ordering/original", "ordering/random", "connecting/with", "connecting/without", "mining/mined", "mining/random"]
+_LABEL = {
+    "ordering/original": "original order",
+    "ordering/random": "random order",
+    "connecting/with": "with connecting",
+    "connecting/without": "without connecting",
+    "mining/mined": "mined (rare action)",
+    "mining/random": "drawn at random",
+}
+
+
+def ordered_keys(scores: dict) -> list[str]:
+    def rank(k: str):
+        if k in _ORDER:
+            return (0, _ORDER.index(k), 0)
+        exp, _, cond = k.partition("/")
+        if exp == "depth" and cond[1:].isdigit():
+            return (1, 0, int(cond[1:]))
+        return (2, 0, k)
+
+    return sorted(scores, key=rank)
+
+
+def label(key: str) -> str:
+    if key in _LABEL:
+        return _LABEL[key]
+    exp, _, cond = key.partition("/")
+    if exp == "depth":
+        return f"context {cond[1:]}"
+    return key
+
+
+def _f(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
+
+
+def _ci(m: dict) -> str:
+    if m["mean"] is None:
+        return "-"
+    if m["low"] is None:
+        return f"{m['mean']:.3f}"
+    return f"{m['mean']:.3f} [{m['low']:.3f}, {m['high']:.3f}]"
+
+
+def table1_lines(scores: dict) -> list[str]:
+    """The first table: each condition's global F beside the paper's Table 1."""
+    lines = [
+        "| condition | global F, dash/turn/kick (95% CI over runs) | global F, every action | runs | scored | paper (Table 1) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for k in ordered_keys(scores):
+        r = scores[k]
+        lines.append(
+            f"| {label(k)} | {_ci(r['paper_f'])} | {_ci(r['all_f'])} | {r['paper_f']['runs']} | {r['scored']} | "
+            f"{_f(r.get('paper'))} |"
+        )
+    return lines
+
+
+def _per_action(r: dict) -> list[str]:
+    out = ["| action | precision | recall | F | known | answered |", "| --- | --- | --- | --- | --- | --- |"]
+    for name, s in r["pooled_all"]["actions"].items():
+        out.append(
+            f"| {name} | {s['precision']:.3f} | {s['recall']:.3f} | {s['f']:.3f} | {s['known']} | {s['answered']} |"
+        )
+    return out
+
+
+def _confusion(r: dict) -> list[str]:
+    conf = r["pooled_all"]["confusion"]
+    cols = sorted({a for row in conf.values() for a in row} | set(conf))
+    out = ["| known \\ answered | " + " | ".join(cols) + " |", "|" + " --- |" * (len(cols) + 1)]
+    for k in sorted(conf):
+        out.append(f"| {k} | " + " | ".join(str(conf[k].get(c, 0)) for c in cols) + " |")
+    return out
+
+
+def _plots(folder: Path, scores: dict) -> list[tuple[str, str]]:
+    from .plots import conditions_plot, depth_plot, per_action_plot
+
+    plots = folder / "plots"
+    plots.mkdir(exist_ok=True)
+    made = []
+    keys = [k for k in ordered_keys(scores) if not k.startswith("depth/")]
+    if keys:
+        conditions_plot(
+            plots / "f_conditions.png",
+            [{"label": label(k), **scores[k]["paper_f"], "paper": scores[k].get("paper")} for k in keys],
+        )
+        made.append(("global F per condition, 95% intervals, the paper's figures as red diamonds", "plots/f_conditions.png"))
+    every = ordered_keys(scores)
+    if every:
+        per_action_plot(
+            plots / "per_action.png",
+            [(label(k), {a: s["f"] for a, s in scores[k]["pooled_all"]["actions"].items()}) for k in every],
+        )
+        made.append(("F per action and condition (pooled over runs)", "plots/per_action.png"))
+    depth = [k for k in every if k.startswith("depth/")]
+    if depth:
+        pts = [
+            (int(k.split("/d")[1]), scores[k]["paper_f"]["mean"], scores[k]["paper_f"]["low"], scores[k]["paper_f"]["high"])
+            for k in depth
+        ]
+        depth_plot(plots / "depth.png", [("this expert", pts)])
+        made.append(("global F against the context before the target", "plots/depth.png"))
+    return made
+
+
+def write_report(
+    folder: Path, scores: dict, meta: dict, presentation: dict | None = None, hidden: list | None = None
+) -> Path:
+    """``report.md``, ``report.json`` and ``plots/`` in ``folder``; the markdown's path."""
+    folder = Path(folder)
+    made = _plots(folder, scores) if scores else []
+    lines = [f"# Experiment: {meta.get('experiment')}", ""]
+    expert = meta.get("expert")
+    if expert:
+        lines.append(
+            f"Expert `{expert}`, {meta.get('players', 1)} in one daemon, on the {meta.get('clock')} clock"
+            + (f" (time scale {meta['time_scale']:g})" if meta.get("time_scale", 1.0) != 1.0 else "")
+            + f"; case base `{meta.get('case_base')}`; seed {meta.get('seed')}"
+            + (f"; shards {meta['shards']}" if meta.get("shards") else "")
+            + "."
+        )
+        lines.append("")
+    if scores:
+        lines += [
+            "Global F is the mean of the per-action F (the paper's equations 1-4): first over the "
+            "paper's actions (dash, turn and kick, those among the known answers), then over every "
+            "action known (none and move included). Intervals: Student's t over runs.",
+            "",
+            *table1_lines(scores),
+            "",
+        ]
+    rare = [(k, scores[k]["rare"]) for k in ordered_keys(scores) if "rare" in scores[k]]
+    if rare:
+        lines += ["## Rare action answered", "", "| condition | answered | of | paper |", "| --- | --- | --- | --- |"]
+        for k, r in rare:
+            p = PAPER_MINING.get(k.split("/", 1)[1])
+            lines.append(f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {f'{p[0]} of {p[1]}' if p else '-'} |")
+        lines.append("")
+    if presentation:
+        lines += [
+            "## Presentation",
+            "",
+            f"{presentation.get('problems', 0)} problems in {presentation.get('sequences', 0)} sequences, "
+            f"{presentation.get('seconds', 0.0):.1f} s ({presentation.get('rate', 0.0):.0f} problems/s); "
+            f"experts started again after exiting: {presentation.get('restarts', 0)}; sequences presented "
+            f"again after an incomplete presentation: {presentation.get('represented', 0)}; never presented "
+            f"whole: {len(presentation.get('unfinished', []))}.",
+            "",
+        ]
+    for title, path in made:
+        lines += [f"![{title}]({path})", ""]
+    for k in ordered_keys(scores):
+        lines += [f"## {label(k)} (`{k}`)", "", *_per_action(scores[k]), "", "Confusion, pooled over runs:", "", *_confusion(scores[k]), ""]
+    if hidden:
+        lines += ["## Hidden state: near-identical problems answered differently", ""]
+        for n, h in enumerate(hidden, 1):
+            lines += [
+                f"### {n}. similarity {h['similarity']:.3f}: `{h['a']['key']}` {h['a']['action']} / `{h['b']['key']}` {h['b']['action']}",
+                "",
+                f"- `{h['a']['key']}` (time {h['a']['time']}) answered **{h['a']['action']}**, after {h['a']['before'] or 'nothing'}",
+                f"  - sees: {h['a']['scene']}",
+                f"- `{h['b']['key']}` (time {h['b']['time']}) answered **{h['b']['action']}**, after {h['b']['before'] or 'nothing'}",
+                f"  - sees: {h['b']['scene']}",
+                "",
+            ]
+    lines += [
+        "The paper's figures (Floyd & Esfandiari 2009, Table 1; CMUnited as the expert): "
+        + ", ".join(f"{c} {v:.2f}" for (_e, c), v in PAPER_TABLE1.items())
+        + f"; Section 6.3: {PAPER_MINING['mined'][0]} of {PAPER_MINING['mined'][1]} mined problems answered with a kick, "
+        f"{PAPER_MINING['random'][0]} of {PAPER_MINING['random'][1]} drawn at random.",
+        "",
+    ]
+    md = folder / "report.md"
+    md.write_text("\n".join(lines), encoding="utf-8")
+    data = {"meta": meta, "scores": scores, "presentation": presentation, "hidden_state": hidden, "plots": [p for _t, p in made]}
+    (folder / "report.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    return md

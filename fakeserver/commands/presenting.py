@@ -1,0 +1,198 @@
+"""Presenting a campaign's sequences: the daemon and N experts, kept alive until every
+sequence has been presented whole.
+
+:class:`Presenter` starts ``fakeserver serve`` and the experts (as ``fakeserver run``
+does), feeds a sequence file (the daemon deals each sequence to whichever expert is free),
+and watches: an expert that exits is started again (its client is gone, so the sequence it
+was shown ends incomplete), and every sequence that ended incomplete is presented again
+(up to ``attempts`` times). The counts of both go into the campaign's report.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import attrs
+
+from expert_adapters.adapter import AgentProcess, AgentSpec
+from sequences.seqfile import read_sequences, write_sequences
+
+from .run import _wait_live, _with_preset_options, start_daemon
+
+__all__ = ["Presenter", "Presented"]
+
+
+@attrs.frozen
+class Presented:
+    """What one :meth:`Presenter.present` took."""
+
+    sequences: int
+    problems: int
+    seconds: float
+    restarts: int  # experts started again after they exited
+    represented: int  # sequences presented again after an incomplete presentation
+    unfinished: tuple[str, ...]  # sequences never presented whole (attempts used up)
+
+
+class Presenter:
+    def __init__(
+        self,
+        spec: AgentSpec,
+        players: int,
+        case_log: Path,
+        logdir: Path,
+        *,
+        team: str = "Expert",
+        clock: str = "synch",
+        time_scale: float = 1.0,
+        rcss: list[str] | None = None,
+        goalie_first: bool = False,
+        restart_between: bool = False,
+        attempts: int = 3,
+        max_restarts: int = 10,
+    ) -> None:
+        self.spec, self.players = spec, players
+        self.case_log, self.logdir = Path(case_log), Path(logdir)
+        self.team, self.clock, self.time_scale = team, clock, time_scale
+        self.rcss = _with_preset_options(spec.server_options, rcss or [])
+        self.goalie_first, self.restart_between = goalie_first, restart_between
+        self.attempts, self.max_restarts = attempts, max_restarts
+        self.agents: list[AgentProcess] = []
+        self.restarts = 0
+        self._server = None
+        self._client = None
+
+    # -- lifetime --------------------------------------------------------------------------
+    def __enter__(self) -> Presenter:
+        self.logdir.mkdir(parents=True, exist_ok=True)
+        self._server, port, self._client = start_daemon(
+            str(self.case_log), self.logdir, self.clock, self.time_scale, self.rcss
+        )
+        try:
+            for n in range(self.players):
+                goalie = n == 0 and self.goalie_first
+                a = AgentProcess(self.spec, "127.0.0.1", port, self.team, n + 1, goalie, self.logdir, n + 1)
+                self.agents.append(a)
+                a.start()
+            _wait_live(self._client, self.agents, self.players, self.logdir)
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for a in self.agents:
+            a.stop()
+        if self._client is not None:
+            self._client.close()
+        if self._server is not None:
+            self._server.terminate()
+            self._server.wait(timeout=10)
+
+    def _request(self, req: dict) -> dict:
+        reply = self._client.request(req)
+        if not reply.get("ok", False):
+            raise RuntimeError(f"the fake server refused {req['op']}: {reply.get('error')}")
+        return reply
+
+    def _revive(self) -> None:
+        """Start again every expert that exited."""
+        for a in self.agents:
+            if not a.running:
+                if self.restarts >= self.max_restarts:
+                    raise RuntimeError(
+                        f"the experts exited {self.restarts} times (see {self.logdir}/agent-*.err)"
+                    )
+                self.restarts += 1
+                a.start()
+
+    def _restart_all(self) -> None:
+        for a in self.agents:
+            a.stop()
+        _wait_live(self._client, [], 0, self.logdir)
+        for a in self.agents:
+            a.start()
+        _wait_live(self._client, self.agents, self.players, self.logdir)
+
+    # -- presenting ------------------------------------------------------------------------
+    def present(
+        self, path: Path, progress=None, timeout: float = 86400.0, retry_dir: Path | None = None
+    ) -> Presented:
+        """Every sequence of ``path`` presented whole; ``progress(done, total)`` is called as
+        problems are answered; the sequences presented again are written to ``retry_dir``
+        (default: beside ``path``)."""
+        t0 = time.monotonic()
+        deadline = t0 + timeout
+        restarts0 = self.restarts
+        if self.restart_between:
+            return self._present_one_by_one(Path(path), progress, deadline, t0)
+        base = self._counts()["presented"]
+        fed = self._request({"op": "feed", "path": str(Path(path).resolve())})["fed"]
+        mine = {f["feed"]: f["sequence"] for f in fed}
+        total = sum(f["problems"] for f in fed)
+        tries = dict.fromkeys(mine.values(), 1)
+        handled: set[int] = set()
+        unfinished: list[str] = []
+        represented = 0
+        retry_no = 0
+        while True:
+            counts = self._counts()
+            if progress is not None:
+                progress(min(total, counts["presented"] - base), total)
+            states = counts["states"]
+            again = []
+            for f in counts["incomplete"]:
+                if f["feed"] in mine and f["feed"] not in handled:
+                    handled.add(f["feed"])
+                    seq = mine[f["feed"]]
+                    if tries[seq] < self.attempts:
+                        again.append(seq)
+                    else:
+                        unfinished.append(seq)
+            if again:
+                retry_no += 1
+                retry = Path(retry_dir or Path(path).parent) / f"{Path(path).stem}.again-{retry_no}.jsonl"
+                retry.parent.mkdir(parents=True, exist_ok=True)
+                wanted = set(again)
+                write_sequences(retry, [s for s in read_sequences(path, compact=True) if s.id in wanted])
+                for f in self._request({"op": "feed", "path": str(retry.resolve())})["fed"]:
+                    mine[f["feed"]] = f["sequence"]
+                    tries[f["sequence"]] += 1
+                    total += f["problems"]
+                represented += len(again)
+            elif states["queued"] == 0 and states["running"] == 0:
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError("the sequences did not finish in time")
+            self._revive()
+            time.sleep(0.2)
+        return Presented(
+            len(fed), total, time.monotonic() - t0, self.restarts - restarts0, represented, tuple(unfinished)
+        )
+
+    def _present_one_by_one(self, path: Path, progress, deadline: float, t0: float) -> Presented:
+        """``restart_between``: fresh experts before each sequence (but the first)."""
+        from sequences.seqfile import sequence_to_lines
+
+        seqs = read_sequences(path, compact=True)
+        total = sum(len(s) for s in seqs)
+        done = 0
+        restarts0 = self.restarts
+        for k, seq in enumerate(seqs):
+            if k:
+                self._restart_all()
+            self._request({"op": "feed", "sequence": list(sequence_to_lines(seq))})
+            reply = self._client.request(
+                {"op": "wait", "sequence": seq.id, "timeout": max(1.0, deadline - time.monotonic())},
+                timeout=max(1.0, deadline - time.monotonic()) + 5,
+            )
+            if reply.get("timed_out"):
+                raise RuntimeError("the sequences did not finish in time")
+            done += len(seq)
+            if progress is not None:
+                progress(done, total)
+        return Presented(len(seqs), total, time.monotonic() - t0, self.restarts - restarts0, 0, ())
+
+    def _counts(self) -> dict:
+        return self._request({"op": "status", "feeds": "counts"})["feed_counts"]
