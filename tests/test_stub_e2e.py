@@ -10,21 +10,21 @@ import attrs
 import pytest
 
 from expert_adapters.policies import MemoryPolicy, ReactivePolicy, answers
-from fakeserver.commands.demo import demo_sequences, run_demo, wire_scene
+from fakeserver.commands.demo import demo_sequences, run_loop_demo, wire_scene
 from sequences.scene import Scene, SeenObject
 
 
 @pytest.mark.parametrize("policy", ["memory", "reactive"])
 def test_demo_answers_equal_the_offline_policy(policy, tmp_path):
     out = io.StringIO()
-    result = run_demo(policy, 19, out=out, workdir=tmp_path, timeout=60)
+    result = run_loop_demo(policy, 19, out=out, workdir=tmp_path, timeout=60)
     assert result["global_f"] == 1.0, out.getvalue()
     assert result["exact"] == result["cases"] == sum(len(s) for s in demo_sequences())
 
 
 def test_demo_for_an_old_protocol_version(tmp_path):
     out = io.StringIO()
-    result = run_demo("reactive", 9, out=out, workdir=tmp_path, timeout=60)
+    result = run_loop_demo("reactive", 9, out=out, workdir=tmp_path, timeout=60)
     assert result["global_f"] == 1.0, out.getvalue()
 
 

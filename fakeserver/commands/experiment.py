@@ -285,9 +285,11 @@ def _add_presentation(folder: Path, prev: dict, result, expert: dict) -> dict:
         "seconds": prev["seconds"] + result.seconds,
         "restarts": prev["restarts"] + result.restarts,
         "represented": prev["represented"] + result.represented,
+        "cycles": prev.get("cycles", 0) + result.cycles,
         "unfinished": list(result.unfinished),
         "attempts": [*prev.get("attempts", []), {"clock": expert.get("clock", "synch"), "players": expert.get("players", 1),
-                      "problems": result.problems, "seconds": round(result.seconds, 3)}],
+                      "problems": result.problems, "cycles": result.cycles,
+                      "seconds": round(result.seconds, 3)}],
     }
     agg["rate"] = agg["problems"] / agg["seconds"] if agg["seconds"] > 0 else 0.0
     (folder / "presentation.json").write_text(json.dumps(agg, indent=1) + "\n", encoding="utf-8")

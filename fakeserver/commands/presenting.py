@@ -33,6 +33,7 @@ class Presented:
     restarts: int  # experts started again after they exited
     represented: int  # sequences presented again after an incomplete presentation
     unfinished: tuple[str, ...]  # sequences never presented whole (attempts used up)
+    cycles: int = 0  # the daemon's cycles it took (synch mode: up to one problem per expert each)
 
 
 class Presenter:
@@ -127,6 +128,7 @@ class Presenter:
         restarts0 = self.restarts
         if self.restart_between:
             return self._present_one_by_one(Path(path), progress, deadline, t0)
+        cycle0 = self._request({"op": "status", "feeds": "counts"})["cycle"]
         base = self._counts()["presented"]
         fed = self._request({"op": "feed", "path": str(Path(path).resolve())})["fed"]
         mine = {f["feed"]: f["sequence"] for f in fed}
@@ -167,8 +169,10 @@ class Presenter:
                 raise RuntimeError("the sequences did not finish in time")
             self._revive()
             time.sleep(0.2)
+        cycles = self._request({"op": "status", "feeds": "counts"})["cycle"] - cycle0
         return Presented(
-            len(fed), total, time.monotonic() - t0, self.restarts - restarts0, represented, tuple(unfinished)
+            len(fed), total, time.monotonic() - t0, self.restarts - restarts0, represented,
+            tuple(unfinished), cycles,
         )
 
     def _present_one_by_one(self, path: Path, progress, deadline: float, t0: float) -> Presented:

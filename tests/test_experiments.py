@@ -1,0 +1,362 @@
+"""The paper's experiments (``sequences.experiments``, ``fakeserver experiment``): the designs
+follow the paper's protocol, shards split a campaign exactly, scoring picks the whole
+presentations, and end to end with stub experts the figures are what their policies must
+give: the memory stub original > with connecting > without > random, the reactive stub the
+same in all; every answer equal to the policy's own on the same problems in the same order."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import sys
+from collections import Counter
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from expert_adapters.simulation import observed_case_base
+from fakeserver.commands.demo import replay_offline, run_demo
+from fakeserver.commands.experiment import run_campaign
+from sequences import experiments as X
+from sequences.case import CaseBase, Episode, write_casebase
+from sequences.caselog import (
+    CaseLogContents,
+    CaseRecord,
+    ClientRef,
+    SequenceEndRecord,
+    read_caselog,
+)
+from sequences.problem import Action, Problem
+from sequences.scene import Scene, SeenObject
+from sequences.seqfile import read_headers
+
+
+@pytest.fixture(scope="module")
+def cb():
+    return observed_case_base("memory", episodes=2, cycles=300, seed=0)
+
+
+# ----------------------------------------------------------------------------- designs
+
+
+def test_connecting_follows_the_paper_protocol(cb):
+    trials = X.connecting_trials(cb, runs=3, per_run=30, seed=4)
+    assert Counter((t.condition, t.run) for t in trials) == {
+        (c, r): 30 for c in ("with", "without") for r in range(3)
+    }
+    by_unit = {}
+    for t in trials:
+        by_unit.setdefault(t.id.rsplit("/", 1)[0], {})[t.condition] = t
+    assert len(by_unit) == 90
+    for pair in by_unit.values():
+        w, wo = pair["with"].sequence, pair["without"].sequence
+        extra = dict(wo.header.extra)
+        k = extra["removed"]
+        assert 1 <= k <= 10
+        # without: the 20 cases ending at the target, k of those just before it removed
+        assert len(wo) == 20 - k
+        assert [p.role for p in wo.problems] == ["context"] * (19 - k) + ["target"]
+        real = [p for p in w.problems if p.role != "connecting"]
+        assert real == list(wo.problems)  # with: the same real cases ...
+        steps = [p for p in w.problems if p.role == "connecting"]
+        assert w.problems[: 19 - k] == wo.problems[:-1]  # ... the gap bridged just before the target
+        assert len(steps) == dict(w.header.extra)["connecting"] and all(p.answer is None for p in steps)
+        assert w.header.alpha == 0.05 and wo.header.alpha is None
+        assert wo.header.target == w.header.target
+        # the target is the case the header names, the kept ones its episode predecessors
+        ep, idx = wo.header.target.rsplit(":", 1)
+        cases = cb.episode(ep).cases
+        assert wo.problems[-1].scene == cases[int(idx)].scene
+        assert [p.scene for p in wo.problems[:-1]] == [c.scene for c in cases[int(idx) - 19 : int(idx) - k]]
+
+
+def test_connecting_every_scores_all_real_cases(cb):
+    t = X.connecting_trials(cb, runs=1, per_run=2, seed=1, score="every")[0]
+    assert {p.role for p in t.sequence.problems if p.answer is not None} == {"target"}
+
+
+def test_designs_are_seeded(cb):
+    a = X.connecting_trials(cb, runs=2, per_run=10, seed=7)
+    b = X.connecting_trials(cb, runs=2, per_run=10, seed=7)
+    c = X.connecting_trials(cb, runs=2, per_run=10, seed=8)
+    assert [t.sequence for t in a] == [t.sequence for t in b]
+    assert [t.sequence for t in a] != [t.sequence for t in c]
+
+
+def test_ordering_presents_each_episode_whole_in_both_orders(cb):
+    trials = X.ordering_trials(cb, runs=2, seed=0)
+    assert len(trials) == 2 * 2 * len(cb.episodes)
+    for t in trials:
+        e = cb.episode(t.id.split("/")[2])
+        scenes = [p.scene for p in t.sequence.problems]
+        if t.condition == "original":
+            assert scenes == [c.scene for c in e.cases]
+        else:
+            assert sorted(map(repr, scenes)) == sorted(repr(c.scene) for c in e.cases)
+            assert scenes != [c.scene for c in e.cases]
+        assert all(p.role == "target" and p.answer is not None for p in t.sequence.problems)
+    r0 = [t for t in trials if t.condition == "random" and t.run == 0]
+    r1 = [t for t in trials if t.condition == "random" and t.run == 1]
+    assert [t.sequence.problems for t in r0] != [t.sequence.problems for t in r1]
+
+
+def test_depth_gives_each_target_every_context(cb):
+    trials = X.depth_trials(cb, targets=5, depths=(0, 2, 8), seed=3)
+    assert Counter(t.condition for t in trials) == {"d0": 5, "d2": 5, "d8": 5}
+    for t in trials:
+        d = dict(t.sequence.header.extra)["depth"]
+        assert [p.role for p in t.sequence.problems] == ["context"] * d + ["target"]
+
+
+def test_mining_against_as_many_at_random(cb):
+    primary = CaseBase(cb.episodes[:1])
+    secondary = CaseBase(cb.episodes[1:])
+    trials = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=12)
+    by = Counter(t.condition for t in trials)
+    assert by == {"mined": 12, "random": 12}
+    for t in trials:
+        target = t.sequence.problems[-1]
+        assert target.role == "target"
+        if t.condition == "mined":
+            assert target.answer.name == "kick"
+    with pytest.raises(ValueError, match="no 'catch' case"):
+        X.mining_trials(primary, secondary, rare="catch")
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 6), st.integers(0, 2**16))
+def test_shards_are_disjoint_and_make_the_whole(n, seed):
+    cb = observed_case_base("memory", episodes=1, cycles=60, seed=0)
+    trials = X.depth_trials(cb, targets=7, depths=(0, 3), seed=seed)
+    parts = [X.shard(trials, k, n) for k in range(1, n + 1)]
+    ids = [t.id for part in parts for t in part]
+    assert sorted(ids) == sorted(t.id for t in trials)  # disjoint, and together the whole
+    for part in parts:  # a target's depths stay together
+        units = Counter(t.id.rsplit("/", 1)[0] for t in part)
+        assert set(units.values()) <= {2}
+
+
+@pytest.mark.parametrize("text", ["0/3", "4/3", "3", "a/b", "2/"])
+def test_bad_shards_are_refused(text):
+    with pytest.raises(ValueError, match="K/N"):
+        X.parse_shard(text)
+
+
+# ----------------------------------------------------------------------------- scoring
+
+
+def test_mean_interval_is_students_t():
+    m = X.mean_interval([0.5, 0.6, 0.7])
+    half = 4.302652729911275 * 0.1 / math.sqrt(3)  # t(0.975, 2) * sd / sqrt(n)
+    assert m["mean"] == pytest.approx(0.6)
+    assert m["low"] == pytest.approx(0.6 - half) and m["high"] == pytest.approx(0.6 + half)
+    assert X.mean_interval([0.4])["low"] is None
+    assert X.mean_interval([0.99, 1.0, 0.2])["high"] == 1.0  # an F is at most 1
+
+
+def _record(seq, feed, step, role, known, answered):
+    return CaseRecord(
+        seq, feed, step, role, 1, 1, ClientRef("T", 1), Problem(Scene(())),
+        Action(*answered), answer=Action(*known),
+    )
+
+
+def test_scoring_takes_the_last_whole_presentation():
+    from sequences.problem import SequenceHeader
+
+    h = SequenceHeader("x", extra=(("experiment", "ordering"), ("condition", "original"), ("run", 0)))
+    end = lambda feed, ok: SequenceEndRecord("x", feed, ok, 2, 2, ClientRef("T", 1))  # noqa: E731
+    dash, turn = ("dash", (50.0,)), ("turn", (10.0,))
+    first = CaseLogContents(
+        (_record("x", 1, 0, "target", dash, turn), _record("x", 1, 1, "target", turn, turn)), (end(1, False),)
+    )
+    second = CaseLogContents(
+        (_record("x", 2, 0, "context", dash, turn), _record("x", 2, 1, "target", dash, dash)), (end(2, True),)
+    )
+    answers, unfinished = X.answers_from_caselog([first, second], {"x": h})
+    assert [(a.step, a.known, a.answered) for a in answers] == [(1, "dash", "dash")]
+    assert unfinished == {"x": 1}
+    assert X.answered_ids([first]) == set() and X.answered_ids([first, second]) == {"x"}
+
+
+def test_score_over_the_paper_actions_and_every_action():
+    a = lambda run, k, ans: X.Answer("t", "connecting", "with", run, 0, k, ans)  # noqa: E731
+    answers = [a(0, "dash", "dash"), a(0, "turn", "turn"), a(0, "none", "dash"), a(1, "dash", "turn"), a(1, "turn", "turn")]
+    s = X.score(answers, rare="kick")["connecting/with"]
+    # run 0: dash P 1/2 R 1 F 2/3, turn 1 -> paper F 5/6; none F 0 -> every action 5/9
+    assert s["runs"]["0"]["paper_f"] == pytest.approx(5 / 6)
+    assert s["runs"]["0"]["all_f"] == pytest.approx(5 / 9)
+    # run 1: dash P 0 -> F 0, turn P 1/2 R 1 F 2/3
+    assert s["runs"]["1"]["paper_f"] == pytest.approx(1 / 3)
+    assert s["paper_f"]["mean"] == pytest.approx((5 / 6 + 1 / 3) / 2)
+    assert s["paper"] == 0.80 and s["rare"] == {"action": "kick", "answered": 0, "of": 5}
+
+
+def test_hidden_state_finds_the_same_scene_answered_otherwise():
+    ball = SeenObject("ball", dist=5.0, dir=10.0)
+    flag = SeenObject("flag", ("c",), dist=20.0, dir=-5.0)
+    other = SeenObject("flag", ("r", "t"), dist=40.0, dir=25.0)
+    scenes = [Scene((flag, ball)), Scene((flag, ball)), Scene((other,)), Scene((flag, ball))]
+    acts = [Action("dash", (50.0,)), Action("turn", (30.0,)), Action("dash", (50.0,)), Action("dash", (50.0,))]
+    from sequences.case import Case
+
+    e = Episode("e", tuple(Case(s, a, t, "e", t) for t, (s, a) in enumerate(zip(scenes, acts, strict=True))))
+    pairs = X.hidden_state(CaseBase((e,)), bound=0.9)
+    assert {(p.a.index, p.b.index) for p in pairs} == {(0, 1), (1, 3)}
+    assert all(p.similarity == pytest.approx(1.0) for p in pairs)
+
+
+# ---------------------------------------------------------------------- end to end
+
+
+def _expert(policy, **kw):
+    return {"expert": f"stub-{policy}", "players": 1, "team": "Stub", "clock": "synch", "timeout": 120, **kw}
+
+
+def _design(name, cb_path, **kw):
+    return {"experiment": name, "seed": 0, "case_base": str(cb_path), **kw}
+
+
+@pytest.mark.slow
+def test_the_demo_is_the_paper_in_miniature(tmp_path):
+    out = io.StringIO()
+    result = run_demo("memory", tmp_path, out=out)
+    text = out.getvalue()
+    assert result["exact"] == result["cases"] > 10_000, text
+    original, with_, without, random_ = result["order"]
+    assert original > with_ > without > random_, text
+    assert "original > with connecting > without > random: yes" in text
+    report = (tmp_path / "report.md").read_text()
+    assert "| original order |" in report and "0.820" in report
+    for png in ("f_conditions.png", "per_action.png"):
+        assert (tmp_path / "plots" / png).stat().st_size > 5000
+    data = json.loads((tmp_path / "report.json").read_text())
+    assert set(data["scores"]) == {"ordering/original", "ordering/random", "connecting/with", "connecting/without"}
+
+
+@pytest.mark.slow
+def test_reactive_stub_answers_the_same_in_every_condition(tmp_path):
+    cb = observed_case_base("reactive", episodes=1, cycles=200, seed=1)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    f = {}
+    for name, design in {
+        "ordering": _design("ordering", tmp_path / "cb.jsonl", runs=2, max_cases=None),
+        "connecting": _design("connecting", tmp_path / "cb.jsonl", runs=2, per_run=10, alpha=0.05, window=20,
+                              remove=[1, 10], score="last"),
+        "depth": _design("depth", tmp_path / "cb.jsonl", runs=1, targets=6, depths=[0, 4]),
+    }.items():
+        data = run_campaign(design, cb, tmp_path / name, _expert("reactive"), progress=False, out=io.StringIO())
+        f.update({k: v["paper_f"]["mean"] for k, v in data["scores"].items()})
+    assert len(f) == 6 and set(f.values()) == {1.0}, f
+
+
+@pytest.mark.slow
+def test_mining_counts_the_rare_action(tmp_path):
+    cb = observed_case_base("memory", episodes=2, cycles=300, seed=2)
+    primary, secondary = CaseBase(cb.episodes[:1]), CaseBase(cb.episodes[1:])
+    write_casebase(tmp_path / "p.jsonl", primary)
+    design = _design("mining", tmp_path / "p.jsonl", secondary="s", rare="kick", alpha=0.05, context=2, limit=15)
+    data = run_campaign(design, primary, tmp_path / "m", _expert("memory"), secondary=secondary,
+                        progress=False, out=io.StringIO())
+    mined, drawn = data["scores"]["mining/mined"]["rare"], data["scores"]["mining/random"]["rare"]
+    assert mined["of"] == drawn["of"] == 15
+    # the memory stub kicks what it is shown at its feet: the mined problems draw more kicks
+    assert mined["answered"] > drawn["answered"]
+    assert "| mined (rare action) |" in (tmp_path / "m" / "report.md").read_text()
+    assert replay_offline([tmp_path / "m"], "memory")[0] == replay_offline([tmp_path / "m"], "memory")[1]
+
+
+@pytest.mark.slow
+def test_shards_merged_equal_the_whole_campaign(tmp_path):
+    from fakeserver.commands.cli import main
+
+    cb = observed_case_base("reactive", episodes=1, cycles=200, seed=3)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    common = ["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert", "stub-reactive",
+              "--runs", "2", "--per-run", "9", "--seed", "5"]
+    assert main([*common, "-o", str(tmp_path / "whole")]) == 0
+    for k in (1, 2, 3):
+        assert main([*common, "--shard", f"{k}/3", "-o", str(tmp_path / f"s{k}")]) == 0
+    assert main(["experiment", "merge", *(str(tmp_path / f"s{k}") for k in (1, 2, 3)), "-o", str(tmp_path / "m")]) == 0
+    whole = json.loads((tmp_path / "whole" / "report.json").read_text())["scores"]
+    merged = json.loads((tmp_path / "m" / "report.json").read_text())["scores"]
+    for key in ("connecting/with", "connecting/without"):
+        assert merged[key]["scored"] == whole[key]["scored"] == 18
+        assert merged[key]["runs"] == whole[key]["runs"]
+        assert merged[key]["pooled_all"] == whole[key]["pooled_all"]
+    def ids(folder):
+        return sorted(h.id for h in read_headers(folder / "sequences.jsonl"))
+    assert sorted(ids(tmp_path / "s1") + ids(tmp_path / "s2") + ids(tmp_path / "s3")) == ids(tmp_path / "whole")
+    # a merge of shards of different campaigns, or with one missing, is refused or flagged
+    assert main(["experiment", "merge", str(tmp_path / "s1"), str(tmp_path / "whole"), "-o", str(tmp_path / "x")]) == 2
+    assert main(["experiment", "merge", str(tmp_path / "s1"), str(tmp_path / "s2"), "-o", str(tmp_path / "y")]) == 1
+
+
+@pytest.mark.slow
+def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_path):
+    cb = observed_case_base("memory", episodes=1, cycles=300, seed=4)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    design = _design("connecting", tmp_path / "cb.jsonl", runs=2, per_run=20, alpha=0.05, window=20,
+                     remove=[1, 10], score="last")
+    camp = tmp_path / "c"
+    # an expert that exits every 0.4 s: restarted, its unfinished sequence presented again
+    dying = (f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} "
+             "--policy memory --max-seconds 0.4")
+    data = run_campaign(design, cb, camp, _expert("memory", expert=dying), progress=False, out=io.StringIO())
+    pres = data["presentation"]
+    assert pres["restarts"] >= 1 and pres["represented"] >= 1, pres
+    assert pres["unanswered"] == [] and pres["unfinished"] == []
+    assert data["scores"]["connecting/with"]["scored"] == data["scores"]["connecting/without"]["scored"] == 40
+    report = (camp / "report.md").read_text()
+    assert f"experts started again after exiting: {pres['restarts']}" in report
+    # a campaign designed otherwise does not resume here
+    with pytest.raises(ValueError, match="per_run"):
+        run_campaign({**design, "per_run": 21}, cb, camp, _expert("memory"), resume=True, progress=False, out=io.StringIO())
+    with pytest.raises(ValueError, match="holds a campaign already"):
+        run_campaign(design, cb, camp, _expert("memory"), progress=False, out=io.StringIO())
+    # lose the answers of some trials: resume presents those only, and the figures come back whole
+    log = camp / "cases" / "attempt-1.jsonl"
+    lines = log.read_text().splitlines()
+    ends = [json.loads(x) for x in lines if '"sequence_end"' in x]
+    drop = {e["sequence"] for e in ends[:5]}
+    log.write_text("\n".join(x for x in lines if not any(f'"sequence":"{d}"' in x.replace(" ", "") for d in drop)) + "\n")
+    out = io.StringIO()
+    again = run_campaign(design, cb, camp, _expert("memory"), resume=True, progress=False, out=out)
+    kept = len(X.answered_ids([read_caselog(log)]))
+    assert f"resuming: {kept} trials answered, {len(drop)} to present" in out.getvalue()
+    assert sorted((camp / "cases").glob("attempt-*.jsonl"))[-1].name == "attempt-2.jsonl"
+    assert again["scores"]["connecting/with"]["scored"] == again["scores"]["connecting/without"]["scored"] == 40
+
+
+def test_experiment_command_errors_are_one_line(tmp_path, capsys):
+    from fakeserver.commands.cli import main
+
+    assert main(["experiment", "connecting", "--case-base", str(tmp_path / "none.jsonl"), "--expert", "stub-memory",
+                 "-o", str(tmp_path / "c")]) == 1
+    assert "none.jsonl" in capsys.readouterr().err
+    cb = observed_case_base("memory", episodes=1, cycles=15, seed=0)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    assert main(["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert", "stub-memory",
+                 "--shard", "4/3", "-o", str(tmp_path / "c")]) == 2
+    assert "K/N" in capsys.readouterr().err
+    assert main(["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert", "stub-memory",
+                 "-o", str(tmp_path / "c")]) == 1
+    assert "no episode has 20 cases" in capsys.readouterr().err
+    assert main(["experiment", "report", str(tmp_path)]) == 2
+
+
+def test_hidden_state_command_lists_pairs(tmp_path, capsys):
+    from fakeserver.commands.cli import main
+
+    cb = observed_case_base("memory", episodes=1, cycles=300, seed=0)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    assert main(["experiment", "hidden-state", "--case-base", str(tmp_path / "cb.jsonl"), "--bound", "0.97",
+                 "--sample", "150", "-o", str(tmp_path / "h")]) == 0
+    data = json.loads((tmp_path / "h" / "report.json").read_text())
+    pairs = data["hidden_state"]
+    assert pairs, capsys.readouterr().out
+    assert all(p["similarity"] >= 0.97 and p["a"]["action"].split()[0] != p["b"]["action"].split()[0] for p in pairs)
+    assert [p["similarity"] for p in pairs] == sorted((p["similarity"] for p in pairs), reverse=True)
+    assert "Hidden state" in (tmp_path / "h" / "report.md").read_text()
