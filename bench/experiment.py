@@ -3,13 +3,17 @@ and without connecting problems (about 100,000 problems), N memory stubs in one 
 the synch clock.
 
     python bench/experiment.py [--players 11 1] [--runs 25] [--per-run 100] [--case-base CB]
+    python bench/experiment.py --clock realtime --time-scale 5 --players 4 1 --runs 1 --per-run 20
 
 The case base is the memory stub observed in two simulated games (what ``fakeserver demo``
 uses), unless ``--case-base`` names another. Each player count is a whole campaign, one
 after the other in this run, so their figures compare side by side. Prints, per count: the
 design's, the presentation's and the scoring and report's seconds, problems per second and
 daemon cycles per second (a synch cycle with N experts serves up to N problems); goal: the
-whole under 300 s with 11 stubs on a 2-core machine. Writes bench/results/experiment.json.
+whole under 300 s with 11 stubs on a 2-core machine. On the synch clock the stubs and the
+daemon share the CPUs, so more stubs serve more problems per cycle but not per second; on the
+real-time clock (as slow real experts run) N experts finish N times sooner: the second form
+measures that. Writes bench/results/experiment.json (experiment-realtime.json).
 Loopback only; every presentation is bounded by --timeout.
 """
 
@@ -35,6 +39,8 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=25)
     ap.add_argument("--per-run", type=int, default=100)
     ap.add_argument("--case-base", default=None)
+    ap.add_argument("--clock", choices=["synch", "realtime"], default="synch")
+    ap.add_argument("--time-scale", type=float, default=1.0, help="realtime this much faster (5: 20 ms cycles)")
     ap.add_argument("--timeout", type=float, default=1800.0)
     ap.add_argument("--keep", default=None, help="leave the campaigns in this folder")
     args = ap.parse_args()
@@ -57,9 +63,10 @@ def main() -> int:
     for players in args.players:
         design = {
             "experiment": "connecting", "seed": 0, "case_base": str(cb_path.resolve()), "runs": args.runs,
-            "per_run": args.per_run, "alpha": 0.05, "window": 20, "remove": [1, 10], "score": "last",
+            "per_run": args.per_run, "alpha": 0.05, "window": 20, "remove": [1, 10], "score": "last", "mode": "absolute",
         }
-        expert = {"expert": "stub-memory", "players": players, "team": "Stub", "clock": "synch", "timeout": args.timeout}
+        expert = {"expert": "stub-memory", "players": players, "team": "Stub", "clock": args.clock,
+                  "time_scale": args.time_scale, "timeout": args.timeout}
         folder = work / f"connecting-{players}"
         shutil.rmtree(folder, ignore_errors=True)
         t0 = time.monotonic()
@@ -92,8 +99,10 @@ def main() -> int:
     if len(results) > 1:
         a, b = results[0], results[-1]
         print(f"{a['players']} stubs against {b['players']}: {b['seconds_presenting'] / a['seconds_presenting']:.2f}x as fast presenting")
-    out = ROOT / "bench" / "results" / "experiment.json"
+    name = "experiment.json" if args.clock == "synch" else f"experiment-{args.clock}.json"
+    out = ROOT / "bench" / "results" / name
     out.write_text(json.dumps({"machine_cpus": os.cpu_count(), "runs": args.runs, "per_run": args.per_run,
+                               "clock": args.clock, "time_scale": args.time_scale,
                                "results": results}, indent=1) + "\n")
     print(f"wrote {out}")
     return 0

@@ -108,6 +108,15 @@ def trial_of(header: SequenceHeader) -> tuple[str, str, int] | None:
     return str(extra["experiment"]), str(extra["condition"]), int(extra.get("run", 0))
 
 
+def _played(cases) -> tuple:
+    """The cases before the game ended: an expert told ``time_over`` leaves (as at a real
+    game's end), so no design presents what follows it."""
+    for i, c in enumerate(cases):
+        if c.play_mode == "time_over":
+            return tuple(cases[:i])
+    return tuple(cases)
+
+
 def _rng(seed: int, experiment: str, run: int) -> np.random.Generator:
     return np.random.default_rng([seed, EXPERIMENTS.index(experiment), run])
 
@@ -131,9 +140,10 @@ def ordering_trials(
         rng = _rng(seed, "ordering", run)
         trials = []
         for e in cb.episodes:
-            if not e.cases:
+            played = _played(e.cases)
+            cases = list(played[:max_cases] if max_cases else played)
+            if not cases:
                 continue
-            cases = list(e.cases[:max_cases] if max_cases else e.cases)
             for order in ("original", "random"):
                 if order == "random":
                     cases = [cases[i] for i in rng.permutation(len(cases))]
@@ -146,7 +156,7 @@ def ordering_trials(
 
 def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
     """(episode number, case index) of every case with at least ``before`` cases before it."""
-    return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(e.cases))]
+    return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(_played(e.cases)))]
 
 
 def connecting_trials(
@@ -158,12 +168,14 @@ def connecting_trials(
     window: int = 20,
     remove: tuple[int, int] = (1, 10),
     score: str = "last",
+    mode: str = "absolute",
 ) -> list[Trial]:
     """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
     ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
     removed, and two sequences: ``with`` the gap bridged by Algorithm 1 at ``alpha``,
     ``without`` it. ``score``: ``last`` (the paper: the last case is the target, the others
-    context) or ``every`` (every real case is scored)."""
+    context) or ``every`` (every real case is scored). ``mode``: what alpha bounds
+    (:mod:`sequences.connectors`: a share of each attribute's range, or of its change)."""
     if score not in ("last", "every"):
         raise ValueError(f"score must be last or every, not {score!r}")
     lo, hi = remove
@@ -188,7 +200,7 @@ def connecting_trials(
         table = SceneTable.of([q for pair in ends for q in pair])
         pairs = np.arange(2 * len(ends)).reshape(-1, 2)
         teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
-        bridges = connect_many(table, pairs, alpha, team=teams)
+        bridges = connect_many(table, pairs, alpha, mode=mode, team=teams)
         trials = []
         for t, (kept, bridge, p, k) in enumerate(
             zip(kept_all, bridges, picks.tolist(), cuts.tolist(), strict=True)
@@ -205,7 +217,7 @@ def connecting_trials(
                 )
                 seq = _tagged(
                     Sequence(header, tuple(problems)), tid, "connecting", condition, run,
-                    removed=k, score=score, connecting=len(steps),
+                    removed=k, score=score, connecting=len(steps), mode=mode,
                 )
                 trials.append(Trial("connecting", condition, run, seq))
         out += _shuffled(trials, rng)
@@ -227,7 +239,7 @@ def mining_trials(
     random (``random``); each connected from its nearest primary case (``context`` of that
     case's predecessors first) at ``alpha``."""
     rng = _rng(seed, "mining", 0)
-    cases = [(e, c) for e in secondary.episodes for c in e.cases]
+    cases = [(e, c) for e in secondary.episodes for c in _played(e.cases)]
     mined = [j for j, (_e, c) in enumerate(cases) if c.action.name == rare]
     if not mined:
         raise ValueError(f"the secondary case base has no {rare!r} case")

@@ -610,18 +610,25 @@ class CompactProblems(collections.abc.Sequence):
         return f"CompactProblems({len(self)} problems from {self._path})"
 
 
-def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False) -> list[Sequence]:
+def read_sequence_text(
+    text: str, path: str = "<inline>", compact: bool | int = False
+) -> list[Sequence]:
     """Parse sequence file content (one or more sequences). ``compact``: each sequence's
     problems are held as their JSON lines (:class:`CompactProblems`), every line checked as
-    it is read."""
+    it is read; a number N: the sequences that begin after N problems were held decoded
+    (a large file of many sequences: the first ones decoded, the rest as lines)."""
+    budget = (0 if compact else None) if isinstance(compact, bool) else int(compact)
+    decoded = 0
+    as_lines = budget is not None and budget <= 0
     sequences: list[Sequence] = []
     header: SequenceHeader | None = None
     expected: int | None = None
-    problems: list = []  # Problem, or (compact) the problem's line as bytes
+    problems: list = []  # Problem, or (as_lines) the problem's line as bytes
     line_numbers: list[int] = []
     header_line = 0
 
     def close(lineno: int) -> None:
+        nonlocal decoded
         if header is None:
             return
         if expected is not None and expected != len(problems):
@@ -631,8 +638,10 @@ def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False)
                 "header.problems",
                 f"says {expected} problems, the file has {len(problems)}",
             )
-        held = CompactProblems(problems, path, line_numbers) if compact else tuple(problems)
+        held = CompactProblems(problems, path, line_numbers) if as_lines else tuple(problems)
         sequences.append(Sequence(header, held))
+        if not as_lines:
+            decoded += len(problems)
 
     for lineno, raw in enumerate(text.splitlines(), 1):
         if not raw.strip():
@@ -644,6 +653,7 @@ def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False)
             where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
         if isinstance(obj, dict) and obj.get("kind") == "sequence":
             close(lineno)
+            as_lines = budget is not None and decoded >= budget
             header, expected = header_from_json(obj, where)
             header_line = lineno
             problems, line_numbers = [], []
@@ -656,7 +666,7 @@ def read_sequence_text(text: str, path: str = "<inline>", compact: bool = False)
             if isinstance(exc, SequenceFileError):
                 raise
             where.fail(f"problems[{len(problems)}]", str(exc))
-        if compact:
+        if as_lines:
             problems.append(raw.strip().encode("utf-8"))  # checked: decoded again when asked for
             line_numbers.append(lineno)
         else:
@@ -685,7 +695,7 @@ def read_headers(path: Path) -> list[SequenceHeader]:
     return headers or [s.header for s in read_sequences(path)]
 
 
-def read_sequences(path: Path, compact: bool = False) -> list[Sequence]:
+def read_sequences(path: Path, compact: bool | int = False) -> list[Sequence]:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")

@@ -262,6 +262,23 @@ def test_a_long_feed_holds_its_problems_as_lines_and_prepares_only_near_its_step
     assert feed.problems == () and feed.summary()["problems"] == n and not feed._tails
 
 
+def test_a_file_of_many_sequences_is_decoded_up_to_the_budget_and_held_as_lines_past_it(tmp_path):
+    """A campaign's one file of thousands of sequences: its first sequences until the budget
+    of decoded problems is reached, the rest as lines; the same problems either way."""
+    from sequences.seqfile import CompactProblems, read_sequences, write_sequences
+
+    path = tmp_path / "many.jsonl"
+    write_sequences(path, [numbered_sequence(10, f"s{k}") for k in range(8)])
+    plain = read_sequences(path)
+    for budget, decoded in ((0, 0), (1, 1), (10, 1), (11, 2), (35, 4), (80, 8), (10**6, 8)):
+        seqs = read_sequences(path, budget)
+        held = [not isinstance(s.problems, CompactProblems) for s in seqs]
+        assert held == [True] * decoded + [False] * (8 - decoded), budget
+        assert [tuple(s.problems) for s in seqs] == [s.problems for s in plain]
+    assert not any(isinstance(s.problems, CompactProblems) for s in read_sequences(path, False))
+    assert all(isinstance(s.problems, CompactProblems) for s in read_sequences(path, True))
+
+
 def test_the_case_log_fsyncs_off_the_callers_thread_and_loses_nothing(tmp_path):
     """#12: the daemon's loop flushes each record and asks for the fsync without waiting; a
     thread of the writer's makes it, and closing waits for it."""
@@ -282,3 +299,17 @@ def test_the_case_log_fsyncs_off_the_callers_thread_and_loses_nothing(tmp_path):
     writer.close()
     assert syncer.done >= 1 and not syncer._thread.is_alive()
     assert len(read_caselog(path).ends) == 50
+
+
+@pytest.mark.parametrize("clock", [True, False])
+def test_an_observed_games_setup_keeps_the_daemons_clock(clock):
+    """Issue #17: on the synch clock an expert given the recorded game's setup (synch_mode 0)
+    never answered (think) with (done); the setup's other parameters are the game's."""
+    from fakeserver.core.options import parse_rcss_options
+
+    core = ServerCore(options=parse_rcss_options([f"server::synch_mode={str(clock).lower()}"]))
+    cid = _connect(core)
+    game = {"server_params": {"synch_mode": not clock, "half_time": 150}}
+    text = core.init_messages(core.clients[cid], game)[0].decode()
+    assert f"(synch_mode {int(clock)})" in text
+    assert "(half_time 150)" in text

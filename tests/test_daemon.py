@@ -264,6 +264,28 @@ async def test_as_observed_places_the_expert_as_the_observed_player(tmp_path):
     other.close()
 
 
+async def test_as_observed_a_restarted_expert_takes_the_observed_place_again(tmp_path):
+    """An expert that left (bye, or its process died) and is started again is placed as the
+    observed player again, where rcssserver's own order would refuse the unum."""
+    async with trio.open_nursery() as nursery:
+        server, port = await _start(nursery, tmp_path, as_observed=True)
+        for k in range(2):
+            seq = numbered_sequence(3, f"obs{k}", team="HELIOS_base", side="l", unum=7)
+            await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
+        first = ScriptedAgent(port, team="HELIOS_base")
+        reply = await first.connect()
+        await first.sock.sendto(b"(bye)\0", first.server_addr)
+        with trio.fail_after(5):
+            while any(c["state"] != "gone" for c in server.status()["clients"]):
+                await trio.sleep(0.01)
+        again = ScriptedAgent(port, team="HELIOS_base")
+        reply2 = await again.connect()
+        nursery.cancel_scope.cancel()
+    assert (reply.side, reply.unum) == (reply2.side, reply2.unum) == ("l", 7)
+    first.close()
+    again.close()
+
+
 async def test_place_gives_the_chosen_side_and_unum(tmp_path):
     async with trio.open_nursery() as nursery:
         _server, port = await _start(nursery, tmp_path, place=(("r", 9),))

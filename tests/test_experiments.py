@@ -360,3 +360,31 @@ def test_hidden_state_command_lists_pairs(tmp_path, capsys):
     assert all(p["similarity"] >= 0.97 and p["a"]["action"].split()[0] != p["b"]["action"].split()[0] for p in pairs)
     assert [p["similarity"] for p in pairs] == sorted((p["similarity"] for p in pairs), reverse=True)
     assert "Hidden state" in (tmp_path / "h" / "report.md").read_text()
+
+
+def test_the_kubernetes_job_gives_each_pod_its_shard(tmp_path):
+    """docker/experiment-job.yaml: the pod with completion index K runs shard K+1 of the
+    completions, resuming into its own folder (the script run by sh, fakeserver stood in for)."""
+    import re
+    import subprocess
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docker" / "experiment-job.yaml").read_text()
+    assert re.search(r"completionMode: Indexed", text)
+    completions = int(re.search(r"completions: (\d+)", text).group(1))
+    shards = re.search(r'name: SHARDS\s+value: "(\d+)"', text).group(1)
+    assert int(shards) == completions
+    script = re.search(r"args:\n\s+- >-\n((?:\s{14}.*\n)+)", text).group(1)
+    script = " ".join(line.strip() for line in script.splitlines())
+    seen = set()
+    for index in range(completions):
+        out = subprocess.run(
+            ["sh", "-c", 'fakeserver() { printf "%s\\n" "$@"; }; ' + script.replace("exec ", "", 1)],
+            env={"JOB_COMPLETION_INDEX": str(index), "SHARDS": shards, "EXPERT": "x {host}", "PATH": "/usr/bin:/bin"},
+            capture_output=True, text=True, check=True, timeout=10,
+        ).stdout.splitlines()
+        shard = out[out.index("--shard") + 1]
+        assert shard == f"{index + 1}/{completions}" and "--resume" in out
+        seen.add(out[out.index("-o") + 1])
+        assert out[out.index("--expert") + 1] == "x {host}"
+    assert len(seen) == completions  # each pod its own folder

@@ -231,7 +231,7 @@ def run_demo(
         "ordering": {"experiment": "ordering", **base, "runs": sc["ordering_runs"], "max_cases": None},
         "connecting": {
             "experiment": "connecting", **base, "runs": sc["connecting_runs"], "per_run": sc["per_run"],
-            "alpha": 0.05, "window": 20, "remove": [1, 10], "score": "last",
+            "alpha": 0.05, "window": 20, "remove": [1, 10], "score": "last", "mode": "absolute",
         },
     }
     scores: dict = {}

@@ -33,7 +33,7 @@ RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
 #: the design options of each experiment (what campaign.json records and --resume checks)
 DESIGN = {
     "ordering": ("runs", "max_cases"),
-    "connecting": ("runs", "per_run", "alpha", "window", "remove", "score"),
+    "connecting": ("runs", "per_run", "alpha", "window", "remove", "score", "mode"),
     "mining": ("rare", "alpha", "context", "limit"),
     "depth": ("runs", "targets", "depths"),
 }
@@ -55,6 +55,11 @@ def _expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     p.add_argument("--time-scale", type=float, default=1.0)
     p.add_argument("--restart-between", action="store_true", help="fresh experts before every sequence")
+    p.add_argument(
+        "--as-observed",
+        action="store_true",
+        help="each expert plays the observed player of the case base's episodes, in the observed game's setup",
+    )
     p.add_argument("--timeout", type=float, default=86400.0, help="seconds the presentation may take")
     p.add_argument("--shard", default=None, metavar="K/N", help="the K-th of N disjoint parts of the campaign")
     p.add_argument("--resume", action="store_true", help="go on in an existing campaign folder")
@@ -78,6 +83,12 @@ def add_parser(sub) -> None:
     c.add_argument("--window", type=int, default=20, help="cases ending at the target")
     c.add_argument("--remove", type=int, nargs=2, default=[1, 10], metavar=("MIN", "MAX"))
     c.add_argument("--score", choices=["last", "every"], default="last")
+    c.add_argument(
+        "--mode",
+        choices=["absolute", "relative"],
+        default="absolute",
+        help="what alpha bounds: a share of each attribute's range, or of its change (docs/connectors.md)",
+    )
     _expert_args(c)
     m = esub.add_parser("mining", help="rare-action problems of a secondary case base against random ones (Section 6.3)")
     m.add_argument("--case-base", required=True, help="the primary case base")
@@ -136,7 +147,7 @@ def make_trials(design: dict, cb, secondary=None):
     if exp == "connecting":
         return X.connecting_trials(
             cb, design["runs"], design["per_run"], design["seed"], design["alpha"], design["window"],
-            tuple(design["remove"]), design["score"],
+            tuple(design["remove"]), design["score"], design.get("mode", "absolute"),
         )
     if exp == "mining":
         return X.mining_trials(cb, secondary, design["rare"], design["alpha"], design["context"], design["seed"], design["limit"])
@@ -216,7 +227,7 @@ def run_campaign(
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "cases").mkdir(exist_ok=True)
     seq_file = folder / "sequences.jsonl"
-    if not (resume and seq_file.exists()):
+    if not (resume and seq_file.exists() and state.exists()):
         trials = make_trials(design, cb, secondary)
         if shard is not None:
             trials = take_shard(trials, *shard)
@@ -257,6 +268,7 @@ def run_campaign(
             rcss=expert.get("rcss"),
             goalie_first=expert.get("goalie_first", False),
             restart_between=expert.get("restart_between", False),
+            as_observed=expert.get("as_observed", False),
         ) as presenter:
             result = presenter.present(todo, bar, expert.get("timeout", 86400.0), folder / "presented")
         presentation = _add_presentation(folder, presentation, result, expert)
@@ -268,7 +280,7 @@ def run_campaign(
 
 
 def _public(expert: dict) -> dict:
-    return {k: v for k, v in expert.items() if k in ("expert", "players", "clock", "time_scale", "restart_between")}
+    return {k: v for k, v in expert.items() if k in ("expert", "players", "clock", "time_scale", "restart_between", "as_observed")}
 
 
 def _previous_presentation(folder: Path) -> dict:
@@ -525,6 +537,7 @@ def main(args, rcss_words: list[str]) -> int:
         "time_scale": args.time_scale,
         "rcss": rcss_words,
         "restart_between": args.restart_between,
+        "as_observed": args.as_observed,
         "timeout": args.timeout,
     }
     from .run import _sigterm_as_interrupt

@@ -18,7 +18,7 @@ import attrs
 from expert_adapters.adapter import AgentProcess, AgentSpec
 from sequences.seqfile import read_sequences, write_sequences
 
-from .run import _wait_live, _with_preset_options, start_daemon
+from .run import _observed_places, _wait_live, _with_preset_options, start_daemon, stop_daemon
 
 __all__ = ["Presenter", "Presented"]
 
@@ -50,6 +50,7 @@ class Presenter:
         rcss: list[str] | None = None,
         goalie_first: bool = False,
         restart_between: bool = False,
+        as_observed: bool = False,
         attempts: int = 3,
         max_restarts: int = 10,
     ) -> None:
@@ -58,6 +59,9 @@ class Presenter:
         self.team, self.clock, self.time_scale = team, clock, time_scale
         self.rcss = _with_preset_options(spec.server_options, rcss or [])
         self.goalie_first, self.restart_between = goalie_first, restart_between
+        self.as_observed = as_observed
+        if as_observed:
+            self.rcss = ["--as-observed", *self.rcss]
         self.attempts, self.max_restarts = attempts, max_restarts
         self.agents: list[AgentProcess] = []
         self.restarts = 0
@@ -70,17 +74,26 @@ class Presenter:
         self._server, port, self._client = start_daemon(
             str(self.case_log), self.logdir, self.clock, self.time_scale, self.rcss
         )
+        self._port = port
+        if self.as_observed:  # the experts start once the first sequences are queued
+            return self
         try:
-            for n in range(self.players):
-                goalie = n == 0 and self.goalie_first
-                a = AgentProcess(self.spec, "127.0.0.1", port, self.team, n + 1, goalie, self.logdir, n + 1)
-                self.agents.append(a)
-                a.start()
-            _wait_live(self._client, self.agents, self.players, self.logdir)
+            self._start([(n + 1, n == 0 and self.goalie_first) for n in range(self.players)])
         except BaseException:
             self.__exit__(None, None, None)
             raise
         return self
+
+    def _start(self, places: list[tuple[int, bool]]) -> None:
+        for n, (unum, goalie) in enumerate(places):
+            a = AgentProcess(self.spec, "127.0.0.1", self._port, self.team, unum, goalie, self.logdir, n + 1)
+            self.agents.append(a)
+            a.start()
+            if self.as_observed:
+                # one at a time: the n-th init takes the n-th observed player, the one its
+                # command line ({unum}, {goalie}) names
+                _wait_live(self._client, self.agents, n + 1, self.logdir)
+        _wait_live(self._client, self.agents, self.players, self.logdir)
 
     def __exit__(self, *exc) -> None:
         for a in self.agents:
@@ -88,11 +101,10 @@ class Presenter:
         if self._client is not None:
             self._client.close()
         if self._server is not None:
-            self._server.terminate()
-            self._server.wait(timeout=10)
+            stop_daemon(self._server)
 
-    def _request(self, req: dict) -> dict:
-        reply = self._client.request(req)
+    def _request(self, req: dict, timeout: float = 30.0) -> dict:
+        reply = self._client.request(req, timeout=timeout)
         if not reply.get("ok", False):
             raise RuntimeError(f"the fake server refused {req['op']}: {reply.get('error')}")
         return reply
@@ -127,12 +139,17 @@ class Presenter:
         deadline = t0 + timeout
         restarts0 = self.restarts
         if self.restart_between:
+            if self.as_observed:
+                raise ValueError("--restart-between and --as-observed do not go together in a campaign")
             return self._present_one_by_one(Path(path), progress, deadline, t0)
         cycle0 = self._request({"op": "status", "feeds": "counts"})["cycle"]
         base = self._counts()["presented"]
-        fed = self._request({"op": "feed", "path": str(Path(path).resolve())})["fed"]
+        # the daemon reads and prepares the file before it replies: minutes for a large one
+        fed = self._request({"op": "feed", "path": str(Path(path).resolve())}, timeout=3600.0)["fed"]
         mine = {f["feed"]: f["sequence"] for f in fed}
         total = sum(f["problems"] for f in fed)
+        if not self.agents:  # as observed: placed at the queued sequences' observed players
+            self._start(_observed_places([str(path)], self.players, self.goalie_first))
         tries = dict.fromkeys(mine.values(), 1)
         handled: set[int] = set()
         unfinished: list[str] = []
@@ -158,7 +175,7 @@ class Presenter:
                 retry.parent.mkdir(parents=True, exist_ok=True)
                 wanted = set(again)
                 write_sequences(retry, [s for s in read_sequences(path, compact=True) if s.id in wanted])
-                for f in self._request({"op": "feed", "path": str(retry.resolve())})["fed"]:
+                for f in self._request({"op": "feed", "path": str(retry.resolve())}, timeout=3600.0)["fed"]:
                     mine[f["feed"]] = f["sequence"]
                     tries[f["sequence"]] += 1
                     total += f["problems"]

@@ -23,7 +23,7 @@ from sequences.evaluation import evaluate, format_table
 
 from ..daemon.control import ControlClient
 
-__all__ = ["run_loop", "free_port", "start_daemon"]
+__all__ = ["run_loop", "free_port", "start_daemon", "stop_daemon"]
 
 
 def free_port(kind: int) -> int:
@@ -89,9 +89,19 @@ def start_daemon(
             return server, port, ControlClient("127.0.0.1", cport, timeout=30)
         except OSError:
             time.sleep(0.1)
-    server.terminate()
-    server.wait(timeout=10)
+    stop_daemon(server)
     raise RuntimeError("the fake server did not start")
+
+
+def stop_daemon(server: subprocess.Popen, grace: float = 10.0) -> None:
+    """SIGTERM, then SIGKILL after ``grace`` seconds (a daemon busy preparing a large feed
+    may not get to its signal handler in time)."""
+    server.terminate()
+    try:
+        server.wait(timeout=grace)
+    except subprocess.TimeoutExpired:
+        server.kill()
+        server.wait(timeout=10)
 
 
 def run_loop(*args, **kwargs) -> dict:
@@ -172,8 +182,7 @@ def _run_loop(
     finally:
         for a in agents:
             a.stop()
-        server.terminate()
-        server.wait(timeout=10)
+        stop_daemon(server)
     cases = read_caselog(case_log).cases
     known = [
         (c.answer.name, c.action.name)

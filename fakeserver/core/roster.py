@@ -79,15 +79,25 @@ class Roster:
         self.teams.append(team)
         return team
 
-    def init(self, init: Init, want_side: str | None = None, want_unum: int | None = None) -> Slot:
+    def init(
+        self,
+        init: Init,
+        want_side: str | None = None,
+        want_unum: int | None = None,
+        takeover: bool = False,
+    ) -> Slot:
+        """``want_unum``: the operator's placement; ``takeover``: it may be a slot a player
+        had and left (a restarted expert placed as the observed player again; rcssserver
+        itself never gives an unum twice)."""
         team = self._team_for(init.team, want_side)
         version = c_int(init.version)  # rcssserver's (int): NaN, inf and 1e309 fail below
         if not 1 <= version <= 19:
             raise RemoteProtocolError("bad version", (ERR_NO_MORE_PLAYER,))
-        if init.goalie and team.goalie() is not None:
+        goalie = team.goalie()
+        if init.goalie and goalie is not None and not (takeover and goalie.unum == want_unum):
             raise RemoteProtocolError("second goalie", (ERR_NO_MORE_PLAYER,))
         if want_unum is not None:
-            if not 1 <= want_unum <= MAX_PLAYERS or want_unum in team.slots:
+            if not 1 <= want_unum <= MAX_PLAYERS or (want_unum in team.slots and not takeover):
                 raise RemoteProtocolError("unum taken", (ERR_NO_MORE_PLAYER,))
             unum = want_unum
         else:

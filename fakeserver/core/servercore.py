@@ -417,7 +417,9 @@ class ServerCore:
         try:
             if isinstance(req, Init):
                 want_side, want_unum, game = self._placement(req)
-                slot = self.roster.init(req, want_side, want_unum)
+                # a placed unum is free of live clients (_placement): one that left may be
+                # taken over
+                slot = self.roster.init(req, want_side, want_unum, takeover=want_unum is not None)
                 reply = InitReply(slot.side, slot.unum, self.play_mode)
                 notes: list = []
                 outputs = self._connect(addr, slot, reply, True, game, notes)
@@ -485,6 +487,9 @@ class ServerCore:
         if game:
             if game.get("server_params"):
                 known = {k: v for k, v in game["server_params"].items() if k in server.SPECS}
+                # the clock is the daemon's, not the recorded game's: an expert told
+                # synch_mode 0 on the synch clock never answers (think) with (done)
+                known["synch_mode"] = server["synch_mode"]
                 server = server.from_mapping(known, base=server)
             if game.get("player_params"):
                 known = {k: v for k, v in game["player_params"].items() if k in player.SPECS}

@@ -62,8 +62,9 @@ async def handle_request(server, req) -> dict:
                 raise ValueError(f'"hold" must be a whole number of cycles 1..100, got {json.dumps(hold)}')
             if "path" in req and "sequence" in req:
                 raise ValueError('give "path" or "sequence", not both')
-            # past the problems held decoded, a file is held as its lines (docs/serve.md)
-            compact = server.held_prepared() >= server.config.prepared_problems
+            # past the problems held decoded, sequences are held as their lines (docs/serve.md):
+            # the first sequences of a file up to the budget decoded, the rest as lines
+            compact = max(0, server.config.prepared_problems - server.held_prepared())
             if "path" in req:
                 if not isinstance(req["path"], str) or "\0" in req["path"]:
                     raise ValueError('"path" must be a file name (a string without NUL)')
