@@ -388,3 +388,20 @@ def test_the_kubernetes_job_gives_each_pod_its_shard(tmp_path):
         seen.add(out[out.index("-o") + 1])
         assert out[out.index("--expert") + 1] == "x {host}"
     assert len(seen) == completions  # each pod its own folder
+
+
+def test_a_campaign_file_is_fed_in_chunks_cut_at_sequence_headers(tmp_path):
+    from fakeserver.commands.presenting import _chunks
+    from sequences.seqfile import read_sequences, write_sequences
+
+    cb = observed_case_base("memory", episodes=1, cycles=200, seed=0)
+    seqs = [t.sequence for t in X.depth_trials(cb, targets=9, depths=(0, 3, 7), seed=1)]
+    path = tmp_path / "all.jsonl"
+    write_sequences(path, seqs)
+    parts, total = _chunks(path, tmp_path / "parts", 20)
+    assert total == sum(len(s) for s in seqs) and len(parts) > 2
+    back = [s for p in parts for s in read_sequences(p)]
+    assert back == read_sequences(path)  # every sequence once, whole, in order
+    sizes = [sum(len(s) for s in read_sequences(p)) for p in parts]
+    assert all(n < 20 + 9 for n in sizes[:-1]) and all(n >= 20 for n in sizes[:-1])
+    assert _chunks(path, tmp_path / "one", 10**6) == ([path], total)

@@ -20,7 +20,37 @@ from sequences.seqfile import read_sequences, write_sequences
 
 from .run import _observed_places, _wait_live, _with_preset_options, start_daemon, stop_daemon
 
-__all__ = ["Presenter", "Presented"]
+__all__ = ["Presenter", "Presented", "CHUNK_PROBLEMS"]
+
+#: problems fed at a time (the next chunk goes in when fewer than half of one are left)
+CHUNK_PROBLEMS = 4000
+
+
+def _chunks(path: Path, folder: Path, size: int) -> tuple[list[Path], int]:
+    """``path`` cut at sequence headers into files of about ``size`` problems each, in
+    ``folder`` (lines copied, nothing parsed: the daemon checks them as it is fed); one file
+    is ``path`` itself; and how many problems there are."""
+    chunks: list[list[str]] = [[]]
+    count = total = 0
+    with Path(path).open(encoding="utf-8") as fh:
+        for line in fh:
+            if line.startswith('{"kind":"sequence"'):
+                if count >= size:
+                    chunks.append([])
+                    count = 0
+            elif line.strip():
+                count += 1
+                total += 1
+            chunks[-1].append(line)
+    if len(chunks) == 1:
+        return [Path(path)], total
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for k, lines in enumerate(chunks, 1):
+        p = folder / f"{Path(path).stem}.part-{k}.jsonl"
+        p.write_text("".join(lines), encoding="utf-8")
+        out.append(p)
+    return out, total
 
 
 @attrs.frozen
@@ -144,13 +174,22 @@ class Presenter:
             return self._present_one_by_one(Path(path), progress, deadline, t0)
         cycle0 = self._request({"op": "status", "feeds": "counts"})["cycle"]
         base = self._counts()["presented"]
-        # the daemon reads and prepares the file before it replies: minutes for a large one
-        fed = self._request({"op": "feed", "path": str(Path(path).resolve())}, timeout=3600.0)["fed"]
-        mine = {f["feed"]: f["sequence"] for f in fed}
-        total = sum(f["problems"] for f in fed)
+        # fed a chunk at a time, the next while the last is presented: the daemon reads and
+        # checks a file before it replies (seconds for thousands of sequences)
+        chunks, total = _chunks(Path(path), Path(retry_dir or Path(path).parent), CHUNK_PROBLEMS)
+        mine: dict[int, str] = {}
+        fed = 0
+
+        def feed_next() -> None:
+            nonlocal fed
+            reply = self._request({"op": "feed", "path": str(chunks.pop(0).resolve())}, timeout=3600.0)
+            mine.update({f["feed"]: f["sequence"] for f in reply["fed"]})
+            fed += len(reply["fed"])
+
+        feed_next()
         if not self.agents:  # as observed: placed at the queued sequences' observed players
             self._start(_observed_places([str(path)], self.players, self.goalie_first))
-        tries = dict.fromkeys(mine.values(), 1)
+        tries: dict[str, int] = {}
         handled: set[int] = set()
         unfinished: list[str] = []
         represented = 0
@@ -165,7 +204,7 @@ class Presenter:
                 if f["feed"] in mine and f["feed"] not in handled:
                     handled.add(f["feed"])
                     seq = mine[f["feed"]]
-                    if tries[seq] < self.attempts:
+                    if tries.get(seq, 1) < self.attempts:
                         again.append(seq)
                     else:
                         unfinished.append(seq)
@@ -177,10 +216,13 @@ class Presenter:
                 write_sequences(retry, [s for s in read_sequences(path, compact=True) if s.id in wanted])
                 for f in self._request({"op": "feed", "path": str(retry.resolve())}, timeout=3600.0)["fed"]:
                     mine[f["feed"]] = f["sequence"]
-                    tries[f["sequence"]] += 1
+                    tries[f["sequence"]] = tries.get(f["sequence"], 1) + 1
                     total += f["problems"]
                 represented += len(again)
-            elif states["queued"] == 0 and states["running"] == 0:
+            elif chunks and counts["waiting"] < CHUNK_PROBLEMS // 2:
+                feed_next()
+                continue
+            elif not chunks and states["queued"] == 0 and states["running"] == 0:
                 break
             if time.monotonic() > deadline:
                 raise RuntimeError("the sequences did not finish in time")
@@ -188,7 +230,7 @@ class Presenter:
             time.sleep(0.2)
         cycles = self._request({"op": "status", "feeds": "counts"})["cycle"] - cycle0
         return Presented(
-            len(fed), total, time.monotonic() - t0, self.restarts - restarts0, represented,
+            fed, total, time.monotonic() - t0, self.restarts - restarts0, represented,
             tuple(unfinished), cycles,
         )
 

@@ -193,8 +193,11 @@ class Feed:
         problems are held decoded; for one held as lines (:attr:`compact`) the first
         ``PREPARE_AHEAD``, the rest made as its step comes (each accessor makes what it
         lacks) and let go behind (:meth:`forget_behind`)."""
-        n = len(self.problems)
-        for step in range(min(PREPARE_AHEAD, n) if self.compact else n):
+        self.prepare_first(len(self.problems) if not self.compact else PREPARE_AHEAD, versions)
+
+    def prepare_first(self, n: int, versions) -> None:
+        """:meth:`prepare` for the first ``n`` problems only."""
+        for step in range(min(n, len(self.problems))):
             self.problem_json(step)
             self.base_sense_body(step)
             self.ball_dist(step)

@@ -23,6 +23,8 @@ import trio
 
 from sequences.seqfile import SequenceFileError, read_sequence_text, read_sequences
 
+from ..core.feeding import PREPARE_AHEAD
+
 __all__ = ["serve_control", "ControlClient", "handle_request", "parse_to"]
 
 log = structlog.get_logger("fakeserver.control")
@@ -89,9 +91,20 @@ async def handle_request(server, req) -> dict:
         # versions asked of the server here: the thread touches no state of the loop's); a
         # feed held as lines only for its first problems (the rest as its step comes)
         versions = [server.versions_for(f) for f in feeds]
-        await trio.to_thread.run_sync(
-            lambda: [f.prepare(v) for f, v in zip(feeds, versions, strict=True)]
-        )
+
+        def prepare() -> None:
+            # feeds held decoded whole; of those held as lines, the first PREPARE_AHEAD
+            # problems of the request (thousands of short sequences: the rest are made as
+            # their steps come, as past any feed's first PREPARE_AHEAD)
+            ahead = PREPARE_AHEAD
+            for f, v in zip(feeds, versions, strict=True):
+                if not f.compact:
+                    f.prepare(v)
+                elif ahead > 0:
+                    f.prepare_first(min(ahead, PREPARE_AHEAD), v)
+                    ahead -= min(ahead, f.size)
+
+        await trio.to_thread.run_sync(prepare)
         fed = [f.summary() for f in server.enqueue(feeds)]
         for f in fed:
             log.info(

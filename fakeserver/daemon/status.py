@@ -55,13 +55,14 @@ def _client_status(client) -> dict:
 
 
 def _feed_counts(feeds) -> dict:
-    """The feeds counted by state, the problems presented and queued, and the unfinished
-    feeds' summaries (what a campaign polls, without a line per feed)."""
+    """The feeds counted by state, the problems presented, fed and still to present (of the
+    feeds not finished), and the incomplete feeds' summaries (what a campaign polls, without a line per feed)."""
     counts = collections.Counter(f.state.value for f in feeds)
     return {
         "states": {s: counts.get(s, 0) for s in ("queued", "running", "done", "incomplete")},
         "presented": sum(f.presented for f in feeds),
         "problems": sum(f.size for f in feeds),
+        "waiting": sum(f.size - f.presented for f in feeds if not f.state.finished),
         "incomplete": [f.summary() for f in feeds if f.state.value == "incomplete"],
     }
 
