@@ -250,6 +250,16 @@ def test_reactive_stub_answers_the_same_in_every_condition(tmp_path):
         data = run_campaign(design, cb, tmp_path / name, _expert("reactive"), progress=False, out=io.StringIO())
         f.update({k: v["paper_f"]["mean"] for k, v in data["scores"].items()})
     assert len(f) == 6 and set(f.values()) == {1.0}, f
+    # the depth curve of a second expert beside it
+    from fakeserver.commands.cli import main
+
+    run_campaign(_design("depth", tmp_path / "cb.jsonl", runs=1, targets=6, depths=[0, 4]), cb,
+                 tmp_path / "depth-memory", _expert("memory"), progress=False, out=io.StringIO())
+    assert main(["experiment", "compare", str(tmp_path / "depth"), str(tmp_path / "depth-memory"),
+                 "-o", str(tmp_path / "cmp")]) == 0
+    text = (tmp_path / "cmp" / "compare.md").read_text()
+    assert "| stub-reactive | stub-memory |" in text and "| context 4 | 1.000 |" in text
+    assert (tmp_path / "cmp" / "plots" / "depth.png").stat().st_size > 5000
 
 
 @pytest.mark.slow

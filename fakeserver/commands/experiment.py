@@ -117,6 +117,10 @@ def add_parser(sub) -> None:
     g.add_argument("-o", "--output", required=True)
     r = esub.add_parser("report", help="make a campaign's report again from its folder")
     r.add_argument("campaign")
+    k = esub.add_parser("compare", help="campaigns of several experts side by side (the depth curve, one per expert)")
+    k.add_argument("campaigns", nargs="+")
+    k.add_argument("--label", action="append", default=[], help="a name per campaign, in order (default: its expert)")
+    k.add_argument("-o", "--output", required=True)
 
 
 # ------------------------------------------------------------------------------ campaigns
@@ -235,7 +239,7 @@ def run_campaign(
         state.write_text(
             json.dumps(
                 {"design": design, "shard": list(shard) if shard else None, "fingerprint": _fingerprint(cb),
-                 "trials": len(trials), "created": time.time()},
+                 "expert": _public(expert), "trials": len(trials), "created": time.time()},
                 indent=1,
             )
             + "\n",
@@ -422,8 +426,53 @@ def _report(args) -> int:
     folders = [Path(f) for f in saved.get("merged", [folder])]
     scores, rest = score_campaigns(folders)
     pres = {**_previous_presentation(folder), **rest}
-    write_report(folder, scores, saved["design"], pres)
+    write_report(folder, scores, {**saved["design"], **saved.get("expert", {})}, pres)
     _print_summary({"scores": scores, "presentation": pres}, folder)
+    return 0
+
+
+def _compare(args) -> int:
+    """Each campaign's figures side by side, one column per campaign; the depth curves in
+    one plot."""
+    from .experiment_report import label, ordered_keys
+    from .plots import depth_plot
+
+    folders = [Path(c) for c in args.campaigns]
+    if args.label and len(args.label) != len(folders):
+        return _fail("give one --label per campaign, or none")
+    names, all_scores = [], []
+    for n, f in enumerate(folders):
+        state = f / "campaign.json"
+        if not state.exists():
+            return _fail(f"{f} is not a campaign folder (no campaign.json)")
+        saved = json.loads(state.read_text())
+        scores, _rest = score_campaigns([Path(x) for x in saved.get("merged", [f])])
+        names.append(args.label[n] if args.label else saved.get("expert", {}).get("expert", f.name))
+        all_scores.append(scores)
+    out = Path(args.output)
+    (out / "plots").mkdir(parents=True, exist_ok=True)
+    keys = ordered_keys({k: None for s in all_scores for k in s})
+    lines = ["# Experts side by side", "", "Global F over dash, turn and kick (95% CI over runs).", "",
+             "| condition | " + " | ".join(names) + " |", "|" + " --- |" * (len(names) + 1)]
+    for k in keys:
+        cells = []
+        for s in all_scores:
+            m = s.get(k, {}).get("paper_f")
+            cells.append("-" if not m or m["mean"] is None else (
+                f"{m['mean']:.3f}" + (f" [{m['low']:.3f}, {m['high']:.3f}]" if m["low"] is not None else "")))
+        lines.append(f"| {label(k)} | " + " | ".join(cells) + " |")
+    curves = []
+    for name, s in zip(names, all_scores, strict=True):
+        pts = sorted((int(k.split("/d")[1]), v["paper_f"]["mean"], v["paper_f"]["low"], v["paper_f"]["high"])
+                     for k, v in s.items() if k.startswith("depth/"))
+        if pts:
+            curves.append((name, pts))
+    if curves:
+        depth_plot(out / "plots" / "depth.png", curves)
+        lines += ["", "![global F against the context before the target, one curve per expert](plots/depth.png)"]
+    (out / "compare.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print("\n".join(lines[4:]))
+    print(f"comparison: {out / 'compare.md'}")
     return 0
 
 
@@ -498,6 +547,8 @@ def main(args, rcss_words: list[str]) -> int:
         return _merge(args)
     if args.experiment == "report":
         return _report(args)
+    if args.experiment == "compare":
+        return _compare(args)
     if args.experiment == "hidden-state":
         return _hidden(args)
     if not 1 <= args.players <= 22:

@@ -57,14 +57,17 @@ def _ci(m: dict) -> str:
 def table1_lines(scores: dict) -> list[str]:
     """The first table: each condition's global F beside the paper's Table 1."""
     lines = [
-        "| condition | global F, dash/turn/kick (95% CI over runs) | global F, every action | runs | scored | paper (Table 1) |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| condition | global F, dash/turn/kick (95% CI over runs) | global F, every action | runs | scored | kicks answered (right / known) | paper (Table 1) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for k in ordered_keys(scores):
         r = scores[k]
+        kick = r["pooled_all"]["actions"].get("kick")
+        answered = sum(row.get("kick", 0) for row in r["pooled_all"]["confusion"].values())
+        kicks = f"{answered} ({kick['correct']} / {kick['known']})" if kick else f"{answered} (0 / 0)"
         lines.append(
             f"| {label(k)} | {_ci(r['paper_f'])} | {_ci(r['all_f'])} | {r['paper_f']['runs']} | {r['scored']} | "
-            f"{_f(r.get('paper'))} |"
+            f"{kicks} | {_f(r.get('paper'))} |"
         )
     return lines
 
