@@ -20,7 +20,7 @@ from .connectors import SceneTable, connect_many
 from .problem import Problem, Sequence, SequenceHeader
 from .search import CaseIndex
 
-__all__ = ["case_problem", "case_problems", "episode_header", "episode_stretch", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "episode_header", "episode_stretch", "bridge_pairs", "connect_problem", "connect_problems"]
 
 
 def case_problem(case: Case, role: str = "target", after: Case | None = None) -> Problem:
@@ -86,6 +86,7 @@ def episode_stretch(
     alpha: float = 0.05,
     seq_id: str | None = None,
     context: int = 0,
+    connector=None,
 ) -> Sequence:
     """The cases of ``episode_id`` with ``t_from <= time <= t_to`` as a sequence, after the
     ``context`` cases before them (role ``context``: a warm-up for the expert's world model,
@@ -93,7 +94,8 @@ def episode_stretch(
 
     ``cut=K`` removes K cases out of every ``every`` (default 2K: the second half of each
     block), and ``connect`` bridges each gap with connecting problems (not scored: role
-    ``connecting``). ``order`` is ``original``, ``random`` (seeded) or ``reverse``."""
+    ``connecting``). ``order`` is ``original``, ``random`` (seeded) or ``reverse``.
+    ``connector``: how a gap is bridged (:func:`bridge_pairs`; Algorithm 1 by default)."""
     episode = case_base.episode(episode_id)
     cases = [c for c in episode.cases if t_from <= c.time <= t_to]
     if not cases:
@@ -118,12 +120,11 @@ def episode_stretch(
         ]
         bridges = {}
         if gaps:
-            table = SceneTable.of([case_problem(c) for c in kept])
-            pairs = np.array([(i - 1, i) for i in gaps])
-            for i, bridge in zip(
-                gaps, connect_many(table, pairs, alpha, team=episode.team), strict=True
-            ):
-                bridges[i] = bridge.problems(role="connecting")[:-1]
+            probs = [case_problem(c) for c in kept]
+            made = bridge_pairs(
+                [(probs[i - 1], probs[i]) for i in gaps], alpha, team=episode.team, connector=connector
+            )
+            bridges = dict(zip(gaps, made, strict=True))
         for i, c in enumerate(kept):
             problems += bridges.get(i, [])
             previous = kept[i - 1] if i else (before[-1] if before else None)
@@ -151,6 +152,32 @@ def episode_stretch(
     )
 
 
+def bridge_pairs(
+    pairs: list[tuple[Problem, Problem]],
+    alpha: float,
+    *,
+    team=None,
+    mode: str = "absolute",
+    connector=None,
+) -> list[list[Problem]]:
+    """The connecting problems (role ``connecting``, without the end) of each (start, end):
+    Algorithm 1 for all at once (:func:`connect_many`), or ``connector(start, end, alpha)``
+    for each (``fakeserver.bridge.world.connect_world``: the world walked), which may answer
+    None (it cannot localise a problem): Algorithm 1 bridges that one."""
+    out: list[list[Problem] | None] = [None] * len(pairs)
+    if connector is not None:
+        for k, (a, b) in enumerate(pairs):
+            out[k] = connector(a, b, alpha)
+    rest = [k for k, x in enumerate(out) if x is None]
+    if rest:
+        table = SceneTable.of([q for k in rest for q in pairs[k]])
+        idx = np.arange(2 * len(rest)).reshape(-1, 2)
+        teams = team if not isinstance(team, list) else [team[k] for k in rest]
+        for k, bridge in zip(rest, connect_many(table, idx, alpha, mode=mode, team=teams), strict=True):
+            out[k] = bridge.problems(role="connecting")[:-1]
+    return out
+
+
 def connect_problem(
     index: CaseIndex,
     target: Problem,
@@ -171,6 +198,7 @@ def connect_problems(
     context: int = 0,
     mode: str = "absolute",
     team: str | None = None,
+    connector=None,
 ) -> list[Sequence]:
     """For each (id, problem of interest) in ``targets``, walk from the most similar known
     case to it: the case's ``context`` predecessors (warm-up, role ``context``), the case
@@ -183,14 +211,12 @@ def connect_problems(
     found = [index.nearest(target.scene, team, k=1)[0] for _tid, target in targets]
     episodes = [index.case_base.episode(m.case.episode) for m in found]
     starts = [case_problem(m.case, "context") for m in found]
-    table = SceneTable.of([*starts, *(t for _tid, t in targets)])
-    n = len(targets)
-    bridges = connect_many(
-        table,
-        np.stack([np.arange(n), np.arange(n) + n], axis=1),
+    bridges = bridge_pairs(
+        [(s, t) for s, (_tid, t) in zip(starts, targets, strict=True)],
         alpha,
-        mode=mode,
         team=[team or e.team for e in episodes],
+        mode=mode,
+        connector=connector,
     )
     out = []
     for (target_id, target), match, episode, start, bridge in zip(
@@ -198,10 +224,7 @@ def connect_problems(
     ):
         source = match.case
         warm = case_problems(episode.predecessors(source.index, context), "context")
-        steps = bridge.problems(role="connecting")
-        if not steps:  # the case is the target itself
-            steps = [target]
-        problems = [*warm, start, *steps[:-1], attrs.evolve(steps[-1], role="target")]
+        problems = [*warm, start, *bridge, attrs.evolve(target, role="target")]
         out.append(
             Sequence(
                 episode_header(
@@ -214,6 +237,7 @@ def connect_problems(
                     extra=(
                         ("similarity", match.similarity),
                         ("mode", mode),
+                        ("method", "stimulus" if connector is None else "world"),
                         ("context", context),
                     ),
                 ),

@@ -45,6 +45,7 @@ __all__ = [
     "ClientRef",
     "LoggedDatagram",
     "CaseRecord",
+    "CaseOutcome",
     "SequenceEndRecord",
     "CaseLogContents",
     "CaseLogWriter",
@@ -113,6 +114,20 @@ class SequenceEndRecord:
     problems: int
     client: ClientRef
     reason: str | None = None
+
+
+@attrs.frozen
+class CaseOutcome:
+    """A case record's outcome only (what scoring needs): which problem, what was answered,
+    what was known; read without decoding the problem and the datagrams."""
+
+    sequence: str
+    feed: int
+    step: int
+    role: str
+    action: str  # the answered body action's name
+    answer: str | None  # the known one's, where the sequence had it
+    client: ClientRef
 
 
 @attrs.frozen
@@ -331,9 +346,33 @@ def _end_from_json(obj: dict, where: _Where) -> SequenceEndRecord:
     )
 
 
-def iter_caselog(path: Path | str) -> Iterator[CaseRecord | SequenceEndRecord | SequenceFileError]:
+def _outcome_from_json(obj: dict, where: _Where) -> CaseOutcome:
+    def name(field: str, optional: bool) -> str | None:
+        value = obj.get(field)
+        if value is None and optional:
+            return None
+        if not isinstance(value, dict) or not isinstance(value.get("name"), str):
+            where.fail(f"case.{field}.name", "missing")
+        return value["name"]
+
+    return CaseOutcome(
+        where.string(obj, "sequence", "case"),
+        where.integer(obj, "feed", "case", optional=True, default=0),
+        where.integer(obj, "step", "case"),
+        where.string(obj, "role", "case"),
+        name("action", False),
+        name("answer", True),
+        _client_from_json(obj.get("client"), where, "case.client"),
+    )
+
+
+def iter_caselog(
+    path: Path | str, outcomes: bool = False
+) -> Iterator[CaseRecord | CaseOutcome | SequenceEndRecord | SequenceFileError]:
     """Every record of a case log in order; a line that cannot be read yields the error
-    (naming the file, line and field) in its place, and reading goes on."""
+    (naming the file, line and field) in its place, and reading goes on. ``outcomes``: case
+    records as :class:`CaseOutcome` (scoring a campaign of 100,000 cases: the problems and
+    datagrams are not decoded)."""
     name = str(path)
     try:
         fh = open(path, encoding="utf-8", newline=None)  # noqa: SIM115 - closed below
@@ -360,7 +399,7 @@ def iter_caselog(path: Path | str) -> Iterator[CaseRecord | SequenceEndRecord | 
                             "header.format_version", f"this reader knows version {CASELOG_VERSION}"
                         )
                 elif kind == "case":
-                    yield _case_from_json(obj, where)
+                    yield _outcome_from_json(obj, where) if outcomes else _case_from_json(obj, where)
                 elif kind == "sequence_end":
                     yield _end_from_json(obj, where)
                 else:
@@ -369,11 +408,12 @@ def iter_caselog(path: Path | str) -> Iterator[CaseRecord | SequenceEndRecord | 
                 yield exc
 
 
-def read_caselog(path: Path | str) -> CaseLogContents:
-    """The whole case log, with the lines that could not be read apart."""
+def read_caselog(path: Path | str, outcomes: bool = False) -> CaseLogContents:
+    """The whole case log, with the lines that could not be read apart (``outcomes``: the
+    cases as :class:`CaseOutcome`)."""
     cases, ends, errors = [], [], []
-    for item in iter_caselog(path):
-        if isinstance(item, CaseRecord):
+    for item in iter_caselog(path, outcomes):
+        if isinstance(item, (CaseRecord, CaseOutcome)):
             cases.append(item)
         elif isinstance(item, SequenceEndRecord):
             ends.append(item)

@@ -32,10 +32,9 @@ from collections.abc import Iterable
 import attrs
 import numpy as np
 
-from .build import case_problem, case_problems, connect_problems, episode_header
+from .build import bridge_pairs, case_problem, case_problems, connect_problems, episode_header
 from .case import Case, CaseBase
 from .caselog import CaseLogContents
-from .connectors import SceneTable, connect_many
 from .evaluation import evaluate
 from .problem import Sequence, SequenceHeader
 from .search import CaseIndex
@@ -169,13 +168,15 @@ def connecting_trials(
     remove: tuple[int, int] = (1, 10),
     score: str = "last",
     mode: str = "absolute",
+    connector=None,
 ) -> list[Trial]:
     """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
     ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
     removed, and two sequences: ``with`` the gap bridged by Algorithm 1 at ``alpha``,
     ``without`` it. ``score``: ``last`` (the paper: the last case is the target, the others
     context) or ``every`` (every real case is scored). ``mode``: what alpha bounds
-    (:mod:`sequences.connectors`: a share of each attribute's range, or of its change)."""
+    (:mod:`sequences.connectors`: a share of each attribute's range, or of its change).
+    ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`)."""
     if score not in ("last", "every"):
         raise ValueError(f"score must be last or every, not {score!r}")
     lo, hi = remove
@@ -195,12 +196,10 @@ def connecting_trials(
             n, i = pool[p]
             cases = cb.episodes[n].cases[i - window + 1 : i + 1]
             kept_all.append([*cases[: window - 1 - k], cases[-1]])
-        # every gap of the run in one batch of Algorithm 1
+        # every gap of the run in one batch (of Algorithm 1, or the world walked)
         ends = [(case_problem(kept[-2]), case_problem(kept[-1])) for kept in kept_all]
-        table = SceneTable.of([q for pair in ends for q in pair])
-        pairs = np.arange(2 * len(ends)).reshape(-1, 2)
         teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
-        bridges = connect_many(table, pairs, alpha, mode=mode, team=teams)
+        bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector)
         trials = []
         for t, (kept, bridge, p, k) in enumerate(
             zip(kept_all, bridges, picks.tolist(), cuts.tolist(), strict=True)
@@ -208,7 +207,7 @@ def connecting_trials(
             episode = cb.episodes[pool[p][0]]
             real = case_problems(kept[:-1], role)
             last = case_problem(kept[-1], "target", after=kept[-2])
-            steps = bridge.problems(role="connecting")[:-1]
+            steps = bridge
             for condition, problems in (("with", [*real, *steps, last]), ("without", [*real, last])):
                 tid = f"connecting/r{run:02d}/t{t:03d}/{condition}"
                 header = episode_header(
@@ -218,6 +217,7 @@ def connecting_trials(
                 seq = _tagged(
                     Sequence(header, tuple(problems)), tid, "connecting", condition, run,
                     removed=k, score=score, connecting=len(steps), mode=mode,
+                    method="stimulus" if connector is None else "world",
                 )
                 trials.append(Trial("connecting", condition, run, seq))
         out += _shuffled(trials, rng)
@@ -233,6 +233,7 @@ def mining_trials(
     seed: int = 0,
     limit: int | None = None,
     index: CaseIndex | None = None,
+    connector=None,
 ) -> list[Trial]:
     """Section 6.3: the secondary cases whose action is ``rare`` (``mined``; at most
     ``limit``, drawn at random when there are more), against as many secondary cases drawn at
@@ -255,7 +256,7 @@ def mining_trials(
         for j, tgt in zip(chosen, targets, strict=True):
             by_team[cases[j][0].team].append(tgt)
         for team, group in by_team.items():
-            for t, seq in enumerate(connect_problems(index, group, alpha, context, team=team)):
+            for t, seq in enumerate(connect_problems(index, group, alpha, context, team=team, connector=connector)):
                 key = group[t][0]
                 tid = f"mining/r00/{condition}/{key}"
                 trials.append(Trial("mining", condition, 0, _tagged(seq, tid, "mining", condition, 0, rare=rare)))
@@ -336,7 +337,8 @@ class Answer:
 def answers_from_caselog(
     logs: Iterable[CaseLogContents], headers: dict[str, SequenceHeader]
 ) -> tuple[list[Answer], Counter]:
-    """The scored answers of every trial presented whole (the last complete presentation
+    """The scored answers (from case records or their outcomes, ``read_caselog(path,
+    outcomes=True)``) of every trial presented whole (the last complete presentation
     where it was presented more than once, after an expert died), and how many
     presentations of each trial did not finish (``Counter`` by trial id)."""
     complete: dict[str, tuple[int, int]] = {}  # trial -> (log number, feed) of its last whole run
@@ -356,8 +358,13 @@ def answers_from_caselog(
             if complete.get(c.sequence) != (n, c.feed) or c.role != "target" or c.answer is None:
                 continue
             exp, cond, run = trial_of(headers[c.sequence])
-            out.append(Answer(c.sequence, exp, cond, run, c.step, c.answer.name, c.action.name))
+            out.append(Answer(c.sequence, exp, cond, run, c.step, _name(c.answer), _name(c.action)))
     return out, unfinished
+
+
+def _name(action) -> str:
+    """An action's name, from a case record (an Action) or an outcome (its name)."""
+    return action if isinstance(action, str) else action.name
 
 
 def answered_ids(logs: Iterable[CaseLogContents]) -> set[str]:

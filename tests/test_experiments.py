@@ -234,6 +234,12 @@ def test_the_demo_is_the_paper_in_miniature(tmp_path):
         assert (tmp_path / "plots" / png).stat().st_size > 5000
     data = json.loads((tmp_path / "report.json").read_text())
     assert set(data["scores"]) == {"ordering/original", "ordering/random", "connecting/with", "connecting/without"}
+    # the connecting campaign's report shows what the misses were shown
+    misses = json.loads((tmp_path / "connecting" / "report.json").read_text())["misses"]
+    assert misses and all(m["known"] != m["answered"] for m in misses)
+    text = (tmp_path / "connecting" / "report.md").read_text()
+    for m in misses:
+        assert f"({m['picture']})" in text and (tmp_path / "connecting" / m["picture"]).stat().st_size > 20_000
 
 
 @pytest.mark.slow

@@ -30,6 +30,7 @@ SUBCOMMANDS = {
     "imitate": "imitate",
     "acquire": "acquire",
     "experiment": "experiment",
+    "plot": "plot",
 }
 #: the subcommands that take rcssserver-style options
 TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire", "experiment")

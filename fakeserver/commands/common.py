@@ -7,7 +7,7 @@ import sys
 
 from ..daemon.logs import configure_logging
 
-__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase"]
+__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for"]
 
 
 def add_control_args(p: argparse.ArgumentParser) -> None:
@@ -41,3 +41,28 @@ def load_casebase(path):
     except SequenceFileError as exc:
         print(f"fakeserver: {exc}", file=sys.stderr)
         return None
+
+
+def add_method_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--method",
+        choices=["stimulus", "world"],
+        default="stimulus",
+        help="connecting problems by Algorithm 1 on the stimuli (the paper's), or by walking "
+        "the localised world and seeing each step by rcssserver's rules (docs/connectors.md)",
+    )
+
+
+def connector_for(method: str, cb=None):
+    """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk, rendered
+    for the case base's protocol version (its first episode's, else 19)."""
+    if method == "stimulus":
+        return None
+    from ..bridge.world import connect_world
+
+    version = next((e.version for e in getattr(cb, "episodes", ()) if e.version), 19)
+
+    def connector(start, end, alpha):
+        return connect_world(start, end, alpha, version=version)
+
+    return connector

@@ -1,10 +1,10 @@
-"""``fakeserver connect``: connecting sequences to problems of interest (Algorithm 1)."""
+"""``fakeserver connect``: connecting sequences to problems of interest (Algorithm 1, or\nthe world walked: ``--method world``)."""
 
 from __future__ import annotations
 
 import sys
 
-from .common import load_casebase
+from .common import add_method_arg, connector_for, load_casebase
 
 __all__ = ["add_parser", "main"]
 
@@ -22,6 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--context", type=int, default=0, help="real cases before the nearest one, as warm-up"
     )
+    add_method_arg(p)
     p.add_argument("-o", "--output", required=True)
 
 
@@ -44,7 +45,8 @@ def main(args, rcss_words: list[str]) -> int:
         return 2
     index = CaseIndex(cb)
     sequences = connect_problems(
-        index, [(pid, p) for pid, p, _rec in targets], args.alpha, args.context, args.mode
+        index, [(pid, p) for pid, p, _rec in targets], args.alpha, args.context, args.mode,
+        connector=connector_for(args.method, cb),
     )
     write_sequences(args.output, sequences)
     lengths = [len(s) for s in sequences]

@@ -27,14 +27,16 @@ import sys
 import time
 from pathlib import Path
 
+from .common import add_method_arg, connector_for
+
 __all__ = ["add_parser", "main", "run_campaign", "design_of", "score_campaigns"]
 
 RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
 #: the design options of each experiment (what campaign.json records and --resume checks)
 DESIGN = {
     "ordering": ("runs", "max_cases"),
-    "connecting": ("runs", "per_run", "alpha", "window", "remove", "score", "mode"),
-    "mining": ("rare", "alpha", "context", "limit"),
+    "connecting": ("runs", "per_run", "alpha", "window", "remove", "score", "mode", "method"),
+    "mining": ("rare", "alpha", "context", "limit", "method"),
     "depth": ("runs", "targets", "depths"),
 }
 
@@ -89,6 +91,7 @@ def add_parser(sub) -> None:
         default="absolute",
         help="what alpha bounds: a share of each attribute's range, or of its change (docs/connectors.md)",
     )
+    add_method_arg(c)
     _expert_args(c)
     m = esub.add_parser("mining", help="rare-action problems of a secondary case base against random ones (Section 6.3)")
     m.add_argument("--case-base", required=True, help="the primary case base")
@@ -97,6 +100,7 @@ def add_parser(sub) -> None:
     m.add_argument("--alpha", type=float, default=0.05)
     m.add_argument("--context", type=int, default=0)
     m.add_argument("--limit", type=int, default=None, help="at most N mined problems (and as many random)")
+    add_method_arg(m)
     _expert_args(m)
     d = esub.add_parser("depth", help="the target after 0, 1, 2, 4, ... cycles of context")
     d.add_argument("--case-base", required=True)
@@ -152,18 +156,23 @@ def make_trials(design: dict, cb, secondary=None):
         return X.connecting_trials(
             cb, design["runs"], design["per_run"], design["seed"], design["alpha"], design["window"],
             tuple(design["remove"]), design["score"], design.get("mode", "absolute"),
+            connector_for(design.get("method", "stimulus"), cb),
         )
     if exp == "mining":
-        return X.mining_trials(cb, secondary, design["rare"], design["alpha"], design["context"], design["seed"], design["limit"])
+        return X.mining_trials(
+            cb, secondary, design["rare"], design["alpha"], design["context"], design["seed"], design["limit"],
+            connector=connector_for(design.get("method", "stimulus"), cb),
+        )
     if exp == "depth":
         return X.depth_trials(cb, design["targets"], design["depths"], design["seed"], design["runs"])
     raise ValueError(f"unknown experiment {exp!r}")
 
 
 def _logs(folder: Path):
+    """A campaign's case logs, as the outcomes scoring needs."""
     from sequences.caselog import read_caselog
 
-    return [read_caselog(p) for p in sorted((folder / "cases").glob("attempt-*.jsonl"))]
+    return [read_caselog(p, outcomes=True) for p in sorted((folder / "cases").glob("attempt-*.jsonl"))]
 
 
 def _headers(folder: Path) -> dict:
@@ -173,9 +182,9 @@ def _headers(folder: Path) -> dict:
     return out
 
 
-def score_campaigns(folders: list[Path]) -> tuple[dict, dict]:
+def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tuple[dict, dict]:
     """The scores of one campaign, or of the shards of one, and how many presentations did
-    not finish."""
+    not finish (``answers_out``: filled with the scored answers)."""
     from sequences.experiments import answers_from_caselog, score
 
     headers: dict = {}
@@ -184,6 +193,8 @@ def score_campaigns(folders: list[Path]) -> tuple[dict, dict]:
         headers.update(_headers(f))
         logs += _logs(f)
     answers, unfinished = answers_from_caselog(logs, headers)
+    if answers_out is not None:
+        answers_out.extend(answers)
     rare = None
     for f in folders:
         design = json.loads((f / "campaign.json").read_text())["design"]
@@ -276,11 +287,60 @@ def run_campaign(
         ) as presenter:
             result = presenter.present(todo, bar, expert.get("timeout", 86400.0), folder / "presented")
         presentation = _add_presentation(folder, presentation, result, expert)
-    scores, missing = score_campaigns([folder])
+    answers: list = []
+    scores, missing = score_campaigns([folder], answers)
     meta = {**design, **_public(expert), "shards": f"{shard[0]}/{shard[1]}" if shard else None}
     presentation = {**presentation, **missing}
-    write_report(folder, scores, meta, presentation)
+    misses = miss_pictures(folder, answers)
+    write_report(folder, scores, meta, presentation, misses=misses)
     return {"scores": scores, "presentation": presentation, "meta": meta}
+
+
+def _sequences_by_id(path: Path, ids: set[str]) -> list:
+    """The sequences of ``path`` with these ids, reading only their lines."""
+    from sequences.seqfile import read_sequence_text
+
+    keep, take = [], False
+    with Path(path).open(encoding="utf-8") as fh:
+        for line in fh:
+            if line.startswith('{"kind":"sequence"'):
+                take = any(f'"id":{json.dumps(i)}' in line for i in ids)
+            if take:
+                keep.append(line)
+    return read_sequence_text("".join(keep), str(path)) if keep else []
+
+
+def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
+    """Pictures (``fakeserver plot``) of the first ``limit`` trials whose target was
+    answered otherwise than known, in ``plots/misses/``: what the expert was shown."""
+    from .plot import plot_problem, plot_sequence
+
+    wrong = [a for a in answers if a.known != a.answered]
+    chosen, seen = [], set()
+    for a in wrong:
+        if a.trial not in seen:
+            seen.add(a.trial)
+            chosen.append(a)
+        if len(chosen) >= limit:
+            break
+    if not chosen:
+        return []
+    out_dir = folder / "plots" / "misses"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    by_id = {s.id: s for s in _sequences_by_id(folder / "sequences.jsonl", {a.trial for a in chosen})}
+    made = []
+    for n, a in enumerate(chosen, 1):
+        seq = by_id.get(a.trial)
+        if seq is None:
+            continue
+        path = out_dir / f"miss-{n}.png"
+        if len(seq) > 60:  # a whole episode: the problem alone
+            plot_problem(path, seq.problems[a.step], seq.header.team, f"{a.trial} step {a.step}:")
+        else:
+            plot_sequence(path, seq, seq.header.team)
+        made.append({"trial": a.trial, "step": a.step, "known": a.known, "answered": a.answered,
+                     "picture": str(path.relative_to(folder))})
+    return made
 
 
 def _public(expert: dict) -> dict:
@@ -424,9 +484,11 @@ def _report(args) -> int:
         return _fail(f"{folder} is not a campaign folder (no campaign.json)")
     saved = json.loads(state.read_text())
     folders = [Path(f) for f in saved.get("merged", [folder])]
-    scores, rest = score_campaigns(folders)
+    answers: list = []
+    scores, rest = score_campaigns(folders, answers)
     pres = {**_previous_presentation(folder), **rest}
-    write_report(folder, scores, {**saved["design"], **saved.get("expert", {})}, pres)
+    misses = miss_pictures(folder, answers) if len(folders) == 1 and folders[0] == folder else []
+    write_report(folder, scores, {**saved["design"], **saved.get("expert", {})}, pres, misses=misses)
     _print_summary({"scores": scores, "presentation": pres}, folder)
     return 0
 
@@ -496,7 +558,9 @@ def _hidden(args) -> int:
         for f in args.answers:
             if not (Path(f) / "cases").is_dir():
                 return _fail(f"{f} is not a campaign folder (no cases/)")
-            logs += _logs(Path(f))
+            from sequences.caselog import read_caselog
+
+            logs += [read_caselog(p) for p in sorted((Path(f) / "cases").glob("attempt-*.jsonl"))]
         cb = answers_case_base(logs)
         source = ", ".join(args.answers)
     pairs = hidden_state(cb, args.bound, args.limit, args.sample, args.seed)

@@ -122,7 +122,12 @@ def _plots(folder: Path, scores: dict) -> list[tuple[str, str]]:
 
 
 def write_report(
-    folder: Path, scores: dict, meta: dict, presentation: dict | None = None, hidden: list | None = None
+    folder: Path,
+    scores: dict,
+    meta: dict,
+    presentation: dict | None = None,
+    hidden: list | None = None,
+    misses: list | None = None,
 ) -> Path:
     """``report.md``, ``report.json`` and ``plots/`` in ``folder``; the markdown's path."""
     folder = Path(folder)
@@ -167,6 +172,14 @@ def write_report(
         ]
     for title, path in made:
         lines += [f"![{title}]({path})", ""]
+    if misses:
+        lines += ["## Answered otherwise than known: what the expert was shown", ""]
+        lines += [
+            f"- `{m['trial']}` step {m['step']}: known {m['known']}, answered {m['answered']}: "
+            f"[picture]({m['picture']})"
+            for m in misses
+        ]
+        lines.append("")
     for k in ordered_keys(scores):
         lines += [f"## {label(k)} (`{k}`)", "", *_per_action(scores[k]), "", "Confusion, pooled over runs:", "", *_confusion(scores[k]), ""]
     if hidden:
@@ -190,6 +203,7 @@ def write_report(
     ]
     md = folder / "report.md"
     md.write_text("\n".join(lines), encoding="utf-8")
-    data = {"meta": meta, "scores": scores, "presentation": presentation, "hidden_state": hidden, "plots": [p for _t, p in made]}
+    data = {"meta": meta, "scores": scores, "presentation": presentation, "hidden_state": hidden,
+            "plots": [p for _t, p in made], "misses": misses or []}
     (folder / "report.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
     return md

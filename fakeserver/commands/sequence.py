@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from ..core.options import OptionError, parse_rcss_options
-from .common import load_casebase
+from .common import add_method_arg, connector_for, load_casebase
 
 __all__ = ["add_parser", "main"]
 
@@ -36,6 +36,7 @@ def add_parser(sub) -> None:
     p.add_argument("--every", type=int, default=None)
     p.add_argument("--connect", action="store_true", help="bridge the cut gaps with connectors")
     p.add_argument("--alpha", type=float, default=0.05)
+    add_method_arg(p)
     p.add_argument("--timing", choices=["follow", "recorded"], default="follow")
     p.add_argument(
         "--context",
@@ -87,6 +88,7 @@ def main(args, rcss_words: list[str]) -> int:
             args.alpha,
             args.id,
             args.context,
+            connector=connector_for(args.method, cb),
         )
     except (KeyError, ValueError) as exc:
         print(f"fakeserver sequence: {exc.args[0] if exc.args else exc}", file=sys.stderr)

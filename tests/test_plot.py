@@ -1,0 +1,65 @@
+"""``fakeserver plot``: a sequence or a problem drawn on the field, PNG or SVG; bad
+arguments get one clear error."""
+
+from __future__ import annotations
+
+import pytest
+
+from expert_adapters.simulation import observed_case_base
+from fakeserver.commands.cli import main
+from fakeserver.commands.plot import plot_sequence
+from sequences import experiments as X
+from sequences.case import write_casebase
+from sequences.seqfile import write_sequences
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("plot")
+    cb = observed_case_base("memory", episodes=1, cycles=200, seed=0)
+    write_casebase(tmp / "cb.jsonl", cb)
+    trials = X.connecting_trials(cb, runs=1, per_run=3, seed=0)
+    write_sequences(tmp / "seq.jsonl", [t.sequence for t in trials])
+    return tmp, cb, trials
+
+
+def test_a_sequence_is_drawn_with_its_strip_and_similarity(files, tmp_path):
+    tmp, _cb, trials = files
+    seq = next(t.sequence for t in trials if t.condition == "with")
+    measured = plot_sequence(tmp_path / "s.png", seq)
+    assert measured["problems"] == len(seq) and measured["localised"] == len(seq)
+    assert measured["similarity"][-1] == pytest.approx(1.0)  # the target against itself
+    assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "s.png").stat().st_size > 20_000
+
+
+def test_the_command_draws_png_and_svg(files, tmp_path, capsys):
+    tmp, _cb, trials = files
+    tid = trials[0].id
+    assert main(["plot", str(tmp / "seq.jsonl"), "--sequence", tid, "-o", str(tmp_path / "a.png")]) == 0
+    assert main(["plot", str(tmp / "seq.jsonl"), "--sequence", tid, "--step", "2", "-o", str(tmp_path / "b.svg")]) == 0
+    assert "<svg" in (tmp_path / "b.svg").read_text()[:400]
+    assert main(["plot", "--case-base", str(tmp / "cb.jsonl"), "--case", "sim-memory-0:40", "-o", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "argv, code, says",
+    [
+        (["--sequence", "nope"], 1, "no sequence 'nope'"),
+        (["--step", "999"], 2, "--step must be"),
+        (["-o", "x.jpg"], 2, ".png or .svg"),
+    ],
+)
+def test_bad_arguments_get_one_clear_error(files, tmp_path, capsys, argv, code, says):
+    tmp, _cb, _trials = files
+    args = ["plot", str(tmp / "seq.jsonl"), *argv]
+    if "-o" not in argv:
+        args += ["-o", str(tmp_path / "x.png")]
+    assert main(args) == code
+    assert says in capsys.readouterr().err
+
+
+def test_a_case_needs_its_case_base(capsys, tmp_path):
+    assert main(["plot", "--case", "e:1", "-o", str(tmp_path / "x.png")]) == 2
+    assert "--case needs --case-base" in capsys.readouterr().err
