@@ -40,7 +40,9 @@ def main() -> int:
     ap.add_argument("--per-run", type=int, default=100)
     ap.add_argument("--case-base", default=None)
     ap.add_argument("--clock", choices=["synch", "realtime"], default="synch")
-    ap.add_argument("--time-scale", type=float, default=1.0, help="realtime this much faster (5: 20 ms cycles)")
+    ap.add_argument(
+        "--time-scale", type=float, default=1.0, help="realtime this much faster (5: 20 ms cycles)"
+    )
     ap.add_argument("--timeout", type=float, default=1800.0)
     ap.add_argument("--keep", default=None, help="leave the campaigns in this folder")
     args = ap.parse_args()
@@ -62,11 +64,25 @@ def main() -> int:
     results = []
     for players in args.players:
         design = {
-            "experiment": "connecting", "seed": 0, "case_base": str(cb_path.resolve()), "runs": args.runs,
-            "per_run": args.per_run, "alpha": 0.05, "window": 20, "remove": [1, 10], "score": "last", "mode": "absolute",
+            "experiment": "connecting",
+            "seed": 0,
+            "case_base": str(cb_path.resolve()),
+            "runs": args.runs,
+            "per_run": args.per_run,
+            "alpha": 0.05,
+            "window": 20,
+            "remove": [1, 10],
+            "score": "last",
+            "mode": "absolute",
         }
-        expert = {"expert": "stub-memory", "players": players, "team": "Stub", "clock": args.clock,
-                  "time_scale": args.time_scale, "timeout": args.timeout}
+        expert = {
+            "expert": "stub-memory",
+            "players": players,
+            "team": "Stub",
+            "clock": args.clock,
+            "time_scale": args.time_scale,
+            "timeout": args.timeout,
+        }
         folder = work / f"connecting-{players}"
         shutil.rmtree(folder, ignore_errors=True)
         t0 = time.monotonic()
@@ -98,12 +114,25 @@ def main() -> int:
         )
     if len(results) > 1:
         a, b = results[0], results[-1]
-        print(f"{a['players']} stubs against {b['players']}: {b['seconds_presenting'] / a['seconds_presenting']:.2f}x as fast presenting")
+        print(
+            f"{a['players']} stubs against {b['players']}: {b['seconds_presenting'] / a['seconds_presenting']:.2f}x as fast presenting"
+        )
     name = "experiment.json" if args.clock == "synch" else f"experiment-{args.clock}.json"
     out = ROOT / "bench" / "results" / name
-    out.write_text(json.dumps({"machine_cpus": os.cpu_count(), "runs": args.runs, "per_run": args.per_run,
-                               "clock": args.clock, "time_scale": args.time_scale,
-                               "results": results}, indent=1) + "\n")
+    out.write_text(
+        json.dumps(
+            {
+                "machine_cpus": os.cpu_count(),
+                "runs": args.runs,
+                "per_run": args.per_run,
+                "clock": args.clock,
+                "time_scale": args.time_scale,
+                "results": results,
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     print(f"wrote {out}")
     return 0
 

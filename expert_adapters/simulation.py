@@ -47,7 +47,9 @@ def _ball_seen(x, y, body, bx, by, prev: tuple[float, float] | None) -> SeenObje
     if abs(a) >= HALF_ANGLE:  # felt, not seen: no direction changes
         return SeenObject("ball", close=True, dist=round(d, 1), dir=float(round(a)))
     chg = (0.0, 0.0) if prev is None else (round(d - prev[0], 1), float(round(a - prev[1])))
-    return SeenObject("ball", dist=round(d, 1), dir=float(round(a)), dist_chg=chg[0], dir_chg=chg[1])
+    return SeenObject(
+        "ball", dist=round(d, 1), dir=float(round(a)), dist_chg=chg[0], dir_chg=chg[1]
+    )
 
 
 def observed_game(
@@ -61,7 +63,11 @@ def observed_game(
     rng = np.random.default_rng(seed)
     agent = make_policy(policy)
     agent.reset()
-    x, y, body = float(rng.uniform(-30, 0)), float(rng.uniform(-20, 20)), float(rng.uniform(-180, 180))
+    x, y, body = (
+        float(rng.uniform(-30, 0)),
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-180, 180)),
+    )
     bx, by = x + 8.0, y + 2.0
     vx = vy = 0.0
     next_kick = int(rng.integers(20, 60))
@@ -104,10 +110,19 @@ def observed_game(
         bx = float(np.clip(bx + vx, -FIELD_X, FIELD_X))
         by = float(np.clip(by + vy, -FIELD_Y, FIELD_Y))
         vx, vy = vx * BALL_DECAY, vy * BALL_DECAY
-    return Episode(eid, tuple(cases), team="Stub", side="l", unum=7, version=version, source=f"simulated:{policy}:{seed}")
+    return Episode(
+        eid,
+        tuple(cases),
+        team="Stub",
+        side="l",
+        unum=7,
+        version=version,
+        source=f"simulated:{policy}:{seed}",
+    )
 
 
-def observed_case_base(policy: str = "memory", episodes: int = 2, cycles: int = 600, seed: int = 0) -> CaseBase:
+def observed_case_base(
+    policy: str = "memory", episodes: int = 2, cycles: int = 600, seed: int = 0
+) -> CaseBase:
     """``episodes`` simulated games of ``policy`` (seeds ``seed``, ``seed + 1``, ...)."""
     return CaseBase(tuple(observed_game(policy, cycles, seed + k) for k in range(episodes)))
-

@@ -92,7 +92,9 @@ class Trial:
         return self.sequence.id
 
 
-def _tagged(seq: Sequence, trial_id: str, experiment: str, condition: str, run: int, **more) -> Sequence:
+def _tagged(
+    seq: Sequence, trial_id: str, experiment: str, condition: str, run: int, **more
+) -> Sequence:
     extra = dict(seq.header.extra)
     extra.update({"experiment": experiment, "condition": condition, "run": run, **more})
     header = attrs.evolve(seq.header, id=trial_id, extra=tuple(extra.items()))
@@ -130,16 +132,23 @@ def _shuffled(trials: list[Trial], rng: np.random.Generator) -> list[Trial]:
 
 
 def ordering_trials(
-    cb: CaseBase, runs: int = 1, seed: int = 0, max_cases: int | None = None
+    cb: CaseBase,
+    runs: int = 1,
+    seed: int = 0,
+    max_cases: int | None = None,
+    stretch: tuple[int, int] | None = None,
 ) -> list[Trial]:
-    """Each episode (its first ``max_cases`` cases when given) in original and in random
-    order, every case scored; the random order has a new seed each run."""
+    """Each episode (the cases of the game times ``stretch`` when given, and of those the
+    first ``max_cases``) in original and in random order, every case scored; the random
+    order has a new seed each run."""
     out = []
     for run in range(runs):
         rng = _rng(seed, "ordering", run)
         trials = []
         for e in cb.episodes:
             played = _played(e.cases)
+            if stretch is not None:
+                played = tuple(c for c in played if stretch[0] <= c.time <= stretch[1])
             cases = list(played[:max_cases] if max_cases else played)
             if not cases:
                 continue
@@ -148,7 +157,9 @@ def ordering_trials(
                     cases = [cases[i] for i in rng.permutation(len(cases))]
                 tid = f"ordering/r{run:02d}/{e.id}/{order}"
                 seq = Sequence(episode_header(tid, e, "experiment"), tuple(case_problems(cases)))
-                trials.append(Trial("ordering", order, run, _tagged(seq, tid, "ordering", order, run)))
+                trials.append(
+                    Trial("ordering", order, run, _tagged(seq, tid, "ordering", order, run))
+                )
         out += _shuffled(trials, rng)
     return out
 
@@ -208,15 +219,28 @@ def connecting_trials(
             real = case_problems(kept[:-1], role)
             last = case_problem(kept[-1], "target", after=kept[-2])
             steps = bridge
-            for condition, problems in (("with", [*real, *steps, last]), ("without", [*real, last])):
+            for condition, problems in (
+                ("with", [*real, *steps, last]),
+                ("without", [*real, last]),
+            ):
                 tid = f"connecting/r{run:02d}/t{t:03d}/{condition}"
                 header = episode_header(
-                    tid, episode, "experiment", alpha=alpha if condition == "with" else None,
+                    tid,
+                    episode,
+                    "experiment",
+                    alpha=alpha if condition == "with" else None,
                     target=kept[-1].key,
                 )
                 seq = _tagged(
-                    Sequence(header, tuple(problems)), tid, "connecting", condition, run,
-                    removed=k, score=score, connecting=len(steps), mode=mode,
+                    Sequence(header, tuple(problems)),
+                    tid,
+                    "connecting",
+                    condition,
+                    run,
+                    removed=k,
+                    score=score,
+                    connecting=len(steps),
+                    mode=mode,
                     method="stimulus" if connector is None else "world",
                 )
                 trials.append(Trial("connecting", condition, run, seq))
@@ -246,7 +270,9 @@ def mining_trials(
         raise ValueError(f"the secondary case base has no {rare!r} case")
     if limit is not None and len(mined) > limit:
         mined = sorted(rng.choice(mined, size=limit, replace=False).tolist())
-    drawn = sorted(rng.choice(len(cases), size=len(mined), replace=len(cases) < len(mined)).tolist())
+    drawn = sorted(
+        rng.choice(len(cases), size=len(mined), replace=len(cases) < len(mined)).tolist()
+    )
     index = index if index is not None else CaseIndex(primary)
     trials = []
     for condition, chosen in (("mined", mined), ("random", drawn)):
@@ -256,10 +282,16 @@ def mining_trials(
         for j, tgt in zip(chosen, targets, strict=True):
             by_team[cases[j][0].team].append(tgt)
         for team, group in by_team.items():
-            for t, seq in enumerate(connect_problems(index, group, alpha, context, team=team, connector=connector)):
+            for t, seq in enumerate(
+                connect_problems(index, group, alpha, context, team=team, connector=connector)
+            ):
                 key = group[t][0]
                 tid = f"mining/r00/{condition}/{key}"
-                trials.append(Trial("mining", condition, 0, _tagged(seq, tid, "mining", condition, 0, rare=rare)))
+                trials.append(
+                    Trial(
+                        "mining", condition, 0, _tagged(seq, tid, "mining", condition, 0, rare=rare)
+                    )
+                )
     return _shuffled(trials, rng)
 
 
@@ -285,10 +317,15 @@ def depth_trials(
             target = episode.cases[i]
             for d in depths:
                 before = episode.predecessors(i, d)
-                problems = [*case_problems(before, "context"), case_problem(target, after=before[-1] if before else None)]
+                problems = [
+                    *case_problems(before, "context"),
+                    case_problem(target, after=before[-1] if before else None),
+                ]
                 tid = f"depth/r{run:02d}/t{t:03d}/d{d:02d}"
                 header = episode_header(tid, episode, "experiment", target=target.key)
-                seq = _tagged(Sequence(header, tuple(problems)), tid, "depth", f"d{d}", run, depth=d)
+                seq = _tagged(
+                    Sequence(header, tuple(problems)), tid, "depth", f"d{d}", run, depth=d
+                )
                 trials.append(Trial("depth", f"d{d}", run, seq))
         out += _shuffled(trials, rng)
     return out
@@ -310,6 +347,7 @@ def shard(trials: list[Trial], k: int, n: int) -> list[Trial]:
     """The ``k``-th of ``n`` disjoint parts (1-based), whole units of a run: the trials
     sharing a ``tNNN`` (a connecting pick with and without, one depth target at every depth)
     stay together, so that each part is a fair sample of the conditions."""
+
     def unit(t: Trial) -> str:
         return t.id.rsplit("/", 1)[0]
 
@@ -397,7 +435,9 @@ def score(answers: list[Answer], rare: str | None = None) -> dict:
     and kick, those among the known answers) and over every known action (none and move
     included), their means with 95% intervals over runs, and the pooled per-action scores
     and confusion matrix of all runs. ``rare``: how many targets were answered with it."""
-    groups: dict[tuple[str, str], dict[int, list[tuple[str, str]]]] = defaultdict(lambda: defaultdict(list))
+    groups: dict[tuple[str, str], dict[int, list[tuple[str, str]]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
     for a in answers:
         groups[(a.experiment, a.condition)][a.run].append((a.known, a.answered))
     out = {}
@@ -412,8 +452,10 @@ def score(answers: list[Answer], rare: str | None = None) -> dict:
             "experiment": exp,
             "condition": cond,
             "scored": len(pooled),
-            "runs": {str(r): {"paper_f": f, "all_f": g, "scored": len(runs[r])}
-                     for r, f, g in zip(sorted(runs), per_paper, per_all, strict=True)},
+            "runs": {
+                str(r): {"paper_f": f, "all_f": g, "scored": len(runs[r])}
+                for r, f, g in zip(sorted(runs), per_paper, per_all, strict=True)
+            },
             "paper_f": mean_interval(per_paper),
             "all_f": mean_interval(per_all),
             "paper_actions": _paper(pooled),
@@ -422,7 +464,11 @@ def score(answers: list[Answer], rare: str | None = None) -> dict:
             "paper": PAPER_TABLE1.get((exp, cond)),
         }
         if rare is not None:
-            row["rare"] = {"action": rare, "answered": sum(a == rare for _k, a in pooled), "of": len(pooled)}
+            row["rare"] = {
+                "action": rare,
+                "answered": sum(a == rare for _k, a in pooled),
+                "of": len(pooled),
+            }
             if exp == "mining" and cond in PAPER_MINING:
                 row["rare"]["paper"] = list(PAPER_MINING[cond])
         out[f"{exp}/{cond}"] = row
@@ -487,7 +533,15 @@ def answers_case_base(logs: Iterable[CaseLogContents]) -> CaseBase:
     for (team, unum), recs in sorted(by_client.items(), key=lambda kv: (str(kv[0][0]), kv[0][1])):
         eid = f"answers-{team}-{unum}"
         cases = tuple(
-            Case(r.problem.scene, r.action, r.problem.time, eid, i, r.problem.play_mode, source=r.sequence)
+            Case(
+                r.problem.scene,
+                r.action,
+                r.problem.time,
+                eid,
+                i,
+                r.problem.play_mode,
+                source=r.sequence,
+            )
             for i, r in enumerate(recs)
         )
         episodes.append(Episode(eid, cases, team=team, side=recs[0].client.side, unum=unum))

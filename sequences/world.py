@@ -94,8 +94,12 @@ def localise(scene: Scene) -> Pose | None:
     resid = f - (p + q @ rot.T)
     neck = scene.body.head_angle or 0.0
     return Pose(
-        float(p[0]), float(p[1]), float(_norm(math.degrees(h))), float(neck),
-        float(np.sqrt((resid**2).sum(1).mean())), len(rows),
+        float(p[0]),
+        float(p[1]),
+        float(_norm(math.degrees(h))),
+        float(neck),
+        float(np.sqrt((resid**2).sum(1).mean())),
+        len(rows),
     )
 
 
@@ -209,7 +213,9 @@ def steps_needed(a: World, b: World, limits: Limits, pairs=None) -> int:
     ]
     for i, j in pairs:
         if i is not None and j is not None:
-            need.append(float(np.linalg.norm(b.xy[j] - a.xy[i])) / limits.position(a.objects[i].kind))
+            need.append(
+                float(np.linalg.norm(b.xy[j] - a.xy[i])) / limits.position(a.objects[i].kind)
+            )
     return max(1, math.ceil(max(need) - 1e-9))
 
 
@@ -225,6 +231,18 @@ class Step:
     vel: np.ndarray
     body: np.ndarray
     sense: BodySense
+
+
+def _richer(x: SeenObject | None, y: SeenObject | None) -> SeenObject:
+    """Of an object as seen at the start and at the end, the one that says more of who it
+    is (a unum, else a team): the walk renders its identity wherever a step is near enough."""
+    if x is None or y is None:
+        return x if y is None else y
+
+    def rank(o):
+        return (o.unum is not None, o.team is not None)
+
+    return y if rank(y) > rank(x) else x
 
 
 def _speed_dir(sense: BodySense, v: tuple[float, float], head: float) -> float | None:
@@ -244,7 +262,10 @@ def walk(a: World, b: World, limits: Limits | None = None) -> list[Step]:
     limits = limits or Limits()
     pairs = _match(a, b)
     k_steps = steps_needed(a, b, limits, pairs)
-    objects = tuple(a.objects[i] if i is not None else b.objects[j] for i, j in pairs)
+    objects = tuple(
+        _richer(a.objects[i] if i is not None else None, b.objects[j] if j is not None else None)
+        for i, j in pairs
+    )
     xa = np.array([a.xy[i] if i is not None else b.xy[j] for i, j in pairs]).reshape(-1, 2)
     xb = np.array([b.xy[j] if j is not None else a.xy[i] for i, j in pairs]).reshape(-1, 2)
     ba = np.array([a.body[i] if i is not None else b.body[j] for i, j in pairs])
@@ -271,8 +292,13 @@ def walk(a: World, b: World, limits: Limits | None = None) -> list[Step]:
         )
         out.append(
             Step(
-                Pose(x, y, float(_norm(body + neck)), float(neck)), v, objects, xy, vel,
-                np.where(np.isnan(ba), bb, ba + t * db), sense,
+                Pose(x, y, float(_norm(body + neck)), float(neck)),
+                v,
+                objects,
+                xy,
+                vel,
+                np.where(np.isnan(ba), bb, ba + t * db),
+                sense,
             )
         )
         prev_xy, prev_pose = xy, (x, y)

@@ -61,15 +61,21 @@ def test_connecting_follows_the_paper_protocol(cb):
         real = [p for p in w.problems if p.role != "connecting"]
         assert real == list(wo.problems)  # with: the same real cases ...
         steps = [p for p in w.problems if p.role == "connecting"]
-        assert w.problems[: 19 - k] == wo.problems[:-1]  # ... the gap bridged just before the target
-        assert len(steps) == dict(w.header.extra)["connecting"] and all(p.answer is None for p in steps)
+        assert (
+            w.problems[: 19 - k] == wo.problems[:-1]
+        )  # ... the gap bridged just before the target
+        assert len(steps) == dict(w.header.extra)["connecting"] and all(
+            p.answer is None for p in steps
+        )
         assert w.header.alpha == 0.05 and wo.header.alpha is None
         assert wo.header.target == w.header.target
         # the target is the case the header names, the kept ones its episode predecessors
         ep, idx = wo.header.target.rsplit(":", 1)
         cases = cb.episode(ep).cases
         assert wo.problems[-1].scene == cases[int(idx)].scene
-        assert [p.scene for p in wo.problems[:-1]] == [c.scene for c in cases[int(idx) - 19 : int(idx) - k]]
+        assert [p.scene for p in wo.problems[:-1]] == [
+            c.scene for c in cases[int(idx) - 19 : int(idx) - k]
+        ]
 
 
 def test_connecting_every_scores_all_real_cases(cb):
@@ -158,22 +164,34 @@ def test_mean_interval_is_students_t():
 
 def _record(seq, feed, step, role, known, answered):
     return CaseRecord(
-        seq, feed, step, role, 1, 1, ClientRef("T", 1), Problem(Scene(())),
-        Action(*answered), answer=Action(*known),
+        seq,
+        feed,
+        step,
+        role,
+        1,
+        1,
+        ClientRef("T", 1),
+        Problem(Scene(())),
+        Action(*answered),
+        answer=Action(*known),
     )
 
 
 def test_scoring_takes_the_last_whole_presentation():
     from sequences.problem import SequenceHeader
 
-    h = SequenceHeader("x", extra=(("experiment", "ordering"), ("condition", "original"), ("run", 0)))
+    h = SequenceHeader(
+        "x", extra=(("experiment", "ordering"), ("condition", "original"), ("run", 0))
+    )
     end = lambda feed, ok: SequenceEndRecord("x", feed, ok, 2, 2, ClientRef("T", 1))  # noqa: E731
     dash, turn = ("dash", (50.0,)), ("turn", (10.0,))
     first = CaseLogContents(
-        (_record("x", 1, 0, "target", dash, turn), _record("x", 1, 1, "target", turn, turn)), (end(1, False),)
+        (_record("x", 1, 0, "target", dash, turn), _record("x", 1, 1, "target", turn, turn)),
+        (end(1, False),),
     )
     second = CaseLogContents(
-        (_record("x", 2, 0, "context", dash, turn), _record("x", 2, 1, "target", dash, dash)), (end(2, True),)
+        (_record("x", 2, 0, "context", dash, turn), _record("x", 2, 1, "target", dash, dash)),
+        (end(2, True),),
     )
     answers, unfinished = X.answers_from_caselog([first, second], {"x": h})
     assert [(a.step, a.known, a.answered) for a in answers] == [(1, "dash", "dash")]
@@ -183,7 +201,13 @@ def test_scoring_takes_the_last_whole_presentation():
 
 def test_score_over_the_paper_actions_and_every_action():
     a = lambda run, k, ans: X.Answer("t", "connecting", "with", run, 0, k, ans)  # noqa: E731
-    answers = [a(0, "dash", "dash"), a(0, "turn", "turn"), a(0, "none", "dash"), a(1, "dash", "turn"), a(1, "turn", "turn")]
+    answers = [
+        a(0, "dash", "dash"),
+        a(0, "turn", "turn"),
+        a(0, "none", "dash"),
+        a(1, "dash", "turn"),
+        a(1, "turn", "turn"),
+    ]
     s = X.score(answers, rare="kick")["connecting/with"]
     # run 0: dash P 1/2 R 1 F 2/3, turn 1 -> paper F 5/6; none F 0 -> every action 5/9
     assert s["runs"]["0"]["paper_f"] == pytest.approx(5 / 6)
@@ -199,10 +223,17 @@ def test_hidden_state_finds_the_same_scene_answered_otherwise():
     flag = SeenObject("flag", ("c",), dist=20.0, dir=-5.0)
     other = SeenObject("flag", ("r", "t"), dist=40.0, dir=25.0)
     scenes = [Scene((flag, ball)), Scene((flag, ball)), Scene((other,)), Scene((flag, ball))]
-    acts = [Action("dash", (50.0,)), Action("turn", (30.0,)), Action("dash", (50.0,)), Action("dash", (50.0,))]
+    acts = [
+        Action("dash", (50.0,)),
+        Action("turn", (30.0,)),
+        Action("dash", (50.0,)),
+        Action("dash", (50.0,)),
+    ]
     from sequences.case import Case
 
-    e = Episode("e", tuple(Case(s, a, t, "e", t) for t, (s, a) in enumerate(zip(scenes, acts, strict=True))))
+    e = Episode(
+        "e", tuple(Case(s, a, t, "e", t) for t, (s, a) in enumerate(zip(scenes, acts, strict=True)))
+    )
     pairs = X.hidden_state(CaseBase((e,)), bound=0.9)
     assert {(p.a.index, p.b.index) for p in pairs} == {(0, 1), (1, 3)}
     assert all(p.similarity == pytest.approx(1.0) for p in pairs)
@@ -212,7 +243,14 @@ def test_hidden_state_finds_the_same_scene_answered_otherwise():
 
 
 def _expert(policy, **kw):
-    return {"expert": f"stub-{policy}", "players": 1, "team": "Stub", "clock": "synch", "timeout": 120, **kw}
+    return {
+        "expert": f"stub-{policy}",
+        "players": 1,
+        "team": "Stub",
+        "clock": "synch",
+        "timeout": 120,
+        **kw,
+    }
 
 
 def _design(name, cb_path, **kw):
@@ -233,13 +271,21 @@ def test_the_demo_is_the_paper_in_miniature(tmp_path):
     for png in ("f_conditions.png", "per_action.png"):
         assert (tmp_path / "plots" / png).stat().st_size > 5000
     data = json.loads((tmp_path / "report.json").read_text())
-    assert set(data["scores"]) == {"ordering/original", "ordering/random", "connecting/with", "connecting/without"}
+    assert set(data["scores"]) == {
+        "ordering/original",
+        "ordering/random",
+        "connecting/with",
+        "connecting/without",
+    }
     # the connecting campaign's report shows what the misses were shown
     misses = json.loads((tmp_path / "connecting" / "report.json").read_text())["misses"]
     assert misses and all(m["known"] != m["answered"] for m in misses)
     text = (tmp_path / "connecting" / "report.md").read_text()
     for m in misses:
-        assert f"({m['picture']})" in text and (tmp_path / "connecting" / m["picture"]).stat().st_size > 20_000
+        assert (
+            f"({m['picture']})" in text
+            and (tmp_path / "connecting" / m["picture"]).stat().st_size > 20_000
+        )
 
 
 @pytest.mark.slow
@@ -249,20 +295,47 @@ def test_reactive_stub_answers_the_same_in_every_condition(tmp_path):
     f = {}
     for name, design in {
         "ordering": _design("ordering", tmp_path / "cb.jsonl", runs=2, max_cases=None),
-        "connecting": _design("connecting", tmp_path / "cb.jsonl", runs=2, per_run=10, alpha=0.05, window=20,
-                              remove=[1, 10], score="last"),
+        "connecting": _design(
+            "connecting",
+            tmp_path / "cb.jsonl",
+            runs=2,
+            per_run=10,
+            alpha=0.05,
+            window=20,
+            remove=[1, 10],
+            score="last",
+        ),
         "depth": _design("depth", tmp_path / "cb.jsonl", runs=1, targets=6, depths=[0, 4]),
     }.items():
-        data = run_campaign(design, cb, tmp_path / name, _expert("reactive"), progress=False, out=io.StringIO())
+        data = run_campaign(
+            design, cb, tmp_path / name, _expert("reactive"), progress=False, out=io.StringIO()
+        )
         f.update({k: v["paper_f"]["mean"] for k, v in data["scores"].items()})
     assert len(f) == 6 and set(f.values()) == {1.0}, f
     # the depth curve of a second expert beside it
     from fakeserver.commands.cli import main
 
-    run_campaign(_design("depth", tmp_path / "cb.jsonl", runs=1, targets=6, depths=[0, 4]), cb,
-                 tmp_path / "depth-memory", _expert("memory"), progress=False, out=io.StringIO())
-    assert main(["experiment", "compare", str(tmp_path / "depth"), str(tmp_path / "depth-memory"),
-                 "-o", str(tmp_path / "cmp")]) == 0
+    run_campaign(
+        _design("depth", tmp_path / "cb.jsonl", runs=1, targets=6, depths=[0, 4]),
+        cb,
+        tmp_path / "depth-memory",
+        _expert("memory"),
+        progress=False,
+        out=io.StringIO(),
+    )
+    assert (
+        main(
+            [
+                "experiment",
+                "compare",
+                str(tmp_path / "depth"),
+                str(tmp_path / "depth-memory"),
+                "-o",
+                str(tmp_path / "cmp"),
+            ]
+        )
+        == 0
+    )
     text = (tmp_path / "cmp" / "compare.md").read_text()
     assert "| stub-reactive | stub-memory |" in text and "| context 4 | 1.000 |" in text
     assert (tmp_path / "cmp" / "plots" / "depth.png").stat().st_size > 5000
@@ -273,15 +346,27 @@ def test_mining_counts_the_rare_action(tmp_path):
     cb = observed_case_base("memory", episodes=2, cycles=300, seed=2)
     primary, secondary = CaseBase(cb.episodes[:1]), CaseBase(cb.episodes[1:])
     write_casebase(tmp_path / "p.jsonl", primary)
-    design = _design("mining", tmp_path / "p.jsonl", secondary="s", rare="kick", alpha=0.05, context=2, limit=15)
-    data = run_campaign(design, primary, tmp_path / "m", _expert("memory"), secondary=secondary,
-                        progress=False, out=io.StringIO())
+    design = _design(
+        "mining", tmp_path / "p.jsonl", secondary="s", rare="kick", alpha=0.05, context=2, limit=15
+    )
+    data = run_campaign(
+        design,
+        primary,
+        tmp_path / "m",
+        _expert("memory"),
+        secondary=secondary,
+        progress=False,
+        out=io.StringIO(),
+    )
     mined, drawn = data["scores"]["mining/mined"]["rare"], data["scores"]["mining/random"]["rare"]
     assert mined["of"] == drawn["of"] == 15
     # the memory stub kicks what it is shown at its feet: the mined problems draw more kicks
     assert mined["answered"] > drawn["answered"]
     assert "| mined (rare action) |" in (tmp_path / "m" / "report.md").read_text()
-    assert replay_offline([tmp_path / "m"], "memory")[0] == replay_offline([tmp_path / "m"], "memory")[1]
+    assert (
+        replay_offline([tmp_path / "m"], "memory")[0]
+        == replay_offline([tmp_path / "m"], "memory")[1]
+    )
 
 
 @pytest.mark.slow
@@ -290,46 +375,121 @@ def test_shards_merged_equal_the_whole_campaign(tmp_path):
 
     cb = observed_case_base("reactive", episodes=1, cycles=200, seed=3)
     write_casebase(tmp_path / "cb.jsonl", cb)
-    common = ["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert", "stub-reactive",
-              "--runs", "2", "--per-run", "9", "--seed", "5"]
+    common = [
+        "experiment",
+        "connecting",
+        "--case-base",
+        str(tmp_path / "cb.jsonl"),
+        "--expert",
+        "stub-reactive",
+        "--runs",
+        "2",
+        "--per-run",
+        "9",
+        "--seed",
+        "5",
+    ]
     assert main([*common, "-o", str(tmp_path / "whole")]) == 0
     for k in (1, 2, 3):
         assert main([*common, "--shard", f"{k}/3", "-o", str(tmp_path / f"s{k}")]) == 0
-    assert main(["experiment", "merge", *(str(tmp_path / f"s{k}") for k in (1, 2, 3)), "-o", str(tmp_path / "m")]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "merge",
+                *(str(tmp_path / f"s{k}") for k in (1, 2, 3)),
+                "-o",
+                str(tmp_path / "m"),
+            ]
+        )
+        == 0
+    )
     whole = json.loads((tmp_path / "whole" / "report.json").read_text())["scores"]
     merged = json.loads((tmp_path / "m" / "report.json").read_text())["scores"]
     for key in ("connecting/with", "connecting/without"):
         assert merged[key]["scored"] == whole[key]["scored"] == 18
         assert merged[key]["runs"] == whole[key]["runs"]
         assert merged[key]["pooled_all"] == whole[key]["pooled_all"]
+
     def ids(folder):
         return sorted(h.id for h in read_headers(folder / "sequences.jsonl"))
-    assert sorted(ids(tmp_path / "s1") + ids(tmp_path / "s2") + ids(tmp_path / "s3")) == ids(tmp_path / "whole")
+
+    assert sorted(ids(tmp_path / "s1") + ids(tmp_path / "s2") + ids(tmp_path / "s3")) == ids(
+        tmp_path / "whole"
+    )
     # a merge of shards of different campaigns, or with one missing, is refused or flagged
-    assert main(["experiment", "merge", str(tmp_path / "s1"), str(tmp_path / "whole"), "-o", str(tmp_path / "x")]) == 2
-    assert main(["experiment", "merge", str(tmp_path / "s1"), str(tmp_path / "s2"), "-o", str(tmp_path / "y")]) == 1
+    assert (
+        main(
+            [
+                "experiment",
+                "merge",
+                str(tmp_path / "s1"),
+                str(tmp_path / "whole"),
+                "-o",
+                str(tmp_path / "x"),
+            ]
+        )
+        == 2
+    )
+    assert (
+        main(
+            [
+                "experiment",
+                "merge",
+                str(tmp_path / "s1"),
+                str(tmp_path / "s2"),
+                "-o",
+                str(tmp_path / "y"),
+            ]
+        )
+        == 1
+    )
 
 
 @pytest.mark.slow
 def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_path):
     cb = observed_case_base("memory", episodes=1, cycles=300, seed=4)
     write_casebase(tmp_path / "cb.jsonl", cb)
-    design = _design("connecting", tmp_path / "cb.jsonl", runs=2, per_run=20, alpha=0.05, window=20,
-                     remove=[1, 10], score="last")
+    design = _design(
+        "connecting",
+        tmp_path / "cb.jsonl",
+        runs=2,
+        per_run=20,
+        alpha=0.05,
+        window=20,
+        remove=[1, 10],
+        score="last",
+    )
     camp = tmp_path / "c"
     # an expert that exits every 0.4 s: restarted, its unfinished sequence presented again
-    dying = (f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} "
-             "--policy memory --max-seconds 0.4")
-    data = run_campaign(design, cb, camp, _expert("memory", expert=dying), progress=False, out=io.StringIO())
+    dying = (
+        f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} "
+        "--policy memory --max-seconds 0.4"
+    )
+    data = run_campaign(
+        design, cb, camp, _expert("memory", expert=dying), progress=False, out=io.StringIO()
+    )
     pres = data["presentation"]
     assert pres["restarts"] >= 1 and pres["represented"] >= 1, pres
     assert pres["unanswered"] == [] and pres["unfinished"] == []
-    assert data["scores"]["connecting/with"]["scored"] == data["scores"]["connecting/without"]["scored"] == 40
+    assert (
+        data["scores"]["connecting/with"]["scored"]
+        == data["scores"]["connecting/without"]["scored"]
+        == 40
+    )
     report = (camp / "report.md").read_text()
     assert f"experts started again after exiting: {pres['restarts']}" in report
     # a campaign designed otherwise does not resume here
     with pytest.raises(ValueError, match="per_run"):
-        run_campaign({**design, "per_run": 21}, cb, camp, _expert("memory"), resume=True, progress=False, out=io.StringIO())
+        run_campaign(
+            {**design, "per_run": 21},
+            cb,
+            camp,
+            _expert("memory"),
+            resume=True,
+            progress=False,
+            out=io.StringIO(),
+        )
     with pytest.raises(ValueError, match="holds a campaign already"):
         run_campaign(design, cb, camp, _expert("memory"), progress=False, out=io.StringIO())
     # lose the answers of some trials: resume presents those only, and the figures come back whole
@@ -337,28 +497,78 @@ def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_
     lines = log.read_text().splitlines()
     ends = [json.loads(x) for x in lines if '"sequence_end"' in x]
     drop = {e["sequence"] for e in ends[:5]}
-    log.write_text("\n".join(x for x in lines if not any(f'"sequence":"{d}"' in x.replace(" ", "") for d in drop)) + "\n")
+    log.write_text(
+        "\n".join(
+            x for x in lines if not any(f'"sequence":"{d}"' in x.replace(" ", "") for d in drop)
+        )
+        + "\n"
+    )
     out = io.StringIO()
     again = run_campaign(design, cb, camp, _expert("memory"), resume=True, progress=False, out=out)
     kept = len(X.answered_ids([read_caselog(log)]))
     assert f"resuming: {kept} trials answered, {len(drop)} to present" in out.getvalue()
     assert sorted((camp / "cases").glob("attempt-*.jsonl"))[-1].name == "attempt-2.jsonl"
-    assert again["scores"]["connecting/with"]["scored"] == again["scores"]["connecting/without"]["scored"] == 40
+    assert (
+        again["scores"]["connecting/with"]["scored"]
+        == again["scores"]["connecting/without"]["scored"]
+        == 40
+    )
 
 
 def test_experiment_command_errors_are_one_line(tmp_path, capsys):
     from fakeserver.commands.cli import main
 
-    assert main(["experiment", "connecting", "--case-base", str(tmp_path / "none.jsonl"), "--expert", "stub-memory",
-                 "-o", str(tmp_path / "c")]) == 1
+    assert (
+        main(
+            [
+                "experiment",
+                "connecting",
+                "--case-base",
+                str(tmp_path / "none.jsonl"),
+                "--expert",
+                "stub-memory",
+                "-o",
+                str(tmp_path / "c"),
+            ]
+        )
+        == 1
+    )
     assert "none.jsonl" in capsys.readouterr().err
     cb = observed_case_base("memory", episodes=1, cycles=15, seed=0)
     write_casebase(tmp_path / "cb.jsonl", cb)
-    assert main(["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert", "stub-memory",
-                 "--shard", "4/3", "-o", str(tmp_path / "c")]) == 2
+    assert (
+        main(
+            [
+                "experiment",
+                "connecting",
+                "--case-base",
+                str(tmp_path / "cb.jsonl"),
+                "--expert",
+                "stub-memory",
+                "--shard",
+                "4/3",
+                "-o",
+                str(tmp_path / "c"),
+            ]
+        )
+        == 2
+    )
     assert "K/N" in capsys.readouterr().err
-    assert main(["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert", "stub-memory",
-                 "-o", str(tmp_path / "c")]) == 1
+    assert (
+        main(
+            [
+                "experiment",
+                "connecting",
+                "--case-base",
+                str(tmp_path / "cb.jsonl"),
+                "--expert",
+                "stub-memory",
+                "-o",
+                str(tmp_path / "c"),
+            ]
+        )
+        == 1
+    )
     assert "no episode has 20 cases" in capsys.readouterr().err
     assert main(["experiment", "report", str(tmp_path)]) == 2
 
@@ -368,13 +578,33 @@ def test_hidden_state_command_lists_pairs(tmp_path, capsys):
 
     cb = observed_case_base("memory", episodes=1, cycles=300, seed=0)
     write_casebase(tmp_path / "cb.jsonl", cb)
-    assert main(["experiment", "hidden-state", "--case-base", str(tmp_path / "cb.jsonl"), "--bound", "0.97",
-                 "--sample", "150", "-o", str(tmp_path / "h")]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "hidden-state",
+                "--case-base",
+                str(tmp_path / "cb.jsonl"),
+                "--bound",
+                "0.97",
+                "--sample",
+                "150",
+                "-o",
+                str(tmp_path / "h"),
+            ]
+        )
+        == 0
+    )
     data = json.loads((tmp_path / "h" / "report.json").read_text())
     pairs = data["hidden_state"]
     assert pairs, capsys.readouterr().out
-    assert all(p["similarity"] >= 0.97 and p["a"]["action"].split()[0] != p["b"]["action"].split()[0] for p in pairs)
-    assert [p["similarity"] for p in pairs] == sorted((p["similarity"] for p in pairs), reverse=True)
+    assert all(
+        p["similarity"] >= 0.97 and p["a"]["action"].split()[0] != p["b"]["action"].split()[0]
+        for p in pairs
+    )
+    assert [p["similarity"] for p in pairs] == sorted(
+        (p["similarity"] for p in pairs), reverse=True
+    )
     assert "Hidden state" in (tmp_path / "h" / "report.md").read_text()
 
 
@@ -395,9 +625,21 @@ def test_the_kubernetes_job_gives_each_pod_its_shard(tmp_path):
     seen = set()
     for index in range(completions):
         out = subprocess.run(
-            ["sh", "-c", 'fakeserver() { printf "%s\\n" "$@"; }; ' + script.replace("exec ", "", 1)],
-            env={"JOB_COMPLETION_INDEX": str(index), "SHARDS": shards, "EXPERT": "x {host}", "PATH": "/usr/bin:/bin"},
-            capture_output=True, text=True, check=True, timeout=10,
+            [
+                "sh",
+                "-c",
+                'fakeserver() { printf "%s\\n" "$@"; }; ' + script.replace("exec ", "", 1),
+            ],
+            env={
+                "JOB_COMPLETION_INDEX": str(index),
+                "SHARDS": shards,
+                "EXPERT": "x {host}",
+                "PATH": "/usr/bin:/bin",
+            },
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
         ).stdout.splitlines()
         shard = out[out.index("--shard") + 1]
         assert shard == f"{index + 1}/{completions}" and "--resume" in out

@@ -36,10 +36,40 @@ def test_a_sequence_is_drawn_with_its_strip_and_similarity(files, tmp_path):
 def test_the_command_draws_png_and_svg(files, tmp_path, capsys):
     tmp, _cb, trials = files
     tid = trials[0].id
-    assert main(["plot", str(tmp / "seq.jsonl"), "--sequence", tid, "-o", str(tmp_path / "a.png")]) == 0
-    assert main(["plot", str(tmp / "seq.jsonl"), "--sequence", tid, "--step", "2", "-o", str(tmp_path / "b.svg")]) == 0
+    assert (
+        main(["plot", str(tmp / "seq.jsonl"), "--sequence", tid, "-o", str(tmp_path / "a.png")])
+        == 0
+    )
+    assert (
+        main(
+            [
+                "plot",
+                str(tmp / "seq.jsonl"),
+                "--sequence",
+                tid,
+                "--step",
+                "2",
+                "-o",
+                str(tmp_path / "b.svg"),
+            ]
+        )
+        == 0
+    )
     assert "<svg" in (tmp_path / "b.svg").read_text()[:400]
-    assert main(["plot", "--case-base", str(tmp / "cb.jsonl"), "--case", "sim-memory-0:40", "-o", str(tmp_path / "c.png")]) == 0
+    assert (
+        main(
+            [
+                "plot",
+                "--case-base",
+                str(tmp / "cb.jsonl"),
+                "--case",
+                "sim-memory-0:40",
+                "-o",
+                str(tmp_path / "c.png"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "c.png").stat().st_size > 10_000
 
 

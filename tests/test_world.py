@@ -62,16 +62,27 @@ def _scene(x, y, body, neck=0.0, view="normal", ball=None, players=(), synch=Tru
     if step_objects:
         from sequences.world import Pose, Step
 
-        st_ = Step(Pose(x, y, body + neck, neck), (0.0, 0.0), tuple(step_objects), np.array(xy, float),
-                   np.zeros((len(xy), 2)), np.full(len(xy), np.nan), sense)
+        st_ = Step(
+            Pose(x, y, body + neck, neck),
+            (0.0, 0.0),
+            tuple(step_objects),
+            np.array(xy, float),
+            np.zeros((len(xy), 2)),
+            np.full(len(xy), np.nan),
+            sense,
+        )
         return render_step(st_, 19, synch)
     return Scene(tuple(objs), sense)
 
 
 @settings(max_examples=200, deadline=None)
 @given(
-    st.floats(-52, 52), st.floats(-34, 34), st.floats(-180, 180), st.floats(-90, 90),
-    st.sampled_from(["narrow", "normal", "wide"]), st.booleans(),
+    st.floats(-52, 52),
+    st.floats(-34, 34),
+    st.floats(-180, 180),
+    st.floats(-90, 90),
+    st.sampled_from(["narrow", "normal", "wide"]),
+    st.booleans(),
 )
 def test_localising_a_rendered_world_gets_it_back(x, y, body, neck, view, synch):
     neck = float(round(neck))
@@ -93,7 +104,15 @@ def test_localising_a_rendered_world_gets_it_back(x, y, body, neck, view, synch)
 
 
 def test_the_ball_and_players_are_placed_on_the_field():
-    scene = _scene(-10.0, 5.0, 30.0, 0.0, "wide", ball=(0.0, 8.0), players=[("A", 4, (-5.0, 10.0)), ("B", 9, (3.0, 15.0))])
+    scene = _scene(
+        -10.0,
+        5.0,
+        30.0,
+        0.0,
+        "wide",
+        ball=(0.0, 8.0),
+        players=[("A", 4, (-5.0, 10.0)), ("B", 9, (3.0, 15.0))],
+    )
     world = world_of(scene)
     kinds = [o.kind for o in world.objects]
     assert kinds == ["ball", "player", "player"]
@@ -111,13 +130,25 @@ def test_the_ball_and_players_are_placed_on_the_field():
 
 @settings(max_examples=60, deadline=None)
 @given(
-    st.floats(-45, 45), st.floats(-28, 28), st.floats(-180, 180),
-    st.floats(-45, 45), st.floats(-28, 28), st.floats(-180, 180),
+    st.floats(-45, 45),
+    st.floats(-28, 28),
+    st.floats(-180, 180),
+    st.floats(-45, 45),
+    st.floats(-28, 28),
+    st.floats(-180, 180),
     st.floats(0.02, 0.2),
 )
-def test_every_world_step_is_a_see_rcssserver_could_send_and_physically_possible(x0, y0, b0, x1, y1, b1, alpha):
-    start = Problem(_scene(x0, y0, b0, ball=(x0 + 5, y0), players=[("A", 2, (x0 - 4, y0 + 6))]), 10, role="context")
-    end = Problem(_scene(x1, y1, b1, ball=(x1 + 2, y1 - 1), players=[("A", 2, (x1 + 3, y1 + 3))]), 30)
+def test_every_world_step_is_a_see_rcssserver_could_send_and_physically_possible(
+    x0, y0, b0, x1, y1, b1, alpha
+):
+    start = Problem(
+        _scene(x0, y0, b0, ball=(x0 + 5, y0), players=[("A", 2, (x0 - 4, y0 + 6))]),
+        10,
+        role="context",
+    )
+    end = Problem(
+        _scene(x1, y1, b1, ball=(x1 + 2, y1 - 1), players=[("A", 2, (x1 + 3, y1 + 3))]), 30
+    )
     assume(localise(start.scene) is not None and localise(end.scene) is not None)
     steps = connect_world(start, end, alpha)
     limits = Limits(alpha=alpha)

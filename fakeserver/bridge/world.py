@@ -41,19 +41,25 @@ def guess_synch_see(*scenes: Scene) -> bool:
     classic cone's half width for its view width, or a see at the cycle's start."""
     for s in scenes:
         half = visible_angle(s.body.view_width, False) / 2
-        if any(not o.close and o.kind != "line" and abs(o.dir) > half + 0.5 for o in s.objects or ()):
+        if any(
+            not o.close and o.kind != "line" and abs(o.dir) > half + 0.5 for o in s.objects or ()
+        ):
             return True
     return False
 
 
-def _mover(o: SeenObject, d: float, a: float, rel, relv, body_rel: float | None, head_rel, version: int) -> SeenObject:
+def _mover(
+    o: SeenObject, d: float, a: float, rel, relv, body_rel: float | None, head_rel, version: int
+) -> SeenObject:
     dist = round(observed_distance(d, 0.1), 6)
     direction = float(round(a)) if version >= 6 else float(int(a))
     if o.kind == "player":
         far = d > UNUM_FAR
         team = None if d > TEAM_FAR else o.team
         unum = None if far else o.unum
-        seen = SeenObject("player", team=team, unum=unum, goalie=o.goalie and not far, dist=dist, dir=direction)
+        seen = SeenObject(
+            "player", team=team, unum=unum, goalie=o.goalie and not far, dist=dist, dir=direction
+        )
         if not far and version >= 4:
             seen = attrs.evolve(
                 seen,
@@ -72,8 +78,14 @@ def render_step(step: Step, version: int = 19, synch_see: bool = False) -> Scene
     """The scene an observer in ``step`` is sent (see the module's rules)."""
     pose, sense = step.pose, step.sense
     landmarks = see_from(
-        pose.x, pose.y, pose.body, pose.neck, version=version, view_width=sense.view_width,
-        view_quality=sense.view_quality, synch_see=synch_see,
+        pose.x,
+        pose.y,
+        pose.body,
+        pose.neck,
+        version=version,
+        view_width=sense.view_width,
+        view_quality=sense.view_quality,
+        synch_see=synch_see,
     )
     flags = [o for o in landmarks if o.kind != "line"]
     lines = [o for o in landmarks if o.kind == "line"]
@@ -91,9 +103,18 @@ def render_step(step: Step, version: int = 19, synch_see: bool = False) -> Scene
             o = step.objects[m]
             d, a = float(dist[m]), float(ang[m])
             if close[m]:
-                seen = SeenObject(o.kind, close=True, dist=round(observed_distance(d, 0.1), 6), dir=float(round(a)))
+                seen = SeenObject(
+                    o.kind,
+                    close=True,
+                    dist=round(observed_distance(d, 0.1), 6),
+                    dir=float(round(a)),
+                )
             else:
-                body_rel = None if np.isnan(step.body[m]) else (step.body[m] - pose.head + 180.0) % 360.0 - 180.0
+                body_rel = (
+                    None
+                    if np.isnan(step.body[m])
+                    else (step.body[m] - pose.head + 180.0) % 360.0 - 180.0
+                )
                 seen = _mover(o, d, a, tuple(rel[m]), tuple(relv[m]), body_rel, o.head, version)
             (balls if o.kind == "ball" else players).append(seen)
         movers = balls + players
@@ -120,6 +141,7 @@ def connect_world(
     steps = walk(a, b, limits or Limits(alpha=alpha))
     out = []
     for st in steps:  # as Algorithm 1's: the end's time and play mode
-        out.append(Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting"))
+        out.append(
+            Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting")
+        )
     return out
-

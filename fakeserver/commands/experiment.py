@@ -34,10 +34,20 @@ __all__ = ["add_parser", "main", "run_campaign", "design_of", "score_campaigns"]
 RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
 #: the design options of each experiment (what campaign.json records and --resume checks)
 DESIGN = {
-    "ordering": ("runs", "max_cases"),
-    "connecting": ("runs", "per_run", "alpha", "window", "remove", "score", "mode", "method"),
-    "mining": ("rare", "alpha", "context", "limit", "method"),
-    "depth": ("runs", "targets", "depths"),
+    "ordering": ("runs", "max_cases", "stretch", "timing"),
+    "connecting": (
+        "runs",
+        "per_run",
+        "alpha",
+        "window",
+        "remove",
+        "score",
+        "mode",
+        "method",
+        "timing",
+    ),
+    "mining": ("rare", "alpha", "context", "limit", "method", "timing"),
+    "depth": ("runs", "targets", "depths", "timing"),
 }
 
 
@@ -51,36 +61,65 @@ def _expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--expert-dir", default=None)
     p.add_argument("--cwd", default=None)
     p.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--players", type=int, default=1, help="copies of the expert in one daemon (1..22)")
+    p.add_argument(
+        "--players", type=int, default=1, help="copies of the expert in one daemon (1..22)"
+    )
     p.add_argument("--team", default="Expert")
     p.add_argument("--goalie-first", action="store_true")
     p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     p.add_argument("--time-scale", type=float, default=1.0)
-    p.add_argument("--restart-between", action="store_true", help="fresh experts before every sequence")
+    p.add_argument(
+        "--restart-between", action="store_true", help="fresh experts before every sequence"
+    )
     p.add_argument(
         "--as-observed",
         action="store_true",
         help="each expert plays the observed player of the case base's episodes, in the observed game's setup",
     )
-    p.add_argument("--timeout", type=float, default=86400.0, help="seconds the presentation may take")
-    p.add_argument("--shard", default=None, metavar="K/N", help="the K-th of N disjoint parts of the campaign")
+    p.add_argument(
+        "--timeout", type=float, default=86400.0, help="seconds the presentation may take"
+    )
+    p.add_argument(
+        "--shard", default=None, metavar="K/N", help="the K-th of N disjoint parts of the campaign"
+    )
     p.add_argument("--resume", action="store_true", help="go on in an existing campaign folder")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--timing",
+        choices=["follow", "recorded"],
+        default="follow",
+        help="real time: follow the expert's commands, or the recorded cycle lengths and "
+        "offsets (what fidelity needs for experts on their own timer, docs/experts.md)",
+    )
     p.add_argument("-o", "--output", required=True, help="the campaign folder")
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("experiment", help="the paper's experiments, one command each, with a report")
+    p = sub.add_parser(
+        "experiment", help="the paper's experiments, one command each, with a report"
+    )
     esub = p.add_subparsers(dest="experiment", required=True)
-    o = esub.add_parser("ordering", help="episodes whole in original and in random order (Table 1, rows 1-2)")
+    o = esub.add_parser(
+        "ordering", help="episodes whole in original and in random order (Table 1, rows 1-2)"
+    )
     o.add_argument("--case-base", required=True)
     o.add_argument("--runs", type=int, default=1)
     o.add_argument("--max-cases", type=int, default=None, help="each episode's first N cases only")
+    o.add_argument(
+        "--stretch",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("FROM", "TO"),
+        help="only the cases of these game times",
+    )
     _expert_args(o)
     c = esub.add_parser("connecting", help="gaps bridged by Algorithm 1 or left open (Section 6.2)")
     c.add_argument("--case-base", required=True)
     c.add_argument("--runs", type=int, default=25)
-    c.add_argument("--per-run", type=int, default=100, help="sequences a run (each with and without)")
+    c.add_argument(
+        "--per-run", type=int, default=100, help="sequences a run (each with and without)"
+    )
     c.add_argument("--alpha", type=float, default=0.05)
     c.add_argument("--window", type=int, default=20, help="cases ending at the target")
     c.add_argument("--remove", type=int, nargs=2, default=[1, 10], metavar=("MIN", "MAX"))
@@ -93,13 +132,18 @@ def add_parser(sub) -> None:
     )
     add_method_arg(c)
     _expert_args(c)
-    m = esub.add_parser("mining", help="rare-action problems of a secondary case base against random ones (Section 6.3)")
+    m = esub.add_parser(
+        "mining",
+        help="rare-action problems of a secondary case base against random ones (Section 6.3)",
+    )
     m.add_argument("--case-base", required=True, help="the primary case base")
     m.add_argument("--secondary", required=True)
     m.add_argument("--rare", default="kick")
     m.add_argument("--alpha", type=float, default=0.05)
     m.add_argument("--context", type=int, default=0)
-    m.add_argument("--limit", type=int, default=None, help="at most N mined problems (and as many random)")
+    m.add_argument(
+        "--limit", type=int, default=None, help="at most N mined problems (and as many random)"
+    )
     add_method_arg(m)
     _expert_args(m)
     d = esub.add_parser("depth", help="the target after 0, 1, 2, 4, ... cycles of context")
@@ -108,9 +152,13 @@ def add_parser(sub) -> None:
     d.add_argument("--targets", type=int, default=100)
     d.add_argument("--depths", type=int, nargs="+", default=[0, 1, 2, 4, 8, 16, 32])
     _expert_args(d)
-    h = esub.add_parser("hidden-state", help="near-identical problems answered differently (offline)")
+    h = esub.add_parser(
+        "hidden-state", help="near-identical problems answered differently (offline)"
+    )
     h.add_argument("--case-base", default=None)
-    h.add_argument("--answers", nargs="+", default=None, help="campaign folders: their experts' answers")
+    h.add_argument(
+        "--answers", nargs="+", default=None, help="campaign folders: their experts' answers"
+    )
     h.add_argument("--bound", type=float, default=0.95)
     h.add_argument("--limit", type=int, default=50)
     h.add_argument("--sample", type=int, default=None, help="query N cases drawn at random")
@@ -121,9 +169,17 @@ def add_parser(sub) -> None:
     g.add_argument("-o", "--output", required=True)
     r = esub.add_parser("report", help="make a campaign's report again from its folder")
     r.add_argument("campaign")
-    k = esub.add_parser("compare", help="campaigns of several experts side by side (the depth curve, one per expert)")
+    k = esub.add_parser(
+        "compare",
+        help="campaigns of several experts side by side (the depth curve, one per expert)",
+    )
     k.add_argument("campaigns", nargs="+")
-    k.add_argument("--label", action="append", default=[], help="a name per campaign, in order (default: its expert)")
+    k.add_argument(
+        "--label",
+        action="append",
+        default=[],
+        help="a name per campaign, in order (default: its expert)",
+    )
     k.add_argument("-o", "--output", required=True)
 
 
@@ -132,7 +188,11 @@ def add_parser(sub) -> None:
 
 def design_of(args) -> dict:
     """The options that decide a campaign's trials."""
-    design = {"experiment": args.experiment, "seed": args.seed, "case_base": str(Path(args.case_base).resolve())}
+    design = {
+        "experiment": args.experiment,
+        "seed": args.seed,
+        "case_base": str(Path(args.case_base).resolve()),
+    }
     if args.experiment == "mining":
         design["secondary"] = str(Path(args.secondary).resolve())
     for key in DESIGN[args.experiment]:
@@ -143,28 +203,72 @@ def design_of(args) -> dict:
 
 def _fingerprint(cb) -> dict:
     cases = [c for e in cb.episodes for c in e.cases]
-    return {"cases": len(cases), "first": cases[0].key if cases else None, "last": cases[-1].key if cases else None}
+    return {
+        "cases": len(cases),
+        "first": cases[0].key if cases else None,
+        "last": cases[-1].key if cases else None,
+    }
 
 
 def make_trials(design: dict, cb, secondary=None):
+    """The trials of a design, each sequence with the design's timing."""
+    import attrs
+
+    trials = _design_trials(design, cb, secondary)
+    timing = design.get("timing", "follow")
+    if timing == "follow":
+        return trials
+    return [
+        attrs.evolve(
+            t,
+            sequence=attrs.evolve(
+                t.sequence, header=attrs.evolve(t.sequence.header, timing=timing)
+            ),
+        )
+        for t in trials
+    ]
+
+
+def _design_trials(design: dict, cb, secondary=None):
     from sequences import experiments as X
 
     exp = design["experiment"]
     if exp == "ordering":
-        return X.ordering_trials(cb, design["runs"], design["seed"], design["max_cases"])
+        return X.ordering_trials(
+            cb,
+            design["runs"],
+            design["seed"],
+            design["max_cases"],
+            tuple(design["stretch"]) if design.get("stretch") else None,
+        )
     if exp == "connecting":
         return X.connecting_trials(
-            cb, design["runs"], design["per_run"], design["seed"], design["alpha"], design["window"],
-            tuple(design["remove"]), design["score"], design.get("mode", "absolute"),
+            cb,
+            design["runs"],
+            design["per_run"],
+            design["seed"],
+            design["alpha"],
+            design["window"],
+            tuple(design["remove"]),
+            design["score"],
+            design.get("mode", "absolute"),
             connector_for(design.get("method", "stimulus"), cb),
         )
     if exp == "mining":
         return X.mining_trials(
-            cb, secondary, design["rare"], design["alpha"], design["context"], design["seed"], design["limit"],
+            cb,
+            secondary,
+            design["rare"],
+            design["alpha"],
+            design["context"],
+            design["seed"],
+            design["limit"],
             connector=connector_for(design.get("method", "stimulus"), cb),
         )
     if exp == "depth":
-        return X.depth_trials(cb, design["targets"], design["depths"], design["seed"], design["runs"])
+        return X.depth_trials(
+            cb, design["targets"], design["depths"], design["seed"], design["runs"]
+        )
     raise ValueError(f"unknown experiment {exp!r}")
 
 
@@ -172,7 +276,9 @@ def _logs(folder: Path):
     """A campaign's case logs, as the outcomes scoring needs."""
     from sequences.caselog import read_caselog
 
-    return [read_caselog(p, outcomes=True) for p in sorted((folder / "cases").glob("attempt-*.jsonl"))]
+    return [
+        read_caselog(p, outcomes=True) for p in sorted((folder / "cases").glob("attempt-*.jsonl"))
+    ]
 
 
 def _headers(folder: Path) -> dict:
@@ -201,7 +307,10 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
         rare = design.get("rare", rare)
     scored = {a.trial for a in answers}
     missing = sorted(set(headers) - scored)
-    return score(answers, rare), {"unanswered": missing, "incomplete_presentations": sum(unfinished.values())}
+    return score(answers, rare), {
+        "unanswered": missing,
+        "incomplete_presentations": sum(unfinished.values()),
+    }
 
 
 def run_campaign(
@@ -233,10 +342,14 @@ def run_campaign(
     if resume and state.exists():
         saved = json.loads(state.read_text())
         if saved["design"] != design or saved.get("shard") != (list(shard) if shard else None):
-            diff = [k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)]
+            diff = [
+                k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)
+            ]
             if saved.get("shard") != (list(shard) if shard else None):
                 diff.append("shard")
-            raise ValueError(f"--resume with other design options than {state}: {', '.join(sorted(diff))}")
+            raise ValueError(
+                f"--resume with other design options than {state}: {', '.join(sorted(diff))}"
+            )
         if saved.get("fingerprint") != _fingerprint(cb):
             raise ValueError(f"the case base is not the one {state} was designed on")
     folder.mkdir(parents=True, exist_ok=True)
@@ -249,8 +362,14 @@ def run_campaign(
         write_sequences(seq_file, [t.sequence for t in trials])
         state.write_text(
             json.dumps(
-                {"design": design, "shard": list(shard) if shard else None, "fingerprint": _fingerprint(cb),
-                 "expert": _public(expert), "trials": len(trials), "created": time.time()},
+                {
+                    "design": design,
+                    "shard": list(shard) if shard else None,
+                    "fingerprint": _fingerprint(cb),
+                    "expert": _public(expert),
+                    "trials": len(trials),
+                    "created": time.time(),
+                },
                 indent=1,
             )
             + "\n",
@@ -271,21 +390,28 @@ def run_campaign(
     if pending is None or pending:
         n = len(attempts) + 1
         log = folder / "cases" / f"attempt-{n}.jsonl"
-        spec = spec_from(expert["expert"], expert.get("expert_dir"), expert.get("cwd"), expert.get("env") or {})
-        with _bar(progress, out) as bar, Presenter(
-            spec,
-            expert.get("players", 1),
-            log,
-            folder / "logs" / f"attempt-{n}",
-            team=expert.get("team", "Expert"),
-            clock=expert.get("clock", "synch"),
-            time_scale=expert.get("time_scale", 1.0),
-            rcss=expert.get("rcss"),
-            goalie_first=expert.get("goalie_first", False),
-            restart_between=expert.get("restart_between", False),
-            as_observed=expert.get("as_observed", False),
-        ) as presenter:
-            result = presenter.present(todo, bar, expert.get("timeout", 86400.0), folder / "presented")
+        spec = spec_from(
+            expert["expert"], expert.get("expert_dir"), expert.get("cwd"), expert.get("env") or {}
+        )
+        with (
+            _bar(progress, out) as bar,
+            Presenter(
+                spec,
+                expert.get("players", 1),
+                log,
+                folder / "logs" / f"attempt-{n}",
+                team=expert.get("team", "Expert"),
+                clock=expert.get("clock", "synch"),
+                time_scale=expert.get("time_scale", 1.0),
+                rcss=expert.get("rcss"),
+                goalie_first=expert.get("goalie_first", False),
+                restart_between=expert.get("restart_between", False),
+                as_observed=expert.get("as_observed", False),
+            ) as presenter,
+        ):
+            result = presenter.present(
+                todo, bar, expert.get("timeout", 86400.0), folder / "presented"
+            )
         presentation = _add_presentation(folder, presentation, result, expert)
     answers: list = []
     scores, missing = score_campaigns([folder], answers)
@@ -327,7 +453,9 @@ def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
         return []
     out_dir = folder / "plots" / "misses"
     out_dir.mkdir(parents=True, exist_ok=True)
-    by_id = {s.id: s for s in _sequences_by_id(folder / "sequences.jsonl", {a.trial for a in chosen})}
+    by_id = {
+        s.id: s for s in _sequences_by_id(folder / "sequences.jsonl", {a.trial for a in chosen})
+    }
     made = []
     for n, a in enumerate(chosen, 1):
         seq = by_id.get(a.trial)
@@ -338,20 +466,39 @@ def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
             plot_problem(path, seq.problems[a.step], seq.header.team, f"{a.trial} step {a.step}:")
         else:
             plot_sequence(path, seq, seq.header.team)
-        made.append({"trial": a.trial, "step": a.step, "known": a.known, "answered": a.answered,
-                     "picture": str(path.relative_to(folder))})
+        made.append(
+            {
+                "trial": a.trial,
+                "step": a.step,
+                "known": a.known,
+                "answered": a.answered,
+                "picture": str(path.relative_to(folder)),
+            }
+        )
     return made
 
 
 def _public(expert: dict) -> dict:
-    return {k: v for k, v in expert.items() if k in ("expert", "players", "clock", "time_scale", "restart_between", "as_observed")}
+    return {
+        k: v
+        for k, v in expert.items()
+        if k in ("expert", "players", "clock", "time_scale", "restart_between", "as_observed")
+    }
 
 
 def _previous_presentation(folder: Path) -> dict:
     path = folder / "presentation.json"
     if path.exists():
         return json.loads(path.read_text())
-    return {"sequences": 0, "problems": 0, "seconds": 0.0, "restarts": 0, "represented": 0, "unfinished": [], "attempts": []}
+    return {
+        "sequences": 0,
+        "problems": 0,
+        "seconds": 0.0,
+        "restarts": 0,
+        "represented": 0,
+        "unfinished": [],
+        "attempts": [],
+    }
 
 
 def _add_presentation(folder: Path, prev: dict, result, expert: dict) -> dict:
@@ -363,9 +510,16 @@ def _add_presentation(folder: Path, prev: dict, result, expert: dict) -> dict:
         "represented": prev["represented"] + result.represented,
         "cycles": prev.get("cycles", 0) + result.cycles,
         "unfinished": list(result.unfinished),
-        "attempts": [*prev.get("attempts", []), {"clock": expert.get("clock", "synch"), "players": expert.get("players", 1),
-                      "problems": result.problems, "cycles": result.cycles,
-                      "seconds": round(result.seconds, 3)}],
+        "attempts": [
+            *prev.get("attempts", []),
+            {
+                "clock": expert.get("clock", "synch"),
+                "players": expert.get("players", 1),
+                "problems": result.problems,
+                "cycles": result.cycles,
+                "seconds": round(result.seconds, 3),
+            },
+        ],
     }
     agg["rate"] = agg["problems"] / agg["seconds"] if agg["seconds"] > 0 else 0.0
     (folder / "presentation.json").write_text(json.dumps(agg, indent=1) + "\n", encoding="utf-8")
@@ -447,25 +601,43 @@ def _merge(args) -> int:
         designs.append(saved["design"])
         shards.append(tuple(saved["shard"]) if saved.get("shard") else None)
     if any(d != designs[0] for d in designs):
-        return _fail("the campaigns were designed with different options; only shards of one campaign merge")
+        return _fail(
+            "the campaigns were designed with different options; only shards of one campaign merge"
+        )
     if None in shards:
         return _fail("only shards (--shard K/N) merge")
     n = shards[0][1]
     if any(s[1] != n for s in shards) or len(set(shards)) != len(shards):
-        return _fail(f"shards must be distinct parts of one split: got {', '.join(f'{k}/{m}' for k, m in shards)}")
+        return _fail(
+            f"shards must be distinct parts of one split: got {', '.join(f'{k}/{m}' for k, m in shards)}"
+        )
     missing = sorted(set(range(1, n + 1)) - {k for k, _n in shards})
     scores, rest = score_campaigns(folders)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     pres = [_previous_presentation(f) for f in folders]
     presentation = {
-        k: sum(p[k] for p in pres) for k in ("sequences", "problems", "seconds", "restarts", "represented")
+        k: sum(p[k] for p in pres)
+        for k in ("sequences", "problems", "seconds", "restarts", "represented")
     }
-    presentation["rate"] = presentation["problems"] / presentation["seconds"] if presentation["seconds"] else 0.0
+    presentation["rate"] = (
+        presentation["problems"] / presentation["seconds"] if presentation["seconds"] else 0.0
+    )
     presentation.update(rest, unfinished=[u for p in pres for u in p.get("unfinished", [])])
-    meta = {**designs[0], "shards": f"{len(shards)} of {n} merged" + (f" (missing {missing})" if missing else "")}
+    meta = {
+        **designs[0],
+        "shards": f"{len(shards)} of {n} merged" + (f" (missing {missing})" if missing else ""),
+    }
     (out / "campaign.json").write_text(
-        json.dumps({"design": designs[0], "merged": [str(f.resolve()) for f in folders], "shards": [list(s) for s in shards]}, indent=1) + "\n"
+        json.dumps(
+            {
+                "design": designs[0],
+                "merged": [str(f.resolve()) for f in folders],
+                "shards": [list(s) for s in shards],
+            },
+            indent=1,
+        )
+        + "\n"
     )
     write_report(out, scores, meta, presentation)
     _print_summary({"scores": scores, "presentation": presentation}, out)
@@ -488,7 +660,9 @@ def _report(args) -> int:
     scores, rest = score_campaigns(folders, answers)
     pres = {**_previous_presentation(folder), **rest}
     misses = miss_pictures(folder, answers) if len(folders) == 1 and folders[0] == folder else []
-    write_report(folder, scores, {**saved["design"], **saved.get("expert", {})}, pres, misses=misses)
+    write_report(
+        folder, scores, {**saved["design"], **saved.get("expert", {})}, pres, misses=misses
+    )
     _print_summary({"scores": scores, "presentation": pres}, folder)
     return 0
 
@@ -514,24 +688,42 @@ def _compare(args) -> int:
     out = Path(args.output)
     (out / "plots").mkdir(parents=True, exist_ok=True)
     keys = ordered_keys({k: None for s in all_scores for k in s})
-    lines = ["# Experts side by side", "", "Global F over dash, turn and kick (95% CI over runs).", "",
-             "| condition | " + " | ".join(names) + " |", "|" + " --- |" * (len(names) + 1)]
+    lines = [
+        "# Experts side by side",
+        "",
+        "Global F over dash, turn and kick (95% CI over runs).",
+        "",
+        "| condition | " + " | ".join(names) + " |",
+        "|" + " --- |" * (len(names) + 1),
+    ]
     for k in keys:
         cells = []
         for s in all_scores:
             m = s.get(k, {}).get("paper_f")
-            cells.append("-" if not m or m["mean"] is None else (
-                f"{m['mean']:.3f}" + (f" [{m['low']:.3f}, {m['high']:.3f}]" if m["low"] is not None else "")))
+            cells.append(
+                "-"
+                if not m or m["mean"] is None
+                else (
+                    f"{m['mean']:.3f}"
+                    + (f" [{m['low']:.3f}, {m['high']:.3f}]" if m["low"] is not None else "")
+                )
+            )
         lines.append(f"| {label(k)} | " + " | ".join(cells) + " |")
     curves = []
     for name, s in zip(names, all_scores, strict=True):
-        pts = sorted((int(k.split("/d")[1]), v["paper_f"]["mean"], v["paper_f"]["low"], v["paper_f"]["high"])
-                     for k, v in s.items() if k.startswith("depth/"))
+        pts = sorted(
+            (int(k.split("/d")[1]), v["paper_f"]["mean"], v["paper_f"]["low"], v["paper_f"]["high"])
+            for k, v in s.items()
+            if k.startswith("depth/")
+        )
         if pts:
             curves.append((name, pts))
     if curves:
         depth_plot(out / "plots" / "depth.png", curves)
-        lines += ["", "![global F against the context before the target, one curve per expert](plots/depth.png)"]
+        lines += [
+            "",
+            "![global F against the context before the target, one curve per expert](plots/depth.png)",
+        ]
     (out / "compare.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines[4:]))
     print(f"comparison: {out / 'compare.md'}")
@@ -567,12 +759,22 @@ def _hidden(args) -> int:
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     listed = [_pair_json(cb, p) for p in pairs]
-    meta = {"experiment": "hidden-state", "case_base": source, "bound": args.bound, "sample": args.sample, "seed": args.seed}
+    meta = {
+        "experiment": "hidden-state",
+        "case_base": source,
+        "bound": args.bound,
+        "sample": args.sample,
+        "seed": args.seed,
+    }
     (out / "campaign.json").write_text(json.dumps({"design": meta}, indent=1) + "\n")
     write_report(out, {}, meta, None, listed)
-    print(f"{len(pairs)} pairs above {args.bound:g} answered differently; report: {out / 'report.md'}")
+    print(
+        f"{len(pairs)} pairs above {args.bound:g} answered differently; report: {out / 'report.md'}"
+    )
     for n, h in enumerate(listed[:10], 1):
-        print(f"{n:3d}. {h['similarity']:.3f}  {h['a']['key']} {h['a']['action']:6s} / {h['b']['key']} {h['b']['action']}")
+        print(
+            f"{n:3d}. {h['similarity']:.3f}  {h['a']['key']} {h['a']['action']:6s} / {h['b']['key']} {h['b']['action']}"
+        )
     return 0
 
 
@@ -661,7 +863,13 @@ def main(args, rcss_words: list[str]) -> int:
     try:
         with _sigterm_as_interrupt():
             data = run_campaign(
-                design_of(args), cb, folder, expert, secondary=secondary, shard=shard, resume=args.resume
+                design_of(args),
+                cb,
+                folder,
+                expert,
+                secondary=secondary,
+                shard=shard,
+                resume=args.resume,
             )
     except (RuntimeError, ValueError) as exc:
         return _fail(str(exc), 1)

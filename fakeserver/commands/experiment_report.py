@@ -10,7 +10,14 @@ from sequences.experiments import PAPER_MINING, PAPER_TABLE1
 
 __all__ = ["write_report", "table1_lines", "ordered_keys"]
 
-_ORDER = ["ordering/original", "ordering/random", "connecting/with", "connecting/without", "mining/mined", "mining/random"]
+_ORDER = [
+    "ordering/original",
+    "ordering/random",
+    "connecting/with",
+    "connecting/without",
+    "mining/mined",
+    "mining/random",
+]
 _LABEL = {
     "ordering/original": "original order",
     "ordering/random": "random order",
@@ -64,7 +71,9 @@ def table1_lines(scores: dict) -> list[str]:
         r = scores[k]
         kick = r["pooled_all"]["actions"].get("kick")
         answered = sum(row.get("kick", 0) for row in r["pooled_all"]["confusion"].values())
-        kicks = f"{answered} ({kick['correct']} / {kick['known']})" if kick else f"{answered} (0 / 0)"
+        kicks = (
+            f"{answered} ({kick['correct']} / {kick['known']})" if kick else f"{answered} (0 / 0)"
+        )
         lines.append(
             f"| {label(k)} | {_ci(r['paper_f'])} | {_ci(r['all_f'])} | {r['paper_f']['runs']} | {r['scored']} | "
             f"{kicks} | {_f(r.get('paper'))} |"
@@ -73,7 +82,10 @@ def table1_lines(scores: dict) -> list[str]:
 
 
 def _per_action(r: dict) -> list[str]:
-    out = ["| action | precision | recall | F | known | answered |", "| --- | --- | --- | --- | --- | --- |"]
+    out = [
+        "| action | precision | recall | F | known | answered |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for name, s in r["pooled_all"]["actions"].items():
         out.append(
             f"| {name} | {s['precision']:.3f} | {s['recall']:.3f} | {s['f']:.3f} | {s['known']} | {s['answered']} |"
@@ -100,20 +112,36 @@ def _plots(folder: Path, scores: dict) -> list[tuple[str, str]]:
     if keys:
         conditions_plot(
             plots / "f_conditions.png",
-            [{"label": label(k), **scores[k]["paper_f"], "paper": scores[k].get("paper")} for k in keys],
+            [
+                {"label": label(k), **scores[k]["paper_f"], "paper": scores[k].get("paper")}
+                for k in keys
+            ],
         )
-        made.append(("global F per condition, 95% intervals, the paper's figures as red diamonds", "plots/f_conditions.png"))
+        made.append(
+            (
+                "global F per condition, 95% intervals, the paper's figures as red diamonds",
+                "plots/f_conditions.png",
+            )
+        )
     every = ordered_keys(scores)
     if every:
         per_action_plot(
             plots / "per_action.png",
-            [(label(k), {a: s["f"] for a, s in scores[k]["pooled_all"]["actions"].items()}) for k in every],
+            [
+                (label(k), {a: s["f"] for a, s in scores[k]["pooled_all"]["actions"].items()})
+                for k in every
+            ],
         )
         made.append(("F per action and condition (pooled over runs)", "plots/per_action.png"))
     depth = [k for k in every if k.startswith("depth/")]
     if depth:
         pts = [
-            (int(k.split("/d")[1]), scores[k]["paper_f"]["mean"], scores[k]["paper_f"]["low"], scores[k]["paper_f"]["high"])
+            (
+                int(k.split("/d")[1]),
+                scores[k]["paper_f"]["mean"],
+                scores[k]["paper_f"]["low"],
+                scores[k]["paper_f"]["high"],
+            )
             for k in depth
         ]
         depth_plot(plots / "depth.png", [("this expert", pts)])
@@ -137,7 +165,11 @@ def write_report(
     if expert:
         lines.append(
             f"Expert `{expert}`, {meta.get('players', 1)} in one daemon, on the {meta.get('clock')} clock"
-            + (f" (time scale {meta['time_scale']:g})" if meta.get("time_scale", 1.0) != 1.0 else "")
+            + (
+                f" (time scale {meta['time_scale']:g})"
+                if meta.get("time_scale", 1.0) != 1.0
+                else ""
+            )
             + f"; case base `{meta.get('case_base')}`; seed {meta.get('seed')}"
             + (f"; shards {meta['shards']}" if meta.get("shards") else "")
             + "."
@@ -154,10 +186,17 @@ def write_report(
         ]
     rare = [(k, scores[k]["rare"]) for k in ordered_keys(scores) if "rare" in scores[k]]
     if rare:
-        lines += ["## Rare action answered", "", "| condition | answered | of | paper |", "| --- | --- | --- | --- |"]
+        lines += [
+            "## Rare action answered",
+            "",
+            "| condition | answered | of | paper |",
+            "| --- | --- | --- | --- |",
+        ]
         for k, r in rare:
             p = PAPER_MINING.get(k.split("/", 1)[1])
-            lines.append(f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {f'{p[0]} of {p[1]}' if p else '-'} |")
+            lines.append(
+                f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {f'{p[0]} of {p[1]}' if p else '-'} |"
+            )
         lines.append("")
     if presentation:
         lines += [
@@ -181,7 +220,16 @@ def write_report(
         ]
         lines.append("")
     for k in ordered_keys(scores):
-        lines += [f"## {label(k)} (`{k}`)", "", *_per_action(scores[k]), "", "Confusion, pooled over runs:", "", *_confusion(scores[k]), ""]
+        lines += [
+            f"## {label(k)} (`{k}`)",
+            "",
+            *_per_action(scores[k]),
+            "",
+            "Confusion, pooled over runs:",
+            "",
+            *_confusion(scores[k]),
+            "",
+        ]
     if hidden:
         lines += ["## Hidden state: near-identical problems answered differently", ""]
         for n, h in enumerate(hidden, 1):
@@ -203,7 +251,13 @@ def write_report(
     ]
     md = folder / "report.md"
     md.write_text("\n".join(lines), encoding="utf-8")
-    data = {"meta": meta, "scores": scores, "presentation": presentation, "hidden_state": hidden,
-            "plots": [p for _t, p in made], "misses": misses or []}
+    data = {
+        "meta": meta,
+        "scores": scores,
+        "presentation": presentation,
+        "hidden_state": hidden,
+        "plots": [p for _t, p in made],
+        "misses": misses or [],
+    }
     (folder / "report.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
     return md

@@ -47,11 +47,28 @@ def _field(ax) -> None:
     ax.plot([0, 0], [-hw, hw], color="0.6", lw=1)
     ax.add_patch(Circle((0, 0), 9.15, fill=False, color="0.6", lw=1))
     for s in (-1, 1):
-        ax.add_patch(Rectangle((s * hl - (PENALTY_AREA_LENGTH if s > 0 else 0), -PENALTY_AREA_WIDTH / 2),
-                               PENALTY_AREA_LENGTH, PENALTY_AREA_WIDTH, fill=False, color="0.6", lw=1))
+        ax.add_patch(
+            Rectangle(
+                (s * hl - (PENALTY_AREA_LENGTH if s > 0 else 0), -PENALTY_AREA_WIDTH / 2),
+                PENALTY_AREA_LENGTH,
+                PENALTY_AREA_WIDTH,
+                fill=False,
+                color="0.6",
+                lw=1,
+            )
+        )
         ax.plot([s * hl, s * hl], [-GOAL_WIDTH / 2, GOAL_WIDTH / 2], color="0.2", lw=3)
-        ax.add_patch(Arc((s * (hl - 11), 0), 18.3, 18.3, theta1=127 if s > 0 else -53,
-                         theta2=233 if s > 0 else 53, color="0.6", lw=1))
+        ax.add_patch(
+            Arc(
+                (s * (hl - 11), 0),
+                18.3,
+                18.3,
+                theta1=127 if s > 0 else -53,
+                theta2=233 if s > 0 else 53,
+                color="0.6",
+                lw=1,
+            )
+        )
     ax.scatter(LANDMARK_XY[:, 0], LANDMARK_XY[:, 1], s=6, color="0.55", marker="s", zorder=1)
     ax.set_xlim(-hl - 6, hl + 6)
     ax.set_ylim(hw + 6, -hw - 6)  # rcssserver's y points down the screen
@@ -71,17 +88,38 @@ def draw_problem(ax, problem, team: str | None = None, detail: bool = True):
     scene = problem.scene
     pose = localise(scene) if scene.objects else None
     if pose is None:
-        ax.text(0, 0, "no see, or too few flags\nto place the observer", ha="center", va="center", fontsize=8)
+        ax.text(
+            0,
+            0,
+            "no see, or too few flags\nto place the observer",
+            ha="center",
+            va="center",
+            fontsize=8,
+        )
         return None
     from matplotlib.patches import Wedge
 
     half = visible_angle(scene.body.view_width, guess_synch_see(scene)) / 2
-    ax.add_patch(Wedge((pose.x, pose.y), 40 if detail else 25, pose.head - half, pose.head + half,
-                       color="gold", alpha=0.25, zorder=1))
+    ax.add_patch(
+        Wedge(
+            (pose.x, pose.y),
+            40 if detail else 25,
+            pose.head - half,
+            pose.head + half,
+            color="gold",
+            alpha=0.25,
+            zorder=1,
+        )
+    )
     colour = ROLE_COLOUR.get(problem.role, "k")
     ax.scatter([pose.x], [pose.y], s=60 if detail else 25, color=colour, edgecolor="k", zorder=4)
-    ax.plot([pose.x, pose.x + 3 * math.cos(math.radians(pose.body))],
-            [pose.y, pose.y + 3 * math.sin(math.radians(pose.body))], color="k", lw=1.5, zorder=5)
+    ax.plot(
+        [pose.x, pose.x + 3 * math.cos(math.radians(pose.body))],
+        [pose.y, pose.y + 3 * math.sin(math.radians(pose.body))],
+        color="k",
+        lw=1.5,
+        zorder=5,
+    )
     for o in scene.objects:
         xy = landmark_xy(o)
         if xy is None or o.dist is None:
@@ -89,13 +127,19 @@ def draw_problem(ax, problem, team: str | None = None, detail: bool = True):
         a = math.radians(pose.head + o.dir)
         sx, sy = pose.x + o.dist * math.cos(a), pose.y + o.dist * math.sin(a)
         ax.plot([xy[0], sx], [xy[1], sy], color="tab:red", lw=0.8, alpha=0.8, zorder=2)
-        ax.scatter([sx], [sy], s=14 if detail else 6, facecolor="none", edgecolor="tab:purple", zorder=3)
+        ax.scatter(
+            [sx], [sy], s=14 if detail else 6, facecolor="none", edgecolor="tab:purple", zorder=3
+        )
     world = world_of(scene, pose)
     for o, (x, y) in zip(world.objects, world.xy, strict=True):
         if o.kind == "ball":
             ax.scatter([x], [y], s=30 if detail else 12, color="white", edgecolor="k", zorder=6)
         else:
-            c = "0.5" if o.team is None or team is None else ("tab:blue" if o.team == team else "tab:red")
+            c = (
+                "0.5"
+                if o.team is None or team is None
+                else ("tab:blue" if o.team == team else "tab:red")
+            )
             ax.scatter([x], [y], s=40 if detail else 14, color=c, edgecolor="k", zorder=6)
             if detail and o.unum is not None:
                 ax.text(x + 1.2, y, str(o.unum), fontsize=6, zorder=7)
@@ -108,7 +152,11 @@ def plot_problem(path, problem, team: str | None = None, title: str = "") -> Non
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 5.6), dpi=110)
     pose = draw_problem(ax, problem, team)
-    where = "" if pose is None else f"  observer at ({pose.x:.1f}, {pose.y:.1f}), body {pose.body:.0f} deg"
+    where = (
+        ""
+        if pose is None
+        else f"  observer at ({pose.x:.1f}, {pose.y:.1f}), body {pose.body:.0f} deg"
+    )
     ax.set_title(f"{title} {problem.role}, time {problem.time}{where}".strip(), fontsize=9)
     _legend(ax)
     fig.tight_layout()
@@ -120,9 +168,33 @@ def _legend(ax) -> None:
     from matplotlib.lines import Line2D
 
     handles = [
-        Line2D([], [], marker="o", ls="", color="tab:green", markeredgecolor="k", label="observer (target)"),
-        Line2D([], [], marker="o", ls="", color="tab:orange", markeredgecolor="k", label="observer (connecting)"),
-        Line2D([], [], marker="o", ls="", markerfacecolor="none", color="tab:purple", label="a flag where it is seen"),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ls="",
+            color="tab:green",
+            markeredgecolor="k",
+            label="observer (target)",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ls="",
+            color="tab:orange",
+            markeredgecolor="k",
+            label="observer (connecting)",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ls="",
+            markerfacecolor="none",
+            color="tab:purple",
+            label="a flag where it is seen",
+        ),
         Line2D([], [], color="tab:red", label="... from where it stands"),
         Line2D([], [], marker="o", ls="", color="white", markeredgecolor="k", label="ball"),
         Line2D([], [], marker="o", ls="", color="tab:blue", markeredgecolor="k", label="teammate"),
@@ -155,10 +227,19 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
     draw_problem(ax, target, team)
     pts = [(p.x, p.y, problems[k].role) for k, p in enumerate(poses) if p is not None]
     if pts:
-        ax.plot([x for x, _y, _r in pts], [y for _x, y, _r in pts], color="k", lw=0.8, alpha=0.6, zorder=3)
+        ax.plot(
+            [x for x, _y, _r in pts],
+            [y for _x, y, _r in pts],
+            color="k",
+            lw=0.8,
+            alpha=0.6,
+            zorder=3,
+        )
         for x, y, role in pts:
             ax.scatter([x], [y], s=12, color=ROLE_COLOUR.get(role, "k"), zorder=4)
-    ax.set_title(f"{seq.id}: {len(problems)} problems, the target drawn, the observer's path", fontsize=9)
+    ax.set_title(
+        f"{seq.id}: {len(problems)} problems, the target drawn, the observer's path", fontsize=9
+    )
     _legend(ax)
     sx = fig.add_subplot(grid[1, :])
     sx.plot(range(len(sims)), sims, color="k", lw=1)
@@ -172,11 +253,17 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
     for j, k in enumerate(picks):
         a = fig.add_subplot(grid[2 + j // cols, j % cols])
         draw_problem(a, problems[k], team, detail=False)
-        a.set_title(f"{k}: {problems[k].role}", fontsize=7, color=ROLE_COLOUR.get(problems[k].role, "k"))
+        a.set_title(
+            f"{k}: {problems[k].role}", fontsize=7, color=ROLE_COLOUR.get(problems[k].role, "k")
+        )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
-    return {"problems": len(problems), "localised": sum(p is not None for p in poses), "similarity": sims}
+    return {
+        "problems": len(problems),
+        "localised": sum(p is not None for p in poses),
+        "similarity": sims,
+    }
 
 
 def main(args, rcss_words: list[str]) -> int:
@@ -204,7 +291,9 @@ def main(args, rcss_words: list[str]) -> int:
             return 1
         from sequences.build import case_problem
 
-        plot_problem(out, case_problem(case), args.team or e.team, f"{case.key}, {case.action.name}:")
+        plot_problem(
+            out, case_problem(case), args.team or e.team, f"{case.key}, {case.action.name}:"
+        )
         print(f"wrote {out}")
         return 0
     if args.sequences is None:
@@ -217,13 +306,22 @@ def main(args, rcss_words: list[str]) -> int:
         return 1
     seq = next((s for s in seqs if args.sequence in (None, s.id)), None)
     if seq is None:
-        print(f"fakeserver plot: no sequence {args.sequence!r} in {args.sequences}", file=sys.stderr)
+        print(
+            f"fakeserver plot: no sequence {args.sequence!r} in {args.sequences}", file=sys.stderr
+        )
         return 1
     if args.step is not None:
         if not 0 <= args.step < len(seq):
-            print(f"fakeserver plot: --step must be 0..{len(seq) - 1} for {seq.id}", file=sys.stderr)
+            print(
+                f"fakeserver plot: --step must be 0..{len(seq) - 1} for {seq.id}", file=sys.stderr
+            )
             return 2
-        plot_problem(out, seq.problems[args.step], args.team or seq.header.team, f"{seq.id} step {args.step}:")
+        plot_problem(
+            out,
+            seq.problems[args.step],
+            args.team or seq.header.team,
+            f"{seq.id} step {args.step}:",
+        )
     else:
         plot_sequence(out, seq, args.team, args.strip)
     print(f"wrote {out}")

@@ -116,7 +116,9 @@ class Presenter:
 
     def _start(self, places: list[tuple[int, bool]]) -> None:
         for n, (unum, goalie) in enumerate(places):
-            a = AgentProcess(self.spec, "127.0.0.1", self._port, self.team, unum, goalie, self.logdir, n + 1)
+            a = AgentProcess(
+                self.spec, "127.0.0.1", self._port, self.team, unum, goalie, self.logdir, n + 1
+            )
             self.agents.append(a)
             a.start()
             if self.as_observed:
@@ -170,7 +172,9 @@ class Presenter:
         restarts0 = self.restarts
         if self.restart_between:
             if self.as_observed:
-                raise ValueError("--restart-between and --as-observed do not go together in a campaign")
+                raise ValueError(
+                    "--restart-between and --as-observed do not go together in a campaign"
+                )
             return self._present_one_by_one(Path(path), progress, deadline, t0)
         cycle0 = self._request({"op": "status", "feeds": "counts"})["cycle"]
         base = self._counts()["presented"]
@@ -182,7 +186,9 @@ class Presenter:
 
         def feed_next() -> None:
             nonlocal fed
-            reply = self._request({"op": "feed", "path": str(chunks.pop(0).resolve())}, timeout=3600.0)
+            reply = self._request(
+                {"op": "feed", "path": str(chunks.pop(0).resolve())}, timeout=3600.0
+            )
             mine.update({f["feed"]: f["sequence"] for f in reply["fed"]})
             fed += len(reply["fed"])
 
@@ -210,11 +216,18 @@ class Presenter:
                         unfinished.append(seq)
             if again:
                 retry_no += 1
-                retry = Path(retry_dir or Path(path).parent) / f"{Path(path).stem}.again-{retry_no}.jsonl"
+                retry = (
+                    Path(retry_dir or Path(path).parent)
+                    / f"{Path(path).stem}.again-{retry_no}.jsonl"
+                )
                 retry.parent.mkdir(parents=True, exist_ok=True)
                 wanted = set(again)
-                write_sequences(retry, [s for s in read_sequences(path, compact=True) if s.id in wanted])
-                for f in self._request({"op": "feed", "path": str(retry.resolve())}, timeout=3600.0)["fed"]:
+                write_sequences(
+                    retry, [s for s in read_sequences(path, compact=True) if s.id in wanted]
+                )
+                for f in self._request(
+                    {"op": "feed", "path": str(retry.resolve())}, timeout=3600.0
+                )["fed"]:
                     mine[f["feed"]] = f["sequence"]
                     tries[f["sequence"]] = tries.get(f["sequence"], 1) + 1
                     total += f["problems"]
@@ -230,8 +243,13 @@ class Presenter:
             time.sleep(0.2)
         cycles = self._request({"op": "status", "feeds": "counts"})["cycle"] - cycle0
         return Presented(
-            fed, total, time.monotonic() - t0, self.restarts - restarts0, represented,
-            tuple(unfinished), cycles,
+            fed,
+            total,
+            time.monotonic() - t0,
+            self.restarts - restarts0,
+            represented,
+            tuple(unfinished),
+            cycles,
         )
 
     def _present_one_by_one(self, path: Path, progress, deadline: float, t0: float) -> Presented:
@@ -247,7 +265,11 @@ class Presenter:
                 self._restart_all()
             self._request({"op": "feed", "sequence": list(sequence_to_lines(seq))})
             reply = self._client.request(
-                {"op": "wait", "sequence": seq.id, "timeout": max(1.0, deadline - time.monotonic())},
+                {
+                    "op": "wait",
+                    "sequence": seq.id,
+                    "timeout": max(1.0, deadline - time.monotonic()),
+                },
                 timeout=max(1.0, deadline - time.monotonic()) + 5,
             )
             if reply.get("timed_out"):
