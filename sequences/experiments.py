@@ -462,6 +462,9 @@ def score(answers: list[Answer], rare: str | None = None) -> dict:
             "pooled_paper": evaluate(pooled, _paper(pooled)).as_json(),
             "pooled_all": evaluate(pooled).as_json(),
             "paper": PAPER_TABLE1.get((exp, cond)),
+            # the share of targets answered with the known action (global F is a mean over
+            # actions: one rare action missed weighs as much as all the dashes)
+            "agreement": sum(k == a for k, a in pooled) / len(pooled) if pooled else None,
         }
         if rare is not None:
             row["rare"] = {

@@ -64,8 +64,8 @@ def _ci(m: dict) -> str:
 def table1_lines(scores: dict) -> list[str]:
     """The first table: each condition's global F beside the paper's Table 1."""
     lines = [
-        "| condition | global F, dash/turn/kick (95% CI over runs) | global F, every action | runs | scored | kicks answered (right / known) | paper (Table 1) |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| condition | global F, dash/turn/kick (95% CI over runs) | global F, every action | runs | scored | answered as known | kicks answered (right / known) | paper (Table 1) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for k in ordered_keys(scores):
         r = scores[k]
@@ -76,7 +76,7 @@ def table1_lines(scores: dict) -> list[str]:
         )
         lines.append(
             f"| {label(k)} | {_ci(r['paper_f'])} | {_ci(r['all_f'])} | {r['paper_f']['runs']} | {r['scored']} | "
-            f"{kicks} | {_f(r.get('paper'))} |"
+            f"{_f(r.get('agreement'))} | {kicks} | {_f(r.get('paper'))} |"
         )
     return lines
 
