@@ -121,8 +121,19 @@ def episode_stretch(
         bridges = {}
         if gaps:
             probs = [case_problem(c) for c in kept]
+            # the world walk starts from the last kept case before the gap with a see
+            seen = [i - 1 for i in gaps]
+            if connector is not None:
+                for k, i in enumerate(gaps):
+                    j = i - 1
+                    while j > 0 and kept[j].scene.objects is None:
+                        j -= 1
+                    seen[k] = j
             made = bridge_pairs(
-                [(probs[i - 1], probs[i]) for i in gaps], alpha, team=episode.team, connector=connector
+                [(probs[j], probs[i]) for j, i in zip(seen, gaps, strict=True)],
+                alpha,
+                team=episode.team,
+                connector=connector,
             )
             bridges = dict(zip(gaps, made, strict=True))
         for i, c in enumerate(kept):

@@ -118,6 +118,11 @@ def _played(cases) -> tuple:
     return tuple(cases)
 
 
+def _last_seen(cases):
+    """The last of ``cases`` with a see (the last one if none has)."""
+    return next((c for c in reversed(cases) if c.scene.objects is not None), cases[-1])
+
+
 def _rng(seed: int, experiment: str, run: int) -> np.random.Generator:
     return np.random.default_rng([seed, EXPERIMENTS.index(experiment), run])
 
@@ -208,7 +213,12 @@ def connecting_trials(
             cases = cb.episodes[n].cases[i - window + 1 : i + 1]
             kept_all.append([*cases[: window - 1 - k], cases[-1]])
         # every gap of the run in one batch (of Algorithm 1, or the world walked)
-        ends = [(case_problem(kept[-2]), case_problem(kept[-1])) for kept in kept_all]
+        # the world walk starts from the last kept case with a see (a cycle without one shows
+        # no world); Algorithm 1, the paper's, from the case before the gap as it is
+        ends = [
+            (case_problem(_last_seen(kept[:-1]) if connector is not None else kept[-2]), case_problem(kept[-1]))
+            for kept in kept_all
+        ]
         teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
         bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector)
         trials = []

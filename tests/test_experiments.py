@@ -663,3 +663,18 @@ def test_a_campaign_file_is_fed_in_chunks_cut_at_sequence_headers(tmp_path):
     sizes = [sum(len(s) for s in read_sequences(p)) for p in parts]
     assert all(n < 20 + 9 for n in sizes[:-1]) and all(n >= 20 for n in sizes[:-1])
     assert _chunks(path, tmp_path / "one", 10**6) == ([path], total)
+
+
+@pytest.mark.slow
+def test_restart_between_gives_fresh_experts_before_every_sequence(tmp_path):
+    cb = observed_case_base("reactive", episodes=1, cycles=120, seed=5)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    design = _design("depth", tmp_path / "cb.jsonl", runs=1, targets=3, depths=[0, 2])
+    data = run_campaign(design, cb, tmp_path / "d", _expert("reactive", restart_between=True),
+                        progress=False, out=io.StringIO())
+    assert data["scores"]["depth/d0"]["scored"] == data["scores"]["depth/d2"]["scored"] == 3
+    assert {v["paper_f"]["mean"] for v in data["scores"].values()} == {1.0}
+    events = [json.loads(line) for line in (tmp_path / "d" / "logs" / "attempt-1" / "server.log").open()]
+    starts = [e["client"] for e in events if e.get("event") == "sequence start"]
+    assert len(starts) == len(set(starts)) == 6  # six sequences, each to a fresh expert
+    assert data["meta"]["restart_between"] is True

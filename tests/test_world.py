@@ -177,6 +177,8 @@ def test_unlocalisable_problems_are_said_so():
     lone = Problem(Scene((SeenObject("flag", ("c",), dist=10.0, dir=0.0),), BodySense()))
     full = Problem(_scene(0.0, 0.0, 0.0))
     assert connect_world(lone, full) is None and connect_world(full, lone) is None
+    blind = Problem(Scene(None, BodySense()))  # a cycle without a see: no world to walk
+    assert connect_world(blind, full) == [] and connect_world(full, blind) == []
 
 
 def test_synch_see_is_told_from_the_cone():
@@ -198,3 +200,41 @@ def test_the_observed_helios_game_connects_through_the_world(helios_cb, gap):
         steps_seen += len(steps)
         worst = max([worst, *(_flag_pairs_error(p.scene) for p in steps)])
     assert made >= 8 and steps_seen > 0 and worst == 0.0
+
+
+def test_the_commands_take_the_world_method(tmp_path, helios_cb):
+    """connect --method world and sequence --connect --method world: the connecting problems
+    are the world walk's (every flag pair at the field's distances), the headers say so."""
+    from fakeserver.commands.cli import main
+    from sequences.case import CaseBase, Episode, write_casebase
+    from sequences.problem import Sequence, SequenceHeader
+    from sequences.seqfile import read_sequences, write_sequences
+
+    e = helios_cb.episodes[0]
+    import attrs
+
+    kept = tuple(attrs.evolve(c, index=i) for i, c in enumerate(e.cases[300:700]))
+    small = CaseBase((Episode(e.id, kept, e.team, e.side, e.unum, e.version, e.source),))
+    write_casebase(tmp_path / "cb.jsonl", small)
+    targets = [c for c in e.cases[900:1000] if c.scene.objects][:3]
+    from sequences.build import case_problem
+
+    write_sequences(
+        tmp_path / "poi.jsonl",
+        [Sequence(SequenceHeader(f"t{k}", team=e.team), (case_problem(c),)) for k, c in enumerate(targets)],
+    )
+    for method in ("stimulus", "world"):
+        out = tmp_path / f"c-{method}.jsonl"
+        assert main(["connect", "--case-base", str(tmp_path / "cb.jsonl"), "--problems", str(tmp_path / "poi.jsonl"),
+                     "--method", method, "-o", str(out)]) == 0
+        seqs = read_sequences(out)
+        assert len(seqs) == 3 and {dict(s.header.extra)["method"] for s in seqs} == {method}
+        steps = [p for s in seqs for p in s.problems if p.role == "connecting"]
+        worst = max((_flag_pairs_error(p.scene) for p in steps), default=0.0)
+        assert (worst == 0.0) if method == "world" else (worst > 0.0)
+    out = tmp_path / "stretch.jsonl"
+    assert main(["sequence", "--case-base", str(tmp_path / "cb.jsonl"), "--episode", e.id, "--from", str(kept[0].time),
+                 "--to", str(kept[200].time), "--cut", "5", "--every", "10", "--connect", "--method", "world", "-o", str(out)]) == 0
+    (seq,) = read_sequences(out)
+    bridged = [p for p in seq.problems if p.role == "connecting"]
+    assert bridged and all(_flag_pairs_error(p.scene) == 0.0 for p in bridged)

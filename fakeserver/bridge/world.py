@@ -131,8 +131,12 @@ def connect_world(
     synch_see: bool | None = None,
 ) -> list[Problem] | None:
     """The connecting problems from ``start`` to ``end`` (role ``connecting``, without the
-    end itself), every step a world the observer could be in; None when either problem
-    cannot be localised (fewer than two flags with distances)."""
+    end itself), every step a world the observer could be in; none when either problem has
+    no see (a cycle without one shows no world to walk from or to: the expert meets the end
+    as it would a first see); None when either cannot be localised (fewer than two flags
+    with distances)."""
+    if start.scene.objects is None or end.scene.objects is None:
+        return []
     a, b = world_of(start.scene), world_of(end.scene)
     if a is None or b is None:
         return None
