@@ -151,15 +151,41 @@ class Limits:
     most 180 deg, the neck 180 deg (its range), ball_speed_max 3.0 m)."""
 
     alpha: float = 0.05
-    player_speed: float = 1.05
-    turn: float = 180.0
+    player_speed: float = 1.05  # the observer's (its player type's player_speed_max)
+    turn: float = 180.0  # server::maxmoment
     neck: float = 180.0
     ball_speed: float = 3.0
     position_range: float = 125.1  # as Algorithm 1's distance range
     angle_range: float = 360.0
+    other_speed: float = 1.05  # other players': the fastest player type's
+
+    @classmethod
+    def from_game(cls, game: dict | None, unum: int | None = None, alpha: float = 0.05) -> Limits:
+        """The limits of an observed game's setup (a sequence header's ``game``): the
+        observer's player type (its last ``change_player_type``), the fastest type for the
+        others, the server's ``ball_speed_max`` and ``maxmoment``; rcssserver's defaults for
+        what the setup does not say."""
+        base = cls(alpha=alpha)
+        if not game:
+            return base
+        sp = game.get("server_params") or {}
+        types = {int(t.get("id", k)): t for k, t in enumerate(game.get("player_types") or [])}
+        own = 0
+        for u, t in game.get("change_player_types") or ():
+            if u == unum and t is not None:
+                own = int(t)
+        speeds = [float(t["player_speed_max"]) for t in types.values() if "player_speed_max" in t]
+        return attrs.evolve(
+            base,
+            player_speed=float(types.get(own, {}).get("player_speed_max", sp.get("player_speed_max", base.player_speed))),
+            other_speed=max(speeds) if speeds else float(sp.get("player_speed_max", base.other_speed)),
+            ball_speed=float(sp.get("ball_speed_max", base.ball_speed)),
+            turn=float(sp.get("maxmoment", base.turn)),
+        )
 
     def position(self, kind: str) -> float:
-        top = self.ball_speed if kind == "ball" else self.player_speed
+        """A step's bound on a position: ``self`` (the observer), ``ball``, or another player."""
+        top = {"ball": self.ball_speed, "self": self.player_speed}.get(kind, self.other_speed)
         return max(1e-6, min(self.alpha * self.position_range, top))
 
     def angle(self) -> float:
@@ -207,7 +233,7 @@ def steps_needed(a: World, b: World, limits: Limits, pairs=None) -> int:
     """The least K such that no quantity moves more than its bound in a step."""
     pairs = _match(a, b) if pairs is None else pairs
     need = [
-        math.hypot(b.pose.x - a.pose.x, b.pose.y - a.pose.y) / limits.position("player"),
+        math.hypot(b.pose.x - a.pose.x, b.pose.y - a.pose.y) / limits.position("self"),
         abs(_norm(b.pose.body - a.pose.body)) / limits.angle(),
         abs(b.pose.neck - a.pose.neck) / max(1e-6, min(limits.alpha * 180.0, limits.neck)),
     ]

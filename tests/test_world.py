@@ -159,7 +159,7 @@ def test_every_world_step_is_a_see_rcssserver_could_send_and_physically_possible
     # consecutive poses: a player's top speed (or alpha of the range) and a turn, give or
     # take what localisation recovers of them
     for a, b in zip(poses, poses[1:], strict=False):
-        assert math.hypot(b.x - a.x, b.y - a.y) <= limits.position("player") + 1.2
+        assert math.hypot(b.x - a.x, b.y - a.y) <= limits.position("self") + 1.2
         assert abs((b.body - a.body + 180) % 360 - 180) <= limits.angle() + 3.0
 
 
@@ -238,3 +238,25 @@ def test_the_commands_take_the_world_method(tmp_path, helios_cb):
     (seq,) = read_sequences(out)
     bridged = [p for p in seq.problems if p.role == "connecting"]
     assert bridged and all(_flag_pairs_error(p.scene) == 0.0 for p in bridged)
+
+
+def test_the_limits_come_from_the_observed_games_setup(helios_cb):
+    import json
+
+    e = helios_cb.episodes[0]
+    game = json.loads(e.game)
+    limits = Limits.from_game(game, e.unum, 0.5)
+    own = [t for u, t in game["change_player_types"] if u == e.unum and t is not None][-1]
+    want = next(t for t in game["player_types"] if t["id"] == own)["player_speed_max"]
+    assert limits.player_speed == want
+    assert limits.other_speed == max(t["player_speed_max"] for t in game["player_types"])
+    assert limits.ball_speed == game["server_params"]["ball_speed_max"]
+    assert limits.turn == game["server_params"]["maxmoment"]
+    assert limits.position("self") == min(0.5 * 125.1, want)
+    assert Limits.from_game(None) == Limits()
+    # a faster observer covers a gap in fewer steps
+    a = world_of(_scene(-30.0, 0.0, 0.0))
+    b = world_of(_scene(-20.0, 0.0, 0.0))
+    from sequences.world import steps_needed
+
+    assert steps_needed(a, b, Limits(alpha=0.5, player_speed=2.0)) < steps_needed(a, b, Limits(alpha=0.5))

@@ -55,14 +55,24 @@ def add_method_arg(p: argparse.ArgumentParser) -> None:
 
 def connector_for(method: str, cb=None):
     """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk, rendered
-    for the case base's protocol version (its first episode's, else 19)."""
+    for the case base's protocol version (its first episode's, else 19), within the limits of
+    its observed game's setup (:meth:`sequences.world.Limits.from_game`)."""
     if method == "stimulus":
         return None
+    import json
+
+    from sequences.world import Limits
+
     from ..bridge.world import connect_world
 
-    version = next((e.version for e in getattr(cb, "episodes", ()) if e.version), 19)
+    episodes = getattr(cb, "episodes", ())
+    version = next((e.version for e in episodes if e.version), 19)
+    # the limits of the observed game's setup: its first episode's that has one
+    first = next((e for e in episodes if e.game), None)
+    game = json.loads(first.game) if first is not None else None
+    unum = first.unum if first is not None else None
 
     def connector(start, end, alpha):
-        return connect_world(start, end, alpha, version=version)
+        return connect_world(start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha))
 
     return connector
