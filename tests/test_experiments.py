@@ -518,57 +518,17 @@ def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_
 def test_experiment_command_errors_are_one_line(tmp_path, capsys):
     from fakeserver.commands.cli import main
 
-    assert (
-        main(
-            [
-                "experiment",
-                "connecting",
-                "--case-base",
-                str(tmp_path / "none.jsonl"),
-                "--expert",
-                "stub-memory",
-                "-o",
-                str(tmp_path / "c"),
-            ]
-        )
-        == 1
-    )
+    def connecting(case_base, *more):
+        return main(["experiment", "connecting", "--case-base", str(case_base), "--expert", "stub-memory", *more,
+                     "-o", str(tmp_path / "c")])
+
+    assert connecting(tmp_path / "none.jsonl") == 1
     assert "none.jsonl" in capsys.readouterr().err
     cb = observed_case_base("memory", episodes=1, cycles=15, seed=0)
     write_casebase(tmp_path / "cb.jsonl", cb)
-    assert (
-        main(
-            [
-                "experiment",
-                "connecting",
-                "--case-base",
-                str(tmp_path / "cb.jsonl"),
-                "--expert",
-                "stub-memory",
-                "--shard",
-                "4/3",
-                "-o",
-                str(tmp_path / "c"),
-            ]
-        )
-        == 2
-    )
+    assert connecting(tmp_path / "cb.jsonl", "--shard", "4/3") == 2
     assert "K/N" in capsys.readouterr().err
-    assert (
-        main(
-            [
-                "experiment",
-                "connecting",
-                "--case-base",
-                str(tmp_path / "cb.jsonl"),
-                "--expert",
-                "stub-memory",
-                "-o",
-                str(tmp_path / "c"),
-            ]
-        )
-        == 1
-    )
+    assert connecting(tmp_path / "cb.jsonl") == 1
     assert "no episode has 20 cases" in capsys.readouterr().err
     assert main(["experiment", "report", str(tmp_path)]) == 2
 
