@@ -638,3 +638,11 @@ def test_restart_between_gives_fresh_experts_before_every_sequence(tmp_path):
     starts = [e["client"] for e in events if e.get("event") == "sequence start"]
     assert len(starts) == len(set(starts)) == 6  # six sequences, each to a fresh expert
     assert data["meta"]["restart_between"] is True
+
+
+def test_as_observed_experts_take_the_observed_team_name():
+    from fakeserver.commands.experiment import _team_default
+
+    cb = observed_case_base("memory", episodes=1, cycles=30, seed=0)
+    assert _team_default(cb, True) == "Stub" == cb.episodes[0].team
+    assert _team_default(cb, False) == "Expert"

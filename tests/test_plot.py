@@ -93,3 +93,22 @@ def test_bad_arguments_get_one_clear_error(files, tmp_path, capsys, argv, code, 
 def test_a_case_needs_its_case_base(capsys, tmp_path):
     assert main(["plot", "--case", "e:1", "-o", str(tmp_path / "x.png")]) == 2
     assert "--case needs --case-base" in capsys.readouterr().err
+
+
+def test_evaluate_draws_the_cases_answered_otherwise(tmp_path, capsys):
+    """fakeserver evaluate --pictures: each case of the log answered otherwise than known,
+    drawn as the expert was shown it."""
+    from sequences.caselog import CaseLogWriter, CaseRecord, ClientRef
+    from sequences.problem import Action, Problem
+
+    cb = observed_case_base("memory", episodes=1, cycles=40, seed=0)
+    log = tmp_path / "cases.jsonl"
+    writer = CaseLogWriter(log)
+    for k, c in enumerate(cb.episodes[0].cases[:6]):
+        answered = c.action if k % 2 else Action("turn", (33.0,)) if c.action.name != "turn" else Action("dash", (5.0,))
+        writer.write_case(CaseRecord("s", 1, k, "target", k, c.time, ClientRef("Stub", 7), Problem(c.scene, c.time),
+                                     answered, answer=c.action))
+    writer.close()
+    assert main(["evaluate", "--answers", str(log), "--pictures", str(tmp_path / "pics"), "--most", "2"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("answered") >= 2 and len(list((tmp_path / "pics").glob("case-*.png"))) == 2

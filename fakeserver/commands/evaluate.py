@@ -28,6 +28,13 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--roles", default="target", help="roles scored (default target; e.g. target,context)"
     )
+    p.add_argument(
+        "--pictures",
+        default=None,
+        metavar="DIR",
+        help="draw the problems answered otherwise than known (fakeserver plot) into DIR",
+    )
+    p.add_argument("--most", type=int, default=20, help="at most N pictures (default 20)")
 
 
 def main(args, rcss_words: list[str]) -> int:
@@ -52,6 +59,7 @@ def main(args, rcss_words: list[str]) -> int:
         return 1
     pairs = []
     unmatched = 0
+    wrong = []
     roles = set(args.roles.split(","))
     for rec in log.cases:
         if rec.role not in roles:
@@ -64,12 +72,34 @@ def main(args, rcss_words: list[str]) -> int:
             unmatched += 1
             continue
         pairs.append((want, rec.action.name))
+        if want != rec.action.name:
+            wrong.append((rec, want))
     actions = args.actions.split(",") if args.actions else None
     ev = evaluate(pairs, actions)
+    drawn = _pictures(args.pictures, wrong[: max(0, args.most)]) if args.pictures else []
     if args.json:
-        print(json.dumps({**ev.as_json(), "without_known_answer": unmatched}, indent=2))
+        print(json.dumps({**ev.as_json(), "without_known_answer": unmatched, "pictures": drawn}, indent=2))
     else:
         print(format_table(ev))
         if unmatched:
             print(f"({unmatched} cases had no known answer and were not counted)")
+        for d in drawn:
+            print(f"{d['sequence']} step {d['step']}: known {d['known']}, answered {d['answered']}: {d['picture']}")
     return 0
+
+
+def _pictures(folder, wrong) -> list[dict]:
+    """Each case answered otherwise than known drawn as the expert was shown it."""
+    from pathlib import Path
+
+    from .plot import plot_problem
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    made = []
+    for n, (rec, want) in enumerate(wrong, 1):
+        path = out / f"case-{n}.png"
+        plot_problem(path, rec.problem, rec.client.team, f"{rec.sequence} step {rec.step}, known {want}, answered {rec.action.name}:")
+        made.append({"sequence": rec.sequence, "step": rec.step, "known": want, "answered": rec.action.name,
+                     "picture": str(path)})
+    return made

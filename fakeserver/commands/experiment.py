@@ -64,7 +64,12 @@ def _expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--players", type=int, default=1, help="copies of the expert in one daemon (1..22)"
     )
-    p.add_argument("--team", default="Expert")
+    p.add_argument(
+        "--team",
+        default=None,
+        help="the experts' team name (default: with --as-observed the observed team's, so that "
+        "the scenes' teammates are the expert's; else Expert)",
+    )
     p.add_argument("--goalie-first", action="store_true")
     p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     p.add_argument("--time-scale", type=float, default=1.0)
@@ -574,6 +579,16 @@ class _bar:
 # ------------------------------------------------------------------------------- commands
 
 
+def _team_default(cb, as_observed: bool) -> str:
+    """The observed team's name when the experts play the observed players (the scenes name
+    their teammates by it), else ``Expert``."""
+    if as_observed:
+        team = next((e.team for e in cb.episodes if e.team), None)
+        if team:
+            return team
+    return "Expert"
+
+
 def _print_summary(data: dict, folder: Path, out=sys.stdout) -> None:
     from .experiment_report import table1_lines
 
@@ -848,7 +863,7 @@ def main(args, rcss_words: list[str]) -> int:
         "cwd": args.cwd,
         "env": env,
         "players": args.players,
-        "team": args.team,
+        "team": args.team or _team_default(cb, args.as_observed),
         "goalie_first": args.goalie_first,
         "clock": args.clock,
         "time_scale": args.time_scale,
