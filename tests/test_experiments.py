@@ -646,3 +646,15 @@ def test_as_observed_experts_take_the_observed_team_name():
     cb = observed_case_base("memory", episodes=1, cycles=30, seed=0)
     assert _team_default(cb, True) == "Stub" == cb.episodes[0].team
     assert _team_default(cb, False) == "Expert"
+
+
+def test_run_and_acquire_as_observed_take_the_observed_team_name(tmp_path):
+    from fakeserver.commands.run import _observed_team
+    from sequences.problem import Sequence, SequenceHeader
+
+    path = tmp_path / "s.jsonl"
+    from sequences.seqfile import write_sequences
+
+    write_sequences(path, [Sequence(SequenceHeader("a"), ()), Sequence(SequenceHeader("b", team="HELIOS_base"), ())])
+    assert _observed_team([str(path)], True) == "HELIOS_base"
+    assert _observed_team([str(path)], False) == "Expert"

@@ -26,7 +26,11 @@ def add_parser(sub) -> None:
     p.add_argument("--cwd", default=None)
     p.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--players", type=int, default=1)
-    p.add_argument("--team", default="Expert")
+    p.add_argument(
+        "--team",
+        default=None,
+        help="the experts' team name (default: with --as-observed the observed team's, else Expert)",
+    )
     p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
     p.add_argument("--time-scale", type=float, default=1.0)
     p.add_argument(
@@ -256,14 +260,15 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words):
 
 
 def _present(args, rd: Path, rcss_words, env, out) -> dict:
-    from .run import run_loop
+    from .run import _observed_team, run_loop
 
+    seqs = [str(rd / "sequences.jsonl")]
     return run_loop(
         args.expert,
         args.players,
-        [str(rd / "sequences.jsonl")],
+        seqs,
         str(rd / "cases.jsonl"),
-        team=args.team,
+        team=args.team or _observed_team(seqs, args.as_observed),
         expert_dir=args.expert_dir,
         cwd=args.cwd,
         clock=args.clock,

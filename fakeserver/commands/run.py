@@ -224,6 +224,19 @@ def _with_preset_options(preset: tuple[str, ...], given: list[str]) -> list[str]
     return [w for w in preset if w.split("=", 1)[0] not in named] + list(given)
 
 
+def _observed_team(paths: list[str], as_observed: bool) -> str:
+    """The first sequence's observed team when the experts play the observed players (the
+    scenes name their teammates by it), else ``Expert``."""
+    if as_observed:
+        from sequences.seqfile import read_headers
+
+        for path in paths:
+            team = next((h.team for h in read_headers(path) if h.team), None)
+            if team:
+                return team
+    return "Expert"
+
+
 def _observed_places(paths: list[str], players: int, goalie_first: bool) -> list[tuple[int, bool]]:
     """(unum, goalie) of the observed players the first ``players`` inits will be placed as
     (the daemon places each init at the observed player of the next queued sequence whose
@@ -302,7 +315,11 @@ def add_parser(sub) -> None:
         help="an environment variable for the experts (repeat for several)",
     )
     p.add_argument("--players", type=int, default=1)
-    p.add_argument("--team", default="Expert")
+    p.add_argument(
+        "--team",
+        default=None,
+        help="the experts' team name (default: with --as-observed the observed team's, else Expert)",
+    )
     p.add_argument("--goalie-first", action="store_true", help="the first expert plays goalie")
     p.add_argument(
         "--as-observed",
@@ -356,7 +373,7 @@ def main(args, rcss_words: list[str]) -> int:
             args.players,
             args.sequences,
             args.output,
-            team=args.team,
+            team=args.team or _observed_team(args.sequences, args.as_observed),
             expert_dir=args.expert_dir,
             cwd=args.cwd,
             clock=args.clock,
