@@ -658,3 +658,21 @@ def test_run_and_acquire_as_observed_take_the_observed_team_name(tmp_path):
     write_sequences(path, [Sequence(SequenceHeader("a"), ()), Sequence(SequenceHeader("b", team="HELIOS_base"), ())])
     assert _observed_team([str(path)], True) == "HELIOS_base"
     assert _observed_team([str(path)], False) == "Expert"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "--expert", "stub-memory", "--sequences", "s.jsonl", "-o", "c.jsonl"],
+        ["acquire", "--case-base", "cb.jsonl", "--expert", "stub-memory", "--split", "0.5", "--secondary", "s.jsonl",
+         "-o", "camp"],
+        ["experiment", "connecting", "--case-base", "cb.jsonl", "--expert", "stub-memory", "-o", "camp"],
+    ],
+)
+def test_a_malformed_env_is_one_clear_error(argv, tmp_path, capsys, monkeypatch):
+    from fakeserver.commands.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, "--env", "NOEQUALS"]) == 2
+    assert "--env wants NAME=VALUE, got 'NOEQUALS'" in capsys.readouterr().err
+    assert not (tmp_path / "camp").exists() and not (tmp_path / "c.jsonl").exists()

@@ -73,10 +73,12 @@ def main(args, rcss_words: list[str]) -> int:
         return _fail("--rounds and --max-problems are at least 1")
     if not 1 <= args.players <= 22:
         return _fail("--players must be 1..22")
-    for item in args.env:
-        name, sep, _value = item.partition("=")
-        if not sep or not name:
-            return _fail(f"--env wants NAME=VALUE, got {item!r}")
+    from .common import parse_env
+
+    try:
+        env = parse_env(args.env)
+    except ValueError as exc:
+        return _fail(str(exc))
     if (args.test is None) == (args.split is None):
         return _fail("give --test TRACE... or --split FRACTION for the held-out test set")
     if args.secondary is None and args.problems is None:
@@ -137,7 +139,7 @@ def main(args, rcss_words: list[str]) -> int:
         if rd.exists():
             shutil.rmtree(rd)  # an interrupted round is presented again from its start
         rd.mkdir(parents=True)
-        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, rcss_words)
+        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, rcss_words, env)
         write_casebase(camp / f"casebase-{r}.jsonl", cb)
         done.write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
         rows.append(row)
@@ -173,7 +175,7 @@ def _measure(r: int, index, test, args, extra: dict) -> dict:
     }
 
 
-def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words):
+def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words, env: dict):
     """One round from the case base ``cb`` (``index`` searches it); returns its row, the
     grown case base and the search over that."""
     from collections import Counter
@@ -217,7 +219,6 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words):
         mine_ = [(t.id, t.problem) for t in targets if t.team == team]
         seqs += connect_problems(index, mine_, args.alpha, args.context, team=team)
     write_sequences(rd / "sequences.jsonl", seqs)
-    env = dict(e.split("=", 1) for e in args.env)  # checked NAME=VALUE in main
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
           f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
     with (rd / "run.txt").open("w", encoding="utf-8") as run_out:

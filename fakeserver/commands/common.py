@@ -7,7 +7,7 @@ import sys
 
 from ..daemon.logs import configure_logging
 
-__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for"]
+__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env"]
 
 
 def add_control_args(p: argparse.ArgumentParser) -> None:
@@ -76,3 +76,14 @@ def connector_for(method: str, cb=None):
         return connect_world(start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha))
 
     return connector
+
+
+def parse_env(items: list[str]) -> dict[str, str]:
+    """``--env NAME=VALUE`` words as a mapping; ValueError naming the first malformed one."""
+    env = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--env wants NAME=VALUE, got {item!r}")
+        env[name] = value
+    return env

@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import add_method_arg, connector_for
+from .common import add_method_arg, connector_for, parse_env
 
 __all__ = ["add_parser", "main", "run_campaign", "design_of", "score_campaigns"]
 
@@ -834,12 +834,10 @@ def main(args, rcss_words: list[str]) -> int:
         return _hidden(args)
     if not 1 <= args.players <= 22:
         return _fail("--players must be 1..22")
-    env = {}
-    for item in args.env:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            return _fail(f"--env wants NAME=VALUE, got {item!r}")
-        env[name] = value
+    try:
+        env = parse_env(args.env)
+    except ValueError as exc:
+        return _fail(str(exc))
     try:
         shard = parse_shard(args.shard) if args.shard else None
     except ValueError as exc:

@@ -360,13 +360,13 @@ def main(args, rcss_words: list[str]) -> int:
     if not 1 <= args.hold <= 100:
         print("fakeserver run: --hold must be 1..100 cycles", file=sys.stderr)
         return 2
-    env = {}
-    for item in args.env:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            print(f"fakeserver run: --env wants NAME=VALUE, got {item!r}", file=sys.stderr)
-            return 2
-        env[name] = value
+    from .common import parse_env
+
+    try:
+        env = parse_env(args.env)
+    except ValueError as exc:
+        print(f"fakeserver run: {exc}", file=sys.stderr)
+        return 2
     try:
         run_loop(
             args.expert,
