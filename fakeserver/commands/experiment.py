@@ -277,6 +277,17 @@ def _design_trials(design: dict, cb, secondary=None):
     raise ValueError(f"unknown experiment {exp!r}")
 
 
+def _saved(folder: Path) -> dict | None:
+    """A campaign folder's ``campaign.json``, None when there is none."""
+    state = Path(folder) / "campaign.json"
+    return json.loads(state.read_text()) if state.exists() else None
+
+
+def _parts(folder: Path, saved: dict) -> list[Path]:
+    """The folders holding a campaign's case logs: its own, or a merge's shards."""
+    return [Path(f) for f in saved.get("merged", [folder])]
+
+
 def _logs(folder: Path):
     """A campaign's case logs, as the outcomes scoring needs."""
     from sequences.caselog import read_caselog
@@ -308,8 +319,7 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
         answers_out.extend(answers)
     rare = None
     for f in folders:
-        design = json.loads((f / "campaign.json").read_text())["design"]
-        rare = design.get("rare", rare)
+        rare = _saved(f)["design"].get("rare", rare)
     scored = {a.trial for a in answers}
     missing = sorted(set(headers) - scored)
     return score(answers, rare), {
@@ -345,7 +355,7 @@ def run_campaign(
     if state.exists() and not resume:
         raise ValueError(f"{folder} holds a campaign already: --resume to go on, or another folder")
     if resume and state.exists():
-        saved = json.loads(state.read_text())
+        saved = _saved(folder)
         if saved["design"] != design or saved.get("shard") != (list(shard) if shard else None):
             diff = [
                 k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)
@@ -609,10 +619,9 @@ def _merge(args) -> int:
     folders = [Path(c) for c in args.campaigns]
     designs, shards = [], []
     for f in folders:
-        state = f / "campaign.json"
-        if not state.exists():
+        saved = _saved(f)
+        if saved is None:
             return _fail(f"{f} is not a campaign folder (no campaign.json)")
-        saved = json.loads(state.read_text())
         designs.append(saved["design"])
         shards.append(tuple(saved["shard"]) if saved.get("shard") else None)
     if any(d != designs[0] for d in designs):
@@ -666,11 +675,10 @@ def _report(args) -> int:
     from .experiment_report import write_report
 
     folder = Path(args.campaign)
-    state = folder / "campaign.json"
-    if not state.exists():
+    saved = _saved(folder)
+    if saved is None:
         return _fail(f"{folder} is not a campaign folder (no campaign.json)")
-    saved = json.loads(state.read_text())
-    folders = [Path(f) for f in saved.get("merged", [folder])]
+    folders = _parts(folder, saved)
     answers: list = []
     scores, rest = score_campaigns(folders, answers)
     pres = {**_previous_presentation(folder), **rest}
@@ -693,11 +701,10 @@ def _compare(args) -> int:
         return _fail("give one --label per campaign, or none")
     names, all_scores = [], []
     for n, f in enumerate(folders):
-        state = f / "campaign.json"
-        if not state.exists():
+        saved = _saved(f)
+        if saved is None:
             return _fail(f"{f} is not a campaign folder (no campaign.json)")
-        saved = json.loads(state.read_text())
-        scores, _rest = score_campaigns([Path(x) for x in saved.get("merged", [f])])
+        scores, _rest = score_campaigns(_parts(f, saved))
         names.append(args.label[n] if args.label else saved.get("expert", {}).get("expert", f.name))
         all_scores.append(scores)
     out = Path(args.output)
@@ -845,7 +852,8 @@ def main(args, rcss_words: list[str]) -> int:
     for key in ("runs", "per_run", "targets", "window"):
         if getattr(args, key, 1) < 1:
             return _fail(f"--{key.replace('_', '-')} must be at least 1")
-    if getattr(args, "alpha", 0.05) is not None and not 0.0 < getattr(args, "alpha", 0.05) <= 1.0:
+    alpha = getattr(args, "alpha", None)  # connecting and mining have one
+    if alpha is not None and not 0.0 < alpha <= 1.0:
         return _fail("--alpha is a share of each attribute's range, in (0, 1]")
     cb = load_casebase(args.case_base)
     if cb is None:

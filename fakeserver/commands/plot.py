@@ -147,7 +147,7 @@ def draw_problem(ax, problem, team: str | None = None, detail: bool = True):
 
 
 def plot_problem(path, problem, team: str | None = None, title: str = "") -> None:
-    from .plots import _pyplot
+    from .plots import _pyplot, save
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 5.6), dpi=110)
@@ -159,9 +159,7 @@ def plot_problem(path, problem, team: str | None = None, title: str = "") -> Non
     )
     ax.set_title(f"{title} {problem.role}, time {problem.time}{where}".strip(), fontsize=9)
     _legend(ax)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)
 
 
 def _legend(ax) -> None:
@@ -209,7 +207,7 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
     from sequences.similarity import similarity
     from sequences.world import localise
 
-    from .plots import _pyplot
+    from .plots import _pyplot, save
 
     plt = _pyplot()
     problems = list(seq.problems)
@@ -256,9 +254,7 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
         a.set_title(
             f"{k}: {problems[k].role}", fontsize=7, color=ROLE_COLOUR.get(problems[k].role, "k")
         )
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)
     return {
         "problems": len(problems),
         "localised": sum(p is not None for p in poses),

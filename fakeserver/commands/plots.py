@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["coverage_plot", "rounds_plot", "conditions_plot", "per_action_plot", "depth_plot"]
+__all__ = ["save", "coverage_plot", "rounds_plot", "conditions_plot", "per_action_plot", "depth_plot"]
 
 
 def _pyplot():
@@ -12,6 +12,13 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save(plt, fig, path) -> None:
+    """Lay the figure out, write it (PNG or SVG by the file's name) and let it go."""
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def coverage_plot(path, curves, threshold: float | None = None) -> None:
@@ -27,9 +34,7 @@ def coverage_plot(path, curves, threshold: float | None = None) -> None:
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)
 
 
 def rounds_plot(path, rounds: list[dict]) -> None:
@@ -50,9 +55,7 @@ def rounds_plot(path, rounds: list[dict]) -> None:
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)
 
 
 def conditions_plot(path, rows: list[dict], paper: dict | None = None) -> None:
@@ -76,9 +79,7 @@ def conditions_plot(path, rows: list[dict], paper: dict | None = None) -> None:
     ax.set_ylim(0, 1.05)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)
 
 
 def per_action_plot(path, conditions: list[tuple[str, dict]]) -> None:
@@ -95,9 +96,7 @@ def per_action_plot(path, conditions: list[tuple[str, dict]]) -> None:
     ax.set_ylim(0, 1.05)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)
 
 
 def depth_plot(path, curves: list[tuple[str, list[tuple[int, float, float | None, float | None]]]]) -> None:
@@ -115,6 +114,4 @@ def depth_plot(path, curves: list[tuple[str, list[tuple[int, float, float | None
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save(plt, fig, path)

@@ -176,8 +176,8 @@ class Presenter:
                     "--restart-between and --as-observed do not go together in a campaign"
                 )
             return self._present_one_by_one(Path(path), progress, deadline, t0)
-        cycle0 = self._request({"op": "status", "feeds": "counts"})["cycle"]
-        base = self._counts()["presented"]
+        status0 = self._request({"op": "status", "feeds": "counts"})
+        cycle0, base = status0["cycle"], status0["feed_counts"]["presented"]
         # fed a chunk at a time, the next while the last is presented: the daemon reads and
         # checks a file before it replies (seconds for thousands of sequences)
         chunks, total = _chunks(Path(path), Path(retry_dir or Path(path).parent), CHUNK_PROBLEMS)

@@ -101,7 +101,7 @@ async def handle_request(server, req) -> dict:
                 if not f.compact:
                     f.prepare(v)
                 elif ahead > 0:
-                    f.prepare_first(min(ahead, PREPARE_AHEAD), v)
+                    f.prepare_first(ahead, v)
                     ahead -= min(ahead, f.size)
 
         await trio.to_thread.run_sync(prepare)

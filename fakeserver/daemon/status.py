@@ -8,6 +8,8 @@ import collections
 import attrs
 import numpy as np
 
+from ..core.feeding import FeedState
+
 __all__ = ["CycleTiming", "status_of"]
 
 
@@ -63,7 +65,7 @@ def _feed_counts(feeds) -> dict:
         "presented": sum(f.presented for f in feeds),
         "problems": sum(f.size for f in feeds),
         "waiting": sum(f.size - f.presented for f in feeds if not f.state.finished),
-        "incomplete": [f.summary() for f in feeds if f.state.value == "incomplete"],
+        "incomplete": [f.summary() for f in feeds if f.state is FeedState.INCOMPLETE],
     }
 
 
