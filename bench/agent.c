@@ -7,8 +7,8 @@
  * from, and sends (change_view narrow). In synch mode it answers every (think) with
  * (dash 50) and (done) at once (synch-poll: polling its sockets in a busy loop instead of
  * sleeping in epoll_wait, so that no wake-up of a sleeping CPU lies between a (think) and
- * its answer); in realtime mode it stamps every sense_body with
- * CLOCK_MONOTONIC; realtime-poll does the same but, from 3 ms before each sense_body is
+ * its answer) and stamps every (think) with CLOCK_MONOTONIC (the cycles, however the server
+ * counts them); in realtime mode it stamps every sense_body; realtime-poll does the same but, from 3 ms before each sense_body is
  * due (on the 100 ms grid of the first), polls its sockets in a busy loop instead of sleeping in
  * epoll_wait, so that the stamps do not include the time a sleeping (virtual) CPU takes to
  * wake up. It prints "ready" once all are connected, runs SECONDS, and prints one
@@ -96,6 +96,7 @@ int main(int argc, char **argv) {
             ssize_t got = recv(socks[i], buf, sizeof buf, MSG_DONTWAIT);
             if (got >= 7 && memcmp(buf, "(think)", 7) == 0) {
                 thinks++;
+                if (counts[i] < MAX_STAMPS) stamps[i][counts[i]++] = now();
                 send(socks[i], "(dash 50)", 10, 0);
                 send(socks[i], "(done)", 7, 0);
             }
@@ -141,6 +142,7 @@ int main(int argc, char **argv) {
                 if (synch) {
                     if (got >= 7 && memcmp(buf, "(think)", 7) == 0) {
                         thinks++;
+                        if (counts[i] < MAX_STAMPS) stamps[i][counts[i]++] = now();
                         send(socks[i], "(dash 50)", 10, 0);
                         send(socks[i], "(done)", 7, 0);
                     }

@@ -1,21 +1,23 @@
-"""The daemon's speed and timing, with agents in another process over loopback UDP.
+"""The daemon's speed and timing, with agents in another process over loopback UDP, side by
+side with rcssserver 19 where ``RCSSSERVER`` names a binary (built outside the repo).
 
-    python bench/daemon.py [--problems 12000] [--realtime-seconds 6] [--agents c,python]
+    RCSSSERVER=/path/to/rcssserver python bench/daemon.py [--clients 1,11,22] [--agents c,python]
 
 Agents: ``c`` (bench/agent.c, compiled here with cc: an agent that costs next to nothing, so
-the figures are the daemon's) and ``python`` (a selector loop, like the simple Python
-clients the rcssserver figures below were measured with). With ``c`` the one-client synch
-run and the real-time run are made twice: with agents sleeping in epoll_wait, and with
-agents polling their sockets (``*_c_poll``; in real time from 3 ms before each sense_body
-is due), so that the time a sleeping virtual CPU takes to wake up is not counted.
+the figures are the servers') and ``python`` (a selector loop, like the simple Python
+clients the issue's rcssserver figures were measured with). The same agent runs against
+both servers, by turns, in one run.
 
-* synch mode: problems per second with 1 client and with 22, each answering every (think) at
-  once with a body command and (done) (rcssserver 19 with one such client: 6,000 cycles/s
-  with synch_micro_sleep=0; 22 clients: 1,361/s);
+* synch mode, in **cycles per second** (a cycle serves every client: problems per second
+  are cycles x clients): each client answers every (think) at once with a body command and
+  (done) and stamps the (think)s; the rate is taken over the first cycles after the
+  problems were queued (ours: a problem per client per cycle, fed while paused) or after
+  play_on (rcssserver, ``synch_micro_sleep=0``, put in play_on by a trainer first: before
+  kick-off it sleeps 50 ms a cycle);
 * realtime: the sense_body period seen by 22 clients, mean error against 100 ms and the p99
   jitter (|period - median|), as the clients timestamp the datagrams.
 
-Prints the figures and writes bench/results/daemon.json. Loopback only; every loop bounded.
+Prints a table, and writes bench/results/daemon.json. Loopback only; every loop bounded.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import socket
 import statistics
 import subprocess
 import sys
@@ -65,6 +68,7 @@ while time.monotonic() < end:
         if mode == "synch":
             if data.startswith(b"(think)"):
                 thinks += 1
+                stamps[key.data].append(time.monotonic())
                 s.send(b"(dash 50)\0")
                 s.send(b"(done)\0")
         elif data.startswith(b"(sense_body"):
@@ -80,6 +84,8 @@ def _feed_long_sequence(server_port_control: int, problems: int, n_clients: int)
     from helpers import numbered_sequence
 
     with ControlClient("127.0.0.1", server_port_control) as c:
+        # paused while the feeds are queued, so that every client's problems start together
+        assert c.request({"op": "pause"})["ok"]
         for i in range(n_clients):
             team = "A" if i < 11 else "B"
             unum = i % 11 + 1
@@ -88,6 +94,7 @@ def _feed_long_sequence(server_port_control: int, problems: int, n_clients: int)
                 {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:{unum}"}
             )
             assert reply["ok"], reply
+        assert c.request({"op": "resume"})["ok"]
 
 
 def agent_command(kind: str) -> list[str]:
@@ -132,7 +139,7 @@ def _run(
         "--log-level",
         "warning",
     ]
-    server = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    server = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, text=True)
     try:
         # the UDP port is bound before the control socket answers: wait for that (a fixed
         # sleep lost the agents' inits on a slow start)
@@ -159,9 +166,9 @@ def _run(
             text=True,
         )
         assert agents.stdout.readline().strip() == "ready"
-        t_feed = time.monotonic()
         if mode == "synch":
             _feed_long_sequence(cport, problems, n_clients)
+        t_feed = time.monotonic()  # resumed: the problems start now
         out = json.loads(agents.stdout.readline())
         status = None
         if want_status:
@@ -170,16 +177,22 @@ def _run(
             with ControlClient("127.0.0.1", cport) as c:
                 status = c.request({"op": "status"})
         agents.wait(timeout=seconds + 10)
-        elapsed = time.monotonic() - t_feed
     finally:
         server.terminate()
         server.wait(timeout=10)
-    with Path(log).open() as fh:
-        walls = [json.loads(line)["wall"] for line in fh if line.startswith('{"kind":"case"')]
     Path(log).unlink()
-    # the rate between the first and the last case logged, so the feed itself is not counted
-    span = (max(walls) - min(walls)) if len(walls) > 1 else elapsed
-    return {"out": out, "cases": len(walls), "elapsed": span, "status": status}
+    return {"out": out, "t_feed": t_feed, "status": status}
+
+
+def cycles_per_s(stamps: list[float], since: float, cycles: int) -> tuple[float, int]:
+    """Cycles per second as a client sees them: its (think)s from ``since`` on (the feed or
+    play_on), over the first ``cycles`` of them (the problems fed per client: later cycles
+    would be idle ones). In synch mode a cycle waits for every client's (done), so one
+    client's thinks count the cycles of all. Returns the rate and the cycles it is over."""
+    got = [t for t in stamps if t >= since][:cycles]
+    if len(got) < 2:
+        return 0.0, len(got)
+    return (len(got) - 1) / (got[-1] - got[0]), len(got)
 
 
 def synch(
@@ -192,26 +205,99 @@ def synch(
     agent_mode=None,
     repeat: int = 1,
 ) -> dict:
-    """Problems per second over ``repeat`` runs (a fresh daemon each): the median, and the
-    slowest and fastest run (the machines are shared: one run is one sample)."""
-    rates, cases = [], 0
+    """Cycles per second over ``repeat`` runs (a fresh daemon each), with ``problems``
+    queued per client: the median, and the slowest and fastest run (the machines are
+    shared: one run is one sample). Problems per second are cycles x clients."""
+    rates, measured = [], 0
     for _ in range(repeat):
         r = _run(
             "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode
         )
-        # cases logged within the run's window, per second, over all clients
-        rates.append(r["cases"] / r["elapsed"])
-        cases = r["cases"]
+        rate, measured = cycles_per_s(r["out"]["stamps"][0], r["t_feed"], problems)
+        rates.append(rate)
+    return _rates(rates, n_clients, measured)
+
+
+def _rates(rates: list[float], n_clients: int, measured: int) -> dict:
     med = statistics.median(rates)
     return {
         "clients": n_clients,
-        "cases": cases,
-        "runs": repeat,
-        "problems_per_s": round(med, 1),
+        "cycles_measured": measured,
+        "runs": len(rates),
+        "cycles_per_s": round(med, 1),
         "slowest": round(min(rates), 1),
         "fastest": round(max(rates), 1),
-        "cycles_per_s": round(med / n_clients, 1),
+        "problems_per_s": round(med * n_clients, 1),
     }
+
+
+def synch_rcssserver(
+    binary: str, n_clients: int, cycles: int, seconds: float, port: int, agent, repeat: int = 1
+) -> dict:
+    """The same client against rcssserver 19 (``binary``, built outside the repo) in synch
+    mode with ``synch_micro_sleep=0``: a trainer puts it in play_on first (before kick-off
+    rcssserver sleeps 50 ms a cycle), the clients then connect; cycles per second over the
+    first ``cycles`` thinks a client gets."""
+    rates, measured = [], 0
+    for _ in range(repeat):
+        home = tempfile.mkdtemp()
+        cmd = [
+            binary,
+            f"server::port={port}",
+            f"server::coach_port={port + 1}",
+            f"server::olcoach_port={port + 2}",
+            "server::synch_mode=true",
+            "server::synch_micro_sleep=0",
+            "server::half_time=-1",
+            "server::game_logging=false",
+            "server::text_logging=false",
+            "server::keepaway_logging=false",
+            "server::auto_mode=false",
+            "server::coach=true",  # a trainer may connect (and change the play mode)
+            f"server::game_log_dir={home}",
+            f"server::text_log_dir={home}",
+        ]
+        server = subprocess.Popen(
+            cmd,
+            cwd=home,
+            env={**os.environ, "HOME": home},
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        trainer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            trainer.bind(("127.0.0.1", 0))
+            trainer.settimeout(0.2)
+            for _ in range(100):  # until it listens: at most 20 s
+                trainer.sendto(b"(init (version 19))\0", ("127.0.0.1", port + 1))
+                try:
+                    _, addr = trainer.recvfrom(65536)
+                    break
+                except OSError:
+                    continue
+            else:
+                raise RuntimeError(f"{binary} did not answer a trainer on port {port + 1}")
+            trainer.sendto(b"(change_mode play_on)\0", addr)
+            t_play_on = time.monotonic()
+            agents = subprocess.Popen(
+                [*agent, str(port), str(n_clients), "synch", str(seconds)],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            assert agents.stdout.readline().strip() == "ready"
+            out = json.loads(agents.stdout.readline())
+            agents.wait(timeout=seconds + 10)
+        finally:
+            trainer.close()
+            server.terminate()
+            try:
+                server.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                server.kill()
+                server.wait(timeout=10)
+        rate, measured = cycles_per_s(out["stamps"][0], t_play_on, cycles)
+        rates.append(rate)
+    return _rates(rates, n_clients, measured)
 
 
 def realtime(n_clients: int, seconds: float, port: int, cport: int, agent, agent_mode=None) -> dict:
@@ -245,56 +331,74 @@ def realtime(n_clients: int, seconds: float, port: int, cport: int, agent, agent
     }
 
 
+#: cycles measured per client, by clients: a problem queued for each
+CYCLES = {1: 12000, 11: 3000, 22: 2000}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--problems", type=int, default=12000)
-    ap.add_argument("--synch-seconds", type=float, default=7.0)
+    ap.add_argument(
+        "--cycles-scale", type=float, default=1.0, help=f"times the cycles per run {CYCLES}"
+    )
+    ap.add_argument("--synch-seconds", type=float, default=14.0)
     ap.add_argument("--realtime-seconds", type=float, default=6.0)
     ap.add_argument("--port", type=int, default=16000)
     ap.add_argument("--control-port", type=int, default=16010)
-    ap.add_argument("--repeat", type=int, default=5, help="one-client synch runs (median)")
+    ap.add_argument("--repeat", type=int, default=3, help="synch runs per figure (median)")
+    ap.add_argument("--clients", default="1,11,22", help="synch client counts")
+    ap.add_argument("--no-realtime", action="store_true")
     ap.add_argument(
         "--agents",
         default="c,python",
         help="agent kinds to measure with, in order: c (bench/agent.c, needs cc), python",
     )
     args = ap.parse_args()
+    rcss = os.environ.get("RCSSSERVER")
     results = {}
     port, cport = args.port, args.control_port
+    rows = []
     for kind in args.agents.split(","):
         try:
             agent = agent_command(kind)
         except (OSError, subprocess.CalledProcessError) as exc:
             print(f"skipping the {kind} agent: cannot build bench/agent.c ({exc})")
             continue
-        results[f"synch_1_{kind}"] = synch(
-            1, args.problems, args.synch_seconds, port, cport, agent, repeat=args.repeat
-        )
-        results[f"synch_22_{kind}"] = synch(
-            22, args.problems // 10, args.synch_seconds, port + 1, cport + 1, agent
-        )
-        results[f"realtime_22_{kind}"] = realtime(
-            22, args.realtime_seconds, port + 2, cport + 2, agent
-        )
-        if kind == "c":
-            # the same with agents that poll instead of sleeping in epoll_wait: no wake-up of
-            # a sleeping (virtual) CPU between a (think) and its answer, or in a stamp
-            results["synch_1_c_poll"] = synch(
-                1,
-                args.problems,
-                args.synch_seconds,
-                port + 1,
-                cport + 1,
-                agent,
-                "synch-poll",
-                repeat=args.repeat,
+        for n in (int(x) for x in args.clients.split(",")):
+            cycles = max(100, int(CYCLES.get(n, 2000) * args.cycles_scale))
+            ours = synch(n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat)
+            results[f"synch_{n}_{kind}"] = ours
+            theirs = None
+            if rcss:
+                # the same client, the same cycles, run by turns with ours
+                theirs = synch_rcssserver(
+                    rcss, n, cycles, args.synch_seconds, port + 20, agent, repeat=args.repeat
+                )
+                results[f"synch_{n}_{kind}_rcssserver"] = theirs
+            rows.append((kind, n, ours, theirs))
+            print(kind, n, "ours", json.dumps(ours), "rcssserver", json.dumps(theirs), flush=True)
+        if not args.no_realtime:
+            results[f"realtime_22_{kind}"] = realtime(
+                22, args.realtime_seconds, port + 2, cport + 2, agent
             )
+        if kind == "c" and not args.no_realtime:
+            # agents that poll instead of sleeping in epoll_wait: no wake-up of a sleeping
+            # (virtual) CPU in a stamp
             results["realtime_22_c_poll"] = realtime(
                 22, args.realtime_seconds, port + 3, cport + 3, agent, "realtime-poll"
             )
         port, cport = port + 4, cport + 4
     for name, r in results.items():
         print(name, json.dumps(r))
+    print()
+    print("| agent | clients | fakeserver cycles/s | rcssserver 19 cycles/s | ratio |")
+    print("| --- | --- | --- | --- | --- |")
+    for kind, n, ours, theirs in rows:
+        t = f"{theirs['cycles_per_s']:,.0f}" if theirs else "(RCSSSERVER not set)"
+        ratio = f"{ours['cycles_per_s'] / theirs['cycles_per_s']:.2f}" if theirs else ""
+        print(
+            f"| {kind} | {n} | {ours['cycles_per_s']:,.0f} "
+            f"({ours['slowest']:,.0f}-{ours['fastest']:,.0f}) | {t} | {ratio} |"
+        )
     out = ROOT / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
     (out / "daemon.json").write_text(json.dumps(results, indent=2) + "\n")
