@@ -34,7 +34,7 @@ from .seqfile import (
     SequenceFileError,
     _Where,
     action_from_json,
-    action_to_json,
+    action_line,
     problem_from_json,
     problem_to_json,
 )
@@ -145,33 +145,42 @@ def _client_json(c: ClientRef) -> dict:
     return {"team": c.team, "side": c.side, "unum": c.unum, "version": c.version}
 
 
+#: the C string encoder ``json.dumps`` itself uses (ensure_ascii): a record line is spelt
+#: out field by field, the same text ``json.dumps`` of its dict gives, in a third of the time
+_str = json.encoder.encode_basestring_ascii
+
+
+def _opt_str(x: str | None) -> str:
+    return "null" if x is None else _str(x)
+
+
+def _datagram_line(d: LoggedDatagram) -> str:
+    parsed = ",".join([_str(p) for p in d.parsed])
+    error = "true" if d.error else "false"
+    return f'{{"raw":{_str(d.raw)},"parsed":[{parsed}],"error":{error}}}'
+
+
 def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
     """One case record as its log line (no newline). ``problem_json`` is the problem already
     serialised (``problem_to_json`` as compact JSON): a sequence's problems are serialised
-    once, not once per presentation."""
-    head = {
-        "kind": "case",
-        "sequence": r.sequence,
-        "feed": r.feed,
-        "step": r.step,
-        "role": r.role,
-        "cycle": r.cycle,
-        "time": r.time,
-        "client": _client_json(r.client),
-        "commands": [
-            {"raw": d.raw, "parsed": list(d.parsed), "error": d.error} for d in r.commands
-        ],
-        "action": action_to_json(r.action),
-        "executed": r.executed,
-        "answer": None if r.answer is None else action_to_json(r.answer),
-        "wall": round(r.wall, 6),
-    }
-    if r.held != 1:
-        head["held"] = r.held
+    once, not once per presentation. The text is ``json.dumps`` of the record's fields in
+    this order (a test holds it to that), written out directly: the log costs the daemon
+    a few microseconds a record, not a dict and an encoder pass."""
+    c = r.client
+    version = "null" if c.version is None else int(c.version)
+    client = f'{{"team":{_str(c.team)},"side":{_opt_str(c.side)},"unum":{int(c.unum)},"version":{version}}}'
+    commands = ",".join([_datagram_line(d) for d in r.commands])
+    action = action_line(r.action)
+    answer = "null" if r.answer is None else action_line(r.answer)
+    held = "" if r.held == 1 else f',"held":{int(r.held)}'
     if problem_json is None:
         problem_json = json.dumps(problem_to_json(r.problem, r.step), separators=(",", ":"))
-    text = json.dumps(head, separators=(",", ":"))
-    return f'{text[:-1]},"problem":{problem_json}}}'
+    return (
+        f'{{"kind":"case","sequence":{_str(r.sequence)},"feed":{int(r.feed)},"step":{int(r.step)},'
+        f'"role":{_str(r.role)},"cycle":{int(r.cycle)},"time":{int(r.time)},"client":{client},'
+        f'"commands":[{commands}],"action":{action},"executed":{"true" if r.executed else "false"},'
+        f'"answer":{answer},"wall":{float(round(r.wall, 6))!r}{held},"problem":{problem_json}}}'
+    )
 
 
 def end_record_line(r: SequenceEndRecord) -> str:
@@ -238,16 +247,28 @@ class CaseLogWriter:
                 self._fh.write(_HEADER + "\n")
                 self._fh.flush()
 
-    def write_case(self, record: CaseRecord, problem_json: str | None = None) -> None:
-        self._write(case_record_line(record, problem_json))
+    def write_case(
+        self, record: CaseRecord, problem_json: str | None = None, flush: bool = True
+    ) -> None:
+        """Append a case record, flushed at once, or (``flush=False``) by the next
+        :meth:`flush`: a daemon writes a cycle's records and flushes them together, one
+        write to the kernel a cycle instead of one a client."""
+        self._write(case_record_line(record, problem_json), flush)
 
     def write_end(self, record: SequenceEndRecord) -> None:
         self._write(end_record_line(record))
 
-    def _write(self, line: str) -> None:
+    def _write(self, line: str, flush: bool = True) -> None:
         self.records += 1
         if self._fh is not None:
-            self._fh.write(line + "\n")
+            self._fh.write(line)
+            self._fh.write("\n")
+            if flush:
+                self._fh.flush()
+
+    def flush(self) -> None:
+        """Hand what was written to the kernel (a killed process loses none of it)."""
+        if self._fh is not None:
             self._fh.flush()
 
     def sync(self, wait: bool = True) -> None:

@@ -151,23 +151,39 @@ def _parse_id(text: str, where: _Where, field: str) -> dict:
     return out
 
 
+#: integers within this take the fast path of :func:`object_from_json` (larger ones are
+#: checked: one of hundreds of digits is beyond a float)
+_BIG_INT = 10**300
+#: a seen object's number fields (``dir`` required, the rest optional), and every field
+_OBJECT_NUMBERS = ("dist", "dir", "dist_chg", "dir_chg", "body", "head", "point_dir")
+_OBJECT_KEYS = frozenset(("id", *_OBJECT_NUMBERS, "action"))
+
+
 def object_from_json(obj, where: _Where, field: str) -> SeenObject:
     obj = where.mapping(obj, field)
     ident = _parse_id(where.string(obj, "id", field), where, f"{field}.id")
-    values = {
-        "dist": where.number(obj, "dist", field, optional=True),
-        "dir": where.number(obj, "dir", field),
-        "dist_chg": where.number(obj, "dist_chg", field, optional=True),
-        "dir_chg": where.number(obj, "dir_chg", field, optional=True),
-        "body": where.number(obj, "body", field, optional=True),
-        "head": where.number(obj, "head", field, optional=True),
-        "point_dir": where.number(obj, "point_dir", field, optional=True),
-        "action": where.string(obj, "action", field, optional=True, choices=("t", "k")),
-    }
+    values: dict = {}
+    get = obj.get
+    for key in _OBJECT_NUMBERS:
+        v = get(key)
+        # a finite float or a float-sized int is taken as it is (v - v is NaN for an infinity
+        # or a NaN), an optional one left out is None; anything else goes through the checked
+        # reader, which names the field of a bad one (a problem has a dozen objects: this is
+        # its hot path)
+        t = type(v)
+        if t is float and v - v == 0.0:
+            values[key] = v
+        elif t is int and -_BIG_INT < v < _BIG_INT:
+            values[key] = float(v)
+        elif v is None and key != "dir":
+            values[key] = None
+        else:
+            values[key] = where.number(obj, key, field, optional=key != "dir")
+    values["action"] = where.string(obj, "action", field, optional=True, choices=("t", "k"))
     if (values["dist_chg"] is None) != (values["dir_chg"] is None):
         where.fail(field, "dist_chg and dir_chg go together")
-    unknown = set(obj) - {"id", *values}
-    if unknown:
+    if not _OBJECT_KEYS.issuperset(obj):
+        unknown = set(obj) - _OBJECT_KEYS
         where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
     return SeenObject(**ident, **values)
 
@@ -302,6 +318,9 @@ def _offset(where: _Where, obj: dict, field: str, key: str, low: float) -> float
 
 
 #: how a non-finite argument is written (an agent may send ``(dash 1e309)``: strtod's inf)
+#: the C string encoder json.dumps uses (ensure_ascii)
+_json_str = json.encoder.encode_basestring_ascii
+
 _NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 
 
@@ -316,6 +335,23 @@ def action_to_json(a: Action) -> dict:
     if a.others:
         out["others"] = [[n, list(args)] for n, args in a.others]
     return out
+
+
+def _arg_text(x: float) -> str:
+    if math.isfinite(x):
+        return repr(x)  # what json.dumps writes for an int or a float
+    return '"nan"' if x != x else ('"inf"' if x > 0 else '"-inf"')
+
+
+def action_line(a: Action) -> str:
+    """``json.dumps(action_to_json(a))`` (compact), spelt out: a case log writes two a record."""
+    args = ",".join([_arg_text(x) for x in a.args])
+    if not a.others:
+        return f'{{"name":{_json_str(a.name)},"args":[{args}]}}'
+    others = ",".join(
+        f"[{_json_str(n)},[{','.join([_json_str(x) for x in xs])}]]" for n, xs in a.others
+    )
+    return f'{{"name":{_json_str(a.name)},"args":[{args}],"others":[{others}]}}'
 
 
 def action_from_json(obj, where: _Where, field: str) -> Action:
@@ -599,6 +635,11 @@ class CompactProblems(collections.abc.Sequence):
                 del self._recent[next(iter(self._recent))]
             self._recent[i] = p
         return p
+
+    def line(self, i: int) -> str:
+        """Problem ``i``'s JSON line as it was read and checked (its ``step`` is ``i``): what a
+        case log keeps of the problem, without encoding it again."""
+        return self._lines[i].decode("utf-8")
 
     def __eq__(self, other) -> bool:
         return tuple(self) == tuple(other)

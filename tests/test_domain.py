@@ -12,12 +12,13 @@ from hypothesis import strategies as st
 
 from fakeserver.bridge.importer import import_caselog, import_trace
 from sequences.case import CaseBase, read_casebase, write_casebase
+from sequences.caselog import CaseRecord, ClientRef, LoggedDatagram, case_record_line
 from sequences.evaluation import evaluate, format_table
 from sequences.mining import mine
-from sequences.problem import Action
+from sequences.problem import ACTION_ARITY, Action, Problem
 from sequences.scene import BodySense, Scene, SeenObject
 from sequences.search import CaseIndex
-from sequences.seqfile import SequenceFileError
+from sequences.seqfile import SequenceFileError, action_to_json
 from sequences.similarity import similarity
 
 from paths import DATA
@@ -405,3 +406,67 @@ def test_the_binary_cache_keeps_every_timing_field_and_a_cases_source(tmp_path, 
     write_casebase(path, cb)
     assert load_casebase(path) == cb
     assert load_cache(path) == cb
+
+
+# ------------------------------------------------------------------------------ case log lines
+
+
+def _reference_case_line(r: CaseRecord, problem_json: str) -> str:
+    """The record line as json.dumps of its dict (how the log was written before the line
+    was spelt out field by field): the fast writer must give this text exactly."""
+    head = {
+        "kind": "case",
+        "sequence": r.sequence,
+        "feed": r.feed,
+        "step": r.step,
+        "role": r.role,
+        "cycle": r.cycle,
+        "time": r.time,
+        "client": {"team": r.client.team, "side": r.client.side, "unum": r.client.unum, "version": r.client.version},
+        "commands": [{"raw": d.raw, "parsed": list(d.parsed), "error": d.error} for d in r.commands],
+        "action": action_to_json(r.action),
+        "executed": r.executed,
+        "answer": None if r.answer is None else action_to_json(r.answer),
+        "wall": round(r.wall, 6),
+    }
+    if r.held != 1:
+        head["held"] = r.held
+    text = json.dumps(head, separators=(",", ":"))
+    return f'{text[:-1]},"problem":{problem_json}}}'
+
+
+texts = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=12)
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True) | st.integers(-1000, 1000).map(float)
+@st.composite
+def actions(draw):
+    name = draw(st.sampled_from(sorted(ACTION_ARITY)))
+    n = draw(st.sampled_from(sorted(ACTION_ARITY[name])))
+    args = tuple(draw(finite_or_not) for _ in range(n))
+    others = draw(st.lists(st.tuples(texts, st.lists(texts, max_size=2).map(tuple)), max_size=2))
+    return Action(name, args, tuple(others))
+
+
+@given(
+    st.builds(
+        CaseRecord,
+        sequence=texts,
+        feed=st.integers(0, 10**6),
+        step=st.integers(0, 10**6),
+        role=texts,
+        cycle=st.integers(0, 10**7),
+        time=st.integers(-1, 10**5),
+        client=st.builds(ClientRef, team=texts, unum=st.integers(1, 11), side=st.none() | st.sampled_from("lr"), version=st.none() | st.integers(1, 19)),
+        problem=st.just(Problem(Scene(None), 0)),
+        action=actions(),
+        executed=st.booleans(),
+        commands=st.lists(st.builds(LoggedDatagram, texts, st.lists(texts, max_size=3).map(tuple), st.booleans()), max_size=3).map(tuple),
+        answer=st.none() | actions(),
+        wall=st.floats(0, 2e9),
+        held=st.integers(1, 5),
+    )
+)
+@settings(max_examples=300, deadline=None)
+def test_a_case_line_is_the_json_of_its_fields(record):
+    line = case_record_line(record, '{"kind":"problem"}')
+    assert line == _reference_case_line(record, '{"kind":"problem"}')
+    assert json.loads(line)["problem"] == {"kind": "problem"}

@@ -541,19 +541,23 @@ class FakeServer:
     # -- records ---------------------------------------------------------------------------
 
     def _flush_log(self) -> None:
-        """Write the pending records in order: each case flushed, the file fsync'ed after a
-        sequence's end (on a thread of the writer's: the loop does not wait for the disk)."""
+        """Write the pending records in order, flushed together as the cycle's batch (a
+        sequence's end flushes everything before it), the file fsync'ed after a sequence's
+        end (on a thread of the writer's: the loop does not wait for the disk)."""
         pending, self._pending_log = self._pending_log, []
+        if not pending:
+            return
         for record in pending:
             if type(record) is PendingCase:
                 self.caselog.write_case(
-                    self.core.case_record(record), record.feed.problem_json(record.step)
+                    self.core.case_record(record), record.feed.problem_json(record.step), False
                 )
             else:
                 assert type(record) is SequenceEndRecord
                 self.caselog.write_end(record)
                 self.caselog.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
                 self.queue.retire(record.feed)  # its records are written: keep its summary
+        self.caselog.flush()
 
     # -- status and waiting --------------------------------------------------------------------
 
