@@ -1,13 +1,16 @@
 """Resident memory of the daemon against problems queued (issue #12's memory goal: 150,000
 problems queued in under 500 MB, about 3 KB a problem).
 
-    python bench/memory.py [--problems 150000] [--limit-mb 4000]
+    python bench/memory.py [--problems 150000] [--limit-mb 4000] [--clients 22]
 
-Starts ``fakeserver serve --clock synch`` with no client (so every feed stays queued), makes
+Starts ``fakeserver serve --clock synch``, with ``--clients`` players of ``bench/agent.c``
+connected (22 by default; 0: none, so every feed stays queued) answering each (think) at
+once, makes
 one long sequence from a shared trace (helios-base 7, the whole game: 3,718 problems with
 their sees, as a campaign's sequences are), feeds it again and again over the control
 socket, and reads the daemon's VmRSS from /proc after each feed: a line from 0 to
-``--problems``. Stops early at ``--limit-mb`` to spare the machine. Prints the table and the
+``--problems`` fed (with clients, the feeds run as they come: the problems still queued, fed
+less presented, are printed beside). Stops early at ``--limit-mb`` to spare the machine. Prints the table and the
 KB a problem, writes ``bench/results/memory.json``.
 """
 
@@ -48,6 +51,7 @@ def main(argv=None) -> int:
     ap.add_argument("--problems", type=int, default=150_000)
     ap.add_argument("--limit-mb", type=float, default=4000.0)
     ap.add_argument("--trace", default=str(TRACE))
+    ap.add_argument("--clients", type=int, default=22, help="bench/agent.c players connected")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         cb, seq = Path(tmp) / "cb.jsonl", Path(tmp) / "game.jsonl"
@@ -62,6 +66,7 @@ def main(argv=None) -> int:
             stderr=subprocess.DEVNULL, cwd=ROOT,
         )
         rows = []
+        agents = None
         try:
             client = None
             for _ in range(150):
@@ -72,32 +77,62 @@ def main(argv=None) -> int:
                     time.sleep(0.1)
             if client is None:
                 raise SystemExit("the daemon did not start")
+            if args.clients:
+                sys.path.insert(0, str(ROOT / "bench"))
+                from daemon import agent_command
+
+                agents = subprocess.Popen(
+                    [*agent_command("c"), str(port), str(args.clients), "synch", "3600"],
+                    stdout=subprocess.PIPE, text=True,
+                )
+                if agents.stdout.readline().strip() != "ready":
+                    raise SystemExit("the agents did not connect")
             time.sleep(0.5)
-            rows.append({"problems": 0, "rss_mb": round(rss_mb(server.pid), 1), "feed_s": 0.0})
+            rows.append({"problems": 0, "queued": 0, "rss_mb": round(rss_mb(server.pid), 1), "feed_s": 0.0})
             queued = 0
             with client:
-                while queued + per_feed <= args.problems:
+                if args.clients:
+                    # paused while they are fed: all of them stay queued, the clients waiting
+                    client.request({"op": "pause"})
+                while queued < args.problems:  # whole feeds, up to at least --problems
                     t0 = time.monotonic()
                     reply = client.request({"op": "feed", "path": str(seq)})
                     if not reply.get("ok"):
                         raise SystemExit(f"feed failed: {reply}")
                     queued += per_feed
                     rss = rss_mb(server.pid)
-                    rows.append({"problems": queued, "rss_mb": round(rss, 1), "feed_s": round(time.monotonic() - t0, 2)})
-                    print(f"{queued:>8} problems queued: {rss:8.1f} MB resident ({rows[-1]['feed_s']} s to feed)", flush=True)
+                    presented = client.request({"op": "status", "feeds": "counts"}).get("presented", 0)
+                    rows.append({"problems": queued, "queued": queued - presented, "rss_mb": round(rss, 1), "feed_s": round(time.monotonic() - t0, 2)})
+                    print(f"{queued:>8} problems fed, {queued - presented:>8} not yet presented: {rss:8.1f} MB resident ({rows[-1]['feed_s']} s to feed)", flush=True)
                     if rss > args.limit_mb:
                         print(f"stopped at {args.limit_mb:.0f} MB")
                         break
+                if args.clients:
+                    # then presented to the clients for a while: every client's feed running,
+                    # its window of problems prepared, the rest still queued
+                    client.request({"op": "resume"})
+                    for _ in range(5):
+                        time.sleep(2.0)
+                        presented = client.request({"op": "status", "feeds": "counts"}).get("presented", 0)
+                        rss = rss_mb(server.pid)
+                        rows.append({"problems": queued, "queued": queued - presented, "rss_mb": round(rss, 1),
+                                     "feed_s": 0.0, "presenting": True})
+                        print(f"presenting: {presented:>8} presented, {queued - presented:>8} still queued: "
+                              f"{rss:8.1f} MB resident", flush=True)
         finally:
+            if agents is not None:
+                agents.kill()
+                agents.wait(timeout=10)
             server.terminate()
             server.wait(timeout=60)
     base = rows[0]["rss_mb"]
-    last = rows[-1]
+    last = max(rows, key=lambda r: r["rss_mb"])
     per_problem_kb = (last["rss_mb"] - base) * 1024.0 / max(1, last["problems"])
-    print(f"idle {base} MB; {per_problem_kb:.1f} KB resident a problem queued (goal: under 500 MB at 150,000, about 3 KB)")
+    print(f"idle {base} MB, at most {last['rss_mb']} MB with {last['problems']} fed ({args.clients} clients): "
+          f"{per_problem_kb:.1f} KB resident a problem (goal: under 500 MB at 150,000, about 3 KB)")
     out = ROOT / "bench" / "results" / "memory.json"
     out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"per_feed": per_feed, "rows": rows, "kb_per_problem": round(per_problem_kb, 2)}, indent=1) + "\n")
+    out.write_text(json.dumps({"per_feed": per_feed, "clients": args.clients, "rows": rows, "kb_per_problem": round(per_problem_kb, 2)}, indent=1) + "\n")
     return 0
 
 

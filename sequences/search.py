@@ -25,7 +25,6 @@ import math
 
 import attrs
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .case import Case, CaseBase
 from .field import LANDMARKS
@@ -163,6 +162,8 @@ class CaseIndex:
         self.xy0 = np.nan_to_num(self.xy)
         self.xy32 = self.xy0.astype(np.float32)
         self.features = np.stack([_features(a) for a in arrays]) if n else np.zeros((0, 14))
+        from scipy.spatial import cKDTree  # imported when first needed: a daemon never does
+
         self.tree = cKDTree(self.features) if n else None
         self.res_counts = {
             t: np.array([len(a.residual.get(t, ())) for a in arrays], dtype=np.int32)

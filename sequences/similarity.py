@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .scene import Scene, SeenObject, object_type
 
@@ -117,6 +116,8 @@ def pair_costs(a: list[SeenObject], b: list[SeenObject]) -> tuple[float, int]:
         # Among the cheapest matchings prefer the one with the most pairs (a pair may cost as
         # much as two objects alone): the result then depends on the costs only, not on the
         # order of the objects, which keeps the measure symmetric.
+        from scipy.optimize import linear_sum_assignment  # imported when first needed (30 MB)
+
         rows, cols = linear_sum_assignment(np.where(cost < _NO_PAIR, cost - 1e-9, cost))
         chosen = cost[rows, cols]
         real = chosen < _NO_PAIR
