@@ -8,7 +8,7 @@
  * (dash 50) and (done) at once (synch-poll: polling its sockets in a busy loop instead of
  * sleeping in epoll_wait, so that no wake-up of a sleeping CPU lies between a (think) and
  * its answer) and stamps every (think) with CLOCK_MONOTONIC (the cycles, however the server
- * counts them); in realtime mode it stamps every sense_body; realtime-poll does the same but, from 3 ms before each sense_body is
+ * counts them); in realtime mode it stamps every sense_body and answers it with (dash 50); realtime-poll does the same but, from 3 ms before each sense_body is
  * due (on the 100 ms grid of the first), polls its sockets in a busy loop instead of sleeping in
  * epoll_wait, so that the stamps do not include the time a sleeping (virtual) CPU takes to
  * wake up. It prints "ready" once all are connected, runs SECONDS, and prints one
@@ -121,6 +121,7 @@ int main(int argc, char **argv) {
                 if (got >= 11 && memcmp(buf, "(sense_body", 11) == 0 && counts[i] < MAX_STAMPS) {
                     double at = now();
                     stamps[i][counts[i]++] = at;
+                    send(socks[i], "(dash 50)", 10, 0);
                     if (i == 0) {
                         if (anchor == 0) anchor = at;
                         /* the grid of the first stamp: a late stamp does not move it */
@@ -148,6 +149,7 @@ int main(int argc, char **argv) {
                     }
                 } else if (got >= 11 && memcmp(buf, "(sense_body", 11) == 0) {
                     if (counts[i] < MAX_STAMPS) stamps[i][counts[i]++] = now();
+                    send(socks[i], "(dash 50)", 10, 0); /* an answer a cycle, as agents give */
                 }
             }
         }

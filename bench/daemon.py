@@ -73,6 +73,7 @@ while time.monotonic() < end:
                 s.send(b"(done)\0")
         elif data.startswith(b"(sense_body"):
             stamps[key.data].append(time.monotonic())
+            s.send(b"(dash 50)\0")  # an answer a cycle, as agents give
 print(json.dumps({"thinks": thinks, "stamps": stamps}), flush=True)
 """
 
@@ -166,7 +167,7 @@ def _run(
             text=True,
         )
         assert agents.stdout.readline().strip() == "ready"
-        if mode == "synch":
+        if problems:
             _feed_long_sequence(cport, problems, n_clients)
         t_feed = time.monotonic()  # resumed: the problems start now
         out = json.loads(agents.stdout.readline())
@@ -300,11 +301,15 @@ def synch_rcssserver(
     return _rates(rates, n_clients, measured)
 
 
-def realtime(n_clients: int, seconds: float, port: int, cport: int, agent, agent_mode=None) -> dict:
+def realtime(
+    n_clients: int, seconds: float, port: int, cport: int, agent, agent_mode=None, problems: int = 0
+) -> dict:
+    """The sense_body period the clients see; with ``problems`` queued per client (the case
+    log written every cycle, fsync'ed on its own thread), or idle."""
     r = _run(
         "realtime",
         n_clients,
-        0,
+        problems,
         seconds,
         port,
         cport,
@@ -321,6 +326,7 @@ def realtime(n_clients: int, seconds: float, port: int, cport: int, agent, agent
     mean = statistics.mean(periods)
     return {
         "clients": n_clients,
+        "problems_per_client": problems,
         "periods": len(periods),
         "mean_period_ms": round(mean, 3),
         "mean_error_pct": round((mean - 100.0) / 100.0 * 100.0, 3),
@@ -379,6 +385,11 @@ def main() -> None:
         if not args.no_realtime:
             results[f"realtime_22_{kind}"] = realtime(
                 22, args.realtime_seconds, port + 2, cport + 2, agent
+            )
+            # presenting: a problem per client every cycle, each logged
+            results[f"realtime_22_{kind}_presenting"] = realtime(
+                22, args.realtime_seconds, port + 2, cport + 2, agent,
+                problems=int(args.realtime_seconds * 10) + 20,
             )
         if kind == "c" and not args.no_realtime:
             # agents that poll instead of sleeping in epoll_wait: no wake-up of a sleeping
