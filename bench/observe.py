@@ -1,7 +1,7 @@
 """Added latency of ``fakeserver observe``: 22 players, each datagram timed from the server's
 send to the agent's receive, straight and through the proxy, side by side in one run.
 
-    python bench/observe.py [--players 22] [--cycles 300]
+    python bench/observe.py [--players 22] [--cycles 300] [--relay-floor]
 
 Three processes: a stand-in server (this file with ``--role server``: an init port, a
 dedicated port per player as rcssserver has, and every 100 ms a burst of one sense_body and one
@@ -10,7 +10,9 @@ each answering every sense_body with a ``(dash)``), and for the second pass the 
 -m fakeserver observe``, recording gzip as it does by default). Every datagram carries its send
 time (CLOCK_MONOTONIC, one clock for all processes on the machine). Prints per direction the
 delay quantiles straight and through the proxy, the added delay (through minus straight, per
-quantile), datagrams lost, and the proxy's recording size; writes
+quantile), datagrams lost, and the proxy's recording size; with ``--relay-floor`` a third pass
+through ``bench/relay.c``, a relay in C that forwards the same way and records nothing (what
+any relay adds on this machine); writes
 ``bench/results/observe.json``.
 """
 
@@ -122,7 +124,14 @@ def agents(target: tuple[str, int], players: int, cycles: int) -> dict:
     return {"s2c": s2c}
 
 
-def one_pass(players: int, cycles: int, proxy: bool, workdir: Path) -> dict:
+def build_relay() -> str:
+    """bench/relay.c compiled into a temporary directory (the floor: a relay in C)."""
+    out = Path(tempfile.mkdtemp()) / "relay"
+    subprocess.run(["cc", "-O2", "-o", str(out), str(ROOT / "bench" / "relay.c")], check=True, timeout=60)
+    return str(out)
+
+
+def one_pass(players: int, cycles: int, proxy: bool, workdir: Path, relay: str | None = None) -> dict:
     port_file = workdir / "port"
     port_file.unlink(missing_ok=True)
     server = subprocess.Popen(
@@ -147,8 +156,19 @@ def one_pass(players: int, cycles: int, proxy: bool, workdir: Path) -> dict:
             line = observer.stderr.readline()
         listen = int(line.split("agents to ", 1)[1].split(",", 1)[0].rsplit(":", 1)[1])
         target = ("127.0.0.1", listen)
+    floor = None
+    if relay is not None:
+        probe = udp()
+        listen = probe.getsockname()[1]
+        probe.close()
+        floor = subprocess.Popen([relay, str(port), str(listen), str(cycles * 0.1 + 20)], stdout=subprocess.PIPE, text=True)
+        assert floor.stdout.readline().strip() == "ready"
+        target = ("127.0.0.1", listen)
     got = agents(target, players, cycles)
     out, _ = server.communicate(timeout=60)
+    if floor is not None:
+        floor.kill()
+        floor.wait(timeout=10)
     result = {**got, **json.loads(out)}
     if observer is not None:
         observer.terminate()
@@ -192,18 +212,23 @@ def main(argv=None) -> int:
     ap.add_argument("--players", type=int, default=22)
     ap.add_argument("--cycles", type=int, default=300)
     ap.add_argument("--rounds", type=int, default=2, help="straight and proxied passes, alternating")
+    ap.add_argument("--relay-floor", action="store_true",
+                    help="a third pass through bench/relay.c (a relay in C that records nothing: the floor)")
     args = ap.parse_args(argv)
     if args.role == "server":
         serve(args.port_file, args.players, args.cycles)
         return 0
     expected_s2c = 2 * args.players * args.cycles
-    rows = {"straight": [], "proxy": []}
+    modes = ("straight", "proxy", "c_relay") if args.relay_floor else ("straight", "proxy")
+    relay = build_relay() if args.relay_floor else None
+    rows = {m: [] for m in modes}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
-            for mode in ("straight", "proxy"):
+            for mode in modes:
                 work = Path(tmp) / f"{mode}-{r}"
                 work.mkdir()
-                rows[mode].append(one_pass(args.players, args.cycles, mode == "proxy", work))
+                rows[mode].append(one_pass(args.players, args.cycles, mode == "proxy", work,
+                                           relay if mode == "c_relay" else None))
     report = {"players": args.players, "cycles": args.cycles, "rounds": args.rounds, "unit": "ms per datagram",
               "relay_floor_us": relay_floor()}
     for mode, runs in rows.items():
@@ -224,15 +249,21 @@ def main(argv=None) -> int:
         d: {q: round(report["proxy"][d][q] - report["straight"][d][q], 4) for q in ("p50", "p90", "p99")}
         for d in ("s2c", "c2s")
     }
+    if args.relay_floor:
+        report["added_c_relay"] = {
+            d: {q: round(report["c_relay"][d][q] - report["straight"][d][q], 4) for q in ("p50", "p90", "p99")}
+            for d in ("s2c", "c2s")
+        }
     print(f"{args.players} players, {args.cycles} cycles x {args.rounds} rounds; one-way delay per datagram, ms")
     print(f"{'':10} {'dir':4} {'p50':>8} {'p90':>8} {'p99':>8} {'max':>8} {'lost':>6}")
-    for mode in ("straight", "proxy"):
+    for mode in modes:
         for d in ("s2c", "c2s"):
             q = report[mode][d]
             print(f"{mode:10} {d:4} {q['p50']:8.3f} {q['p90']:8.3f} {q['p99']:8.3f} {q['max']:8.3f} {report[mode][d + '_lost']:6d}")
-    for d in ("s2c", "c2s"):
-        a = report["added"][d]
-        print(f"{'added':10} {d:4} {a['p50']:8.3f} {a['p90']:8.3f} {a['p99']:8.3f}")
+    for label, key in (("added", "added"), ("C relay +", "added_c_relay")):
+        for d in ("s2c", "c2s") if key in report else ():
+            a = report[key][d]
+            print(f"{label:10} {d:4} {a['p50']:8.3f} {a['p90']:8.3f} {a['p99']:8.3f}")
     p = report["proxy"]
     print(f"recorded: {p['recorded_lines']} datagrams, {p['recorded_bytes']} bytes gzip; CPU per datagram: "
           f"forwarder {p['forwarder_us_per_datagram']} us, writer {p['writer_us_per_datagram']} us; "

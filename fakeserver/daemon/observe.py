@@ -7,9 +7,11 @@ socket, each dedicated port by a fresh socket on the listen host. So the agent s
 change of port a real server gives, and its later datagrams reach the dedicated port they are
 meant for. Datagrams pass unchanged (NULs and zlib included).
 
-The forwarding loop is a plain ``selectors`` loop, not trio: a relay's cost is per datagram,
-and trio's per-call checkpoints would put tens of microseconds on each of the 44 datagrams a
-cycle of 22 players brings at once. It does nothing but forward: each burst of datagrams, once
+The forwarding loop is a plain poll loop (epoll where there is one), not trio: a relay's cost
+is per datagram, and trio's per-call checkpoints would put tens of microseconds on each of the
+44 datagrams a cycle of 22 players brings at once. Each socket's handler is found by its file
+descriptor, and a mirror socket is connected to its agent, so the kernel keeps other senders
+out and a datagram goes both ways without an address to build or parse. It does nothing but forward: each burst of datagrams, once
 forwarded, goes as one message down a pipe to a writer process, which records them (JSON,
 gzip, files). Recording in the forwarding loop put 2-3 ms on a burst (``bench/observe.py``).
 The writer writes and flushes (gzip by a sync flush) each burst as it comes; when the
@@ -28,7 +30,7 @@ import json
 import multiprocessing
 import os
 import pickle
-import selectors
+import select
 import signal
 import socket
 import time
@@ -105,6 +107,32 @@ class _Output:
         self.flush()
         for fh in self._files:
             fh.close()
+
+
+class _Poller:
+    """Sockets watched for reading, each with its handler data, found by file descriptor:
+    epoll where the system has it, else poll."""
+
+    def __init__(self) -> None:
+        self._epoll = hasattr(select, "epoll")
+        self._p = select.epoll() if self._epoll else select.poll()
+        #: fd -> (socket, kind, link, server address)
+        self.handlers: dict[int, tuple] = {}
+
+    def add(self, sock: socket.socket, kind: str, link=None, server_addr=None) -> None:
+        fd = sock.fileno()
+        self.handlers[fd] = (sock, kind, link, server_addr)
+        self._p.register(fd, select.POLLIN)
+
+    def poll(self, timeout: float) -> list[tuple[int, int]]:
+        return self._p.poll(timeout if self._epoll else timeout * 1000.0)
+
+    def close(self) -> None:
+        for sock, *_ in self.handlers.values():
+            sock.close()
+        self.handlers.clear()
+        if self._epoll:
+            self._p.close()
 
 
 class _Link:
@@ -239,14 +267,14 @@ class ObserveProxy:
         only = only or Only()
         self.clock = clock
         self._up_host = listen[0] if host.startswith("127.") else "0.0.0.0"
-        self._sel = selectors.DefaultSelector()
+        self._poller: _Poller | None = _Poller()
         self.listen = self._socket(listen[0], listen[1])
         self.listen_host = listen[0]
-        self._sel.register(self.listen, selectors.EVENT_READ, ("listen", None, None))
+        self._poller.add(self.listen, "listen")
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
-        self._sel.register(self._wake_r, selectors.EVENT_READ, ("wake", None, None))
+        self._poller.add(self._wake_r, "wake")
         self.links: dict[tuple, _Link] = {}
         self.forwarded = 0
         self.send_errors = 0
@@ -298,6 +326,7 @@ class ObserveProxy:
         last = 0.0  # when the last datagram came
         cpu = os.times()
         self._cpu0 = cpu.user + cpu.system
+        poll, handlers = self._poller.poll, self._poller.handlers
         try:
             while not self._stop:
                 now = self.clock()
@@ -310,50 +339,55 @@ class ObserveProxy:
                 timeout = 1.0 if end is None else min(1.0, end - now)
                 if pending:
                     timeout = min(timeout, max(0.0, last + self.quiet - now))
-                ready = self._sel.select(timeout)
+                ready = poll(timeout)
                 if ready:
-                    for key, _ in ready:
-                        self._drain(key, pending)
+                    for fd, _events in ready:
+                        self._drain(handlers[fd], pending)
                     last = self.clock()
         finally:
             self.close(pending)
         return self.summary
 
-    def _drain(self, key, pending) -> None:
-        """One datagram from a ready socket (the selector is level-triggered: a socket with
-        more is ready again at once; trying for more here would cost a failing receive on
-        nearly every socket, since a cycle brings each player one or two datagrams)."""
-        kind, link, server_addr = key.data
-        sock = key.fileobj
-        if kind == "wake":
-            with contextlib.suppress(OSError):
-                sock.recv(64)
-            return
+    def _drain(self, handler: tuple, pending) -> None:
+        """One datagram from a ready socket (the poll is level-triggered: a socket with more
+        is ready again at once; trying for more here would cost a failing receive on nearly
+        every socket, since a cycle brings each player one or two datagrams)."""
+        sock, kind, link, server_addr = handler
         try:
-            data, src = sock.recvfrom(_RECV)
+            if kind == "mirror":
+                # connected to its agent: the kernel lets only that agent's datagrams in
+                data = sock.recv(_RECV)
+            else:
+                data, src = sock.recvfrom(_RECV)
         except (BlockingIOError, InterruptedError):
             return
         except OSError:  # e.g. ICMP port unreachable from a closed peer
             return
         t = self.clock() - self.t0
-        if kind == "up":  # from the server
-            mirror = self.listen if src == self.server else link.mirrors.get(src)
-            if mirror is None:
-                mirror = self._socket(self.listen_host, 0)
-                link.mirrors[src] = mirror
-                self._sel.register(mirror, selectors.EVENT_READ, ("mirror", link, src))
-            to, out, direction = link.agent, mirror, "s2c"
-        elif kind == "mirror":
-            if src != link.agent:
-                return  # only the agent this socket was made for
-            to, out, direction = server_addr, link.up, "c2s"
-        else:  # "listen"
-            link = self.links.get(src)
-            if link is None:
-                link = self._new_link(src, pending)
-            to, out, direction = self.server, link.up, "c2s"
         try:
-            out.sendto(data, to)
+            if kind == "up":  # from the server
+                direction = "s2c"
+                if src == self.server:
+                    self.listen.sendto(data, link.agent)
+                else:
+                    mirror = link.mirrors.get(src)
+                    if mirror is None:
+                        mirror = self._socket(self.listen_host, 0)
+                        mirror.connect(link.agent)
+                        link.mirrors[src] = mirror
+                        self._poller.add(mirror, "mirror", link, src)
+                    mirror.send(data)
+            elif kind == "mirror":
+                direction = "c2s"
+                link.up.sendto(data, server_addr)
+            elif kind == "listen":
+                direction = "c2s"
+                link = self.links.get(src)
+                if link is None:
+                    link = self._new_link(src, pending)
+                link.up.sendto(data, self.server)
+            else:  # "wake"
+                return
             self.forwarded += 1
         except OSError:  # a full buffer or a gone peer: UDP drops it, as the network would
             self.send_errors += 1
@@ -363,7 +397,7 @@ class ObserveProxy:
         up = self._socket(self._up_host, 0)
         link = _Link(len(self.links), agent, up)
         self.links[agent] = link
-        self._sel.register(up, selectors.EVENT_READ, ("up", link, None))
+        self._poller.add(up, "up", link)
         pending.append(("link", link.key, f"client_{agent[0]}_{agent[1]}"))
         log.info("agent", agent=f"{agent[0]}:{agent[1]}", via=up.getsockname()[1])
         return link
@@ -371,7 +405,7 @@ class ObserveProxy:
     def close(self, pending=()) -> None:
         """Hand the writer what is left, let it close every file and write ``summary.json``,
         close the sockets. Safe to call twice."""
-        if self._sel is None:
+        if self._poller is None:
             return
         cpu = os.times()
         totals = {"forwarded": self.forwarded, "send_errors": self.send_errors,
@@ -388,11 +422,9 @@ class ObserveProxy:
             self.summary = json.loads((self.out_dir / "summary.json").read_text())["players"]
         except (OSError, ValueError, KeyError):
             self.summary = []
-        for key in list(self._sel.get_map().values()):
-            key.fileobj.close()
+        self._poller.close()
         self._wake_w.close()
-        self._sel.close()
-        self._sel = None
+        self._poller = None
 
     def install_signals(self) -> None:
         """SIGINT and SIGTERM end the loop cleanly (files closed, summary written)."""
