@@ -121,6 +121,7 @@ def _run(
     want_status: bool = False,
     agent: list[str] | None = None,
     agent_mode: str | None = None,
+    extra: list[str] | None = None,
 ) -> dict:
     fd, log = tempfile.mkstemp(suffix=".jsonl")
     os.close(fd)
@@ -139,6 +140,7 @@ def _run(
         log,
         "--log-level",
         "warning",
+        *(extra or []),
     ]
     server = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, text=True)
     try:
@@ -205,14 +207,17 @@ def synch(
     agent,
     agent_mode=None,
     repeat: int = 1,
+    extra: list[str] | None = None,
 ) -> dict:
-    """Cycles per second over ``repeat`` runs (a fresh daemon each), with ``problems``
-    queued per client: the median, and the slowest and fastest run (the machines are
-    shared: one run is one sample). Problems per second are cycles x clients."""
+    """Cycles per second over ``repeat`` runs (a fresh daemon each, ``extra`` on its command
+    line), with ``problems`` queued per client: the median, and the slowest and fastest run
+    (the machines are shared: one run is one sample). Problems per second are cycles x
+    clients."""
     rates, measured = [], 0
     for _ in range(repeat):
         r = _run(
-            "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode
+            "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode,
+            extra=extra,
         )
         rate, measured = cycles_per_s(r["out"]["stamps"][0], r["t_feed"], problems)
         rates.append(rate)
@@ -354,6 +359,12 @@ def main() -> None:
     ap.add_argument("--clients", default="1,11,22", help="synch client counts")
     ap.add_argument("--no-realtime", action="store_true")
     ap.add_argument(
+        "--prepared-problems",
+        type=int,
+        help="the daemon's --prepared-problems (its default holds past 10,000 problems as lines, "
+        "as a campaign's long queue is held; a larger figure measures feeds held decoded)",
+    )
+    ap.add_argument(
         "--agents",
         default="c,python",
         help="agent kinds to measure with, in order: c (bench/agent.c, needs cc), python",
@@ -371,7 +382,10 @@ def main() -> None:
             continue
         for n in (int(x) for x in args.clients.split(",")):
             cycles = max(100, int(CYCLES.get(n, 2000) * args.cycles_scale))
-            ours = synch(n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat)
+            extra = [] if args.prepared_problems is None else ["--prepared-problems", str(args.prepared_problems)]
+            ours = synch(
+                n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat, extra=extra
+            )
             results[f"synch_{n}_{kind}"] = ours
             theirs = None
             if rcss:

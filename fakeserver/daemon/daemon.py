@@ -20,8 +20,10 @@ this module owns the sockets, the clock, the case log file and the structured lo
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
+import select
 import time as _time
 
 import attrs
@@ -139,6 +141,13 @@ class FakeServer:
         #: recording says when it answered (:mod:`fakeserver.core.phase`); the start of the
         #: cycle being shown and the shift owed to the next boundary
         self._phase = PhaseLock() if config.clock == "realtime" and config.phase_lock else None
+        #: synch mode: the clients' sockets in one epoll, read by the clock loop itself while
+        #: it waits for (done). A receive task per client would be woken by trio for every
+        #: datagram the loop had already read (tens of microseconds each, 22 clients a cycle)
+        self._synch_poll = (
+            select.epoll() if config.clock == "synch" and hasattr(select, "epoll") else None
+        )
+        self._by_fd: dict[int, Runtime] = {}
         self._cycle_start: float | None = None
         self._phase_shift_s = 0.0
 
@@ -176,6 +185,8 @@ class FakeServer:
             self._pending_log += self.core.shutdown_records()
             self._flush_log()
             self.caselog.close()
+            if self._synch_poll is not None:
+                self._synch_poll.close()
 
     def enqueue(self, feeds: list[Feed]) -> list[Feed]:
         """Queue prepared feeds. What they hold lives as long as the feed and holds no
@@ -350,6 +361,18 @@ class FakeServer:
     async def _client_loop(self, rt: Runtime) -> None:
         with trio.CancelScope() as scope:
             rt.scope = scope
+            if self._synch_poll is not None:
+                # synch mode: the clock loop reads this socket (:meth:`_read_ready`); this
+                # task only holds it open until the client is closed
+                fd = rt.sock.fileno()
+                self._by_fd[fd] = rt
+                self._synch_poll.register(fd, select.EPOLLIN)
+                try:
+                    await trio.sleep_forever()
+                finally:
+                    self._by_fd.pop(fd, None)
+                    with contextlib.suppress(OSError, ValueError):
+                        self._synch_poll.unregister(fd)
             while not rt.closed:
                 try:
                     batch = await rt.sock.recv_stamped_batch(RECV_SIZE)
@@ -479,6 +502,8 @@ class FakeServer:
                 # rcssserver sleeps 50 ms per cycle before kick-off; with nobody to wait
                 # for we do the same rather than spin
                 await trio.sleep(0.05)
+            if self._synch_poll is not None:
+                self._read_ready()  # what came since (while idle, say) counts in the cycle ending
             self._done_event = trio.Event()
             # the cycle's datagrams are made first and sent back to back: an agent woken by
             # its sense_body then finds its see and (think) queued, rather than going back to
@@ -498,8 +523,7 @@ class FakeServer:
                 self._send_now(rt, data)
             self._flush_log()
             if not self._spin_for_done(self.config.synch_spin):
-                with trio.move_on_after(SYNCH_MAX_WAIT):
-                    await self._done_event.wait()
+                await self._wait_for_done()
                 yielded = _time.perf_counter()
             elif _time.perf_counter() - yielded > 0.001:
                 # the spin never yields: let the control socket and the init port in
@@ -507,11 +531,54 @@ class FakeServer:
                 yielded = _time.perf_counter()
             k += 1
 
+    def _read_ready(self) -> None:
+        """Synch mode: every datagram queued on the clients' sockets, read now (one epoll
+        poll says which sockets have any)."""
+        for fd, _events in self._synch_poll.poll(0):
+            rt = self._by_fd.get(fd)
+            if rt is None or rt.closed:
+                continue
+            try:
+                batch = rt.sock.recv_ready(RECV_SIZE)
+            except OSError as exc:  # the error is the socket's once: report it here
+                self._vanished(rt, exc)
+                continue
+            for data in batch:
+                self._receive(rt, data)
+                if rt.closed:
+                    break
+
+    async def _wait_for_done(self) -> None:
+        """Synch mode: wait until every client sent (done), at most rcssserver's 1.25 s,
+        reading the sockets as they become readable."""
+        if self._synch_poll is None:
+            with trio.move_on_after(SYNCH_MAX_WAIT):
+                await self._done_event.wait()
+            return
+        deadline = trio.current_time() + SYNCH_MAX_WAIT
+        while not self.core.all_done():
+            left = deadline - trio.current_time()
+            if left <= 0:
+                return
+            # a client closed meanwhile (by the control socket, say) makes all_done true
+            # without a datagram: look again at least every 50 ms
+            with trio.move_on_after(min(0.05, left)):
+                await trio.lowlevel.wait_readable(self._synch_poll.fileno())
+            self._read_ready()
+
     def _spin_for_done(self, seconds: float) -> bool:
         """Read the clients' sockets without yielding until every client sent (done) or
         ``seconds`` passed: an agent that answers at once is served without a trip through
         the scheduler (rcssserver with ``synch_micro_sleep=0`` spins the same way). True if
         every client is done."""
+        if self._synch_poll is not None:
+            deadline = _time.perf_counter() + seconds
+            while True:
+                self._read_ready()
+                if self.core.all_done():
+                    return True
+                if _time.perf_counter() >= deadline:
+                    return False
         clients = self.core.clients
         waiting = [self.runtimes[c.id] for c in self.core.live if not c.session.done]
         if not waiting:

@@ -56,6 +56,9 @@ class UdpSocket:
         self.stamped = True
         return True
 
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
     def getsockname(self) -> tuple[str, int]:
         return self._sock.getsockname()
 
