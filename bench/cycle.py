@@ -13,6 +13,10 @@ Two measurements, printed side by side in microseconds a problem (one client, on
   - ``log``: the case records made, their lines written and flushed together (fsync off
     the loop), as the daemon does;
 
+* **making a problem ready**: its JSON line parsed, the problem built, its see text and
+  sense_body template made (what a feed held as lines pays in ``make``, and one held decoded
+  when it is fed);
+
 * **the socket floor**: the least a Python synch server can do, over loopback with
   ``bench/agent.c`` as the N clients, with the same epoll-after-a-spin wait as the daemon:
   three pre-made datagrams sent to each client (sense_body, see, think), its two answers
@@ -113,6 +117,42 @@ def work(n: int, cycles: int, compact: bool) -> dict:
     return out
 
 
+def preparation(cycles: int) -> dict:
+    """What making one problem ready for the wire costs, us (medians over the problems): its
+    JSON line parsed, the problem built from it (checked), its see text and sense_body
+    template made for v19. A feed held decoded pays this when it is fed (a worker thread,
+    under the same interpreter lock), one held as lines in the cycle before the problem's."""
+    from fakeserver.bridge.render import sense_body_event
+    from fakeserver.core.feeding import see_tail
+    from fakeserver.protocol import SenseBodyTemplate
+    from sequences.seqfile import _Where, problem_from_json
+
+    lines = _sequence_text(cycles).splitlines()[1:]
+    parse, build, see, body = [], [], [], []
+    for i, line in enumerate(lines):
+        t0 = time.perf_counter()
+        obj = json.loads(line)
+        t1 = time.perf_counter()
+        problem = problem_from_json(obj, _Where("<bench>", i + 2), i)
+        t2 = time.perf_counter()
+        if problem.scene.objects is not None:
+            see_tail(problem.scene.objects, 19)
+        t3 = time.perf_counter()
+        SenseBodyTemplate.of(sense_body_event(0, problem.scene.body), 19)
+        t4 = time.perf_counter()
+        parse.append(t1 - t0)
+        build.append(t2 - t1)
+        see.append(t3 - t2)
+        body.append(t4 - t3)
+    out = {
+        name: round(statistics.median(xs) * 1e6, 2)
+        for name, xs in (("json_parse", parse), ("problem_build", build), ("see_text", see), ("sense_body", body))
+    }
+    out["line_bytes"] = int(statistics.median(len(x) for x in lines))
+    out["total"] = round(sum(v for k, v in out.items() if k != "line_bytes"), 2)
+    return out
+
+
 def floor(n: int, cycles: int, agent: str, port: int) -> dict:
     """The socket floor, us a problem: pre-made datagrams, nothing parsed or logged."""
     lsock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -200,7 +240,15 @@ def main() -> int:
     print(f"| socket floor (send 3, read 2) | {f['per_problem_us']} |")
     print(f"| sum | {total:.2f} (a cycle {total * args.clients:.0f} us: {est:,.0f} cycles/s) |")
     print(f"the floor alone: {f['cycles_per_s']:,.0f} cycles/s")
-    out = {"clients": args.clients, "cycles": args.cycles, "compact": args.compact, "work_us": w, "floor": f, "estimate_cycles_per_s": round(est, 1)}
+    prep = preparation(args.cycles)
+    print(
+        f"making a problem ready (in make for a feed held as lines, at feed time otherwise): "
+        f"{prep['total']} us = JSON parse {prep['json_parse']} + problem built {prep['problem_build']} "
+        f"+ see text {prep['see_text']} + sense_body {prep['sense_body']} (a {prep['line_bytes']}-byte line); "
+        f"for {args.clients} clients {prep['total'] * args.clients / 1000:.2f} ms a cycle"
+    )
+    out = {"clients": args.clients, "cycles": args.cycles, "compact": args.compact, "work_us": w, "floor": f,
+           "preparation_us": prep, "estimate_cycles_per_s": round(est, 1)}
     path = ROOT / "bench" / "results" / "cycle.json"
     path.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     print(f"wrote {path}")

@@ -30,6 +30,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -143,6 +144,7 @@ def _run(
         *(extra or []),
     ]
     server = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, text=True)
+    sampler = CpuSampler(server.pid)
     try:
         # the UDP port is bound before the control socket answers: wait for that (a fixed
         # sleep lost the agents' inits on a slow start)
@@ -181,21 +183,74 @@ def _run(
                 status = c.request({"op": "status"})
         agents.wait(timeout=seconds + 10)
     finally:
+        sampler.stop()
         server.terminate()
         server.wait(timeout=10)
     Path(log).unlink()
-    return {"out": out, "t_feed": t_feed, "status": status}
+    return {"out": out, "t_feed": t_feed, "status": status, "cpu": sampler}
 
 
-def cycles_per_s(stamps: list[float], since: float, cycles: int) -> tuple[float, int]:
+def cycles_per_s(stamps: list[float], since: float, cycles: int) -> tuple[float, int, float, float]:
     """Cycles per second as a client sees them: its (think)s from ``since`` on (the feed or
     play_on), over the first ``cycles`` of them (the problems fed per client: later cycles
     would be idle ones). In synch mode a cycle waits for every client's (done), so one
-    client's thinks count the cycles of all. Returns the rate and the cycles it is over."""
+    client's thinks count the cycles of all. Returns the rate, the cycles it is over and the
+    window (monotonic seconds)."""
     got = [t for t in stamps if t >= since][:cycles]
     if len(got) < 2:
-        return 0.0, len(got)
-    return (len(got) - 1) / (got[-1] - got[0]), len(got)
+        return 0.0, len(got), 0.0, 0.0
+    return (len(got) - 1) / (got[-1] - got[0]), len(got), got[0], got[-1]
+
+
+class CpuSampler:
+    """A server process's CPU time, user and kernel, read from /proc every 50 ms on a thread,
+    so that the CPU a measured window of cycles took is known the same way for both servers
+    (where the time goes: the server's own work, or the kernel's sends and receives)."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.samples: list[tuple[float, float, float]] = []  # (monotonic, user s, system s)
+        self._stop = threading.Event()
+        self._tick = os.sysconf("SC_CLK_TCK")
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05):
+            try:
+                fields = Path(f"/proc/{self.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                return
+            self.samples.append((time.monotonic(), int(fields[11]) / self._tick, int(fields[12]) / self._tick))
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def between(self, t0: float, t1: float) -> tuple[float, float] | None:
+        """(user, system) CPU seconds from t0 to t1, interpolated between samples."""
+        xs = self.samples
+        if len(xs) < 2 or t0 < xs[0][0] or t1 > xs[-1][0] or t1 <= t0:
+            return None
+
+        def at(t):
+            for (ta, ua, sa), (tb, ub, sb) in zip(xs, xs[1:], strict=False):
+                if ta <= t <= tb:
+                    f = (t - ta) / (tb - ta) if tb > ta else 0.0
+                    return ua + f * (ub - ua), sa + f * (sb - sa)
+            return xs[-1][1], xs[-1][2]
+
+        (u0, s0), (u1, s1) = at(t0), at(t1)
+        return u1 - u0, s1 - s0
+
+
+def _cpu_per_cycle(sampler: CpuSampler, rate: float, t0: float, t1: float) -> tuple[float, float] | None:
+    """The server's CPU a cycle over the window, us (user, kernel)."""
+    cpu = sampler.between(t0, t1)
+    if cpu is None or rate <= 0:
+        return None
+    cycles = rate * (t1 - t0)
+    return cpu[0] / cycles * 1e6, cpu[1] / cycles * 1e6
 
 
 def synch(
@@ -213,20 +268,29 @@ def synch(
     line), with ``problems`` queued per client: the median, and the slowest and fastest run
     (the machines are shared: one run is one sample). Problems per second are cycles x
     clients."""
-    rates, measured = [], 0
+    rates, measured, cpus = [], 0, []
     for _ in range(repeat):
         r = _run(
             "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode,
             extra=extra,
         )
-        rate, measured = cycles_per_s(r["out"]["stamps"][0], r["t_feed"], problems)
+        rate, measured, t0, t1 = cycles_per_s(r["out"]["stamps"][0], r["t_feed"], problems)
         rates.append(rate)
-    return _rates(rates, n_clients, measured)
+        cpus.append(_cpu_per_cycle(r["cpu"], rate, t0, t1))
+    return _rates(rates, n_clients, measured, cpus)
 
 
-def _rates(rates: list[float], n_clients: int, measured: int) -> dict:
+def _rates(rates: list[float], n_clients: int, measured: int, cpus=()) -> dict:
     med = statistics.median(rates)
+    cpus = [c for c in cpus if c is not None]
+    cpu = {}
+    if cpus:
+        cpu = {
+            "server_user_us_per_cycle": round(statistics.median(c[0] for c in cpus), 1),
+            "server_kernel_us_per_cycle": round(statistics.median(c[1] for c in cpus), 1),
+        }
     return {
+        **cpu,
         "clients": n_clients,
         "cycles_measured": measured,
         "runs": len(rates),
@@ -244,7 +308,7 @@ def synch_rcssserver(
     mode with ``synch_micro_sleep=0``: a trainer puts it in play_on first (before kick-off
     rcssserver sleeps 50 ms a cycle), the clients then connect; cycles per second over the
     first ``cycles`` thinks a client gets."""
-    rates, measured = [], 0
+    rates, measured, cpus = [], 0, []
     for _ in range(repeat):
         home = tempfile.mkdtemp()
         cmd = [
@@ -270,6 +334,7 @@ def synch_rcssserver(
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
+        sampler = CpuSampler(server.pid)
         trainer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             trainer.bind(("127.0.0.1", 0))
@@ -294,6 +359,7 @@ def synch_rcssserver(
             out = json.loads(agents.stdout.readline())
             agents.wait(timeout=seconds + 10)
         finally:
+            sampler.stop()
             trainer.close()
             server.terminate()
             try:
@@ -301,9 +367,10 @@ def synch_rcssserver(
             except subprocess.TimeoutExpired:
                 server.kill()
                 server.wait(timeout=10)
-        rate, measured = cycles_per_s(out["stamps"][0], t_play_on, cycles)
+        rate, measured, t0, t1 = cycles_per_s(out["stamps"][0], t_play_on, cycles)
         rates.append(rate)
-    return _rates(rates, n_clients, measured)
+        cpus.append(_cpu_per_cycle(sampler, rate, t0, t1))
+    return _rates(rates, n_clients, measured, cpus)
 
 
 def realtime(
@@ -415,14 +482,20 @@ def main() -> None:
     for name, r in results.items():
         print(name, json.dumps(r))
     print()
-    print("| agent | clients | fakeserver cycles/s | rcssserver 19 cycles/s | ratio |")
-    print("| --- | --- | --- | --- | --- |")
+    def cpu(r):
+        if not r or "server_user_us_per_cycle" not in r:
+            return "?"
+        return f"{r['server_user_us_per_cycle']:,.0f} + {r['server_kernel_us_per_cycle']:,.0f}"
+
+    print("| agent | clients | fakeserver cycles/s | rcssserver 19 cycles/s | ratio "
+          "| fakeserver CPU a cycle, us (user + kernel) | rcssserver CPU a cycle |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for kind, n, ours, theirs in rows:
         t = f"{theirs['cycles_per_s']:,.0f}" if theirs else "(RCSSSERVER not set)"
         ratio = f"{ours['cycles_per_s'] / theirs['cycles_per_s']:.2f}" if theirs else ""
         print(
             f"| {kind} | {n} | {ours['cycles_per_s']:,.0f} "
-            f"({ours['slowest']:,.0f}-{ours['fastest']:,.0f}) | {t} | {ratio} |"
+            f"({ours['slowest']:,.0f}-{ours['fastest']:,.0f}) | {t} | {ratio} | {cpu(ours)} | {cpu(theirs)} |"
         )
     out = ROOT / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
