@@ -10,6 +10,7 @@ Reading validates everything; writing produces exactly what reading accepts.
 from __future__ import annotations
 
 import collections.abc
+import functools
 import json
 import math
 from collections.abc import Iterable, Iterator
@@ -159,10 +160,25 @@ _OBJECT_NUMBERS = ("dist", "dir", "dist_chg", "dir_chg", "body", "head", "point_
 _OBJECT_KEYS = frozenset(("id", *_OBJECT_NUMBERS, "action"))
 
 
+@functools.lru_cache(maxsize=4096)
+def _id_fields(text: str) -> tuple | None:
+    """(kind, marker, team, unum, goalie, close) of a valid object id, or None: a pure
+    function of the text, remembered (a game has about a hundred ids, read over and over)."""
+    try:
+        d = _parse_id(text, _Where("", 0), "id")
+    except SequenceFileError:
+        return None
+    return (d["kind"], d.get("marker", ()), d.get("team"), d.get("unum"), d.get("goalie", False),
+            d.get("close", False))
+
+
 def object_from_json(obj, where: _Where, field: str) -> SeenObject:
     obj = where.mapping(obj, field)
-    ident = _parse_id(where.string(obj, "id", field), where, f"{field}.id")
-    values: dict = {}
+    text = obj.get("id")
+    ident = _id_fields(text) if type(text) is str else None
+    if ident is None:  # the checked reader names what is wrong
+        _parse_id(where.string(obj, "id", field), where, f"{field}.id")
+    values = []
     get = obj.get
     for key in _OBJECT_NUMBERS:
         v = get(key)
@@ -172,20 +188,21 @@ def object_from_json(obj, where: _Where, field: str) -> SeenObject:
         # its hot path)
         t = type(v)
         if t is float and v - v == 0.0:
-            values[key] = v
+            values.append(v)
         elif t is int and -_BIG_INT < v < _BIG_INT:
-            values[key] = float(v)
+            values.append(float(v))
         elif v is None and key != "dir":
-            values[key] = None
+            values.append(None)
         else:
-            values[key] = where.number(obj, key, field, optional=key != "dir")
-    values["action"] = where.string(obj, "action", field, optional=True, choices=("t", "k"))
-    if (values["dist_chg"] is None) != (values["dir_chg"] is None):
+            values.append(where.number(obj, key, field, optional=key != "dir"))
+    action = where.string(obj, "action", field, optional=True, choices=("t", "k"))
+    if (values[2] is None) != (values[3] is None):  # dist_chg, dir_chg
         where.fail(field, "dist_chg and dir_chg go together")
     if not _OBJECT_KEYS.issuperset(obj):
         unknown = set(obj) - _OBJECT_KEYS
         where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
-    return SeenObject(**ident, **values)
+    # SeenObject's fields in order: the identity, then the numbers, then the action
+    return SeenObject(*ident, *values, action)
 
 
 # ------------------------------------------------------------------------------ body, hear

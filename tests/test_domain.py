@@ -470,3 +470,32 @@ def test_a_case_line_is_the_json_of_its_fields(record):
     line = case_record_line(record, '{"kind":"problem"}')
     assert line == _reference_case_line(record, '{"kind":"problem"}')
     assert json.loads(line)["problem"] == {"kind": "problem"}
+
+
+opt_num = st.none() | st.floats(-1e6, 1e6) | st.integers(-1000, 1000).map(float)
+
+
+@st.composite
+def full_objects(draw):
+    o = draw(objects())
+    chg = draw(st.booleans())
+    return attrs.evolve(
+        o,
+        goalie=o.kind == "player" and o.unum is not None and draw(st.booleans()),
+        dist_chg=draw(st.floats(-50, 50)) if chg else None,
+        dir_chg=draw(st.floats(-180, 180)) if chg else None,
+        body=draw(opt_num),
+        head=draw(opt_num),
+        point_dir=draw(opt_num),
+        action=draw(st.sampled_from([None, "t", "k"])),
+    )
+
+
+@given(full_objects())
+@settings(max_examples=300, deadline=None)
+def test_a_seen_object_reads_back_as_written(o):
+    """The reader builds objects positionally from a remembered id: every field lands where
+    it belongs."""
+    from sequences.seqfile import _Where, object_from_json, object_to_json
+
+    assert object_from_json(json.loads(json.dumps(object_to_json(o))), _Where("x", 1), "o") == o
