@@ -653,6 +653,16 @@ class ServerCore:
     def begin_cycle(self, k: int, wall: float = 0.0) -> Cycle:
         """Close the last cycle and make this one (``k``: cycles since the start; ``wall``:
         the Unix time now, for the records)."""
+        head = self.begin_cycle_heads(k, wall)
+        rest = self.cycle_rest(k)
+        return attrs.evolve(rest, sends=head.sends + rest.sends, records=head.records, notes=head.notes)
+
+    def begin_cycle_heads(self, k: int, wall: float = 0.0) -> Cycle:
+        """:meth:`begin_cycle` in two halves, so that a shell can send every client's
+        sense_body before the rest of the cycle is made: this half closes the last cycle,
+        takes the next problems and makes the heads (a new play mode's referee hear, hears
+        due before the sense_body, the sense_body); :meth:`cycle_rest`, called next, makes
+        the rest (``sends``, ``later``, ``length_ms``)."""
         self.cycle = k
         records: list = []
         notes: list = []
@@ -668,6 +678,13 @@ class ServerCore:
         # sense_body leaves does not depend on how much the clients before it were sent
         for c in self._live:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, c.wire_time)]
+        return Cycle(tuple(sends), (), tuple(records), tuple(notes))
+
+    def cycle_rest(self, k: int) -> Cycle:
+        """The second half of :meth:`begin_cycle`: what follows the heads (the sees of
+        synch-see players, hears, replies due after the sense_body, monitors' shows), what is
+        due later in the cycle, and its length."""
+        sends: list[Send] = []
         later: list[tuple[float, int, str, int]] = []
         for c in self._live:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time)]
@@ -677,7 +694,7 @@ class ServerCore:
             sends.append(Send(mon.id, mon.addr, self.monitor_show(mon)))
         lengths = [self.presenter.cycle_ms(c) for c in self._live]
         length = max((x for x in lengths if x is not None), default=None)
-        return Cycle(tuple(sends), tuple(later), tuple(records), tuple(notes), length)
+        return Cycle(tuple(sends), tuple(later), (), (), length)
 
     def presented_problem(self, client_id: int):
         """The problem the client is shown this cycle (None between sequences, or while a

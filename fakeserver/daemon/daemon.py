@@ -445,11 +445,17 @@ class FakeServer:
             await self._realtime_loop()
 
     def _begin_cycle(self, k: int):
-        cycle = self.core.begin_cycle(k, _time.time())
-        self._pending_log += cycle.records
-        self._apply(cycle.sends)
-        self._note(cycle.notes)
-        return cycle
+        """Close the last cycle and present this one. Every client's sense_body (the head)
+        is sent before the rest of the cycle is even made: with 22 clients presenting, the
+        sees and hears take as long again, and the heads' time on the wire should not wait
+        for them (nor vary with them)."""
+        head = self.core.begin_cycle_heads(k, _time.time())
+        self._pending_log += head.records
+        self._apply(head.sends)
+        self._note(head.notes)
+        rest = self.core.cycle_rest(k)
+        self._apply(rest.sends)
+        return rest
 
     async def _realtime_loop(self) -> None:
         step = self.config.step_s
