@@ -73,6 +73,15 @@ async def test_fifty_problems_give_fifty_cases(tmp_path, clock):
     agent.close()
 
 
+async def test_synch_mode_without_epoll_reads_each_client_in_its_own_task(tmp_path, monkeypatch):
+    """Where the system has no epoll, synch mode reads each client's socket in a task of its
+    own, as in real time: the same fifty cases."""
+    import select
+
+    monkeypatch.delattr(select, "epoll")
+    await test_fifty_problems_give_fifty_cases(tmp_path, "synch")
+
+
 async def test_idle_client_gets_the_initial_place_scene(tmp_path):
     async with trio.open_nursery() as nursery:
         _server, port = await _start(nursery, tmp_path, time_scale=10.0)

@@ -542,17 +542,20 @@ class FakeServer:
         poll says which sockets have any)."""
         for fd, _events in self._synch_poll.poll(0):
             rt = self._by_fd.get(fd)
-            if rt is None or rt.closed:
-                continue
-            try:
-                batch = rt.sock.recv_ready(RECV_SIZE)
-            except OSError as exc:  # the error is the socket's once: report it here
-                self._vanished(rt, exc)
-                continue
-            for data in batch:
-                self._receive(rt, data)
-                if rt.closed:
-                    break
+            if rt is not None and not rt.closed:
+                self._read_client(rt)
+
+    def _read_client(self, rt: Runtime) -> None:
+        """Every datagram queued on one client's socket, handled in order."""
+        try:
+            batch = rt.sock.recv_ready(RECV_SIZE)
+        except OSError as exc:  # the error is the socket's once: report it here
+            self._vanished(rt, exc)
+            return
+        for data in batch:
+            self._receive(rt, data)
+            if rt.closed:
+                break
 
     async def _wait_for_done(self) -> None:
         """Synch mode: wait until every client sent (done), at most rcssserver's 1.25 s,
@@ -592,13 +595,7 @@ class FakeServer:
         deadline = _time.perf_counter() + seconds
         while True:
             for rt in waiting:
-                try:
-                    batch = rt.sock.recv_ready(RECV_SIZE)
-                except OSError as exc:  # the error is the socket's once: report it here
-                    self._vanished(rt, exc)
-                    continue
-                for data in batch:
-                    self._receive(rt, data)
+                self._read_client(rt)
             waiting = [
                 rt for rt in waiting if not rt.closed and not clients[rt.client_id].session.done
             ]
