@@ -79,22 +79,50 @@ print(json.dumps({"thinks": thinks, "stamps": stamps}), flush=True)
 """
 
 
-def _feed_long_sequence(server_port_control: int, problems: int, n_clients: int) -> None:
+TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
+
+
+def _recorded(problems: int):
+    """A sequence of ``problems`` problems of the shared helios-base game (its real sees,
+    about 14 objects each), the game again from its start where it has fewer."""
+    import attrs
+
+    from fakeserver.bridge.importer import import_any
+    from sequences.build import episode_stretch
+    from sequences.case import CaseBase
+
+    cb, _ = import_any([str(TRACE)])
+    e = cb.episodes[0]
+    seq = episode_stretch(CaseBase((e,)), e.id, e.cases[0].time, e.cases[-1].time)
+    game = seq.problems
+    return attrs.evolve(seq, problems=(game * (problems // len(game) + 1))[:problems])
+
+
+def _feed_long_sequence(
+    server_port_control: int, problems: int, n_clients: int, scenes: str = "numbered"
+) -> None:
     from fakeserver.daemon.control import ControlClient
     from sequences.seqfile import sequence_to_lines
 
     from helpers import numbered_sequence
 
+    if scenes == "recorded":
+        import json as _json
+
+        lines = list(sequence_to_lines(_recorded(problems)))
+        header = _json.loads(lines[0])
     with ControlClient("127.0.0.1", server_port_control) as c:
         # paused while the feeds are queued, so that every client's problems start together
         assert c.request({"op": "pause"})["ok"]
         for i in range(n_clients):
             team = "A" if i < 11 else "B"
             unum = i % 11 + 1
-            seq = numbered_sequence(problems, f"bench-{team}-{unum}")
-            reply = c.request(
-                {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:{unum}"}
-            )
+            name = f"bench-{team}-{unum}"
+            if scenes == "recorded":  # the same problems, each feed a sequence of its own
+                text = [_json.dumps({**header, "id": name}, separators=(",", ":")), *lines[1:]]
+            else:
+                text = list(sequence_to_lines(numbered_sequence(problems, name)))
+            reply = c.request({"op": "feed", "sequence": text, "to": f"{team}:{unum}"})
             assert reply["ok"], reply
         assert c.request({"op": "resume"})["ok"]
 
@@ -123,6 +151,7 @@ def _run(
     agent: list[str] | None = None,
     agent_mode: str | None = None,
     extra: list[str] | None = None,
+    scenes: str = "numbered",
 ) -> dict:
     fd, log = tempfile.mkstemp(suffix=".jsonl")
     os.close(fd)
@@ -172,7 +201,7 @@ def _run(
         )
         assert agents.stdout.readline().strip() == "ready"
         if problems:
-            _feed_long_sequence(cport, problems, n_clients)
+            _feed_long_sequence(cport, problems, n_clients, scenes)
         t_feed = time.monotonic()  # resumed: the problems start now
         out = json.loads(agents.stdout.readline())
         status = None
@@ -263,6 +292,7 @@ def synch(
     agent_mode=None,
     repeat: int = 1,
     extra: list[str] | None = None,
+    scenes: str = "numbered",
 ) -> dict:
     """Cycles per second over ``repeat`` runs (a fresh daemon each, ``extra`` on its command
     line), with ``problems`` queued per client: the median, and the slowest and fastest run
@@ -272,7 +302,7 @@ def synch(
     for _ in range(repeat):
         r = _run(
             "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode,
-            extra=extra,
+            extra=extra, scenes=scenes,
         )
         rate, measured, t0, t1 = cycles_per_s(r["out"]["stamps"][0], r["t_feed"], problems)
         rates.append(rate)
@@ -426,6 +456,13 @@ def main() -> None:
     ap.add_argument("--clients", default="1,11,22", help="synch client counts")
     ap.add_argument("--no-realtime", action="store_true")
     ap.add_argument(
+        "--scenes",
+        choices=["numbered", "recorded"],
+        default="numbered",
+        help="the problems queued: numbered (a ball and a few objects, the tests' sequences) or "
+        "recorded (the shared helios-base game, real sees of about 14 objects)",
+    )
+    ap.add_argument(
         "--prepared-problems",
         type=int,
         help="the daemon's --prepared-problems (its default holds past 10,000 problems as lines, "
@@ -451,7 +488,8 @@ def main() -> None:
             cycles = max(100, int(CYCLES.get(n, 2000) * args.cycles_scale))
             extra = [] if args.prepared_problems is None else ["--prepared-problems", str(args.prepared_problems)]
             ours = synch(
-                n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat, extra=extra
+                n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat, extra=extra,
+                scenes=args.scenes,
             )
             results[f"synch_{n}_{kind}"] = ours
             theirs = None
