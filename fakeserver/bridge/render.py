@@ -11,6 +11,8 @@ tackle/kick mark from v13; the goalie mark needs short names (v6+).
 
 from __future__ import annotations
 
+import functools
+
 import attrs
 
 from sequences.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
@@ -43,10 +45,17 @@ def _object_version(o: SeenObject) -> int:
     return 1
 
 
+@functools.lru_cache(maxsize=4096)
+def _object_name(kind: str, marker: tuple, team, unum, goalie: bool, close: bool) -> ObjectName:
+    """An object's name as the codec writes it, made once per identity: a pure function of
+    its fields, and a game has about a hundred (the name's texts are made when it is built)."""
+    return ObjectName(kind, marker, team, unum, goalie, close)
+
+
 def _name(o: SeenObject, version: int) -> ObjectName:
     if o.kind == "player":
-        return ObjectName("player", (), o.team, o.unum, o.goalie and version >= 6, o.close)
-    return ObjectName(o.kind, () if o.close else o.marker, close=o.close)
+        return _object_name("player", (), o.team, o.unum, o.goalie and version >= 6, o.close)
+    return _object_name(o.kind, () if o.close else o.marker, None, None, False, o.close)
 
 
 def _i(v: float | None) -> int | None:
