@@ -43,31 +43,21 @@ import tempfile
 import time
 from pathlib import Path
 
-import attrs
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from fakeserver.core.servercore import Opened, PendingCase, ServerCore  # noqa: E402
 from fakeserver.protocol import ClientConnection, Init  # noqa: E402
-from sequences.build import episode_stretch  # noqa: E402
-from sequences.case import CaseBase  # noqa: E402
 from sequences.caselog import CaseLogWriter  # noqa: E402
 from sequences.seqfile import read_sequence_text, sequence_to_lines  # noqa: E402
-
-TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
 
 
 def _sequence_text(cycles: int) -> str:
     """The first ``cycles`` problems of the helios-base game as a sequence file's text."""
-    from fakeserver.bridge.importer import import_any
+    from daemon import _recorded  # the game as bench/daemon.py --scenes recorded queues it
 
-    cb, _ = import_any([str(TRACE)])
-    e = cb.episodes[0]
-    seq = episode_stretch(CaseBase((e,)), e.id, e.cases[0].time, e.cases[-1].time)
-    seq = attrs.evolve(seq, problems=seq.problems[:cycles])
-    return "\n".join(sequence_to_lines(seq))
+    return "\n".join(sequence_to_lines(_recorded(cycles)))
 
 
 def work(n: int, cycles: int, compact: bool) -> dict:

@@ -257,6 +257,15 @@ def _design(name, cb_path, **kw):
     return {"experiment": name, "seed": 0, "case_base": str(cb_path), **kw}
 
 
+def _paper_connecting(cb_path, per_run):
+    """The connecting experiment at the paper's protocol (alpha 5%, 20 cases, 1-10 removed,
+    the last scored), two runs of ``per_run`` trials."""
+    return _design(
+        "connecting", cb_path, runs=2, per_run=per_run, alpha=0.05, window=20, remove=[1, 10],
+        score="last",
+    )
+
+
 @pytest.mark.slow
 def test_the_demo_is_the_paper_in_miniature(tmp_path):
     out = io.StringIO()
@@ -295,16 +304,7 @@ def test_reactive_stub_answers_the_same_in_every_condition(tmp_path):
     f = {}
     for name, design in {
         "ordering": _design("ordering", tmp_path / "cb.jsonl", runs=2, max_cases=None),
-        "connecting": _design(
-            "connecting",
-            tmp_path / "cb.jsonl",
-            runs=2,
-            per_run=10,
-            alpha=0.05,
-            window=20,
-            remove=[1, 10],
-            score="last",
-        ),
+        "connecting": _paper_connecting(tmp_path / "cb.jsonl", per_run=10),
         "depth": _design("depth", tmp_path / "cb.jsonl", runs=1, targets=6, depths=[0, 4]),
     }.items():
         data = run_campaign(
@@ -450,16 +450,7 @@ def test_shards_merged_equal_the_whole_campaign(tmp_path):
 def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_path):
     cb = observed_case_base("memory", episodes=1, cycles=300, seed=4)
     write_casebase(tmp_path / "cb.jsonl", cb)
-    design = _design(
-        "connecting",
-        tmp_path / "cb.jsonl",
-        runs=2,
-        per_run=20,
-        alpha=0.05,
-        window=20,
-        remove=[1, 10],
-        score="last",
-    )
+    design = _paper_connecting(tmp_path / "cb.jsonl", per_run=20)
     camp = tmp_path / "c"
     # an expert that exits every 0.4 s: restarted, its unfinished sequence presented again
     dying = (

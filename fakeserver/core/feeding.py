@@ -178,11 +178,10 @@ class Feed:
         """The problem as its sequence-file JSON text, for the case log, built once."""
         text = self._json.get(step)
         if text is None:
-            problems = self.problems
-            if isinstance(problems, CompactProblems):
-                text = problems.line(step)  # the checked line itself: no second encoding
+            if self.compact:
+                text = self.problems.line(step)  # the checked line itself: no second encoding
             else:
-                text = json.dumps(problem_to_json(problems[step], step), separators=(",", ":"))
+                text = json.dumps(problem_to_json(self.problems[step], step), separators=(",", ":"))
             self._json[step] = text
         return text
 

@@ -373,16 +373,17 @@ class FakeServer:
                     self._by_fd.pop(fd, None)
                     with contextlib.suppress(OSError, ValueError):
                         self._synch_poll.unregister(fd)
-            while not rt.closed:
-                try:
-                    batch = await rt.sock.recv_stamped_batch(RECV_SIZE)
-                except OSError as exc:  # ECONNREFUSED: the agent's port is gone
-                    self._vanished(rt, exc)
-                    break
-                for data, age in batch:
-                    self._receive(rt, data, age)
-                    if rt.closed:
+            else:
+                while not rt.closed:
+                    try:
+                        batch = await rt.sock.recv_stamped_batch(RECV_SIZE)
+                    except OSError as exc:  # ECONNREFUSED: the agent's port is gone
+                        self._vanished(rt, exc)
                         break
+                    for data, age in batch:
+                        self._receive(rt, data, age)
+                        if rt.closed:
+                            break
         rt.sock.close()
 
     def _receive(self, rt: Runtime, data: bytes, age: float = 0.0) -> None:
