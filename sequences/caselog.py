@@ -21,6 +21,7 @@ written before the header existed are read too.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import threading
@@ -35,9 +36,11 @@ from .seqfile import (
     _Where,
     action_from_json,
     action_line,
+    iter_file_lines,
     problem_from_json,
     problem_to_json,
 )
+from .storage import AppendLog, Files, OutputError, describe_error
 
 __all__ = [
     "CASELOG_FORMAT",
@@ -205,6 +208,7 @@ class _BackgroundSync:
     wait for the disk to this thread."""
 
     def __init__(self, fd: int) -> None:
+        self.source = fd
         self._fd = os.dup(fd)
         self._want = threading.Event()
         self._stop = False
@@ -233,64 +237,97 @@ class _BackgroundSync:
 
 
 class CaseLogWriter:
-    """Appends records to a case log (or only counts them, without a path)."""
+    """Appends records to a case log (or only counts them, without a path).
 
-    def __init__(self, path: Path | str | None) -> None:
+    Records are taken in at once and written when the file takes them
+    (:class:`~sequences.storage.AppendLog`): a write that fails (no space, an I/O error, a
+    read-only file system, the file removed) keeps every record not yet written in memory,
+    leaves the file at its last whole record and says so in :attr:`fault`; :meth:`flush`
+    tries again. Nothing taken in is lost while the process lives; :meth:`close` returns how
+    many records could not be written at the end."""
+
+    def __init__(self, path: Path | str | None, files: Files | None = None) -> None:
         self.path = Path(path) if path is not None else None
-        self._fh = None
+        self._log: AppendLog | None = None
         self._syncer: _BackgroundSync | None = None
-        self.records = 0
+        self.cases = 0  # case records taken in
+        self.ends = 0  # sequence-end records taken in
         if self.path is not None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = self.path.open("a", encoding="utf-8")
-            if self._fh.tell() == 0:
-                self._fh.write(_HEADER + "\n")
-                self._fh.flush()
+            try:
+                if self.path.is_dir():
+                    raise IsADirectoryError(errno.EISDIR, "is a directory")
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._log = AppendLog(self.path, files, (_HEADER + "\n").encode())
+            except OSError as exc:
+                raise OutputError(self.path, exc) from None
+
+    @property
+    def records(self) -> int:
+        """Records taken in (cases and sequence ends)."""
+        return self.cases + self.ends
+
+    @property
+    def waiting(self) -> int:
+        """Records taken in and not yet on file."""
+        return self._log.waiting if self._log is not None else 0
+
+    @property
+    def fault(self) -> str | None:
+        """Why the last write failed (``no space left on device``), or None."""
+        if self._log is None or self._log.fault is None:
+            return None
+        return describe_error(self._log.fault)
 
     def write_case(
         self, record: CaseRecord, problem_json: str | None = None, flush: bool = True
-    ) -> None:
-        """Append a case record, flushed at once, or (``flush=False``) by the next
+    ) -> bool:
+        """Take in a case record and write it at once, or (``flush=False``) with the next
         :meth:`flush`: a daemon writes a cycle's records and flushes them together, one
-        write to the kernel a cycle instead of one a client."""
-        self._write(case_record_line(record, problem_json), flush)
+        write to the kernel a cycle instead of one a client. False while the file does not
+        take the records in (they wait)."""
+        self.cases += 1
+        return self._write(case_record_line(record, problem_json), flush)
 
-    def write_end(self, record: SequenceEndRecord) -> None:
-        self._write(end_record_line(record))
+    def write_end(self, record: SequenceEndRecord) -> bool:
+        self.ends += 1
+        return self._write(end_record_line(record))
 
-    def _write(self, line: str, flush: bool = True) -> None:
-        self.records += 1
-        if self._fh is not None:
-            self._fh.write(line)
-            self._fh.write("\n")
-            if flush:
-                self._fh.flush()
+    def _write(self, line: str, flush: bool = True) -> bool:
+        if self._log is None:
+            return True
+        self._log.append((line + "\n").encode())
+        return self._log.flush() if flush else self._log.fault is None
 
-    def flush(self) -> None:
-        """Hand what was written to the kernel (a killed process loses none of it)."""
-        if self._fh is not None:
-            self._fh.flush()
+    def flush(self) -> bool:
+        """Hand every record taken in to the kernel (a killed process loses none of it);
+        False if some still wait (:attr:`fault` says why)."""
+        return self._log.flush() if self._log is not None else True
 
     def sync(self, wait: bool = True) -> None:
         """Flush, and fsync: now, or (``wait=False``) on a thread of its own."""
-        if self._fh is None:
+        if self._log is None or not self._log.flush():
             return
-        self._fh.flush()
         if wait:
-            os.fsync(self._fh.fileno())
+            with contextlib.suppress(OSError):
+                self._log.fsync()
             return
+        if self._syncer is not None and self._syncer.source != self._log.fileno():
+            self._syncer.close()  # the file was made again: sync the new one
+            self._syncer = None
         if self._syncer is None:
-            self._syncer = _BackgroundSync(self._fh.fileno())
+            self._syncer = _BackgroundSync(self._log.fileno())
         self._syncer.request()
 
-    def close(self) -> None:
-        if self._fh is not None:
-            if self._syncer is not None:
-                self._syncer.close()
-                self._syncer = None
-            self.sync()
-            self._fh.close()
-            self._fh = None
+    def close(self) -> int:
+        """Write what waits, fsync, close; returns the records that could not be written."""
+        if self._log is None:
+            return 0
+        if self._syncer is not None:
+            self._syncer.close()
+            self._syncer = None
+        lost = self._log.close()
+        self._log = None
+        return lost
 
 
 # ------------------------------------------------------------------------------ reading
@@ -395,38 +432,40 @@ def iter_caselog(
     records as :class:`CaseOutcome` (scoring a campaign of 100,000 cases: the problems and
     datagrams are not decoded)."""
     name = str(path)
-    try:
-        fh = open(path, encoding="utf-8", newline=None)  # noqa: SIM115 - closed below
-    except OSError as exc:
-        yield SequenceFileError(name, 0, "file", f"cannot read: {exc.strerror}")
-        return
-    with fh:
-        for lineno, raw in enumerate(fh, 1):
-            line = raw.strip()
-            if not line:
-                continue
-            where = _Where(name, lineno)
+    lines = iter_file_lines(path)  # gzip or not
+    while True:
+        try:
+            lineno, raw = next(lines)
+        except StopIteration:
+            return
+        except SequenceFileError as exc:  # unreadable, cut short, binary: nothing after it
+            yield exc
+            return
+        line = raw.strip()
+        if not line:
+            continue
+        where = _Where(name, lineno)
+        try:
             try:
-                try:
-                    obj = json.loads(line)
-                except json.JSONDecodeError as exc:
-                    where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
-                kind = obj.get("kind") if isinstance(obj, dict) else None
-                if kind == "caselog":
-                    if obj.get("format") != CASELOG_FORMAT:
-                        where.fail("header.format", f"expected {CASELOG_FORMAT}")
-                    if obj.get("format_version") != CASELOG_VERSION:
-                        where.fail(
-                            "header.format_version", f"this reader knows version {CASELOG_VERSION}"
-                        )
-                elif kind == "case":
-                    yield _outcome_from_json(obj, where) if outcomes else _case_from_json(obj, where)
-                elif kind == "sequence_end":
-                    yield _end_from_json(obj, where)
-                else:
-                    where.fail("kind", f'expected "case" or "sequence_end", got {json.dumps(kind)}')
-            except SequenceFileError as exc:
-                yield exc
+                obj = json.loads(line)
+            except json.JSONDecodeError as exc:
+                where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+            kind = obj.get("kind") if isinstance(obj, dict) else None
+            if kind == "caselog":
+                if obj.get("format") != CASELOG_FORMAT:
+                    where.fail("header.format", f"expected {CASELOG_FORMAT}")
+                if obj.get("format_version") != CASELOG_VERSION:
+                    where.fail(
+                        "header.format_version", f"this reader knows version {CASELOG_VERSION}"
+                    )
+            elif kind == "case":
+                yield _outcome_from_json(obj, where) if outcomes else _case_from_json(obj, where)
+            elif kind == "sequence_end":
+                yield _end_from_json(obj, where)
+            else:
+                where.fail("kind", f'expected "case" or "sequence_end", got {json.dumps(kind)}')
+        except SequenceFileError as exc:
+            yield exc
 
 
 def read_caselog(path: Path | str, outcomes: bool = False) -> CaseLogContents:

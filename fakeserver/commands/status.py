@@ -28,6 +28,9 @@ def main(args, rcss_words: list[str]) -> int:
         f"port {st['port']}  clock {st['clock']}  cycle {st['cycle']}  time {st['time']}  "
         f"presented {st['presented']}  cases {st['cases']}{'  PAUSED' if st['paused'] else ''}"
     )
+    log = st.get("case_log") or {}
+    if log.get("fault"):
+        print(f"  {log['message']} (presentation held until it can write again)")
     for c in st["clients"]:
         seq = f"{c['sequence']} step {c['step']}" if c["sequence"] else "-"
         print(

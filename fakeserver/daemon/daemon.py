@@ -21,6 +21,7 @@ this module owns the sockets, the clock, the case log file and the structured lo
 from __future__ import annotations
 
 import contextlib
+import errno
 import gc
 import math
 import select
@@ -31,6 +32,7 @@ import structlog
 import trio
 
 from sequences.caselog import CaseLogWriter, SequenceEndRecord
+from sequences.storage import Files, describe_error
 
 from ..core.feeding import Feed
 from ..core.options import RcssOptions, parse_rcss_options
@@ -89,6 +91,10 @@ class ServeConfig:
     #: present); a feed read while the queue holds this many or more is held as its JSON
     #: lines and prepared a few problems ahead of its step (about 2 KB a problem, not 13)
     prepared_problems: int = 10_000
+    #: the file system the case log is written through (a faulty one in the tests)
+    files: Files | None = None
+    #: seconds between tries to write a case log that failed (no space, say)
+    caselog_retry_s: float = 1.0
 
     @property
     def step_s(self) -> float:
@@ -118,9 +124,15 @@ class FakeServer:
             seed=config.seed,
         )
         self.queue = self.core.queue
-        self.caselog = CaseLogWriter(config.case_log)
+        self.caselog = CaseLogWriter(config.case_log, config.files)
         self.runtimes: dict[int, Runtime] = {}
-        self.paused = False
+        self.paused = False  # by the control socket's pause
+        #: the case log does not take records (no space, an I/O error): the clock is held,
+        #: so that no problem is shown whose answer cannot be kept, until a retry writes
+        self.caselog_held = False
+        #: records that could not be written by the end (set when the daemon stops)
+        self.lost_records = 0
+        self.caselog_fault_at_close: str | None = None
         self.timing = CycleTiming()
         self._resume = trio.Event()
         self._changed = trio.Event()  # set whenever a feed changes state
@@ -162,7 +174,15 @@ class FakeServer:
         return self.core.cycle
 
     async def serve(self, *, task_status=trio.TASK_STATUS_IGNORED) -> None:
-        sock = UdpSocket(self.config.host, self.config.port)
+        try:
+            sock = UdpSocket(self.config.host, self.config.port)
+        except OSError as exc:
+            raise OSError(
+                exc.errno,
+                f"cannot listen on UDP {self.config.host}:{self.config.port}: {describe_error(exc)}"
+                + (" (rcssserver or another fakeserver running? --port picks another)"
+                   if exc.errno == errno.EADDRINUSE else ""),
+            ) from None
         self._init_sock = sock
         self.port = sock.getsockname()[1]
         log.info(
@@ -184,7 +204,16 @@ class FakeServer:
                 rt.sock.close()
             self._pending_log += self.core.shutdown_records()
             self._flush_log()
-            self.caselog.close()
+            fault = self.caselog.fault
+            self.lost_records = self.caselog.close()
+            self.caselog_fault_at_close = fault
+            if self.lost_records:
+                log.error(
+                    "case log: records not written",
+                    path=self.config.case_log,
+                    records=self.lost_records,
+                    error=fault,
+                )
             if self._synch_poll is not None:
                 self._synch_poll.close()
 
@@ -212,13 +241,24 @@ class FakeServer:
             self._nursery.cancel_scope.cancel()
 
     def pause(self) -> None:
-        if not self.paused:
-            self.paused = True
-            self._resume = trio.Event()
+        self.paused = True
 
     def resume(self) -> None:
         self.paused = False
+        self._wake()
+
+    @property
+    def held(self) -> bool:
+        """The clock stands: paused, or held by a case log that does not take records."""
+        return self.paused or self.caselog_held
+
+    def _wake(self) -> None:
         self._resume.set()
+        self._resume = trio.Event()
+
+    async def _until_released(self) -> None:
+        while self.held:
+            await self._resume.wait()
 
     # -- applying what the core returns ------------------------------------------------------
 
@@ -468,8 +508,8 @@ class FakeServer:
         k = 0
         while True:
             boundary = await self._sleep_to_boundary(boundary)
-            if self.paused:
-                await self._resume.wait()
+            if self.held:
+                await self._until_released()
                 boundary = trio.current_time()  # no burst of missed cycles
             late = trio.current_time() - boundary
             self._cycle_start = boundary
@@ -503,8 +543,8 @@ class FakeServer:
         k = 0
         yielded = _time.perf_counter()
         while True:
-            if self.paused:
-                await self._resume.wait()
+            if self.held:
+                await self._until_released()
             if not self.core.started or not self.core.live:
                 # rcssserver sleeps 50 ms per cycle before kick-off; with nobody to wait
                 # for we do the same rather than spin
@@ -627,8 +667,45 @@ class FakeServer:
                 assert type(record) is SequenceEndRecord
                 self.caselog.write_end(record)
                 self.caselog.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
-                self.queue.retire(record.feed)  # its records are written: keep its summary
-        self.caselog.flush()
+                self.queue.retire(record.feed)  # its line is made: keep its summary
+        if not self.caselog.flush():
+            self._caselog_failed()
+
+    def _caselog_failed(self) -> None:
+        """The case log did not take the records: hold the clock (every client keeps its
+        connection; no problem is shown whose answer cannot be kept), say so once, and try
+        again every ``caselog_retry_s`` until the records are written."""
+        if self.caselog_held:
+            return
+        self.caselog_held = True
+        log.error(
+            "case log: presentation held",
+            path=self.config.case_log,
+            error=self.caselog.fault,
+            waiting=self.caselog.waiting,
+            cycle=self.core.cycle,
+        )
+        if self._nursery is not None:
+            self._nursery.start_soon(self._retry_caselog)
+
+    async def _retry_caselog(self) -> None:
+        tries = 0
+        while True:
+            await trio.sleep(self.config.caselog_retry_s)
+            tries += 1
+            waiting = self.caselog.waiting
+            if self.caselog.flush():
+                self.caselog.sync(wait=False)
+                log.info(
+                    "case log: writing again",
+                    path=self.config.case_log,
+                    written=waiting,
+                    tries=tries,
+                    cycle=self.core.cycle,
+                )
+                self.caselog_held = False
+                self._wake()
+                return
 
     # -- status and waiting --------------------------------------------------------------------
 

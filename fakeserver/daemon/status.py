@@ -69,6 +69,26 @@ def _feed_counts(feeds) -> dict:
     }
 
 
+def _caselog_status(server) -> dict:
+    """The case log's state; ``message`` is the one line a person reads
+    (``case log: no space left on device, 12 records waiting``)."""
+    w = server.caselog
+    fault, waiting = w.fault, w.waiting
+    if w.path is None:
+        message = "case log: none (records counted only)"
+    elif fault is not None:
+        message = f"case log: {fault}, {waiting} records waiting"
+    else:
+        message = f"case log: {w.path}, written"
+    return {
+        "path": None if w.path is None else str(w.path),
+        "fault": fault,
+        "waiting": waiting,
+        "records": w.records,
+        "message": message,
+    }
+
+
 def status_of(server, feeds: str = "all") -> dict:
     """The status of a running :class:`~fakeserver.daemon.daemon.FakeServer`; ``feeds``:
     ``all`` (a summary per feed) or ``counts`` (:func:`_feed_counts`)."""
@@ -80,9 +100,11 @@ def status_of(server, feeds: str = "all") -> dict:
         "cycle": core.cycle,
         "time": core.wire_time,
         "paused": server.paused,
+        "held": server.held,
         "presented": core.presented,
         "timing_ms": server.timing.summary(),
-        "cases": server.caselog.records,
+        "cases": server.caselog.cases,
+        "case_log": _caselog_status(server),
         "clients": [_client_status(c) for c in core.clients.values()],
         **(
             {"feeds": [f.summary() for f in core.queue.feeds]}
