@@ -18,6 +18,7 @@ import numpy as np
 from .case import Case, CaseBase, Episode, case_to_json, read_casebase
 from .problem import Action
 from .scene import BodySense, Heard, Scene, SeenObject
+from .storage import atomic_output
 
 __all__ = ["load_casebase", "save_cache", "load_cache", "cache_path"]
 
@@ -80,8 +81,16 @@ def save_cache(path: Path, cb: CaseBase) -> Path:
         for e in cb.episodes
     ]
     out = cache_path(path)
+    with atomic_output(out, "wb") as fh:  # a half-written cache is never left to be read
+        _savez(fh, path, heads, case_episode, rest, offsets, kinds, marker_ids, markers,
+               team_ids, teams, unums, flags, values, acts)
+    return out
+
+
+def _savez(fh, path, heads, case_episode, rest, offsets, kinds, marker_ids, markers,
+           team_ids, teams, unums, flags, values, acts) -> None:
     np.savez(
-        out,
+        fh,
         stamp=_stamp(path),
         episodes=np.array(heads, dtype=object).astype(str),
         case_episode=np.array(case_episode, dtype=np.int32),
@@ -97,7 +106,6 @@ def save_cache(path: Path, cb: CaseBase) -> Path:
         values=np.array(values, dtype=np.float64).reshape(-1, len(_VALUES)),
         action=np.array(acts, dtype=np.int8),
     )
-    return out
 
 
 def _body(d: dict) -> BodySense:
@@ -217,10 +225,14 @@ def load_cache(path: Path) -> CaseBase | None:
 
 def load_casebase(path: Path, cache: bool = True) -> CaseBase:
     """Read a case base, from its binary cache when that is up to date (writing the cache
-    when it is not)."""
+    when it is not). A cache that cannot be read (truncated, of another layout) is passed
+    over and written again."""
     path = Path(path)
-    if cache:
-        cb = load_cache(path)
+    if cache and path.is_file():
+        try:
+            cb = load_cache(path)
+        except Exception:  # noqa: BLE001 - any damage to a cache: read the JSON lines instead
+            cb = None
         if cb is not None:
             return cb
     cb = read_casebase(path)

@@ -35,6 +35,7 @@ from .seqfile import (
     heard_to_json,
     object_from_json,
     object_to_json,
+    read_file_text,
     timing_from_json,
     timing_to_json,
 )
@@ -176,8 +177,10 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
 
 
 def write_casebase(path: Path, cb: CaseBase) -> None:
+    from .storage import atomic_output
+
     path = Path(path)
-    with path.open("w", encoding="utf-8") as fh:
+    with atomic_output(path) as fh:  # whole or not at all: the old file, or none, on a failure
         fh.write(
             json.dumps(
                 {
@@ -210,10 +213,7 @@ def write_casebase(path: Path, cb: CaseBase) -> None:
 def read_casebase(path: Path) -> CaseBase:
     path = Path(path)
     name = str(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise SequenceFileError(name, 0, "file", f"cannot read: {exc.strerror}") from None
+    lines = read_file_text(path).splitlines()  # gzip or not
     if not lines:
         raise SequenceFileError(name, 1, "header", "empty file")
     episodes: list[Episode] = []

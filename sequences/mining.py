@@ -94,8 +94,10 @@ class ProblemsWriter:
     flushed at once (a killed writer loses at most the line it was writing). ``count`` in the
     header is None when the number is not known beforehand (runtime identification)."""
 
-    def __init__(self, path, meta: dict, count: int | None = None) -> None:
-        self._fh = Path(path).open("w", encoding="utf-8")  # noqa: SIM115 (closed by close())
+    def __init__(self, path, meta: dict, count: int | None = None, fh=None) -> None:
+        # ``fh``: write into an open file (an atomic output) instead of ``path``
+        self._own = fh is None
+        self._fh = Path(path).open("w", encoding="utf-8") if fh is None else fh  # noqa: SIM115 (closed by close())
         self.written = 0
         head = {"kind": "problems", "format": PROBLEMS_FORMAT, "format_version": 1, "count": count, **meta}
         self._fh.write(json.dumps(head) + "\n")
@@ -114,7 +116,8 @@ class ProblemsWriter:
         self.written += 1
 
     def close(self) -> None:
-        self._fh.close()
+        if self._own:
+            self._fh.close()
 
     def __enter__(self):
         return self
@@ -128,8 +131,10 @@ def write_problems(
 ) -> None:
     """The problems of interest as JSON lines: a header, then one line each with its reasons,
     score, source, and the problem itself (as in a sequence file) for ``fakeserver connect``."""
+    from .storage import atomic_output
+
     cases = {(e.id, c.index): c for e in secondary.episodes for c in e.cases}
-    with ProblemsWriter(path, meta, len(problems)) as out:
+    with atomic_output(path) as fh, ProblemsWriter(path, meta, len(problems), fh) as out:
         for p in problems:
             case = cases[(p.episode, p.index)]
             out.write(p, Problem(case.scene, case.time, case.play_mode, "target"))
@@ -138,7 +143,9 @@ def write_problems(
 def read_problems(path) -> list[tuple[str, Problem, dict]]:
     """(id, problem, record) of each problem of interest in a problems file (or of each
     problem of a sequence file: any problem can be a problem of interest)."""
-    text = Path(path).read_text(encoding="utf-8")
+    from .seqfile import read_file_text
+
+    text = read_file_text(path)
     first = text.split("\n", 1)[0]
     try:
         head = json.loads(first)

@@ -15,6 +15,9 @@ import sys
 import time
 from pathlib import Path
 
+from sequences.seqfile import read_json_file
+from sequences.storage import write_output
+
 __all__ = ["add_parser", "main"]
 
 
@@ -87,7 +90,9 @@ def main(args, rcss_words: list[str]) -> int:
     state = camp / "campaign.json"
     if state.exists() and not args.resume:
         return _fail(f"{camp} holds a campaign already: --resume to go on, or another folder")
-    camp.mkdir(parents=True, exist_ok=True)
+    if state.exists():
+
+        read_json_file(state)  # a damaged state is said, and left as it is, before anything runs
     first = load_casebase(args.case_base)
     if first is None:
         return 1
@@ -113,7 +118,9 @@ def main(args, rcss_words: list[str]) -> int:
         except (SequenceFileError, OSError) as exc:
             return _fail(str(exc), 1)
     setup = {k: v for k, v in vars(args).items() if k not in ("resume",)}
-    state.write_text(json.dumps({"setup": setup, "started": time.time()}, indent=1) + "\n", encoding="utf-8")
+    camp.mkdir(parents=True, exist_ok=True)
+    if not state.exists():
+        write_output(state, json.dumps({"setup": setup, "started": time.time()}, indent=1) + "\n")
     rows = []
     cb0_path = camp / "casebase-0.jsonl"
     if not cb0_path.exists():
@@ -122,17 +129,17 @@ def main(args, rcss_words: list[str]) -> int:
     index = None  # the search over cb, built once per case base (a round's start and its measure)
     r0 = camp / "round-0.json"
     if args.resume and r0.exists():
-        rows.append(json.loads(r0.read_text()))
+        rows.append(read_json_file(r0))
     else:
         index = CaseIndex(cb)
         rows.append(_measure(0, index, test, args, {"added": 0}))
-        r0.write_text(json.dumps(rows[0], indent=1) + "\n", encoding="utf-8")
+        write_output(r0, json.dumps(rows[0], indent=1) + "\n")
     _say(rows[0])
     for r in range(1, args.rounds + 1):
         rd = camp / f"round-{r}"
         done = rd / "done.json"
         if args.resume and done.exists():
-            rows.append(json.loads(done.read_text()))
+            rows.append(read_json_file(done))
             cb, index = read_casebase(camp / f"casebase-{r}.jsonl"), None
             print(f"round {r}: done before, kept")
             continue
@@ -141,7 +148,7 @@ def main(args, rcss_words: list[str]) -> int:
         rd.mkdir(parents=True)
         row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, rcss_words, env)
         write_casebase(camp / f"casebase-{r}.jsonl", cb)
-        done.write_text(json.dumps(row, indent=1) + "\n", encoding="utf-8")
+        write_output(done, json.dumps(row, indent=1) + "\n")
         rows.append(row)
         _say(row)
     _report(camp, rows, args)
@@ -297,7 +304,7 @@ def _asked_before(camp: Path, r: int) -> set[str]:
 def _report(camp: Path, rows: list[dict], args) -> None:
     from .plots import coverage_plot, rounds_plot
 
-    (camp / "rounds.json").write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+    write_output((camp / "rounds.json"), json.dumps(rows, indent=1) + "\n")
     rounds_plot(camp / "rounds.png", rows)
     coverage_plot(camp / "coverage.png", [(f"round {x['round']}", [tuple(s) for s in x["sweep"]]) for x in rows], args.threshold)
     actions = sorted({a for x in rows for a in x["f"]})
@@ -332,4 +339,4 @@ def _report(camp: Path, rows: list[dict], args) -> None:
         "(`sequences.jsonl`), the expert's case log (`cases.jsonl`) and the cases added (`added.jsonl`); "
         "`casebase-N.jsonl` is the case base after round N.",
     ]
-    (camp / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_output((camp / "report.md"), "\n".join(lines) + "\n")

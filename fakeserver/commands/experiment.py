@@ -27,6 +27,9 @@ import sys
 import time
 from pathlib import Path
 
+from sequences.seqfile import read_json_file
+from sequences.storage import write_output
+
 from .common import add_method_arg, connector_for, parse_env
 
 __all__ = ["add_parser", "main", "run_campaign", "design_of", "score_campaigns"]
@@ -280,7 +283,7 @@ def _design_trials(design: dict, cb, secondary=None):
 def _saved(folder: Path) -> dict | None:
     """A campaign folder's ``campaign.json``, None when there is none."""
     state = Path(folder) / "campaign.json"
-    return json.loads(state.read_text()) if state.exists() else None
+    return read_json_file(state) if state.exists() else None
 
 
 def _parts(folder: Path, saved: dict) -> list[Path]:
@@ -338,10 +341,11 @@ def run_campaign(
     shard: tuple[int, int] | None = None,
     resume: bool = False,
     progress: bool = True,
-    out=sys.stdout,
+    out=None,
 ) -> dict:
     """Design (or, resuming, read) the trials, present what no case log holds whole, score,
     write the report; the report's data."""
+    out = sys.stdout if out is None else out
     from expert_adapters.adapter import spec_from
     from sequences.experiments import answered_ids
     from sequences.experiments import shard as take_shard
@@ -375,7 +379,8 @@ def run_campaign(
         if shard is not None:
             trials = take_shard(trials, *shard)
         write_sequences(seq_file, [t.sequence for t in trials])
-        state.write_text(
+        write_output(
+            state,
             json.dumps(
                 {
                     "design": design,
@@ -388,7 +393,6 @@ def run_campaign(
                 indent=1,
             )
             + "\n",
-            encoding="utf-8",
         )
     attempts = sorted((folder / "cases").glob("attempt-*.jsonl"))
     done = answered_ids(_logs(folder)) if attempts else set()
@@ -504,7 +508,7 @@ def _public(expert: dict) -> dict:
 def _previous_presentation(folder: Path) -> dict:
     path = folder / "presentation.json"
     if path.exists():
-        return json.loads(path.read_text())
+        return read_json_file(path)
     return {
         "sequences": 0,
         "problems": 0,
@@ -537,7 +541,7 @@ def _add_presentation(folder: Path, prev: dict, result, expert: dict) -> dict:
         ],
     }
     agg["rate"] = agg["problems"] / agg["seconds"] if agg["seconds"] > 0 else 0.0
-    (folder / "presentation.json").write_text(json.dumps(agg, indent=1) + "\n", encoding="utf-8")
+    write_output((folder / "presentation.json"), json.dumps(agg, indent=1) + "\n")
     return agg
 
 
@@ -599,7 +603,8 @@ def _team_default(cb, as_observed: bool) -> str:
     return "Expert"
 
 
-def _print_summary(data: dict, folder: Path, out=sys.stdout) -> None:
+def _print_summary(data: dict, folder: Path, out=None) -> None:
+    out = sys.stdout if out is None else out
     from .experiment_report import table1_lines
 
     print("\n".join(table1_lines(data["scores"])), file=out)
@@ -652,7 +657,8 @@ def _merge(args) -> int:
         **designs[0],
         "shards": f"{len(shards)} of {n} merged" + (f" (missing {missing})" if missing else ""),
     }
-    (out / "campaign.json").write_text(
+    write_output(
+        out / "campaign.json",
         json.dumps(
             {
                 "design": designs[0],
@@ -746,7 +752,7 @@ def _compare(args) -> int:
             "",
             "![global F against the context before the target, one curve per expert](plots/depth.png)",
         ]
-    (out / "compare.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_output((out / "compare.md"), "\n".join(lines) + "\n")
     print("\n".join(lines[4:]))
     print(f"comparison: {out / 'compare.md'}")
     return 0
@@ -788,7 +794,7 @@ def _hidden(args) -> int:
         "sample": args.sample,
         "seed": args.seed,
     }
-    (out / "campaign.json").write_text(json.dumps({"design": meta}, indent=1) + "\n")
+    write_output((out / "campaign.json"), json.dumps({"design": meta}, indent=1) + "\n")
     write_report(out, {}, meta, None, listed)
     print(
         f"{len(pairs)} pairs above {args.bound:g} answered differently; report: {out / 'report.md'}"

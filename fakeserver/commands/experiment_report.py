@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from sequences.experiments import PAPER_MINING, PAPER_TABLE1
+from sequences.storage import write_output
 
 __all__ = ["write_report", "table1_lines", "ordered_keys"]
 
@@ -250,7 +251,7 @@ def write_report(
         "",
     ]
     md = folder / "report.md"
-    md.write_text("\n".join(lines), encoding="utf-8")
+    write_output(md, "\n".join(lines))
     data = {
         "meta": meta,
         "scores": scores,
@@ -259,5 +260,5 @@ def write_report(
         "plots": [p for _t, p in made],
         "misses": misses or [],
     }
-    (folder / "report.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    write_output((folder / "report.json"), json.dumps(data, indent=1) + "\n")
     return md

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from sequences.storage import write_output
+
 __all__ = ["add_parser", "main"]
 
 
@@ -54,6 +56,7 @@ def add_parser(sub) -> None:
 def _load(paths: list[str]):
     """Test cases from traces, case logs or case bases."""
     from sequences.case import CaseBase
+    from sequences.seqfile import SequenceFileError, iter_file_lines
 
     from ..bridge.importer import import_any
     from .common import load_casebase
@@ -61,13 +64,10 @@ def _load(paths: list[str]):
     episodes = []
     traces = []
     for p in paths:
-        head = ""
         try:
-            with open(p, "rb") as fh:
-                head = fh.read(200).decode("utf-8", "replace")
-        except OSError as exc:
-            print(f"fakeserver imitate: {p}: {exc.strerror}", file=sys.stderr)
-            return None
+            head = next(iter(iter_file_lines(p)), (0, ""))[1][:200]  # gzip or not
+        except SequenceFileError:
+            head = ""  # a trace's problems are said by its import
         if '"kind": "casebase"' in head or '"kind":"casebase"' in head:
             cb = load_casebase(p)
             if cb is None:
@@ -77,9 +77,14 @@ def _load(paths: list[str]):
             traces.append(p)
     if traces:
         cb, reports = import_any(traces)
-        for rep in reports:
-            for lineno, msg in rep.errors:
-                print(f"  {rep.source}:{lineno}: {msg}", file=sys.stderr)
+        for rep in reports:  # a bad trace is said in one line, and nothing runs
+            bad = len(rep.errors)
+            if bad:
+                lineno, msg = rep.errors[0]
+                more = f" ({bad - 1} more bad lines)" if bad > 1 else ""
+                raise SequenceFileError(rep.source, lineno, "line", f"{msg}{more}")
+            if not rep.cases:
+                raise SequenceFileError(rep.source, 0, "file", "no cases in it")
         episodes += list(cb.episodes)
     return CaseBase(tuple(episodes))
 
@@ -130,7 +135,7 @@ def main(args, rcss_words: list[str]) -> int:
         args.status_every,
     )
     if args.summary:
-        Path(args.summary).write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+        write_output(Path(args.summary), json.dumps(summary, indent=1) + "\n")
     if args.log_uncovered:
         print(f"wrote {args.log_uncovered}: {summary['uncovered']} uncovered stimuli")
     return 0 if summary["decisions"] or not any(p["unum"] is None for p in summary["players"]) else 1
@@ -181,7 +186,7 @@ def _offline(args, cb) -> int:
     print("T      " + " ".join(f"{t:5.2f}" for t, _c in report.sweep))
     print("cover  " + " ".join(f"{c:5.3f}" for _t, c in report.sweep))
     if args.json:
-        Path(args.json).write_text(json.dumps(report.as_json(), indent=1) + "\n", encoding="utf-8")
+        write_output(Path(args.json), json.dumps(report.as_json(), indent=1) + "\n")
         print(f"wrote {args.json}")
     if args.plot:
         from .plots import coverage_plot

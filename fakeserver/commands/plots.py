@@ -16,9 +16,16 @@ def _pyplot():
 
 def save(plt, fig, path) -> None:
     """Lay the figure out, write it (PNG or SVG by the file's name) and let it go."""
+    from pathlib import Path
+
+    from sequences.storage import atomic_output
+
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    try:
+        with atomic_output(path, "wb") as fh:  # a failure leaves the old picture or none
+            fig.savefig(fh, format=Path(path).suffix.lstrip(".").lower() or "png")
+    finally:
+        plt.close(fig)
 
 
 def coverage_plot(path, curves, threshold: float | None = None) -> None:

@@ -17,6 +17,7 @@ import attrs
 
 from expert_adapters.adapter import AgentProcess, AgentSpec
 from sequences.seqfile import read_sequences, write_sequences
+from sequences.storage import write_output
 
 from .run import _observed_places, _wait_live, _with_preset_options, start_daemon, stop_daemon
 
@@ -48,7 +49,7 @@ def _chunks(path: Path, folder: Path, size: int) -> tuple[list[Path], int]:
     out = []
     for k, lines in enumerate(chunks, 1):
         p = folder / f"{Path(path).stem}.part-{k}.jsonl"
-        p.write_text("".join(lines), encoding="utf-8")
+        write_output(p, "".join(lines))
         out.append(p)
     return out, total
 
