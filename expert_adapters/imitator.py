@@ -208,10 +208,11 @@ def run_players(
     log_uncovered: str | None = None,
     max_seconds: float = 3600.0,
     status_every: float = 0.0,
-    out=sys.stdout,
+    out=None,
 ) -> dict:
     """Connect ``players`` imitating players and play until time_over, ``max_seconds`` or a
     signal; returns the summary (also printed)."""
+    out = sys.stdout if out is None else out
     sel = selectors.DefaultSelector()
     states: list[tuple[Player, socket.socket]] = []
     writer = None

@@ -46,8 +46,87 @@ class SequenceFileError(ValueError):
     """A bad sequence file: ``str()`` is ``file:line: field: what is wrong``."""
 
     def __init__(self, path: str, line: int, field: str, message: str) -> None:
-        super().__init__(f"{path}:{line}: {field}: {message}")
+        super().__init__(f"{path}:{line}: {field}: {message}" if line else f"{path}: {message}")
         self.path, self.line, self.field, self.reason = path, line, field, message
+
+
+GZIP_MAGIC = b"\x1f\x8b"
+
+
+def _cannot_read(name: str, exc: OSError) -> SequenceFileError:
+    if isinstance(exc, IsADirectoryError):
+        return SequenceFileError(name, 0, "file", "is a directory, not a file")
+    text = exc.strerror or str(exc)
+    return SequenceFileError(name, 0, "file", f"cannot read: {text[:1].lower() + text[1:]}")
+
+
+def read_file_text(path: Path | str) -> str:
+    """A text file's content, gzip or not (by its first bytes, whatever its name): one
+    :class:`SequenceFileError` for a file that is missing, a folder, a gzip stream cut short
+    or not UTF-8 (naming the line)."""
+    name = str(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except OSError as exc:
+        raise _cannot_read(name, exc) from None
+    if data[:2] == GZIP_MAGIC:
+        import gzip
+        import zlib
+
+        try:
+            data = gzip.decompress(data)
+        except EOFError:
+            raise SequenceFileError(name, 0, "file", "the gzip stream is cut short (a truncated file)") from None
+        except (OSError, zlib.error) as exc:
+            raise SequenceFileError(name, 0, "file", f"not a valid gzip file ({exc})") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise SequenceFileError(
+            name, line, "line", f"not UTF-8 text (byte 0x{data[exc.start]:02x}): a binary file?"
+        ) from None
+
+
+def read_json_file(path: Path | str):
+    """A JSON file's value (a campaign's state, a report): :class:`SequenceFileError` naming
+    the file and the line for one that is missing, cut short or not JSON."""
+    text = read_file_text(path)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SequenceFileError(
+            str(path), exc.lineno, "json", f"not JSON: {exc.msg} at column {exc.colno} (a damaged file?)"
+        ) from None
+
+
+def iter_file_lines(path: Path | str) -> Iterator[tuple[int, str]]:
+    """(line number, line) of a text file, gzip or not, read as it goes (a case log of
+    100,000 records); the same errors as :func:`read_file_text`, raised where they are met."""
+    import gzip
+    import io
+
+    name = str(path)
+    try:
+        raw = open(path, "rb")  # noqa: SIM115 - closed below
+    except OSError as exc:
+        raise _cannot_read(name, exc) from None
+    with raw:
+        binary = gzip.GzipFile(fileobj=raw) if raw.peek(2)[:2] == GZIP_MAGIC else raw
+        text = io.TextIOWrapper(binary, encoding="utf-8", newline=None)
+        lineno = 0
+        try:
+            for lineno, line in enumerate(text, 1):  # noqa: B007 - read after the loop
+                yield lineno, line
+        except EOFError:
+            raise SequenceFileError(
+                name, 0, "file", f"the gzip stream is cut short after line {lineno} (a truncated file)"
+            ) from None
+        except UnicodeDecodeError:
+            raise SequenceFileError(name, lineno + 1, "line", "not UTF-8 text: a binary file?") from None
+        except OSError as exc:  # a gzip header that is no gzip's
+            raise SequenceFileError(name, 0, "file", f"cannot read: {exc}") from None
 
 
 class _Where:
@@ -611,8 +690,10 @@ def sequence_to_lines(seq: Sequence) -> Iterator[str]:
 
 def write_sequences(path: Path, sequences: Iterable[Sequence]) -> int:
     """Write one or more sequences to one file (each a header followed by its problems)."""
+    from .storage import atomic_output
+
     n = 0
-    with Path(path).open("w", encoding="utf-8") as fh:
+    with atomic_output(path) as fh:  # whole or not at all: the old file, or none, on a failure
         for seq in sequences:
             for line in sequence_to_lines(seq):
                 fh.write(line + "\n")
@@ -759,10 +840,4 @@ def read_headers(path: Path) -> list[SequenceHeader]:
 
 def read_sequences(path: Path, compact: bool | int = False) -> list[Sequence]:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SequenceFileError(str(path), 0, "file", f"cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise SequenceFileError(str(path), 0, "file", f"not UTF-8: {exc.reason}") from None
-    return read_sequence_text(text, str(path), compact)
+    return read_sequence_text(read_file_text(path), str(path), compact)

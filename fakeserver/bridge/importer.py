@@ -343,10 +343,25 @@ def _count_lines(path: Path) -> int:
 
 
 def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
+    from sequences.case import read_casebase
+    from sequences.seqfile import SequenceFileError, iter_file_lines
+
     episodes = []
     reports = []
     for p in paths:
         p = Path(p)
+        try:
+            first = next(iter(iter_file_lines(p)), (0, ""))[1]
+        except SequenceFileError:
+            first = ""  # a trace (latin-1, perhaps cut short): its import says what is wrong
+        if first.startswith('{"kind"') and '"casebase"' in first[:40]:
+            # a case base already: its episodes join the output as they are
+            cb = read_casebase(p)
+            episodes += cb.episodes
+            n = sum(len(e.cases) for e in cb.episodes)
+            acts = Counter(c.action.name for e in cb.episodes for c in e.cases)
+            reports.append(ImportReport(str(p), _count_lines(p), n, dict(acts), {}, 0, ()))
+            continue
         if p.name.endswith(".jsonl") and is_caselog(p):
             eps, rep = import_caselog(p)
             episodes += eps

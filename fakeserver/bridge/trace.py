@@ -51,9 +51,16 @@ class TraceLine:
 
 
 def open_text(path: Path):
+    from sequences.seqfile import SequenceFileError
+
     path = Path(path)
-    with path.open("rb") as fh:
-        magic = fh.read(2)
+    try:
+        with path.open("rb") as fh:
+            magic = fh.read(2)
+    except IsADirectoryError:
+        raise SequenceFileError(str(path), 0, "file", "is a directory, not a file") from None
+    except OSError as exc:
+        raise SequenceFileError(str(path), 0, "file", f"cannot read: {exc.strerror}") from None
     if magic == b"\x1f\x8b":
         return gzip.open(path, "rt", encoding="latin-1", newline="\n")
     return path.open("r", encoding="latin-1", newline="\n")
@@ -84,13 +91,17 @@ def _classify(text: str, version: int) -> tuple[str, tuple, str | None]:
     return "c2s", commands, None
 
 
+#: what :func:`_lines` yields in place of the lines a gzip stream cut short did not hold
+CUT_SHORT = "\0cut short"
+
+
 def _lines(fh):
     """The file's lines; a gzip stream cut short (a recording proxy that was killed) ends
-    after its last whole line instead of raising."""
+    after its last whole line with :data:`CUT_SHORT` (said as an error of the next line)."""
     try:
         yield from fh
     except EOFError:
-        return
+        yield CUT_SHORT
 
 
 def read_trace(path: Path, version: int | None = None) -> Iterator[TraceLine]:
@@ -102,6 +113,12 @@ def read_trace(path: Path, version: int | None = None) -> Iterator[TraceLine]:
     current = version or 3
     with open_text(path) as fh:
         for lineno, raw in enumerate(_lines(fh), 1):
+            if raw is CUT_SHORT:
+                yield TraceLine(
+                    name, lineno, "?", "",
+                    error="the gzip stream is cut short here (a recording that was killed?)",
+                )
+                return
             raw = raw.rstrip("\r\n")  # Windows line ends (other labs' traces) too
             if not raw.strip():
                 continue

@@ -12,6 +12,8 @@ import argparse
 import sys
 from importlib import import_module
 
+from sequences.seqfile import SequenceFileError
+
 __all__ = ["main", "SUBCOMMANDS"]
 
 #: subcommand -> its module under fakeserver.commands
@@ -59,7 +61,32 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence, acquire and experiment", file=sys.stderr)
         return 2
     module = import_module(f"{__package__}.{SUBCOMMANDS[args.command]}")
-    return module.main(args, rcss_words)
+    try:
+        return module.main(args, rcss_words)
+    except (OSError, SequenceFileError, EOFError, ValueError) as exc:
+        # what a command could not read or write: one line naming the file, no traceback
+        line = error_line(exc)
+        if line is None:
+            raise
+        print(f"fakeserver {args.command}: {line}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"fakeserver {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def error_line(exc: BaseException) -> str | None:
+    """The one line that says what went wrong with a file, or None for an error that is no
+    file's (a bug: its traceback is shown)."""
+    from sequences.storage import OutputError, describe_error
+
+    if isinstance(exc, (OutputError, SequenceFileError)):
+        return str(exc)
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {describe_error(exc)}"
+    if isinstance(exc, OSError):
+        return describe_error(exc)
+    return None
 
 
 if __name__ == "__main__":

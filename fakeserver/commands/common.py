@@ -7,7 +7,7 @@ import sys
 
 from ..daemon.logs import configure_logging
 
-__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env"]
+__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
 
 
 def add_control_args(p: argparse.ArgumentParser) -> None:
@@ -41,6 +41,22 @@ def load_casebase(path):
     except SequenceFileError as exc:
         print(f"fakeserver: {exc}", file=sys.stderr)
         return None
+
+
+def check_sequence_files(paths) -> int:
+    """Every sequence file read and checked (gzip or not; lines kept, not decoded), before
+    anything is started on them: the first bad one raises the
+    :class:`~sequences.seqfile.SequenceFileError` that names its file, line and field.
+    Returns the problems they hold."""
+    from sequences.seqfile import SequenceFileError, read_sequences
+
+    total = 0
+    for path in paths:
+        seqs = read_sequences(path, compact=True)
+        if not seqs:
+            raise SequenceFileError(str(path), 0, "file", "no sequence in it")
+        total += sum(len(s) for s in seqs)
+    return total
 
 
 def add_method_arg(p: argparse.ArgumentParser) -> None:

@@ -117,11 +117,12 @@ def _with_answers(seqs: list[Sequence], policy_name: str, version: int) -> list[
 def run_loop_demo(
     policy: str = "memory",
     version: int = 19,
-    out=sys.stdout,
+    out=None,
     workdir: Path | None = None,
     timeout: float = 60.0,
 ) -> dict:
     """Run the loop; print the cases and F; return the evaluation as JSON-ready data."""
+    out = sys.stdout if out is None else out
     from sequences.seqfile import write_sequences
 
     from .run import run_loop
@@ -196,13 +197,14 @@ def run_demo(
     policy: str = "memory",
     workdir: Path | None = None,
     players: int = 1,
-    out=sys.stdout,
+    out=None,
     timeout: float = 300.0,
     seed: int = 0,
 ) -> dict:
     """The paper in miniature: ordering and connecting with the ``policy`` stub as the expert,
     on the case base of that stub observed in simulated games. The reports' data, and the
     offline check."""
+    out = sys.stdout if out is None else out
     import time
 
     from expert_adapters.simulation import observed_case_base

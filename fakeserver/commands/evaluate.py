@@ -55,7 +55,11 @@ def main(args, rcss_words: list[str]) -> int:
 
     log = read_caselog(args.answers)
     if log.errors:
-        print(f"fakeserver evaluate: {log.errors[0]}", file=sys.stderr)
+        more = f" ({len(log.errors) - 1} more bad lines)" if len(log.errors) > 1 else ""
+        print(f"fakeserver evaluate: {log.errors[0]}{more}", file=sys.stderr)
+        return 1
+    if not log.cases:
+        print(f"fakeserver evaluate: {args.answers}: no cases in it, nothing to score", file=sys.stderr)
         return 1
     pairs = []
     unmatched = 0

@@ -32,6 +32,12 @@ def add_parser(sub) -> None:
 def main(args, rcss_words: list[str]) -> int:
     from pathlib import Path
 
+    for path in args.files:  # what can be said without the server: the file is not there
+        p = Path(path)
+        if not p.is_file():
+            why = "is a directory, not a file" if p.is_dir() else "no such file"
+            print(f"fakeserver feed: {path}: {why}", file=sys.stderr)
+            return 1
     client = control_client(args)
     if client is None:
         return 1

@@ -13,6 +13,12 @@ def add_parser(sub) -> None:
     )
     p.add_argument("traces", nargs="+")
     p.add_argument("-o", "--output", required=True, help="the case base to write (JSON lines)")
+    p.add_argument(
+        "--keep-going",
+        action="store_true",
+        help="import the lines that can be read and report the rest (default: a bad line, or "
+        "a gzip cut short, stops the import and nothing is written)",
+    )
 
 
 def main(args, rcss_words: list[str]) -> int:
@@ -21,6 +27,20 @@ def main(args, rcss_words: list[str]) -> int:
     from ..bridge.importer import import_any
 
     cb, reports = import_any(args.traces)
+    bad = [(rep.source, lineno, msg) for rep in reports for lineno, msg in rep.errors]
+    if bad and not args.keep_going:
+        source, lineno, msg = bad[0]
+        more = f"; {len(bad) - 1} more bad lines" if len(bad) > 1 else ""
+        print(
+            f"fakeserver import: {source}:{lineno}: {msg}{more} (nothing written; --keep-going "
+            "imports the lines that can be read)",
+            file=sys.stderr,
+        )
+        return 1
+    empty = [rep.source for rep in reports if rep.cases == 0]
+    if empty:
+        print(f"fakeserver import: {empty[0]}: no cases in it (nothing written)", file=sys.stderr)
+        return 1
     errors = 0
     for rep in reports:
         actions = ", ".join(f"{k} {v}" for k, v in sorted(rep.actions.items()))

@@ -131,8 +131,9 @@ def _run_loop(
     env: dict[str, str] | None = None,
     hold: int = 1,
     relay_say: bool = False,
-    out=sys.stdout,
+    out=None,
 ) -> dict:
+    out = sys.stdout if out is None else out
     spec = spec_from(expert, expert_dir, cwd, env)
     rcss = _with_preset_options(spec.server_options, rcss or [])
     logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
@@ -367,6 +368,9 @@ def main(args, rcss_words: list[str]) -> int:
     except ValueError as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)
         return 2
+    from .common import check_sequence_files
+
+    check_sequence_files(args.sequences)  # before a daemon or an expert starts
     try:
         run_loop(
             args.expert,

@@ -81,12 +81,13 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
+    import functools
     import signal
 
     import trio
 
     from ..core.options import OptionError, parse_rcss_options
-    from ..daemon.control import handle_request, serve_control
+    from ..daemon.control import handle_request, open_control_listeners, serve_control
     from ..daemon.daemon import FakeServer, ServeConfig
 
     configure_logging(args.log_format, args.log_level)
@@ -131,9 +132,24 @@ def main(args, rcss_words: list[str]) -> int:
         relay_say=args.relay_say,
         prepared_problems=max(0, args.prepared_problems),
     )
-    server = FakeServer(config)
+    try:
+        server = FakeServer(config)
+    except OSError as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        return 1
+
+    failed: list[str] = []
 
     async def run():
+        # the sequences are checked and queued, and the control socket bound, before the
+        # UDP port opens: a bad file or a busy port is said before anything listens
+        for path in args.sequences:
+            reply = await handle_request(server, {"op": "feed", "path": path})
+            if not reply["ok"]:
+                print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
+                failed.append(path)
+                return
+        listeners = await open_control_listeners(args.control_host, args.control_port, args.control_unix)
         async with trio.open_nursery() as nursery:
 
             async def daemon(task_status=trio.TASK_STATUS_IGNORED):
@@ -152,21 +168,37 @@ def main(args, rcss_words: list[str]) -> int:
             # server is up can init at once
             await nursery.start(daemon)
             nursery.start_soon(on_signals)
-            for path in args.sequences:
-                reply = await handle_request(server, {"op": "feed", "path": path})
-                if not reply["ok"]:
-                    print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
-                    nursery.cancel_scope.cancel()
-                    return
             await nursery.start(
-                serve_control, server, args.control_host, args.control_port, args.control_unix
+                functools.partial(serve_control, server, listeners=listeners)
             )
 
     try:
         trio.run(run)
     except KeyboardInterrupt:
         pass
-    except OSError as exc:
-        print(f"fakeserver serve: {exc}", file=sys.stderr)
+    except BaseException as exc:  # noqa: BLE001 - an OSError inside trio's ExceptionGroup
+        os_error = first_os_error(exc)
+        if os_error is None:
+            raise
+        print(f"fakeserver serve: {os_error.strerror or os_error}", file=sys.stderr)
         return 1
-    return 0
+    if server.lost_records:
+        print(
+            f"fakeserver serve: case log {args.case_log}: {server.lost_records} records could "
+            f"not be written ({server.caselog_fault_at_close or 'write failed'})",
+            file=sys.stderr,
+        )
+        return 1
+    return 1 if failed else 0
+
+
+def first_os_error(exc: BaseException) -> OSError | None:
+    """The OSError in ``exc`` or in the exception groups around it, or None."""
+    if isinstance(exc, OSError):
+        return exc
+    if isinstance(exc, BaseExceptionGroup):
+        for inner in exc.exceptions:
+            found = first_os_error(inner)
+            if found is not None:
+                return found
+    return None

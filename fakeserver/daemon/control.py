@@ -16,16 +16,18 @@ nothing; a bad sequence file's error names the file, line and field.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 
 import structlog
 import trio
 
 from sequences.seqfile import SequenceFileError, read_sequence_text, read_sequences
+from sequences.storage import describe_error
 
 from ..core.feeding import PREPARE_AHEAD
 
-__all__ = ["serve_control", "ControlClient", "handle_request", "parse_to"]
+__all__ = ["serve_control", "open_control_listeners", "ControlClient", "handle_request", "parse_to"]
 
 log = structlog.get_logger("fakeserver.control")
 MAX_LINE = 64 * 1024 * 1024
@@ -197,33 +199,82 @@ async def _reply(server, line: bytes) -> dict:
         return {"ok": False, "error": f"the request failed: {exc!r}"[:500]}
 
 
+async def open_control_listeners(
+    host: str = "127.0.0.1", port: int = 6010, unix: str | None = None
+) -> list:
+    """The control socket's listeners, bound (an address in use, or anything but a stale
+    socket at ``unix``, is an OSError that says which)."""
+    if unix:
+        import socket as _socket
+
+        _clear_stale_socket(unix)
+        sock = trio.socket.socket(_socket.AF_UNIX, _socket.SOCK_STREAM)
+        try:
+            await sock.bind(unix)
+        except OSError as exc:
+            sock.close()
+            raise OSError(exc.errno, f"cannot bind the control socket {unix}: {describe_error(exc)}") from None
+        sock.listen()
+        listeners = [trio.SocketListener(sock)]
+    else:
+        try:
+            listeners = await trio.open_tcp_listeners(port, host=host)
+        except OSError as exc:
+            raise OSError(
+                exc.errno,
+                f"cannot listen on the control socket TCP {host}:{port}: {describe_error(exc)}"
+                + (" (another fakeserver running? --control-port picks another)" if exc.errno == errno.EADDRINUSE else ""),
+            ) from None
+    return listeners
+
+
 async def serve_control(
     server,
     host: str = "127.0.0.1",
     port: int = 6010,
     unix: str | None = None,
     *,
+    listeners: list | None = None,
     task_status=trio.TASK_STATUS_IGNORED,
 ) -> None:
+    """Answer the control socket's requests (on ``listeners`` if already bound)."""
+
     async def handler(stream):
         await _connection(server, stream)
 
-    if unix:
-        import os
-        import socket as _socket
-
-        if os.path.exists(unix):
-            os.unlink(unix)
-        sock = trio.socket.socket(_socket.AF_UNIX, _socket.SOCK_STREAM)
-        await sock.bind(unix)
-        sock.listen()
-        listeners = [trio.SocketListener(sock)]
-    else:
-        listeners = await trio.open_tcp_listeners(port, host=host)
+    if listeners is None:
+        listeners = await open_control_listeners(host, port, unix)
     bound = listeners[0].socket.getsockname()
     log.info("control socket", address=bound if unix else f"{bound[0]}:{bound[1]}")
     task_status.started(bound if unix else bound[1])
     await trio.serve_listeners(handler, listeners)
+
+
+def _clear_stale_socket(path: str) -> None:
+    """Remove a Unix socket a daemon that died left at ``path``; refuse to touch anything
+    else there (a regular file, a folder), or a socket a running daemon still answers on."""
+    import os
+    import socket as _socket
+    import stat
+
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISSOCK(st.st_mode):
+        raise OSError(
+            errno.EEXIST, f"cannot bind the control socket {path}: something that is not a socket is there (left alone)"
+        )
+    probe = _socket.socket(_socket.AF_UNIX, _socket.SOCK_STREAM)
+    try:
+        probe.settimeout(1.0)
+        probe.connect(path)
+    except OSError:
+        os.unlink(path)  # nobody answers: stale
+        return
+    finally:
+        probe.close()
+    raise OSError(errno.EADDRINUSE, f"cannot bind the control socket {path}: a server answers on it")
 
 
 class ControlClient:
