@@ -49,6 +49,7 @@ def main() -> int:
 
     from expert_adapters.simulation import observed_case_base
     from fakeserver.commands.common import load_casebase
+    from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.experiment import run_campaign
     from sequences.case import write_casebase
 
@@ -75,14 +76,10 @@ def main() -> int:
             "score": "last",
             "mode": "absolute",
         }
-        expert = {
-            "expert": "stub-memory",
-            "players": players,
-            "team": "Stub",
-            "clock": args.clock,
-            "time_scale": args.time_scale,
-            "timeout": args.timeout,
-        }
+        expert = ExpertSettings(
+            "stub-memory", players=players, team="Stub", clock=args.clock,
+            time_scale=args.time_scale, timeout=args.timeout,
+        )
         folder = work / f"connecting-{players}"
         shutil.rmtree(folder, ignore_errors=True)
         t0 = time.monotonic()

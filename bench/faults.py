@@ -72,9 +72,10 @@ def daemon_run(work: Path, mnt: Path, kb: int, problems: int) -> dict:
                    check=True, capture_output=True)
     port, cport = free_port(2), free_port(1)
     log = mnt / "cases.jsonl"
-    server = subprocess.Popen([*FS, "serve", "--clock", "synch", "--port", str(port),
-                               "--control-port", str(cport), "--case-log", str(log),
-                               "--log-format", "json"], stderr=open(work / "server.log", "wb"))
+    with (work / "server.log").open("wb") as server_log:
+        server = subprocess.Popen([*FS, "serve", "--clock", "synch", "--port", str(port),
+                                   "--control-port", str(cport), "--case-log", str(log),
+                                   "--log-format", "json"], stderr=server_log)
     stub = None
     try:
         client = wait_for(lambda: _connect(cport), 20, "the control socket")

@@ -820,20 +820,48 @@ def read_sequence_text(
     return sequences
 
 
+_KIND_PREFIXES = ('{"kind":"', '{"kind": "')
+
+
+def line_kind(line: str) -> str | None:
+    """What a line of a sequence (or problems, or case log) file is: its top-level
+    ``kind`` (``sequence``, ``problem``...), or None for a blank line or one that is not a
+    JSON object. The one place that decides: a line whose first key is ``kind`` (as this
+    package writes every line) is told by that key without parsing the rest (the first key
+    after ``{`` is a top-level key whatever follows); any other line is parsed."""
+    text = line.strip()
+    if not text:
+        return None
+    for prefix in _KIND_PREFIXES:
+        if text.startswith(prefix):
+            end = text.find('"', len(prefix))
+            value = text[len(prefix) : end]
+            if end > 0 and "\\" not in value:
+                return value
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        return None
+    kind = obj.get("kind") if isinstance(obj, dict) else None
+    return kind if isinstance(kind, str) else None
+
+
+def is_header_line(line: str) -> bool:
+    """Is this line a sequence's header (:func:`line_kind`)?"""
+    return line_kind(line) == "sequence"
+
+
 def read_headers(path: Path) -> list[SequenceHeader]:
-    """The sequence headers of a file, without reading its problems: header lines are the
-    ones whose first key is ``kind`` (as this module writes them); a file written otherwise
-    is read whole."""
+    """The sequence headers of a file, parsing only its header lines (:func:`line_kind`);
+    a file that cannot be read that way is read whole, which says what is wrong with it."""
     path = Path(path)
     headers: list[SequenceHeader] = []
     try:
-        with path.open(encoding="utf-8") as fh:
-            for lineno, raw in enumerate(fh, 1):
-                if raw.lstrip().startswith('{"kind"'):
-                    obj = json.loads(raw)
-                    if isinstance(obj, dict) and obj.get("kind") == "sequence":
-                        headers.append(header_from_json(obj, _Where(str(path), lineno))[0])
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        for lineno, raw in iter_file_lines(path):
+            if is_header_line(raw):
+                obj = json.loads(raw)
+                headers.append(header_from_json(obj, _Where(str(path), lineno))[0])
+    except (SequenceFileError, json.JSONDecodeError):
         headers = []
     return headers or [s.header for s in read_sequences(path)]
 

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from expert_adapters.simulation import observed_case_base
 from fakeserver.commands.demo import replay_offline, run_demo
+from fakeserver.commands.engine import ExpertSettings
 from fakeserver.commands.experiment import run_campaign
 from sequences import experiments as X
 from sequences.case import CaseBase, Episode, write_casebase
@@ -243,14 +244,8 @@ def test_hidden_state_finds_the_same_scene_answered_otherwise():
 
 
 def _expert(policy, **kw):
-    return {
-        "expert": f"stub-{policy}",
-        "players": 1,
-        "team": "Stub",
-        "clock": "synch",
-        "timeout": 120,
-        **kw,
-    }
+    kw = {"expert": f"stub-{policy}", "players": 1, "team": "Stub", "clock": "synch", "timeout": 120, **kw}
+    return ExpertSettings(**kw)
 
 
 def _design(name, cb_path, **kw):
@@ -600,20 +595,20 @@ def test_the_kubernetes_job_gives_each_pod_its_shard(tmp_path):
 
 
 def test_a_campaign_file_is_fed_in_chunks_cut_at_sequence_headers(tmp_path):
-    from fakeserver.commands.presenting import _chunks
+    from fakeserver.commands.engine import _chunks
     from sequences.seqfile import read_sequences, write_sequences
 
     cb = observed_case_base("memory", episodes=1, cycles=200, seed=0)
     seqs = [t.sequence for t in X.depth_trials(cb, targets=9, depths=(0, 3, 7), seed=1)]
     path = tmp_path / "all.jsonl"
     write_sequences(path, seqs)
-    parts, total = _chunks(path, tmp_path / "parts", 20)
+    parts, total = _chunks([path], tmp_path / "parts", 20)
     assert total == sum(len(s) for s in seqs) and len(parts) > 2
     back = [s for p in parts for s in read_sequences(p)]
     assert back == read_sequences(path)  # every sequence once, whole, in order
     sizes = [sum(len(s) for s in read_sequences(p)) for p in parts]
     assert all(n < 20 + 9 for n in sizes[:-1]) and all(n >= 20 for n in sizes[:-1])
-    assert _chunks(path, tmp_path / "one", 10**6) == ([path], total)
+    assert _chunks([path], tmp_path / "one", 10**6) == ([path], total)
 
 
 @pytest.mark.slow
@@ -632,7 +627,7 @@ def test_restart_between_gives_fresh_experts_before_every_sequence(tmp_path):
 
 
 def test_as_observed_experts_take_the_observed_team_name():
-    from fakeserver.commands.experiment import _team_default
+    from fakeserver.commands.campaign import team_default as _team_default
 
     cb = observed_case_base("memory", episodes=1, cycles=30, seed=0)
     assert _team_default(cb, True) == "Stub" == cb.episodes[0].team
@@ -640,7 +635,7 @@ def test_as_observed_experts_take_the_observed_team_name():
 
 
 def test_run_and_acquire_as_observed_take_the_observed_team_name(tmp_path):
-    from fakeserver.commands.run import _observed_team
+    from fakeserver.commands.engine import observed_team as _observed_team
     from sequences.problem import Sequence, SequenceHeader
 
     path = tmp_path / "s.jsonl"

@@ -17,6 +17,7 @@ import pytest
 
 from expert_adapters.policies import answers, make_policy
 from fakeserver.commands.demo import wire_scene
+from fakeserver.commands.engine import ExpertSettings
 from fakeserver.commands.run import run_loop
 from sequences.caselog import read_caselog
 from sequences.connectors import connectors
@@ -74,14 +75,11 @@ def _f(policy: str, tmp_path) -> dict[str, float]:
         log = tmp_path / f"{policy}-{name}.cases.jsonl"
         stub = f"{__import__('sys').executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} --policy {policy}"
         run_loop(
-            stub,
-            1,
+            ExpertSettings(stub, team="Stub", timeout=90),
             [str(path)],
             str(log),
-            team="Stub",
             progress=False,
             out=io.StringIO(),
-            timeout=90,
         )
         cases = read_caselog(log).cases
         pairs = [(c.answer.name, c.action.name) for c in cases if c.role == "target"]

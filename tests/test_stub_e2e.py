@@ -109,6 +109,7 @@ def test_run_with_a_preset_and_with_a_template(tmp_path):
     import sys
 
     from fakeserver.commands.demo import demo_sequences
+    from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.run import run_loop
     from sequences.seqfile import write_sequences
 
@@ -117,26 +118,22 @@ def test_run_with_a_preset_and_with_a_template(tmp_path):
     write_sequences(path, seqs)
     out = io.StringIO()
     result = run_loop(
-        "stub-reactive",
-        2,
+        ExpertSettings("stub-reactive", players=2, timeout=60),
         [str(path)],
         str(tmp_path / "cases.jsonl"),
         progress=False,
         out=out,
-        timeout=60,
     )
     assert result["cases"] == sum(len(s) for s in seqs)
     assert all(f["state"] == "done" for f in result["feeds"])
     assert (tmp_path / "cases.logs" / "agent-2.out").exists()
     template = f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} --policy memory"
     result = run_loop(
-        template,
-        1,
+        ExpertSettings(template, timeout=60),
         [str(path)],
         str(tmp_path / "cases2.jsonl"),
         progress=False,
         out=out,
-        timeout=60,
     )
     assert result["cases"] == sum(len(s) for s in seqs)
 
@@ -225,10 +222,11 @@ def test_cli_end_to_end_from_the_shared_traces(tmp_path):
         assert ev["global_f"] == 1.0 and ev["cases"] == sum(len(s) for s in seqs), ev
 
 
-def test_run_restarts_the_experts_between_sequence_files(tmp_path):
+def test_run_restarts_the_experts_between_sequences(tmp_path):
     import json
 
     from fakeserver.commands.demo import demo_sequences
+    from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.run import run_loop
     from sequences.seqfile import write_sequences
 
@@ -239,14 +237,11 @@ def test_run_restarts_the_experts_between_sequence_files(tmp_path):
         paths.append(str(path))
     log = tmp_path / "cases.jsonl"
     result = run_loop(
-        "stub-reactive",
-        1,
+        ExpertSettings("stub-reactive", timeout=60, restart_between=True),
         paths,
         str(log),
         progress=False,
         out=io.StringIO(),
-        timeout=60,
-        restart_between=True,
     )
     assert all(f["state"] == "done" for f in result["feeds"]) and len(result["feeds"]) == 3
     clients = {
@@ -254,5 +249,5 @@ def test_run_restarts_the_experts_between_sequence_files(tmp_path):
         for line in log.read_text().splitlines()
         if '"kind":"case"' in line
     }
-    assert clients == {1, 2, 3}  # a new process, and so a new player, for each file
+    assert clients == {1, 2, 3}  # a new process, and so a new player, for each sequence
     assert (tmp_path / "cases.logs" / "agent-1.out").read_text().count("stub:") == 3

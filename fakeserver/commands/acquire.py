@@ -18,29 +18,15 @@ from pathlib import Path
 from sequences.seqfile import read_json_file
 from sequences.storage import write_output
 
+from .engine import add_expert_arguments, settings_from_args
+
 __all__ = ["add_parser", "main"]
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("acquire", help="the active loop: identify, connect, present, learn, measure (rounds)")
     p.add_argument("--case-base", required=True, help="the first case base")
-    p.add_argument("--expert", required=True, help="a preset or a command template, as in run")
-    p.add_argument("--expert-dir", default=None)
-    p.add_argument("--cwd", default=None)
-    p.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--players", type=int, default=1)
-    p.add_argument(
-        "--team",
-        default=None,
-        help="the experts' team name (default: with --as-observed the observed team's, else Expert)",
-    )
-    p.add_argument("--clock", choices=["synch", "realtime"], default="synch")
-    p.add_argument("--time-scale", type=float, default=1.0)
-    p.add_argument(
-        "--as-observed",
-        action="store_true",
-        help="each sequence to an expert placed as its observed player (team, side, unum), as in run",
-    )
+    add_expert_arguments(p)
     p.add_argument("--secondary", nargs="+", default=None, help="a secondary case base or traces to mine")
     p.add_argument("--problems", nargs="+", default=None, help="runtime problems files (fakeserver imitate --log-uncovered)")
     p.add_argument("--test", nargs="+", default=None, help="held-out test traces or case bases")
@@ -56,7 +42,6 @@ def add_parser(sub) -> None:
     p.add_argument("--adapt", choices=["direction", "none"], default="direction")
     p.add_argument("-o", "--output", required=True, help="the campaign folder")
     p.add_argument("--resume", action="store_true", help="go on in an existing campaign folder")
-    p.add_argument("--timeout", type=float, default=3600.0, help="seconds a round's presentation may take")
 
 
 def _fail(msg: str, code: int = 2) -> int:
@@ -74,12 +59,8 @@ def main(args, rcss_words: list[str]) -> int:
 
     if args.rounds < 1 or args.max_problems < 1:
         return _fail("--rounds and --max-problems are at least 1")
-    if not 1 <= args.players <= 22:
-        return _fail("--players must be 1..22")
-    from .common import parse_env
-
     try:
-        env = parse_env(args.env)
+        settings = settings_from_args(args, rcss_words)
     except ValueError as exc:
         return _fail(str(exc))
     if (args.test is None) == (args.split is None):
@@ -146,7 +127,7 @@ def main(args, rcss_words: list[str]) -> int:
         if rd.exists():
             shutil.rmtree(rd)  # an interrupted round is presented again from its start
         rd.mkdir(parents=True)
-        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, rcss_words, env)
+        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, settings)
         write_casebase(camp / f"casebase-{r}.jsonl", cb)
         write_output(done, json.dumps(row, indent=1) + "\n")
         rows.append(row)
@@ -182,7 +163,7 @@ def _measure(r: int, index, test, args, extra: dict) -> dict:
     }
 
 
-def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words, env: dict):
+def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings):
     """One round from the case base ``cb`` (``index`` searches it); returns its row, the
     grown case base and the search over that."""
     from collections import Counter
@@ -229,7 +210,7 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words, e
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
           f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
     with (rd / "run.txt").open("w", encoding="utf-8") as run_out:
-        result = _present(args, rd, rcss_words, env, run_out)
+        result = _present(settings, rd, run_out)
     print(f"round {r}: {result.get('cases')} cases logged ({rd / 'run.txt'} has the run's summary)", flush=True)
     records = list(read_caselog(rd / "cases.jsonl").cases)
     by_id = {t.id: t for t in targets}
@@ -267,27 +248,18 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, rcss_words, e
     return row, cb, index
 
 
-def _present(args, rd: Path, rcss_words, env, out) -> dict:
-    from .run import _observed_team, run_loop
+def _present(settings, rd: Path, out) -> dict:
+    """A round's sequences presented through the engine (experts that exit started again,
+    incomplete sequences presented again); the run's summary."""
+    import attrs
+
+    from .engine import observed_team
+    from .run import run_loop
 
     seqs = [str(rd / "sequences.jsonl")]
-    return run_loop(
-        args.expert,
-        args.players,
-        seqs,
-        str(rd / "cases.jsonl"),
-        team=args.team or _observed_team(seqs, args.as_observed),
-        expert_dir=args.expert_dir,
-        cwd=args.cwd,
-        clock=args.clock,
-        time_scale=args.time_scale,
-        timeout=args.timeout,
-        rcss=rcss_words,
-        env=env or None,
-        as_observed=args.as_observed,
-        progress=sys.stderr.isatty(),
-        out=out,
-    )
+    if settings.as_observed and settings.team == "Expert":
+        settings = attrs.evolve(settings, team=observed_team(seqs, True))
+    return run_loop(settings, seqs, str(rd / "cases.jsonl"), progress=sys.stderr.isatty(), out=out)
 
 
 def _asked_before(camp: Path, r: int) -> set[str]:

@@ -125,6 +125,7 @@ def run_loop_demo(
     out = sys.stdout if out is None else out
     from sequences.seqfile import write_sequences
 
+    from .engine import ExpertSettings
     from .run import run_loop
 
     workdir = Path(workdir or tempfile.mkdtemp(prefix="fakeserver-demo-"))
@@ -143,13 +144,9 @@ def run_loop_demo(
     )
     print(f"expert: the {policy} stub agent, protocol version {version}", file=out)
     run_loop(
-        stub,
-        1,
+        ExpertSettings(stub, team="Stub", clock="synch", timeout=timeout),
         [str(seq_file)],
         str(case_log),
-        team="Stub",
-        clock="synch",
-        timeout=timeout,
         progress=False,
         out=io.StringIO(),
         logdir=str(workdir / "logs"),
@@ -211,6 +208,7 @@ def run_demo(
     from sequences.case import write_casebase
     from sequences.experiments import PAPER_TABLE1
 
+    from .engine import ExpertSettings
     from .experiment import run_campaign
     from .experiment_report import table1_lines, write_report
 
@@ -227,7 +225,7 @@ def run_demo(
         f"{len(cb)} cases ({', '.join(f'{n} {a}' for a, n in counts.most_common())})",
         file=out,
     )
-    expert = {"expert": f"stub-{policy}", "players": players, "team": "Stub", "clock": "synch", "timeout": timeout}
+    expert = ExpertSettings(f"stub-{policy}", players=players, team="Stub", clock="synch", timeout=timeout)
     base = {"seed": seed, "case_base": str(cb_path.resolve())}
     designs = {
         "ordering": {"experiment": "ordering", **base, "runs": sc["ordering_runs"], "max_cases": None},

@@ -1,0 +1,339 @@
+"""A campaign folder: the design of its trials, its state, presenting it through the
+engine, scoring its case logs (``docs/experiments.md``).
+
+    campaign.json          the design (experiment, seed, sizes, case base) and the shard
+    sequences.jsonl        every trial of this shard (its header names experiment, condition, run)
+    cases/attempt-N.jsonl  the case log of each presentation (``--resume`` adds one)
+    presented/             sequences presented again after an expert exited
+    logs/attempt-N/        the daemon's and the experts' logs
+    report.md, report.json, plots/*.png
+
+A campaign is designed once (seeded: the same options give the same trials) and presented
+until every trial was answered whole; ``--resume`` presents only the trials no case log holds
+whole.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from sequences.seqfile import read_json_file
+from sequences.storage import write_output
+
+from .common import connector_for
+from .engine import Engine, ExpertSettings, ProgressBar
+
+__all__ = [
+    "RUN_EXPERIMENTS",
+    "DESIGN",
+    "design_of",
+    "make_trials",
+    "run_campaign",
+    "score_campaigns",
+    "saved_state",
+    "campaign_parts",
+    "previous_presentation",
+    "team_default",
+]
+
+RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
+
+
+DESIGN = {
+    "ordering": ("runs", "max_cases", "stretch", "timing"),
+    "connecting": (
+        "runs",
+        "per_run",
+        "alpha",
+        "window",
+        "remove",
+        "score",
+        "mode",
+        "method",
+        "timing",
+    ),
+    "mining": ("rare", "alpha", "context", "limit", "method", "timing"),
+    "depth": ("runs", "targets", "depths", "timing"),
+}
+
+
+def design_of(args) -> dict:
+    """The options that decide a campaign's trials."""
+    design = {
+        "experiment": args.experiment,
+        "seed": args.seed,
+        "case_base": str(Path(args.case_base).resolve()),
+    }
+    if args.experiment == "mining":
+        design["secondary"] = str(Path(args.secondary).resolve())
+    for key in DESIGN[args.experiment]:
+        value = getattr(args, key)
+        design[key] = list(value) if isinstance(value, (list, tuple)) else value
+    return design
+
+
+def _fingerprint(cb) -> dict:
+    cases = [c for e in cb.episodes for c in e.cases]
+    return {
+        "cases": len(cases),
+        "first": cases[0].key if cases else None,
+        "last": cases[-1].key if cases else None,
+    }
+
+
+def make_trials(design: dict, cb, secondary=None):
+    """The trials of a design, each sequence with the design's timing."""
+    import attrs
+
+    trials = _design_trials(design, cb, secondary)
+    timing = design.get("timing", "follow")
+    if timing == "follow":
+        return trials
+    return [
+        attrs.evolve(
+            t,
+            sequence=attrs.evolve(
+                t.sequence, header=attrs.evolve(t.sequence.header, timing=timing)
+            ),
+        )
+        for t in trials
+    ]
+
+
+def _design_trials(design: dict, cb, secondary=None):
+    from sequences import experiments as X
+
+    exp = design["experiment"]
+    if exp == "ordering":
+        return X.ordering_trials(
+            cb,
+            design["runs"],
+            design["seed"],
+            design["max_cases"],
+            tuple(design["stretch"]) if design.get("stretch") else None,
+        )
+    if exp == "connecting":
+        return X.connecting_trials(
+            cb,
+            design["runs"],
+            design["per_run"],
+            design["seed"],
+            design["alpha"],
+            design["window"],
+            tuple(design["remove"]),
+            design["score"],
+            design.get("mode", "absolute"),
+            connector_for(design.get("method", "stimulus"), cb),
+        )
+    if exp == "mining":
+        return X.mining_trials(
+            cb,
+            secondary,
+            design["rare"],
+            design["alpha"],
+            design["context"],
+            design["seed"],
+            design["limit"],
+            connector=connector_for(design.get("method", "stimulus"), cb),
+        )
+    if exp == "depth":
+        return X.depth_trials(
+            cb, design["targets"], design["depths"], design["seed"], design["runs"]
+        )
+    raise ValueError(f"unknown experiment {exp!r}")
+
+
+def saved_state(folder: Path) -> dict | None:
+    """A campaign folder's ``campaign.json``, None when there is none."""
+    state = Path(folder) / "campaign.json"
+    return read_json_file(state) if state.exists() else None
+
+
+def campaign_parts(folder: Path, saved: dict) -> list[Path]:
+    """The folders holding a campaign's case logs: its own, or a merge's shards."""
+    return [Path(f) for f in saved.get("merged", [folder])]
+
+
+def campaign_logs(folder: Path):
+    """A campaign's case logs, as the outcomes scoring needs."""
+    from sequences.caselog import read_caselog
+
+    return [
+        read_caselog(p, outcomes=True) for p in sorted((folder / "cases").glob("attempt-*.jsonl"))
+    ]
+
+
+def _headers(folder: Path) -> dict:
+    from sequences.seqfile import read_headers
+
+    out = {h.id: h for h in read_headers(folder / "sequences.jsonl")}
+    return out
+
+
+def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tuple[dict, dict]:
+    """The scores of one campaign, or of the shards of one, and how many presentations did
+    not finish (``answers_out``: filled with the scored answers)."""
+    from sequences.experiments import answers_from_caselog, score
+
+    headers: dict = {}
+    logs = []
+    for f in folders:
+        headers.update(_headers(f))
+        logs += campaign_logs(f)
+    answers, unfinished = answers_from_caselog(logs, headers)
+    if answers_out is not None:
+        answers_out.extend(answers)
+    rare = None
+    for f in folders:
+        rare = saved_state(f)["design"].get("rare", rare)
+    scored = {a.trial for a in answers}
+    missing = sorted(set(headers) - scored)
+    return score(answers, rare), {
+        "unanswered": missing,
+        "incomplete_presentations": sum(unfinished.values()),
+    }
+
+
+def run_campaign(
+    design: dict,
+    cb,
+    folder: Path,
+    expert: ExpertSettings,
+    *,
+    secondary=None,
+    shard: tuple[int, int] | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    out=None,
+) -> dict:
+    """Design (or, resuming, read) the trials, present what no case log holds whole, score,
+    write the report; the report's data."""
+    out = sys.stdout if out is None else out
+    from sequences.experiments import answered_ids
+    from sequences.experiments import shard as take_shard
+    from sequences.seqfile import read_sequences, write_sequences
+
+    from .campaign_misses import miss_pictures
+    from .experiment_report import write_report
+
+    folder = Path(folder)
+    state = folder / "campaign.json"
+    if state.exists() and not resume:
+        raise ValueError(f"{folder} holds a campaign already: --resume to go on, or another folder")
+    if resume and state.exists():
+        saved = saved_state(folder)
+        if saved["design"] != design or saved.get("shard") != (list(shard) if shard else None):
+            diff = [
+                k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)
+            ]
+            if saved.get("shard") != (list(shard) if shard else None):
+                diff.append("shard")
+            raise ValueError(
+                f"--resume with other design options than {state}: {', '.join(sorted(diff))}"
+            )
+        if saved.get("fingerprint") != _fingerprint(cb):
+            raise ValueError(f"the case base is not the one {state} was designed on")
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "cases").mkdir(exist_ok=True)
+    seq_file = folder / "sequences.jsonl"
+    if not (resume and seq_file.exists() and state.exists()):
+        trials = make_trials(design, cb, secondary)
+        if shard is not None:
+            trials = take_shard(trials, *shard)
+        write_sequences(seq_file, [t.sequence for t in trials])
+        write_output(
+            state,
+            json.dumps(
+                {
+                    "design": design,
+                    "shard": list(shard) if shard else None,
+                    "fingerprint": _fingerprint(cb),
+                    "expert": expert.public(),
+                    "trials": len(trials),
+                    "created": time.time(),
+                },
+                indent=1,
+            )
+            + "\n",
+        )
+    attempts = sorted((folder / "cases").glob("attempt-*.jsonl"))
+    done = answered_ids(campaign_logs(folder)) if attempts else set()
+    todo = seq_file
+    if done:
+        pending = [s for s in read_sequences(seq_file, compact=True) if s.id not in done]
+        todo = folder / "presented" / f"pending-{len(attempts) + 1}.jsonl"
+        todo.parent.mkdir(exist_ok=True)
+        write_sequences(todo, pending)
+        print(f"resuming: {len(done)} trials answered, {len(pending)} to present", file=out)
+    else:
+        pending = None
+    presentation = previous_presentation(folder)
+    if pending is None or pending:
+        n = len(attempts) + 1
+        log = folder / "cases" / f"attempt-{n}.jsonl"
+        with (
+            ProgressBar(progress, out) as bar,
+            Engine(expert, log, folder / "logs" / f"attempt-{n}", out) as engine,
+        ):
+            result = engine.present(todo, bar, folder / "presented")
+        presentation = _add_presentation(folder, presentation, result, expert)
+    answers: list = []
+    scores, missing = score_campaigns([folder], answers)
+    meta = {**design, **expert.public(), "shards": f"{shard[0]}/{shard[1]}" if shard else None}
+    presentation = {**presentation, **missing}
+    misses = miss_pictures(folder, answers)
+    write_report(folder, scores, meta, presentation, misses=misses)
+    return {"scores": scores, "presentation": presentation, "meta": meta}
+
+
+def previous_presentation(folder: Path) -> dict:
+    path = folder / "presentation.json"
+    if path.exists():
+        return read_json_file(path)
+    return {
+        "sequences": 0,
+        "problems": 0,
+        "seconds": 0.0,
+        "restarts": 0,
+        "represented": 0,
+        "unfinished": [],
+        "attempts": [],
+    }
+
+
+def _add_presentation(folder: Path, prev: dict, result, expert: ExpertSettings) -> dict:
+    agg = {
+        "sequences": prev["sequences"] + result.sequences,
+        "problems": prev["problems"] + result.problems,
+        "seconds": prev["seconds"] + result.seconds,
+        "restarts": prev["restarts"] + result.restarts,
+        "represented": prev["represented"] + result.represented,
+        "cycles": prev.get("cycles", 0) + result.cycles,
+        "unfinished": list(result.unfinished),
+        "attempts": [
+            *prev.get("attempts", []),
+            {
+                "clock": expert.clock,
+                "players": expert.players,
+                "problems": result.problems,
+                "cycles": result.cycles,
+                "seconds": round(result.seconds, 3),
+            },
+        ],
+    }
+    agg["rate"] = agg["problems"] / agg["seconds"] if agg["seconds"] > 0 else 0.0
+    write_output((folder / "presentation.json"), json.dumps(agg, indent=1) + "\n")
+    return agg
+
+
+def team_default(cb, as_observed: bool) -> str:
+    """The observed team's name when the experts play the observed players (the scenes name
+    their teammates by it), else ``Expert``."""
+    if as_observed:
+        team = next((e.team for e in cb.episodes if e.team), None)
+        if team:
+            return team
+    return "Expert"

@@ -1,0 +1,369 @@
+"""The presentation engine: start the daemon and the experts, present sequence files, keep
+the experts alive until every sequence was presented whole, collect the case log.
+
+``run``, ``acquire``, ``experiment`` and ``demo`` all present through :class:`Engine`, with
+one set of options (:func:`add_expert_arguments`, read into the frozen
+:class:`ExpertSettings`):
+
+* the daemon is ``fakeserver serve`` on free loopback ports (:func:`start_daemon`), its log
+  and the experts' in the engine's log folder;
+* one :class:`~expert_adapters.adapter.AgentProcess` per place; with ``as_observed`` each
+  expert is started once the sequences are queued, one at a time, so that the n-th init is
+  placed at the n-th observed player its command line names;
+* a file is fed a chunk at a time (the daemon reads and checks a file before it replies),
+  the next while the last is presented; an expert that exits is started again (its sequence
+  ends incomplete) and every sequence that ended incomplete is presented again, up to
+  ``attempts`` times;
+* ``restart_between``: fresh experts before every sequence but the first, each sequence fed
+  on its own (as observed too), presented again when it ended incomplete.
+
+A case log that cannot be written holds the daemon's clock (``docs/caselog.md``); the engine
+says so once on its output and waits for it to go on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from pathlib import Path
+
+import attrs
+
+from expert_adapters.adapter import AgentProcess, spec_from
+from sequences.seqfile import is_header_line, read_sequences, write_sequences
+from sequences.storage import write_output
+
+from ..daemon.control import ControlClient
+from .expert_settings import (
+    DEFAULT_TIMEOUT,
+    ExpertSettings,
+    add_expert_arguments,
+    observed_places,
+    observed_places_of,
+    observed_team,
+    settings_from_args,
+    with_preset_options,
+)
+from .processes import ProgressBar, free_port, sigterm_as_interrupt, start_daemon, stop_daemon
+
+__all__ = [
+    "ExpertSettings",
+    "Engine",
+    "Presented",
+    "ProgressBar",
+    "CHUNK_PROBLEMS",
+    "DEFAULT_TIMEOUT",
+    "add_expert_arguments",
+    "settings_from_args",
+    "free_port",
+    "start_daemon",
+    "stop_daemon",
+    "sigterm_as_interrupt",
+    "observed_places",
+    "observed_team",
+    "with_preset_options",
+]
+
+#: problems fed at a time (the next chunk goes in when fewer than half of one are left)
+CHUNK_PROBLEMS = 4000
+
+
+
+@attrs.frozen
+class Presented:
+    """What one :meth:`Engine.present` took."""
+
+    sequences: int
+    problems: int
+    seconds: float
+    restarts: int  # experts started again after they exited
+    represented: int  # sequences presented again after an incomplete presentation
+    unfinished: tuple[str, ...]  # sequences never presented whole (attempts used up)
+    cycles: int = 0  # the daemon's cycles it took (synch mode: up to one problem per expert each)
+
+
+def _chunks(paths, folder: Path, size: int) -> tuple[list[Path], int]:
+    """The files cut at sequence headers into files of about ``size`` problems each, in
+    ``folder`` (lines copied, nothing parsed: the daemon checks them as it is fed); a file
+    that is one chunk is given as it is; and how many problems there are."""
+    out: list[Path] = []
+    total = 0
+    for path in paths:
+        chunks: list[list[str]] = [[]]
+        count = 0
+        with Path(path).open(encoding="utf-8") as fh:
+            for line in fh:
+                if is_header_line(line):
+                    if count >= size:
+                        chunks.append([])
+                        count = 0
+                elif line.strip():
+                    count += 1
+                    total += 1
+                chunks[-1].append(line)
+        if len(chunks) == 1:
+            out.append(Path(path))
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        for k, lines in enumerate(chunks, 1):
+            p = folder / f"{Path(path).stem}.part-{k}.jsonl"
+            write_output(p, "".join(lines))
+            out.append(p)
+    return out, total
+
+
+class Engine:
+    """The daemon and the experts for one case log; :meth:`present` sequence files."""
+
+    def __init__(self, settings: ExpertSettings, case_log: Path, logdir: Path, out=None) -> None:
+        self.settings = settings
+        self.spec = spec_from(settings.expert, settings.expert_dir, settings.cwd, dict(settings.env) or None)
+        self.case_log, self.logdir = Path(case_log), Path(logdir)
+        self.out = out
+        options = with_preset_options(self.spec.server_options, list(settings.rcss))
+        self.options = [
+            *(["--as-observed"] if settings.as_observed else []),
+            *(["--relay-say"] if settings.relay_say else []),
+            *options,
+        ]
+        self.agents: list[AgentProcess] = []
+        self.restarts = 0
+        self._server = None
+        self._client: ControlClient | None = None
+        self._port = 0
+        self._said_held = False
+
+    # -- lifetime --------------------------------------------------------------------------
+    def __enter__(self) -> Engine:
+        self.logdir.mkdir(parents=True, exist_ok=True)
+        self._server, self._port, self._client = start_daemon(
+            str(self.case_log), self.logdir, self.settings.clock, self.settings.time_scale, self.options
+        )
+        if self.settings.as_observed:  # the experts start once the first sequences are queued
+            return self
+        try:
+            self._start([(n + 1, n == 0 and self.settings.goalie_first) for n in range(self.settings.players)])
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for a in self.agents:
+            a.stop()
+        if self._client is not None:
+            with contextlib.suppress(OSError):
+                self._client.close()
+        if self._server is not None:
+            stop_daemon(self._server)
+
+    def _start(self, places: list[tuple[int, bool]]) -> None:
+        for n, (unum, goalie) in enumerate(places):
+            a = AgentProcess(
+                self.spec, "127.0.0.1", self._port, self.settings.team, unum, goalie, self.logdir, n + 1
+            )
+            self.agents.append(a)
+            a.start()
+            if self.settings.as_observed:
+                # one at a time: the n-th init takes the n-th observed player, the one its
+                # command line ({unum}, {goalie}) names
+                self._wait_live(n + 1)
+        self._wait_live(self.settings.players)
+
+    def _restart_all(self) -> None:
+        """Fresh experts (as observed: one at a time, at the queued sequences' players)."""
+        for a in self.agents:
+            a.stop()
+        self._wait_live(0, check=False)  # the daemon has seen them go
+        for n, a in enumerate(self.agents):
+            a.start()
+            if self.settings.as_observed:
+                self._wait_live(n + 1)
+        self._wait_live(self.settings.players)
+
+    def _live(self) -> int:
+        return sum(c["state"] != "gone" for c in self._request({"op": "status", "feeds": "counts"})["clients"])
+
+    def _wait_live(self, n: int, seconds: float = 30.0, check: bool = True) -> None:
+        """Until exactly ``n`` clients are connected (not gone)."""
+        deadline = time.monotonic() + seconds
+        while self._live() != n:
+            dead = [a for a in self.agents if not a.running] if check else []
+            if dead:
+                raise RuntimeError(
+                    f"expert {dead[0].number} exited before connecting (see {self.logdir})"
+                )
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{self._live()} experts connected, expected {n}")
+            time.sleep(0.05)
+
+    def _request(self, req: dict, timeout: float = 30.0) -> dict:
+        reply = self._client.request(req, timeout=timeout)
+        if not reply.get("ok", False):
+            raise RuntimeError(f"the fake server refused {req['op']}: {reply.get('error')}")
+        return reply
+
+    def _feed(self, request: dict) -> list[dict]:
+        if self.settings.hold > 1:
+            request = {**request, "hold": self.settings.hold}
+        return self._request(request, timeout=3600.0)["fed"]
+
+    def _revive(self) -> None:
+        """Start again every expert that exited."""
+        for a in self.agents:
+            if not a.running:
+                if self.restarts >= self.settings.max_restarts:
+                    raise RuntimeError(
+                        f"the experts exited {self.restarts} times (see {self.logdir}/agent-*.err)"
+                    )
+                self.restarts += 1
+                a.start()
+
+    def _say_held(self, status: dict) -> None:
+        """A case log that cannot be written holds the daemon: said once, while it lasts."""
+        log = status.get("case_log") or {}
+        if log.get("fault") and not self._said_held:
+            self._said_held = True
+            print(f"{log['message']}: presentation held until it can write again", file=self.out or sys.stderr)
+        elif not log.get("fault"):
+            self._said_held = False
+
+    def status(self) -> dict:
+        """The daemon's status, feeds counted (what the engine polls)."""
+        return self._request({"op": "status", "feeds": "counts"})
+
+    def status_all(self) -> dict:
+        """The daemon's status with a summary per feed."""
+        return self._request({"op": "status"})
+
+    # -- presenting ------------------------------------------------------------------------
+    def present(self, paths, progress=None, retry_dir: Path | None = None) -> Presented:
+        """Every sequence of the files ``paths`` (one path or several) presented whole;
+        ``progress(done, total)`` is called as problems are answered; the sequences
+        presented again are written to ``retry_dir`` (default: the log folder)."""
+        paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+        retry_dir = Path(retry_dir or self.logdir)
+        t0 = time.monotonic()
+        deadline = t0 + self.settings.timeout
+        cycle0 = self.status()["cycle"]
+        if self.settings.restart_between:
+            done = self._present_one_by_one(paths, progress, deadline)
+        else:
+            done = self._present_together(paths, progress, deadline, retry_dir)
+        sequences, problems, restarts, represented, unfinished = done
+        return Presented(
+            sequences,
+            problems,
+            time.monotonic() - t0,
+            restarts,
+            represented,
+            tuple(unfinished),
+            self.status()["cycle"] - cycle0,
+        )
+
+    def _present_together(self, paths, progress, deadline, retry_dir):
+        """Fed a chunk at a time, the next while the last is presented: the daemon deals each
+        sequence to whichever expert is free."""
+        restarts0 = self.restarts
+        base = self.status()["feed_counts"]["presented"]
+        chunks, total = _chunks(paths, retry_dir, CHUNK_PROBLEMS)
+        mine: dict[int, str] = {}
+        fed = 0
+
+        def feed_next() -> None:
+            nonlocal fed
+            reply = self._feed({"op": "feed", "path": str(chunks.pop(0).resolve())})
+            mine.update({f["feed"]: f["sequence"] for f in reply})
+            fed += len(reply)
+
+        feed_next()
+        if not self.agents:  # as observed: placed at the queued sequences' observed players
+            self._start(observed_places([str(p) for p in paths], self.settings.players, self.settings.goalie_first))
+        tries: dict[str, int] = {}
+        handled: set[int] = set()
+        unfinished: list[str] = []
+        represented = retry_no = 0
+        while True:
+            status = self.status()
+            self._say_held(status)
+            counts = status["feed_counts"]
+            if progress is not None:
+                progress(min(total, counts["presented"] - base), total)
+            again = []
+            for f in counts["incomplete"]:
+                if f["feed"] in mine and f["feed"] not in handled:
+                    handled.add(f["feed"])
+                    seq = mine[f["feed"]]
+                    (again if tries.get(seq, 1) < self.settings.attempts else unfinished).append(seq)
+            if again:
+                retry_no += 1
+                retry = retry_dir / f"{paths[0].stem}.again-{retry_no}.jsonl"
+                retry.parent.mkdir(parents=True, exist_ok=True)
+                wanted = set(again)
+                write_sequences(
+                    retry, [s for p in paths for s in read_sequences(p, compact=True) if s.id in wanted]
+                )
+                for f in self._feed({"op": "feed", "path": str(retry.resolve())}):
+                    mine[f["feed"]] = f["sequence"]
+                    tries[f["sequence"]] = tries.get(f["sequence"], 1) + 1
+                    total += f["problems"]
+                represented += len(again)
+            elif chunks and counts["waiting"] < CHUNK_PROBLEMS // 2:
+                feed_next()
+                continue
+            elif not chunks and counts["states"]["queued"] == 0 and counts["states"]["running"] == 0:
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError("the sequences did not finish in time")
+            self._revive()
+            time.sleep(0.2)
+        return fed, total, self.restarts - restarts0, represented, unfinished
+
+    def _present_one_by_one(self, paths, progress, deadline):
+        """Fresh experts before every sequence but the first; each sequence presented again
+        (after fresh experts) while it ends incomplete, up to ``attempts`` times."""
+        from sequences.seqfile import sequence_to_lines
+
+        seqs = [s for p in paths for s in read_sequences(p, compact=True)]
+        total = sum(len(s) for s in seqs)
+        done = represented = 0
+        restarts0 = self.restarts
+        unfinished: list[str] = []
+        first = True
+        for seq in seqs:
+            for attempt in range(1, self.settings.attempts + 1):
+                if not first:
+                    self._restart_all()
+                self._feed({"op": "feed", "sequence": list(sequence_to_lines(seq))})
+                if first and not self.agents:  # as observed: placed at this sequence's player
+                    self._start(observed_places_of([seq.header], self.settings.players, self.settings.goalie_first))
+                first = False
+                state = self._wait_sequence(seq.id, deadline)
+                if state == "done":
+                    break
+                if attempt < self.settings.attempts:
+                    represented += 1
+                else:
+                    unfinished.append(seq.id)
+            done += len(seq)
+            if progress is not None:
+                progress(done, total)
+        return len(seqs), total, self.restarts - restarts0, represented, unfinished
+
+    def _wait_sequence(self, seq_id: str, deadline: float) -> str:
+        """Until the last feed of ``seq_id`` is done or incomplete (experts that exit are
+        started again meanwhile); its state."""
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RuntimeError("the sequences did not finish in time")
+            reply = self._client.request(
+                {"op": "wait", "sequence": seq_id, "timeout": min(1.0, left)}, timeout=min(1.0, left) + 30
+            )
+            if not reply.get("timed_out"):
+                return reply["feeds"][-1]["state"]
+            self._say_held(self.status())
+            self._revive()
+
+
