@@ -12,6 +12,25 @@ from paths import DATA, TRANSCRIPTS
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: takes more than a few seconds")
+    config._cwd_before = _listing(Path.cwd())
+
+
+def _listing(folder: Path) -> set[str]:
+    return {p.name for p in folder.iterdir()}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """The suite leaves nothing in the working directory: a test that writes a default
+    output (a case log, a report) there fails the run."""
+    before = getattr(session.config, "_cwd_before", None)
+    if before is None:
+        return
+    left = sorted(_listing(Path.cwd()) - before - {".pytest_cache", ".hypothesis"})
+    if left:
+        session.config.pluginmanager.get_plugin("terminalreporter").write_line(
+            f"the tests left these in the working directory: {', '.join(left)}", red=True
+        )
+        session.exitstatus = 1
 
 
 @pytest.fixture(scope="session")

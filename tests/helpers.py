@@ -102,14 +102,17 @@ class ScriptedAgent:
 
 
 async def fuzz_daemon(
-    case_log, n: int, seed: int = 0, time_scale: float = 5.0, problems=200, rate=3000.0
+    case_log, n: int, seed: int = 0, time_scale: float = 5.0, problems=200, rate=3000.0,
+    virtual: bool = False,
 ):
     """A running daemon under fire: a well-behaved agent answers a sequence of ``problems``
     while hostile clients (``expert_adapters.fuzz``) send ``n`` datagrams, half to the init
     port and half from an initialised client to its dedicated port (re-initialised when a
     datagram of it said bye), ``rate`` a second (they share the daemon's event loop here, so
     a rate a separate process could reach would starve the agent instead of testing the
-    daemon). Returns what a test or a benchmark checks: whether the daemon
+    daemon; ``virtual``: the event loop runs on trio's virtual clock, so that the agent's
+    answers land in their cycles whatever the machine's load). Returns what a test or a
+    benchmark checks: whether the daemon
     was still serving, the well-behaved agent's cases, and the case log's lines."""
     import contextlib
     import json as _json
@@ -121,7 +124,8 @@ async def fuzz_daemon(
     from fakeserver.daemon.daemon import FakeServer, ServeConfig
     from sequences.seqfile import sequence_to_lines
 
-    server = FakeServer(ServeConfig(port=0, time_scale=time_scale, case_log=str(case_log)))
+    spin = {"spin": 0} if virtual else {}
+    server = FakeServer(ServeConfig(port=0, time_scale=time_scale, case_log=str(case_log), **spin))
     rng = random.Random(seed)
     hostile = datagrams(rng)
     sent = 0

@@ -11,12 +11,44 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from sequences.connectors import ANGULAR, ATTRS, QUANTA, step_bounds
 from sequences.field import visible_angle
 from sequences.scene import object_type
-from sequences.similarity import _identity, position
+from sequences.similarity import position
+
+# The tables of the reference, written here from what they stand for, not taken from the
+# implementation (a wrong table there must show as a difference): the attributes of a seen
+# object, each one's range over a game (a distance up to the field's diagonal and some,
+# 125.1 m; a change of distance within 10 m a cycle; every angle over 360 degrees), the
+# resolution the see message writes it in (``PROTOCOL_NOTES.md`` section 7: a distance in
+# tenths of a metre, a direction in whole degrees; the changes in hundredths and tenths),
+# and which are angles (they wrap at 180 degrees).
+ATTRS = ("dist", "dir", "dist_chg", "dir_chg", "body", "head", "point_dir")
+RANGES = (125.1, 360.0, 10.0, 360.0, 360.0, 360.0, 360.0)
+QUANTA = np.array([0.1, 1.0, 0.01, 0.1, 1.0, 1.0, 1.0])
+ANGULAR = np.array([False, True, False, False, True, True, True])
+
+
+def step_bounds(alpha: float):
+    """The most an attribute may move in one step: alpha of its range, in whole quanta of
+    the wire (rounded down), at least one quantum (an array, for the tests' arithmetic)."""
+    out = []
+    for rng, q in zip(RANGES, QUANTA, strict=True):
+        steps = math.floor(alpha * rng / q + 1e-9)
+        out.append(max(steps, 1) * q)
+    return np.array(out)
+
+
+def _identity(o):
+    """What names a seen object for certain: a player by its team and number (both seen),
+    anything else by its marker; a close object (seen without a name) has none."""
+    if o.close:
+        return None
+    if o.kind == "player":
+        return (o.team, o.unum) if o.team is not None and o.unum is not None else None
+    return o.marker or None
 
 
 def reference_match(a, b, team=None):

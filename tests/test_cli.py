@@ -21,9 +21,12 @@ def _free_port(kind=socket.SOCK_DGRAM) -> int:
     return free_port(kind)
 
 
-def _cli(*args, timeout=30):
+def _cli(*args, timeout=30, cwd=None):
+    import tempfile
+
     return subprocess.run(
-        [sys.executable, "-m", "fakeserver", *args], capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "fakeserver", *args], capture_output=True, text=True,
+        timeout=timeout, cwd=cwd or tempfile.gettempdir(),  # a default output lands there, not here
     )
 
 
@@ -116,7 +119,7 @@ def test_import_of_a_crlf_trace_names_its_episode_and_sequence_takes_it_whole(tm
     assert "260 problems" in done.stdout
 
 
-def test_the_clock_asked_for_is_the_clock_the_agents_are_told():
+def test_the_clock_asked_for_is_the_clock_the_agents_are_told(tmp_path):
     """``serve --clock synch`` without ``server::synch_mode=true``: server_param says synch
     mode (helios-base answers (think) only then); ``--clock realtime`` over
     ``server::synch_mode=true`` says it is off."""
@@ -125,7 +128,7 @@ def test_the_clock_asked_for_is_the_clock_the_agents_are_told():
         proc = subprocess.Popen(
             [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port", str(cport),
              "--clock", clock, *words],
-            stderr=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, cwd=tmp_path,  # its default case log, cases.jsonl, goes there
         )  # fmt: skip
         agent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:

@@ -136,7 +136,10 @@ async def test_realtime_cycle_period_is_100ms(tmp_path):
     agent.close()
     periods = _periods(stamps)
     assert len(periods) >= 12
-    assert statistics.median(periods) == pytest.approx(0.100, abs=0.005)
+    # boundaries come from one monotonic start: a late cycle is not carried into the next,
+    # so the mean over the window holds even where single cycles are late on a loaded machine
+    assert (stamps[-1] - stamps[0]) / len(periods) == pytest.approx(0.100, abs=0.005)
+    assert statistics.median(periods) == pytest.approx(0.100, abs=0.010)
 
 
 async def test_a_lone_expert_gets_the_recorded_phase_and_cycle_lengths(autojump_clock, tmp_path):

@@ -10,19 +10,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reference_connectors import reference_connectors
-
-from fakeserver.bridge.render import see_event
-from fakeserver.protocol import format_see, parse_see
-from sequences.connectors import (
+from reference_connectors import (  # the tests' own tables
     ANGULAR,
     ATTRS,
     QUANTA,
-    SceneTable,
-    connect_many,
-    connectors,
+    reference_connectors,
     step_bounds,
 )
+
+from fakeserver.bridge.render import see_event
+from fakeserver.protocol import format_see, parse_see
+from sequences.connectors import SceneTable, connect_many, connectors
 from sequences.problem import Problem
 from sequences.scene import BodySense, Scene, SeenObject, object_type
 

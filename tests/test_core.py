@@ -96,7 +96,7 @@ def test_v8_commands_on_the_init_port_are_refused_and_not_run():
     got = core.receive_init_port(ADDR, b"(turn 30)\0")
     assert got.handled is None
     assert [o.data for o in got.outputs] == [b"(error only_init_allowed_on_init_port)\0"]
-    assert core.clients[cid].commands == []
+    assert core.clients[cid].answers.commands == []
 
 
 def test_bye_closes_the_client_and_ends_its_sequence_incomplete():
@@ -112,7 +112,7 @@ def test_bye_closes_the_client_and_ends_its_sequence_incomplete():
     assert core.clients[cid].session.state is SessionState.GONE
     assert core.live == []
     # closing again does nothing
-    assert core.close_client(cid, "again") == []
+    assert core.close_client(cid, "again").outputs == ()
 
 
 def test_the_state_tables_refuse_what_they_do_not_allow():
@@ -310,6 +310,9 @@ def test_an_observed_games_setup_keeps_the_daemons_clock(clock):
     core = ServerCore(options=parse_rcss_options([f"server::synch_mode={str(clock).lower()}"]))
     cid = _connect(core)
     game = {"server_params": {"synch_mode": not clock, "half_time": 150}}
-    text = core.init_messages(core.clients[cid], game)[0].decode()
+    from fakeserver.core.admission import init_messages
+
+    c = core.clients[cid]
+    text = init_messages(c.conn, c.slot.version, core.options, core.player_types, game)[0].decode()
     assert f"(synch_mode {int(clock)})" in text
     assert "(half_time 150)" in text

@@ -61,9 +61,12 @@ async def test_every_control_request_gets_a_json_reply(tmp_path_factory, line):
     json.dumps(reply)
 
 
-async def test_a_running_daemon_under_fire_keeps_serving(tmp_path):
-    got = await fuzz_daemon(tmp_path / "cases.jsonl", n=6000, seed=1)
-    assert got["sent"] == 6000 and got["fuzz_seconds"] < 30
+async def test_a_running_daemon_under_fire_keeps_serving(tmp_path, autojump_clock):
+    """On the virtual clock: the hostile datagrams and the agent share the event loop, and
+    time moves only while all of them wait, so every answer is in its cycle under any load
+    (bench/fuzz.py runs the same on the real clock, and times it)."""
+    got = await fuzz_daemon(tmp_path / "cases.jsonl", n=6000, seed=1, virtual=True)
+    assert got["sent"] == 6000
     assert got["alive"]
     assert got["good_feed"]["state"] == "done" and got["good_feed"]["presented"] == 201
     # the well-behaved agent answered every one of its problems, each in its cycle

@@ -227,8 +227,10 @@ def test_run_stopped_by_sigterm_stops_its_experts_and_daemon(tmp_path):
     run.send_signal(signal.SIGTERM)
     _out, err = run.communicate(timeout=30)
     assert run.returncode == 130, err.decode()[-500:]
-    time.sleep(0.5)
-    assert _processes_with(team) == []  # the stub expert and the daemon are gone
+    deadline = time.monotonic() + 10  # the stub expert and the daemon are gone
+    while _processes_with(team) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _processes_with(team) == []
     lines = log.read_text().splitlines()
     assert '"kind":"sequence_end"' in lines[-1] and '"complete":false' in lines[-1]
 

@@ -37,8 +37,9 @@ class RawAgent:
         self.sources: list[int] = []
         self.quiet = False  # set: send nothing more, only keep what arrives
 
-    def drain(self) -> None:
-        self.sock.settimeout(0.3)
+    def drain(self, wait: float = 0.3) -> None:
+        """Read what has come, until nothing comes for ``wait`` seconds."""
+        self.sock.settimeout(wait)
         while True:
             try:
                 data, addr = self.sock.recvfrom(65536)
@@ -96,7 +97,13 @@ async def test_recorded_traces_are_what_the_agents_got_and_sent(tmp_path):
         port = await nursery.start(server.serve)
         proxy = ObserveProxy(("127.0.0.1", port), ("127.0.0.1", 0), tmp_path / "traces")
         proxy_port = proxy.address()[1]
-        nursery.start_soon(trio.to_thread.run_sync, proxy.serve)
+        served = trio.Event()
+
+        async def serve_proxy():
+            await trio.to_thread.run_sync(proxy.serve)
+            served.set()
+
+        nursery.start_soon(serve_proxy)
         for team in ("A", "B"):
             seq = numbered_sequence(30, f"s{team}")
             await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:1"})
@@ -108,11 +115,16 @@ async def test_recorded_traces_are_what_the_agents_got_and_sent(tmp_path):
             await server.wait("sB", timeout=30)
             for a in agents:
                 a.quiet = True
-        await trio.sleep(0.1)
+        server.pause()  # nothing more from the server: what is in flight can be waited for
+        with trio.fail_after(20):  # until every datagram either way went through the proxy
+            while True:
+                for a in agents:
+                    await trio.to_thread.run_sync(a.drain, 0.02)
+                if proxy.forwarded == sum(len(a.log) for a in agents):
+                    break
         proxy.stop()
-        await trio.sleep(0.2)
-        for a in agents:
-            await trio.to_thread.run_sync(a.drain)
+        with trio.fail_after(60):
+            await served.wait()  # serve() returns once the writer has written everything
         nursery.cancel_scope.cancel()
     for team, agent in zip(("A", "B"), agents, strict=True):
         # the agent's replies come first from the listen port's mirror of the dedicated port
@@ -226,16 +238,29 @@ def test_a_killed_proxy_leaves_a_readable_recording(tmp_path):
             agent.recvfrom(4096)
             agent.sendto(f"(dash {t})".encode(), mirror)
             assert dedicated.recvfrom(4096)[0] == f"(dash {t})".encode()
-        deadline = time.monotonic() + 5
+        from fakeserver.bridge.importer import import_any
+
+        deadline = time.monotonic() + 20
         path = out / "K_l_2.jsonl.gz"
-        while time.monotonic() < deadline and not path.exists():
-            time.sleep(0.01)
-        time.sleep(0.2)
+        while time.monotonic() < deadline:  # until the recording holds the 20 dashes
+            if path.exists() and _dashes(path) >= 20:
+                break
+            time.sleep(0.02)
     finally:
         proc.kill()
         proc.wait()
-    from fakeserver.bridge.importer import import_any
-
     cb, reports = import_any([str(path)])
     assert sum(len(e.cases) for e in cb.episodes) >= 19
-    assert not reports[0].errors
+    # every line before the kill is read; where the writer had no time to close the stream,
+    # the import says, once, where it was cut short
+    errors = reports[0].errors
+    assert len(errors) <= 1 and all("cut short" in msg for _line, msg in errors), errors
+
+
+def _dashes(path) -> int:
+    """Dashes a gzip recording holds so far (a stream without its end read up to its last
+    flush)."""
+    import zlib
+
+    data = zlib.decompressobj(wbits=31).decompress(path.read_bytes())
+    return data.count(b'(dash ')

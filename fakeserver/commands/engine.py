@@ -314,10 +314,15 @@ class Engine:
                 continue
             elif not chunks and counts["states"]["queued"] == 0 and counts["states"]["running"] == 0:
                 break
-            if time.monotonic() > deadline:
+            left = deadline - time.monotonic()
+            if left <= 0:
                 raise RuntimeError("the sequences did not finish in time")
             self._revive()
-            time.sleep(0.2)
+            # until every feed is finished (at once, so that a synch-mode daemon does not run
+            # idle cycles meanwhile), or a moment passed to look again: sooner while chunks
+            # wait to be fed
+            wait = min(0.2 if chunks else 1.0, left)
+            self._client.request({"op": "wait", "timeout": wait}, timeout=wait + 30)
         return fed, total, self.restarts - restarts0, represented, unfinished
 
     def _present_one_by_one(self, paths, progress, deadline):

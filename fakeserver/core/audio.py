@@ -84,24 +84,22 @@ def _in_reach(a, b, cut: float) -> bool:
 
 def heard_now(listener, speaker, message: str, hearing: Hearing, params) -> Hear | None:
     """A v1-v7 listener: the hear it gets at once, or None (out of reach, no capacity)."""
-    ls, ss = listener.session, speaker.session
-    if not _in_reach(ls.pos, ss.pos, params["audio_cut_dist"]):
+    if not _in_reach(listener.pos, speaker.pos, params["audio_cut_dist"]):
         return None
-    if not hearing.spend(listener.slot.team == speaker.slot.team, params["hear_decay"]):
+    if not hearing.spend(listener.team == speaker.team, params["hear_decay"]):
         return None
-    dir_ = direction(ls.pos, ls.body_dir, ss.pos, rounded=listener.slot.version >= 7)
+    dir_ = direction(listener.pos, listener.body_dir, speaker.pos, rounded=listener.version >= 7)
     return Hear(listener.wire_time, "player", message, float(dir_))
 
 
 def cache(listener, speaker, message: str, hearing: Hearing, params) -> None:
     """A v8+ listener: what it will hear at the next cycle (AudioSenderPlayerv8)."""
-    ls, ss = listener.session, speaker.session
-    side = speaker.slot.side
-    if not _in_reach(ls.pos, ss.pos, params["audio_cut_dist"]):
+    side = speaker.side
+    if not _in_reach(listener.pos, speaker.pos, params["audio_cut_dist"]):
         return
-    if not (ls.ear_complete[side] or ls.ear_partial[side]):
+    if not (listener.ear_complete[side] or listener.ear_partial[side]):
         return  # ear off for that side: never cached
-    hearing.cached.append((side, speaker.slot.unum, ss.pos, message, speaker.slot.team))
+    hearing.cached.append((side, speaker.unum, speaker.pos, message, speaker.team))
 
 
 def heard_next_cycle(listener, hearing: Hearing, params, rng: random.Random) -> list[Hear]:
@@ -109,13 +107,13 @@ def heard_next_cycle(listener, hearing: Hearing, params, rng: random.Random) -> 
     out: list[Hear] = []
     msgs = hearing.cached
     hearing.cached = []
-    focus = listener.session.focus_target
-    ls = listener.session
+    focus = listener.focus_target
+    ls = listener
     while msgs:
         mine = [i for i, m in enumerate(msgs) if focus is not None and (m[0], m[1]) == focus]
         pool = mine or range(len(msgs))
         side, unum, pos, message, team = msgs.pop(list(pool)[rng.randrange(len(pool))])
-        own = team == listener.slot.team
+        own = team == listener.team
         if hearing.can_hear(own, params["hear_decay"]):  # a full one, if complete ones are heard
             if ls.ear_complete[side]:
                 hearing.spend(own, params["hear_decay"])

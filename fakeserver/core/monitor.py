@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import attrs
 
-from ..protocol import PLAY_MODES
+from sequences.field import visible_angle
 
-__all__ = ["MonitorClient", "PlayerShow", "show_text"]
+from ..protocol import PLAY_MODES, frame
+
+__all__ = ["MonitorClient", "PlayerShow", "show_text", "monitor_show"]
 
 
 @attrs.define
@@ -84,3 +86,43 @@ def show_text(
     head = f"(show {time} (pm {pm}) (tm {team_l or 'null'} {team_r or 'null'} 0 0) ((b) 0 0 0 0)"
     body = "".join(" " + _player(p, version) for p in players)
     return head + body + ")"
+
+
+def monitor_show(mon: MonitorClient, roster, live_clients, options, presented_problem) -> bytes:
+    """The ``(show ...)`` of this cycle for a monitor (``presented_problem(client_id)``: the
+    problem a client is shown)."""
+    first = live_clients[0] if live_clients else None
+    live = {(c.slot.side, c.slot.unum): c for c in live_clients}
+    players = []
+    for team in sorted(roster.teams, key=lambda t: t.side):
+        for unum in sorted(team.slots):
+            slot = team.slots[unum]
+            c = live.get((slot.side, unum))
+            if c is None:
+                players.append(PlayerShow(slot.side, unum, False))
+                continue
+            s = c.session
+            k = s.counters
+            body = None
+            problem = presented_problem(c.id)
+            if problem is not None:
+                body = problem.scene.body
+            players.append(
+                PlayerShow(
+                    slot.side, unum, True, slot.goalie, 0,
+                    "h" if s.view_quality == "high" else "l",
+                    visible_angle(s.view_width, s.synch_see, options.server["visible_angle"]),
+                    *(
+                        (body.stamina, body.effort, body.recovery, body.capacity)
+                        if body is not None and body.stamina is not None
+                        else (options.server["stamina_max"], 1.0, 1.0,
+                              options.server["stamina_capacity"])
+                    ),
+                    (k.kick, k.dash, k.turn, k.catch, k.move, k.turn_neck, k.change_view,
+                     k.say, k.tackle, k.arm, k.focus, k.change_focus),
+                )
+            )  # fmt: skip
+    teams = {t.side: t.name for t in roster.teams}
+    time = first.wire_time if first is not None else 0
+    mode = first.play_mode if first is not None else "before_kick_off"
+    return frame(show_text(mon.version, time, mode, teams.get("l"), teams.get("r"), players))

@@ -77,7 +77,7 @@ class Presenter:
         problem = Presenter.problem(client)
         if problem is None:
             return client.wire_time  # idle: the clock stands, as before kick-off
-        first = client.presenting[1] == 0 and client.held == 0
+        first = client.presenting[1] == 0 and client.answers.held == 0
         if first and client.wire_time == 0 and problem.play_mode == "before_kick_off":
             return 0  # rcssserver's clock starts at the kick-off
         if not first and problem.clock_stopped:

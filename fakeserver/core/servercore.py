@@ -28,27 +28,21 @@ import random
 
 import attrs
 
-from sequences.caselog import CaseRecord, ClientRef, SequenceEndRecord
-from sequences.field import visible_angle
-from sequences.problem import Problem
+from sequences.caselog import SequenceEndRecord
 
-from ..bridge.actions import action_of, first_body_command, logged_datagram
+from ..bridge.actions import first_body_command
 from ..protocol import (
     ChangePlayerType,
     Init,
     InitReply,
     MonitorInit,
     Ok,
-    PlayerDatagram,
-    PlayerParamMessage,
     PlayerType,
-    PlayerTypeMessage,
     Reconnect,
     ReconnectReply,
     RemoteProtocolError,
     Say,
     ServerConnection,
-    ServerParamMessage,
     Think,
     format_server_message,
     frame,
@@ -56,14 +50,28 @@ from ..protocol import (
 from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
 from ..protocol.numbers import c_int
-from ..protocol.timing import ViewClock
-from . import audio
+from . import admission, audio
 from .audio import Hearing
+from .client import Answers, Client
 from .feeding import KEEP_BEHIND, Feed, FeedQueue, FeedState
-from .monitor import MonitorClient, PlayerShow, show_text
+from .monitor import MonitorClient, monitor_show
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
 from .presentation import Presenter
+from .results import (
+    Address,
+    Closed,
+    Cycle,
+    GameSetup,
+    Opened,
+    PendingCase,
+    Received,
+    Send,
+    SequenceEnded,
+    SequenceStarted,
+    Silent,
+    case_record,
+)
 from .roster import Roster, Slot
 from .session import CycleContext, Handled, PlayerSession
 
@@ -84,168 +92,7 @@ __all__ = [
     "default_player_types",
 ]
 
-Address = tuple[str, int]
 ERR_ONLY_INIT = Error("only_init_allowed_on_init_port")
-
-
-# -- what the core returns ------------------------------------------------------------------
-
-
-@attrs.frozen
-class Send:
-    """Send ``data`` to ``addr``; from the init port when ``client`` is None, else from that
-    client's dedicated port."""
-
-    client: int | None
-    addr: Address
-    data: bytes
-
-
-@attrs.frozen
-class Opened:
-    """A client got a (new) dedicated port: the shell binds a socket for it *before* sending
-    the Sends that follow."""
-
-    client: int
-    addr: Address
-    slot: Slot | None  # None: a monitor
-
-
-@attrs.frozen
-class Closed:
-    """The client is gone (bye, vanished, replaced by a reconnect): the shell closes its
-    dedicated port; later datagrams to it get nothing."""
-
-    client: int
-    reason: str
-
-
-@attrs.frozen
-class SequenceStarted:
-    client: int
-    feed: Feed
-    cycle: int
-
-
-@attrs.frozen
-class SequenceEnded:
-    client: int
-    feed: Feed
-    complete: bool
-    cycle: int
-    reason: str | None = None
-
-
-@attrs.frozen
-class Silent:
-    """The client sent no body command for ``cycles`` cycles in a row while fed."""
-
-    client: int
-    cycles: int
-    cycle: int
-
-
-@attrs.frozen
-class GameSetup:
-    """A client was given an observed game's setup: how many parameters came from it, which
-    of those were supplied with the sequence (not by the trace), and which of the others this
-    server's own options set (the rest are rcssserver's defaults)."""
-
-    client: int
-    observed: dict  # module -> count of parameters from the game
-    supplied: tuple[str, ...]
-    assumed_from_options: tuple[str, ...]
-    assumed_defaults: int
-
-
-@attrs.frozen
-class PendingCase:
-    """A closed cycle's case, with what its record is made of: the record itself
-    (:meth:`ServerCore.case_record`) is made after the next cycle's datagrams are out."""
-
-    client: ClientRef
-    feed: Feed
-    step: int
-    commands: tuple  # (datagram bytes, came compressed, parsed datagram) of the cycle
-    body: object | None  # the first body command sent in the cycle
-    executed: object | None  # the body command rcssserver's rules ran
-    cycle: int  # the wire cycle
-    wall: float
-    held: int = 1  # cycles the problem was shown (``hold``)
-
-
-@attrs.frozen
-class Received:
-    """What one received datagram did: the outputs to apply in order; whose command it was
-    (``client``, None for an init-port request), the parsed datagram and what the session
-    ran (None where no session handled it); the log records and notes it produced (a bye
-    ends the client's sequence)."""
-
-    outputs: tuple = ()
-    client: int | None = None
-    datagram: PlayerDatagram | None = None
-    handled: Handled | None = None
-    records: tuple = ()
-    notes: tuple = ()
-
-
-@attrs.frozen
-class Cycle:
-    """One cycle as the core made it: the datagrams of its start, in order (every client's
-    sense_body first, then the rest), what is due later in it (offset ms, client, kind,
-    index: ask :meth:`ServerCore.later_message` for it then) in time order, and the records
-    and notes of the cycle that closed."""
-
-    sends: tuple[Send, ...] = ()
-    later: tuple[tuple[float, int, str, int], ...] = ()
-    records: tuple = ()  # PendingCase | SequenceEndRecord, in order
-    notes: tuple = ()  # SequenceStarted | SequenceEnded | Silent | Closed
-    #: how long this cycle lasts in ms where the problems shown say (recorded timing: as
-    #: long as the recorded cycle, the longest of them); None: ``simulator_step``
-    length_ms: float | None = None
-
-
-# -- clients --------------------------------------------------------------------------------
-
-
-@attrs.define
-class Client:
-    id: int
-    addr: Address
-    slot: Slot
-    conn: ServerConnection
-    session: PlayerSession
-    #: replies to send right after the next sense_body (v8+ own hear)
-    after_sense_body: list = attrs.Factory(list)
-    #: the play mode this client is in (each client is shown its own problems)
-    play_mode: str = "before_kick_off"
-    #: the distance of the ball in the problem shown this cycle (None: not seen)
-    ball_dist: float | None = None
-    #: whether a kick runs this cycle, where the recording says (None: by ``ball_dist``)
-    kick_runs: bool | None = None
-    #: the play mode the agent last heard from the referee
-    heard_mode: str = "before_kick_off"
-    view_clock: ViewClock = attrs.Factory(ViewClock)
-    feed: Feed | None = None
-    presenting: tuple[Feed, int] | None = None  # (feed, step) shown this cycle
-    #: (bytes, came compressed, parsed) of every datagram this cycle
-    commands: list = attrs.Factory(list)
-    first_body: object | None = None  # the first body command the agent sent this cycle
-    last_see_tail: str | None = None
-    reported_silence: bool = False
-    think: tuple = (-1, b"")  # (compression level, the (think) datagram)
-    #: the time this client is shown (each client's clock stands still on its own)
-    wire_time: int = 0
-    held: int = 0  # cycles the problem shown has been held for already
-    held_executed: object | None = None  # the first body command run while it was held
-    hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
-    #: the last context made for this client, and what it was made of
-    _context: tuple = (None, None)
-
-    @property
-    def ref(self) -> ClientRef:
-        s = self.slot
-        return ClientRef(s.team, s.unum, s.side, s.version)
 
 
 # -- the core -------------------------------------------------------------------------------
@@ -355,6 +202,8 @@ class ServerCore:
         must not take a playing client's slot over)."""
         return any(c.presenting is not None and c.play_mode == "play_on" for c in self._live)
 
+    case_record = staticmethod(case_record)  # the case log's record of a closed cycle
+
     def shutdown_records(self, reason: str = "shutdown") -> list:
         """The server stops: every running sequence ends incomplete; their end records."""
         records: list = []
@@ -369,23 +218,6 @@ class ServerCore:
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
-    def _placement(self, init: Init) -> tuple:
-        """(side, unum, game) for an init: ``place`` first, then with ``as_observed`` the
-        observed player (and game setup) of the next queued sequence, else rcssserver's."""
-        taken = {(c.slot.side, c.slot.unum) for c in self._live}
-        while self.place:
-            side, unum = self.place.pop(0)
-            if (side, unum) not in taken:
-                return side, unum, None
-        if not self.as_observed:
-            return None, None, None
-        for feed in self.queue.feeds:
-            h = feed.sequence.header
-            queued = feed.state is FeedState.QUEUED and feed.client is None
-            if queued and h.unum is not None and (h.side, h.unum) not in taken:
-                # the expert plays the observed player, in the observed game's setup
-                return h.side, h.unum, dict(h.extra).get("game")
-        return None, None, None
 
     def versions_for(self, feed: Feed) -> set[int]:
         """The protocol versions a feed's see texts are likely needed in: its addressee's,
@@ -416,7 +248,9 @@ class ServerCore:
             return self._monitor_init(addr, req)
         try:
             if isinstance(req, Init):
-                want_side, want_unum, game = self._placement(req)
+                want_side, want_unum, game = admission.placement(
+                    self.place, self.as_observed, self._live, self.queue
+                )
                 # a placed unum is free of live clients (_placement): one that left may be
                 # taken over
                 slot = self.roster.init(req, want_side, want_unum, takeover=want_unum is not None)
@@ -434,7 +268,10 @@ class ServerCore:
         for c in list(self._live):
             if c.slot.team == slot.team and c.slot.unum == slot.unum:
                 slot = c.slot  # the new address takes the slot over
-                outputs += self.close_client(c.id, "replaced by a reconnect", records, notes)
+                closed = self.close_client(c.id, "replaced by a reconnect")
+                outputs += closed.outputs
+                records += closed.records
+                notes += closed.notes
         outputs += self._connect(addr, slot, ReconnectReply(slot.side, self.play_mode), False)
         return Received(tuple(outputs), records=tuple(records), notes=tuple(notes))
 
@@ -450,7 +287,10 @@ class ServerCore:
         self.clients[cid] = client
         self._live.append(client)
         out: list = [Opened(cid, addr, slot), Send(cid, addr, conn.send(reply))]
-        out += [Send(cid, addr, d) for d in self.init_messages(client, game)]
+        out += [
+            Send(cid, addr, d)
+            for d in admission.init_messages(conn, slot.version, self.options, self.player_types, game)
+        ]
         if is_init and slot.version >= 18:
             out.append(Send(cid, addr, conn.send(Ok("synch_see"))))
         if game and slot.version >= 7:
@@ -459,49 +299,10 @@ class ServerCore:
                 out.append(Send(cid, addr, conn.send(ChangePlayerType(unum, type_id))))
         self.presenter.idle_tail(client)  # made now rather than in a busy first cycle
         if game and notes is not None:
-            notes.append(self._game_setup(cid, game))
+            notes.append(admission.game_setup(cid, game, self.options))
         return out
 
-    def _game_setup(self, cid: int, game: dict) -> GameSetup:
-        observed, from_options, defaults = {}, [], 0
-        given = set(self.options.given)
-        for module, params in (("server", self.options.server), ("player", self.options.player)):
-            have = game.get(f"{module}_params") or {}
-            observed[module] = sum(1 for k in have if k in params.SPECS)
-            for name in params.SPECS:
-                if name in have:
-                    continue
-                if f"{module}::{name}" in given:
-                    from_options.append(f"{module}::{name}={params[name]}")
-                else:
-                    defaults += 1
-        return GameSetup(cid, observed, tuple(game.get("supplied", ())), tuple(from_options), defaults)
 
-    def init_messages(self, client: Client, game: dict | None = None) -> list[bytes]:
-        """server_param, player_param and the player types, for v7+: the fake server's own,
-        or those of the observed game (``game``: a sequence header's ``extra["game"]``)."""
-        if client.slot.version < 7:
-            return []
-        conn = client.conn
-        server, player, types = self.options.server, self.options.player, self.player_types
-        if game:
-            if game.get("server_params"):
-                known = {k: v for k, v in game["server_params"].items() if k in server.SPECS}
-                # the clock is the daemon's, not the recorded game's: an expert told
-                # synch_mode 0 on the synch clock never answers (think) with (done)
-                known["synch_mode"] = server["synch_mode"]
-                server = server.from_mapping(known, base=server)
-            if game.get("player_params"):
-                known = {k: v for k, v in game["player_params"].items() if k in player.SPECS}
-                player = player.from_mapping(known, base=player)
-            if game.get("player_types"):
-                types = [PlayerType.from_mapping(t) for t in game["player_types"]]
-        msgs = [
-            conn.send(ServerParamMessage(server)),
-            conn.send(PlayerParamMessage(player)),
-        ]
-        msgs += [conn.send(PlayerTypeMessage(t)) for t in types]
-        return msgs
 
     # -- a dedicated port -----------------------------------------------------------------
 
@@ -513,9 +314,12 @@ class ServerCore:
         dg = client.conn.receive_datagram(data)
         handled: Handled = client.session.handle(dg, self.context(client))
         # kept as received; formatted for the case log when its record is made
-        client.commands.append((data, compressed, dg))
-        if client.first_body is None:
-            client.first_body = first_body_command(dg)
+        answers = client.answers
+        answers.commands.append((data, compressed, dg))
+        first_answer = False
+        if answers.first_body is None:
+            answers.first_body = first_body_command(dg)
+            first_answer = answers.first_body is not None
         out: list = [Send(client.id, client.addr, client.conn.send(e)) for e in handled.now]
         client.after_sense_body.extend(handled.after_sense_body)
         if handled.sense_body_requested:
@@ -525,11 +329,15 @@ class ServerCore:
             for cmd in dg.commands:
                 if type(cmd) is Say and len(cmd.message) <= self.options.server["say_msg_size"]:
                     out += self._relay(client, cmd.message)
-        records: list = []
-        notes: list = []
+        records: tuple = ()
+        notes: tuple = ()
         if client.session.gone:
-            out += self.close_client(client.id, "bye", records, notes)
-        return Received(tuple(out), client.id, dg, handled, tuple(records), tuple(notes))
+            closed = self.close_client(client.id, "bye")
+            out += closed.outputs
+            records, notes = closed.records, closed.notes
+        return Received(
+            tuple(out), client.id, dg, handled, records, notes, first_answer, client.session.done
+        )
 
     def _relay(self, speaker: Client, message: str) -> list[Send]:
         """What a say makes the other players hear (:mod:`.audio`): v1-v7 at once, v8+ at
@@ -538,11 +346,12 @@ class ServerCore:
         sp = self.options.server
         listeners = [c for c in self._live if c is not speaker and not c.session.gone]
         self._rng.shuffle(listeners)
+        said_by = speaker.listener()
         for c in listeners:
             if c.slot.version >= 8:
-                audio.cache(c, speaker, message, c.hearing, sp)
+                audio.cache(c.listener(), said_by, message, c.hearing, sp)
                 continue
-            hear = audio.heard_now(c, speaker, message, c.hearing, sp)
+            hear = audio.heard_now(c.listener(), said_by, message, c.hearing, sp)
             if hear is not None:
                 out.append(Send(c.id, c.addr, c.conn.send(hear)))
         return out
@@ -561,7 +370,7 @@ class ServerCore:
                 s.pos = (-x if s.slot.side == "l" else x, self._rng.uniform(-34.0, 34.0))
             c.hearing.regain(sp["hear_inc"], sp["hear_max"])
             if c.slot.version >= 8 and c.hearing.cached:
-                c.after_sense_body.extend(audio.heard_next_cycle(c, c.hearing, sp, self._rng))
+                c.after_sense_body.extend(audio.heard_next_cycle(c.listener(), c.hearing, sp, self._rng))
 
     # -- monitors (fakeserver.core.monitor) -----------------------------------------------
 
@@ -577,42 +386,6 @@ class ServerCore:
         texts += [t.format(19) for t in self.player_types]
         return Received((Opened(mid, addr, None), *(Send(mid, addr, frame(t)) for t in texts)))
 
-    def monitor_show(self, mon: MonitorClient) -> bytes:
-        first = self._live[0] if self._live else None
-        live = {(c.slot.side, c.slot.unum): c for c in self._live}
-        players = []
-        for team in sorted(self.roster.teams, key=lambda t: t.side):
-            for unum in sorted(team.slots):
-                slot = team.slots[unum]
-                c = live.get((slot.side, unum))
-                if c is None:
-                    players.append(PlayerShow(slot.side, unum, False))
-                    continue
-                s = c.session
-                k = s.counters
-                body = None
-                problem = self.presented_problem(c.id)
-                if problem is not None:
-                    body = problem.scene.body
-                players.append(
-                    PlayerShow(
-                        slot.side, unum, True, slot.goalie, 0,
-                        "h" if s.view_quality == "high" else "l",
-                        visible_angle(s.view_width, s.synch_see, self.options.server["visible_angle"]),
-                        *(
-                            (body.stamina, body.effort, body.recovery, body.capacity)
-                            if body is not None and body.stamina is not None
-                            else (self.options.server["stamina_max"], 1.0, 1.0,
-                                  self.options.server["stamina_capacity"])
-                        ),
-                        (k.kick, k.dash, k.turn, k.catch, k.move, k.turn_neck, k.change_view,
-                         k.say, k.tackle, k.arm, k.focus, k.change_focus),
-                    )
-                )  # fmt: skip
-        teams = {t.side: t.name for t in self.roster.teams}
-        time = first.wire_time if first is not None else 0
-        mode = first.play_mode if first is not None else "before_kick_off"
-        return frame(show_text(mon.version, time, mode, teams.get("l"), teams.get("r"), players))
 
     def receive_monitor(self, mid: int, addr: Address, data: bytes) -> Received:
         """A monitor's datagram: ``(dispbye)`` ends it; its other commands (kick-off, drop
@@ -626,27 +399,29 @@ class ServerCore:
             return Received((Closed(mid, "bye"),))
         return Received()
 
-    def close_client(
-        self, client_id: int, reason: str, records: list | None = None, notes: list | None = None
-    ) -> list:
+    def close_client(self, client_id: int, reason: str) -> Received:
         """The client is gone (bye, vanished, a failed send, replaced): its session ends and
-        its running sequence is incomplete. Returns the outputs ([Closed] once, [] after);
-        the sequence's end record and notes go to ``records`` and ``notes``."""
+        its running sequence is incomplete. Returns the outputs ([Closed] once, none after),
+        the sequence's end record and notes."""
         if client_id in self.monitors:
             del self.monitors[client_id]
-            return [Closed(client_id, reason)]
+            return Received((Closed(client_id, reason),), client_id)
         client = self.clients.get(client_id)
         if client is None or client not in self._live:
-            return []
-        records = [] if records is None else records
-        notes = [] if notes is None else notes
+            return Received(client=client_id)
+        records: list = []
+        notes: list = []
         if not client.session.gone:
             client.session.transition("gone")
         if client.feed is not None and client.feed.state is FeedState.RUNNING:
             self._end(client, False, records, notes, reason)
         client.presenting = None
         self._live.remove(client)
-        return [Closed(client.id, reason)]
+        return Received((Closed(client.id, reason),), client.id, records=tuple(records), notes=tuple(notes))
+
+    def waiting_for_done(self) -> list[int]:
+        """Synch mode: the live clients that have not sent ``(done)`` this cycle."""
+        return [c.id for c in self._live if not c.session.done]
 
     # -- cycles ---------------------------------------------------------------------------
 
@@ -691,7 +466,8 @@ class ServerCore:
             later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda item: item[0])
         for mon in self.monitors.values():
-            sends.append(Send(mon.id, mon.addr, self.monitor_show(mon)))
+            show = monitor_show(mon, self.roster, self._live, self.options, self.presented_problem)
+            sends.append(Send(mon.id, mon.addr, show))
         lengths = [self.presenter.cycle_ms(c) for c in self._live]
         length = max((x for x in lengths if x is not None), default=None)
         return Cycle(tuple(sends), tuple(later), (), (), length)
@@ -727,17 +503,17 @@ class ServerCore:
 
     def _close_cycle(self, c: Client, wall: float, records: list, notes: list) -> None:
         executed = c.session.new_cycle()
-        if c.presenting is not None and c.held + 1 < c.presenting[0].hold:
+        a = c.answers
+        if c.presenting is not None and a.held + 1 < c.presenting[0].hold:
             # held for another cycle: the answer is the first body command over them all
-            c.held += 1
-            if c.held_executed is None:
-                c.held_executed = executed
+            a.held += 1
+            if a.held_executed is None:
+                a.held_executed = executed
             return
-        if c.held_executed is not None:
-            executed = c.held_executed
-        held, c.held, c.held_executed = c.held + 1, 0, None
-        body, c.first_body = c.first_body, None
-        commands, c.commands = c.commands, []
+        if a.held_executed is not None:
+            executed = a.held_executed
+        held, body, commands = a.held + 1, a.first_body, a.commands
+        c.answers = Answers()
         if c.presenting is not None:
             feed, step = c.presenting
             records.append(
@@ -776,7 +552,7 @@ class ServerCore:
         c.feed = None
 
     def _advance(self, c: Client, notes: list) -> None:
-        if c.held:  # the same problem again
+        if c.answers.held:  # the same problem again
             return
         if c.feed is None:
             feed = self.queue.take_for(c.slot.team, c.slot.unum)
@@ -794,28 +570,6 @@ class ServerCore:
         feed.step += 1
         feed.forget_behind(feed.step - 1 - KEEP_BEHIND)
 
-    # -- records ----------------------------------------------------------------------------
-
-    @staticmethod
-    def case_record(p: PendingCase) -> CaseRecord:
-        """The case log's record of a closed cycle."""
-        problem: Problem = p.feed.problems[p.step]
-        return CaseRecord(
-            sequence=p.feed.id,
-            feed=p.feed.number,
-            step=p.step,
-            role=problem.role,
-            cycle=p.cycle,
-            time=problem.time,
-            client=p.client,
-            problem=problem,
-            action=action_of(p.body),
-            executed=p.body is not None and p.executed is p.body,
-            commands=tuple(logged_datagram(*c) for c in p.commands),
-            answer=problem.answer,
-            wall=p.wall,
-            held=p.held,
-        )
 
 
 def _plain(event) -> bytes:

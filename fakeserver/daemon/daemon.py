@@ -368,12 +368,7 @@ class FakeServer:
 
     def _close(self, cid: int, reason: str) -> None:
         """The shell found the client gone (a receive or a send failed)."""
-        records: list = []
-        notes: list = []
-        outputs = self.core.close_client(cid, reason, records, notes)
-        self._pending_log += records
-        self._apply(outputs)
-        self._note(notes)
+        self._handle(self.core.close_client(cid, reason))
 
     def _closed_socket(self, out: Closed) -> None:
         rt = self.runtimes.get(out.client)
@@ -434,10 +429,10 @@ class FakeServer:
             self._handle(self.core.receive_monitor(mon.id, mon.addr, data))
             return
         client = self.core.clients[rt.client_id]
-        answered = client.first_body is not None
         try:
-            self._handle(self.core.receive_dedicated(rt.client_id, client.addr, data))
-            if not answered and client.first_body is not None and self._phase is not None:
+            received = self.core.receive_dedicated(rt.client_id, client.addr, data)
+            self._handle(received)
+            if received.first_answer and self._phase is not None:
                 self._phase_answer(rt, trio.current_time() - age)
         except Exception as exc:  # ends that client (its sequence incomplete), not the daemon
             rt.log.exception("datagram failed", cycle=self.core.cycle, data=data[:200].decode("latin-1"))
@@ -449,11 +444,7 @@ class FakeServer:
         self._apply(received.outputs)
         if received.notes:
             self._note(received.notes)
-        if (
-            received.handled is not None
-            and self.config.clock == "synch"
-            and self.core.clients[received.client].session.done
-        ):
+        if received.done and self.config.clock == "synch":
             self._check_all_done()
 
     def _phase_answer(self, rt: Runtime, arrived: float) -> None:
@@ -629,17 +620,15 @@ class FakeServer:
                     return True
                 if _time.perf_counter() >= deadline:
                     return False
-        clients = self.core.clients
-        waiting = [self.runtimes[c.id] for c in self.core.live if not c.session.done]
+        waiting = [self.runtimes[cid] for cid in self.core.waiting_for_done()]
         if not waiting:
             return True
         deadline = _time.perf_counter() + seconds
         while True:
             for rt in waiting:
                 self._read_client(rt)
-            waiting = [
-                rt for rt in waiting if not rt.closed and not clients[rt.client_id].session.done
-            ]
+            still = set(self.core.waiting_for_done())
+            waiting = [rt for rt in waiting if not rt.closed and rt.client_id in still]
             if not waiting:
                 return True
             if _time.perf_counter() >= deadline:

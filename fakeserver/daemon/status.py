@@ -39,21 +39,7 @@ class CycleTiming:
 
 
 def _client_status(client) -> dict:
-    slot, s = client.slot, client.session
-    return {
-        "client": client.id,
-        "team": slot.team,
-        "side": slot.side,
-        "unum": slot.unum,
-        "version": slot.version,
-        "goalie": slot.goalie,
-        "state": s.state.value,
-        "sequence": None if client.feed is None else client.feed.id,
-        "step": None if client.feed is None else client.feed.step,
-        "silent_cycles": s.silent_cycles,
-        "view": f"{s.view_width} {s.view_quality}",
-        "synch_see": s.synch_see,
-    }
+    return attrs.asdict(client.status())
 
 
 def _feed_counts(feeds) -> dict:

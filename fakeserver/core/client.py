@@ -1,0 +1,129 @@
+"""A connected client as the core keeps it: its slot, codec connection and session, what
+it is shown (feed, step, play mode, time) and what it answered in the cycle (:class:`Answers`);
+and the values the core hands out of it (:class:`Listener` for the hearing rules,
+:class:`ClientStatus` for ``status``)."""
+
+from __future__ import annotations
+
+import attrs
+
+from sequences.caselog import ClientRef
+
+from ..protocol import ServerConnection
+from ..protocol.timing import ViewClock
+from .audio import Hearing
+from .feeding import Feed
+from .roster import Slot
+from .session import PlayerSession
+
+__all__ = ["Client", "Answers", "Listener", "ClientStatus"]
+
+Address = tuple[str, int]
+
+
+@attrs.define
+class Answers:
+    """What the agent sent while a problem was shown: every datagram, its first body
+    command, and (a problem held for several cycles) the cycles held and the first body
+    command run over them."""
+
+    #: (bytes, came compressed, parsed) of every datagram
+    commands: list = attrs.Factory(list)
+    first_body: object | None = None  # the first body command the agent sent
+    held: int = 0  # cycles the problem shown has been held for already
+    held_executed: object | None = None  # the first body command run while it was held
+
+
+@attrs.frozen
+class Listener:
+    """A listener (or speaker) as rcssserver's hearing rules see it."""
+
+    team: str
+    side: str
+    unum: int
+    version: int
+    wire_time: int
+    pos: tuple[float, float]
+    body_dir: float
+    ear_complete: dict
+    ear_partial: dict
+    focus_target: tuple | None
+
+
+@attrs.frozen
+class ClientStatus:
+    client: int
+    team: str
+    side: str
+    unum: int
+    version: int
+    goalie: bool
+    state: str
+    sequence: str | None
+    step: int | None
+    silent_cycles: int
+    view: str
+    synch_see: bool
+
+
+@attrs.define
+class Client:
+    id: int
+    addr: Address
+    slot: Slot
+    conn: ServerConnection
+    session: PlayerSession
+    #: replies to send right after the next sense_body (v8+ own hear)
+    after_sense_body: list = attrs.Factory(list)
+    #: the play mode this client is in (each client is shown its own problems)
+    play_mode: str = "before_kick_off"
+    #: the distance of the ball in the problem shown this cycle (None: not seen)
+    ball_dist: float | None = None
+    #: whether a kick runs this cycle, where the recording says (None: by ``ball_dist``)
+    kick_runs: bool | None = None
+    #: the play mode the agent last heard from the referee
+    heard_mode: str = "before_kick_off"
+    view_clock: ViewClock = attrs.Factory(ViewClock)
+    feed: Feed | None = None
+    presenting: tuple[Feed, int] | None = None  # (feed, step) shown this cycle
+    #: what the agent sent in the cycle (or the cycles a held problem is shown)
+    answers: Answers = attrs.Factory(lambda: Answers())
+    last_see_tail: str | None = None
+    reported_silence: bool = False
+    think: tuple = (-1, b"")  # (compression level, the (think) datagram)
+    #: the time this client is shown (each client's clock stands still on its own)
+    wire_time: int = 0
+    hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
+    #: the last context made for this client, and what it was made of
+    _context: tuple = (None, None)
+
+    @property
+    def ref(self) -> ClientRef:
+        s = self.slot
+        return ClientRef(s.team, s.unum, s.side, s.version)
+
+    def listener(self) -> Listener:
+        """What hearing rules need of this client, as a value (:mod:`.audio`)."""
+        s, slot = self.session, self.slot
+        return Listener(
+            slot.team, slot.side, slot.unum, slot.version, self.wire_time,
+            s.pos, s.body_dir, dict(s.ear_complete), dict(s.ear_partial), s.focus_target,
+        )  # fmt: skip
+
+    def status(self) -> ClientStatus:
+        """The client as ``status`` shows it."""
+        slot, s = self.slot, self.session
+        return ClientStatus(
+            client=self.id,
+            team=slot.team,
+            side=slot.side,
+            unum=slot.unum,
+            version=slot.version,
+            goalie=slot.goalie,
+            state=s.state.value,
+            sequence=None if self.feed is None else self.feed.id,
+            step=None if self.feed is None else self.feed.step,
+            silent_cycles=s.silent_cycles,
+            view=f"{s.view_width} {s.view_quality}",
+            synch_see=s.synch_see,
+        )

@@ -1,0 +1,174 @@
+"""What the server core returns: every call of :class:`~.servercore.ServerCore` returns
+values of these types, as h11's ``next_event`` and ``send`` do, and nothing is left to be
+read back from the core's attributes afterwards. The shell applies the outputs in order
+(:class:`Send`, :class:`Opened`, :class:`Closed`), writes the records and logs the notes."""
+
+from __future__ import annotations
+
+import attrs
+
+from sequences.caselog import CaseRecord, ClientRef
+from sequences.problem import Problem
+
+from ..bridge.actions import action_of, logged_datagram
+from ..protocol import PlayerDatagram
+from .feeding import Feed
+from .roster import Slot
+from .session import Handled
+
+__all__ = [
+    "Address",
+    "Send",
+    "Opened",
+    "Closed",
+    "SequenceStarted",
+    "SequenceEnded",
+    "Silent",
+    "GameSetup",
+    "PendingCase",
+    "Received",
+    "Cycle",
+    "case_record",
+]
+
+Address = tuple[str, int]
+
+
+@attrs.frozen
+class Send:
+    """Send ``data`` to ``addr``; from the init port when ``client`` is None, else from that
+    client's dedicated port."""
+
+    client: int | None
+    addr: Address
+    data: bytes
+
+
+@attrs.frozen
+class Opened:
+    """A client got a (new) dedicated port: the shell binds a socket for it *before* sending
+    the Sends that follow."""
+
+    client: int
+    addr: Address
+    slot: Slot | None  # None: a monitor
+
+
+@attrs.frozen
+class Closed:
+    """The client is gone (bye, vanished, replaced by a reconnect): the shell closes its
+    dedicated port; later datagrams to it get nothing."""
+
+    client: int
+    reason: str
+
+
+@attrs.frozen
+class SequenceStarted:
+    client: int
+    feed: Feed
+    cycle: int
+
+
+@attrs.frozen
+class SequenceEnded:
+    client: int
+    feed: Feed
+    complete: bool
+    cycle: int
+    reason: str | None = None
+
+
+@attrs.frozen
+class Silent:
+    """The client sent no body command for ``cycles`` cycles in a row while fed."""
+
+    client: int
+    cycles: int
+    cycle: int
+
+
+@attrs.frozen
+class GameSetup:
+    """A client was given an observed game's setup: how many parameters came from it, which
+    of those were supplied with the sequence (not by the trace), and which of the others this
+    server's own options set (the rest are rcssserver's defaults)."""
+
+    client: int
+    observed: dict  # module -> count of parameters from the game
+    supplied: tuple[str, ...]
+    assumed_from_options: tuple[str, ...]
+    assumed_defaults: int
+
+
+@attrs.frozen
+class PendingCase:
+    """A closed cycle's case, with what its record is made of: the record itself
+    (:meth:`ServerCore.case_record`) is made after the next cycle's datagrams are out."""
+
+    client: ClientRef
+    feed: Feed
+    step: int
+    commands: tuple  # (datagram bytes, came compressed, parsed datagram) of the cycle
+    body: object | None  # the first body command sent in the cycle
+    executed: object | None  # the body command rcssserver's rules ran
+    cycle: int  # the wire cycle
+    wall: float
+    held: int = 1  # cycles the problem was shown (``hold``)
+
+
+@attrs.frozen
+class Received:
+    """What one received datagram did (or a client's close): the outputs to apply in order;
+    whose command it was (``client``, None for an init-port request), the parsed datagram and
+    what the session ran (None where no session handled it); the log records and notes it
+    produced (a bye ends the client's sequence); whether it was the cycle's first answer and
+    whether the client is done with the cycle."""
+
+    outputs: tuple = ()
+    client: int | None = None
+    datagram: PlayerDatagram | None = None
+    handled: Handled | None = None
+    records: tuple = ()
+    notes: tuple = ()
+    #: the datagram carried the client's first body command of the cycle (its answer)
+    first_answer: bool = False
+    #: after it, the client has sent ``(done)`` this cycle (synch mode)
+    done: bool = False
+
+
+@attrs.frozen
+class Cycle:
+    """One cycle as the core made it: the datagrams of its start, in order (every client's
+    sense_body first, then the rest), what is due later in it (offset ms, client, kind,
+    index: ask :meth:`ServerCore.later_message` for it then) in time order, and the records
+    and notes of the cycle that closed."""
+
+    sends: tuple[Send, ...] = ()
+    later: tuple[tuple[float, int, str, int], ...] = ()
+    records: tuple = ()  # PendingCase | SequenceEndRecord, in order
+    notes: tuple = ()  # SequenceStarted | SequenceEnded | Silent | Closed
+    #: how long this cycle lasts in ms where the problems shown say (recorded timing: as
+    #: long as the recorded cycle, the longest of them); None: ``simulator_step``
+    length_ms: float | None = None
+
+
+def case_record(p: PendingCase) -> CaseRecord:
+    """The case log's record of a closed cycle."""
+    problem: Problem = p.feed.problems[p.step]
+    return CaseRecord(
+        sequence=p.feed.id,
+        feed=p.feed.number,
+        step=p.step,
+        role=problem.role,
+        cycle=p.cycle,
+        time=problem.time,
+        client=p.client,
+        problem=problem,
+        action=action_of(p.body),
+        executed=p.body is not None and p.executed is p.body,
+        commands=tuple(logged_datagram(*c) for c in p.commands),
+        answer=problem.answer,
+        wall=p.wall,
+        held=p.held,
+    )
