@@ -143,7 +143,7 @@ def write_problems(
 def read_problems(path) -> list[tuple[str, Problem, dict]]:
     """(id, problem, record) of each problem of interest in a problems file (or of each
     problem of a sequence file: any problem can be a problem of interest)."""
-    from .seqfile import read_file_text
+    from .textfiles import read_file_text
 
     text = read_file_text(path)
     first = text.split("\n", 1)[0]

@@ -251,3 +251,32 @@ def test_run_restarts_the_experts_between_sequences(tmp_path):
     }
     assert clients == {1, 2, 3}  # a new process, and so a new player, for each sequence
     assert (tmp_path / "cases.logs" / "agent-1.out").read_text().count("stub:") == 3
+
+
+def test_the_engine_restarts_as_observed_experts_between_sequences(tmp_path):
+    """restart-between with as-observed (two things the campaign engine refused together
+    before run and experiment shared one): before each sequence fresh experts, each placed
+    at that sequence's observed player, and every sequence presented whole."""
+    import json
+
+    from fakeserver.commands.engine import ExpertSettings
+    from fakeserver.commands.run import run_loop
+    from sequences.seqfile import write_sequences
+
+    from helpers import numbered_sequence
+
+    path = tmp_path / "seqs.jsonl"
+    write_sequences(path, [numbered_sequence(5, f"s{u}", team="Stub", side="l", unum=u) for u in (7, 3, 9)])
+    log = tmp_path / "cases.jsonl"
+    result = run_loop(
+        ExpertSettings("stub-reactive", team="Stub", timeout=60, as_observed=True, restart_between=True),
+        [str(path)], str(log), progress=False, out=io.StringIO(),
+    )  # fmt: skip
+    assert [f["state"] for f in result["feeds"]] == ["done"] * 3
+    placed = {}
+    for line in log.read_text().splitlines():
+        rec = json.loads(line)
+        if rec.get("kind") == "case":
+            placed.setdefault(rec["sequence"], set()).add(rec["client"]["unum"])
+    assert placed == {"s7": {7}, "s3": {3}, "s9": {9}}
+    assert (tmp_path / "cases.logs" / "agent-1.out").read_text().count("stub:") == 3

@@ -344,7 +344,7 @@ def _count_lines(path: Path) -> int:
 
 def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
     from sequences.case import read_casebase
-    from sequences.seqfile import SequenceFileError, iter_file_lines
+    from sequences.textfiles import SequenceFileError, iter_file_lines
 
     episodes = []
     reports = []

@@ -15,8 +15,8 @@ import sys
 import time
 from pathlib import Path
 
-from sequences.seqfile import read_json_file
 from sequences.storage import write_output
+from sequences.textfiles import read_json_file
 
 from .engine import add_expert_arguments, settings_from_args
 

@@ -20,8 +20,8 @@ import sys
 import time
 from pathlib import Path
 
-from sequences.seqfile import read_json_file
 from sequences.storage import write_output
+from sequences.textfiles import read_json_file
 
 from .common import connector_for
 from .engine import Engine, ExpertSettings, ProgressBar

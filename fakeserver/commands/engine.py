@@ -31,8 +31,9 @@ from pathlib import Path
 import attrs
 
 from expert_adapters.adapter import AgentProcess, spec_from
-from sequences.seqfile import is_header_line, read_sequences, write_sequences
+from sequences.seqfile import read_sequences, write_sequences
 from sequences.storage import write_output
+from sequences.textfiles import is_header_line
 
 from ..daemon.control import ControlClient
 from .expert_settings import (
@@ -171,11 +172,14 @@ class Engine:
                 self._wait_live(n + 1)
         self._wait_live(self.settings.players)
 
-    def _restart_all(self) -> None:
-        """Fresh experts (as observed: one at a time, at the queued sequences' players)."""
+    def _stop_all(self) -> None:
         for a in self.agents:
             a.stop()
         self._wait_live(0, check=False)  # the daemon has seen them go
+
+    def _start_again(self) -> None:
+        """The experts started again (as observed: one at a time, each init placed at the
+        next queued sequence's observed player)."""
         for n, a in enumerate(self.agents):
             a.start()
             if self.settings.as_observed:
@@ -339,10 +343,14 @@ class Engine:
         for seq in seqs:
             for attempt in range(1, self.settings.attempts + 1):
                 if not first:
-                    self._restart_all()
+                    self._stop_all()
+                # queued before the fresh experts connect: as observed, each init is placed
+                # at this sequence's observed player
                 self._feed({"op": "feed", "sequence": list(sequence_to_lines(seq))})
-                if first and not self.agents:  # as observed: placed at this sequence's player
+                if not self.agents:  # as observed, the first: the places its command lines name
                     self._start(observed_places_of([seq.header], self.settings.players, self.settings.goalie_first))
+                elif not first:
+                    self._start_again()
                 first = False
                 state = self._wait_sequence(seq.id, deadline)
                 if state == "done":

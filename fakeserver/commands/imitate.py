@@ -56,7 +56,7 @@ def add_parser(sub) -> None:
 def _load(paths: list[str]):
     """Test cases from traces, case logs or case bases."""
     from sequences.case import CaseBase
-    from sequences.seqfile import SequenceFileError, iter_file_lines
+    from sequences.textfiles import SequenceFileError, iter_file_lines
 
     from ..bridge.importer import import_any
     from .common import load_casebase

@@ -22,10 +22,20 @@ half a millisecond drew that silence in some runs and not in others.
 
 from __future__ import annotations
 
+import enum
+
 import attrs
 import numpy as np
 
-__all__ = ["PhaseLock"]
+__all__ = ["PhaseLock", "LockState"]
+
+
+class LockState(enum.StrEnum):
+    """Where a :class:`PhaseLock` stands (a str: logs and tests read its value)."""
+
+    LOCKING = "locking"
+    LOCKED = "locked"
+    OFF = "off"
 
 
 @attrs.define
@@ -45,9 +55,9 @@ class PhaseLock:
     track: int = 60
     track_shift_ms: float = 0.1
     track_max_ms: float = 2.0
-    #: "locking", "locked" (the last shift moved the offsets as asked) or "off" (they did not
-    #: move: the agent answers on arrival)
-    state: str = "locking"
+    #: locking; locked (the last shift moved the offsets as asked); off (they did not move:
+    #: the agent answers on arrival)
+    state: LockState = LockState.LOCKING
     shifts: list = attrs.Factory(list)  # every shift made (ms)
     _diffs: list = attrs.Factory(list)
     _expect: float | None = None  # the median the last shift should have brought
@@ -57,29 +67,29 @@ class PhaseLock:
         """One cycle's first answer: ``live_ms`` after the daemon's sense_body,
         ``recorded_ms`` after the recorded one. Returns the shift of the next cycle start in
         ms (positive: later), 0.0 for none."""
-        if self.state == "off":
+        if self.state is LockState.OFF:
             return 0.0
         self._diffs.append(live_ms - recorded_ms)
         if len(self._diffs) < self.window:
             return 0.0
-        if self.state == "locked" and self._expect is None:
+        if self.state is LockState.LOCKED and self._expect is None:
             return self._track()
         d = np.asarray(self._diffs)
         self._diffs.clear()
         q25, med, q75 = (float(x) for x in np.quantile(d, (0.25, 0.5, 0.75)))
         if q75 - q25 > self.max_spread_ms:
             return 0.0
-        if self._expect is not None and self.state == "locking":
+        if self._expect is not None and self.state is LockState.LOCKING:
             if abs(med - self._expect) > 0.5 * abs(self.shifts[-1]):
-                self.state = "off"  # the answers follow the messages, not the phase
+                self.state = LockState.OFF  # the answers follow the messages, not the phase
                 return 0.0
-            self.state = "locked"
+            self.state = LockState.LOCKED
         self._expect = None
-        if self.state == "locked":
+        if self.state is LockState.LOCKED:
             self._history = [float(x) for x in d]
-        if self.state == "locked" and abs(med) < self.fine_shift_ms:
+        if self.state is LockState.LOCKED and abs(med) < self.fine_shift_ms:
             return 0.0
-        if self.state == "locking" and abs(med) < self.min_shift_ms:
+        if self.state is LockState.LOCKING and abs(med) < self.min_shift_ms:
             # too near to tell a timer from an agent that answers on arrival: probe with a
             # shift of the first size, and see whether the answers follow it
             shift = self.min_shift_ms

@@ -27,27 +27,24 @@ import math
 import select
 import time as _time
 
-import attrs
 import structlog
 import trio
 
-from sequences.caselog import CaseLogWriter, SequenceEndRecord
-from sequences.storage import Files, describe_error
+from sequences.caselog import CaseLogWriter
+from sequences.storage import describe_error
 
 from ..core.feeding import Feed
-from ..core.options import RcssOptions, parse_rcss_options
 from ..core.phase import PhaseLock
 from ..core.servercore import (
     Closed,
-    GameSetup,
     Opened,
-    PendingCase,
     Send,
-    SequenceEnded,
-    SequenceStarted,
     ServerCore,
-    Silent,
 )
+from .clock import sleep_until_precisely
+from .config import Runtime, ServeConfig
+from .notes import log_notes
+from .records import CaseLogKeeper
 from .status import CycleTiming, status_of
 from .udp import UdpSocket
 
@@ -57,59 +54,7 @@ log = structlog.get_logger("fakeserver")
 
 #: rcssserver's synch-mode wait for (done): 25 * 50 ms
 SYNCH_MAX_WAIT = 1.25
-#: seconds before a realtime boundary from which the clock waits without yielding
-HARD_SPIN = 0.0002
 RECV_SIZE = 65536  # larger than rcssserver's 8192 buffer: the codec cuts as rcssserver does
-
-
-@attrs.frozen
-class ServeConfig:
-    host: str = "127.0.0.1"
-    port: int = 6000
-    clock: str = "realtime"  # realtime | synch
-    time_scale: float = 1.0
-    case_log: str | None = None
-    options: RcssOptions = attrs.Factory(lambda: parse_rcss_options([]))
-    #: place inits at the side and unum of the observed player of the next queued sequence
-    as_observed: bool = False
-    #: (side, unum) for the first inits, in order (``--place l:7``); then rcssserver's order
-    place: tuple[tuple[str, int], ...] = ()
-    #: report a client after this many cycles in a row without a body command
-    silence_report: int = 50
-    seed: int = 0
-    #: seconds before a cycle boundary at which the clock stops sleeping and yields instead
-    #: (epoll wakes up to 1 ms late); 0 with a virtual clock
-    spin: float = 0.0015
-    #: synch mode: seconds to read the clients' sockets without yielding before waiting
-    synch_spin: float = 0.0002
-    #: realtime, a lone expert, recorded timing: lock the cycle phase to the expert's own
-    #: timer (:mod:`fakeserver.core.phase`)
-    phase_lock: bool = True
-    #: relay each player's say to the others by rcssserver's hearing rules
-    relay_say: bool = False
-    #: problems held decoded and fully prepared before a cycle needs them (the fastest to
-    #: present); a feed read while the queue holds this many or more is held as its JSON
-    #: lines and prepared a few problems ahead of its step (about 2 KB a problem, not 13)
-    prepared_problems: int = 10_000
-    #: the file system the case log is written through (a faulty one in the tests)
-    files: Files | None = None
-    #: seconds between tries to write a case log that failed (no space, say)
-    caselog_retry_s: float = 1.0
-
-    @property
-    def step_s(self) -> float:
-        return self.options.server["simulator_step"] / 1000.0 / self.time_scale
-
-
-@attrs.define
-class Runtime:
-    """The daemon's side of one client: its socket, its receive task, its bound logger."""
-
-    client_id: int
-    sock: UdpSocket
-    log: object
-    scope: trio.CancelScope | None = None
-    closed: bool = False
 
 
 class FakeServer:
@@ -124,15 +69,14 @@ class FakeServer:
             seed=config.seed,
         )
         self.queue = self.core.queue
-        self.caselog = CaseLogWriter(config.case_log, config.files)
+        #: the case log: records of closed cycles and ended sequences, written in order once
+        #: the cycle's datagrams are out (the agent's time, not its wait); while the file
+        #: does not take them the clock is held (:attr:`held`)
+        self.records = CaseLogKeeper(
+            CaseLogWriter(config.case_log, config.files), self.core, config.caselog_retry_s
+        )
         self.runtimes: dict[int, Runtime] = {}
         self.paused = False  # by the control socket's pause
-        #: the case log does not take records (no space, an I/O error): the clock is held,
-        #: so that no problem is shown whose answer cannot be kept, until a retry writes
-        self.caselog_held = False
-        #: records that could not be written by the end (set when the daemon stops)
-        self.lost_records = 0
-        self.caselog_fault_at_close: str | None = None
         self.timing = CycleTiming()
         self._resume = trio.Event()
         self._changed = trio.Event()  # set whenever a feed changes state
@@ -140,9 +84,6 @@ class FakeServer:
         self._nursery: trio.Nursery | None = None
         self._init_sock: UdpSocket | None = None
         self.port: int | None = None
-        #: log records of closed cycles and ended sequences, written in order once the
-        #: cycle's datagrams are out (:meth:`_flush_log`): the agent's time, not its wait
-        self._pending_log: list = []
         #: synch mode: the cycle's datagrams while they are made, sent together after
         self._outbox: list | None = None
         #: realtime: a new time for the next cycle boundary (:meth:`_rephase`), and the
@@ -202,18 +143,8 @@ class FakeServer:
             sock.close()
             for rt in self.runtimes.values():
                 rt.sock.close()
-            self._pending_log += self.core.shutdown_records()
-            self._flush_log()
-            fault = self.caselog.fault
-            self.lost_records = self.caselog.close()
-            self.caselog_fault_at_close = fault
-            if self.lost_records:
-                log.error(
-                    "case log: records not written",
-                    path=self.config.case_log,
-                    records=self.lost_records,
-                    error=fault,
-                )
+            self.records.take(self.core.shutdown_records())
+            self.records.close()
             if self._synch_poll is not None:
                 self._synch_poll.close()
 
@@ -273,37 +204,7 @@ class FakeServer:
 
     def _note(self, notes) -> None:
         """The core's notes, as log lines (and wake-ups for whoever waits on feeds)."""
-        for n in notes:
-            rt = self.runtimes.get(n.client)
-            bound = rt.log if rt is not None else log
-            t = type(n)
-            if t is SequenceStarted:
-                bound.info(
-                    "sequence start",
-                    sequence=n.feed.id,
-                    problems=n.feed.size,
-                    cycle=n.cycle,
-                )
-            elif t is SequenceEnded:
-                (bound.info if n.complete else bound.warning)(
-                    "sequence end",
-                    sequence=n.feed.id,
-                    complete=n.complete,
-                    presented=n.feed.presented,
-                    cycle=n.cycle,
-                    **({"reason": n.reason} if n.reason else {}),
-                )
-            elif t is Silent:
-                bound.warning("silent", cycles=n.cycles, cycle=n.cycle)
-            elif t is GameSetup:
-                bound.info(
-                    "game setup",
-                    observed=n.observed,
-                    supplied=list(n.supplied),
-                    assumed_from_options=list(n.assumed_from_options),
-                    assumed_defaults=n.assumed_defaults,
-                )
-        if any(type(n) in (SequenceStarted, SequenceEnded) for n in notes):
+        if log_notes(notes, self.runtimes, log):
             self._changed.set()
             self._changed = trio.Event()
 
@@ -440,7 +341,7 @@ class FakeServer:
 
     def _handle(self, received) -> None:
         if received.records:
-            self._pending_log += received.records
+            self.records.take(received.records)
         self._apply(received.outputs)
         if received.notes:
             self._note(received.notes)
@@ -460,9 +361,9 @@ class FakeServer:
         shift = self._phase.add(live_ms, problem.answer_offset_ms)
         if shift:
             self._phase_shift_s += shift / 1000.0 / self.config.time_scale
-            rt.log.info("phase shift", cycle=self.core.cycle, shift_ms=round(shift, 2), lock=self._phase.state)
+            rt.log.info("phase shift", cycle=self.core.cycle, shift_ms=round(shift, 2), lock=self._phase.state.value)
         elif self._phase.state != before:
-            rt.log.info("phase lock", cycle=self.core.cycle, lock=self._phase.state)
+            rt.log.info("phase lock", cycle=self.core.cycle, lock=self._phase.state.value)
 
     def _vanished(self, rt: Runtime, exc: OSError) -> None:
         """A receive found the agent's port gone (ECONNREFUSED)."""
@@ -482,7 +383,7 @@ class FakeServer:
         sees and hears take as long again, and the heads' time on the wire should not wait
         for them (nor vary with them)."""
         head = self.core.begin_cycle_heads(k, _time.time())
-        self._pending_log += head.records
+        self.records.take(head.records)
         self._apply(head.sends)
         self._note(head.notes)
         rest = self.core.cycle_rest(k)
@@ -509,7 +410,7 @@ class FakeServer:
             self.timing.add(late * 1000.0, (trio.current_time() - boundary) * 1000.0)
             self._flush_log()
             for offset, cid, kind, index in cycle.later:
-                await _sleep_until_precisely(boundary + offset / 1000.0 / scale, self.config.spin)
+                await sleep_until_precisely(boundary + offset / 1000.0 / scale, self.config.spin)
                 message = self.core.later_message(cid, kind, index)
                 if message is not None:
                     self._send(message)
@@ -525,7 +426,7 @@ class FakeServer:
                 boundary, self._next_boundary = self._next_boundary, None
             with trio.CancelScope() as scope:
                 self._boundary_sleep = scope
-                await _sleep_until_precisely(boundary, self.config.spin)
+                await sleep_until_precisely(boundary, self.config.spin)
             self._boundary_sleep = None
             if not scope.cancelled_caught:
                 return boundary
@@ -641,60 +542,26 @@ class FakeServer:
     # -- records ---------------------------------------------------------------------------
 
     def _flush_log(self) -> None:
-        """Write the pending records in order, flushed together as the cycle's batch (a
-        sequence's end flushes everything before it), the file fsync'ed after a sequence's
-        end (on a thread of the writer's: the loop does not wait for the disk)."""
-        pending, self._pending_log = self._pending_log, []
-        if not pending:
-            return
-        for record in pending:
-            if type(record) is PendingCase:
-                self.caselog.write_case(
-                    self.core.case_record(record), record.feed.problem_json(record.step), False
-                )
-            else:
-                assert type(record) is SequenceEndRecord
-                self.caselog.write_end(record)
-                self.caselog.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
-                self.queue.retire(record.feed)  # its line is made: keep its summary
-        if not self.caselog.flush():
-            self._caselog_failed()
+        """The pending records written (:class:`~.records.CaseLogKeeper`); a case log that
+        does not take them holds the clock and is tried again until it does."""
+        if self.records.flush() and self._nursery is not None:
+            self._nursery.start_soon(self.records.retry, self._wake)
 
-    def _caselog_failed(self) -> None:
-        """The case log did not take the records: hold the clock (every client keeps its
-        connection; no problem is shown whose answer cannot be kept), say so once, and try
-        again every ``caselog_retry_s`` until the records are written."""
-        if self.caselog_held:
-            return
-        self.caselog_held = True
-        log.error(
-            "case log: presentation held",
-            path=self.config.case_log,
-            error=self.caselog.fault,
-            waiting=self.caselog.waiting,
-            cycle=self.core.cycle,
-        )
-        if self._nursery is not None:
-            self._nursery.start_soon(self._retry_caselog)
+    @property
+    def caselog(self):
+        return self.records.writer
 
-    async def _retry_caselog(self) -> None:
-        tries = 0
-        while True:
-            await trio.sleep(self.config.caselog_retry_s)
-            tries += 1
-            waiting = self.caselog.waiting
-            if self.caselog.flush():
-                self.caselog.sync(wait=False)
-                log.info(
-                    "case log: writing again",
-                    path=self.config.case_log,
-                    written=waiting,
-                    tries=tries,
-                    cycle=self.core.cycle,
-                )
-                self.caselog_held = False
-                self._wake()
-                return
+    @property
+    def caselog_held(self) -> bool:
+        return self.records.held
+
+    @property
+    def lost_records(self) -> int:
+        return self.records.lost
+
+    @property
+    def caselog_fault_at_close(self) -> str | None:
+        return self.records.fault_at_close
 
     # -- status and waiting --------------------------------------------------------------------
 
@@ -720,21 +587,3 @@ class FakeServer:
             "feeds": [f.summary() for f in feeds],
             **({"error": "timed out"} if scope.cancelled_caught else {}),
         }
-
-
-async def _sleep_until_precisely(deadline: float, spin: float) -> None:
-    """``trio.sleep_until`` that is not a millisecond late: sleep to ``spin`` seconds before
-    the deadline, then yield to the other tasks until it is reached. (``spin=0`` for virtual
-    clocks, where time only moves while every task sleeps.)"""
-    if spin <= 0:
-        await trio.sleep_until(deadline)
-        return
-    if deadline - trio.current_time() > spin:
-        await trio.sleep_until(deadline - spin)
-    # yield to the other tasks until just before the boundary, then wait it out without
-    # yielding: a task run at the boundary (a datagram to handle, a control request) would
-    # make the cycle that much late
-    while trio.current_time() < deadline - HARD_SPIN:
-        await trio.lowlevel.checkpoint()
-    while trio.current_time() < deadline:
-        pass

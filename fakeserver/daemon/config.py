@@ -1,0 +1,64 @@
+"""What ``fakeserver serve`` is told (:class:`ServeConfig`) and the daemon's side of one
+client (:class:`Runtime`)."""
+
+from __future__ import annotations
+
+import attrs
+import trio
+
+from sequences.storage import Files
+
+from ..core.options import RcssOptions, parse_rcss_options
+from .udp import UdpSocket
+
+__all__ = ["ServeConfig", "Runtime"]
+
+
+@attrs.frozen
+class ServeConfig:
+    host: str = "127.0.0.1"
+    port: int = 6000
+    clock: str = "realtime"  # realtime | synch
+    time_scale: float = 1.0
+    case_log: str | None = None
+    options: RcssOptions = attrs.Factory(lambda: parse_rcss_options([]))
+    #: place inits at the side and unum of the observed player of the next queued sequence
+    as_observed: bool = False
+    #: (side, unum) for the first inits, in order (``--place l:7``); then rcssserver's order
+    place: tuple[tuple[str, int], ...] = ()
+    #: report a client after this many cycles in a row without a body command
+    silence_report: int = 50
+    seed: int = 0
+    #: seconds before a cycle boundary at which the clock stops sleeping and yields instead
+    #: (epoll wakes up to 1 ms late); 0 with a virtual clock
+    spin: float = 0.0015
+    #: synch mode: seconds to read the clients' sockets without yielding before waiting
+    synch_spin: float = 0.0002
+    #: realtime, a lone expert, recorded timing: lock the cycle phase to the expert's own
+    #: timer (:mod:`fakeserver.core.phase`)
+    phase_lock: bool = True
+    #: relay each player's say to the others by rcssserver's hearing rules
+    relay_say: bool = False
+    #: problems held decoded and fully prepared before a cycle needs them (the fastest to
+    #: present); a feed read while the queue holds this many or more is held as its JSON
+    #: lines and prepared a few problems ahead of its step (about 2 KB a problem, not 13)
+    prepared_problems: int = 10_000
+    #: the file system the case log is written through (a faulty one in the tests)
+    files: Files | None = None
+    #: seconds between tries to write a case log that failed (no space, say)
+    caselog_retry_s: float = 1.0
+
+    @property
+    def step_s(self) -> float:
+        return self.options.server["simulator_step"] / 1000.0 / self.time_scale
+
+
+@attrs.define
+class Runtime:
+    """The daemon's side of one client: its socket, its receive task, its bound logger."""
+
+    client_id: int
+    sock: UdpSocket
+    log: object
+    scope: trio.CancelScope | None = None
+    closed: bool = False

@@ -1,0 +1,103 @@
+"""The daemon's case log: the records the core returns, written in order, and what happens
+when the file does not take them (``docs/caselog.md``, When the disk fails).
+
+:class:`CaseLogKeeper` takes the records of closed cycles and ended sequences as the core
+returns them and writes them once the cycle's datagrams are out (:meth:`flush`). A write
+that fails keeps them (the writer holds every line not written whole), says so once in the
+log, and holds the daemon's clock (:attr:`held`) until :meth:`retry` writes them: no problem
+is shown whose answer could not be kept, and no client is dropped.
+"""
+
+from __future__ import annotations
+
+import structlog
+import trio
+
+from sequences.caselog import CaseLogWriter, SequenceEndRecord
+
+from ..core.results import PendingCase, case_record
+
+__all__ = ["CaseLogKeeper"]
+
+log = structlog.get_logger("fakeserver")
+
+
+class CaseLogKeeper:
+    def __init__(self, writer: CaseLogWriter, core, retry_s: float = 1.0) -> None:
+        self.writer = writer
+        self.core = core  # for the cycle in log lines and its queue (feeds retired when logged)
+        self.retry_s = retry_s
+        self.held = False  # the file does not take records: the clock stands
+        self.lost = 0  # records that could not be written by the end
+        self.fault_at_close: str | None = None
+        self._pending: list = []
+
+    def take(self, records) -> None:
+        """Records to write at the next :meth:`flush`, in order."""
+        if records:
+            self._pending += records
+
+    def flush(self) -> bool:
+        """Write what was taken, flushed together as the cycle's batch (a sequence's end
+        flushes everything before it; the file fsync'ed after it, on a thread of the
+        writer's). True when this write failed and the clock is now held: the caller starts
+        :meth:`retry`."""
+        pending, self._pending = self._pending, []
+        if not pending:
+            return False
+        w = self.writer
+        for record in pending:
+            if type(record) is PendingCase:
+                w.write_case(case_record(record), record.feed.problem_json(record.step), False)
+            else:
+                assert type(record) is SequenceEndRecord
+                w.write_end(record)
+                w.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
+                self.core.queue.retire(record.feed)  # its line is made: keep its summary
+        if w.flush() or self.held:
+            return False
+        self.held = True
+        log.error(
+            "case log: presentation held",
+            path=None if w.path is None else str(w.path),
+            error=w.fault,
+            waiting=w.waiting,
+            cycle=self.core.cycle,
+        )
+        return True
+
+    async def retry(self, released) -> None:
+        """Try again every ``retry_s`` until the records are written; then the clock goes on
+        (``released()`` wakes it)."""
+        tries = 0
+        while True:
+            await trio.sleep(self.retry_s)
+            tries += 1
+            waiting = self.writer.waiting
+            if self.writer.flush():
+                self.writer.sync(wait=False)
+                log.info(
+                    "case log: writing again",
+                    path=str(self.writer.path),
+                    written=waiting,
+                    tries=tries,
+                    cycle=self.core.cycle,
+                )
+                self.held = False
+                released()
+                return
+
+    def close(self) -> int:
+        """The last records written, the file closed; what could not be written is counted
+        (:attr:`lost`) and logged, never reported as written."""
+        self.flush()
+        self.fault_at_close = self.writer.fault
+        self.lost = self.writer.close()
+        if self.lost:
+            log.error(
+                "case log: records not written",
+                path=str(self.writer.path),
+                records=self.lost,
+                error=self.fault_at_close,
+            )
+        return self.lost
