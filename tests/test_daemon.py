@@ -129,7 +129,17 @@ async def test_a_vanished_client_leaves_an_incomplete_sequence_and_others_go_on(
             },
         )
         nursery.start_soon(b.run, 20.0)
-        await a.run(10.0, stop_after_sees=10)
+        a_scope = trio.CancelScope()
+
+        async def run_a():
+            with a_scope:
+                await a.run(20.0)
+
+        nursery.start_soon(run_a)
+        with trio.fail_after(20):  # until a has answered five of its problems
+            while next(f for f in server.queue.feeds if f.id == "sa").presented < 5:
+                await trio.sleep(0.01)
+        a_scope.cancel()
         a.close()  # the agent process is gone: its port is closed
         done_b = await server.wait("sb", timeout=20)
         done_a = await server.wait("sa", timeout=5)
@@ -138,7 +148,7 @@ async def test_a_vanished_client_leaves_an_incomplete_sequence_and_others_go_on(
     assert done_a["feeds"][0]["state"] == "incomplete"
     cases = _cases(tmp_path)
     kept = [c for c in cases if c["kind"] == "case" and c["sequence"] == "sa"]
-    assert 1 <= len(kept) < 40  # what it answered before it vanished, and no more
+    assert 5 <= len(kept) < 40  # what it answered before it vanished, and no more
     ends = {c["sequence"]: c for c in cases if c["kind"] == "sequence_end"}
     assert ends["sa"]["complete"] is False and ends["sb"]["complete"] is True
     b.close()

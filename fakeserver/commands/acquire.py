@@ -51,11 +51,7 @@ def _fail(msg: str, code: int = 2) -> int:
 
 def main(args, rcss_words: list[str]) -> int:
     from sequences.case import read_casebase, write_casebase
-    from sequences.imitation import split_by_time
     from sequences.search import CaseIndex
-
-    from .common import load_casebase
-    from .imitate import _load
 
     if args.rounds < 1 or args.max_problems < 1:
         return _fail("--rounds and --max-problems are at least 1")
@@ -72,32 +68,11 @@ def main(args, rcss_words: list[str]) -> int:
     if state.exists() and not args.resume:
         return _fail(f"{camp} holds a campaign already: --resume to go on, or another folder")
     if state.exists():
-
         read_json_file(state)  # a damaged state is said, and left as it is, before anything runs
-    first = load_casebase(args.case_base)
-    if first is None:
-        return 1
-    if args.split is not None:
-        try:
-            first, test = split_by_time(first, args.split)
-        except ValueError as exc:
-            return _fail(f"--split: {exc}")
-    else:
-        test = _load(args.test)
-        if test is None:
-            return 1
-    secondary = _load(args.secondary) if args.secondary else None
-    if args.secondary and secondary is None:
-        return 1
-    runtime = []
-    for path in args.problems or ():
-        from sequences.mining import read_problems
-        from sequences.seqfile import SequenceFileError
-
-        try:
-            runtime += read_problems(path)
-        except (SequenceFileError, OSError) as exc:
-            return _fail(str(exc), 1)
+    inputs = _inputs(args)
+    if isinstance(inputs, int):
+        return inputs
+    first, test, secondary, runtime = inputs
     setup = {k: v for k, v in vars(args).items() if k not in ("resume",)}
     camp.mkdir(parents=True, exist_ok=True)
     if not state.exists():
@@ -137,6 +112,34 @@ def main(args, rcss_words: list[str]) -> int:
     return 0
 
 
+def _inputs(args):
+    """(first case base, held-out test set, secondary case base or None, runtime problems),
+    or the exit code once the error is said."""
+    from sequences.imitation import split_by_time
+    from sequences.mining import read_problems
+
+    from .common import load_casebase
+    from .imitate import _load
+
+    first = load_casebase(args.case_base)
+    if first is None:
+        return 1
+    if args.split is not None:
+        try:
+            first, test = split_by_time(first, args.split)
+        except ValueError as exc:
+            return _fail(f"--split: {exc}")
+    else:
+        test = _load(args.test)
+        if test is None:
+            return 1
+    secondary = _load(args.secondary) if args.secondary else None
+    if args.secondary and secondary is None:
+        return 1
+    runtime = [p for path in args.problems or () for p in read_problems(path)]
+    return first, test, secondary, runtime
+
+
 def _say(row: dict) -> None:
     print(
         f"round {row['round']}: {row['cases']} cases ({row['added']} added), coverage {row['coverage']:.3f} "
@@ -168,31 +171,16 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings):
     grown case base and the search over that."""
     from collections import Counter
 
-    from sequences.acquire import answers_as_episodes, grown, select_targets
+    from sequences.acquire import answers_as_episodes, grown
     from sequences.build import connect_problems
     from sequences.case import CaseBase, write_casebase
     from sequences.caselog import read_caselog
-    from sequences.mining import ProblemOfInterest, ProblemsWriter, mine
-    from sequences.problem import Problem
+    from sequences.mining import ProblemOfInterest, ProblemsWriter
     from sequences.search import CaseIndex
     from sequences.seqfile import write_sequences
 
     started = time.monotonic()
-    mined = []
-    if secondary is not None:
-        cases = {(e.id, c.index): (c, e.team) for e in secondary.episodes for c in e.cases}
-        for poi in mine(cb, secondary, args.threshold, args.rare_below, index=index):
-            case, team = cases[(poi.episode, poi.index)]
-            # the secondary case's action is the known answer: the report counts how many rare
-            # problems the expert answered with the rare action
-            mined.append((poi, Problem(case.scene, case.time, case.play_mode, "target", answer=case.action), team))
-    # runtime problems still below T against the case base as it is now
-    still = []
-    for pid, problem, rec in runtime:
-        sim = index.best_similarity(problem.scene, rec.get("team"))
-        if sim < args.threshold:
-            still.append((pid, problem, {**rec, "best_similarity": sim}))
-    targets = select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
+    targets = _targets(r, rd, cb, index, secondary, runtime, args)
     if not targets:
         print(f"round {r}: nothing left to ask (no problem of interest)")
         return _measure(r, index, test, args, {"added": 0, "targets": 0}), cb, index
@@ -218,17 +206,8 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings):
     write_casebase(rd / "added.jsonl", CaseBase(tuple(episodes)))
     cb = grown(cb, episodes)
     index = CaseIndex(cb)
-    # what the expert answered to the rare problems, by the action mining found rare
     rare_targets = {t.id: t for t in targets if "rare" in t.reasons}
-    answered = Counter()
-    asked = Counter()
-    for rec in records:
-        t = rare_targets.get(rec.sequence.removeprefix("connect:"))
-        if rec.role == "target" and t is not None:
-            want = rec.answer.name if rec.answer is not None else None
-            asked[want] += 1
-            if rec.action.name == want:
-                answered[want] += 1
+    asked, answered = _rare_answers(records, rare_targets)
     row = _measure(
         r,
         index,
@@ -246,6 +225,46 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings):
         },
     )
     return row, cb, index
+
+
+def _targets(r, rd: Path, cb, index, secondary, runtime, args) -> list:
+    """The round's problems of interest: mined from the secondary case base, and the runtime
+    problems still below T against the case base as it is now; none asked before."""
+    from sequences.acquire import select_targets
+    from sequences.mining import mine
+    from sequences.problem import Problem
+
+    mined = []
+    if secondary is not None:
+        cases = {(e.id, c.index): (c, e.team) for e in secondary.episodes for c in e.cases}
+        for poi in mine(cb, secondary, args.threshold, args.rare_below, index=index):
+            case, team = cases[(poi.episode, poi.index)]
+            # the secondary case's action is the known answer: the report counts how many rare
+            # problems the expert answered with the rare action
+            mined.append((poi, Problem(case.scene, case.time, case.play_mode, "target", answer=case.action), team))
+    still = []
+    for pid, problem, rec in runtime:
+        sim = index.best_similarity(problem.scene, rec.get("team"))
+        if sim < args.threshold:
+            still.append((pid, problem, {**rec, "best_similarity": sim}))
+    return select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
+
+
+def _rare_answers(records, rare_targets: dict):
+    """What the expert answered to the rare problems, by the action mining found rare:
+    (asked, answered so) counted by that action."""
+    from collections import Counter
+
+    answered: Counter = Counter()
+    asked: Counter = Counter()
+    for rec in records:
+        t = rare_targets.get(rec.sequence.removeprefix("connect:"))
+        if rec.role == "target" and t is not None:
+            want = rec.answer.name if rec.answer is not None else None
+            asked[want] += 1
+            if rec.action.name == want:
+                answered[want] += 1
+    return asked, answered
 
 
 def _present(settings, rd: Path, out) -> dict:

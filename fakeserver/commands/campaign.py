@@ -213,52 +213,18 @@ def run_campaign(
     write the report; the report's data."""
     out = sys.stdout if out is None else out
     from sequences.experiments import answered_ids
-    from sequences.experiments import shard as take_shard
     from sequences.seqfile import read_sequences, write_sequences
 
     from .campaign_misses import miss_pictures
     from .experiment_report import write_report
 
     folder = Path(folder)
-    state = folder / "campaign.json"
-    if state.exists() and not resume:
-        raise ValueError(f"{folder} holds a campaign already: --resume to go on, or another folder")
-    if resume and state.exists():
-        saved = saved_state(folder)
-        if saved["design"] != design or saved.get("shard") != (list(shard) if shard else None):
-            diff = [
-                k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)
-            ]
-            if saved.get("shard") != (list(shard) if shard else None):
-                diff.append("shard")
-            raise ValueError(
-                f"--resume with other design options than {state}: {', '.join(sorted(diff))}"
-            )
-        if saved.get("fingerprint") != _fingerprint(cb):
-            raise ValueError(f"the case base is not the one {state} was designed on")
+    _check_resume(folder, design, cb, shard, resume)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "cases").mkdir(exist_ok=True)
     seq_file = folder / "sequences.jsonl"
-    if not (resume and seq_file.exists() and state.exists()):
-        trials = make_trials(design, cb, secondary)
-        if shard is not None:
-            trials = take_shard(trials, *shard)
-        write_sequences(seq_file, [t.sequence for t in trials])
-        write_output(
-            state,
-            json.dumps(
-                {
-                    "design": design,
-                    "shard": list(shard) if shard else None,
-                    "fingerprint": _fingerprint(cb),
-                    "expert": expert.public(),
-                    "trials": len(trials),
-                    "created": time.time(),
-                },
-                indent=1,
-            )
-            + "\n",
-        )
+    if not (resume and seq_file.exists() and (folder / "campaign.json").exists()):
+        _design_campaign(folder, design, cb, secondary, shard, expert)
     attempts = sorted((folder / "cases").glob("attempt-*.jsonl"))
     done = answered_ids(campaign_logs(folder)) if attempts else set()
     todo = seq_file
@@ -287,6 +253,45 @@ def run_campaign(
     misses = miss_pictures(folder, answers)
     write_report(folder, scores, meta, presentation, misses=misses)
     return {"scores": scores, "presentation": presentation, "meta": meta}
+
+
+def _check_resume(folder: Path, design: dict, cb, shard, resume: bool) -> None:
+    """A folder that holds a campaign is gone on with only by --resume, and only with the
+    design and the case base it was made with (ValueError names what differs)."""
+    state = folder / "campaign.json"
+    if state.exists() and not resume:
+        raise ValueError(f"{folder} holds a campaign already: --resume to go on, or another folder")
+    if not (resume and state.exists()):
+        return
+    saved = saved_state(folder)
+    if saved["design"] != design or saved.get("shard") != (list(shard) if shard else None):
+        diff = [k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)]
+        if saved.get("shard") != (list(shard) if shard else None):
+            diff.append("shard")
+        raise ValueError(f"--resume with other design options than {state}: {', '.join(sorted(diff))}")
+    if saved.get("fingerprint") != _fingerprint(cb):
+        raise ValueError(f"the case base is not the one {state} was designed on")
+
+
+def _design_campaign(folder: Path, design: dict, cb, secondary, shard, expert: ExpertSettings) -> None:
+    """The trials designed and written (sequences.jsonl), then the state (campaign.json):
+    a state only ever stands beside the sequences it describes."""
+    from sequences.experiments import shard as take_shard
+    from sequences.seqfile import write_sequences
+
+    trials = make_trials(design, cb, secondary)
+    if shard is not None:
+        trials = take_shard(trials, *shard)
+    write_sequences(folder / "sequences.jsonl", [t.sequence for t in trials])
+    state = {
+        "design": design,
+        "shard": list(shard) if shard else None,
+        "fingerprint": _fingerprint(cb),
+        "expert": expert.public(),
+        "trials": len(trials),
+        "created": time.time(),
+    }
+    write_output(folder / "campaign.json", json.dumps(state, indent=1) + "\n")
 
 
 def previous_presentation(folder: Path) -> dict:

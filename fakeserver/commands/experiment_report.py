@@ -161,21 +161,7 @@ def write_report(
     """``report.md``, ``report.json`` and ``plots/`` in ``folder``; the markdown's path."""
     folder = Path(folder)
     made = _plots(folder, scores) if scores else []
-    lines = [f"# Experiment: {meta.get('experiment')}", ""]
-    expert = meta.get("expert")
-    if expert:
-        lines.append(
-            f"Expert `{expert}`, {meta.get('players', 1)} in one daemon, on the {meta.get('clock')} clock"
-            + (
-                f" (time scale {meta['time_scale']:g})"
-                if meta.get("time_scale", 1.0) != 1.0
-                else ""
-            )
-            + f"; case base `{meta.get('case_base')}`; seed {meta.get('seed')}"
-            + (f"; shards {meta['shards']}" if meta.get("shards") else "")
-            + "."
-        )
-        lines.append("")
+    lines = [f"# Experiment: {meta.get('experiment')}", "", *_header_lines(meta)]
     if scores:
         lines += [
             "Global F is the mean of the per-action F (the paper's equations 1-4): first over the "
@@ -185,31 +171,7 @@ def write_report(
             *table1_lines(scores),
             "",
         ]
-    rare = [(k, scores[k]["rare"]) for k in ordered_keys(scores) if "rare" in scores[k]]
-    if rare:
-        lines += [
-            "## Rare action answered",
-            "",
-            "| condition | answered | of | paper |",
-            "| --- | --- | --- | --- |",
-        ]
-        for k, r in rare:
-            p = PAPER_MINING.get(k.split("/", 1)[1])
-            lines.append(
-                f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {f'{p[0]} of {p[1]}' if p else '-'} |"
-            )
-        lines.append("")
-    if presentation:
-        lines += [
-            "## Presentation",
-            "",
-            f"{presentation.get('problems', 0)} problems in {presentation.get('sequences', 0)} sequences, "
-            f"{presentation.get('seconds', 0.0):.1f} s ({presentation.get('rate', 0.0):.0f} problems/s); "
-            f"experts started again after exiting: {presentation.get('restarts', 0)}; sequences presented "
-            f"again after an incomplete presentation: {presentation.get('represented', 0)}; never presented "
-            f"whole: {len(presentation.get('unfinished', []))}.",
-            "",
-        ]
+    lines += _rare_lines(scores) + _presentation_lines(presentation)
     for title, path in made:
         lines += [f"![{title}]({path})", ""]
     if misses:
@@ -231,25 +193,7 @@ def write_report(
             *_confusion(scores[k]),
             "",
         ]
-    if hidden:
-        lines += ["## Hidden state: near-identical problems answered differently", ""]
-        for n, h in enumerate(hidden, 1):
-            lines += [
-                f"### {n}. similarity {h['similarity']:.3f}: `{h['a']['key']}` {h['a']['action']} / `{h['b']['key']}` {h['b']['action']}",
-                "",
-                f"- `{h['a']['key']}` (time {h['a']['time']}) answered **{h['a']['action']}**, after {h['a']['before'] or 'nothing'}",
-                f"  - sees: {h['a']['scene']}",
-                f"- `{h['b']['key']}` (time {h['b']['time']}) answered **{h['b']['action']}**, after {h['b']['before'] or 'nothing'}",
-                f"  - sees: {h['b']['scene']}",
-                "",
-            ]
-    lines += [
-        "The paper's figures (Floyd & Esfandiari 2009, Table 1; CMUnited as the expert): "
-        + ", ".join(f"{c} {v:.2f}" for (_e, c), v in PAPER_TABLE1.items())
-        + f"; Section 6.3: {PAPER_MINING['mined'][0]} of {PAPER_MINING['mined'][1]} mined problems answered with a kick, "
-        f"{PAPER_MINING['random'][0]} of {PAPER_MINING['random'][1]} drawn at random.",
-        "",
-    ]
+    lines += _hidden_lines(hidden) + _paper_lines()
     md = folder / "report.md"
     write_output(md, "\n".join(lines))
     data = {
@@ -262,3 +206,72 @@ def write_report(
     }
     write_output((folder / "report.json"), json.dumps(data, indent=1) + "\n")
     return md
+
+
+def _header_lines(meta: dict) -> list[str]:
+    expert = meta.get("expert")
+    if not expert:
+        return []
+    return [
+        f"Expert `{expert}`, {meta.get('players', 1)} in one daemon, on the {meta.get('clock')} clock"
+        + (f" (time scale {meta['time_scale']:g})" if meta.get("time_scale", 1.0) != 1.0 else "")
+        + f"; case base `{meta.get('case_base')}`; seed {meta.get('seed')}"
+        + (f"; shards {meta['shards']}" if meta.get("shards") else "")
+        + ".",
+        "",
+    ]
+
+
+def _rare_lines(scores: dict) -> list[str]:
+    rare = [(k, scores[k]["rare"]) for k in ordered_keys(scores) if "rare" in scores[k]]
+    if not rare:
+        return []
+    lines = ["## Rare action answered", "", "| condition | answered | of | paper |", "| --- | --- | --- | --- |"]
+    for k, r in rare:
+        p = PAPER_MINING.get(k.split("/", 1)[1])
+        lines.append(
+            f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {f'{p[0]} of {p[1]}' if p else '-'} |"
+        )
+    return [*lines, ""]
+
+
+def _presentation_lines(presentation: dict | None) -> list[str]:
+    if not presentation:
+        return []
+    return [
+        "## Presentation",
+        "",
+        f"{presentation.get('problems', 0)} problems in {presentation.get('sequences', 0)} sequences, "
+        f"{presentation.get('seconds', 0.0):.1f} s ({presentation.get('rate', 0.0):.0f} problems/s); "
+        f"experts started again after exiting: {presentation.get('restarts', 0)}; sequences presented "
+        f"again after an incomplete presentation: {presentation.get('represented', 0)}; never presented "
+        f"whole: {len(presentation.get('unfinished', []))}.",
+        "",
+    ]
+
+
+def _hidden_lines(hidden: list | None) -> list[str]:
+    if not hidden:
+        return []
+    lines = ["## Hidden state: near-identical problems answered differently", ""]
+    for n, h in enumerate(hidden, 1):
+        lines += [
+            f"### {n}. similarity {h['similarity']:.3f}: `{h['a']['key']}` {h['a']['action']} / `{h['b']['key']}` {h['b']['action']}",
+            "",
+            f"- `{h['a']['key']}` (time {h['a']['time']}) answered **{h['a']['action']}**, after {h['a']['before'] or 'nothing'}",
+            f"  - sees: {h['a']['scene']}",
+            f"- `{h['b']['key']}` (time {h['b']['time']}) answered **{h['b']['action']}**, after {h['b']['before'] or 'nothing'}",
+            f"  - sees: {h['b']['scene']}",
+            "",
+        ]
+    return lines
+
+
+def _paper_lines() -> list[str]:
+    return [
+        "The paper's figures (Floyd & Esfandiari 2009, Table 1; CMUnited as the expert): "
+        + ", ".join(f"{c} {v:.2f}" for (_e, c), v in PAPER_TABLE1.items())
+        + f"; Section 6.3: {PAPER_MINING['mined'][0]} of {PAPER_MINING['mined'][1]} mined problems answered with a kick, "
+        f"{PAPER_MINING['random'][0]} of {PAPER_MINING['random'][1]} drawn at random.",
+        "",
+    ]

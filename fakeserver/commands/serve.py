@@ -80,22 +80,24 @@ def add_parser(sub) -> None:
     add_control_args(p)
 
 
-def main(args, rcss_words: list[str]) -> int:
-    import functools
-    import signal
+class _Refused(Exception):
+    """An option the daemon cannot start with: its message and exit code."""
 
-    import trio
+    def __init__(self, message: str, code: int = 2) -> None:
+        super().__init__(message)
+        self.code = code
 
+
+def config_of(args, rcss_words: list[str]):
+    """The :class:`~fakeserver.daemon.daemon.ServeConfig` the options say; :class:`_Refused`
+    names the first bad one."""
     from ..core.options import OptionError, parse_rcss_options
-    from ..daemon.control import handle_request, open_control_listeners, serve_control
-    from ..daemon.daemon import FakeServer, ServeConfig
+    from ..daemon.daemon import ServeConfig
 
-    configure_logging(args.log_format, args.log_level)
     try:
         options = parse_rcss_options(rcss_words)
     except OptionError as exc:
-        print(f"fakeserver serve: {exc}", file=sys.stderr)
-        return 2
+        raise _Refused(str(exc)) from None
     sp = options.server
     clock = args.clock or ("synch" if sp["synch_mode"] else "realtime")
     if bool(sp["synch_mode"]) != (clock == "synch"):
@@ -104,21 +106,16 @@ def main(args, rcss_words: list[str]) -> int:
         options = parse_rcss_options([*rcss_words, f"server::synch_mode={str(clock == 'synch').lower()}"])
         sp = options.server
     if args.time_scale <= 0:
-        print("fakeserver serve: --time-scale must be positive", file=sys.stderr)
-        return 2
+        raise _Refused("--time-scale must be positive")
     if not 0 <= args.synch_spin <= 100:
-        print("fakeserver serve: --synch-spin must be between 0 and 100 ms", file=sys.stderr)
-        return 2
+        raise _Refused("--synch-spin must be between 0 and 100 ms")
     place = []
     for p in args.place:
         side, _, unum = p.partition(":")
         if side not in ("l", "r") or not unum.isdigit() or not 1 <= int(unum) <= 11:
-            print(
-                f"fakeserver serve: --place wants SIDE:UNUM such as l:7, got {p!r}", file=sys.stderr
-            )
-            return 2
+            raise _Refused(f"--place wants SIDE:UNUM such as l:7, got {p!r}")
         place.append((side, int(unum)))
-    config = ServeConfig(
+    return ServeConfig(
         host=args.host,
         port=args.port if args.port is not None else sp["port"],
         clock=clock,
@@ -132,48 +129,63 @@ def main(args, rcss_words: list[str]) -> int:
         relay_say=args.relay_say,
         prepared_problems=max(0, args.prepared_problems),
     )
+
+
+async def _run(server, args, failed: list) -> None:
+    """The sequences checked and queued, and the control socket bound, before the UDP port
+    opens (a bad file or a busy port is said before anything listens); then the daemon, its
+    control socket and SIGTERM (a shutdown, as the control socket's: running sequences end
+    incomplete in the case log, which is flushed and closed)."""
+    import functools
+    import signal
+
+    import trio
+
+    from ..daemon.control import handle_request, open_control_listeners, serve_control
+
+    for path in args.sequences:
+        reply = await handle_request(server, {"op": "feed", "path": path})
+        if not reply["ok"]:
+            print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
+            failed.append(path)
+            return
+    listeners = await open_control_listeners(args.control_host, args.control_port, args.control_unix)
+    async with trio.open_nursery() as nursery:
+
+        async def daemon(task_status=trio.TASK_STATUS_IGNORED):
+            await server.serve(task_status=task_status)
+            nursery.cancel_scope.cancel()  # shut down: the control socket too
+
+        async def on_signals():
+            with trio.open_signal_receiver(signal.SIGTERM) as signals:
+                async for _ in signals:
+                    server.shutdown()
+                    return
+
+        # the UDP port is bound before the control socket answers: a client told the
+        # server is up can init at once
+        await nursery.start(daemon)
+        nursery.start_soon(on_signals)
+        await nursery.start(functools.partial(serve_control, server, listeners=listeners))
+
+
+def main(args, rcss_words: list[str]) -> int:
+    import trio
+
+    from ..daemon.daemon import FakeServer
+
+    configure_logging(args.log_format, args.log_level)
     try:
-        server = FakeServer(config)
+        server = FakeServer(config_of(args, rcss_words))
+    except _Refused as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        return exc.code
     except OSError as exc:
         print(f"fakeserver serve: {exc}", file=sys.stderr)
         return 1
-
     failed: list[str] = []
-
-    async def run():
-        # the sequences are checked and queued, and the control socket bound, before the
-        # UDP port opens: a bad file or a busy port is said before anything listens
-        for path in args.sequences:
-            reply = await handle_request(server, {"op": "feed", "path": path})
-            if not reply["ok"]:
-                print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
-                failed.append(path)
-                return
-        listeners = await open_control_listeners(args.control_host, args.control_port, args.control_unix)
-        async with trio.open_nursery() as nursery:
-
-            async def daemon(task_status=trio.TASK_STATUS_IGNORED):
-                await server.serve(task_status=task_status)
-                nursery.cancel_scope.cancel()  # shut down: the control socket too
-
-            async def on_signals():
-                # SIGTERM shuts down as the control socket's shutdown does: running sequences
-                # end incomplete in the case log, which is flushed and closed
-                with trio.open_signal_receiver(signal.SIGTERM) as signals:
-                    async for _ in signals:
-                        server.shutdown()
-                        return
-
-            # the UDP port is bound before the control socket answers: a client told the
-            # server is up can init at once
-            await nursery.start(daemon)
-            nursery.start_soon(on_signals)
-            await nursery.start(
-                functools.partial(serve_control, server, listeners=listeners)
-            )
-
     try:
-        trio.run(run)
+        trio.run(_run, server, args, failed)
     except KeyboardInterrupt:
         pass
     except BaseException as exc:  # noqa: BLE001 - an OSError inside trio's ExceptionGroup

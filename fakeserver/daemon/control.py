@@ -59,75 +59,9 @@ async def handle_request(server, req) -> dict:
             return {"ok": False, "error": f'"feeds" must be "all" or "counts", got {json.dumps(feeds)}'}
         return server.status(feeds)
     if op == "feed":
-        try:
-            to = parse_to(req.get("to"))
-            hold = req.get("hold", 1)
-            if isinstance(hold, bool) or not isinstance(hold, int) or not 1 <= hold <= 100:
-                raise ValueError(f'"hold" must be a whole number of cycles 1..100, got {json.dumps(hold)}')
-            if "path" in req and "sequence" in req:
-                raise ValueError('give "path" or "sequence", not both')
-            # past the problems held decoded, sequences are held as their lines (docs/serve.md):
-            # the first sequences of a file up to the budget decoded, the rest as lines
-            compact = max(0, server.config.prepared_problems - server.held_prepared())
-            if "path" in req:
-                if not isinstance(req["path"], str) or "\0" in req["path"]:
-                    raise ValueError('"path" must be a file name (a string without NUL)')
-                sequences = await trio.to_thread.run_sync(lambda: read_sequences(req["path"], compact))
-                source = req["path"]
-            elif "sequence" in req:
-                lines = req["sequence"]
-                if isinstance(lines, list) and all(isinstance(x, (str, dict)) for x in lines):
-                    text = "\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines)
-                elif isinstance(lines, str):
-                    text = lines
-                else:
-                    raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
-                sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
-                source = "inline"
-            else:
-                raise ValueError('feed needs "path" or "sequence"')
-        except (SequenceFileError, ValueError) as exc:
-            return {"ok": False, "error": str(exc)}
-        feeds = [server.queue.new(seq, source, to, hold) for seq in sequences]
-        # what each problem needs on the wire, built now rather than in its cycle (the
-        # versions asked of the server here: the thread touches no state of the loop's); a
-        # feed held as lines only for its first problems (the rest as its step comes)
-        versions = [server.versions_for(f) for f in feeds]
-
-        def prepare() -> None:
-            # feeds held decoded whole; of those held as lines, the first PREPARE_AHEAD
-            # problems of the request (thousands of short sequences: the rest are made as
-            # their steps come, as past any feed's first PREPARE_AHEAD)
-            ahead = PREPARE_AHEAD
-            for f, v in zip(feeds, versions, strict=True):
-                if not f.compact:
-                    f.prepare(v)
-                elif ahead > 0:
-                    f.prepare_first(ahead, v)
-                    ahead -= min(ahead, f.size)
-
-        await trio.to_thread.run_sync(prepare)
-        fed = [f.summary() for f in server.enqueue(feeds)]
-        for f in fed:
-            log.info(
-                "fed", sequence=f["sequence"], problems=f["problems"], to=f["to"], source=source
-            )
-        return {"ok": True, "fed": fed}
+        return await _feed(server, req)
     if op == "wait":
-        seq = req.get("sequence")
-        timeout = req.get("timeout")
-        if seq is not None and not isinstance(seq, str):
-            return {"ok": False, "error": '"sequence" must be a sequence id'}
-        if timeout is not None and (
-            isinstance(timeout, bool)
-            or not isinstance(timeout, (int, float))
-            or not 0 <= timeout <= MAX_WAIT  # NaN fails too
-        ):
-            return {
-                "ok": False,
-                "error": f'"timeout" must be a number of seconds from 0 to {MAX_WAIT:g}',
-            }
-        return await server.wait(seq, timeout)
+        return await _wait(server, req)
     if op == "pause":
         server.pause()
         return {"ok": True, "paused": True}
@@ -140,6 +74,80 @@ async def handle_request(server, req) -> dict:
         "ok": False,
         "error": f"unknown op {json.dumps(op)} (feed, status, wait, pause, resume, shutdown)",
     }
+
+
+async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
+    """A feed request's sequences (read and checked on a worker thread), source, addressee
+    and hold; ValueError (or SequenceFileError) names what is wrong."""
+    to = parse_to(req.get("to"))
+    hold = req.get("hold", 1)
+    if isinstance(hold, bool) or not isinstance(hold, int) or not 1 <= hold <= 100:
+        raise ValueError(f'"hold" must be a whole number of cycles 1..100, got {json.dumps(hold)}')
+    if "path" in req and "sequence" in req:
+        raise ValueError('give "path" or "sequence", not both')
+    # past the problems held decoded, sequences are held as their lines (docs/serve.md):
+    # the first sequences of a file up to the budget decoded, the rest as lines
+    compact = max(0, server.config.prepared_problems - server.held_prepared())
+    if "path" in req:
+        if not isinstance(req["path"], str) or "\0" in req["path"]:
+            raise ValueError('"path" must be a file name (a string without NUL)')
+        sequences = await trio.to_thread.run_sync(lambda: read_sequences(req["path"], compact))
+        return sequences, req["path"], to, hold
+    if "sequence" in req:
+        lines = req["sequence"]
+        if isinstance(lines, list) and all(isinstance(x, (str, dict)) for x in lines):
+            text = "\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines)
+        elif isinstance(lines, str):
+            text = lines
+        else:
+            raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
+        sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
+        return sequences, "inline", to, hold
+    raise ValueError('feed needs "path" or "sequence"')
+
+
+async def _feed(server, req) -> dict:
+    try:
+        sequences, source, to, hold = await _read_feed(server, req)
+    except (SequenceFileError, ValueError) as exc:
+        return {"ok": False, "error": str(exc)}
+    feeds = [server.queue.new(seq, source, to, hold) for seq in sequences]
+    # what each problem needs on the wire, built now rather than in its cycle (the
+    # versions asked of the server here: the thread touches no state of the loop's); a
+    # feed held as lines only for its first problems (the rest as its step comes)
+    versions = [server.versions_for(f) for f in feeds]
+
+    def prepare() -> None:
+        # feeds held decoded whole; of those held as lines, the first PREPARE_AHEAD
+        # problems of the request (thousands of short sequences: the rest are made as
+        # their steps come, as past any feed's first PREPARE_AHEAD)
+        ahead = PREPARE_AHEAD
+        for f, v in zip(feeds, versions, strict=True):
+            if not f.compact:
+                f.prepare(v)
+            elif ahead > 0:
+                f.prepare_first(ahead, v)
+                ahead -= min(ahead, f.size)
+
+    await trio.to_thread.run_sync(prepare)
+    fed = [f.summary() for f in server.enqueue(feeds)]
+    for f in fed:
+        log.info("fed", sequence=f["sequence"], problems=f["problems"], to=f["to"], source=source)
+    return {"ok": True, "fed": fed}
+
+
+async def _wait(server, req) -> dict:
+    seq = req.get("sequence")
+    timeout = req.get("timeout")
+    if seq is not None and not isinstance(seq, str):
+        return {"ok": False, "error": '"sequence" must be a sequence id'}
+    if timeout is not None and (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, (int, float))
+        or not 0 <= timeout <= MAX_WAIT  # NaN fails too
+    ):
+        return {"ok": False, "error": f'"timeout" must be a number of seconds from 0 to {MAX_WAIT:g}'}
+    return await server.wait(seq, timeout)
 
 
 async def _connection(server, stream: trio.abc.Stream) -> None:
