@@ -48,14 +48,12 @@ one pass of array operations; :func:`connectors` is one pair of it.
 
 from __future__ import annotations
 
-import math
-
 import attrs
 import numpy as np
 
-from .field import LANDMARKS, visible_angle
+from .connection import Connection
+from .field import visible_angle
 from .problem import Problem
-from .scene import Scene, SeenObject
 from .stimuli import _N_TYPES, _NO_TEAM, _WIDTHS, ATTRS, BODY_ATTRS, SceneTable, _match, _Side
 
 __all__ = [
@@ -117,79 +115,6 @@ def _signed(a: np.ndarray, b: np.ndarray, rows) -> np.ndarray:
     """``b - a`` per attribute (rows first), the shorter way round for the angles in
     ``rows``."""
     return _wrap_rows(b - a, rows)
-
-
-@attrs.frozen(eq=False)
-class Connection:
-    """A connecting sequence as arrays (steps 1..K; the last step equals Pe)."""
-
-    table: SceneTable
-    rows: np.ndarray  # (M,) the table row naming each stimulus m (its end, or its start)
-    values: np.ndarray  # (K, M, A) float, NaN where an attribute is not given
-    present: np.ndarray  # (K, M) bool
-    body: np.ndarray  # (K, B) float
-    start: Problem
-    end: Problem
-
-    @property
-    def objects(self) -> tuple[SeenObject, ...]:
-        """The identity of each stimulus m, as the seen object it starts or ends as."""
-        objs = self.table.objects
-        return tuple(objs[r] for r in self.rows.tolist())
-
-    def __len__(self) -> int:
-        return self.values.shape[0]
-
-    def problems(self, role: str = "connecting") -> list[Problem]:
-        """The steps as problems, objects in the order rcssserver lists them; the last is Pe
-        itself (its role kept)."""
-        out = []
-        n = len(self)
-        objects = self.objects
-        order = sorted(range(len(objects)), key=lambda m: _see_order(objects[m]))
-        values, present = self.values.tolist(), self.present.tolist()
-        for k in range(n - 1):
-            objs = []
-            row, shown = values[k], present[k]
-            for m in order:
-                if shown[m]:
-                    o = objects[m]
-                    v = [None if x != x else x for x in row[m]]  # NaN: not given
-                    if v[1] is None:
-                        v[1] = 0.0
-                    # the fields after the identity are ATTRS, in order, then the action
-                    objs.append(
-                        SeenObject(
-                            o.kind, o.marker, o.team, o.unum, o.goalie, o.close, *v, o.action
-                        )
-                    )
-            b = self.body[k]
-            body_vals = {
-                a: (None if math.isnan(b[i]) else float(b[i])) for i, a in enumerate(BODY_ATTRS)
-            }
-            for key in ("stamina", "effort", "speed"):
-                if body_vals[key] is None:
-                    body_vals[key] = getattr(self.start.scene.body, key)
-            body = attrs.evolve(self.start.scene.body, **body_vals)
-            scene = Scene(tuple(objs), body, ())
-            out.append(Problem(scene, self.end.time, self.end.play_mode, role))
-        if n:
-            out.append(self.end)
-        return out
-
-
-_LANDMARK_RANK = {(lm.kind, lm.marker): i for i, lm in enumerate(LANDMARKS)}
-_KIND_RANK = {"flag": 0, "goal": 0, "ball": 1, "player": 2, "line": 3}
-
-
-def _see_order(o: SeenObject) -> tuple:
-    """rcssserver's order in a see: landmarks (field order), the ball, players, lines."""
-    return (
-        _KIND_RANK[o.kind],
-        _LANDMARK_RANK.get((o.kind, o.marker), 99),
-        o.team or "",
-        o.unum or 0,
-    )
 
 
 def _walk(s, e, d, b, idx, steps, angular, out=None):
@@ -281,29 +206,106 @@ def connect_many(
     own_all = np.array(
         [_NO_TEAM if t is None else table.teams.get(t, -3) for t in team], dtype=np.int64
     )
-    # equal problems need no steps: compare the scenes only where the tables say they may be
-    counts = np.diff(table.offsets)
-    body_eq = (table.body[pairs[:, 0]] == table.body[pairs[:, 1]]) | (
-        np.isnan(table.body[pairs[:, 0]]) & np.isnan(table.body[pairs[:, 1]])
-    )
-    maybe = (counts[pairs[:, 0]] == counts[pairs[:, 1]]) & body_eq.all(axis=1)
-    same = np.zeros(P, dtype=bool)
-    probs = table.problems
-    for p in np.flatnonzero(maybe).tolist():
-        i, j = pairs[p].tolist()
-        same[p] = probs[i].scene == probs[j].scene
+    same = _equal_pairs(table, pairs)
     act = np.flatnonzero(~same)  # the pairs that need steps
     ia, ib = pairs[act, 0], pairs[act, 1]
-    own = own_all[act]
     if half_angle is None:
         halves = np.array([visible_angle(w, synch_see) / 2.0 for w in _WIDTHS])
         half = halves[table.view_width[ib]]
     else:
         half = np.full(len(act), float(half_angle))
+    st = _stimuli(table, ia, ib, own_all[act], half, alpha, mode)
+    body = _BodyWay.of(table, ia, ib, alpha, mode)
+    K = np.maximum(np.maximum(st.n_steps(len(act)), body.steps), 1)
+    values, present = st.rows(K)
+    return _connections(table, pairs, same, st, K, values, present, body.rows(K))
+
+
+def _equal_pairs(table: SceneTable, pairs: np.ndarray) -> np.ndarray:
+    """Which pairs are of equal problems (no steps): the scenes compared only where the
+    tables say they may be equal."""
+    counts = np.diff(table.offsets)
+    b0, b1 = table.body[pairs[:, 0]], table.body[pairs[:, 1]]
+    body_eq = (b0 == b1) | (np.isnan(b0) & np.isnan(b1))
+    maybe = (counts[pairs[:, 0]] == counts[pairs[:, 1]]) & body_eq.all(axis=1)
+    same = np.zeros(len(pairs), dtype=bool)
+    probs = table.problems
+    for p in np.flatnonzero(maybe).tolist():
+        i, j = pairs[p].tolist()
+        same[p] = probs[i].scene == probs[j].scene
+    return same
+
+
+@attrs.frozen(eq=False)
+class _Stimuli:
+    """The stimuli of all pairs (matched, leaving, entering; by pair) and their ways: start
+    ``S`` and end ``E`` values (rows attributes), the signed change, the bound of a step,
+    when a leaver is gone and an entrant appears."""
+
+    role: np.ndarray  # 0 matched, 1 leaving, 2 entering
+    pair: np.ndarray
+    srow: np.ndarray
+    erow: np.ndarray
+    S: np.ndarray
+    E: np.ndarray
+    signed: np.ndarray
+    bound: np.ndarray
+    relative: bool
+    gone_at: np.ndarray
+    appear: np.ndarray
+    need: np.ndarray
+
+    @property
+    def offset(self) -> np.ndarray:
+        return np.where(self.role == 2, self.appear, 0)
+
+    def n_steps(self, n_pairs: int) -> np.ndarray:
+        """Each pair's steps until its last stimulus has arrived or gone."""
+        finish = np.where(self.role == 1, self.gone_at, self.need + self.offset)
+        n_obj = np.zeros(n_pairs, dtype=int)
+        np.maximum.at(n_obj, self.pair, finish)
+        return n_obj
+
+    def rows(self, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every (pair, stimulus, step) in one walk, stimulus by stimulus (each pair's block
+        is (M, K), seen as (K, M) through a transposed view), so that row r belongs to
+        stimulus idx[r]: the values (rows attributes) and whether shown. A stimulus' own
+        step count is k, and k minus its appearance for entrants (0 when it appears, at the
+        edge)."""
+        Ks = K[self.pair]
+        row0 = np.cumsum(Ks) - Ks
+        idx = np.repeat(np.arange(len(Ks)), Ks)
+        k = np.arange(len(idx), dtype=float)
+        k -= (row0 - 1)[idx]
+        offset = self.offset
+        steps = k - offset[idx]
+        np.maximum(steps, 0.0, out=steps)
+        S, E, signed, bound = self.S, self.E, self.signed, self.bound
+        # distance and direction for every row, the other attributes only for the stimuli
+        # that have any (players, the ball; most objects are flags, whose other attributes
+        # are not given): rows of ``values`` are attributes
+        values = np.empty((len(ATTRS), len(idx)))
+        _walk(S[:2], E[:2], signed[:2], bound[:2], idx, steps, [_DIR], out=values[:2])
+        values[2:] = np.nan
+        extra = ~np.isnan(signed[2:]).all(axis=0)
+        if extra.any():
+            at = np.flatnonzero(extra[idx])
+            sub = (np.cumsum(extra) - 1)[idx[at]]  # index among the stimuli with extras
+            bx = bound[2:, extra] if self.relative else bound[2:]
+            values[2:, at] = _walk(
+                S[2:, extra], E[2:, extra], signed[2:, extra], bx, sub, steps[at], _EXTRA_ANG
+            )
+        # shown from step lo to before step hi
+        lo = np.where(self.role == 2, self.appear, 1)
+        hi = np.where(self.role == 1, self.gone_at, np.iinfo(np.int64).max)
+        present = (k >= lo[idx]) & (k < hi[idx])
+        return values, present
+
+
+def _stimuli(table, ia, ib, own, half, alpha, mode) -> _Stimuli:
+    """Match the start and end objects of every pair and lay out each stimulus' way."""
     sa, sb = _Side.of(table, ia, own), _Side.of(table, ib, own)
     ma, mb, left, enter = _match(table, sa, sb)
-
-    # the stimuli of all pairs: matched, leaving, entering; by pair
     li, ei = np.flatnonzero(left), np.flatnonzero(enter)
     role = np.concatenate([np.zeros(len(ma), int), np.ones(len(li), int), np.full(len(ei), 2)])
     pair = np.concatenate([sa.pair[ma], sa.pair[li], sb.pair[ei]])
@@ -341,14 +343,20 @@ def connect_many(
             np.abs(e_dir[moving] - s_dir[moving]) * alpha, QUANTA[_DIR]
         )
     signed = _signed(S, E, _ANG)  # NaN where not given
-    diff = np.abs(signed)
-    need = _steps_to(diff, bound, axis=0)
+    need = _steps_to(np.abs(signed), bound, axis=0)
     # leavers: gone at the step their direction passes the edge
     cross = np.floor((h - np.abs(s_dir)) / bound[_DIR] + 1e-9).astype(int) + 1
     gone_at = np.where(close_left, 1, np.minimum(need, np.maximum(cross, 1)))
-    # entrants appear as leavers of their type go (the first ones, in excess, at step 1)
-    appear = np.ones(len(role), dtype=int)
-    grp = pair * _N_TYPES + typ
+    appear = _appearances(pair * _N_TYPES + typ, is_l, is_e, gone_at)
+    return _Stimuli(
+        role, pair, srow, erow, S, E, signed, bound, mode == "relative", gone_at, appear, need
+    )
+
+
+def _appearances(grp, is_l, is_e, gone_at) -> np.ndarray:
+    """The step each entrant appears at: as the leavers of its group (pair and type) go,
+    the first ones, in excess of the leavers, at step 1."""
+    appear = np.ones(len(grp), dtype=int)
     lv = np.flatnonzero(is_l)
     lv = lv[np.lexsort((lv, gone_at[lv], grp[lv]))]  # by group, then when gone, then order
     en = np.flatnonzero(is_e)  # by group, then scene order
@@ -361,80 +369,63 @@ def connect_many(
         q = np.arange(len(en)) - e_first - (n_e - np.minimum(n_e, n_l))
         swap = q >= 0
         appear[en[swap]] = gone_at[lv[l_first[swap] + q[swap]]]
-    offset = np.where(is_e, appear, 0)
-    finish = np.where(is_l, gone_at, need + offset)
-    n_obj = np.zeros(len(act), dtype=int)
-    np.maximum.at(n_obj, pair, finish)
+    return appear
 
-    B0, B1 = table.body[ia], table.body[ib]
-    B0 = np.where(np.isnan(B0) != np.isnan(B1), B1, B0)
-    bsigned = _signed(B0.T, B1.T, _BODY_ANG).T
-    bdiff = np.abs(bsigned)
-    if mode == "relative":
-        bbound = np.maximum(bdiff * alpha, 1e-12)
-    else:
-        bbound = np.broadcast_to(step_bounds(alpha, BODY_RANGES, BODY_QUANTA), B0.shape)
-    K = np.maximum(np.maximum(n_obj, _steps_to(bdiff, bbound, axis=1)), 1)
-    M = np.bincount(pair, minlength=len(act))
+
+@attrs.frozen(eq=False)
+class _BodyWay:
+    """The body sense's way for every pair: start, end, signed change, bound of a step, and
+    the steps it needs."""
+
+    B0: np.ndarray
+    B1: np.ndarray
+    signed: np.ndarray
+    bound: np.ndarray
+    steps: np.ndarray
+
+    @classmethod
+    def of(cls, table, ia, ib, alpha, mode) -> _BodyWay:
+        B0, B1 = table.body[ia], table.body[ib]
+        B0 = np.where(np.isnan(B0) != np.isnan(B1), B1, B0)
+        signed = _signed(B0.T, B1.T, _BODY_ANG).T
+        diff = np.abs(signed)
+        if mode == "relative":
+            bound = np.maximum(diff * alpha, 1e-12)
+        else:
+            bound = np.broadcast_to(step_bounds(alpha, BODY_RANGES, BODY_QUANTA), B0.shape)
+        return cls(B0, B1, signed, bound, _steps_to(diff, bound, axis=1))
+
+    def rows(self, K: np.ndarray) -> np.ndarray:
+        """The body sense at every step of every pair, pair after pair."""
+        body0 = np.cumsum(K) - K
+        bidx = np.repeat(np.arange(len(K)), K)
+        kb = (np.arange(len(bidx)) - (body0 - 1)[bidx]).astype(float)
+        return _walk(self.B0.T, self.B1.T, self.signed.T, self.bound.T, bidx, kb, _BODY_ANG).T
+
+
+def _connections(table, pairs, same, st, K, values, present, body) -> list[Connection]:
+    """Cut the walked rows into one :class:`Connection` per pair (views, no copies)."""
+    probs = table.problems
+    ident = np.where(st.role == 1, st.srow, st.erow)
+    M = np.bincount(st.pair, minlength=len(K))
     stim0 = np.cumsum(M) - M
-
-    # every (pair, stimulus, step) in one walk, stimulus by stimulus (each pair's block is
-    # (M, K), seen as (K, M) through a transposed view), so that row r belongs to stimulus
-    # idx[r]. A stimulus' own step count is k, and k minus its appearance for entrants (0
-    # when it appears, at the edge)
-    Ks = K[pair]
-    row0 = np.cumsum(Ks) - Ks
-    idx = np.repeat(np.arange(len(Ks)), Ks)
-    k = np.arange(len(idx), dtype=float)
-    k -= (row0 - 1)[idx]
-    steps = k - offset[idx]
-    np.maximum(steps, 0.0, out=steps)
-    # distance and direction for every row, the other attributes only for the stimuli that
-    # have any (players, the ball; most objects are flags, whose other attributes are not
-    # given): rows of ``values`` are attributes
-    values = np.empty((len(ATTRS), len(idx)))
-    _walk(S[:2], E[:2], signed[:2], bound[:2], idx, steps, [_DIR], out=values[:2])
-    values[2:] = np.nan
-    extra = ~np.isnan(signed[2:]).all(axis=0)
-    if extra.any():
-        at = np.flatnonzero(extra[idx])
-        sub = (np.cumsum(extra) - 1)[idx[at]]  # index among the stimuli with extras
-        bx = bound[2:, extra] if mode == "relative" else bound[2:]
-        values[2:, at] = _walk(
-            S[2:, extra], E[2:, extra], signed[2:, extra], bx, sub, steps[at], _EXTRA_ANG
-        )
-    # shown from step lo to before step hi
-    lo = np.where(is_e, appear, 1)
-    hi = np.where(is_l, gone_at, np.iinfo(np.int64).max)
-    present = (k >= lo[idx]) & (k < hi[idx])
-
+    KM = K * M
+    block0 = np.cumsum(KM) - KM
     body0 = np.cumsum(K) - K
-    bidx = np.repeat(np.arange(len(K)), K)
-    kb = (np.arange(len(bidx)) - (body0 - 1)[bidx]).astype(float)
-    body = _walk(B0.T, B1.T, bsigned.T, bbound.T, bidx, kb, _BODY_ANG).T
-
-    ident = np.where(role == 1, srow, erow)
     out: list[Connection] = []
     empty_v = np.zeros((0, 0, len(ATTRS)))
     empty_p = np.zeros((0, 0), bool)
     empty_b = np.zeros((0, len(BODY_ATTRS)))
     nothing = np.zeros(0, dtype=np.int64)
-    n = 0
     A = len(ATTRS)
-    KM = K * M
-    block0 = np.cumsum(KM) - KM
-    Kl, Ml, b0l, s0l, body0l = (
-        K.tolist(),
-        M.tolist(),
-        block0.tolist(),
-        stim0.tolist(),
-        body0.tolist(),
+    walked = zip(
+        K.tolist(), M.tolist(), block0.tolist(), stim0.tolist(), body0.tolist(), strict=True
     )
     for p, (i, j) in enumerate(pairs.tolist()):
         if same[p]:
             out.append(Connection(table, nothing, empty_v, empty_p, empty_b, probs[i], probs[j]))
             continue
-        kk, mm, b0, s0, o0 = Kl[n], Ml[n], b0l[n], s0l[n], body0l[n]
+        kk, mm, b0, s0, o0 = next(walked)
         out.append(
             Connection(
                 table,
@@ -446,5 +437,4 @@ def connect_many(
                 probs[j],
             )
         )
-        n += 1
     return out
