@@ -36,6 +36,7 @@ from .build import bridge_pairs, case_problem, case_problems, connect_problems, 
 from .case import Case, CaseBase
 from .caselog import CaseLogContents
 from .evaluation import evaluate
+from .hidden_state import HiddenPair, answers_case_base, hidden_state
 from .problem import Sequence, SequenceHeader
 from .search import CaseIndex
 
@@ -174,6 +175,32 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
     return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(_played(e.cases)))]
 
 
+def _connecting_pair(episode, kept, steps, role, name, run, tag) -> list[Trial]:
+    """The two trials of one gap: ``with`` the connecting ``steps`` and ``without`` them,
+    the real cases kept before the target."""
+    real = case_problems(kept[:-1], role)
+    last = case_problem(kept[-1], "target", after=kept[-2])
+    out = []
+    for condition, problems in (("with", [*real, *steps, last]), ("without", [*real, last])):
+        tid = f"connecting/{name}/{condition}"
+        alpha = tag["alpha"] if condition == "with" else None
+        header = episode_header(tid, episode, "experiment", alpha=alpha, target=kept[-1].key)
+        seq = _tagged(
+            Sequence(header, tuple(problems)),
+            tid,
+            "connecting",
+            condition,
+            run,
+            removed=tag["removed"],
+            score=tag["score"],
+            connecting=len(steps),
+            mode=tag["mode"],
+            method="stimulus" if tag["connector"] is None else "world",
+        )
+        out.append(Trial("connecting", condition, run, seq))
+    return out
+
+
 def connecting_trials(
     cb: CaseBase,
     runs: int = 25,
@@ -216,7 +243,10 @@ def connecting_trials(
         # the world walk starts from the last kept case with a see (a cycle without one shows
         # no world); Algorithm 1, the paper's, from the case before the gap as it is
         ends = [
-            (case_problem(_last_seen(kept[:-1]) if connector is not None else kept[-2]), case_problem(kept[-1]))
+            (
+                case_problem(_last_seen(kept[:-1]) if connector is not None else kept[-2]),
+                case_problem(kept[-1]),
+            )
             for kept in kept_all
         ]
         teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
@@ -226,34 +256,10 @@ def connecting_trials(
             zip(kept_all, bridges, picks.tolist(), cuts.tolist(), strict=True)
         ):
             episode = cb.episodes[pool[p][0]]
-            real = case_problems(kept[:-1], role)
-            last = case_problem(kept[-1], "target", after=kept[-2])
-            steps = bridge
-            for condition, problems in (
-                ("with", [*real, *steps, last]),
-                ("without", [*real, last]),
-            ):
-                tid = f"connecting/r{run:02d}/t{t:03d}/{condition}"
-                header = episode_header(
-                    tid,
-                    episode,
-                    "experiment",
-                    alpha=alpha if condition == "with" else None,
-                    target=kept[-1].key,
-                )
-                seq = _tagged(
-                    Sequence(header, tuple(problems)),
-                    tid,
-                    "connecting",
-                    condition,
-                    run,
-                    removed=k,
-                    score=score,
-                    connecting=len(steps),
-                    mode=mode,
-                    method="stimulus" if connector is None else "world",
-                )
-                trials.append(Trial("connecting", condition, run, seq))
+            tag = dict(removed=k, score=score, mode=mode, connector=connector, alpha=alpha)
+            trials += _connecting_pair(
+                episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag
+            )
         out += _shuffled(trials, rng)
     return out
 
@@ -486,76 +492,3 @@ def score(answers: list[Answer], rare: str | None = None) -> dict:
                 row["rare"]["paper"] = list(PAPER_MINING[cond])
         out[f"{exp}/{cond}"] = row
     return out
-
-
-# --------------------------------------------------------------------------- hidden state
-
-
-@attrs.frozen
-class HiddenPair:
-    """Two near-identical problems answered differently: the expert's answer depended on
-    something the scene does not show (its memory, its own timer, a message)."""
-
-    similarity: float
-    a: Case
-    b: Case
-
-
-def hidden_state(
-    cb: CaseBase,
-    bound: float = 0.95,
-    limit: int = 50,
-    sample: int | None = None,
-    seed: int = 0,
-    index: CaseIndex | None = None,
-    k: int = 8,
-) -> list[HiddenPair]:
-    """Pairs of cases of ``cb`` more similar than ``bound`` whose actions differ (by name),
-    most similar first, at most ``limit``; each case queried against the others (its ``k``
-    nearest), ``sample`` of them at random when given. A pair is listed once."""
-    index = index if index is not None else CaseIndex(cb)
-    n = len(index)
-    queries = np.arange(n)
-    if sample is not None and sample < n:
-        queries = np.sort(np.random.default_rng(seed).choice(n, size=sample, replace=False))
-    found: dict[tuple[int, int], float] = {}
-    for q in queries.tolist():
-        case, team = index.cases[q], index.teams[q]
-        if case.scene.objects is None:
-            continue
-        for m in index.nearest(case.scene, team, k=k + 1, exclude={q}):
-            if m.similarity < bound:
-                break
-            if m.case.action.name != case.action.name:
-                found[(min(q, m.position), max(q, m.position))] = m.similarity
-    ranked = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))[:limit]
-    return [HiddenPair(s, index.cases[i], index.cases[j]) for (i, j), s in ranked]
-
-
-def answers_case_base(logs: Iterable[CaseLogContents]) -> CaseBase:
-    """What experts answered in campaigns as a case base: one episode per client (team and
-    unum), its cases in the order they were presented, each the problem's scene with the
-    expert's action (so :func:`hidden_state` can look for its hidden state too)."""
-    from .case import Episode
-
-    by_client: dict[tuple, list] = defaultdict(list)
-    for log in logs:
-        for rec in log.cases:
-            by_client[(rec.client.team, rec.client.unum)].append(rec)
-    episodes = []
-    for (team, unum), recs in sorted(by_client.items(), key=lambda kv: (str(kv[0][0]), kv[0][1])):
-        eid = f"answers-{team}-{unum}"
-        cases = tuple(
-            Case(
-                r.problem.scene,
-                r.action,
-                r.problem.time,
-                eid,
-                i,
-                r.problem.play_mode,
-                source=r.sequence,
-            )
-            for i, r in enumerate(recs)
-        )
-        episodes.append(Episode(eid, cases, team=team, side=recs[0].client.side, unum=unum))
-    return CaseBase(tuple(episodes))

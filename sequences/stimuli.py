@@ -228,29 +228,38 @@ def _match(table: SceneTable, a: _Side, b: _Side):
         pb.append(eb[order[first]])
         hard = np.flatnonzero(~simple)  # still by group
         if len(hard):
-            from scipy.optimize import linear_sum_assignment
-
-            hg = g[hard]
-            h_starts = np.flatnonzero(np.r_[True, hg[1:] != hg[:-1]])
-            h_ends = np.r_[h_starts[1:], len(hard)]
-            ua, la, fa, na = _local_index(hg, ea[hard])
-            ub, lb, fb, nb = _local_index(hg, eb[hard])
-            hc = cost[hard]
-            spans = zip(h_starts.tolist(), h_ends.tolist(), na.tolist(), nb.tolist(), strict=True)
-            for n, (lo, hi, rows, cols) in enumerate(spans):
-                r_idx, c_idx = la[lo:hi], lb[lo:hi]
-                m = np.full((rows, cols), 1e9)
-                m[r_idx, c_idx] = hc[lo:hi]
-                allowed = np.zeros((rows, cols), dtype=bool)
-                allowed[r_idx, c_idx] = True
-                r, c = linear_sum_assignment(m)
-                keep = allowed[r, c]
-                pa.append(ua[fa[n] + r[keep]])
-                pb.append(ub[fb[n] + c[keep]])
+            ha, hb = _assign(g[hard], ea[hard], eb[hard], cost[hard])
+            pa += ha
+            pb += hb
     pa_, pb_ = np.concatenate(pa), np.concatenate(pb)
     rest_a[pa_] = False
     rest_b[pb_] = False
     return pa_, pb_, rest_a, rest_b
+
+
+def _assign(hg, ea, eb, hc):
+    """The pairs of the groups where several start and several end objects compete (the
+    candidates sorted by group ``hg``, costs ``hc``): each group's assignment with the most
+    pairs and the least total distance, as lists of (a index, b index) arrays."""
+    from scipy.optimize import linear_sum_assignment
+
+    h_starts = np.flatnonzero(np.r_[True, hg[1:] != hg[:-1]])
+    h_ends = np.r_[h_starts[1:], len(hg)]
+    ua, la, fa, na = _local_index(hg, ea)
+    ub, lb, fb, nb = _local_index(hg, eb)
+    pa, pb = [], []
+    spans = zip(h_starts.tolist(), h_ends.tolist(), na.tolist(), nb.tolist(), strict=True)
+    for n, (lo, hi, rows, cols) in enumerate(spans):
+        r_idx, c_idx = la[lo:hi], lb[lo:hi]
+        m = np.full((rows, cols), 1e9)
+        m[r_idx, c_idx] = hc[lo:hi]
+        allowed = np.zeros((rows, cols), dtype=bool)
+        allowed[r_idx, c_idx] = True
+        r, c = linear_sum_assignment(m)
+        keep = allowed[r, c]
+        pa.append(ua[fa[n] + r[keep]])
+        pb.append(ub[fb[n] + c[keep]])
+    return pa, pb
 
 
 def _local_index(g: np.ndarray, member: np.ndarray):
