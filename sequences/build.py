@@ -109,37 +109,8 @@ def episode_stretch(
         cases = [cases[i] for i in perm]
     elif order == "reverse":
         cases = cases[::-1]
-    problems: list[Problem] = []
     if cut > 0:
-        block = every or 2 * cut
-        if not 0 < cut < block:
-            raise ValueError(f"cut must be between 1 and every-1 ({block - 1}), not {cut}")
-        kept = [c for i, c in enumerate(cases) if i % block < block - cut]
-        gaps = [
-            i for i in range(1, len(kept)) if connect and kept[i - 1].index + 1 != kept[i].index
-        ]
-        bridges = {}
-        if gaps:
-            probs = [case_problem(c) for c in kept]
-            # the world walk starts from the last kept case before the gap with a see
-            seen = [i - 1 for i in gaps]
-            if connector is not None:
-                for k, i in enumerate(gaps):
-                    j = i - 1
-                    while j > 0 and kept[j].scene.objects is None:
-                        j -= 1
-                    seen[k] = j
-            made = bridge_pairs(
-                [(probs[j], probs[i]) for j, i in zip(seen, gaps, strict=True)],
-                alpha,
-                team=episode.team,
-                connector=connector,
-            )
-            bridges = dict(zip(gaps, made, strict=True))
-        for i, c in enumerate(kept):
-            problems += bridges.get(i, [])
-            previous = kept[i - 1] if i else (before[-1] if before else None)
-            problems.append(case_problem(c, after=previous))
+        problems = _cut_problems(cases, before, cut, every, connect, alpha, episode, connector)
     else:
         problems = case_problems(cases, after=before[-1] if before else None)
     problems = warm + problems
@@ -161,6 +132,39 @@ def episode_stretch(
         ),
         tuple(problems),
     )
+
+
+def _cut_problems(cases, before, cut, every, connect, alpha, episode, connector) -> list[Problem]:
+    """``cases`` with ``cut`` of every ``every`` (default 2 * cut) removed, each gap bridged
+    when ``connect`` (the world walk from the last kept case before the gap with a see)."""
+    block = every or 2 * cut
+    if not 0 < cut < block:
+        raise ValueError(f"cut must be between 1 and every-1 ({block - 1}), not {cut}")
+    kept = [c for i, c in enumerate(cases) if i % block < block - cut]
+    gaps = [i for i in range(1, len(kept)) if connect and kept[i - 1].index + 1 != kept[i].index]
+    bridges = {}
+    if gaps:
+        probs = [case_problem(c) for c in kept]
+        seen = [i - 1 for i in gaps]
+        if connector is not None:
+            for k, i in enumerate(gaps):
+                j = i - 1
+                while j > 0 and kept[j].scene.objects is None:
+                    j -= 1
+                seen[k] = j
+        made = bridge_pairs(
+            [(probs[j], probs[i]) for j, i in zip(seen, gaps, strict=True)],
+            alpha,
+            team=episode.team,
+            connector=connector,
+        )
+        bridges = dict(zip(gaps, made, strict=True))
+    problems: list[Problem] = []
+    for i, c in enumerate(kept):
+        problems += bridges.get(i, [])
+        previous = kept[i - 1] if i else (before[-1] if before else None)
+        problems.append(case_problem(c, after=previous))
+    return problems
 
 
 def bridge_pairs(

@@ -138,6 +138,35 @@ def load_cache(path: Path) -> CaseBase | None:
         if not np.array_equal(z["stamp"], _stamp(path)):
             return None
         data = {k: z[k] for k in z.files}
+    objects = _cached_objects(data)
+    offsets = data["offsets"].tolist()
+    heads = [json.loads(h) for h in data["episodes"].tolist()]
+    per_episode: list[list] = [[] for _ in heads]
+    for ci, (text, ei) in enumerate(
+        zip(data["rest"].tolist(), data["case_episode"].tolist(), strict=True)
+    ):
+        d = json.loads(text)
+        objs = tuple(objects[offsets[ci] : offsets[ci + 1]]) if d["has_see"] else None
+        per_episode[ei].append(_cached_case(d, objs))
+    return CaseBase(
+        tuple(
+            Episode(
+                h["id"],
+                tuple(cases),
+                h["team"],
+                h["side"],
+                h["unum"],
+                h["version"],
+                h["source"],
+                h.get("game"),
+            )
+            for h, cases in zip(heads, per_episode, strict=True)
+        )
+    )
+
+
+def _cached_objects(data) -> list[SeenObject]:
+    """Every seen object of the cache, in case order."""
     markers = [tuple(m.split()) for m in data["markers"].tolist()]
     teams = data["teams"].tolist()
     kind = data["kind"].tolist()
@@ -151,8 +180,7 @@ def load_cache(path: Path) -> CaseBase | None:
         for col in cols  # NaN (x != x) is "not seen"
     )
     act = data["action"].tolist()
-    offsets = data["offsets"].tolist()
-    objects = [
+    return [
         SeenObject(
             _KINDS[kind[i]],
             markers[marker[i]],
@@ -171,55 +199,36 @@ def load_cache(path: Path) -> CaseBase | None:
         )
         for i in range(len(kind))
     ]
-    heads = [json.loads(h) for h in data["episodes"].tolist()]
-    per_episode: list[list] = [[] for _ in heads]
-    for ci, (text, ei) in enumerate(
-        zip(data["rest"].tolist(), data["case_episode"].tolist(), strict=True)
-    ):
-        d = json.loads(text)
-        objs = tuple(objects[offsets[ci] : offsets[ci + 1]]) if d["has_see"] else None
-        a = d["action"]
-        action = Action(
-            a["name"],
-            tuple(a.get("args", ())),
-            tuple((n, tuple(x)) for n, x in a.get("others", ())),
+
+
+def _cached_case(d: dict, objs) -> Case:
+    """A case from its cached fields (``d``) and its seen objects."""
+    a = d["action"]
+    action = Action(
+        a["name"],
+        tuple(a.get("args", ())),
+        tuple((n, tuple(x)) for n, x in a.get("others", ())),
+    )
+    hear = tuple(
+        Heard(
+            h["sender"],
+            h.get("message"),
+            h.get("direction"),
+            h.get("team"),
+            h.get("unum"),
+            h.get("offset_ms"),
         )
-        hear = tuple(
-            Heard(
-                h["sender"],
-                h.get("message"),
-                h.get("direction"),
-                h.get("team"),
-                h.get("unum"),
-                h.get("offset_ms"),
-            )
-            for h in d.get("hear", ())
-        )
-        case = Case(
-            Scene(objs, _body(d["body"]), hear),
-            action,
-            d["time"],
-            d["episode"],
-            d["index"],
-            d.get("play_mode", "play_on"),
-            **{k: d.get(k) for k in ("see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "source")},
-            clock_stopped=d.get("clock_stopped", False),
-        )
-        per_episode[ei].append(case)
-    return CaseBase(
-        tuple(
-            Episode(
-                h["id"],
-                tuple(cases),
-                h["team"],
-                h["side"],
-                h["unum"],
-                h["version"],
-                h["source"],
-                h.get("game"),
-            )
-            for h, cases in zip(heads, per_episode, strict=True)
-        )
+        for h in d.get("hear", ())
+    )
+    return Case(
+        Scene(objs, _body(d["body"]), hear),
+        action,
+        d["time"],
+        d["episode"],
+        d["index"],
+        d.get("play_mode", "play_on"),
+        **{k: d.get(k) for k in ("see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "source")},
+        clock_stopped=d.get("clock_stopped", False),
     )
 
 

@@ -117,138 +117,160 @@ def import_trace(path: Path, episode_id: str | None = None) -> tuple[Episode, Im
     belongs to that cycle (its play mode is the cycle's)."""
     path = Path(path)
     episode_id = episode_id or path.name.split(".")[0]
-    team = side = unum = version = None
-    synch_see = False
-    cycles: list[tuple[_Cycle, str]] = []  # closed cycles with their play mode
-    errors = []
-    commands = Counter()
-    dropped = 0
-    cur: _Cycle | None = None
-    t_reply: float | None = None  # when the init reply came, where the trace has times
-    tail: list = []  # referee hears with no other server message after them yet
-    lines = 0
-    play_mode = "before_kick_off"
-    game: dict = {
-        "server_params": None,
-        "player_params": None,
-        "player_types": [],
-        "change_player_types": [],
-    }
-
-    def heard_now(h: Hear) -> None:
-        nonlocal play_mode
-        mode = play_mode_of(h.message) if h.sender == "referee" else None
-        if mode is not None:
-            play_mode = mode
-
-    def settle_tail() -> None:
-        for h, _t in tail:
-            heard_now(h)
-        tail.clear()
-
-    def params_of(e, kind) -> dict:
-        names = set(kind.names_sent(version or 7))
-        return {k: v for k, v in e.params.as_dict().items() if k in names}
-
+    r = _TraceReader()
     for line in read_trace(path):
-        lines += 1
+        r.lines += 1
         if line.error:
-            errors.append((line.lineno, line.error))
+            r.errors.append((line.lineno, line.error))
             continue
         for e in line.events:
-            t = type(e)
             if line.direction == "s2c":
-                if t is SenseBody:
-                    # the referee hears that end the last cycle opened this one
-                    now = -1 if cur is None else cur.body.time
-                    moved = [(h, th) for h, th in tail if _opens_next_cycle(h, th, now, line.t)]
-                    for h, th in tail:
-                        if (h, th) not in moved:
-                            heard_now(h)
-                    tail.clear()
-                    if cur is not None:
-                        cur.hears = [(h, o) for h, o in cur.hears if all(h is not m for m, _ in moved)]
-                        cycles.append((cur, cur.mode))
-                    for h, _th in moved:
-                        heard_now(h)
-                    cur = _Cycle(e, line.t, play_mode)
-                    for h, th in moved:
-                        offset = (
-                            REFEREE_OFFSET_MS
-                            if th is None or line.t is None
-                            else round((th - line.t) * 1000.0, 1)
-                        )
-                        cur.hears.append((h, offset))
-                    continue
-                if t is Hear:
-                    if e.sender == "referee":
-                        tail.append((e, line.t))
-                    else:
-                        settle_tail()
-                    if cur is not None:
-                        offset = None
-                        if line.t is not None and cur.t is not None:
-                            offset = round((line.t - cur.t) * 1000.0, 1)
-                        cur.hears.append((e, offset))
-                    continue
-                settle_tail()
-                if t is See:
-                    if cur is not None:
-                        cur.see, cur.t_see = e, line.t
-                elif t is InitReply:
-                    side, unum = e.side, e.unum
-                    t_reply = line.t
-                elif t is ServerParamMessage and game["server_params"] is None:
-                    game["server_params"] = params_of(e, ServerParams)
-                elif t is PlayerParamMessage and game["player_params"] is None:
-                    game["player_params"] = params_of(e, PlayerParams)
-                elif t is PlayerTypeMessage:
-                    game["player_types"].append(e.player_type.as_dict())
-                elif t is ChangePlayerType:
-                    game["change_player_types"].append([e.unum, e.type_id])
+                r.from_server(e, line.t)
             else:
-                if t is Init:
-                    team, version = e.team, c_int(e.version)
-                    synch_see = version >= 18
-                    continue
-                if t is SynchSee:
-                    synch_see = True
-                if t in BODY_COMMANDS:
-                    commands[action_of(e).name] += 1
-                    if cur is None:
-                        continue  # before the first cycle (the initial move)
-                    if cur.action is None:
-                        cur.action, cur.t_action = action_of(e), line.t
-                        continue
-                    dropped += 1
-                if cur is not None:
-                    cur.others.append(other_command(e))
-    if cur is not None:
-        cycles.append((cur, cur.mode))
-    cases = _cases(cycles, episode_id, synch_see, t_reply)
+                r.from_client(e, line.t)
+    if r.cur is not None:
+        r.cycles.append((r.cur, r.cur.mode))
+    cases = _cases(r.cycles, episode_id, r.synch_see, r.t_reply)
+    game = r.game
     has_game = game["server_params"] is not None or game["player_types"]
-    if has_game and version is not None and version < 8:
+    if has_game and r.version is not None and r.version < 8:
         game["positional"] = True  # a v7 trace: the parameters it carried, no more
     episode = Episode(
         episode_id,
         tuple(cases),
-        team,
-        side,
-        unum,
-        version,
+        r.team,
+        r.side,
+        r.unum,
+        r.version,
         str(path),
         json.dumps(game, sort_keys=True) if has_game else None,
     )
     report = ImportReport(
         str(path),
-        lines,
+        r.lines,
         len(cases),
         dict(Counter(c.action.name for c in cases)),
-        dict(commands),
-        dropped,
-        tuple(errors),
+        dict(r.commands),
+        r.dropped,
+        tuple(r.errors),
     )
     return episode, report
+
+
+@attrs.define
+class _TraceReader:
+    """A trace read message by message: the cycles closed so far, the one open, the play
+    mode in force, the game's setup, the counts the report gives."""
+
+    team: str | None = None
+    side: str | None = None
+    unum: int | None = None
+    version: int | None = None
+    synch_see: bool = False
+    cycles: list = attrs.Factory(list)  # closed cycles with their play mode
+    errors: list = attrs.Factory(list)
+    commands: Counter = attrs.Factory(Counter)
+    dropped: int = 0
+    cur: _Cycle | None = None
+    t_reply: float | None = None  # when the init reply came, where the trace has times
+    tail: list = attrs.Factory(list)  # referee hears with no other server message after yet
+    lines: int = 0
+    play_mode: str = "before_kick_off"
+    game: dict = attrs.Factory(
+        lambda: {
+            "server_params": None,
+            "player_params": None,
+            "player_types": [],
+            "change_player_types": [],
+        }
+    )
+
+    def heard_now(self, h: Hear) -> None:
+        mode = play_mode_of(h.message) if h.sender == "referee" else None
+        if mode is not None:
+            self.play_mode = mode
+
+    def settle_tail(self) -> None:
+        for h, _t in self.tail:
+            self.heard_now(h)
+        self.tail.clear()
+
+    def params_of(self, e, kind) -> dict:
+        names = set(kind.names_sent(self.version or 7))
+        return {k: v for k, v in e.params.as_dict().items() if k in names}
+
+    def sense_body(self, e: SenseBody, t: float | None) -> None:
+        """A new cycle opens; the referee hears that ended the last one opened this one."""
+        cur = self.cur
+        now = -1 if cur is None else cur.body.time
+        moved = [(h, th) for h, th in self.tail if _opens_next_cycle(h, th, now, t)]
+        for h, th in self.tail:
+            if (h, th) not in moved:
+                self.heard_now(h)
+        self.tail.clear()
+        if cur is not None:
+            cur.hears = [(h, o) for h, o in cur.hears if all(h is not m for m, _ in moved)]
+            self.cycles.append((cur, cur.mode))
+        for h, _th in moved:
+            self.heard_now(h)
+        self.cur = cur = _Cycle(e, t, self.play_mode)
+        for h, th in moved:
+            offset = REFEREE_OFFSET_MS if th is None or t is None else round((th - t) * 1000.0, 1)
+            cur.hears.append((h, offset))
+
+    def from_server(self, e, t: float | None) -> None:
+        kind = type(e)
+        if kind is SenseBody:
+            self.sense_body(e, t)
+            return
+        cur = self.cur
+        if kind is Hear:
+            if e.sender == "referee":
+                self.tail.append((e, t))
+            else:
+                self.settle_tail()
+            if cur is not None:
+                offset = None
+                if t is not None and cur.t is not None:
+                    offset = round((t - cur.t) * 1000.0, 1)
+                cur.hears.append((e, offset))
+            return
+        self.settle_tail()
+        game = self.game
+        if kind is See:
+            if cur is not None:
+                cur.see, cur.t_see = e, t
+        elif kind is InitReply:
+            self.side, self.unum = e.side, e.unum
+            self.t_reply = t
+        elif kind is ServerParamMessage and game["server_params"] is None:
+            game["server_params"] = self.params_of(e, ServerParams)
+        elif kind is PlayerParamMessage and game["player_params"] is None:
+            game["player_params"] = self.params_of(e, PlayerParams)
+        elif kind is PlayerTypeMessage:
+            game["player_types"].append(e.player_type.as_dict())
+        elif kind is ChangePlayerType:
+            game["change_player_types"].append([e.unum, e.type_id])
+
+    def from_client(self, e, t: float | None) -> None:
+        kind = type(e)
+        if kind is Init:
+            self.team, self.version = e.team, c_int(e.version)
+            self.synch_see = self.version >= 18
+            return
+        if kind is SynchSee:
+            self.synch_see = True
+        cur = self.cur
+        if kind in BODY_COMMANDS:
+            self.commands[action_of(e).name] += 1
+            if cur is None:
+                return  # before the first cycle (the initial move)
+            if cur.action is None:
+                cur.action, cur.t_action = action_of(e), t
+                return
+            self.dropped += 1
+        if cur is not None:
+            cur.others.append(other_command(e))
 
 
 def _cases(
