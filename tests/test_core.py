@@ -77,6 +77,17 @@ def test_a_receive_returns_what_it_parsed_and_ran():
     assert core.receive_dedicated(cid, ("127.0.0.1", 9), b"(dash 1)\0") == Received()
 
 
+def test_every_command_the_codec_parses_has_a_rule_in_the_session():
+    import typing
+
+    from fakeserver.core.session import _COMMANDS
+    from fakeserver.protocol.events import BODY_COMMANDS, Command
+
+    kinds = set(typing.get_args(Command))
+    assert kinds == set(BODY_COMMANDS) | set(_COMMANDS)
+    assert not set(BODY_COMMANDS) & set(_COMMANDS)
+
+
 def test_commands_on_the_init_port_below_v8_are_the_clients_action(tmp_path):
     core = ServerCore()
     cid = _connect(core, version=7)

@@ -27,6 +27,7 @@ Command rules (``Player::*`` in player.cpp; ``PROTOCOL_NOTES.md`` section 5):
 from __future__ import annotations
 
 import enum
+from types import MappingProxyType
 
 import attrs
 
@@ -43,6 +44,7 @@ from ..protocol.events import (
     Compression,
     Dash,
     Done,
+    Ear,
     Error,
     GaussianSee,
     Hear,
@@ -267,91 +269,95 @@ class PlayerSession:
         return Handled(tuple(now), tuple(later), tuple(ran), body, requested)
 
     def _run(self, cmd, ctx: CycleContext, now: list, later: list) -> str | None:
+        """Run one command (its rule from :data:`_COMMANDS`); says ``body`` when it was the
+        cycle's body command and ``sense_body`` when it asked for one."""
         t = type(cmd)
-        c = self.counters
         if t in BODY_COMMANDS:
             if self.body_done:
                 return None
             return self._body(cmd, ctx, now)
-        if t is TurnNeck:
-            if not self.neck_done:
-                self.neck_done = True
-                c.turn_neck += 1
-            return None
-        if t is ChangeView:
-            if self.synch_see and cmd.quality is not None and cmd.quality != "high":
-                return None
-            self.view_width = cmd.width
-            self.view_quality = cmd.quality or "high"
-            c.change_view += 1
-            return None
-        if t is ChangeFocus:
-            c.change_focus += 1
-            return None
-        if t is Say:
-            if len(cmd.message) > ctx.say_msg_size:
-                return None
-            c.say += 1
-            echo = Hear(ctx.time, "self", cmd.message)
-            if self.version >= 8:
-                later.append(echo)  # labelled with the next cycle by the daemon
-            else:
-                now.append(echo)
-            return None
-        if t is SenseBodyRequest:
-            return "sense_body"
-        if t is ScoreRequest:
-            now.append(Score(ctx.time, ctx.our_score, ctx.their_score))
-            return None
-        if t is Clang:
-            self.clang = (cmd.min_version, cmd.max_version)
-            now.append(Ok("clang", f"(ver {cmd.min_version} {cmd.max_version})"))
-            return None
-        if t is SynchSee:
-            self.synch_see = True
-            self.view_quality = "high"
-            now.append(Ok("synch_see"))
-            return None
-        if t is GaussianSee:
-            self.gaussian_see = True
-            now.append(Ok("gaussian_see"))
-            return None
-        if t is Compression:
-            if 0 <= cmd.level <= 9:
-                now.append(Ok("compression", str(cmd.level)))
-                self.compression = cmd.level
-            return None
-        if t is PointTo:
-            self.pointing = (cmd.distance, cmd.direction) if cmd.on else None
-            if cmd.on:
-                c.arm += 1
-            return None
-        if t is AttentionTo:
-            if not cmd.on:
-                self.focus_target = None
-                c.focus += 1
-            else:
-                side = self._side_of(cmd.team)
-                if side is not None:
-                    self.focus_target = (side, cmd.unum)
-                    c.focus += 1
-            return None
-        if t is Done:
-            self.done = True
-            return None
-        if t is Bye:
-            self.transition("gone")
-            return None
-        # Ear: remembered, no reply (Player::ear, AudioSenderPlayerv8::setEar)
+        return _COMMANDS[t](self, cmd, ctx, now, later)
+
+    def _turn_neck(self, cmd, ctx, now, later) -> None:
+        if not self.neck_done:
+            self.neck_done = True
+            self.counters.turn_neck += 1
+
+    def _change_view(self, cmd, ctx, now, later) -> None:
+        if self.synch_see and cmd.quality is not None and cmd.quality != "high":
+            return
+        self.view_width = cmd.width
+        self.view_quality = cmd.quality or "high"
+        self.counters.change_view += 1
+
+    def _change_focus(self, cmd, ctx, now, later) -> None:
+        self.counters.change_focus += 1
+
+    def _say(self, cmd, ctx, now, later) -> None:
+        if len(cmd.message) > ctx.say_msg_size:
+            return
+        self.counters.say += 1
+        echo = Hear(ctx.time, "self", cmd.message)
+        if self.version >= 8:
+            later.append(echo)  # labelled with the next cycle by the daemon
+        else:
+            now.append(echo)
+
+    def _sense_body_request(self, cmd, ctx, now, later) -> str:
+        return "sense_body"
+
+    def _score(self, cmd, ctx, now, later) -> None:
+        now.append(Score(ctx.time, ctx.our_score, ctx.their_score))
+
+    def _clang(self, cmd, ctx, now, later) -> None:
+        self.clang = (cmd.min_version, cmd.max_version)
+        now.append(Ok("clang", f"(ver {cmd.min_version} {cmd.max_version})"))
+
+    def _synch_see(self, cmd, ctx, now, later) -> None:
+        self.synch_see = True
+        self.view_quality = "high"
+        now.append(Ok("synch_see"))
+
+    def _gaussian_see(self, cmd, ctx, now, later) -> None:
+        self.gaussian_see = True
+        now.append(Ok("gaussian_see"))
+
+    def _compression(self, cmd, ctx, now, later) -> None:
+        if 0 <= cmd.level <= 9:
+            now.append(Ok("compression", str(cmd.level)))
+            self.compression = cmd.level
+
+    def _point_to(self, cmd, ctx, now, later) -> None:
+        self.pointing = (cmd.distance, cmd.direction) if cmd.on else None
+        if cmd.on:
+            self.counters.arm += 1
+
+    def _attention_to(self, cmd, ctx, now, later) -> None:
+        if not cmd.on:
+            self.focus_target = None
+            self.counters.focus += 1
+            return
+        side = self._side_of(cmd.team)
+        if side is not None:
+            self.focus_target = (side, cmd.unum)
+            self.counters.focus += 1
+
+    def _done(self, cmd, ctx, now, later) -> None:
+        self.done = True
+
+    def _bye(self, cmd, ctx, now, later) -> None:
+        self.transition("gone")
+
+    def _ear(self, cmd, ctx, now, later) -> None:
+        """Remembered, no reply (Player::ear, AudioSenderPlayerv8::setEar)."""
         side = None if cmd.team is None else self._side_of(cmd.team)
         if cmd.team is not None and side is None:
-            return None  # a team it does not know of
+            return  # a team it does not know of
         for s in ("l", "r") if side is None else (side,):
             if cmd.mode != "p":
                 self.ear_complete[s] = cmd.on
             if cmd.mode != "c":
                 self.ear_partial[s] = cmd.on
-        return None
 
     def _side_of(self, team: str) -> str | None:
         mine = self.slot.side
@@ -402,3 +408,25 @@ class PlayerSession:
         self.body_done = True
         self._body_this_cycle = cmd
         return "body"
+
+
+#: each non-body command's rule, by its event type
+_COMMANDS = MappingProxyType(
+    {
+        TurnNeck: PlayerSession._turn_neck,
+        ChangeView: PlayerSession._change_view,
+        ChangeFocus: PlayerSession._change_focus,
+        Say: PlayerSession._say,
+        SenseBodyRequest: PlayerSession._sense_body_request,
+        ScoreRequest: PlayerSession._score,
+        Clang: PlayerSession._clang,
+        SynchSee: PlayerSession._synch_see,
+        GaussianSee: PlayerSession._gaussian_see,
+        Compression: PlayerSession._compression,
+        PointTo: PlayerSession._point_to,
+        AttentionTo: PlayerSession._attention_to,
+        Done: PlayerSession._done,
+        Bye: PlayerSession._bye,
+        Ear: PlayerSession._ear,
+    }
+)
