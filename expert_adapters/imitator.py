@@ -221,7 +221,42 @@ def run_players(
             log_uncovered,
             {"source": "runtime", "team": team, "threshold": imitator.threshold, "k": imitator.k},
         )
+    uncovered = _uncovered_logger(imitator, writer, team)
+    stop = {"now": False}
 
+    def on_signal(_sig, _frame):
+        stop["now"] = True
+
+    old = [signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)]
+    try:
+        for i in range(players):
+            p = Player(team, version, imitator, act_after_ms / 1000.0, view, on_uncovered=uncovered)
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "", 0))
+            sock.setblocking(False)
+            sock.sendto(p.init(goalie and i == 0), (host, port))
+            states.append((p, sock))
+            sel.register(sock, selectors.EVENT_READ, (p, sock))
+        servers: dict[int, tuple] = {}
+        _play(states, sel, servers, stop, max_seconds, status_every, out)
+        for p, sock in states:
+            if id(p) in servers:
+                with contextlib.suppress(OSError):
+                    sock.sendto(p.conn.send(Bye()), servers[id(p)])
+    finally:
+        for s, h in zip((signal.SIGINT, signal.SIGTERM), old, strict=True):
+            signal.signal(s, h)
+        for _p, sock in states:
+            sock.close()
+        if writer is not None:
+            writer.close()
+    print(_status_line(states, final=True), file=out, flush=True)
+    return _summary(states, imitator, log_uncovered, team)
+
+
+def _uncovered_logger(imitator: Imitator, writer, team: str):
+    """What a player calls with a problem below the threshold: written as a problem of
+    interest when there is a writer."""
     counts = imitator.index.case_base.action_counts()  # once: the case base does not change
     total = max(1, sum(counts.values()))
 
@@ -241,94 +276,84 @@ def run_players(
         )
         writer.write(poi, Problem(scene, player.time, player.play_mode, "target"))
 
-    stop = {"now": False}
+    return uncovered
 
-    def on_signal(_sig, _frame):
-        stop["now"] = True
 
-    old = [signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)]
-    try:
-        for i in range(players):
-            p = Player(team, version, imitator, act_after_ms / 1000.0, view, on_uncovered=uncovered)
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "", 0))
-            sock.setblocking(False)
-            sock.sendto(p.init(goalie and i == 0), (host, port))
-            states.append((p, sock))
-            sel.register(sock, selectors.EVENT_READ, (p, sock))
-        servers: dict[int, tuple] = {}
-        started = time.monotonic()
-        next_status = started + status_every if status_every > 0 else None
-        while not stop["now"] and time.monotonic() - started < max_seconds:
-            if states and all(p.done for p, _s in states):
-                break
-            now = time.monotonic()
-            deadlines = [d for p, _s in states if (d := p.deadline()) is not None]
-            wait = max(0.0, min([0.2, *(d - now for d in deadlines)]))
-            for key, _ev in sel.select(wait):
-                p, sock = key.data
-                while True:
-                    try:
-                        data, addr = sock.recvfrom(65536)
-                    except (BlockingIOError, InterruptedError):
-                        break
-                    except OSError:  # the server's port is gone
-                        p.done = True
-                        break
-                    if p.unum is None:
-                        servers[id(p)] = addr  # the dedicated port the init reply came from
-                    elif addr != servers.get(id(p)):
-                        continue
-                    try:
-                        event = p.conn.receive_datagram(data)
-                    except MessageParseError as exc:
-                        print(f"imitate: cannot read a datagram: {exc}", file=sys.stderr)
-                        continue
-                    if p.unum is None and not isinstance(event, InitReply):
-                        print(f"imitate: init refused: {event}", file=sys.stderr)
-                        p.done = True
-                        continue
-                    for dg in p.on_event(event, time.monotonic()):
-                        sock.sendto(dg, servers[id(p)])
-            now = time.monotonic()
-            for p, sock in states:
-                if id(p) in servers:
-                    for dg in p.due(now):
-                        sock.sendto(dg, servers[id(p)])
-            if next_status is not None and now >= next_status:
-                next_status += status_every
-                print(_status_line(states), file=out, flush=True)
+def _play(states, sel, servers, stop, max_seconds, status_every, out) -> None:
+    """The players' loop: what arrives, what is due, the status line, until every player is
+    done, ``max_seconds`` or a signal."""
+    started = time.monotonic()
+    next_status = started + status_every if status_every > 0 else None
+    while not stop["now"] and time.monotonic() - started < max_seconds:
+        if states and all(p.done for p, _s in states):
+            break
+        now = time.monotonic()
+        deadlines = [d for p, _s in states if (d := p.deadline()) is not None]
+        wait = max(0.0, min([0.2, *(d - now for d in deadlines)]))
+        for key, _ev in sel.select(wait):
+            p, sock = key.data
+            _read_socket(p, sock, servers)
+        now = time.monotonic()
         for p, sock in states:
             if id(p) in servers:
-                with contextlib.suppress(OSError):
-                    sock.sendto(p.conn.send(Bye()), servers[id(p)])
-    finally:
-        for s, h in zip((signal.SIGINT, signal.SIGTERM), old, strict=True):
-            signal.signal(s, h)
-        for _p, sock in states:
-            sock.close()
-        if writer is not None:
-            writer.close()
-    summary = {
-        "players": [
-            {
-                "team": team,
-                "side": p.side,
-                "unum": p.unum,
-                "cycles": p.cycles,
-                "decisions": p.decisions,
-                "uncovered": p.uncovered,
-                "mean_decision_ms": round(1000.0 * p.decide_s / p.decisions, 3) if p.decisions else None,
-            }
-            for p, _s in states
-        ],
+                for dg in p.due(now):
+                    sock.sendto(dg, servers[id(p)])
+        if next_status is not None and now >= next_status:
+            next_status += status_every
+            print(_status_line(states), file=out, flush=True)
+
+
+def _read_socket(p: Player, sock: socket.socket, servers: dict) -> None:
+    """Every datagram waiting on a player's socket, through the player; its answers sent to
+    the dedicated port its init reply came from."""
+    while True:
+        try:
+            data, addr = sock.recvfrom(65536)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:  # the server's port is gone
+            p.done = True
+            return
+        if p.unum is None:
+            servers[id(p)] = addr  # the dedicated port the init reply came from
+        elif addr != servers.get(id(p)):
+            continue
+        try:
+            event = p.conn.receive_datagram(data)
+        except MessageParseError as exc:
+            print(f"imitate: cannot read a datagram: {exc}", file=sys.stderr)
+            continue
+        if p.unum is None and not isinstance(event, InitReply):
+            print(f"imitate: init refused: {event}", file=sys.stderr)
+            p.done = True
+            continue
+        for dg in p.on_event(event, time.monotonic()):
+            sock.sendto(dg, servers[id(p)])
+
+
+def _summary(states, imitator: Imitator, log_uncovered, team: str) -> dict:
+    def mean_ms(p: Player):
+        return round(1000.0 * p.decide_s / p.decisions, 3) if p.decisions else None
+
+    players = [
+        {
+            "team": team,
+            "side": p.side,
+            "unum": p.unum,
+            "cycles": p.cycles,
+            "decisions": p.decisions,
+            "uncovered": p.uncovered,
+            "mean_decision_ms": mean_ms(p),
+        }
+        for p, _s in states
+    ]
+    return {
+        "players": players,
         "threshold": imitator.threshold,
         "log_uncovered": log_uncovered,
+        "decisions": sum(p["decisions"] for p in players),
+        "uncovered": sum(p["uncovered"] for p in players),
     }
-    summary["decisions"] = sum(p["decisions"] for p in summary["players"])
-    summary["uncovered"] = sum(p["uncovered"] for p in summary["players"])
-    print(_status_line(states, final=True), file=out, flush=True)
-    return summary
 
 
 def _status_line(states, final: bool = False) -> str:

@@ -78,7 +78,7 @@ class _SeeAge:
         return Action("turn", (1.0 if fresh else 0.0,))
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="expert_adapters.stub", description=__doc__.splitlines()[0])
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=6000)
@@ -90,8 +90,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wait-while-stopped", action="store_true")
     ap.add_argument("--classic-see", action="store_true", help="keep the version's see timing")
     ap.add_argument("--max-seconds", type=float, default=3600.0)
-    args = ap.parse_args(argv)
+    return ap
 
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     conn = ClientConnection(args.version)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1" if args.host in ("127.0.0.1", "localhost") else "", 0))
@@ -108,8 +111,6 @@ def main(argv: list[str] | None = None) -> int:
     if not isinstance(reply, InitReply):
         print(f"stub: init refused: {reply}", file=sys.stderr)
         return 1
-    see_age = args.policy == "see-age"
-    policy = _SeeAge() if see_age else make_policy(args.policy, reply.side)
     mode, period = args.act_on
     print(
         f"stub: {args.team} {reply.side} {reply.unum} v{args.version} policy {args.policy} "
@@ -119,69 +120,95 @@ def main(argv: list[str] | None = None) -> int:
     if args.version < 18 and not args.classic_see:
         sock.sendto(conn.send(SynchSee()), server)
     sock.sendto(conn.send(ChangeView("narrow")), server)
-    scene = Scene(None)  # the latest see
-    cycle = 0  # sense_bodies so far
-    see_cycle = -1  # the cycle the latest see came in
-    answered = -1  # the last cycle answered
-    times: list[int] = []  # sense_body times, for a stopped clock
-    deadline = None  # deadline mode: when to act without this cycle's see
-    now = time.monotonic
-    next_tick = now() + period if mode == "timer" else None
-    stop_at = now() + args.max_seconds
-
-    def act() -> None:
-        nonlocal answered
-        answered = cycle
-        if args.wait_while_stopped and len(times) >= 2 and times[-1] == times[-2]:
-            return  # the clock stands still: wait
-        fresh = see_cycle == cycle
-        action = policy.act(fresh) if see_age else policy.act(scene)
-        command = command_of(action)
-        if command is not None:  # a policy may choose to do nothing
-            sock.sendto(conn.send(command), server)
-
-    while now() < stop_at:
-        waits = [0.5]
-        if deadline is not None:
-            waits.append(deadline - now())
-        if next_tick is not None:
-            waits.append(next_tick - now())
-        sock.settimeout(max(0.0005, min(waits)))
-        try:
-            data, addr = sock.recvfrom(65536)
-        except TimeoutError:
-            data, addr = None, None
-        if data is not None and addr == server:
-            try:
-                event = conn.receive_datagram(data)
-            except MessageParseError as exc:
-                print(f"stub: cannot read a datagram: {exc}", file=sys.stderr)
-                event = None
-            t = type(event)
-            if t is SenseBody:
-                cycle += 1
-                times.append(event.time)
-                deadline = now() + period if mode == "deadline" else None
-            elif t is See:
-                scene, see_cycle = Scene(seen_objects(event)), cycle
-                if mode == "see" and answered != cycle:
-                    act()
-                elif mode == "deadline" and deadline is not None and answered != cycle:
-                    deadline = None
-                    act()
-            elif t is Think:
-                sock.sendto(conn.send(Done()), server)
-            elif t is Hear and event.sender == "referee" and event.message == "time_over":
-                break
-        if deadline is not None and now() >= deadline:
-            deadline = None
-            if answered != cycle:
-                act()
-        if next_tick is not None and now() >= next_tick:
-            next_tick += period
-            act()
+    _Stub(args, conn, sock, server, reply.side).run()
     sock.sendto(conn.send(Bye()), server)
     return 0
+
+
+class _Stub:
+    """The stub's play once connected: the latest see, the cycles counted by sense_body,
+    the last cycle answered, and when to act in deadline and timer modes."""
+
+    def __init__(self, args, conn: ClientConnection, sock: socket.socket, server, side: str):
+        self.args, self.conn, self.sock, self.server = args, conn, sock, server
+        self.see_age = args.policy == "see-age"
+        self.policy = _SeeAge() if self.see_age else make_policy(args.policy, side)
+        self.mode, self.period = args.act_on
+        self.scene = Scene(None)  # the latest see
+        self.cycle = 0  # sense_bodies so far
+        self.see_cycle = -1  # the cycle the latest see came in
+        self.answered = -1  # the last cycle answered
+        self.times: list[int] = []  # sense_body times, for a stopped clock
+        self.deadline: float | None = None  # deadline mode: when to act without a see
+        self.next_tick = time.monotonic() + self.period if self.mode == "timer" else None
+
+    @property
+    def fresh_cycle(self) -> bool:
+        """Not yet answered this cycle."""
+        return self.answered != self.cycle
+
+    def act(self) -> None:
+        self.answered = self.cycle
+        times = self.times
+        if self.args.wait_while_stopped and len(times) >= 2 and times[-1] == times[-2]:
+            return  # the clock stands still: wait
+        fresh = self.see_cycle == self.cycle
+        action = self.policy.act(fresh) if self.see_age else self.policy.act(self.scene)
+        command = command_of(action)
+        if command is not None:  # a policy may choose to do nothing
+            self.sock.sendto(self.conn.send(command), self.server)
+
+    def on_event(self, event) -> bool:
+        """React to one message; False when the game is over."""
+        now = time.monotonic
+        t = type(event)
+        if t is SenseBody:
+            self.cycle += 1
+            self.times.append(event.time)
+            self.deadline = now() + self.period if self.mode == "deadline" else None
+        elif t is See:
+            self.scene, self.see_cycle = Scene(seen_objects(event)), self.cycle
+            if self.mode == "see" and self.answered != self.cycle:
+                self.act()
+            elif self.mode == "deadline" and self.deadline is not None and self.fresh_cycle:
+                self.deadline = None
+                self.act()
+        elif t is Think:
+            self.sock.sendto(self.conn.send(Done()), self.server)
+        elif t is Hear and event.sender == "referee" and event.message == "time_over":
+            return False
+        return True
+
+    def run(self) -> None:
+        now = time.monotonic
+        stop_at = now() + self.args.max_seconds
+        sock = self.sock
+        while now() < stop_at:
+            waits = [0.5]
+            if self.deadline is not None:
+                waits.append(self.deadline - now())
+            if self.next_tick is not None:
+                waits.append(self.next_tick - now())
+            sock.settimeout(max(0.0005, min(waits)))
+            try:
+                data, addr = sock.recvfrom(65536)
+            except TimeoutError:
+                data, addr = None, None
+            if data is not None and addr == self.server:
+                try:
+                    event = self.conn.receive_datagram(data)
+                except MessageParseError as exc:
+                    print(f"stub: cannot read a datagram: {exc}", file=sys.stderr)
+                    event = None
+                if not self.on_event(event):
+                    return
+            if self.deadline is not None and now() >= self.deadline:
+                self.deadline = None
+                if self.answered != self.cycle:
+                    self.act()
+            if self.next_tick is not None and now() >= self.next_tick:
+                self.next_tick += self.period
+                self.act()
 
 
 if __name__ == "__main__":
