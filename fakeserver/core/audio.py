@@ -32,7 +32,15 @@ import attrs
 
 from ..protocol import Hear
 
-__all__ = ["Hearing", "direction", "heard_now", "cache", "heard_next_cycle"]
+__all__ = [
+    "Hearing",
+    "direction",
+    "heard_now",
+    "cache",
+    "heard_next_cycle",
+    "relay",
+    "hearing_cycle",
+]
 
 
 @attrs.define
@@ -122,3 +130,40 @@ def heard_next_cycle(listener, hearing: Hearing, params, rng: random.Random) -> 
         elif ls.ear_partial[side]:
             out.append(Hear(listener.wire_time, "player", None, None, "our" if own else "opp", unum if own else None))
     return out
+
+
+def relay(live, speaker, message: str, params, rng: random.Random) -> list:
+    """What a say makes the other live clients hear: v1-v7 at once (the sends returned),
+    v8+ cached for the next cycle. The listeners in random order, as rcssserver shuffles
+    them."""
+    from .results import Send
+
+    out = []
+    listeners = [c for c in live if c is not speaker and not c.session.gone]
+    rng.shuffle(listeners)
+    said_by = speaker.listener()
+    for c in listeners:
+        if c.slot.version >= 8:
+            cache(c.listener(), said_by, message, c.hearing, params)
+            continue
+        hear = heard_now(c.listener(), said_by, message, c.hearing, params)
+        if hear is not None:
+            out.append(Send(c.id, c.addr, c.conn.send(hear)))
+    return out
+
+
+def hearing_cycle(live, params, rng: random.Random) -> None:
+    """The cycle's step for hearing: capacity regained, players placed as rcssserver's
+    referee places them before kick-off, v8+ cached messages delivered after the
+    sense_body (added to each client's ``after_sense_body``)."""
+    for c in live:
+        s = c.session
+        side = s.slot.side
+        wrong_half = (side == "l" and s.pos[0] > 0) or (side == "r" and s.pos[0] < 0)
+        if c.play_mode == "before_kick_off" and params["forbid_kick_off_offside"] and wrong_half:
+            # Referee::placePlayersInTheirField: anywhere in its own half
+            x = rng.uniform(0.0, 52.5)
+            s.pos = (-x if side == "l" else x, rng.uniform(-34.0, 34.0))
+        c.hearing.regain(params["hear_inc"], params["hear_max"])
+        if c.slot.version >= 8 and c.hearing.cached:
+            c.after_sense_body.extend(heard_next_cycle(c.listener(), c.hearing, params, rng))

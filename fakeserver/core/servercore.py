@@ -28,8 +28,6 @@ import random
 
 import attrs
 
-from sequences.caselog import SequenceEndRecord
-
 from ..bridge.actions import first_body_command
 from ..protocol import (
     ChangePlayerType,
@@ -50,10 +48,10 @@ from ..protocol import (
 from ..protocol import parse_init_port as _parse_init_port
 from ..protocol.events import Error
 from ..protocol.numbers import c_int
-from . import admission, audio
+from . import admission, audio, sequencing
 from .audio import Hearing
-from .client import Answers, Client
-from .feeding import KEEP_BEHIND, Feed, FeedQueue, FeedState
+from .client import Client
+from .feeding import Feed, FeedQueue, FeedState
 from .monitor import MonitorClient, monitor_show
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
@@ -339,39 +337,6 @@ class ServerCore:
             tuple(out), client.id, dg, handled, records, notes, first_answer, client.session.done
         )
 
-    def _relay(self, speaker: Client, message: str) -> list[Send]:
-        """What a say makes the other players hear (:mod:`.audio`): v1-v7 at once, v8+ at
-        the next cycle. The listeners in random order, as rcssserver shuffles them."""
-        out: list[Send] = []
-        sp = self.options.server
-        listeners = [c for c in self._live if c is not speaker and not c.session.gone]
-        self._rng.shuffle(listeners)
-        said_by = speaker.listener()
-        for c in listeners:
-            if c.slot.version >= 8:
-                audio.cache(c.listener(), said_by, message, c.hearing, sp)
-                continue
-            hear = audio.heard_now(c.listener(), said_by, message, c.hearing, sp)
-            if hear is not None:
-                out.append(Send(c.id, c.addr, c.conn.send(hear)))
-        return out
-
-    def _hearing_cycle(self) -> None:
-        """The cycle's step for hearing: capacity regained, players placed as rcssserver's
-        referee places them before kick-off, v8+ cached messages delivered after the
-        sense_body."""
-        sp = self.options.server
-        for c in self._live:
-            s = c.session
-            wrong_half = (s.slot.side == "l" and s.pos[0] > 0) or (s.slot.side == "r" and s.pos[0] < 0)
-            if c.play_mode == "before_kick_off" and sp["forbid_kick_off_offside"] and wrong_half:
-                # Referee::placePlayersInTheirField: anywhere in its own half
-                x = self._rng.uniform(0.0, 52.5)
-                s.pos = (-x if s.slot.side == "l" else x, self._rng.uniform(-34.0, 34.0))
-            c.hearing.regain(sp["hear_inc"], sp["hear_max"])
-            if c.slot.version >= 8 and c.hearing.cached:
-                c.after_sense_body.extend(audio.heard_next_cycle(c.listener(), c.hearing, sp, self._rng))
-
     # -- monitors (fakeserver.core.monitor) -----------------------------------------------
 
     def _monitor_init(self, addr: Address, req: MonitorInit) -> Received:
@@ -386,6 +351,12 @@ class ServerCore:
         texts += [t.format(19) for t in self.player_types]
         return Received((Opened(mid, addr, None), *(Send(mid, addr, frame(t)) for t in texts)))
 
+
+    def _relay(self, speaker: Client, message: str) -> list[Send]:
+        return audio.relay(self._live, speaker, message, self.options.server, self._rng)
+
+    def _hearing_cycle(self) -> None:
+        audio.hearing_cycle(self._live, self.options.server, self._rng)
 
     def receive_monitor(self, mid: int, addr: Address, data: bytes) -> Received:
         """A monitor's datagram: ``(dispbye)`` ends it; its other commands (kick-off, drop
@@ -502,74 +473,21 @@ class ServerCore:
         return Send(c.id, c.addr, data)
 
     def _close_cycle(self, c: Client, wall: float, records: list, notes: list) -> None:
-        executed = c.session.new_cycle()
-        a = c.answers
-        if c.presenting is not None and a.held + 1 < c.presenting[0].hold:
-            # held for another cycle: the answer is the first body command over them all
-            a.held += 1
-            if a.held_executed is None:
-                a.held_executed = executed
-            return
-        if a.held_executed is not None:
-            executed = a.held_executed
-        held, body, commands = a.held + 1, a.first_body, a.commands
-        c.answers = Answers()
-        if c.presenting is not None:
-            feed, step = c.presenting
-            records.append(
-                PendingCase(
-                    c.ref, feed, step, tuple(commands), body, executed, c.wire_time, wall, held
-                )
-            )
-            feed.presented += 1
-            self.presented += 1
-            c.presenting = None
-            if feed.step >= len(feed.problems) and feed.state is FeedState.RUNNING:
-                self._end(c, True, records, notes)
-                c.session.transition("end_sequence")
-        session = c.session
-        if session.silent_cycles >= self.silence_report and not c.reported_silence and c.feed:
-            c.reported_silence = True
-            notes.append(Silent(c.id, session.silent_cycles, self.cycle))
-        elif session.silent_cycles == 0:
-            c.reported_silence = False
+        closed = sequencing.close_cycle(c, wall, self.cycle, self.silence_report)
+        records += closed.records
+        notes += closed.notes
+        self.presented += closed.presented
 
     def _end(self, c: Client, complete: bool, records: list, notes: list, reason=None) -> None:
-        feed = c.feed
-        feed.transition("finish" if complete else "abandon")
-        records.append(
-            SequenceEndRecord(
-                feed.id,
-                feed.number,
-                complete,
-                feed.presented,
-                len(feed.problems),
-                c.ref,
-                reason,
-            )
-        )
-        notes.append(SequenceEnded(c.id, feed, complete, self.cycle, reason))
-        c.feed = None
+        record, note = sequencing.end_sequence(c, complete, self.cycle, reason)
+        records.append(record)
+        notes.append(note)
 
     def _advance(self, c: Client, notes: list) -> None:
-        if c.answers.held:  # the same problem again
-            return
-        if c.feed is None:
-            feed = self.queue.take_for(c.slot.team, c.slot.unum)
-            if feed is None:
-                return
-            feed.transition("start")
-            feed.client = c.id
-            c.feed = feed
-            c.session.transition("start_sequence")
-            c.last_see_tail = None
+        started = sequencing.advance(c, self.queue, self.cycle)
+        if started is not None:
             self.started = True
-            notes.append(SequenceStarted(c.id, feed, self.cycle))
-        feed = c.feed
-        c.presenting = (feed, feed.step)
-        feed.step += 1
-        feed.forget_behind(feed.step - 1 - KEEP_BEHIND)
-
+            notes.append(started)
 
 
 def _plain(event) -> bytes:

@@ -1,0 +1,99 @@
+"""A client's way through its sequences, cycle by cycle, sans-IO: the closing of a cycle
+(the case it made, held problems, silence), the end of a sequence, and the step to the next
+problem (a queued sequence started when the last one ended). Each call returns what it did."""
+
+from __future__ import annotations
+
+import attrs
+
+from sequences.caselog import SequenceEndRecord
+
+from .client import Answers, Client
+from .feeding import KEEP_BEHIND, FeedQueue, FeedState
+from .results import PendingCase, SequenceEnded, SequenceStarted, Silent
+
+__all__ = ["Closed", "close_cycle", "end_sequence", "advance"]
+
+
+@attrs.frozen
+class Closed:
+    """What closing a client's cycle made: records (its case, a sequence's end), notes,
+    and how many problems it presented (0 or 1)."""
+
+    records: tuple = ()
+    notes: tuple = ()
+    presented: int = 0
+
+
+def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Closed:
+    """Close the client's cycle: the answer to its problem becomes a pending case (unless
+    the problem is held for another cycle: then the first body command over them all is
+    the answer), a finished sequence ends, a long silence is noted once."""
+    executed = c.session.new_cycle()
+    a = c.answers
+    if c.presenting is not None and a.held + 1 < c.presenting[0].hold:
+        a.held += 1
+        if a.held_executed is None:
+            a.held_executed = executed
+        return Closed()
+    if a.held_executed is not None:
+        executed = a.held_executed
+    held, body, commands = a.held + 1, a.first_body, a.commands
+    c.answers = Answers()
+    records: list = []
+    notes: list = []
+    presented = 0
+    if c.presenting is not None:
+        feed, step = c.presenting
+        records.append(
+            PendingCase(c.ref, feed, step, tuple(commands), body, executed, c.wire_time, wall, held)
+        )
+        feed.presented += 1
+        presented = 1
+        c.presenting = None
+        if feed.step >= len(feed.problems) and feed.state is FeedState.RUNNING:
+            record, note = end_sequence(c, True, cycle)
+            records.append(record)
+            notes.append(note)
+            c.session.transition("end_sequence")
+    session = c.session
+    if session.silent_cycles >= silence_report and not c.reported_silence and c.feed:
+        c.reported_silence = True
+        notes.append(Silent(c.id, session.silent_cycles, cycle))
+    elif session.silent_cycles == 0:
+        c.reported_silence = False
+    return Closed(tuple(records), tuple(notes), presented)
+
+
+def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
+    """The client's running sequence ends (whole or not): its end record and note."""
+    feed = c.feed
+    feed.transition("finish" if complete else "abandon")
+    record = SequenceEndRecord(
+        feed.id, feed.number, complete, feed.presented, len(feed.problems), c.ref, reason
+    )
+    c.feed = None
+    return record, SequenceEnded(c.id, feed, complete, cycle, reason)
+
+
+def advance(c: Client, queue: FeedQueue, cycle: int) -> SequenceStarted | None:
+    """The client's next problem (the same one while held), from the next sequence queued
+    for it when none is running; says when a sequence started."""
+    if c.answers.held:  # the same problem again
+        return None
+    started = None
+    if c.feed is None:
+        feed = queue.take_for(c.slot.team, c.slot.unum)
+        if feed is None:
+            return None
+        feed.transition("start")
+        feed.client = c.id
+        c.feed = feed
+        c.session.transition("start_sequence")
+        c.last_see_tail = None
+        started = SequenceStarted(c.id, feed, cycle)
+    feed = c.feed
+    c.presenting = (feed, feed.step)
+    feed.step += 1
+    feed.forget_behind(feed.step - 1 - KEEP_BEHIND)
+    return started
