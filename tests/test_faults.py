@@ -189,7 +189,7 @@ async def test_a_full_disk_holds_presentation_and_loses_no_answer(tmp_path, cloc
         for a in agents:
             nursery.start_soon(a.run, 60.0)
         with trio.fail_after(30):
-            while not server.caselog_held:
+            while not server.records.held:
                 await trio.sleep(0.01)
         st = status_of(server)
         assert st["held"] and st["case_log"]["fault"] == "no space left on device"
@@ -204,11 +204,11 @@ async def test_a_full_disk_holds_presentation_and_loses_no_answer(tmp_path, cloc
             done = await server.wait(timeout=60)
         assert done["ok"], done
         assert [f["state"] for f in done["feeds"]] == ["done", "done"]
-        assert not server.caselog_held and server.caselog.waiting == 0
+        assert not server.records.held and server.records.writer.waiting == 0
         nursery.cancel_scope.cancel()
     for a in agents:
         a.close()
-    assert server.lost_records == 0
+    assert server.records.lost == 0
     log = read_caselog(path)
     assert not log.errors
     steps = sorted((c.sequence, c.step) for c in log.cases)
@@ -230,15 +230,15 @@ async def test_records_that_cannot_be_written_at_shutdown_are_counted(tmp_path):
         await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(numbered_sequence(30)))})
         nursery.start_soon(agent.run, 30.0)
         with trio.fail_after(30):
-            while not server.caselog_held:
+            while not server.records.held:
                 await trio.sleep(0.01)
         nursery.cancel_scope.cancel()
     agent.close()
     log = read_caselog(path)
     on_file = len(log.cases) + len(log.ends)
-    assert server.lost_records > 0
+    assert server.records.lost > 0
     # taken in = on file + lost: nothing reported as written that is not
-    assert on_file + server.lost_records == server.caselog.records
+    assert on_file + server.records.lost == server.records.writer.records
     assert not log.errors
 
 

@@ -194,10 +194,10 @@ def main(args, rcss_words: list[str]) -> int:
             raise
         print(f"fakeserver serve: {os_error.strerror or os_error}", file=sys.stderr)
         return 1
-    if server.lost_records:
+    if server.records.lost:
         print(
-            f"fakeserver serve: case log {args.case_log}: {server.lost_records} records could "
-            f"not be written ({server.caselog_fault_at_close or 'write failed'})",
+            f"fakeserver serve: case log {args.case_log}: {server.records.lost} records could "
+            f"not be written ({server.records.fault_at_close or 'write failed'})",
             file=sys.stderr,
         )
         return 1

@@ -20,18 +20,13 @@ this module owns the sockets, the clock, the case log file and the structured lo
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import gc
-import math
-import select
 import time as _time
 
 import structlog
 import trio
 
 from sequences.caselog import CaseLogWriter
-from sequences.storage import describe_error
 
 from ..core.feeding import Feed
 from ..core.phase import PhaseLock
@@ -45,15 +40,14 @@ from .clock import sleep_until_precisely
 from .config import Runtime, ServeConfig
 from .notes import log_notes
 from .records import CaseLogKeeper
-from .status import CycleTiming, status_of
-from .udp import UdpSocket
+from .status import CycleTiming, status_of, wait_for_feeds
+from .synch import SynchReader
+from .udp import UdpSocket, listen
 
 __all__ = ["ServeConfig", "FakeServer"]
 
 log = structlog.get_logger("fakeserver")
 
-#: rcssserver's synch-mode wait for (done): 25 * 50 ms
-SYNCH_MAX_WAIT = 1.25
 RECV_SIZE = 65536  # larger than rcssserver's 8192 buffer: the codec cuts as rcssserver does
 
 
@@ -80,7 +74,6 @@ class FakeServer:
         self.timing = CycleTiming()
         self._resume = trio.Event()
         self._changed = trio.Event()  # set whenever a feed changes state
-        self._done_event = trio.Event()  # synch mode: every client sent (done)
         self._nursery: trio.Nursery | None = None
         self._init_sock: UdpSocket | None = None
         self.port: int | None = None
@@ -94,13 +87,9 @@ class FakeServer:
         #: recording says when it answered (:mod:`fakeserver.core.phase`); the start of the
         #: cycle being shown and the shift owed to the next boundary
         self._phase = PhaseLock() if config.clock == "realtime" and config.phase_lock else None
-        #: synch mode: the clients' sockets in one epoll, read by the clock loop itself while
-        #: it waits for (done). A receive task per client would be woken by trio for every
-        #: datagram the loop had already read (tens of microseconds each, 22 clients a cycle)
-        self._synch_poll = (
-            select.epoll() if config.clock == "synch" and hasattr(select, "epoll") else None
-        )
-        self._by_fd: dict[int, Runtime] = {}
+        #: synch mode: the clients' sockets read by the clock loop itself while it waits
+        #: for (done) (:class:`~.synch.SynchReader`)
+        self._synch = SynchReader(self) if config.clock == "synch" else None
         self._cycle_start: float | None = None
         self._phase_shift_s = 0.0
 
@@ -115,15 +104,7 @@ class FakeServer:
         return self.core.cycle
 
     async def serve(self, *, task_status=trio.TASK_STATUS_IGNORED) -> None:
-        try:
-            sock = UdpSocket(self.config.host, self.config.port)
-        except OSError as exc:
-            raise OSError(
-                exc.errno,
-                f"cannot listen on UDP {self.config.host}:{self.config.port}: {describe_error(exc)}"
-                + (" (rcssserver or another fakeserver running? --port picks another)"
-                   if exc.errno == errno.EADDRINUSE else ""),
-            ) from None
+        sock = listen(self.config.host, self.config.port)
         self._init_sock = sock
         self.port = sock.getsockname()[1]
         log.info(
@@ -145,8 +126,8 @@ class FakeServer:
                 rt.sock.close()
             self.records.take(self.core.shutdown_records())
             self.records.close()
-            if self._synch_poll is not None:
-                self._synch_poll.close()
+            if self._synch is not None:
+                self._synch.close()
 
     def enqueue(self, feeds: list[Feed]) -> list[Feed]:
         """Queue prepared feeds. What they hold lives as long as the feed and holds no
@@ -181,7 +162,7 @@ class FakeServer:
     @property
     def held(self) -> bool:
         """The clock stands: paused, or held by a case log that does not take records."""
-        return self.paused or self.caselog_held
+        return self.paused or self.records.held
 
     def _wake(self) -> None:
         self._resume.set()
@@ -297,18 +278,11 @@ class FakeServer:
     async def _client_loop(self, rt: Runtime) -> None:
         with trio.CancelScope() as scope:
             rt.scope = scope
-            if self._synch_poll is not None:
-                # synch mode: the clock loop reads this socket (:meth:`_read_ready`); this
-                # task only holds it open until the client is closed
-                fd = rt.sock.fileno()
-                self._by_fd[fd] = rt
-                self._synch_poll.register(fd, select.EPOLLIN)
-                try:
+            if self._synch is not None and self._synch.polls:
+                # synch mode: the clock loop reads this socket; this task only holds it
+                # open until the client is closed
+                with self._synch.registered(rt):
                     await trio.sleep_forever()
-                finally:
-                    self._by_fd.pop(fd, None)
-                    with contextlib.suppress(OSError, ValueError):
-                        self._synch_poll.unregister(fd)
             else:
                 while not rt.closed:
                     try:
@@ -441,9 +415,9 @@ class FakeServer:
                 # rcssserver sleeps 50 ms per cycle before kick-off; with nobody to wait
                 # for we do the same rather than spin
                 await trio.sleep(0.05)
-            if self._synch_poll is not None:
-                self._read_ready()  # what came since (while idle, say) counts in the cycle ending
-            self._done_event = trio.Event()
+            synch = self._synch
+            synch.read_ready()  # what came since (while idle, say) counts in the cycle ending
+            synch.new_cycle()
             # the cycle's datagrams are made first and sent back to back: an agent woken by
             # its sense_body then finds its see and (think) queued, rather than going back to
             # sleep between them (each wake-up of a sleeping CPU costs both sides)
@@ -461,22 +435,14 @@ class FakeServer:
             for rt, data in outbox:
                 self._send_now(rt, data)
             self._flush_log()
-            if not self._spin_for_done(self.config.synch_spin):
-                await self._wait_for_done()
+            if not synch.spin_for_done(self.config.synch_spin):
+                await synch.wait_for_done()
                 yielded = _time.perf_counter()
             elif _time.perf_counter() - yielded > 0.001:
                 # the spin never yields: let the control socket and the init port in
                 await trio.lowlevel.checkpoint()
                 yielded = _time.perf_counter()
             k += 1
-
-    def _read_ready(self) -> None:
-        """Synch mode: every datagram queued on the clients' sockets, read now (one epoll
-        poll says which sockets have any)."""
-        for fd, _events in self._synch_poll.poll(0):
-            rt = self._by_fd.get(fd)
-            if rt is not None and not rt.closed:
-                self._read_client(rt)
 
     def _read_client(self, rt: Runtime) -> None:
         """Every datagram queued on one client's socket, handled in order."""
@@ -490,54 +456,9 @@ class FakeServer:
             if rt.closed:
                 break
 
-    async def _wait_for_done(self) -> None:
-        """Synch mode: wait until every client sent (done), at most rcssserver's 1.25 s,
-        reading the sockets as they become readable."""
-        if self._synch_poll is None:
-            with trio.move_on_after(SYNCH_MAX_WAIT):
-                await self._done_event.wait()
-            return
-        deadline = trio.current_time() + SYNCH_MAX_WAIT
-        while not self.core.all_done():
-            left = deadline - trio.current_time()
-            if left <= 0:
-                return
-            # a client closed meanwhile (by the control socket, say) makes all_done true
-            # without a datagram: look again at least every 50 ms
-            with trio.move_on_after(min(0.05, left)):
-                await trio.lowlevel.wait_readable(self._synch_poll.fileno())
-            self._read_ready()
-
-    def _spin_for_done(self, seconds: float) -> bool:
-        """Read the clients' sockets without yielding until every client sent (done) or
-        ``seconds`` passed: an agent that answers at once is served without a trip through
-        the scheduler (rcssserver with ``synch_micro_sleep=0`` spins the same way). True if
-        every client is done."""
-        if self._synch_poll is not None:
-            deadline = _time.perf_counter() + seconds
-            while True:
-                self._read_ready()
-                if self.core.all_done():
-                    return True
-                if _time.perf_counter() >= deadline:
-                    return False
-        waiting = [self.runtimes[cid] for cid in self.core.waiting_for_done()]
-        if not waiting:
-            return True
-        deadline = _time.perf_counter() + seconds
-        while True:
-            for rt in waiting:
-                self._read_client(rt)
-            still = set(self.core.waiting_for_done())
-            waiting = [rt for rt in waiting if not rt.closed and rt.client_id in still]
-            if not waiting:
-                return True
-            if _time.perf_counter() >= deadline:
-                return False
-
     def _check_all_done(self) -> None:
-        if self.core.all_done():
-            self._done_event.set()
+        if self._synch is not None:
+            self._synch.check_all_done()
 
     # -- records ---------------------------------------------------------------------------
 
@@ -547,22 +468,6 @@ class FakeServer:
         if self.records.flush() and self._nursery is not None:
             self._nursery.start_soon(self.records.retry, self._wake)
 
-    @property
-    def caselog(self):
-        return self.records.writer
-
-    @property
-    def caselog_held(self) -> bool:
-        return self.records.held
-
-    @property
-    def lost_records(self) -> int:
-        return self.records.lost
-
-    @property
-    def caselog_fault_at_close(self) -> str | None:
-        return self.records.fault_at_close
-
     # -- status and waiting --------------------------------------------------------------------
 
     def status(self, feeds: str = "all") -> dict:
@@ -570,20 +475,4 @@ class FakeServer:
 
     async def wait(self, sequence: str | None = None, timeout: float | None = None) -> dict:
         """Until the sequence (every feed with that id), or every feed, is done or incomplete."""
-
-        def pending():
-            feeds = self.queue.by_id(sequence) if sequence else self.queue.feeds
-            return [f for f in feeds if not f.state.finished]
-
-        if sequence is not None and not self.queue.by_id(sequence):
-            return {"ok": False, "error": f"no sequence {sequence!r} was fed"}
-        with trio.move_on_after(math.inf if timeout is None else timeout) as scope:
-            while pending():
-                await self._changed.wait()
-        feeds = self.queue.by_id(sequence) if sequence else self.queue.feeds
-        return {
-            "ok": not scope.cancelled_caught,
-            "timed_out": scope.cancelled_caught,
-            "feeds": [f.summary() for f in feeds],
-            **({"error": "timed out"} if scope.cancelled_caught else {}),
-        }
+        return await wait_for_feeds(self.queue, lambda: self._changed, sequence, timeout)

@@ -4,9 +4,11 @@ socket's ``status`` answer (``docs/control.md``), and the cycle timing behind it
 from __future__ import annotations
 
 import collections
+import math
 
 import attrs
 import numpy as np
+import trio
 
 from ..core.feeding import FeedState
 
@@ -58,7 +60,7 @@ def _feed_counts(feeds) -> dict:
 def _caselog_status(server) -> dict:
     """The case log's state; ``message`` is the one line a person reads
     (``case log: no space left on device, 12 records waiting``)."""
-    w = server.caselog
+    w = server.records.writer
     fault, waiting = w.fault, w.waiting
     if w.path is None:
         message = "case log: none (records counted only)"
@@ -89,7 +91,7 @@ def status_of(server, feeds: str = "all") -> dict:
         "held": server.held,
         "presented": core.presented,
         "timing_ms": server.timing.summary(),
-        "cases": server.caselog.cases,
+        "cases": server.records.writer.cases,
         "case_log": _caselog_status(server),
         "clients": [_client_status(c) for c in core.clients.values()],
         **(
@@ -97,4 +99,26 @@ def status_of(server, feeds: str = "all") -> dict:
             if feeds == "all"
             else {"feed_counts": _feed_counts(core.queue.feeds)}
         ),
+    }
+
+
+async def wait_for_feeds(queue, changed, sequence: str | None, timeout: float | None) -> dict:
+    """Until the sequence (every feed with that id), or every feed, is done or incomplete;
+    ``changed()`` is the event set when a feed next changes state."""
+
+    def pending():
+        feeds = queue.by_id(sequence) if sequence else queue.feeds
+        return [f for f in feeds if not f.state.finished]
+
+    if sequence is not None and not queue.by_id(sequence):
+        return {"ok": False, "error": f"no sequence {sequence!r} was fed"}
+    with trio.move_on_after(math.inf if timeout is None else timeout) as scope:
+        while pending():
+            await changed().wait()
+    feeds = queue.by_id(sequence) if sequence else queue.feeds
+    return {
+        "ok": not scope.cancelled_caught,
+        "timed_out": scope.cancelled_caught,
+        "feeds": [f.summary() for f in feeds],
+        **({"error": "timed out"} if scope.cancelled_caught else {}),
     }

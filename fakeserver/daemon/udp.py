@@ -9,12 +9,15 @@ dropped, as the kernel would drop it on a real network.
 
 from __future__ import annotations
 
+import errno
 import socket
 import struct
 import sys
 import time
 
 import trio
+
+from sequences.storage import describe_error
 
 __all__ = ["UdpSocket"]
 
@@ -128,3 +131,15 @@ class UdpSocket:
 
     def close(self) -> None:
         self._sock.close()
+
+
+def listen(host: str, port: int) -> UdpSocket:
+    """The init port's socket; a port in use says so in one line (and what to do)."""
+    try:
+        return UdpSocket(host, port)
+    except OSError as exc:
+        busy = exc.errno == errno.EADDRINUSE
+        hint = " (rcssserver or another fakeserver running? --port picks another)" if busy else ""
+        raise OSError(
+            exc.errno, f"cannot listen on UDP {host}:{port}: {describe_error(exc)}{hint}"
+        ) from None
