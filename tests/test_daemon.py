@@ -116,7 +116,9 @@ async def test_a_vanished_client_leaves_an_incomplete_sequence_and_others_go_on(
             server,
             {
                 "op": "feed",
-                "sequence": list(sequence_to_lines(numbered_sequence(40, "sa"))),
+                # long enough that the virtual clock cannot run it out while the kernel's
+                # port-unreachable is still on its way (deferred to ksoftirqd under load)
+                "sequence": list(sequence_to_lines(numbered_sequence(2000, "sa"))),
                 "to": "A:1",
             },
         )
@@ -142,13 +144,13 @@ async def test_a_vanished_client_leaves_an_incomplete_sequence_and_others_go_on(
         a_scope.cancel()
         a.close()  # the agent process is gone: its port is closed
         done_b = await server.wait("sb", timeout=20)
-        done_a = await server.wait("sa", timeout=5)
+        done_a = await server.wait("sa", timeout=60)
         nursery.cancel_scope.cancel()
     assert done_b["feeds"][0]["state"] == "done"
     assert done_a["feeds"][0]["state"] == "incomplete"
     cases = _cases(tmp_path)
     kept = [c for c in cases if c["kind"] == "case" and c["sequence"] == "sa"]
-    assert 5 <= len(kept) < 40  # what it answered before it vanished, and no more
+    assert 5 <= len(kept) < 2000  # what it answered before it vanished, and no more
     ends = {c["sequence"]: c for c in cases if c["kind"] == "sequence_end"}
     assert ends["sa"]["complete"] is False and ends["sb"]["complete"] is True
     b.close()
