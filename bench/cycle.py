@@ -24,7 +24,7 @@ Two measurements, printed side by side in microseconds a problem (one client, on
   ``bench/daemon.py`` measures for it beside ours is the anchor: the goal is 1.5x its
   cycles per second.
 
-    python bench/cycle.py [--clients 22] [--cycles 1500] [--compact]
+    python bench/cycle.py [--clients 22] [--cycles 1500] [--feeds decoded|lines|compiled]
 
 Prints the table and writes bench/results/cycle.json. Loopback only; every loop bounded.
 """
@@ -60,7 +60,7 @@ def _sequence_text(cycles: int) -> str:
     return "\n".join(sequence_to_lines(_recorded(cycles)))
 
 
-def work(n: int, cycles: int, compact: bool) -> dict:
+def work(n: int, cycles: int, feeds: str) -> dict:
     """The core's cost per stage, us a problem (medians over cycles)."""
     core = ServerCore()
     addrs = [("127.0.0.1", 41000 + i) for i in range(n)]
@@ -73,7 +73,12 @@ def work(n: int, cycles: int, compact: bool) -> dict:
     for i in range(n):
         # each its own sequence read from the text, as fed over the control socket (feeds
         # never share what they decoded)
-        seq = read_sequence_text(text, "<bench>", compact)[0]
+        if feeds == "compiled":  # as the daemon's compiling workers make them
+            from fakeserver.core.compiled import compile_text
+
+            seq = compile_text(text, "<bench>", {19})[0]
+        else:
+            seq = read_sequence_text(text, "<bench>", feeds == "lines")[0]
         feed = core.queue.new(seq, "bench", ("A" if i < 11 else "B", i % 11 + 1))
         feed.prepare({19})
         core.queue.enqueue(feed)
@@ -213,16 +218,22 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clients", type=int, default=22)
     ap.add_argument("--cycles", type=int, default=1500)
-    ap.add_argument("--compact", action="store_true", help="feeds held as their JSON lines")
+    ap.add_argument(
+        "--feeds",
+        choices=["decoded", "lines", "compiled"],
+        default="compiled",
+        help="feeds held decoded, as their JSON lines (made ready in the cycle before), or "
+        "compiled (the daemon's default)",
+    )
     ap.add_argument("--port", type=int, default=16700)
     args = ap.parse_args()
     from daemon import agent_command
 
-    w = work(args.clients, args.cycles, args.compact)
+    w = work(args.clients, args.cycles, args.feeds)
     f = floor(args.clients, args.cycles, agent_command("c")[0], args.port)
     total = w["total"] + f["per_problem_us"]
     est = 1e6 / (total * args.clients)
-    print(f"{args.clients} clients, {args.cycles} cycles, feeds {'compact' if args.compact else 'decoded'}: us a problem (medians)")
+    print(f"{args.clients} clients, {args.cycles} cycles, feeds {args.feeds}: us a problem (medians)")
     print("| stage | us a problem |")
     print("| --- | --- |")
     for name in ("make", "think", "parse", "log"):
@@ -237,9 +248,10 @@ def main() -> int:
         f"+ see text {prep['see_text']} + sense_body {prep['sense_body']} (a {prep['line_bytes']}-byte line); "
         f"for {args.clients} clients {prep['total'] * args.clients / 1000:.2f} ms a cycle"
     )
-    out = {"clients": args.clients, "cycles": args.cycles, "compact": args.compact, "work_us": w, "floor": f,
+    out = {"clients": args.clients, "cycles": args.cycles, "feeds": args.feeds, "work_us": w, "floor": f,
            "preparation_us": prep, "estimate_cycles_per_s": round(est, 1)}
     path = ROOT / "bench" / "results" / "cycle.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     print(f"wrote {path}")
     return 0

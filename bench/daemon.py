@@ -469,6 +469,12 @@ def main() -> None:
         "as a campaign's long queue is held; a larger figure measures feeds held decoded)",
     )
     ap.add_argument(
+        "--also-uncompiled",
+        action="store_true",
+        help="measure ours a second time with --compile-workers -1 (problems made ready in "
+        "the loop, the design before compiled problems), in the same run",
+    )
+    ap.add_argument(
         "--agents",
         default="c,python",
         help="agent kinds to measure with, in order: c (bench/agent.c, needs cc), python",
@@ -492,6 +498,13 @@ def main() -> None:
                 scenes=args.scenes,
             )
             results[f"synch_{n}_{kind}"] = ours
+            before = None
+            if args.also_uncompiled:
+                before = synch(
+                    n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat,
+                    extra=[*extra, "--compile-workers", "-1"], scenes=args.scenes,
+                )
+                results[f"synch_{n}_{kind}_uncompiled"] = before
             theirs = None
             if rcss:
                 # the same client, the same cycles, run by turns with ours
@@ -499,8 +512,9 @@ def main() -> None:
                     rcss, n, cycles, args.synch_seconds, port + 20, agent, repeat=args.repeat
                 )
                 results[f"synch_{n}_{kind}_rcssserver"] = theirs
-            rows.append((kind, n, ours, theirs))
-            print(kind, n, "ours", json.dumps(ours), "rcssserver", json.dumps(theirs), flush=True)
+            rows.append((kind, n, ours, theirs, before))
+            print(kind, n, "ours", json.dumps(ours), "rcssserver", json.dumps(theirs),
+                  "uncompiled", json.dumps(before), flush=True)  # fmt: skip
         if not args.no_realtime:
             results[f"realtime_22_{kind}"] = realtime(
                 22, args.realtime_seconds, port + 2, cport + 2, agent
@@ -526,14 +540,17 @@ def main() -> None:
         return f"{r['server_user_us_per_cycle']:,.0f} + {r['server_kernel_us_per_cycle']:,.0f}"
 
     print("| agent | clients | fakeserver cycles/s | rcssserver 19 cycles/s | ratio "
-          "| fakeserver CPU a cycle, us (user + kernel) | rcssserver CPU a cycle |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for kind, n, ours, theirs in rows:
+          "| fakeserver CPU a cycle, us (user + kernel) | rcssserver CPU a cycle "
+          "| uncompiled cycles/s | its CPU a cycle |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for kind, n, ours, theirs, before in rows:
         t = f"{theirs['cycles_per_s']:,.0f}" if theirs else "(RCSSSERVER not set)"
         ratio = f"{ours['cycles_per_s'] / theirs['cycles_per_s']:.2f}" if theirs else ""
+        b = f"{before['cycles_per_s']:,.0f}" if before else ""
         print(
             f"| {kind} | {n} | {ours['cycles_per_s']:,.0f} "
-            f"({ours['slowest']:,.0f}-{ours['fastest']:,.0f}) | {t} | {ratio} | {cpu(ours)} | {cpu(theirs)} |"
+            f"({ours['slowest']:,.0f}-{ours['fastest']:,.0f}) | {t} | {ratio} | {cpu(ours)} | {cpu(theirs)} "
+            f"| {b} | {cpu(before) if before else ''} |"
         )
     out = ROOT / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)

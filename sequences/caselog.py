@@ -96,7 +96,8 @@ class CaseRecord:
     cycle: int  # the wire cycle it was presented in
     time: int  # the problem's original time
     client: ClientRef
-    problem: Problem
+    #: None only in a daemon's record of a compiled feed, written with the problem's line
+    problem: Problem | None
     action: Action  # the first body command of the cycle (``none``: none)
     #: whether rcssserver's rules ran the action (a move in play_on does not run)
     executed: bool = False

@@ -340,12 +340,15 @@ class CompactProblems(collections.abc.Sequence):
 
 
 def read_sequence_text(
-    text: str, path: str = "<inline>", compact: bool | int = False
+    text: str, path: str = "<inline>", compact: bool | int = False, compiler=None
 ) -> list[Sequence]:
     """Parse sequence file content (one or more sequences). ``compact``: each sequence's
     problems are held as their JSON lines (:class:`CompactProblems`), every line checked as
     it is read; a number N: the sequences that begin after N problems were held decoded
-    (a large file of many sequences: the first ones decoded, the rest as lines)."""
+    (a large file of many sequences: the first ones decoded, the rest as lines).
+    ``compiler``: for the sequences held as lines, ``compiler(header)`` is given each
+    problem as it is read (``add(line number, line, problem)``) and holds them
+    (``finish()``), instead of :class:`CompactProblems`."""
     budget = (0 if compact else None) if isinstance(compact, bool) else int(compact)
     decoded = 0
     as_lines = budget is not None and budget <= 0
@@ -355,6 +358,7 @@ def read_sequence_text(
     problems: list = []  # Problem, or (as_lines) the problem's line as bytes
     line_numbers: list[int] = []
     header_line = 0
+    building = None  # the compiler of the sequence being read
 
     def close(lineno: int) -> None:
         nonlocal decoded
@@ -367,7 +371,12 @@ def read_sequence_text(
                 "header.problems",
                 f"says {expected} problems, the file has {len(problems)}",
             )
-        held = CompactProblems(problems, path, line_numbers) if as_lines else tuple(problems)
+        if as_lines and building is not None:
+            held = building.finish()
+        elif as_lines:
+            held = CompactProblems(problems, path, line_numbers)
+        else:
+            held = tuple(problems)
         sequences.append(Sequence(header, held))
         if not as_lines:
             decoded += len(problems)
@@ -386,6 +395,7 @@ def read_sequence_text(
             header, expected = header_from_json(obj, where)
             header_line = lineno
             problems, line_numbers = [], []
+            building = compiler(header) if as_lines and compiler is not None else None
             continue
         if header is None:
             where.fail("header", "the file must start with a sequence header line")
@@ -395,7 +405,10 @@ def read_sequence_text(
             if isinstance(exc, SequenceFileError):
                 raise
             where.fail(f"problems[{len(problems)}]", str(exc))
-        if as_lines:
+        if building is not None:
+            building.add(lineno, raw.strip(), problem)
+            problems.append(None)  # counted; the compiler holds it
+        elif as_lines:
             problems.append(raw.strip().encode("utf-8"))  # checked: decoded again when asked for
             line_numbers.append(lineno)
         else:

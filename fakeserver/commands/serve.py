@@ -45,6 +45,14 @@ def add_parser(sub) -> None:
         "rules (off by default: a problem's hear comes from its sequence)",
     )
     p.add_argument(
+        "--compile-workers",
+        type=int,
+        default=1,
+        help="worker processes that read fed sequences and compile their problems for the "
+        "wire, off the clock's process (0: a thread of the daemon's own; -1: no compiling, "
+        "problems made ready in the loop as before; default 1)",
+    )
+    p.add_argument(
         "--prepared-problems",
         type=int,
         default=10_000,
@@ -128,6 +136,7 @@ def config_of(args, rcss_words: list[str]):
         phase_lock=not args.no_phase_lock,
         relay_say=args.relay_say,
         prepared_problems=max(0, args.prepared_problems),
+        compile_workers=None if args.compile_workers < 0 else args.compile_workers,
     )
 
 

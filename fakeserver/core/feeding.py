@@ -10,6 +10,7 @@ use. The per-cycle path only prepends ``(see T`` and fills in the counters.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import json
 
@@ -21,6 +22,7 @@ from sequences.seqfile import CompactProblems, problem_to_json
 
 from ..bridge.render import see_event, sense_body_event
 from ..protocol import SenseBody, SenseBodyTemplate, format_see
+from .compiled import CompiledProblems, Facts, facts_of
 
 __all__ = ["Feed", "FeedQueue", "FeedState", "FEED_TRANSITIONS", "see_tail", "low_quality"]
 
@@ -87,7 +89,7 @@ class Feed:
     _bodies: dict = attrs.Factory(dict)
     _json: dict = attrs.Factory(dict)
     _templates: dict = attrs.Factory(dict)
-    _balls: dict = attrs.Factory(dict)
+    _facts: dict = attrs.Factory(dict)
     #: how many problems it has (kept when a finished feed lets its problems go)
     size: int = attrs.field(init=False)
     #: the steps behind this one hold nothing prepared any more (:meth:`forget_behind`)
@@ -117,9 +119,33 @@ class Feed:
     def problems(self) -> tuple[Problem, ...]:
         return self.sequence.problems
 
+    @property
+    def compiled(self) -> bool:
+        """Its problems were compiled for the wire (:mod:`.compiled`)."""
+        return isinstance(self.sequence.problems, CompiledProblems)
+
+    def facts(self, step: int) -> Facts:
+        """What presenting problem ``step`` needs of it besides its texts."""
+        problems = self.problems
+        if self.compiled:
+            return problems.facts(step)
+        f = self._facts.get(step)
+        if f is None:
+            following = problems[step + 1] if step + 1 < len(problems) else None
+            f = self._facts[step] = facts_of(problems[step], following)
+        return f
+
+    def decoded(self, step: int) -> Problem | None:
+        """Problem ``step`` where it is at hand decoded (not for a compiled feed: its case
+        record is written from its line)."""
+        return None if self.compiled else self.problems[step]
+
     def tail(self, step: int, version: int, low: bool = False) -> str | None:
         """The prepared see text (after the time) of problem ``step`` for ``version``, or None
-        if the problem has no see. Rendered on first use and kept."""
+        if the problem has no see. Compiled, or rendered on first use and kept."""
+        if self.compiled and not low:
+            with contextlib.suppress(KeyError):
+                return self.problems.tail(step, version)
         key = (step, version, low)
         tail = self._tails.get(key)
         if tail is None:
@@ -139,6 +165,9 @@ class Feed:
 
     def sense_body_template(self, step: int, version: int) -> SenseBodyTemplate:
         """The problem's sense_body for ``version`` with the counters left open, built once."""
+        if self.compiled:
+            with contextlib.suppress(KeyError):
+                return self.problems.template(step, version)
         key = (step, version)
         template = self._templates.get(key)
         if template is None:
@@ -149,30 +178,14 @@ class Feed:
     def ball_dist(self, step: int) -> float | None:
         """The ball's distance in the problem's see (a kick counts only within the kickable
         area), or None."""
-        if step not in self._balls:
-            objs = self.problems[step].scene.objects or ()
-            self._balls[step] = next(
-                (o.dist for o in objs if o.kind == "ball" and o.dist is not None), None
-            )
-        return self._balls[step]
+        return self.facts(step).ball_dist
 
     def recorded_kick_ran(self, step: int) -> bool | None:
         """Whether the observed player's kick in this problem ran on the real server, where
         the recording says: its answer is a kick and the next problem, the next recorded
         cycle, has the kick counter (True: the counter went up). None where it cannot say
         (then the ball's distance in the last see decides)."""
-        problems = self.problems
-        if step + 1 >= len(problems):
-            return None
-        p, q = problems[step], problems[step + 1]
-        if p.answer is None or p.answer.name != "kick" or p.scene.body is None or q.scene.body is None:
-            return None
-        if q.time != p.time + 1 and not (q.clock_stopped and q.time == p.time):
-            return None  # not the next recorded cycle
-        before, after = dict(p.scene.body.counters), dict(q.scene.body.counters)
-        if "kick" not in before or "kick" not in after:
-            return None
-        return after["kick"] > before["kick"]
+        return self.facts(step).kick_ran
 
     def problem_json(self, step: int) -> str:
         """The problem as its sequence-file JSON text, for the case log, built once."""
@@ -188,7 +201,7 @@ class Feed:
     @property
     def compact(self) -> bool:
         """Its problems are held as their JSON lines (:class:`~sequences.seqfile.CompactProblems`)."""
-        return isinstance(self.sequence.problems, CompactProblems)
+        return isinstance(self.sequence.problems, (CompactProblems, CompiledProblems))
 
     def prepare(self, versions) -> None:
         """Build the problems' case-log JSON, base sense_body and, for each protocol version
@@ -199,11 +212,13 @@ class Feed:
         self.prepare_first(len(self.problems) if not self.compact else PREPARE_AHEAD, versions)
 
     def prepare_first(self, n: int, versions) -> None:
-        """:meth:`prepare` for the first ``n`` problems only."""
+        """:meth:`prepare` for the first ``n`` problems only (a compiled feed has it all)."""
+        if self.compiled:
+            return
         for step in range(min(n, len(self.problems))):
             self.problem_json(step)
             self.base_sense_body(step)
-            self.ball_dist(step)
+            self.facts(step)
             for version in versions:
                 self.tail(step, version)
                 self.sense_body_template(step, version)
@@ -217,7 +232,7 @@ class Feed:
         for cache in (self._tails, self._templates):
             for key in [k for k in cache if k[0] < step]:
                 del cache[key]
-        for cache in (self._bodies, self._json, self._balls):
+        for cache in (self._bodies, self._json, self._facts):
             for key in [k for k in cache if k < step]:
                 del cache[key]
         self._kept_from = step
@@ -225,7 +240,7 @@ class Feed:
     def retire(self) -> None:
         """A finished feed keeps its summary only: its problems and all made of them go."""
         self.sequence = attrs.evolve(self.sequence, problems=())
-        for cache in (self._tails, self._templates, self._bodies, self._json, self._balls):
+        for cache in (self._tails, self._templates, self._bodies, self._json, self._facts):
             cache.clear()
 
     def summary(self) -> dict:

@@ -27,13 +27,13 @@ import math
 import attrs
 
 from sequences.field import initial_position
-from sequences.problem import Problem
 from sequences.scene import BodySense
 
 from ..bridge.render import hear_event, sense_body_event
 from ..bridge.view import see_from
 from ..protocol import Hear, SenseBodyTemplate, play_mode_of
 from ..protocol.timing import visual_checks_in_cycle
+from .compiled import Facts
 from .feeding import see_tail
 
 __all__ = ["Presenter", "IMMEDIATE_MS"]
@@ -55,11 +55,12 @@ class Presenter:
     # -- what is shown ---------------------------------------------------------------------
 
     @staticmethod
-    def problem(client) -> Problem | None:
+    def problem(client) -> Facts | None:
+        """What the problem shown this cycle says (:class:`~.compiled.Facts`), or None."""
         if client.presenting is None:
             return None
         feed, step = client.presenting
-        return feed.problems[step]
+        return feed.facts(step)
 
     @staticmethod
     def timing_follows(client) -> bool:
@@ -89,7 +90,7 @@ class Presenter:
     def _hears(problem) -> list:
         """The problem's hears to present, in the order they came (a recorded ``self`` echo
         is left out: the session echoes what this expert says)."""
-        hears = [h for h in problem.scene.heard if h.sender != "self"]
+        hears = [h for h in problem.heard if h.sender != "self"]
         return sorted(hears, key=lambda h: 0.0 if h.offset_ms is None else h.offset_ms)
 
     def head(self, client, wire_time: int) -> list[bytes]:
@@ -109,7 +110,7 @@ class Presenter:
             client.ball_dist = None
             client.kick_runs = None
         else:
-            if problem.scene.objects is not None:  # else the ball is where the last see had it
+            if problem.has_see:  # else the ball is where the last see had it
                 client.ball_dist = client.presenting[0].ball_dist(client.presenting[1])
             # a kick runs, and counts in sense_body, where the recording says it ran on the
             # real server (CMUnited-lineage agents send a kick again when the counter says the
@@ -120,7 +121,7 @@ class Presenter:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
             announced = problem is not None and any(
                 h.sender == "referee" and play_mode_of(h.message) == mode
-                for h in problem.scene.heard
+                for h in problem.heard
             )
             if not announced:
                 out.append(client.conn.send(Hear(wire_time, "referee", mode)))
@@ -156,7 +157,7 @@ class Presenter:
                     cycle, True, session.view_width, session.view_quality
                 ):
                     out.append(self.see(client, wire_time))
-            elif problem is not None and problem.scene.objects is not None:
+            elif problem is not None and problem.has_see:
                 out.append(self.see(client, wire_time))
         return out
 
@@ -186,7 +187,7 @@ class Presenter:
                         cycle, False, s.view_width, s.view_quality
                     )
                 ]
-            elif problem is not None and problem.scene.objects is not None:
+            elif problem is not None and problem.has_see:
                 offset = problem.see_offset_ms
                 out.append((visual_checks_in_cycle(cycle)[0] if offset is None else offset, "see", 0))
         if problem is not None and not follows:

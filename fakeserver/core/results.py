@@ -8,7 +8,6 @@ from __future__ import annotations
 import attrs
 
 from sequences.caselog import CaseRecord, ClientRef
-from sequences.problem import Problem
 
 from ..bridge.actions import action_of, logged_datagram
 from ..protocol import PlayerDatagram
@@ -154,21 +153,22 @@ class Cycle:
 
 
 def case_record(p: PendingCase) -> CaseRecord:
-    """The case log's record of a closed cycle."""
-    problem: Problem = p.feed.problems[p.step]
+    """The case log's record of a closed cycle (its problem decoded where the feed holds it
+    so; a compiled feed's record is written with the problem's line)."""
+    facts = p.feed.facts(p.step)
     return CaseRecord(
         sequence=p.feed.id,
         feed=p.feed.number,
         step=p.step,
-        role=problem.role,
+        role=facts.role,
         cycle=p.cycle,
-        time=problem.time,
+        time=facts.time,
         client=p.client,
-        problem=problem,
+        problem=p.feed.decoded(p.step),
         action=action_of(p.body),
         executed=p.body is not None and p.executed is p.body,
         commands=tuple(logged_datagram(*c) for c in p.commands),
-        answer=problem.answer,
+        answer=facts.answer,
         wall=p.wall,
         held=p.held,
     )

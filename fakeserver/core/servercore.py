@@ -188,7 +188,7 @@ class ServerCore:
         feed = self.queue.take_for(c.slot.team, c.slot.unum)
         if feed is None or feed.sequence.header.timing != "recorded" or not feed.problems:
             return None
-        since = feed.problems[0].since_init_ms
+        since = feed.facts(0).since_init_ms
         if since is None:
             return None
         return since if since < step_ms else since % step_ms
@@ -451,6 +451,15 @@ class ServerCore:
             return None
         feed, step = c.presenting
         return None if feed.hold != 1 else feed.problems[step]
+
+    def presented_facts(self, client_id: int):
+        """What the problem the client is shown this cycle says (:class:`~.compiled.Facts`;
+        None as for :meth:`presented_problem`), without decoding it."""
+        c = self.clients.get(client_id)
+        if c is None or c.presenting is None:
+            return None
+        feed, step = c.presenting
+        return None if feed.hold != 1 else feed.facts(step)
 
     def later_message(self, client_id: int, kind: str = "see", index: int = 0) -> Send | None:
         """A message due later in the cycle (:attr:`Cycle.later`), made now."""

@@ -43,6 +43,10 @@ class ServeConfig:
     #: present); a feed read while the queue holds this many or more is held as its JSON
     #: lines and prepared a few problems ahead of its step (about 2 KB a problem, not 13)
     prepared_problems: int = 10_000
+    #: worker processes that read and compile what is fed (:mod:`.compiling`); 0: a thread
+    #: of the daemon's own; None: no compiling (problems held decoded up to
+    #: ``prepared_problems``, then as lines, and made ready in the loop)
+    compile_workers: int | None = 0
     #: the file system the case log is written through (a faulty one in the tests)
     files: Files | None = None
     #: seconds between tries to write a case log that failed (no space, say)

@@ -88,10 +88,16 @@ async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
     # past the problems held decoded, sequences are held as their lines (docs/serve.md):
     # the first sequences of a file up to the budget decoded, the rest as lines
     compact = max(0, server.config.prepared_problems - server.held_prepared())
+    compiler = server.compiler
+    versions = {c.slot.version for c in server.core.live}
     if "path" in req:
         if not isinstance(req["path"], str) or "\0" in req["path"]:
             raise ValueError('"path" must be a file name (a string without NUL)')
-        sequences = await trio.to_thread.run_sync(lambda: read_sequences(req["path"], compact))
+        if compiler is not None:
+            path = req["path"]
+            sequences = await compiler.read(path=path, source=path, versions=versions)
+        else:
+            sequences = await trio.to_thread.run_sync(lambda: read_sequences(req["path"], compact))
         return sequences, req["path"], to, hold
     if "sequence" in req:
         lines = req["sequence"]
@@ -101,7 +107,10 @@ async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
             text = lines
         else:
             raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
-        sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
+        if compiler is not None:
+            sequences = await compiler.read(text=text, source="<inline>", versions=versions)
+        else:
+            sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
         return sequences, "inline", to, hold
     raise ValueError('feed needs "path" or "sequence"')
 

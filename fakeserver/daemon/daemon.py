@@ -37,6 +37,7 @@ from ..core.servercore import (
     ServerCore,
 )
 from .clock import sleep_until_precisely
+from .compiling import Compiler
 from .config import Runtime, ServeConfig
 from .notes import log_notes
 from .records import CaseLogKeeper
@@ -70,6 +71,8 @@ class FakeServer:
             CaseLogWriter(config.case_log, config.files), self.core, config.caselog_retry_s
         )
         self.runtimes: dict[int, Runtime] = {}
+        #: what reads and compiles fed sequences off the loop (None: read as before)
+        self.compiler = None if config.compile_workers is None else Compiler(config.compile_workers)
         self.paused = False  # by the control socket's pause
         self.timing = CycleTiming()
         self._resume = trio.Event()
@@ -107,6 +110,8 @@ class FakeServer:
         sock = listen(self.config.host, self.config.port)
         self._init_sock = sock
         self.port = sock.getsockname()[1]
+        if self.compiler is not None:
+            self.compiler.start()
         log.info(
             "listening",
             host=self.config.host,
@@ -126,6 +131,8 @@ class FakeServer:
                 rt.sock.close()
             self.records.take(self.core.shutdown_records())
             self.records.close()
+            if self.compiler is not None:
+                self.compiler.close()
             if self._synch is not None:
                 self._synch.close()
 
@@ -327,7 +334,7 @@ class FakeServer:
         arrived against when it came in the recording (:class:`~fakeserver.core.phase.PhaseLock`)."""
         if len(self.core.live) != 1 or self._cycle_start is None:
             return
-        problem = self.core.presented_problem(rt.client_id)
+        problem = self.core.presented_facts(rt.client_id)
         if problem is None or problem.answer_offset_ms is None:
             return
         live_ms = (arrived - self._cycle_start) * 1000.0 * self.config.time_scale

@@ -1,0 +1,362 @@
+"""Problems compiled for the wire: what a client is sent for each problem of a sequence,
+made once, ahead of its cycle, off the event loop (:mod:`fakeserver.daemon.compiling` runs
+:func:`compile_text` in a worker process while a sequence is fed).
+
+For each protocol version asked, a problem's see text after the time (``(see T`` is the
+slot the loop fills) and its sense_body template (the counters are the slots); for every
+problem its checked JSON line (what the case log keeps of it) and the facts the loop needs
+to present it (:class:`Facts`: time, play mode, role, the clock standing still, whether it
+has a see, its recorded offsets, the known answer, the ball's distance, whether a recorded
+kick ran, its hears). The texts are made by the codec itself (:func:`~.feeding.see_tail`,
+:meth:`SenseBodyTemplate.of`): compiling changes when they are made, never what they are.
+
+Everything is held in a few large buffers (:class:`Texts`, numpy columns): 150,000 problems
+are a handful of Python objects, which cross a process boundary as fast as memory copies,
+and which the garbage collector never walks. A version not compiled, or a low-quality see,
+is made from the decoded problem on first use, as for a feed held as lines.
+"""
+
+from __future__ import annotations
+
+import collections.abc
+import json
+import math
+
+import attrs
+import numpy as np
+import orjson
+
+from sequences.problem import Action, Problem, Sequence
+from sequences.scene import Heard
+from sequences.scene_json import (
+    _Where,
+    action_from_json,
+    action_to_json,
+    heard_from_json,
+    heard_to_json,
+)
+from sequences.seqfile import problem_from_json, read_sequence_text
+
+from ..bridge.render import sense_body_event
+from ..protocol import SenseBodyTemplate
+
+__all__ = ["Facts", "Texts", "CompiledProblems", "ProblemCompiler", "compile_text", "facts_of"]
+
+_NAN = float("nan")
+
+
+@attrs.frozen(slots=True)
+class Facts:
+    """What presenting a problem needs of it besides its texts."""
+
+    time: int
+    play_mode: str
+    role: str
+    clock_stopped: bool
+    has_see: bool
+    see_offset_ms: float | None
+    cycle_ms: float | None
+    since_init_ms: float | None
+    answer_offset_ms: float | None
+    answer: Action | None
+    ball_dist: float | None
+    #: whether the observed player's kick ran on the real server (None: cannot say)
+    kick_ran: bool | None
+    heard: tuple[Heard, ...]
+
+
+def _ball_dist(problem: Problem) -> float | None:
+    objs = problem.scene.objects or ()
+    return next((o.dist for o in objs if o.kind == "ball" and o.dist is not None), None)
+
+
+def _kick_ran(p: Problem, q: Problem | None) -> bool | None:
+    """Whether the observed player's kick in ``p`` ran on the real server, where the
+    recording says: its answer is a kick and the next problem ``q``, the next recorded
+    cycle, has the kick counter (True: the counter went up)."""
+    if q is None or p.answer is None or p.answer.name != "kick":
+        return None
+    if p.scene.body is None or q.scene.body is None:
+        return None
+    if q.time != p.time + 1 and not (q.clock_stopped and q.time == p.time):
+        return None  # not the next recorded cycle
+    before, after = dict(p.scene.body.counters), dict(q.scene.body.counters)
+    if "kick" not in before or "kick" not in after:
+        return None
+    return after["kick"] > before["kick"]
+
+
+def facts_of(problem: Problem, following: Problem | None) -> Facts:
+    """A decoded problem's facts (``following``: the next problem of its sequence)."""
+    return Facts(
+        problem.time,
+        problem.play_mode,
+        problem.role,
+        problem.clock_stopped,
+        problem.scene.objects is not None,
+        problem.see_offset_ms,
+        problem.cycle_ms,
+        problem.since_init_ms,
+        problem.answer_offset_ms,
+        problem.answer,
+        _ball_dist(problem),
+        _kick_ran(problem, following),
+        problem.scene.heard,
+    )
+
+
+@attrs.frozen(eq=False)
+class Texts:
+    """Many texts (or None) in one buffer: text ``i`` is ``data[offsets[i]:offsets[i+1]]``
+    where ``given[i]``."""
+
+    data: bytes
+    offsets: np.ndarray  # int64, n + 1
+    given: np.ndarray  # bool, n
+
+    @classmethod
+    def of(cls, texts: list[str | None]) -> Texts:
+        parts = [b"" if t is None else t.encode("utf-8") for t in texts]
+        offsets = np.zeros(len(parts) + 1, dtype=np.int64)
+        np.cumsum([len(p) for p in parts], out=offsets[1:])
+        given = np.array([t is not None for t in texts], dtype=bool)
+        return cls(b"".join(parts), offsets, given)
+
+    def __len__(self) -> int:
+        return len(self.given)
+
+    def __getitem__(self, i: int) -> str | None:
+        if not self.given[i]:
+            return None
+        return self.data[self.offsets[i] : self.offsets[i + 1]].decode("utf-8")
+
+    @property
+    def nbytes(self) -> int:
+        return len(self.data) + self.offsets.nbytes + self.given.nbytes
+
+
+def _opt(x: float) -> float | None:
+    return None if math.isnan(x) else float(x)
+
+
+#: a sense_body template's parts in one text (none of them holds this character)
+_SEP = "\x1f"
+
+
+def _template_text(t: SenseBodyTemplate) -> str:
+    return _SEP.join((t.body, t.arm, str(t.tackle_expires), t.tail))
+
+
+def _template_of(text: str, version: int) -> SenseBodyTemplate:
+    body, arm, expires, tail = text.split(_SEP)
+    return SenseBodyTemplate(version, body, arm, int(expires), tail)
+
+
+class CompiledProblems(collections.abc.Sequence):
+    """A sequence's problems compiled (:class:`ProblemCompiler`): as a sequence, the decoded
+    problems (from their lines, the last few kept); :meth:`facts`, :meth:`tail`,
+    :meth:`template` and :meth:`line` without decoding anything."""
+
+    __slots__ = (
+        "_path",
+        "_first_line",
+        "_lines",
+        "_num",
+        "_flags",
+        "_modes",
+        "_mode",
+        "_role",
+        "_extra",
+        "_tails",
+        "_templates",
+        "_recent",
+        "_recent_facts",
+    )
+
+    _KEEP = 8
+    _NUM = ("time", "see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "ball_dist")
+
+    def __init__(self, path, first_line, lines, num, flags, modes, mode, role, extra, tails, templates):
+        self._path = path
+        self._first_line = first_line  # int64: the file line of each problem, for messages
+        self._lines = lines  # Texts: the checked JSON lines
+        self._num = num  # float64 (n, 6): _NUM, NaN where not given
+        self._flags = flags  # int8 (n, 3): clock_stopped, has_see, kick_ran (-1: None)
+        self._modes = modes  # tuple of names: play modes, then roles
+        self._mode = mode  # int16: index into _modes
+        self._role = role  # int16: index into _modes
+        self._extra = extra  # Texts: {"answer": ..., "heard": [...]} where either is given
+        self._tails = tails  # version -> Texts (normal quality)
+        self._templates = templates  # version -> Texts
+        self._recent: dict[int, Problem] = {}
+        self._recent_facts: dict[int, Facts] = {}
+
+    def __len__(self) -> int:
+        return len(self._lines)
+
+    @property
+    def versions(self) -> frozenset[int]:
+        return frozenset(self._tails)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[k] for k in range(*i.indices(len(self))))
+        if i < 0:
+            i += len(self)
+        p = self._recent.get(i)
+        if p is None:
+            if not 0 <= i < len(self):
+                raise IndexError(i)
+            obj = orjson.loads(self._lines[i])  # checked when it was read
+            p = problem_from_json(obj, _Where(self._path, int(self._first_line[i])), i)
+            if len(self._recent) >= self._KEEP:
+                del self._recent[next(iter(self._recent))]
+            self._recent[i] = p
+        return p
+
+    def line(self, i: int) -> str:
+        return self._lines[i]
+
+    def facts(self, i: int) -> Facts:
+        f = self._recent_facts.get(i)
+        if f is not None:
+            return f
+        time, see_off, cycle_ms, since, ans_off, ball = self._num[i].tolist()
+        stopped, has_see, kick = self._flags[i].tolist()
+        answer, heard = None, ()
+        extra = self._extra[i]
+        if extra is not None:
+            where = _Where(self._path, int(self._first_line[i]))
+            obj = json.loads(extra)
+            if "answer" in obj:
+                answer = action_from_json(obj["answer"], where, "answer")
+            heard = tuple(heard_from_json(h, where, "heard") for h in obj.get("heard", ()))
+        f = Facts(
+            int(time),
+            self._modes[self._mode[i]],
+            self._modes[self._role[i]],
+            bool(stopped),
+            bool(has_see),
+            _opt(see_off),
+            _opt(cycle_ms),
+            _opt(since),
+            _opt(ans_off),
+            answer,
+            _opt(ball),
+            None if kick < 0 else bool(kick),
+            heard,
+        )
+        if len(self._recent_facts) >= self._KEEP:
+            del self._recent_facts[next(iter(self._recent_facts))]
+        self._recent_facts[i] = f
+        return f
+
+    def tail(self, i: int, version: int) -> str | None:
+        """The see text after the time for ``version`` (None: no see); KeyError where the
+        version was not compiled."""
+        return self._tails[version][i]
+
+    def template(self, i: int, version: int) -> SenseBodyTemplate:
+        """The sense_body template for ``version``; KeyError where it was not compiled."""
+        return _template_of(self._templates[version][i], version)
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes its buffers hold."""
+        texts = [self._lines, self._extra, *self._tails.values(), *self._templates.values()]
+        arrays = (self._first_line, self._num, self._flags, self._mode, self._role)
+        return sum(t.nbytes for t in texts) + sum(a.nbytes for a in arrays)
+
+
+class ProblemCompiler:
+    """Compiles one sequence's problems as they are read (each with its checked line), for
+    the protocol versions asked; :meth:`finish` gives the :class:`CompiledProblems`."""
+
+    def __init__(self, path: str, versions) -> None:
+        self.path = path
+        self.versions = sorted(set(versions))
+        self._lines: list[str] = []
+        self._first_line: list[int] = []
+        self._num: list[tuple] = []
+        self._flags: list[tuple] = []
+        self._mode: list[str] = []
+        self._role: list[str] = []
+        self._extra: list[str | None] = []
+        self._tails: dict[int, list] = {v: [] for v in self.versions}
+        self._templates: dict[int, list] = {v: [] for v in self.versions}
+        self._last: Problem | None = None
+
+    def add(self, lineno: int, line: str, problem: Problem) -> None:
+        from .feeding import see_tail
+
+        if self._last is not None:
+            self._set_kick(self._last, problem)
+        self._last = problem
+        f = facts_of(problem, None)
+        self._lines.append(line)
+        self._first_line.append(lineno)
+        self._num.append(
+            tuple(
+                _NAN if x is None else x
+                for x in (
+                    f.time,
+                    f.see_offset_ms,
+                    f.cycle_ms,
+                    f.since_init_ms,
+                    f.answer_offset_ms,
+                    f.ball_dist,
+                )
+            )
+        )
+        self._flags.append((f.clock_stopped, f.has_see, -1))
+        self._mode.append(f.play_mode)
+        self._role.append(f.role)
+        extra = {}
+        if f.answer is not None:
+            extra["answer"] = action_to_json(f.answer)
+        if f.heard:
+            extra["heard"] = [heard_to_json(h) for h in f.heard]
+        self._extra.append(json.dumps(extra, separators=(",", ":")) if extra else None)
+        objects = problem.scene.objects
+        body = sense_body_event(0, problem.scene.body)
+        for v in self.versions:
+            self._tails[v].append(None if objects is None else see_tail(objects, v))
+            self._templates[v].append(_template_text(SenseBodyTemplate.of(body, v)))
+
+    def _set_kick(self, p: Problem, q: Problem) -> None:
+        ran = _kick_ran(p, q)
+        if ran is not None:
+            stopped, has_see, _ = self._flags[-1]
+            self._flags[-1] = (stopped, has_see, int(ran))
+
+    def finish(self) -> CompiledProblems:
+        names = tuple(dict.fromkeys([*self._mode, *self._role]))
+        index = {n: i for i, n in enumerate(names)}
+        n = len(self._lines)
+        return CompiledProblems(
+            self.path,
+            np.array(self._first_line, dtype=np.int64),
+            Texts.of(self._lines),
+            np.array(self._num, dtype=np.float64).reshape(n, 6),
+            np.array(self._flags, dtype=np.int8).reshape(n, 3),
+            names,
+            np.array([index[m] for m in self._mode], dtype=np.int16),
+            np.array([index[r] for r in self._role], dtype=np.int16),
+            Texts.of(self._extra),
+            {v: Texts.of(t) for v, t in self._tails.items()},
+            {v: Texts.of(t) for v, t in self._templates.items()},
+        )
+
+
+def compile_text(text: str, path: str, versions) -> list[Sequence]:
+    """A sequence file's text read, checked and compiled for ``versions`` and each
+    sequence's observed player's version: its sequences, each holding
+    :class:`CompiledProblems`. Bad input raises :class:`~sequences.textfiles.SequenceFileError`
+    naming the file, line and field, as :func:`~sequences.seqfile.read_sequence_text` does."""
+    versions = set(versions)
+
+    def compiler(header) -> ProblemCompiler:
+        extra = {header.version} if header.version is not None else set()
+        return ProblemCompiler(path, versions | extra or {19})
+
+    return read_sequence_text(text, path, compact=True, compiler=compiler)

@@ -1,0 +1,149 @@
+"""Compiled problems (``fakeserver.core.compiled``): what a compiled feed puts on the wire is
+what the codec makes of the decoded problem, for every protocol version and the recorded
+problems of every shared trace; a daemon compiling in a worker process presents the same."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import trio
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fakeserver.bridge.importer import import_any
+from fakeserver.bridge.render import sense_body_event
+from fakeserver.core.compiled import CompiledProblems, compile_text, facts_of
+from fakeserver.core.feeding import see_tail
+from fakeserver.core.servercore import Opened, PendingCase, ServerCore
+from fakeserver.daemon.compiling import Compiler
+from fakeserver.protocol import ClientConnection, Init, SenseBodyTemplate
+from sequences.build import episode_stretch
+from sequences.case import CaseBase
+from sequences.caselog import case_record_line
+from sequences.seqfile import read_sequence_text, sequence_to_lines
+
+from paths import DATA
+
+TRACES = ("helios_base_l_7.jsonl.gz", "orca_l_7.jsonl.gz", "trilearn_l_7.jsonl.gz")
+VERSIONS = tuple(range(1, 20))
+
+
+def _game_text(name: str, first: int = 0, count: int = 400) -> str:
+    cb, _ = import_any([str(DATA / name)])
+    e = cb.episodes[0]
+    cases = e.cases[first : first + count]
+    seq = episode_stretch(CaseBase((e,)), e.id, cases[0].time, cases[-1].time)
+    return "\n".join(sequence_to_lines(seq))
+
+
+@pytest.fixture(scope="module")
+def games() -> dict[str, tuple]:
+    """Each trace's first 400 recorded problems: decoded, and compiled for every version."""
+    out = {}
+    for name in TRACES:
+        text = _game_text(name)
+        decoded = read_sequence_text(text, name)[0].problems
+        compiled = compile_text(text, name, VERSIONS)[0].problems
+        out[name] = (decoded, compiled)
+    return out
+
+
+def test_the_games_hold_every_kind_of_recorded_problem(games):
+    kinds = set()
+    for decoded, _ in games.values():
+        for p in decoded:
+            kinds.add("see" if p.scene.objects is not None else "no see")
+            kinds |= {"hear" for _ in p.scene.heard[:1]}
+            kinds |= {"stopped"} if p.clock_stopped else set()
+            kinds |= {"kick"} if p.answer is not None and p.answer.name == "kick" else set()
+            kinds |= {"mode " + p.play_mode}
+    assert {"see", "no see", "hear", "stopped", "kick", "mode play_on"} <= kinds
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    trace=st.sampled_from(TRACES),
+    version=st.sampled_from(VERSIONS),
+    where=st.floats(0, 1, exclude_max=True),
+)
+def test_a_compiled_problem_is_the_codecs_own_output(games, trace, version, where):
+    decoded, compiled = games[trace]
+    i = int(where * len(decoded))
+    p = decoded[i]
+    assert isinstance(compiled, CompiledProblems) and len(compiled) == len(decoded)
+    want_tail = None if p.scene.objects is None else see_tail(p.scene.objects, version)
+    assert compiled.tail(i, version) == want_tail
+    want_template = SenseBodyTemplate.of(sense_body_event(0, p.scene.body), version)
+    assert compiled.template(i, version) == want_template
+    following = decoded[i + 1] if i + 1 < len(decoded) else None
+    assert compiled.facts(i) == facts_of(p, following)
+    assert json.loads(compiled.line(i)) == json.loads(sequence_to_lines_one(decoded, i))
+    assert compiled[i] == p  # decoded again from its line, for what is not compiled
+
+
+def sequence_to_lines_one(problems, i) -> str:
+    from sequences.seqfile import problem_to_json
+
+    return json.dumps(problem_to_json(problems[i], i))
+
+
+def _present(text: str, version: int, compiled: bool, cycles: int) -> tuple[list, list]:
+    """Every datagram a core sends one client of ``version`` over ``cycles`` cycles, and the
+    case records, with the sequence fed decoded or compiled (for v19 only: the other
+    versions fall back to making their texts from the decoded problem)."""
+    core = ServerCore()
+    addr = ("127.0.0.1", 41000)
+    got = core.receive_init_port(addr, ClientConnection(version).send(Init("A", float(version))))
+    cid = next(o.client for o in got.outputs if isinstance(o, Opened))
+    seq = compile_text(text, "<t>", {19})[0] if compiled else read_sequence_text(text, "<t>")[0]
+    feed = core.queue.new(seq, "t", None)
+    feed.prepare({version})
+    core.queue.enqueue(feed)
+    sends, records = [], []
+    answers = (b"(dash 50)\0", b"(kick 20 10)\0", b"(turn 30)\0", b"(change_view wide)\0")
+    for k in range(cycles):
+        cycle = core.begin_cycle(k, 0.0)
+        sends += [s.data for s in cycle.sends]
+        for _offset, c, kind, index in cycle.later:
+            m = core.later_message(c, kind, index)
+            sends.append(None if m is None else m.data)
+        for r in cycle.records:
+            if type(r) is PendingCase:
+                line = case_record_line(core.case_record(r), r.feed.problem_json(r.step))
+                records.append(json.loads(line))
+        core.receive_dedicated(cid, addr, answers[k % len(answers)])
+    return sends, records
+
+
+@pytest.mark.parametrize("version", [3, 7, 8, 12, 13, 18, 19])
+@pytest.mark.parametrize("trace", TRACES)
+def test_a_compiled_feed_puts_the_same_bytes_on_the_wire(trace, version):
+    text = _game_text(trace, 100, 150)
+    want = _present(text, version, False, 160)
+    got = _present(text, version, True, 160)
+    assert got[0] == want[0]
+    assert got[1] == want[1] and len(got[1]) >= 150
+
+
+async def test_a_worker_process_compiles_what_is_fed_and_says_what_is_wrong(tmp_path):
+    text = _game_text(TRACES[0], 0, 50)
+    good = tmp_path / "seq.jsonl"
+    good.write_text(text)
+    bad = tmp_path / "bad.jsonl"
+    lines = text.splitlines()
+    lines[3] = lines[3].replace('"stamina":8000.0', '"stamina":"full"')
+    bad.write_text("\n".join(lines))
+    compiler = Compiler(1)
+    try:
+        with trio.fail_after(60):
+            seqs = await compiler.read(path=str(good), source=str(good), versions={19})
+            assert isinstance(seqs[0].problems, CompiledProblems)
+            assert seqs[0].problems.facts(7) == compile_text(text, "x", {19})[0].problems.facts(7)
+            with pytest.raises(ValueError, match=r"bad\.jsonl:4: .*stamina"):
+                await compiler.read(path=str(bad), source=str(bad), versions={19})
+            with pytest.raises(ValueError, match=r"missing\.jsonl: cannot read"):
+                missing = str(tmp_path / "missing.jsonl")
+                await compiler.read(path=missing, source=missing, versions={19})
+    finally:
+        compiler.close()
