@@ -78,6 +78,7 @@ def test_a_compiled_problem_is_the_codecs_own_output(games, trace, version, wher
     assert compiled.template(i, version) == want_template
     following = decoded[i + 1] if i + 1 < len(decoded) else None
     assert compiled.facts(i) == facts_of(p, following)
+    assert compiled.answer(i) == p.answer
     assert json.loads(compiled.line(i)) == json.loads(sequence_to_lines_one(decoded, i))
     assert compiled[i] == p  # decoded again from its line, for what is not compiled
 

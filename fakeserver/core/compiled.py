@@ -6,11 +6,11 @@ For each protocol version asked, a problem's see text after the time (``(see T``
 slot the loop fills) and its sense_body template (the counters are the slots); for every
 problem its checked JSON line (what the case log keeps of it) and the facts the loop needs
 to present it (:class:`Facts`: time, play mode, role, the clock standing still, whether it
-has a see, its recorded offsets, the known answer, the ball's distance, whether a recorded
-kick ran, its hears). The texts are made by the codec itself (:func:`~.feeding.see_tail`,
+has a see, its recorded offsets, the ball's distance, whether a recorded kick ran, its
+hears) and its known answer. The texts are made by the codec itself (:func:`~.feeding.see_tail`,
 :meth:`SenseBodyTemplate.of`): compiling changes when they are made, never what they are.
 
-Everything is held in a few large buffers (:class:`Texts`, numpy columns): 150,000 problems
+Everything is held in a few large buffers (:class:`Texts`, plain arrays of numbers): 150,000 problems
 are a handful of Python objects, which cross a process boundary as fast as memory copies,
 and which the garbage collector never walks. A version not compiled, or a low-quality see,
 is made from the decoded problem on first use, as for a feed held as lines.
@@ -18,23 +18,17 @@ is made from the decoded problem on first use, as for a feed held as lines.
 
 from __future__ import annotations
 
+import array
 import collections.abc
+import itertools
 import json
-import math
 
 import attrs
-import numpy as np
 import orjson
 
 from sequences.problem import Action, Problem, Sequence
 from sequences.scene import Heard
-from sequences.scene_json import (
-    _Where,
-    action_from_json,
-    action_to_json,
-    heard_from_json,
-    heard_to_json,
-)
+from sequences.scene_json import _NON_FINITE, _Where, action_to_json, heard_to_json
 from sequences.seqfile import problem_from_json, read_sequence_text
 
 from ..bridge.render import sense_body_event
@@ -58,7 +52,6 @@ class Facts:
     cycle_ms: float | None
     since_init_ms: float | None
     answer_offset_ms: float | None
-    answer: Action | None
     ball_dist: float | None
     #: whether the observed player's kick ran on the real server (None: cannot say)
     kick_ran: bool | None
@@ -98,7 +91,6 @@ def facts_of(problem: Problem, following: Problem | None) -> Facts:
         problem.cycle_ms,
         problem.since_init_ms,
         problem.answer_offset_ms,
-        problem.answer,
         _ball_dist(problem),
         _kick_ran(problem, following),
         problem.scene.heard,
@@ -111,32 +103,33 @@ class Texts:
     where ``given[i]``."""
 
     data: bytes
-    offsets: np.ndarray  # int64, n + 1
-    given: np.ndarray  # bool, n
+    offsets: array.array  # "q", n + 1 (plain arrays: an item read is 30 ns, not numpy's 100)
+    given: bytes  # 1 where text i is given
 
     @classmethod
     def of(cls, texts: list[str | None]) -> Texts:
         parts = [b"" if t is None else t.encode("utf-8") for t in texts]
-        offsets = np.zeros(len(parts) + 1, dtype=np.int64)
-        np.cumsum([len(p) for p in parts], out=offsets[1:])
-        given = np.array([t is not None for t in texts], dtype=bool)
+        offsets = array.array("q", [0])
+        offsets.extend(itertools.accumulate(len(p) for p in parts))
+        given = bytes(t is not None for t in texts)
         return cls(b"".join(parts), offsets, given)
 
     def __len__(self) -> int:
         return len(self.given)
 
     def __getitem__(self, i: int) -> str | None:
+        raw = self.raw(i)
+        return None if raw is None else raw.decode("utf-8")
+
+    def raw(self, i: int) -> bytes | None:
+        """Text ``i`` as its UTF-8 bytes."""
         if not self.given[i]:
             return None
-        return self.data[self.offsets[i] : self.offsets[i + 1]].decode("utf-8")
+        return self.data[self.offsets[i] : self.offsets[i + 1]]
 
     @property
     def nbytes(self) -> int:
-        return len(self.data) + self.offsets.nbytes + self.given.nbytes
-
-
-def _opt(x: float) -> float | None:
-    return None if math.isnan(x) else float(x)
+        return len(self.data) + len(self.offsets) * self.offsets.itemsize + len(self.given)
 
 
 #: a sense_body template's parts in one text (none of them holds this character)
@@ -154,8 +147,8 @@ def _template_of(text: str, version: int) -> SenseBodyTemplate:
 
 class CompiledProblems(collections.abc.Sequence):
     """A sequence's problems compiled (:class:`ProblemCompiler`): as a sequence, the decoded
-    problems (from their lines, the last few kept); :meth:`facts`, :meth:`tail`,
-    :meth:`template` and :meth:`line` without decoding anything."""
+    problems (from their lines, the last few kept); :meth:`facts`, :meth:`answer`,
+    :meth:`tail`, :meth:`template` and :meth:`line` without decoding anything."""
 
     __slots__ = (
         "_path",
@@ -166,7 +159,8 @@ class CompiledProblems(collections.abc.Sequence):
         "_modes",
         "_mode",
         "_role",
-        "_extra",
+        "_answers",
+        "_heard",
         "_tails",
         "_templates",
         "_recent",
@@ -174,18 +168,20 @@ class CompiledProblems(collections.abc.Sequence):
     )
 
     _KEEP = 8
+    #: the numbers of a problem, in each row of ``_num``
     _NUM = ("time", "see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "ball_dist")
 
-    def __init__(self, path, first_line, lines, num, flags, modes, mode, role, extra, tails, templates):
+    def __init__(self, path, first_line, lines, num, flags, modes, mode, role, answers, heard, tails, templates):
         self._path = path
-        self._first_line = first_line  # int64: the file line of each problem, for messages
+        self._first_line = first_line  # array "q": the file line of each problem, for messages
         self._lines = lines  # Texts: the checked JSON lines
-        self._num = num  # float64 (n, 6): _NUM, NaN where not given
-        self._flags = flags  # int8 (n, 3): clock_stopped, has_see, kick_ran (-1: None)
-        self._modes = modes  # tuple of names: play modes, then roles
-        self._mode = mode  # int16: index into _modes
-        self._role = role  # int16: index into _modes
-        self._extra = extra  # Texts: {"answer": ..., "heard": [...]} where either is given
+        self._num = num  # array "d", 6 a problem: _NUM, NaN where not given
+        self._flags = flags  # bytes, 3 a problem: clock_stopped, has_see, kick_ran (2: None)
+        self._modes = modes  # tuple of names: play modes and roles
+        self._mode = mode  # array "h": index into _modes
+        self._role = role  # array "h": index into _modes
+        self._answers = answers  # Texts: the known answer's JSON, where given
+        self._heard = heard  # Texts: the hears' JSON list, where any
         self._tails = tails  # version -> Texts (normal quality)
         self._templates = templates  # version -> Texts
         self._recent: dict[int, Problem] = {}
@@ -207,8 +203,8 @@ class CompiledProblems(collections.abc.Sequence):
         if p is None:
             if not 0 <= i < len(self):
                 raise IndexError(i)
-            obj = orjson.loads(self._lines[i])  # checked when it was read
-            p = problem_from_json(obj, _Where(self._path, int(self._first_line[i])), i)
+            obj = orjson.loads(self._lines.raw(i))  # checked when it was read
+            p = problem_from_json(obj, _Where(self._path, self._first_line[i]), i)
             if len(self._recent) >= self._KEEP:
                 del self._recent[next(iter(self._recent))]
             self._recent[i] = p
@@ -221,35 +217,44 @@ class CompiledProblems(collections.abc.Sequence):
         f = self._recent_facts.get(i)
         if f is not None:
             return f
-        time, see_off, cycle_ms, since, ans_off, ball = self._num[i].tolist()
-        stopped, has_see, kick = self._flags[i].tolist()
-        answer, heard = None, ()
-        extra = self._extra[i]
-        if extra is not None:
-            where = _Where(self._path, int(self._first_line[i]))
-            obj = json.loads(extra)
-            if "answer" in obj:
-                answer = action_from_json(obj["answer"], where, "answer")
-            heard = tuple(heard_from_json(h, where, "heard") for h in obj.get("heard", ()))
+        time, see_off, cycle_ms, since, ans_off, ball = self._num[6 * i : 6 * i + 6]
+        flags = self._flags
+        kick = flags[3 * i + 2]
+        heard = ()
+        raw = self._heard.raw(i)
+        if raw is not None:  # written by the compiler from checked values: no checks again
+            heard = tuple(Heard(**h) for h in orjson.loads(raw))
+        modes = self._modes
         f = Facts(
             int(time),
-            self._modes[self._mode[i]],
-            self._modes[self._role[i]],
-            bool(stopped),
-            bool(has_see),
-            _opt(see_off),
-            _opt(cycle_ms),
-            _opt(since),
-            _opt(ans_off),
-            answer,
-            _opt(ball),
-            None if kick < 0 else bool(kick),
+            modes[self._mode[i]],
+            modes[self._role[i]],
+            flags[3 * i] == 1,
+            flags[3 * i + 1] == 1,
+            None if see_off != see_off else see_off,  # NaN: not given
+            None if cycle_ms != cycle_ms else cycle_ms,
+            None if since != since else since,
+            None if ans_off != ans_off else ans_off,
+            None if ball != ball else ball,
+            None if kick == 2 else kick == 1,
             heard,
         )
         if len(self._recent_facts) >= self._KEEP:
             del self._recent_facts[next(iter(self._recent_facts))]
         self._recent_facts[i] = f
         return f
+
+    def answer(self, i: int) -> Action | None:
+        """The known answer of problem ``i`` (the observed player's action), or None."""
+        raw = self._answers.raw(i)
+        if raw is None:
+            return None
+        a = orjson.loads(raw)
+        return Action(
+            a["name"],
+            tuple(_NON_FINITE[x] if type(x) is str else float(x) for x in a["args"]),
+            tuple((n, tuple(xs)) for n, xs in a.get("others", ())),
+        )
 
     def tail(self, i: int, version: int) -> str | None:
         """The see text after the time for ``version`` (None: no see); KeyError where the
@@ -263,9 +268,13 @@ class CompiledProblems(collections.abc.Sequence):
     @property
     def nbytes(self) -> int:
         """The bytes its buffers hold."""
-        texts = [self._lines, self._extra, *self._tails.values(), *self._templates.values()]
-        arrays = (self._first_line, self._num, self._flags, self._mode, self._role)
-        return sum(t.nbytes for t in texts) + sum(a.nbytes for a in arrays)
+        texts = [self._lines, self._answers, self._heard, *self._tails.values(), *self._templates.values()]
+        arrays = (self._first_line, self._num, self._mode, self._role)
+        return (
+            sum(t.nbytes for t in texts)
+            + sum(len(a) * a.itemsize for a in arrays)
+            + len(self._flags)
+        )
 
 
 class ProblemCompiler:
@@ -281,7 +290,8 @@ class ProblemCompiler:
         self._flags: list[tuple] = []
         self._mode: list[str] = []
         self._role: list[str] = []
-        self._extra: list[str | None] = []
+        self._answers: list[str | None] = []
+        self._heard: list[str | None] = []
         self._tails: dict[int, list] = {v: [] for v in self.versions}
         self._templates: dict[int, list] = {v: [] for v in self.versions}
         self._last: Problem | None = None
@@ -308,15 +318,14 @@ class ProblemCompiler:
                 )
             )
         )
-        self._flags.append((f.clock_stopped, f.has_see, -1))
+        self._flags.append((f.clock_stopped, f.has_see, 2))
         self._mode.append(f.play_mode)
         self._role.append(f.role)
-        extra = {}
-        if f.answer is not None:
-            extra["answer"] = action_to_json(f.answer)
-        if f.heard:
-            extra["heard"] = [heard_to_json(h) for h in f.heard]
-        self._extra.append(json.dumps(extra, separators=(",", ":")) if extra else None)
+        compact = {"separators": (",", ":")}
+        answer = problem.answer
+        self._answers.append(None if answer is None else json.dumps(action_to_json(answer), **compact))
+        heard = [heard_to_json(h) for h in f.heard]
+        self._heard.append(json.dumps(heard, **compact) if heard else None)
         objects = problem.scene.objects
         body = sense_body_event(0, problem.scene.body)
         for v in self.versions:
@@ -332,17 +341,17 @@ class ProblemCompiler:
     def finish(self) -> CompiledProblems:
         names = tuple(dict.fromkeys([*self._mode, *self._role]))
         index = {n: i for i, n in enumerate(names)}
-        n = len(self._lines)
         return CompiledProblems(
             self.path,
-            np.array(self._first_line, dtype=np.int64),
+            array.array("q", self._first_line),
             Texts.of(self._lines),
-            np.array(self._num, dtype=np.float64).reshape(n, 6),
-            np.array(self._flags, dtype=np.int8).reshape(n, 3),
+            array.array("d", itertools.chain.from_iterable(self._num)),
+            bytes(itertools.chain.from_iterable(self._flags)),
             names,
-            np.array([index[m] for m in self._mode], dtype=np.int16),
-            np.array([index[r] for r in self._role], dtype=np.int16),
-            Texts.of(self._extra),
+            array.array("h", [index[m] for m in self._mode]),
+            array.array("h", [index[r] for r in self._role]),
+            Texts.of(self._answers),
+            Texts.of(self._heard),
             {v: Texts.of(t) for v, t in self._tails.items()},
             {v: Texts.of(t) for v, t in self._templates.items()},
         )

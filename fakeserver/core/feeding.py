@@ -135,6 +135,10 @@ class Feed:
             f = self._facts[step] = facts_of(problems[step], following)
         return f
 
+    def answer(self, step: int):
+        """The known answer of problem ``step`` (an Action), or None."""
+        return self.problems.answer(step) if self.compiled else self.problems[step].answer
+
     def decoded(self, step: int) -> Problem | None:
         """Problem ``step`` where it is at hand decoded (not for a compiled feed: its case
         record is written from its line)."""

@@ -168,7 +168,7 @@ def case_record(p: PendingCase) -> CaseRecord:
         action=action_of(p.body),
         executed=p.body is not None and p.executed is p.body,
         commands=tuple(logged_datagram(*c) for c in p.commands),
-        answer=facts.answer,
+        answer=p.feed.answer(p.step),
         wall=p.wall,
         held=p.held,
     )
