@@ -94,6 +94,8 @@ class Client:
     #: the time this client is shown (each client's clock stands still on its own)
     wire_time: int = 0
     hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
+    #: the ``presenting`` the presenter last looked up, and its problem's facts
+    shown: tuple = (None, None)
     #: the last context made for this client, and what it was made of
     _context: tuple = (None, None)
 

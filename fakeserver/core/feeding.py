@@ -92,11 +92,13 @@ class Feed:
     _facts: dict = attrs.Factory(dict)
     #: how many problems it has (kept when a finished feed lets its problems go)
     size: int = attrs.field(init=False)
+    _compiled: bool = attrs.field(init=False, default=False)
     #: the steps behind this one hold nothing prepared any more (:meth:`forget_behind`)
     _kept_from: int = 0
 
     def __attrs_post_init__(self) -> None:
         self.size = len(self.sequence.problems)
+        self._compiled = isinstance(self.sequence.problems, CompiledProblems)
 
     @property
     def id(self) -> str:
@@ -122,7 +124,7 @@ class Feed:
     @property
     def compiled(self) -> bool:
         """Its problems were compiled for the wire (:mod:`.compiled`)."""
-        return isinstance(self.sequence.problems, CompiledProblems)
+        return self._compiled
 
     def facts(self, step: int) -> Facts:
         """What presenting problem ``step`` needs of it besides its texts."""
@@ -244,6 +246,7 @@ class Feed:
     def retire(self) -> None:
         """A finished feed keeps its summary only: its problems and all made of them go."""
         self.sequence = attrs.evolve(self.sequence, problems=())
+        self._compiled = False
         for cache in (self._tails, self._templates, self._bodies, self._json, self._facts):
             cache.clear()
 

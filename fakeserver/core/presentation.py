@@ -57,10 +57,15 @@ class Presenter:
     @staticmethod
     def problem(client) -> Facts | None:
         """What the problem shown this cycle says (:class:`~.compiled.Facts`), or None."""
-        if client.presenting is None:
+        presenting = client.presenting
+        if presenting is None:
             return None
-        feed, step = client.presenting
-        return feed.facts(step)
+        shown, facts = client.shown
+        if shown is not presenting:  # asked several times a cycle: looked up once
+            feed, step = presenting
+            facts = feed.facts(step)
+            client.shown = (presenting, facts)
+        return facts
 
     @staticmethod
     def timing_follows(client) -> bool:
