@@ -469,6 +469,12 @@ def main() -> None:
         "as a campaign's long queue is held; a larger figure measures feeds held decoded)",
     )
     ap.add_argument(
+        "--daemon-args",
+        default="",
+        help="more of the daemon's options for our measurement, as one string "
+        "(for example '--compile-workers 0')",
+    )
+    ap.add_argument(
         "--also-uncompiled",
         action="store_true",
         help="measure ours a second time with --compile-workers -1 (problems made ready in "
@@ -493,6 +499,7 @@ def main() -> None:
         for n in (int(x) for x in args.clients.split(",")):
             cycles = max(100, int(CYCLES.get(n, 2000) * args.cycles_scale))
             extra = [] if args.prepared_problems is None else ["--prepared-problems", str(args.prepared_problems)]
+            extra += args.daemon_args.split()
             ours = synch(
                 n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat, extra=extra,
                 scenes=args.scenes,

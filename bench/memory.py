@@ -52,6 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--limit-mb", type=float, default=4000.0)
     ap.add_argument("--trace", default=str(TRACE))
     ap.add_argument("--clients", type=int, default=22, help="bench/agent.c players connected")
+    ap.add_argument("--daemon-args", default="", help="more of the daemon's options, one string")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         cb, seq = Path(tmp) / "cb.jsonl", Path(tmp) / "game.jsonl"
@@ -62,7 +63,8 @@ def main(argv=None) -> int:
         port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
         server = subprocess.Popen(
             [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port", str(cport),
-             "--clock", "synch", "--case-log", str(Path(tmp) / "cases.jsonl"), "--log-format", "json"],
+             "--clock", "synch", "--case-log", str(Path(tmp) / "cases.jsonl"), "--log-format", "json",
+             *args.daemon_args.split()],
             stderr=subprocess.DEVNULL, cwd=ROOT,
         )
         rows = []
@@ -132,7 +134,10 @@ def main(argv=None) -> int:
           f"{per_problem_kb:.1f} KB resident a problem (goal: under 500 MB at 150,000, about 3 KB)")
     out = ROOT / "bench" / "results" / "memory.json"
     out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"per_feed": per_feed, "clients": args.clients, "rows": rows, "kb_per_problem": round(per_problem_kb, 2)}, indent=1) + "\n")
+    feed_s = sum(r["feed_s"] for r in rows)
+    print(f"fed in {feed_s:.1f} s in all (the goal: 150,000 problems fed in under 15 s)")
+    out.write_text(json.dumps({"per_feed": per_feed, "clients": args.clients, "feed_s": round(feed_s, 2),
+                               "daemon_args": args.daemon_args, "rows": rows, "kb_per_problem": round(per_problem_kb, 2)}, indent=1) + "\n")
     return 0
 
 

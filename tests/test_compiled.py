@@ -148,3 +148,18 @@ async def test_a_worker_process_compiles_what_is_fed_and_says_what_is_wrong(tmp_
                 await compiler.read(path=missing, source=missing, versions={19})
     finally:
         compiler.close()
+
+
+@given(st.lists(st.text(max_size=40), max_size=300), st.data())
+def test_packed_texts_give_back_every_text_in_any_order(texts, data):
+    import pickle
+
+    from fakeserver.core.compiled import PackedTexts, Texts
+
+    order = data.draw(st.permutations(range(len(texts))))
+    maybe = [t if i % 3 else None for i, t in enumerate(texts)]
+    for some in (texts, maybe):
+        packed = pickle.loads(pickle.dumps(PackedTexts.of(some)))  # as from a worker
+        assert [packed[i] for i in order] == [some[i] for i in order]
+        plain = Texts.of(some)
+        assert [plain[i] for i in order] == [some[i] for i in order]

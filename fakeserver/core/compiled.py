@@ -22,6 +22,7 @@ import array
 import collections.abc
 import itertools
 import json
+import zlib
 
 import attrs
 import orjson
@@ -34,7 +35,7 @@ from sequences.seqfile import problem_from_json, read_sequence_text
 from ..bridge.render import sense_body_event
 from ..protocol import SenseBodyTemplate
 
-__all__ = ["Facts", "Texts", "CompiledProblems", "ProblemCompiler", "compile_text", "facts_of"]
+__all__ = ["Facts", "Texts", "PackedTexts", "CompiledProblems", "ProblemCompiler", "compile_text", "facts_of"]
 
 _NAN = float("nan")
 
@@ -132,6 +133,61 @@ class Texts:
         return len(self.data) + len(self.offsets) * self.offsets.itemsize + len(self.given)
 
 
+class PackedTexts:
+    """Texts (or None) read in order, held zlib-compressed in blocks of :attr:`BLOCK` (the
+    last block read kept unpacked): a feed's lines, see texts, templates and answers, which
+    the loop reads once a problem, in order (a recorded problem's JSON line is 1.6 KB, about
+    0.3 packed; unpacking a block costs under a microsecond a problem)."""
+
+    __slots__ = ("blocks", "offsets", "given", "_block", "_data")
+
+    BLOCK = 64
+
+    def __init__(self, blocks: tuple, offsets: array.array, given: bytes) -> None:
+        self.blocks = blocks
+        self.offsets = offsets  # "q", n + 1: each text's start in the unpacked stream
+        self.given = given  # 1 where text i is given
+        self._block = -1
+        self._data = b""
+
+    @classmethod
+    def of(cls, texts: list[str | None]) -> PackedTexts:
+        parts = [b"" if t is None else t.encode("utf-8") for t in texts]
+        offsets = array.array("q", [0])
+        offsets.extend(itertools.accumulate(len(p) for p in parts))
+        n = cls.BLOCK
+        blocks = tuple(zlib.compress(b"".join(parts[i : i + n]), 1) for i in range(0, len(parts), n))
+        return cls(blocks, offsets, bytes(t is not None for t in texts))
+
+    def __getstate__(self):
+        return self.blocks, self.offsets, self.given
+
+    def __setstate__(self, state) -> None:
+        self.blocks, self.offsets, self.given = state
+        self._block, self._data = -1, b""
+
+    def __len__(self) -> int:
+        return len(self.given)
+
+    def raw(self, i: int) -> bytes | None:
+        if not self.given[i]:
+            return None
+        b = i // self.BLOCK
+        if b != self._block:
+            self._data, self._block = zlib.decompress(self.blocks[b]), b
+        base = self.offsets[b * self.BLOCK]
+        return self._data[self.offsets[i] - base : self.offsets[i + 1] - base]
+
+    def __getitem__(self, i: int) -> str | None:
+        raw = self.raw(i)
+        return None if raw is None else raw.decode("utf-8")
+
+    @property
+    def nbytes(self) -> int:
+        blocks = sum(len(b) for b in self.blocks)
+        return blocks + len(self.offsets) * self.offsets.itemsize + len(self.given)
+
+
 #: a sense_body template's parts in one text (none of them holds this character)
 _SEP = "\x1f"
 
@@ -174,16 +230,16 @@ class CompiledProblems(collections.abc.Sequence):
     def __init__(self, path, first_line, lines, num, flags, modes, mode, role, answers, heard, tails, templates):
         self._path = path
         self._first_line = first_line  # array "q": the file line of each problem, for messages
-        self._lines = lines  # Texts: the checked JSON lines
+        self._lines = lines  # PackedTexts: the checked JSON lines
         self._num = num  # array "d", 6 a problem: _NUM, NaN where not given
         self._flags = flags  # bytes, 3 a problem: clock_stopped, has_see, kick_ran (2: None)
         self._modes = modes  # tuple of names: play modes and roles
         self._mode = mode  # array "h": index into _modes
         self._role = role  # array "h": index into _modes
-        self._answers = answers  # Texts: the known answer's JSON, where given
+        self._answers = answers  # PackedTexts: the known answer's JSON, where given
         self._heard = heard  # Texts: the hears' JSON list, where any
-        self._tails = tails  # version -> Texts (normal quality)
-        self._templates = templates  # version -> Texts
+        self._tails = tails  # version -> PackedTexts (normal quality)
+        self._templates = templates  # version -> PackedTexts
         self._recent: dict[int, Problem] = {}
         self._recent_facts: dict[int, Facts] = {}
 
@@ -344,16 +400,16 @@ class ProblemCompiler:
         return CompiledProblems(
             self.path,
             array.array("q", self._first_line),
-            Texts.of(self._lines),
+            PackedTexts.of(self._lines),
             array.array("d", itertools.chain.from_iterable(self._num)),
             bytes(itertools.chain.from_iterable(self._flags)),
             names,
             array.array("h", [index[m] for m in self._mode]),
             array.array("h", [index[r] for r in self._role]),
-            Texts.of(self._answers),
-            Texts.of(self._heard),
-            {v: Texts.of(t) for v, t in self._tails.items()},
-            {v: Texts.of(t) for v, t in self._templates.items()},
+            PackedTexts.of(self._answers),
+            Texts.of(self._heard),  # mostly none: kept plain
+            {v: PackedTexts.of(t) for v, t in self._tails.items()},
+            {v: PackedTexts.of(t) for v, t in self._templates.items()},
         )
 
 
