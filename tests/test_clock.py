@@ -59,13 +59,13 @@ def _server_with_cycle_starts(tmp_path):
     """A daemon (no spin, for the virtual clock) and the list its cycle starts go into."""
     server = FakeServer(ServeConfig(port=0, spin=0, case_log=str(tmp_path / "c.jsonl")))
     starts = []
-    original = server._begin_cycle
+    original = server.begin_cycle
 
     def spy(k):
         starts.append(trio.current_time())
         return original(k)
 
-    server._begin_cycle = spy
+    server.begin_cycle = spy
     return server, starts
 
 
