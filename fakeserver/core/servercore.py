@@ -301,7 +301,6 @@ class ServerCore:
         return out
 
 
-
     # -- a dedicated port -----------------------------------------------------------------
 
     def receive_dedicated(self, client_id: int, addr: Address, data: bytes) -> Received:
@@ -326,7 +325,7 @@ class ServerCore:
         if self.relay_say:
             for cmd in dg.commands:
                 if type(cmd) is Say and len(cmd.message) <= self.options.server["say_msg_size"]:
-                    out += self._relay(client, cmd.message)
+                    out += audio.relay(self._live, client, cmd.message, self.options.server, self._rng)
         records: tuple = ()
         notes: tuple = ()
         if client.session.gone:
@@ -351,12 +350,6 @@ class ServerCore:
         texts += [t.format(19) for t in self.player_types]
         return Received((Opened(mid, addr, None), *(Send(mid, addr, frame(t)) for t in texts)))
 
-
-    def _relay(self, speaker: Client, message: str) -> list[Send]:
-        return audio.relay(self._live, speaker, message, self.options.server, self._rng)
-
-    def _hearing_cycle(self) -> None:
-        audio.hearing_cycle(self._live, self.options.server, self._rng)
 
     def receive_monitor(self, mid: int, addr: Address, data: bytes) -> Received:
         """A monitor's datagram: ``(dispbye)`` ends it; its other commands (kick-off, drop
@@ -418,7 +411,7 @@ class ServerCore:
             self._advance(c, notes)
             self.presenter.advance_time(c)
         if self.relay_say:
-            self._hearing_cycle()
+            audio.hearing_cycle(self._live, self.options.server, self._rng)
         sends: list[Send] = []
         # every client's sense_body first, then the rest of the cycle's messages: the time a
         # sense_body leaves does not depend on how much the clients before it were sent
