@@ -163,3 +163,24 @@ def test_packed_texts_give_back_every_text_in_any_order(texts, data):
         assert [packed[i] for i in order] == [some[i] for i in order]
         plain = Texts.of(some)
         assert [plain[i] for i in order] == [some[i] for i in order]
+
+
+async def test_a_killed_worker_fails_that_feed_in_one_line_and_the_next_feed_gets_a_new_one(tmp_path):
+    import os
+    import signal
+
+    good = tmp_path / "seq.jsonl"
+    text = _game_text(TRACES[0], 0, 20)
+    good.write_text(text)
+    compiler = Compiler(1)
+    try:
+        with trio.fail_after(60):
+            await compiler.read(path=str(good), source=str(good), versions={19})
+            for pid in list(compiler._pool._processes):
+                os.kill(pid, signal.SIGKILL)
+            with pytest.raises(ValueError, match="worker process died"):
+                await compiler.read(path=str(good), source=str(good), versions={19})
+            seqs = await compiler.read(path=str(good), source=str(good), versions={19})
+            assert len(seqs[0].problems) == len(read_sequence_text(text)[0].problems) > 0
+    finally:
+        compiler.close()

@@ -63,8 +63,16 @@ class Compiler:
         if self._pool is None:
             result = await trio.to_thread.run_sync(compile_job, path, text, source, versions)
         else:
-            future = self._pool.submit(compile_job, path, text, source, versions)
-            result = await trio.to_thread.run_sync(future.result)
+            try:
+                future = self._pool.submit(compile_job, path, text, source, versions)
+                result = await trio.to_thread.run_sync(future.result)
+            except concurrent.futures.process.BrokenProcessPool:
+                # a worker was killed (out of memory, say): this feed fails, the next one
+                # gets new workers
+                self.close()
+                raise ValueError(
+                    f"{source}: the compiling worker process died; feed it again"
+                ) from None
         status, value = result
         if status == "error":
             raise ValueError(value)
