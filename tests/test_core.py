@@ -327,3 +327,39 @@ def test_an_observed_games_setup_keeps_the_daemons_clock(clock):
     text = init_messages(c.conn, c.slot.version, core.options, core.player_types, game)[0].decode()
     assert f"(synch_mode {int(clock)})" in text
     assert "(half_time 150)" in text
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(["feed", "take", "finish"]), st.sampled_from([None, ("A", 1), ("A", 2)])),
+        max_size=60,
+    )
+)
+def test_the_queue_gives_each_client_its_feed_as_a_scan_of_every_feed_would(ops):
+    from fakeserver.core.feeding import FeedQueue, FeedState
+
+    def scan(queue, team, unum):  # the rule, walking every feed
+        for f in queue.feeds:
+            if f.state is FeedState.QUEUED and f.to == (team, unum):
+                return f
+        return next((f for f in queue.feeds if f.state is FeedState.QUEUED and f.to is None), None)
+
+    queue = FeedQueue()
+    running = []
+    for n, (op, who) in enumerate(ops):
+        if op == "feed":
+            queue.enqueue(queue.new(numbered_sequence(1, f"s{n}"), "t", who))
+        elif op == "take" and who is not None:
+            want = scan(queue, *who)
+            got = queue.take_for(*who)
+            assert got is want
+            if got is not None:
+                got.transition("start")
+                running.append(got)
+        elif op == "finish" and running:
+            running.pop(0).transition("finish")
+    for who in (("A", 1), ("A", 2), ("B", 9)):
+        assert queue.take_for(*who) is scan(queue, *who)
+    for f in queue.feeds:
+        assert queue.by_id(f.id) == [f]

@@ -10,6 +10,7 @@ use. The per-cycle path only prepends ``(see T`` and fills in the counters.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import enum
 import json
@@ -266,10 +267,17 @@ class Feed:
 
 @attrs.define
 class FeedQueue:
-    """Every feed the daemon was given, in order."""
+    """Every feed the daemon was given, in order; the queued ones also by addressee, so that
+    finding a client's next feed does not walk a campaign's thousands of finished ones."""
 
     feeds: list[Feed] = attrs.Factory(list)
     _next: int = 1
+    #: queued feeds (and some that have started since: skipped when met) by addressee, in
+    #: the order they were queued
+    _waiting_to: dict = attrs.Factory(dict)
+    _waiting_any: collections.deque = attrs.Factory(collections.deque)
+    _by_number: dict = attrs.Factory(dict)
+    _by_id: dict = attrs.Factory(dict)
 
     def new(
         self, sequence: Sequence, source: str, to: tuple[str, int] | None, hold: int = 1
@@ -281,25 +289,33 @@ class FeedQueue:
 
     def enqueue(self, feed: Feed) -> Feed:
         self.feeds.append(feed)
+        if feed.to is None:
+            self._waiting_any.append(feed)
+        else:
+            self._waiting_to.setdefault(feed.to, collections.deque()).append(feed)
+        self._by_number[feed.number] = feed
+        self._by_id.setdefault(feed.id, []).append(feed)
         return feed
+
+    @staticmethod
+    def _first_queued(waiting: collections.deque | None) -> Feed | None:
+        while waiting:
+            if waiting[0].state is FeedState.QUEUED:
+                return waiting[0]
+            waiting.popleft()  # started: it never waits again
+        return None
 
     def take_for(self, team: str, unum: int) -> Feed | None:
         """The first queued feed addressed to (team, unum), else the first addressed to
         anyone."""
-        for feed in self.feeds:
-            if feed.state is FeedState.QUEUED and feed.to == (team, unum):
-                return feed
-        for feed in self.feeds:
-            if feed.state is FeedState.QUEUED and feed.to is None:
-                return feed
-        return None
+        feed = self._first_queued(self._waiting_to.get((team, unum)))
+        return feed if feed is not None else self._first_queued(self._waiting_any)
 
     def retire(self, number: int) -> None:
         """Feed ``number`` is finished and its records written: keep its summary only."""
-        for feed in self.feeds:
-            if feed.number == number and feed.state.finished:
-                feed.retire()
+        feed = self._by_number.get(number)
+        if feed is not None and feed.state.finished:
+            feed.retire()
 
     def by_id(self, sequence_id: str) -> list[Feed]:
-        return [f for f in self.feeds if f.id == sequence_id]
-
+        return list(self._by_id.get(sequence_id, ()))
