@@ -359,6 +359,7 @@ def test_the_queue_gives_each_client_its_feed_as_a_scan_of_every_feed_would(ops)
                 running.append(got)
         elif op == "finish" and running:
             running.pop(0).transition("finish")
+        assert queue.all_finished() == all(f.state.finished for f in queue.feeds)
     for who in (("A", 1), ("A", 2), ("B", 9)):
         assert queue.take_for(*who) is scan(queue, *who)
     for f in queue.feeds:

@@ -278,6 +278,8 @@ class FeedQueue:
     _waiting_any: collections.deque = attrs.Factory(collections.deque)
     _by_number: dict = attrs.Factory(dict)
     _by_id: dict = attrs.Factory(dict)
+    #: every feed before this index is finished (finished is final)
+    _finished_before: int = 0
 
     def new(
         self, sequence: Sequence, source: str, to: tuple[str, int] | None, hold: int = 1
@@ -316,6 +318,14 @@ class FeedQueue:
         feed = self._by_number.get(number)
         if feed is not None and feed.state.finished:
             feed.retire()
+
+    def all_finished(self) -> bool:
+        """Every feed is done or incomplete (amortised O(1): finished feeds are passed once)."""
+        feeds, i = self.feeds, self._finished_before
+        while i < len(feeds) and feeds[i].state.finished:
+            i += 1
+        self._finished_before = i
+        return i == len(feeds)
 
     def by_id(self, sequence_id: str) -> list[Feed]:
         return list(self._by_id.get(sequence_id, ()))

@@ -106,9 +106,10 @@ async def wait_for_feeds(queue, changed, sequence: str | None, timeout: float | 
     """Until the sequence (every feed with that id), or every feed, is done or incomplete;
     ``changed()`` is the event set when a feed next changes state."""
 
-    def pending():
-        feeds = queue.by_id(sequence) if sequence else queue.feeds
-        return [f for f in feeds if not f.state.finished]
+    def pending() -> bool:
+        if sequence is None:
+            return not queue.all_finished()
+        return any(not f.state.finished for f in queue.by_id(sequence))
 
     if sequence is not None and not queue.by_id(sequence):
         return {"ok": False, "error": f"no sequence {sequence!r} was fed"}
