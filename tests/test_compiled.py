@@ -102,7 +102,15 @@ def _present(text: str, version: int, compiled: bool, cycles: int) -> tuple[list
     feed.prepare({version})
     core.queue.enqueue(feed)
     sends, records = [], []
-    answers = (b"(dash 50)\0", b"(kick 20 10)\0", b"(turn 30)\0", b"(change_view wide)\0")
+    answers = (
+        b"(dash 50)\0",
+        b"(kick 20 10)\0",
+        b"(turn 30)\0",
+        b"(change_view wide)\0",
+        b"(change_view normal low)\0",  # a low-quality see: made from the decoded problem
+        b"(dash 20)\0",
+        b"(change_view normal high)\0",
+    )
     for k in range(cycles):
         cycle = core.begin_cycle(k, 0.0)
         sends += [s.data for s in cycle.sends]

@@ -255,8 +255,6 @@ def test_the_first_recorded_cycle_keeps_its_phase_after_the_init_reply(orca):
     assert timed.cases[0].since_init_ms == pytest.approx(70.8, abs=0.05)
     assert all(b.since_init_ms > a.since_init_ms for a, b in zip(timed.cases, timed.cases[1:], strict=False))
     assert untimed.cases[0].since_init_ms is None
-    core = ServerCore()
-    cid = _client(core, version=7)
     first = attrs.evolve(_problem(0), since_init_ms=70.8)
     later = attrs.evolve(_problem(0), since_init_ms=30470.8)
     for problems, timing, want in (
@@ -265,7 +263,8 @@ def test_the_first_recorded_cycle_keeps_its_phase_after_the_init_reply(orca):
         ([first], "follow", None),
         ([_problem(0)], "recorded", None),
     ):
-        core.queue.feeds.clear()
+        core = ServerCore()  # each case alone
+        cid = _client(core, version=7)
         _feed(core, problems, timing=timing)
         got = core.first_phase_ms(cid, 100.0)
         assert got == (None if want is None else pytest.approx(want)), (timing, problems[0])

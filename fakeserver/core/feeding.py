@@ -270,7 +270,7 @@ class FeedQueue:
     """Every feed the daemon was given, in order; the queued ones also by addressee, so that
     finding a client's next feed does not walk a campaign's thousands of finished ones."""
 
-    feeds: list[Feed] = attrs.Factory(list)
+    _feeds: list[Feed] = attrs.Factory(list)
     _next: int = 1
     #: queued feeds (and some that have started since: skipped when met) by addressee, in
     #: the order they were queued
@@ -289,8 +289,13 @@ class FeedQueue:
         self._next += 1
         return feed
 
+    @property
+    def feeds(self) -> tuple[Feed, ...]:
+        """Every feed, in the order they were queued (read-only: the queue keeps indexes)."""
+        return tuple(self._feeds)
+
     def enqueue(self, feed: Feed) -> Feed:
-        self.feeds.append(feed)
+        self._feeds.append(feed)
         if feed.to is None:
             self._waiting_any.append(feed)
         else:
@@ -321,7 +326,7 @@ class FeedQueue:
 
     def all_finished(self) -> bool:
         """Every feed is done or incomplete (amortised O(1): finished feeds are passed once)."""
-        feeds, i = self.feeds, self._finished_before
+        feeds, i = self._feeds, self._finished_before
         while i < len(feeds) and feeds[i].state.finished:
             i += 1
         self._finished_before = i
