@@ -11,6 +11,7 @@ tackle/kick mark from v13; the goalie mark needs short names (v6+).
 
 from __future__ import annotations
 
+import bisect
 import functools
 
 import attrs
@@ -60,6 +61,17 @@ def _name(o: SeenObject, version: int) -> ObjectName:
 
 def _i(v: float | None) -> int | None:
     return None if v is None else int(round(v))
+
+
+#: the versions at which a see's text changes (every version test in :func:`see_event`,
+#: :func:`_name` and ``format_see``): versions between two steps are sent the same text
+#: (``tests/test_compiled.py`` holds every version to the codec's own output)
+SEE_VERSION_STEPS = (4, 5, 6, 8, 13)
+
+
+def see_text_class(version: int) -> int:
+    """Versions of one class are sent the same see text for the same objects."""
+    return bisect.bisect_right(SEE_VERSION_STEPS, version)
 
 
 def see_event(time: int, objects, version: int) -> See:

@@ -32,8 +32,9 @@ from sequences.scene import Heard
 from sequences.scene_json import _NON_FINITE, _Where, action_to_json, heard_to_json
 from sequences.seqfile import problem_from_json, read_sequence_text
 
-from ..bridge.render import sense_body_event
+from ..bridge.render import see_text_class, sense_body_event
 from ..protocol import SenseBodyTemplate
+from ..protocol.sense_body import template_class
 
 __all__ = ["Facts", "Texts", "PackedTexts", "CompiledProblems", "ProblemCompiler", "compile_text", "facts_of"]
 
@@ -325,6 +326,7 @@ class CompiledProblems(collections.abc.Sequence):
     def nbytes(self) -> int:
         """The bytes its buffers hold."""
         texts = [self._lines, self._answers, self._heard, *self._tails.values(), *self._templates.values()]
+        texts = list({id(getattr(t, "blocks", t)): t for t in texts}.values())  # shared once
         arrays = (self._first_line, self._num, self._mode, self._role)
         return (
             sum(t.nbytes for t in texts)
@@ -348,8 +350,13 @@ class ProblemCompiler:
         self._role: list[str] = []
         self._answers: list[str | None] = []
         self._heard: list[str | None] = []
-        self._tails: dict[int, list] = {v: [] for v in self.versions}
-        self._templates: dict[int, list] = {v: [] for v in self.versions}
+        # versions sent the same text are compiled once (a class each, its lowest version)
+        self._see_of = {v: see_text_class(v) for v in self.versions}
+        self._body_of = {v: template_class(v) for v in self.versions}
+        self._tails: dict[int, list] = {k: [] for k in set(self._see_of.values())}
+        self._templates: dict[int, list] = {k: [] for k in set(self._body_of.values())}
+        self._see_version = {k: min(v for v in self.versions if self._see_of[v] == k) for k in self._tails}
+        self._body_version = {k: min(v for v in self.versions if self._body_of[v] == k) for k in self._templates}
         self._last: Problem | None = None
 
     def add(self, lineno: int, line: str, problem: Problem) -> None:
@@ -384,9 +391,10 @@ class ProblemCompiler:
         self._heard.append(json.dumps(heard, **compact) if heard else None)
         objects = problem.scene.objects
         body = sense_body_event(0, problem.scene.body)
-        for v in self.versions:
-            self._tails[v].append(None if objects is None else see_tail(objects, v))
-            self._templates[v].append(_template_text(SenseBodyTemplate.of(body, v)))
+        for k, v in self._see_version.items():
+            self._tails[k].append(None if objects is None else see_tail(objects, v))
+        for k, v in self._body_version.items():
+            self._templates[k].append(_template_text(SenseBodyTemplate.of(body, v)))
 
     def _set_kick(self, p: Problem, q: Problem) -> None:
         ran = _kick_ran(p, q)
@@ -408,9 +416,16 @@ class ProblemCompiler:
             array.array("h", [index[r] for r in self._role]),
             PackedTexts.of(self._answers),
             Texts.of(self._heard),  # mostly none: kept plain
-            {v: PackedTexts.of(t) for v, t in self._tails.items()},
-            {v: PackedTexts.of(t) for v, t in self._templates.items()},
+            _by_version(self._see_of, self._tails),
+            _by_version(self._body_of, self._templates),
         )
+
+
+def _by_version(class_of: dict, texts: dict) -> dict:
+    """Each version's packed texts: one set of buffers a class, a reader each (each keeps
+    its own unpacked block)."""
+    packed = {k: PackedTexts.of(t) for k, t in texts.items()}
+    return {v: PackedTexts(*packed[k].__getstate__()) for v, k in class_of.items()}
 
 
 def compile_text(text: str, path: str, versions) -> list[Sequence]:

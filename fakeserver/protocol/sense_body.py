@@ -4,6 +4,7 @@ version, and :class:`SenseBodyTemplate`, the per-cycle fast path that fills a ma
 
 from __future__ import annotations
 
+import bisect
 import re
 
 import attrs
@@ -183,6 +184,16 @@ def format_sense_body(sb: SenseBody, version: int) -> str:
         sb.focus_count,
         sb.tackle_count,
     )
+
+
+#: the versions at which a sense_body template's parts change (every version test in
+#: :meth:`SenseBodyTemplate.of`; :meth:`~SenseBodyTemplate.format` reads its own version)
+TEMPLATE_VERSION_STEPS = (5, 6, 8, 12, 13, 14, 18)
+
+
+def template_class(version: int) -> int:
+    """Versions of one class have templates with the same parts for the same body."""
+    return bisect.bisect_right(TEMPLATE_VERSION_STEPS, version)
 
 
 @attrs.frozen
