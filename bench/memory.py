@@ -1,5 +1,5 @@
-"""Resident memory of the daemon against problems queued (issue #12's memory goal: 150,000
-problems queued in under 500 MB, about 3 KB a problem).
+"""Resident memory of the daemon against problems queued (issue #25's memory goal: 150,000
+problems queued in under 300 MB with 22 clients presenting), and how long feeding them took.
 
     python bench/memory.py [--problems 150000] [--limit-mb 4000] [--clients 22]
 
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
     last = max(rows, key=lambda r: r["rss_mb"])
     per_problem_kb = (last["rss_mb"] - base) * 1024.0 / max(1, last["problems"])
     print(f"idle {base} MB, at most {last['rss_mb']} MB with {last['problems']} fed ({args.clients} clients): "
-          f"{per_problem_kb:.1f} KB resident a problem (goal: under 500 MB at 150,000, about 3 KB)")
+          f"{per_problem_kb:.1f} KB resident a problem (goal: under 300 MB at 150,000)")
     out = ROOT / "bench" / "results" / "memory.json"
     out.parent.mkdir(exist_ok=True)
     feed_s = sum(r["feed_s"] for r in rows)
