@@ -364,3 +364,26 @@ def test_the_queue_gives_each_client_its_feed_as_a_scan_of_every_feed_would(ops)
         assert queue.take_for(*who) is scan(queue, *who)
     for f in queue.feeds:
         assert queue.by_id(f.id) == [f]
+
+
+@pytest.mark.parametrize("before", [0, 3])
+def test_with_a_settling_cycle_a_new_client_is_shown_one_idle_cycle_first(before):
+    from fakeserver.core.servercore import SequenceStarted
+
+    core = ServerCore(settle_cycles=1)
+    for k in range(before):  # cycles run before it connects (none: it connects first)
+        core.begin_cycle(k)
+    cid = _connect(core)
+    _feed(core)
+    k = before
+    first = core.begin_cycle(k)  # its first whole cycle: idle, what it sends now runs first
+    assert not any(isinstance(n, SequenceStarted) for n in first.notes)
+    assert core.clients[cid].presenting is None
+    core.receive_dedicated(cid, ADDR, b"(change_view narrow)\0")
+    second = core.begin_cycle(k + 1)
+    assert [n.client for n in second.notes if isinstance(n, SequenceStarted)] == [cid]
+    assert core.clients[cid].session.view_width == "narrow"  # before its first problem
+    plain = ServerCore()  # without: the sequence starts in the client's first cycle
+    cid2 = _connect(plain)
+    _feed(plain)
+    assert [n.client for n in plain.begin_cycle(0).notes if isinstance(n, SequenceStarted)] == [cid2]

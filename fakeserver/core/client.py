@@ -94,6 +94,8 @@ class Client:
     #: the time this client is shown (each client's clock stands still on its own)
     wire_time: int = 0
     hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
+    #: the core's cycle shown when it connected (-1: before the first)
+    joined: int = -1
     #: the ``presenting`` the presenter last looked up, and its problem's facts
     shown: tuple = (None, None)
     #: the last context made for this client, and what it was made of

@@ -76,13 +76,16 @@ def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
     return record, SequenceEnded(c.id, feed, complete, cycle, reason)
 
 
-def advance(c: Client, queue: FeedQueue, cycle: int) -> SequenceStarted | None:
+def advance(c: Client, queue: FeedQueue, cycle: int, settle: int = 0) -> SequenceStarted | None:
     """The client's next problem (the same one while held), from the next sequence queued
-    for it when none is running; says when a sequence started."""
+    for it when none is running (once it has been shown ``settle`` whole cycles since it
+    connected); says when a sequence started."""
     if c.answers.held:  # the same problem again
         return None
     started = None
     if c.feed is None:
+        if settle and cycle <= c.joined + settle:
+            return None  # still settling in: shown idle
         feed = queue.take_for(c.slot.team, c.slot.unum)
         if feed is None:
             return None

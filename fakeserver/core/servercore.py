@@ -114,6 +114,8 @@ class ServerCore:
     #: relay each player's say to the others by rcssserver's hearing rules (:mod:`.audio`)
     relay_say: bool = False
     seed: int = 0
+    #: whole cycles a new client is shown idle before its first sequence (synch: 1)
+    settle_cycles: int = 0
     play_mode: str = "before_kick_off"
     cycle: int = 0  # cycles run
     started: bool = False  # a sequence has started (before that, synch mode idles)
@@ -121,6 +123,7 @@ class ServerCore:
     presenter: Presenter = attrs.Factory(Presenter)
     _live: list[Client] = attrs.Factory(list)  # clients not gone, in connection order
     _next_id: int = 1
+    _begun: bool = False  # a cycle has been made
     _rng: random.Random | None = attrs.field(init=False, default=None)  # seeded: relay, placing
 
     def __attrs_post_init__(self) -> None:
@@ -279,7 +282,8 @@ class ServerCore:
         cid = self._next_id
         self._next_id += 1
         conn = ServerConnection(slot.version)
-        client = Client(cid, addr, slot, conn, PlayerSession(slot))
+        joined = self.cycle if self._begun else -1  # the cycle shown as it connected
+        client = Client(cid, addr, slot, conn, PlayerSession(slot), joined=joined)
         most = self.options.server["hear_max"]
         client.hearing = Hearing(most, most)  # Player(): full capacity at connection
         self.clients[cid] = client
@@ -403,6 +407,7 @@ class ServerCore:
         due before the sense_body, the sense_body); :meth:`cycle_rest`, called next, makes
         the rest (``sends``, ``later``, ``length_ms``)."""
         self.cycle = k
+        self._begun = True
         records: list = []
         notes: list = []
         for c in self._live:
@@ -436,23 +441,15 @@ class ServerCore:
         length = max((x for x in lengths if x is not None), default=None)
         return Cycle(tuple(sends), tuple(later), (), (), length)
 
-    def presented_problem(self, client_id: int):
+    def presented_problem(self, client_id: int, facts: bool = False):
         """The problem the client is shown this cycle (None between sequences, or while a
-        problem is held for several cycles)."""
+        problem is held for several cycles); ``facts``: what it says
+        (:class:`~.compiled.Facts`), without decoding it."""
         c = self.clients.get(client_id)
-        if c is None or c.presenting is None:
+        if c is None or c.presenting is None or c.presenting[0].hold != 1:
             return None
         feed, step = c.presenting
-        return None if feed.hold != 1 else feed.problems[step]
-
-    def presented_facts(self, client_id: int):
-        """What the problem the client is shown this cycle says (:class:`~.compiled.Facts`;
-        None as for :meth:`presented_problem`), without decoding it."""
-        c = self.clients.get(client_id)
-        if c is None or c.presenting is None:
-            return None
-        feed, step = c.presenting
-        return None if feed.hold != 1 else feed.facts(step)
+        return feed.facts(step) if facts else feed.problems[step]
 
     def later_message(self, client_id: int, kind: str = "see", index: int = 0) -> Send | None:
         """A message due later in the cycle (:attr:`Cycle.later`), made now."""
@@ -486,7 +483,7 @@ class ServerCore:
         notes.append(note)
 
     def _advance(self, c: Client, notes: list) -> None:
-        started = sequencing.advance(c, self.queue, self.cycle)
+        started = sequencing.advance(c, self.queue, self.cycle, self.settle_cycles)
         if started is not None:
             self.started = True
             notes.append(started)

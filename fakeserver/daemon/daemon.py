@@ -65,6 +65,7 @@ class FakeServer:
             silence_report=config.silence_report,
             relay_say=config.relay_say,
             seed=config.seed,
+            settle_cycles=1 if config.clock == "synch" else 0,
         )
         self.queue = self.core.queue
         #: the case log: records of closed cycles and ended sequences, written in order once

@@ -127,7 +127,7 @@ class RealtimeClock:
         core, scale = self.server.core, self.server.config.time_scale
         if len(core.live) != 1 or self._cycle_start is None:
             return
-        problem = core.presented_facts(rt.client_id)
+        problem = core.presented_problem(rt.client_id, facts=True)
         if problem is None or problem.answer_offset_ms is None:
             return
         live_ms = (arrived - self._cycle_start) * 1000.0 * scale
