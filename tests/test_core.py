@@ -387,3 +387,18 @@ def test_with_a_settling_cycle_a_new_client_is_shown_one_idle_cycle_first(before
     cid2 = _connect(plain)
     _feed(plain)
     assert [n.client for n in plain.begin_cycle(0).notes if isinstance(n, SequenceStarted)] == [cid2]
+
+
+def test_the_synch_barrier_waits_only_for_clients_sent_the_cycles_think():
+    core = ServerCore()
+    a = _connect(core)
+    core.begin_cycle(0)
+    core.think(a)
+    b = _connect(core, addr=("127.0.0.1", 40002))  # came while the cycle waited for (done)
+    assert core.waiting_for_done() == [a] and not core.all_done()
+    core.receive_dedicated(a, ADDR, b"(done)\0")
+    assert core.all_done() and core.waiting_for_done() == []  # b got no (think) to answer
+    core.begin_cycle(1)
+    core.think(a)
+    core.think(b)
+    assert sorted(core.waiting_for_done()) == sorted([a, b])  # from its first whole cycle on

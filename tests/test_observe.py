@@ -145,7 +145,9 @@ async def test_recorded_traces_are_what_the_agents_got_and_sent(tmp_path):
         assert sum(line == "(turn_neck 1)" for line in lsf) == sent
     summary = json.loads((tmp_path / "traces" / "summary.json").read_text())
     by_player = {s["player"].split("_")[0]: s for s in summary["players"]}
-    assert by_player["A"]["body_commands"]["dash"] == 30
+    sent_a = sum(1 for d, data in agents[0].log if d == "c2s" and data.startswith(b"(dash"))
+    # every cycle it was shown: its 30 problems and, in synch mode, the idle one first
+    assert by_player["A"]["body_commands"]["dash"] == sent_a >= 31
     assert by_player["A"]["cycles"] >= 30
 
     # the recording imports to the cases the daemon logged: the same actions at the same times

@@ -91,6 +91,7 @@ class Client:
     last_see_tail: str | None = None
     reported_silence: bool = False
     think: tuple = (-1, b"")  # (compression level, the (think) datagram)
+    thought: int = -1  # the cycle it was last sent (think) in (synch mode)
     #: the time this client is shown (each client's clock stands still on its own)
     wire_time: int = 0
     hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``

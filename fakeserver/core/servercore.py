@@ -214,8 +214,10 @@ class ServerCore:
         return records
 
     def all_done(self) -> bool:
-        """Synch mode: every live client sent ``(done)`` this cycle."""
-        return all(c.session.done for c in self._live)
+        """Synch mode: every live client sent this cycle's ``(think)`` sent ``(done)`` (one
+        that connected after the thinks went out is not waited for)."""
+        k = self.cycle
+        return all(c.session.done for c in self._live if c.thought == k)
 
     # -- placement (the operator's choice of side and unum) --------------------------------
 
@@ -389,7 +391,7 @@ class ServerCore:
 
     def waiting_for_done(self) -> list[int]:
         """Synch mode: the live clients that have not sent ``(done)`` this cycle."""
-        return [c.id for c in self._live if not c.session.done]
+        return [c.id for c in self._live if not c.session.done and c.thought == self.cycle]
 
     # -- cycles ---------------------------------------------------------------------------
 
@@ -464,6 +466,7 @@ class ServerCore:
         c = self.clients.get(client_id)
         if c is None or c.session.gone:
             return None
+        c.thought = self.cycle
         level, data = c.think
         if level != c.conn.compression:
             level = c.conn.compression
