@@ -310,19 +310,23 @@ class CompactProblems(collections.abc.Sequence):
         if isinstance(i, slice):
             return tuple(self[k] for k in range(*i.indices(len(self))))
         if i < 0:
-            i += len(self._lines)
+            i += len(self)
         p = self._recent.get(i)
         if p is None:
-            if not 0 <= i < len(self._lines):
+            if not 0 <= i < len(self):
                 raise IndexError(i)
             # orjson: the line was checked by json when it was read, and this decode is on
             # the daemon's per-cycle path (4x faster for a recorded problem's line)
-            obj = orjson.loads(self._lines[i])
+            obj = orjson.loads(self.raw_line(i))
             p = problem_from_json(obj, _Where(self._path, self._first_line[i]), i)
             if len(self._recent) >= self._KEEP:
                 del self._recent[next(iter(self._recent))]
             self._recent[i] = p
         return p
+
+    def raw_line(self, i: int) -> bytes:
+        """Problem ``i``'s checked line as UTF-8 bytes (where a subclass keeps it)."""
+        return self._lines[i]
 
     def line(self, i: int) -> str:
         """Problem ``i``'s JSON line as it was read and checked (its ``step`` is ``i``): what a

@@ -19,7 +19,6 @@ is made from the decoded problem on first use, as for a feed held as lines.
 from __future__ import annotations
 
 import array
-import collections.abc
 import itertools
 import json
 import zlib
@@ -29,8 +28,8 @@ import orjson
 
 from sequences.problem import Action, Problem, Sequence
 from sequences.scene import Heard
-from sequences.scene_json import _NON_FINITE, _Where, action_to_json, heard_to_json
-from sequences.seqfile import problem_from_json, read_sequence_text
+from sequences.scene_json import _NON_FINITE, action_to_json, heard_to_json
+from sequences.seqfile import CompactProblems, read_sequence_text
 
 from ..bridge.render import see_text_class, sense_body_event
 from ..protocol import SenseBodyTemplate
@@ -202,15 +201,12 @@ def _template_of(text: str, version: int) -> SenseBodyTemplate:
     return SenseBodyTemplate(version, body, arm, int(expires), tail)
 
 
-class CompiledProblems(collections.abc.Sequence):
+class CompiledProblems(CompactProblems):
     """A sequence's problems compiled (:class:`ProblemCompiler`): as a sequence, the decoded
     problems (from their lines, the last few kept); :meth:`facts`, :meth:`answer`,
     :meth:`tail`, :meth:`template` and :meth:`line` without decoding anything."""
 
-    __slots__ = (
-        "_path",
-        "_first_line",
-        "_lines",
+    __slots__ = (  # and CompactProblems': _lines (here PackedTexts), _path, _first_line, _recent
         "_num",
         "_flags",
         "_modes",
@@ -220,7 +216,6 @@ class CompiledProblems(collections.abc.Sequence):
         "_heard",
         "_tails",
         "_templates",
-        "_recent",
         "_recent_facts",
     )
 
@@ -251,21 +246,8 @@ class CompiledProblems(collections.abc.Sequence):
     def versions(self) -> frozenset[int]:
         return frozenset(self._tails)
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return tuple(self[k] for k in range(*i.indices(len(self))))
-        if i < 0:
-            i += len(self)
-        p = self._recent.get(i)
-        if p is None:
-            if not 0 <= i < len(self):
-                raise IndexError(i)
-            obj = orjson.loads(self._lines.raw(i))  # checked when it was read
-            p = problem_from_json(obj, _Where(self._path, self._first_line[i]), i)
-            if len(self._recent) >= self._KEEP:
-                del self._recent[next(iter(self._recent))]
-            self._recent[i] = p
-        return p
+    def raw_line(self, i: int) -> bytes:
+        return self._lines.raw(i)
 
     def line(self, i: int) -> str:
         return self._lines[i]

@@ -208,7 +208,7 @@ class Feed:
     @property
     def compact(self) -> bool:
         """Its problems are held as their JSON lines (:class:`~sequences.seqfile.CompactProblems`)."""
-        return isinstance(self.sequence.problems, (CompactProblems, CompiledProblems))
+        return isinstance(self.sequence.problems, CompactProblems)  # compiled ones too
 
     def prepare(self, versions) -> None:
         """Build the problems' case-log JSON, base sense_body and, for each protocol version
