@@ -192,3 +192,55 @@ async def test_a_killed_worker_fails_that_feed_in_one_line_and_the_next_feed_get
             assert len(seqs[0].problems) == len(read_sequence_text(text)[0].problems) > 0
     finally:
         compiler.close()
+
+
+def test_a_compiling_worker_exits_when_its_daemon_is_killed(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    seq = tmp_path / "seq.jsonl"
+    seq.write_text(_game_text(TRACES[0], 0, 20))
+    daemon = subprocess.Popen(
+        [sys.executable, "-m", "fakeserver", "serve", "--port", "0", "--control-port", "0",
+         "--case-log", str(tmp_path / "c.jsonl"), "--sequences", str(seq)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
+    )  # fmt: skip
+
+    def workers() -> list[int]:
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(daemon.pid)], capture_output=True, text=True)
+        return [int(x) for x in out.stdout.split()]
+
+    try:
+        deadline = time.monotonic() + 60
+        while not workers() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pids = workers()
+        assert pids, "the daemon started no compiling worker"
+    finally:
+        daemon.send_signal(signal.SIGKILL)
+        daemon.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in pids if _alive(p)]
+    for p in alive:
+        os.kill(p, signal.SIGKILL)
+    assert not alive, "a compiling worker outlived its daemon"
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # an exited child of init may linger as a zombie for a moment
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ", 1)[1][0] != "Z"
+    except OSError:
+        return False

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import multiprocessing
+import os
 
 import trio
 
@@ -38,6 +39,21 @@ def _warm() -> bool:
     return True
 
 
+def _watch_parent(parent: int) -> None:
+    """In a worker: exit when the daemon that started it is gone (killed with SIGKILL, say,
+    it closes no pipe a blocked worker would notice)."""
+    import os
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 class Compiler:
     """Worker processes (spawned, so that the daemon's threads and sockets stay its own)
     that read and compile what is fed."""
@@ -51,7 +67,10 @@ class Compiler:
         does not wait for them."""
         if self.workers > 0 and self._pool is None:
             self._pool = concurrent.futures.ProcessPoolExecutor(
-                self.workers, mp_context=multiprocessing.get_context("spawn")
+                self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_watch_parent,
+                initargs=(os.getpid(),),
             )
             self._pool.submit(_warm)
 
