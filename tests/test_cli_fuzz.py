@@ -216,21 +216,23 @@ def test_unwritable_output(case, where, good, data_dir, tmp_path, capsys, monkey
     assert left == ([out.name] if where == "a-folder" else []), left
 
 
-def test_serve_on_a_busy_port_says_so(capsys):
+def test_serve_on_a_busy_port_says_so(tmp_path, capsys):
+    log = tmp_path / "cases.jsonl"  # not the default, in the working directory
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
         busy.bind(("127.0.0.1", 0))
         port = busy.getsockname()[1]
-        rc, err = _run(["serve", "--port", port, "--control-port", free_port(socket.SOCK_STREAM)], capsys)
+        rc, err = _run(["serve", "--port", port, "--control-port", free_port(socket.SOCK_STREAM), "--case-log", log], capsys)
     line = _check_one_line(rc, err, f"127.0.0.1:{port}")
     assert "address already in use" in line
 
 
-def test_serve_on_a_busy_control_port_says_so(capsys):
+def test_serve_on_a_busy_control_port_says_so(tmp_path, capsys):
+    log = tmp_path / "cases.jsonl"
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        rc, err = _run(["serve", "--port", free_port(socket.SOCK_DGRAM), "--control-port", port], capsys)
+        rc, err = _run(["serve", "--port", free_port(socket.SOCK_DGRAM), "--control-port", port, "--case-log", log], capsys)
     line = _check_one_line(rc, err, f"127.0.0.1:{port}")
     assert "address already in use" in line
 
@@ -239,7 +241,8 @@ def test_serve_control_unix_never_deletes_a_file(tmp_path, capsys):
     """A case log given as --control-unix by mistake is left alone."""
     precious = tmp_path / "cases.jsonl"
     precious.write_text("answers\n")
-    rc, err = _run(["serve", "--port", free_port(socket.SOCK_DGRAM), "--control-unix", precious], capsys)
+    rc, err = _run(["serve", "--port", free_port(socket.SOCK_DGRAM), "--control-unix", precious,
+                    "--case-log", tmp_path / "log.jsonl"], capsys)
     _check_one_line(rc, err, precious)
     assert precious.read_text() == "answers\n"
 
