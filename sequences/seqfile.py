@@ -331,7 +331,7 @@ class CompactProblems(collections.abc.Sequence):
     def line(self, i: int) -> str:
         """Problem ``i``'s JSON line as it was read and checked (its ``step`` is ``i``): what a
         case log keeps of the problem, without encoding it again."""
-        return self._lines[i].decode("utf-8")
+        return self.raw_line(i).decode("utf-8")
 
     def __eq__(self, other) -> bool:
         return tuple(self) == tuple(other)

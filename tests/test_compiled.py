@@ -162,15 +162,13 @@ async def test_a_worker_process_compiles_what_is_fed_and_says_what_is_wrong(tmp_
 def test_packed_texts_give_back_every_text_in_any_order(texts, data):
     import pickle
 
-    from fakeserver.core.compiled import PackedTexts, Texts
+    from fakeserver.core.compiled import PackedTexts
 
     order = data.draw(st.permutations(range(len(texts))))
     maybe = [t if i % 3 else None for i, t in enumerate(texts)]
     for some in (texts, maybe):
         packed = pickle.loads(pickle.dumps(PackedTexts.of(some)))  # as from a worker
         assert [packed[i] for i in order] == [some[i] for i in order]
-        plain = Texts.of(some)
-        assert [plain[i] for i in order] == [some[i] for i in order]
 
 
 async def test_a_killed_worker_fails_that_feed_in_one_line_and_the_next_feed_gets_a_new_one(tmp_path):

@@ -10,7 +10,7 @@ has a see, its recorded offsets, the ball's distance, whether a recorded kick ra
 hears) and its known answer. The texts are made by the codec itself (:func:`~.feeding.see_tail`,
 :meth:`SenseBodyTemplate.of`): compiling changes when they are made, never what they are.
 
-Everything is held in a few large buffers (:class:`Texts`, plain arrays of numbers): 150,000 problems
+Everything is held in a few large buffers (:class:`PackedTexts`, plain arrays of numbers): 150,000 problems
 are a handful of Python objects, which cross a process boundary as fast as memory copies,
 and which the garbage collector never walks. A version not compiled, or a low-quality see,
 is made from the decoded problem on first use, as for a feed held as lines.
@@ -35,7 +35,7 @@ from ..bridge.render import see_text_class, sense_body_event
 from ..protocol import SenseBodyTemplate
 from ..protocol.sense_body import template_class
 
-__all__ = ["Facts", "Texts", "PackedTexts", "CompiledProblems", "ProblemCompiler", "compile_text", "facts_of"]
+__all__ = ["Facts", "PackedTexts", "CompiledProblems", "ProblemCompiler", "compile_text", "facts_of"]
 
 _NAN = float("nan")
 
@@ -96,41 +96,6 @@ def facts_of(problem: Problem, following: Problem | None) -> Facts:
         _kick_ran(problem, following),
         problem.scene.heard,
     )
-
-
-@attrs.frozen(eq=False)
-class Texts:
-    """Many texts (or None) in one buffer: text ``i`` is ``data[offsets[i]:offsets[i+1]]``
-    where ``given[i]``."""
-
-    data: bytes
-    offsets: array.array  # "q", n + 1 (plain arrays: an item read is 30 ns, not numpy's 100)
-    given: bytes  # 1 where text i is given
-
-    @classmethod
-    def of(cls, texts: list[str | None]) -> Texts:
-        parts = [b"" if t is None else t.encode("utf-8") for t in texts]
-        offsets = array.array("q", [0])
-        offsets.extend(itertools.accumulate(len(p) for p in parts))
-        given = bytes(t is not None for t in texts)
-        return cls(b"".join(parts), offsets, given)
-
-    def __len__(self) -> int:
-        return len(self.given)
-
-    def __getitem__(self, i: int) -> str | None:
-        raw = self.raw(i)
-        return None if raw is None else raw.decode("utf-8")
-
-    def raw(self, i: int) -> bytes | None:
-        """Text ``i`` as its UTF-8 bytes."""
-        if not self.given[i]:
-            return None
-        return self.data[self.offsets[i] : self.offsets[i + 1]]
-
-    @property
-    def nbytes(self) -> int:
-        return len(self.data) + len(self.offsets) * self.offsets.itemsize + len(self.given)
 
 
 class PackedTexts:
@@ -219,7 +184,6 @@ class CompiledProblems(CompactProblems):
         "_recent_facts",
     )
 
-    _KEEP = 8
     #: the numbers of a problem, in each row of ``_num``
     _NUM = ("time", "see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "ball_dist")
 
@@ -233,14 +197,11 @@ class CompiledProblems(CompactProblems):
         self._mode = mode  # array "h": index into _modes
         self._role = role  # array "h": index into _modes
         self._answers = answers  # PackedTexts: the known answer's JSON, where given
-        self._heard = heard  # Texts: the hears' JSON list, where any
+        self._heard = heard  # PackedTexts: the hears' JSON list, where any
         self._tails = tails  # version -> PackedTexts (normal quality)
         self._templates = templates  # version -> PackedTexts
         self._recent: dict[int, Problem] = {}
         self._recent_facts: dict[int, Facts] = {}
-
-    def __len__(self) -> int:
-        return len(self._lines)
 
     @property
     def versions(self) -> frozenset[int]:
@@ -248,9 +209,6 @@ class CompiledProblems(CompactProblems):
 
     def raw_line(self, i: int) -> bytes:
         return self._lines.raw(i)
-
-    def line(self, i: int) -> str:
-        return self._lines[i]
 
     def facts(self, i: int) -> Facts:
         f = self._recent_facts.get(i)
@@ -308,7 +266,7 @@ class CompiledProblems(CompactProblems):
     def nbytes(self) -> int:
         """The bytes its buffers hold."""
         texts = [self._lines, self._answers, self._heard, *self._tails.values(), *self._templates.values()]
-        texts = list({id(getattr(t, "blocks", t)): t for t in texts}.values())  # shared once
+        texts = list({id(t.blocks): t for t in texts}.values())  # buffers shared by versions once
         arrays = (self._first_line, self._num, self._mode, self._role)
         return (
             sum(t.nbytes for t in texts)
@@ -397,7 +355,7 @@ class ProblemCompiler:
             array.array("h", [index[m] for m in self._mode]),
             array.array("h", [index[r] for r in self._role]),
             PackedTexts.of(self._answers),
-            Texts.of(self._heard),  # mostly none: kept plain
+            PackedTexts.of(self._heard),
             _by_version(self._see_of, self._tails),
             _by_version(self._body_of, self._templates),
         )

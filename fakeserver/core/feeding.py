@@ -11,7 +11,6 @@ use. The per-cycle path only prepends ``(see T`` and fills in the counters.
 from __future__ import annotations
 
 import collections
-import contextlib
 import enum
 import json
 
@@ -151,8 +150,10 @@ class Feed:
         """The prepared see text (after the time) of problem ``step`` for ``version``, or None
         if the problem has no see. Compiled, or rendered on first use and kept."""
         if self.compiled and not low:
-            with contextlib.suppress(KeyError):
+            try:
                 return self.problems.tail(step, version)
+            except KeyError:
+                pass  # a version not compiled: made from the decoded problem
         key = (step, version, low)
         tail = self._tails.get(key)
         if tail is None:
@@ -173,8 +174,10 @@ class Feed:
     def sense_body_template(self, step: int, version: int) -> SenseBodyTemplate:
         """The problem's sense_body for ``version`` with the counters left open, built once."""
         if self.compiled:
-            with contextlib.suppress(KeyError):
+            try:
                 return self.problems.template(step, version)
+            except KeyError:
+                pass
         key = (step, version)
         template = self._templates.get(key)
         if template is None:

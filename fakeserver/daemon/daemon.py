@@ -54,8 +54,6 @@ RECV_SIZE = 65536  # larger than rcssserver's 8192 buffer: the codec cuts as rcs
 
 
 class FakeServer:
-    recv_size = RECV_SIZE
-
     def __init__(self, config: ServeConfig) -> None:
         self.config = config
         self.core = ServerCore(
@@ -274,6 +272,22 @@ class FakeServer:
             rt.log.exception("datagram failed", cycle=self.core.cycle, data=data[:200].decode("latin-1"))
             self._close(rt.client_id, f"internal error: {exc!r}"[:200])
             return None
+
+    async def receive_as_they_arrive(self, rt: Runtime, first_answer=None) -> None:
+        """A client's datagrams handled as they arrive, until it is closed or its port is
+        gone; ``first_answer(rt, arrived)`` is told when the cycle's first answer came."""
+        while not rt.closed:
+            try:
+                batch = await rt.sock.recv_stamped_batch(RECV_SIZE)
+            except OSError as exc:  # ECONNREFUSED: the agent's port is gone
+                self.vanished(rt, exc)
+                return
+            for data, age in batch:
+                received = self.receive(rt, data)
+                if first_answer is not None and received is not None and received.first_answer:
+                    first_answer(rt, trio.current_time() - age)
+                if rt.closed:
+                    break
 
     def _handle(self, received) -> None:
         if received.records:

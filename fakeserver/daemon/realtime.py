@@ -88,19 +88,8 @@ class RealtimeClock:
 
     async def read_client(self, rt: Runtime) -> None:
         """The client's task: its datagrams handled as they arrive, until it is closed."""
-        server = self.server
-        while not rt.closed:
-            try:
-                batch = await rt.sock.recv_stamped_batch(server.recv_size)
-            except OSError as exc:  # ECONNREFUSED: the agent's port is gone
-                server.vanished(rt, exc)
-                return
-            for data, age in batch:
-                received = server.receive(rt, data)
-                if received is not None and received.first_answer and self.phase is not None:
-                    self._phase_answer(rt, trio.current_time() - age)
-                if rt.closed:
-                    break
+        timed = self._phase_answer if self.phase is not None else None
+        await self.server.receive_as_they_arrive(rt, timed)
 
     def client_done(self) -> None:
         """A client sent (done) or went away: nothing waits for it in real time."""

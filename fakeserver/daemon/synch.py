@@ -86,20 +86,10 @@ class SynchClock:
     async def read_client(self, rt: Runtime) -> None:
         """The client's task: with epoll the clock loop reads its socket, and the task only
         holds it open until the client is closed; without, it reads as datagrams arrive."""
-        server = self.server
         if self.poll is not None:
             with self.registered(rt):
                 await trio.sleep_forever()
-        while not rt.closed:
-            try:
-                batch = await rt.sock.recv_stamped_batch(server.recv_size)
-            except OSError as exc:
-                server.vanished(rt, exc)
-                return
-            for data, _age in batch:
-                server.receive(rt, data)
-                if rt.closed:
-                    break
+        await self.server.receive_as_they_arrive(rt)
 
     def client_done(self) -> None:
         """A client sent (done) or went away: the cycle may be over."""
