@@ -102,6 +102,10 @@ def test_errors_are_one_clear_line(tmp_path):
     assert place.returncode == 2 and "--place wants SIDE:UNUM" in place.stderr
     spin = _cli("serve", "--synch-spin", "-1")
     assert spin.returncode == 2 and "--synch-spin must be between 0 and 100 ms" in spin.stderr
+    for workers in ("-2", "1000"):  # a thousand processes would not be a typo's price
+        w = _cli("serve", "--compile-workers", workers)
+        assert w.returncode == 2 and "--compile-workers must be between -1" in w.stderr
+        assert len(w.stderr.strip().splitlines()) == 1
 
 
 def test_import_of_a_crlf_trace_names_its_episode_and_sequence_takes_it_whole(tmp_path, data_dir):

@@ -117,6 +117,8 @@ def config_of(args, rcss_words: list[str]):
         raise _Refused("--time-scale must be positive")
     if not 0 <= args.synch_spin <= 100:
         raise _Refused("--synch-spin must be between 0 and 100 ms")
+    if not -1 <= args.compile_workers <= 64:
+        raise _Refused("--compile-workers must be between -1 (no compiling) and 64")
     place = []
     for p in args.place:
         side, _, unum = p.partition(":")
