@@ -113,7 +113,29 @@ class CaseBase:
         )
 
     def action_counts(self) -> Counter:
-        return Counter(c.action.name for e in self.episodes for c in e.cases)
+        return self.field_counts("action.name")
+
+    def field_counts(self, field: str) -> Counter:
+        """How often each value of ``field`` (``action.name``, ``body.view_width``,
+        ``play_mode``...) occurs: from the columns of a stored case base, without making
+        its cases."""
+        out: Counter = Counter()
+        top, _, sub = field.partition(".")
+        for e in self.episodes:
+            column = getattr(e.cases, "column", None)
+            if column is not None:
+                import pyarrow.compute as pc
+
+                col = column(top)
+                if sub:
+                    col = pc.struct_field(col, sub)
+                for item in pc.value_counts(col).to_pylist():
+                    out[item["values"]] += item["counts"]
+                continue
+            for c in e.cases:
+                v = c.scene.body if top == "body" else getattr(c, top)
+                out[getattr(v, sub) if sub else v] += 1
+        return out
 
     def own_team(self, case: Case) -> str | None:
         return self.episode(case.episode).team

@@ -142,45 +142,38 @@ class Match:
 
 
 class CaseIndex:
-    """Search structure over one case base."""
+    """Search structure over one case base, built from its columns (:mod:`sequences.store`):
+    for a stored case base the mapped index columns themselves, for one in memory the
+    columns its cases make. The candidates' objects are gathered from the flat object table
+    when a query needs them; no Python object a case is made to build it."""
 
-    def __init__(self, case_base: CaseBase, arrays: list[SceneArrays] | None = None) -> None:
+    def __init__(self, case_base: CaseBase) -> None:
+        from .index_view import index_view
+
         self.case_base = case_base
-        self.cases: list[Case] = []
-        self.teams: list[str | None] = []
-        for e in case_base.episodes:
-            for c in e.cases:
-                self.cases.append(c)
-                self.teams.append(e.team)
-        if arrays is None:
-            arrays = [scene_arrays(c.scene, t) for c, t in zip(self.cases, self.teams, strict=True)]
-        self.arrays = arrays
-        n = len(self.cases)
-        self.xy = np.stack([a.xy for a in arrays]) if n else np.zeros((0, len(SLOTS), 2))
-        self.has_see = np.array([a.has_see for a in arrays], dtype=bool)
-        self.present = ~np.isnan(self.xy[:, :, 0])
-        self.xy0 = np.nan_to_num(self.xy)
-        self.xy32 = self.xy0.astype(np.float32)
-        self.features = np.stack([_features(a) for a in arrays]) if n else np.zeros((0, 14))
+        view = index_view(case_base)
+        self.view = view
+        self.cases = view.cases
+        self.teams = view.teams
+        self.has_see = view.has_see
+        self.features = view.features
+        self.res_counts = {t: view.counts[:, k] for k, t in enumerate(_ALL_TYPES)}
         from scipy.spatial import cKDTree  # imported when first needed: a daemon never does
 
-        self.tree = cKDTree(self.features) if n else None
-        self.res_counts = {
-            t: np.array([len(a.residual.get(t, ())) for a in arrays], dtype=np.int32)
-            for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES)
-        }
+        self.tree = cKDTree(self.features) if len(view) else None
 
     def __len__(self) -> int:
-        return len(self.cases)
+        return len(self.view)
 
     # -- exact scoring, vectorised over candidates -----------------------------------------
 
-    def _slot_part(self, q: SceneArrays, idx: np.ndarray, fast: bool = False):
-        """Per slot type, the (cost, units) of the named objects, vectorised (K,); in float32
-        when ``fast`` (for the bounds), else float64 (the exact score)."""
+    def _slot_part(self, q: SceneArrays, dense: np.ndarray, fast: bool = False):
+        """Per slot type, the (cost, units) of the named objects, vectorised (K,) over the
+        candidates' slot positions ``dense`` (K, S, 2; NaN not seen); in float32 when
+        ``fast`` (for the bounds), else float64 (the exact score)."""
         dtype = np.float32 if fast else np.float64
-        cxy = (self.xy32 if fast else self.xy0)[idx]  # (K, S, 2)
-        cpres = self.present[idx]
+        cpres = ~np.isnan(dense[:, :, 0])
+        cxy = np.nan_to_num(dense).astype(dtype, copy=False)  # (K, S, 2)
         qpres = ~np.isnan(q.xy[:, 0])
         qxy = np.nan_to_num(q.xy).astype(dtype)
         dx = cxy[:, :, 0] - qxy[None, :, 0]
@@ -215,16 +208,20 @@ class CaseIndex:
         sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1.0), 1.0)
         return np.where(self.has_see[idx], np.clip(sim, 0.0, 1.0), 0.0)
 
-    def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
+    def _exact(self, q: SceneArrays, idx: np.ndarray, dense: np.ndarray | None = None) -> np.ndarray:
         """Exact similarity (as :func:`sequences.similarity.similarity`) of the query to the
-        cases ``idx``."""
-        slot = self._slot_part(q, idx) if q.has_see else {}
+        cases ``idx`` (``dense``: their slot positions, when already gathered)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if q.has_see:
+            slot = self._slot_part(q, self.view.dense(idx) if dense is None else dense)
+        else:
+            slot = {}
         types = (*_SLOT_TYPES, *_RESIDUAL_TYPES)
         extra_cost = {t: np.zeros(len(idx)) for t in types}
         extra_units = {t: np.zeros(len(idx)) for t in types}
         # close objects and players: by the similarity module's own rules, per candidate
-        for k, i in enumerate(idx):
-            res = self.arrays[i].residual
+        residuals = self.view.residuals(idx) if q.has_see else [{}] * len(idx)
+        for k, res in enumerate(residuals):
             for t in set(res) | set(q.residual):
                 a, b = q.residual.get(t, []), res.get(t, [])
                 if a or b:
@@ -233,11 +230,14 @@ class CaseIndex:
                     extra_units[t][k] += u_
         return self._combine(idx, slot, extra_cost, extra_units, q)
 
-    def _upper_bound(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
+    def _upper_bound(self, q: SceneArrays, idx: np.ndarray, dense: np.ndarray | None = None) -> np.ndarray:
         """An upper bound of the exact similarity, vectorised: the named objects exactly, and
         for the rest the best their counts allow (every possible pair at cost 0, the extra
         objects alone)."""
-        slot = self._slot_part(q, idx, fast=True) if q.has_see else {}
+        if q.has_see:
+            slot = self._slot_part(q, self.view.dense(idx) if dense is None else dense, fast=True)
+        else:
+            slot = {}
         extra_cost, extra_units = {}, {}
         for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES):
             na = len(q.residual.get(t, ()))
@@ -260,44 +260,70 @@ class CaseIndex:
         exclude: set[int] | None = None,
     ) -> list[Match]:
         """The ``k`` most similar cases (prefilter ``candidates``, then exact scores)."""
-        if not self.cases:
+        if not len(self):
             return []
         q = scene_arrays(scene, own_team)
-        m = min(len(self.cases), max(candidates, k) + (len(exclude) if exclude else 0))
+        m = min(len(self), max(candidates, k) + (len(exclude) if exclude else 0))
         _d, idx = self.tree.query(_features(q), k=m)
-        idx = np.atleast_1d(idx)
+        idx = np.atleast_1d(idx).astype(np.int64)
         if exclude:
-            idx = idx[~np.isin(idx, np.fromiter(exclude, dtype=int))]
-        # best first by the upper bound; score exactly until no unscored candidate can beat
-        # the k-th best exact score (branch and bound within the candidates)
-        ub = self._upper_bound(q, idx)
+            idx = idx[~np.isin(idx, np.fromiter(exclude, dtype=np.int64))]
+        return self._branch_and_bound(q, idx, k)
+
+    def _branch_and_bound(self, q: SceneArrays, idx: np.ndarray, k: int, chunk: int | None = None) -> list[Match]:
+        """The ``k`` best of the cases ``idx``: best first by the upper bound, scored exactly
+        until no unscored case can beat the k-th best exact score. ``chunk``: bound the cases
+        that many at a time (over a whole case base)."""
+        if chunk is None:
+            dense = self.view.dense(idx) if q.has_see else None
+            ub = self._upper_bound(q, idx, dense)
+        else:
+            ub = np.concatenate(
+                [self._upper_bound(q, idx[s : s + chunk]) for s in range(0, len(idx), chunk)]
+            ) if len(idx) else np.zeros(0)
+            dense = None
         order = np.lexsort((idx, -ub))
         idx, ub = idx[order], ub[order]
+        if dense is not None:
+            dense = dense[order]
         scored_idx: list[int] = []
         scored_sim: list[float] = []
         pos = 0
         size = 4  # small batches first: most queries are settled by the first few
         while pos < len(idx):
             batch = idx[pos : pos + size]
+            sub = None if dense is None else dense[pos : pos + size]
             size = min(2 * size, 32)
             scored_idx += batch.tolist()
-            scored_sim += self._exact(q, batch).tolist()
+            scored_sim += self._exact(q, batch, sub).tolist()
             pos += len(batch)
             if len(scored_sim) >= k:
                 kth = sorted(scored_sim, reverse=True)[k - 1]
                 if pos >= len(idx) or ub[pos] < kth:
                     break
         sims = np.array(scored_sim)
-        ids = np.array(scored_idx)
+        ids = np.array(scored_idx, dtype=np.int64)
         best = np.lexsort((ids, -sims))[:k]  # best first; ties by case order
         return [Match(self.cases[int(ids[j])], float(sims[j]), int(ids[j])) for j in best]
+
+    def exact_nearest(
+        self, scene: Scene, own_team: str | None = None, k: int = 1, exclude: set[int] | None = None
+    ) -> list[Match]:
+        """What :meth:`brute_force` gives, without scoring every case: every case's upper
+        bound (vectorised, in chunks), then exact scores best bound first until no case left
+        can beat the k-th best. The reference at a scale where scoring all is too slow."""
+        q = scene_arrays(scene, own_team)
+        idx = np.arange(len(self), dtype=np.int64)
+        if exclude:
+            idx = idx[~np.isin(idx, np.fromiter(exclude, dtype=np.int64))]
+        return self._branch_and_bound(q, idx, k, chunk=65536)
 
     def brute_force(
         self, scene: Scene, own_team: str | None = None, k: int = 1, exclude: set[int] | None = None
     ) -> list[Match]:
         """The reference: every case scored exactly."""
         q = scene_arrays(scene, own_team)
-        idx = np.arange(len(self.cases))
+        idx = np.arange(len(self))
         if exclude:
             idx = np.array([i for i in idx if int(i) not in exclude], dtype=int)
         sims = (

@@ -276,25 +276,32 @@ def test_evaluation_by_hand():
     assert perfect.global_f == 1.0
 
 
-def test_binary_cache_round_trip_and_staleness(tmp_path, carleton):
+def test_the_store_cache_of_a_json_case_base_round_trip_and_staleness(tmp_path, carleton):
     import os
     import time
 
-    from sequences.cache import cache_path, load_cache, load_casebase
+    from sequences.cache import cache_path, load_casebase
+    from sequences.store import StoredCases, open_store
 
     episode, _ = carleton
     cb = CaseBase((attrs.evolve(episode, cases=episode.cases[:400]),))
     path = tmp_path / "cb.jsonl"
     write_casebase(path, cb)
-    assert load_cache(path) is None  # no cache yet
-    assert load_casebase(path) == cb  # reads the JSON, writes the cache
+    assert not cache_path(path).exists()  # no cache yet
+    assert load_casebase(path) == cb  # reads the JSON, writes the store beside it
     assert cache_path(path).exists()
-    assert load_cache(path) == cb  # the cache gives the same case base
-    # the JSON changes: the cache is stale and not used
+    again = load_casebase(path)
+    assert isinstance(again.episodes[0].cases, StoredCases)  # mapped from the cache
+    assert again == cb
+    # the JSON changes: the cache is stale and not used, and is written again
     write_casebase(path, CaseBase((attrs.evolve(episode, cases=episode.cases[:10]),)))
     os.utime(path, ns=(time.time_ns(), time.time_ns() + 10**9))
-    assert load_cache(path) is None
     assert len(load_casebase(path)) == 10
+    assert len(open_store(cache_path(path))) == 10
+    # a damaged cache is passed over and written again
+    cache_path(path).write_bytes(b"ARROW1 and then nothing")
+    assert len(load_casebase(path)) == 10
+    assert len(open_store(cache_path(path))) == 10
 
 
 def test_episode_stretch_orders_cuts_connects_and_warms_up(helios):
@@ -390,10 +397,10 @@ def test_read_headers_reads_the_headers_alone(tmp_path):
     assert [h.id for h in read_headers(path)] == ["a", "b"]
 
 
-def test_the_binary_cache_keeps_every_timing_field_and_a_cases_source(tmp_path, carleton):
+def test_the_store_cache_keeps_every_timing_field_and_a_cases_source(tmp_path, carleton):
     """The phase lock needs answer_offset_ms: a case base read the second time (from its
     cache) lost it, and a sequence made from it left the lock nothing to lock to."""
-    from sequences.cache import load_cache, load_casebase
+    from sequences.cache import load_casebase
 
     episode, _ = carleton
     cases = tuple(
@@ -405,7 +412,7 @@ def test_the_binary_cache_keeps_every_timing_field_and_a_cases_source(tmp_path, 
     path = tmp_path / "cb.jsonl"
     write_casebase(path, cb)
     assert load_casebase(path) == cb
-    assert load_cache(path) == cb
+    assert load_casebase(path) == cb  # the second time, from the store beside it
 
 
 # ------------------------------------------------------------------------------ case log lines

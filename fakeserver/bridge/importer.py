@@ -365,13 +365,21 @@ def _count_lines(path: Path) -> int:
 
 
 def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
+    from sequences.cache import load_casebase
     from sequences.case import read_casebase
+    from sequences.store import is_store
     from sequences.textfiles import SequenceFileError, iter_file_lines
 
     episodes = []
     reports = []
     for p in paths:
         p = Path(p)
+        if is_store(p):  # a stored case base: its episodes join the output as they are
+            cb = load_casebase(p)
+            acts = cb.action_counts()
+            reports.append(ImportReport(str(p), len(cb), len(cb), dict(acts), {}, 0, ()))
+            episodes += cb.episodes
+            continue
         try:
             first = next(iter(iter_file_lines(p)), (0, ""))[1]
         except SequenceFileError:

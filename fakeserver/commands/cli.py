@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "serve": "serve",
     "feed": "feed",
     "import": "importing",
+    "casebase": "casebase",
     "mine": "mine",
     "connect": "connect",
     "sequence": "sequence",

@@ -32,7 +32,8 @@ def control_client(args):
 
 
 def load_casebase(path):
-    """The case base at ``path`` (through its cache), or None (the error said on stderr)."""
+    """The case base at ``path`` (a store mapped, or JSON lines through the store cached
+    beside them), or None (the error said on stderr)."""
     from sequences.cache import load_casebase
     from sequences.seqfile import SequenceFileError
 

@@ -111,9 +111,7 @@ def main(args, rcss_words: list[str]) -> int:
     imitator = Imitator(CaseIndex(cb), args.threshold, args.k, args.adapt, args.candidates)
     view = args.view
     if view == "auto":
-        from collections import Counter
-
-        widths = Counter(c.scene.body.view_width for e in cb.episodes for c in e.cases)
+        widths = cb.field_counts("body.view_width")
         view = widths.most_common(1)[0][0] if widths else "normal"
     print(
         f"imitate: {len(cb)} cases; {args.players} player(s) of {args.team} to {args.host}:{args.port}, "

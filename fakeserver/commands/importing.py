@@ -12,7 +12,7 @@ def add_parser(sub) -> None:
         "import", help="traces (.lsf, .jsonl, gzip or not) or case logs to a case base"
     )
     p.add_argument("traces", nargs="+")
-    p.add_argument("-o", "--output", required=True, help="the case base to write (JSON lines)")
+    p.add_argument("-o", "--output", required=True, help="the case base to write: .arrow or .parquet a store, else JSON lines")
     p.add_argument(
         "--keep-going",
         action="store_true",
@@ -22,7 +22,7 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.case import write_casebase
+    from sequences.cache import save_casebase
 
     from ..bridge.importer import import_any
 
@@ -53,7 +53,7 @@ def main(args, rcss_words: list[str]) -> int:
         for lineno, msg in rep.errors:
             errors += 1
             print(f"  {rep.source}:{lineno}: {msg}", file=sys.stderr)
-    write_casebase(args.output, cb)
+    save_casebase(args.output, cb)
     print(
         f"wrote {args.output}: {len(cb.episodes)} episodes, {len(cb)} cases"
         + (f"; {errors} bad lines reported above" if errors else "")

@@ -1,0 +1,197 @@
+"""What the nearest-case search reads of a case base: columns, not case objects.
+
+:func:`index_view` gives, for the cases of a case base in order (its *positions*), the
+prefilter's points, the slotless objects' counts and whether a see came, as numpy arrays;
+and, for the candidates of one query, their slot positions (:meth:`IndexView.dense`) and
+their slotless objects (:meth:`IndexView.residuals`), gathered from the flat object table.
+A stored case base (:mod:`sequences.store`) gives its mapped index columns as they are; a
+case base in memory is turned into the same columns first (one pass over its objects).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from .case import CaseBase
+from .scene import object_type
+from .store import stored_rows
+from .store_cases import objects_from
+from .store_index import dense_xy, index_columns
+from .store_schema import cases_table
+
+__all__ = ["IndexView", "index_view"]
+
+_KEEP = 1 << 16  # candidates' slotless objects kept made
+
+
+class _Part:
+    """One record batch's arrays, as the search reads them."""
+
+    def __init__(self, batch: pa.RecordBatch, teams: list, current: bool) -> None:
+        see = batch.column("see")
+        if not current:  # an index of another version: computed again from the objects
+            cols = index_columns(see, teams)
+            slots, feats, counts = cols["index_slots"], cols["index_features"], cols["index_counts"]
+        else:
+            slots, feats = batch.column("index_slots"), batch.column("index_features")
+            counts = batch.column("index_counts")
+        self.offsets = see.offsets.to_numpy()
+        values = see.values
+        self.values = values.flatten() if values.offset else [values.field(i) for i in range(values.type.num_fields)]
+        self.struct = values
+        self.names = [f.name for f in values.type]
+        self.slots = slots.values.to_numpy()
+        self.features = feats.values.to_numpy().reshape(-1, 14)
+        self.counts = counts.values.to_numpy().reshape(-1, 7)
+        self.has_see = see.is_valid().to_numpy(zero_copy_only=False)
+
+    def child(self, name: str) -> pa.Array:
+        return self.values[self.names.index(name)]
+
+
+def _ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The indices of ranges ``lo[k]:hi[k]`` concatenated, and each one's ``k``."""
+    lengths = hi - lo
+    total = int(lengths.sum())
+    owner = np.repeat(np.arange(len(lo)), lengths)
+    first = np.cumsum(lengths) - lengths
+    return lo[owner] + (np.arange(total) - first[owner]), owner
+
+
+class _RowCases(Sequence):
+    """The cases at store rows ``rows``, made when asked."""
+
+    __slots__ = ("store", "rows")
+
+    def __init__(self, store, rows: np.ndarray) -> None:
+        self.store, self.rows = store, rows
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self.store.case(int(r)) for r in self.rows[i]]
+        return self.store.case(int(self.rows[i]))
+
+
+class _Teams(Sequence):
+    __slots__ = ("names", "codes")
+
+    def __init__(self, names: list, codes: np.ndarray) -> None:
+        self.names, self.codes = names, codes
+
+    def __len__(self) -> int:
+        return len(self.codes)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self.names[c] for c in self.codes[i]]
+        return self.names[self.codes[i]]
+
+
+class IndexView:
+    def __init__(self, parts: list[_Part], part_of: np.ndarray, local: np.ndarray, cases, teams) -> None:
+        self.parts, self.part_of, self.local = parts, part_of, local
+        self.cases, self.teams = cases, teams
+        if len(parts) == 1 and len(local) == len(parts[0].has_see) and (
+            not len(local) or (local[0] == 0 and np.all(np.diff(local) == 1))
+        ):
+            p = parts[0]  # the whole of one file: its mapped columns as they are
+            self.features, self.counts, self.has_see = p.features, p.counts, p.has_see
+        else:
+            def gather(name):
+                chunks = [getattr(p, name)[local[part_of == k]] for k, p in enumerate(parts)]
+                order = np.argsort(part_of, kind="stable")
+                out = np.concatenate(chunks) if chunks else np.zeros(0)
+                res = np.empty_like(out)
+                res[order] = out
+                return res
+
+            self.features, self.counts, self.has_see = gather("features"), gather("counts"), gather("has_see")
+        self._residual: dict[int, dict] = {}
+
+    def __len__(self) -> int:
+        return len(self.local)
+
+    def _objects(self, idx: np.ndarray, want_slotted: bool):
+        """Per part: (positions' places in idx, flat object indices, their owner in idx)."""
+        for k, p in enumerate(self.parts):
+            sel = np.flatnonzero(self.part_of[idx] == k) if len(self.parts) > 1 else np.arange(len(idx))
+            if not len(sel):
+                continue
+            rows = self.local[idx[sel]]
+            obj, owner = _ranges(p.offsets[rows], p.offsets[rows + 1])
+            keep = (p.slots[obj] >= 0) if want_slotted else (p.slots[obj] < 0)
+            yield p, obj[keep], sel[owner[keep]]
+
+    def dense(self, idx: np.ndarray) -> np.ndarray:
+        """(K, S, 2): the slot positions of the cases at positions ``idx`` (NaN: not seen)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        out = None
+        for p, obj, owner in self._objects(idx, True):
+            take = pa.array(obj)
+            dist = pc.take(p.child("dist"), take).to_numpy(zero_copy_only=False)
+            direction = pc.take(p.child("dir"), take).to_numpy(zero_copy_only=False)
+            xy = dense_xy(p.slots[obj].astype(np.int64), dist, direction, owner, len(idx))
+            out = xy if out is None else np.where(np.isnan(out), xy, out)
+        if out is None:
+            out = dense_xy(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), len(idx))
+        return out
+
+    def residuals(self, idx: np.ndarray) -> list[dict]:
+        """For each position of ``idx``: its slotless objects by type (players, close objects,
+        second sightings), as :class:`sequences.scene.SeenObject` values."""
+        idx = np.asarray(idx, dtype=np.int64)
+        out: list = [self._residual.get(int(i)) for i in idx]
+        missing = np.array([k for k, r in enumerate(out) if r is None], dtype=np.int64)
+        if len(missing):
+            for k in missing:
+                out[k] = {}
+            for p, obj, owner in self._objects(idx[missing], False):
+                objs = objects_from(pc.take(p.struct, pa.array(obj))) if len(obj) else []
+                for o, w in zip(objs, owner.tolist(), strict=True):
+                    k = int(missing[w])
+                    out[k].setdefault(object_type(o, self.teams[int(idx[k])]), []).append(o)
+            if len(self._residual) > _KEEP:
+                self._residual.clear()
+            for k in missing:
+                self._residual[int(idx[k])] = out[k]
+        return out
+
+
+def index_view(cb: CaseBase) -> IndexView:
+    found = stored_rows(cb)
+    if found is not None:
+        store, rows = found
+        starts = store.starts
+        part_of = np.searchsorted(starts, rows, side="right") - 1
+        local = rows - starts[part_of]
+        parts = []
+        for seg in store.segments:
+            teams = None
+            if not store.index_current:
+                eps = [e for e in store.episodes if e["segment"] == len(parts)]
+                teams = [e["team"] for e in eps for _ in range(e["cases"])]
+            parts.append(_Part(seg.batch, teams, store.index_current))
+        names = sorted({e["team"] for e in store.episodes}, key=str)
+        code = {t: i for i, t in enumerate(names)}
+        per_row = np.zeros(store.rows, dtype=np.int32)
+        for e in store.episodes:
+            per_row[e["start"] : e["start"] + e["cases"]] = code[e["team"]]
+        return IndexView(parts, part_of.astype(np.int64), local, _RowCases(store, rows), _Teams(names, per_row[rows]))
+    cases, teams = [], []
+    for e in cb.episodes:
+        cases.extend(e.cases)
+        teams.extend([e.team] * len(e.cases))
+    batch = cases_table(cases, teams).combine_chunks().to_batches()
+    if not batch:
+        from .store_schema import SCHEMA
+
+        batch = [pa.RecordBatch.from_pylist([], schema=SCHEMA)]
+    n = len(cases)
+    return IndexView([_Part(batch[0], teams, True)], np.zeros(n, np.int64), np.arange(n, dtype=np.int64), cases, teams)

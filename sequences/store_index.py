@@ -1,0 +1,182 @@
+"""The search index's columns, computed from the ``see`` column without a loop over cases.
+
+Per object, its slot (:data:`sequences.search.SLOTS`: the ball, the goals, the flags, the
+lines) or -1 when it has none (players, close objects, a second sighting of a slot in the
+same see, which the similarity pairs as the rest); per case, the prefilter's point (the
+agent's pose fitted to its flags, the ball, the goals, the player counts: what
+``sequences.search._features`` computes for one scene) and the count of slotless objects of
+each of the seven types. All of it numpy over the flat object table.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from .scene_json import _id_fields
+from .similarity import CAP, TYPE_WEIGHTS
+
+__all__ = ["index_columns", "object_codes", "dense_xy", "features", "TYPE_ORDER"]
+
+#: the types in the order of ``index_counts`` (the slot types, then the players')
+TYPE_ORDER = ("ball", "goal", "flag", "line", "teammate", "opponent", "unknown player")
+_KIND_TYPE = {"ball": 0, "goal": 1, "flag": 2, "line": 3}
+_CHUNK = 1 << 15  # cases a dense block holds (32,768 x 60 slots x 2 doubles: 31 MB)
+
+
+@functools.lru_cache(maxsize=1)
+def _slots():
+    from .search import _FLAG_XY, _SLOT_INDEX, SLOTS
+
+    return SLOTS, _SLOT_INDEX, _FLAG_XY
+
+
+@functools.lru_cache(maxsize=65536)
+def _id_code(text: str) -> tuple[int, int, str | None]:
+    """(slot or -1, kind's type or -1 for a player, the player's team) of an object id."""
+    ident = _id_fields(text)
+    if ident is None:
+        raise ValueError(f"bad object id {text!r}")
+    kind, marker, team, _unum, _goalie, close = ident
+    if kind == "player":
+        return -1, -1, team
+    slot = -1 if close else _slots()[1].get((kind, *marker), -1)
+    return slot, _KIND_TYPE[kind], None
+
+
+def object_codes(ids: pa.Array) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """For each object id of ``ids``: its slot (-1: none), its kind's type (-1: a player), the
+    code of its team (-1: none) in the returned team list."""
+    enc = pc.dictionary_encode(ids)
+    codes = enc.indices.to_numpy(zero_copy_only=False)
+    slot, kind, team = [], [], []
+    teams: dict[str, int] = {}
+    for text in enc.dictionary.to_pylist():
+        s, k, t = _id_code(text)
+        slot.append(s)
+        kind.append(k)
+        team.append(-1 if t is None else teams.setdefault(t, len(teams)))
+    def as_arr(v, dt):
+        return (np.asarray(v, dtype=dt)[codes] if len(v) else np.zeros(0, dt))
+    return as_arr(slot, np.int16), as_arr(kind, np.int8), as_arr(team, np.int32), list(teams)
+
+
+def _first_sightings(case_of: np.ndarray, slot: np.ndarray) -> np.ndarray:
+    """``slot`` with -1 for every object whose slot was seen before in the same case."""
+    out = slot.copy()
+    has = np.flatnonzero(slot >= 0)
+    if not len(has):
+        return out
+    key = case_of[has].astype(np.int64) * 64 + slot[has]
+    order = np.argsort(key, kind="stable")  # by key, then by place in the see
+    k = key[order]
+    repeat = np.zeros(len(k), dtype=bool)
+    repeat[1:] = k[1:] == k[:-1]
+    out[has[order[repeat]]] = -1
+    return out
+
+
+def _numbers(values: pa.StructArray, name: str) -> np.ndarray:
+    return values.field(name).to_numpy(zero_copy_only=False)  # null -> NaN
+
+
+def dense_xy(slots: np.ndarray, dist: np.ndarray, direction: np.ndarray, case_of: np.ndarray, n: int) -> np.ndarray:
+    """(n, S, 2): each case's slotted objects in the agent's frame (NaN: not seen)."""
+    S = len(_slots()[0])
+    xy = np.full((n, S, 2), np.nan)
+    m = slots >= 0
+    d = np.where(np.isnan(dist[m]), CAP, dist[m])
+    a = np.radians(direction[m])
+    xy[case_of[m], slots[m], 0] = d * np.cos(a)
+    xy[case_of[m], slots[m], 1] = d * np.sin(a)
+    return xy
+
+
+def features(xy: np.ndarray, has_see: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The prefilter's points of the cases (``sequences.search._features``, vectorised)."""
+    SLOTS, SLOT_INDEX, FLAG_XY = _slots()
+    w = TYPE_WEIGHTS
+    n = len(xy)
+    f = np.zeros((n, 14))
+    nl = len(FLAG_XY)
+    rel = xy[:, 1 : 1 + nl]
+    mask = ~np.isnan(rel[:, :, 0]) & ~np.isnan(FLAG_XY[None, :, 0])
+    m = mask.sum(axis=1)
+    ok = m >= 2
+    safe = np.where(m > 0, m, 1)[:, None]
+    r = np.where(mask[:, :, None], rel, 0.0)
+    g = np.where(mask[:, :, None], np.nan_to_num(FLAG_XY)[None], 0.0)
+    rm = r.sum(axis=1) / safe
+    gm = g.sum(axis=1) / safe
+    rc = np.where(mask[:, :, None], r - rm[:, None], 0.0)
+    gc = np.where(mask[:, :, None], g - gm[:, None], 0.0)
+    cross = (rc[:, :, 0] * gc[:, :, 1] - rc[:, :, 1] * gc[:, :, 0]).sum(axis=1)
+    dot = (rc * gc).sum(axis=(1, 2))
+    h = np.arctan2(cross, dot)
+    c, s = np.cos(h), np.sin(h)
+    # rot = rm @ [[c, s], [-s, c]]
+    x = gm[:, 0] - (rm[:, 0] * c - rm[:, 1] * s)
+    y = gm[:, 1] - (rm[:, 0] * s + rm[:, 1] * c)
+    wf = w["flag"]
+    f[:, 0:4] = np.where(ok[:, None], np.stack([x / CAP * wf, y / CAP * wf, c * wf, s * wf], 1), 0.0)
+    f[:, 4] = np.where(ok, 0.0, wf)
+    for k, (slot, wt) in enumerate(
+        ((0, w["ball"]), (SLOT_INDEX[("goal", "l")], w["goal"]), (SLOT_INDEX[("goal", "r")], w["goal"]))
+    ):
+        p = xy[:, slot]
+        seen = ~np.isnan(p[:, 0])
+        f[:, 5 + 2 * k] = np.where(seen, p[:, 0] / CAP * wt, 1.5 * wt)
+        f[:, 6 + 2 * k] = np.where(seen, p[:, 1] / CAP * wt, -1.5 * wt)
+    for k, t in enumerate(("teammate", "opponent", "unknown player")):
+        f[:, 11 + k] = counts[:, 4 + k] / 4.0 * w[t]
+    none = ~has_see
+    f[none] = 0.0
+    f[none, 13] = 10.0
+    return f
+
+
+def index_columns(see: pa.ListArray, teams) -> dict[str, pa.Array]:
+    """``index_slots``, ``index_features`` and ``index_counts`` for the ``see`` column of a
+    table whose case ``i`` is observed by a player of ``teams[i]``."""
+    n = len(see)
+    has_see = see.is_valid().to_numpy(zero_copy_only=False)
+    offsets = see.offsets.to_numpy()
+    start = int(offsets[0]) if n else 0
+    values = see.values.slice(start, int(offsets[-1]) - start) if n else see.values
+    offsets = offsets - start
+    lengths = np.diff(offsets)
+    case_of = np.repeat(np.arange(n, dtype=np.int64), lengths)
+    slot, kind, team, team_names = object_codes(values.field("id"))
+    slot = _first_sightings(case_of, slot)
+    # each object's type: its kind's, or for a player teammate / opponent / unknown
+    vocab = {t: i for i, t in enumerate(team_names)}
+    own = np.array([vocab.get(t, -2) if t is not None else -3 for t in teams] or [0], dtype=np.int32)[:n]
+    own_of = own[case_of] if n else own[:0]
+    typ = np.where(
+        kind >= 0,
+        kind,
+        np.where((team < 0) | (own_of == -3), 6, np.where(team == own_of, 4, 5)),
+    ).astype(np.int64)
+    res = slot < 0
+    counts = np.bincount(case_of[res] * 7 + typ[res], minlength=n * 7).reshape(n, 7)
+    dist, direction = _numbers(values, "dist"), _numbers(values, "dir")
+    feats = np.zeros((n, 14))
+    for lo in range(0, n, _CHUNK):
+        hi = min(n, lo + _CHUNK)
+        a, b = offsets[lo], offsets[hi]
+        xy = dense_xy(slot[a:b], dist[a:b], direction[a:b], case_of[a:b] - lo, hi - lo)
+        feats[lo:hi] = features(xy, has_see[lo:hi], counts[lo:hi])
+    mask = pa.array(~has_see, pa.bool_())
+    return {
+        "index_slots": pa.ListArray.from_arrays(
+            pa.array(offsets.astype(np.int32)), pa.array(slot.astype(np.int8)),
+            type=pa.list_(pa.int8()), mask=mask,
+        ),
+        "index_features": pa.FixedSizeListArray.from_arrays(pa.array(feats.ravel()), 14),
+        "index_counts": pa.FixedSizeListArray.from_arrays(
+            pa.array(counts.astype(np.int16).ravel()), 7
+        ),
+    }
