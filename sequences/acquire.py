@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import attrs
 
-from .case import Case, CaseBase, Episode
+from .case import Case, Episode
 from .caselog import CaseRecord
 from .mining import ProblemOfInterest
 from .problem import Problem
@@ -121,7 +121,3 @@ def answers_as_episodes(
             )
         )
     return episodes
-
-
-def grown(cb: CaseBase, episodes: list[Episode]) -> CaseBase:
-    return CaseBase(tuple(cb.episodes) + tuple(e for e in episodes if e.cases))

@@ -10,8 +10,9 @@ The case-base file is JSON lines with a versioned header (``docs/casebase.md``):
     {"kind":"episode","id":"carleton_1","team":"Carleton","side":"l","unum":1,"version":9,"source":"...","cases":6831}
     {"kind":"case","episode":"carleton_1","index":0,"time":0,"see":[...],"body":{...},"hear":[...],"action":{...}}
 
-A binary cache (``.npz`` beside it, rebuilt whenever the JSON file is newer) keeps the
-numeric scene arrays of :mod:`sequences.features` for large case bases.
+The other form of a case base is the Arrow store (:mod:`sequences.store`): columns, mapped
+when opened, its cases made only when asked for; :mod:`sequences.cache` opens and saves
+either form.
 """
 
 from __future__ import annotations

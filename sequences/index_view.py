@@ -171,18 +171,17 @@ def index_view(cb: CaseBase) -> IndexView:
         starts = store.starts
         part_of = np.searchsorted(starts, rows, side="right") - 1
         local = rows - starts[part_of]
-        parts = []
-        for seg in store.segments:
-            teams = None
-            if not store.index_current:
-                eps = [e for e in store.episodes if e["segment"] == len(parts)]
-                teams = [e["team"] for e in eps for _ in range(e["cases"])]
-            parts.append(_Part(seg.batch, teams, store.index_current))
         names = sorted({e["team"] for e in store.episodes}, key=str)
         code = {t: i for i, t in enumerate(names)}
         per_row = np.zeros(store.rows, dtype=np.int32)
         for e in store.episodes:
             per_row[e["start"] : e["start"] + e["cases"]] = code[e["team"]]
+        parts = []
+        for seg in store.segments:
+            teams = None
+            if not store.index_current:
+                teams = [names[c] for c in per_row[seg.row0 : seg.row0 + seg.batch.num_rows]]
+            parts.append(_Part(seg.batch, teams, store.index_current))
         return IndexView(parts, part_of.astype(np.int64), local, _RowCases(store, rows), _Teams(names, per_row[rows]))
     cases, teams = [], []
     for e in cb.episodes:

@@ -15,8 +15,11 @@ Two stages:
    until no candidate left can beat the k-th best exact score.
 
 :meth:`CaseIndex.brute_force` scores every case exactly (the reference); ``bench/search.py``
-reports how often the two agree. The features are numpy arrays, built once per case base and
-cached beside it (``.npz``).
+reports how often the two agree. The features are columns of the case-base store
+(:mod:`sequences.store_index`), read as they lie in the mapped file; the candidates' objects
+are gathered from its flat object table (:mod:`sequences.index_view`).
+:meth:`CaseIndex.exact_nearest` gives what brute force gives, bounding every case first, at a
+scale where scoring every case is too slow.
 """
 
 from __future__ import annotations

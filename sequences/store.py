@@ -48,6 +48,8 @@ __all__ = [
     "append_store",
     "is_store",
     "parts_dir",
+    "part_files",
+    "drop_parts",
 ]
 
 _ARROW_MAGIC = b"ARROW1"
@@ -75,6 +77,20 @@ def parts_dir(path: Path | str) -> Path:
     return path.with_name(path.name + ".parts")
 
 
+def part_files(path: Path | str) -> list[Path]:
+    """The parts appended to the store at ``path``, in order."""
+    parts = parts_dir(path)
+    if not parts.is_dir():
+        return []
+    return sorted(p for p in parts.iterdir() if re.fullmatch(r"part-\d{6}\.arrow", p.name))
+
+
+def drop_parts(path: Path | str, keep: int) -> None:
+    """Remove the parts after the first ``keep`` (a round redone appends its part again)."""
+    for p in part_files(path)[keep:]:
+        p.unlink()
+
+
 def _fail(path, message: str):
     raise SequenceFileError(str(path), 0, "file", message)
 
@@ -85,7 +101,6 @@ def write_store(path: Path | str, cb: CaseBase | pa.Table, *, stamp=None, files=
     an earlier store of that name are removed once the new file is in place."""
     path = Path(path)
     table = cb if isinstance(cb, pa.Table) else casebase_table(cb, stamp=stamp)
-    table = table.combine_chunks()
     with atomic_output(path, "wb", files=files) as fh:
         if path.suffix == ".parquet":
             import pyarrow.parquet as pq
@@ -93,7 +108,7 @@ def write_store(path: Path | str, cb: CaseBase | pa.Table, *, stamp=None, files=
             pq.write_table(table, fh, compression="zstd")
         else:
             with pa.ipc.new_file(fh, table.schema) as w:
-                w.write_table(table, max_chunksize=max(1, table.num_rows))
+                w.write_table(table)  # a record batch a chunk (at most 2**31 objects each)
     parts = parts_dir(path)
     if parts.is_dir():
         for p in parts.glob("*.arrow"):
@@ -113,7 +128,7 @@ def append_store(path: Path | str, episodes, *, files=None) -> Path:
             _fail(path, f"episode {e.id!r} is in the store already: an append adds new episodes")
     parts = parts_dir(path)
     parts.mkdir(exist_ok=True)
-    n = len(store.segments)
+    n = len(store.files)  # the main file is 0: the first part is 1
     part = parts / f"part-{n:06d}.arrow"
     return _write_part(part, episodes, files)
 
@@ -127,30 +142,33 @@ def _write_part(part: Path, episodes, files) -> Path:
 
 @attrs.frozen(eq=False)
 class Segment:
-    """One file of a store: its table (one record batch, mapped) and its metadata."""
+    """One record batch of a store's file (mapped), and where its rows are in the store."""
 
     path: Path
     batch: pa.RecordBatch
-    meta: dict
     row0: int  # the store's row of its first row
 
 
-def _read_segment(path: Path, row0: int) -> Segment:
+def _read_file(path: Path) -> tuple[list[pa.RecordBatch], dict]:
+    """A store file's record batches (mapped, for Arrow) and its metadata, checked."""
     kind = is_store(path)
     try:
         if kind == "arrow":
             reader = pa.ipc.open_file(pa.memory_map(str(path), "r"))
-            table = reader.read_all()
+            schema = reader.schema
+            batches = [reader.get_batch(i) for i in range(reader.num_record_batches)]
         elif kind == "parquet":
             import pyarrow.parquet as pq
 
             table = pq.read_table(path, memory_map=True)
+            schema = table.schema
+            batches = table.combine_chunks().to_batches()
         else:
             _fail(path, "not a case-base store (neither Arrow nor Parquet)")
     except (pa.ArrowInvalid, pa.ArrowIOError, OSError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         _fail(path, f"cannot be read as an Arrow store (cut short or damaged?): {first[:120]}")
-    raw = (table.schema.metadata or {}).get(b"rcss-fakeserver")
+    raw = (schema.metadata or {}).get(b"rcss-fakeserver")
     if raw is None:
         _fail(path, "an Arrow file without the case-base metadata: not a case-base store")
     meta = json.loads(raw)
@@ -158,45 +176,48 @@ def _read_segment(path: Path, row0: int) -> Segment:
         _fail(path, f"format {meta.get('format')!r}, expected {STORE_FORMAT}")
     if meta.get("format_version") != STORE_VERSION:
         _fail(path, f"format version {meta.get('format_version')}; this reader knows {STORE_VERSION}")
-    if not table.schema.remove_metadata().equals(SCHEMA):
+    if not schema.remove_metadata().equals(SCHEMA):
         _fail(path, "its columns are not the case-base store's (written by another version?)")
     cases = sum(e["cases"] for e in meta["episodes"])
-    if cases != table.num_rows:
-        _fail(path, f"its episodes say {cases} cases, it holds {table.num_rows} rows")
-    batches = table.combine_chunks().to_batches()
-    batch = batches[0] if batches else pa.RecordBatch.from_pylist([], schema=SCHEMA)
-    return Segment(path, batch, meta, row0)
+    rows = sum(b.num_rows for b in batches)
+    if cases != rows:
+        _fail(path, f"its episodes say {cases} cases, it holds {rows} rows")
+    return [b for b in batches if b.num_rows], meta
 
 
 class CaseStore:
     """An opened store: its segments, its episodes (with their global rows) and lazy cases."""
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, parts: int | None = None) -> None:
         self.path = Path(path)
         if not self.path.is_file():
             _fail(self.path, "no such file" if not self.path.exists() else "not a file")
-        files = [self.path]
-        parts = parts_dir(self.path)
-        if parts.is_dir():
-            files += sorted(p for p in parts.iterdir() if re.fullmatch(r"part-\d{6}\.arrow", p.name))
+        files = [self.path] + part_files(self.path)
+        if parts is not None:
+            if parts > len(files) - 1:
+                _fail(self.path, f"has {len(files) - 1} appended parts, not {parts}")
+            files = files[: 1 + parts]
         self.segments: list[Segment] = []
         self.episodes: list[dict] = []
+        self.files: list[Path] = files
         row = 0
+        metas = []
         for f in files:
-            seg = _read_segment(f, row)
-            games = seg.meta.get("games", [])
-            for e in seg.meta["episodes"]:
+            batches, meta = _read_file(f)
+            metas.append(meta)
+            games = meta.get("games", [])
+            for e in meta["episodes"]:
                 e = dict(e)
                 e["game"] = None if e["game"] is None else games[e["game"]]
                 e["start"] += row
-                e["segment"] = len(self.segments)
                 self.episodes.append(e)
-            self.segments.append(seg)
-            row += seg.batch.num_rows
+            for b in batches:
+                self.segments.append(Segment(f, b, row))
+                row += b.num_rows
         self.rows = row
         self.starts = np.array([s.row0 for s in self.segments] + [row], dtype=np.int64)
-        self.index_current = all(s.meta.get("index_version") == INDEX_VERSION for s in self.segments)
-        self.source_stamp = self.segments[0].meta.get("source_stamp")
+        self.index_current = all(m.get("index_version") == INDEX_VERSION for m in metas)
+        self.source_stamp = metas[0].get("source_stamp")
         self._made: dict[tuple[int, int], list] = {}
 
     def __len__(self) -> int:
@@ -308,8 +329,10 @@ class StoredCases(Sequence):
         return self.store.column(name, self.lo, self.hi)
 
 
-def open_store(path: Path | str) -> CaseStore:
-    return CaseStore(path)
+def open_store(path: Path | str, parts: int | None = None) -> CaseStore:
+    """The store at ``path`` with its appended parts (only the first ``parts`` of them, when
+    given: the case base as it was after that many appends)."""
+    return CaseStore(path, parts)
 
 
 def stored_rows(cb: CaseBase) -> tuple[CaseStore, np.ndarray] | None:

@@ -83,7 +83,12 @@ def test_a_round_of_acquire_with_the_memory_stub_raises_coverage_and_adds_rare_a
     first_case = added.episodes[0].cases[0]
     assert first_case.source.startswith("active: round 1, connect:r1-p") and "stub-memory" in first_case.source
     assert added.action_counts()["kick"] >= rare["kick"]["answered_so"]
-    assert len(read_casebase(camp / "casebase-1.jsonl")) == len(read_casebase(first)) + 600
+    from sequences.cache import load_casebase
+    from sequences.store import open_store, part_files
+
+    assert len(part_files(camp / "casebase.arrow")) == 1  # the round's answers, appended
+    assert len(open_store(camp / "casebase.arrow", parts=0)) == len(read_casebase(first))
+    assert len(load_casebase(camp / "casebase.arrow")) == len(read_casebase(first)) + 600
     report = (camp / "report.md").read_text()
     assert "| 1 | " in report and "kick: " in report and (camp / "rounds.png").exists()
     # resumable: the round done is kept, not presented again

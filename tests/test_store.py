@@ -21,7 +21,14 @@ from sequences.case import Case, CaseBase, Episode, write_casebase
 from sequences.problem import ACTION_ARITY, Action
 from sequences.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
 from sequences.search import _ALL_TYPES, CaseIndex, _features, scene_arrays
-from sequences.store import StoredCases, append_store, open_store, parts_dir, write_store
+from sequences.store import (
+    StoredCases,
+    append_store,
+    drop_parts,
+    open_store,
+    parts_dir,
+    write_store,
+)
 from sequences.textfiles import SequenceFileError
 
 from paths import DATA
@@ -276,6 +283,12 @@ def test_appending_adds_a_part_and_never_writes_the_store_again(games, stored, t
     assert CaseIndex(cb).nearest(added.cases[3].scene, added.team)[0].similarity == pytest.approx(1.0)
     with pytest.raises(SequenceFileError, match="in the store already"):
         append_store(path, [added])
+    # the store as it was before the append, and a redone append
+    assert len(open_store(path, parts=0)) == len(games)
+    drop_parts(path, 0)
+    assert len(load_casebase(path)) == len(games)
+    append_store(path, [added])
+    assert load_casebase(path).episodes[-1] == added
     # convert makes one file of it all, and the parts go
     one = tmp_path / "one.arrow"
     save_casebase(one, cb)

@@ -50,8 +50,9 @@ def _fail(msg: str, code: int = 2) -> int:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.case import read_casebase, write_casebase
+    from sequences.cache import save_casebase
     from sequences.search import CaseIndex
+    from sequences.store import drop_parts, open_store
 
     if args.rounds < 1 or args.max_problems < 1:
         return _fail("--rounds and --max-problems are at least 1")
@@ -78,10 +79,10 @@ def main(args, rcss_words: list[str]) -> int:
     if not state.exists():
         write_output(state, json.dumps({"setup": setup, "started": time.time()}, indent=1) + "\n")
     rows = []
-    cb0_path = camp / "casebase-0.jsonl"
-    if not cb0_path.exists():
-        write_casebase(cb0_path, first)
-    cb = first
+    store = camp / "casebase.arrow"  # the first case base; each round appends its answers as a part
+    if not store.exists():
+        save_casebase(store, first)
+    cb = open_store(store, parts=0).casebase()
     index = None  # the search over cb, built once per case base (a round's start and its measure)
     r0 = camp / "round-0.json"
     if args.resume and r0.exists():
@@ -96,14 +97,14 @@ def main(args, rcss_words: list[str]) -> int:
         done = rd / "done.json"
         if args.resume and done.exists():
             rows.append(read_json_file(done))
-            cb, index = read_casebase(camp / f"casebase-{r}.jsonl"), None
+            cb, index = open_store(store, parts=r).casebase(), None
             print(f"round {r}: done before, kept")
             continue
         if rd.exists():
             shutil.rmtree(rd)  # an interrupted round is presented again from its start
+        drop_parts(store, r - 1)  # and its answers, if they were appended, go with it
         rd.mkdir(parents=True)
-        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, settings)
-        write_casebase(camp / f"casebase-{r}.jsonl", cb)
+        row, cb, index = _round(r, rd, cb, index or CaseIndex(cb), secondary, runtime, test, args, settings, store)
         write_output(done, json.dumps(row, indent=1) + "\n")
         rows.append(row)
         _say(row)
@@ -166,23 +167,25 @@ def _measure(r: int, index, test, args, extra: dict) -> dict:
     }
 
 
-def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings):
+def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, store: Path):
     """One round from the case base ``cb`` (``index`` searches it); returns its row, the
-    grown case base and the search over that."""
+    grown case base (its answers appended to ``store`` as part ``r``) and the search over that."""
     from collections import Counter
 
-    from sequences.acquire import answers_as_episodes, grown
+    from sequences.acquire import answers_as_episodes
     from sequences.build import connect_problems
     from sequences.case import CaseBase, write_casebase
     from sequences.caselog import read_caselog
     from sequences.mining import ProblemOfInterest, ProblemsWriter
     from sequences.search import CaseIndex
     from sequences.seqfile import write_sequences
+    from sequences.store import append_store, open_store
 
     started = time.monotonic()
     targets = _targets(r, rd, cb, index, secondary, runtime, args)
     if not targets:
         print(f"round {r}: nothing left to ask (no problem of interest)")
+        append_store(store, [])  # an empty part: part r is round r's, always
         return _measure(r, index, test, args, {"added": 0, "targets": 0}), cb, index
     with ProblemsWriter(rd / "problems.jsonl", {"source": "acquire", "round": r}, len(targets)) as out:
         for t in targets:
@@ -204,7 +207,8 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings):
     by_id = {t.id: t for t in targets}
     episodes = answers_as_episodes(r, records, by_id, args.connecting_cases, args.expert)
     write_casebase(rd / "added.jsonl", CaseBase(tuple(episodes)))
-    cb = grown(cb, episodes)
+    append_store(store, [e for e in episodes if e.cases])  # the store is not written again
+    cb = open_store(store, parts=r).casebase()
     index = CaseIndex(cb)
     rare_targets = {t.id: t for t in targets if "rare" in t.reasons}
     asked, answered = _rare_answers(records, rare_targets)
@@ -328,6 +332,7 @@ def _report(camp: Path, rows: list[dict], args) -> None:
         "",
         "Each round's folder holds its problems (`problems.jsonl`), the sequences presented "
         "(`sequences.jsonl`), the expert's case log (`cases.jsonl`) and the cases added (`added.jsonl`); "
-        "`casebase-N.jsonl` is the case base after round N.",
+        "`casebase.arrow` is the first case base and `casebase.arrow.parts/part-00000N.arrow` the cases round N added "
+        "(`fakeserver casebase convert casebase.arrow CB.jsonl --parts N`: the case base after round N).",
     ]
     write_output((camp / "report.md"), "\n".join(lines) + "\n")

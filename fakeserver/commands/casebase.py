@@ -16,9 +16,11 @@ def add_parser(sub) -> None:
     c = verbs.add_parser("convert", help="write a case base in the form its new name says (.jsonl, .arrow, .parquet)")
     c.add_argument("source")
     c.add_argument("target")
+    c.add_argument("--parts", type=int, default=None, help="of an Arrow store, only its first N appended parts")
     i = verbs.add_parser("info", help="episodes, cases, actions and the game setup of a case base")
     i.add_argument("case_base")
     i.add_argument("--json", action="store_true", help="as one JSON object")
+    i.add_argument("--parts", type=int, default=None, help="of an Arrow store, only its first N appended parts")
     a = verbs.add_parser("append", help="add the episodes of traces or case bases to an Arrow store, as a part")
     a.add_argument("store")
     a.add_argument("sources", nargs="+", help="traces, case logs or case bases")
@@ -29,18 +31,29 @@ def _fail(msg: str) -> int:
     return 1
 
 
+def _open(path: str, parts: int | None):
+    from sequences.cache import load_casebase
+    from sequences.store import is_store, open_store
+
+    if parts is None:
+        return load_casebase(path, cache=False)
+    if parts < 0 or is_store(path) != "arrow":
+        raise SystemExit(_fail(f"{path}: --parts is for an Arrow store, and at least 0"))
+    return open_store(path, parts=parts).casebase()
+
+
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.cache import load_casebase, save_casebase
+    from sequences.cache import save_casebase
 
     if args.verb == "convert":
         if Path(args.source).resolve() == Path(args.target).resolve():
             return _fail(f"{args.target}: the same file as the source")
-        cb = load_casebase(args.source, cache=False)
+        cb = _open(args.source, args.parts)
         save_casebase(args.target, cb)
         print(f"wrote {args.target}: {len(cb.episodes)} episodes, {len(cb)} cases")
         return 0
     if args.verb == "info":
-        return _info(args, load_casebase(args.case_base, cache=False))
+        return _info(args, _open(args.case_base, args.parts))
     return _append(args)
 
 
@@ -52,7 +65,7 @@ def _info(args, cb) -> int:
     info = {
         "case_base": args.case_base,
         "form": "store" if stored else "JSON lines",
-        "parts": len(cb.episodes[0].cases.store.segments) - 1 if stored else 0,
+        "parts": len(cb.episodes[0].cases.store.files) - 1 if stored else 0,
         "episodes": len(cb.episodes),
         "cases": len(cb),
         "actions": dict(actions.most_common()),
