@@ -231,6 +231,32 @@ def _cli_seconds(root: Path, *args) -> float:
     return time.perf_counter() - t
 
 
+def experiment_start(root: Path, case_base: Path, folder: Path, limit: float = 600.0) -> float:
+    """Seconds from starting ``fakeserver experiment connecting`` over ``case_base`` (the
+    reactive stub as the expert, synch clock) until its first case record is on file."""
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
+    env = dict(os.environ, PYTHONPATH=str(root))
+    cmd = [sys.executable, "-m", "fakeserver", "experiment", "connecting", "--case-base", str(case_base),
+           "--runs", "1", "--per-run", "5", "--expert", "stub-reactive", "--clock", "synch", "-o", str(folder)]
+    t = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        while time.perf_counter() - t < limit:
+            for log in folder.rglob("cases*.jsonl"):
+                with open(log, "rb") as fh:
+                    if b'"kind":"case"' in fh.read():
+                        return time.perf_counter() - t
+            if proc.poll() is not None:
+                raise SystemExit(f"the experiment ended first: {proc.stderr.read().decode()[-1500:]}")
+            time.sleep(0.05)
+        raise SystemExit(f"no case record within {limit} s")
+    finally:
+        proc.kill()
+        proc.wait()
+
+
 def _med(xs):
     return round(statistics.median(xs), 3)
 
@@ -280,14 +306,20 @@ def main() -> None:
         res["open_old_npz"] = {k: _med([r[k] for r in warm]) for k in warm[0]}
         print(f"  before: JSON lines {cold['total_s']:.1f} s, from the .npz {res['open_old_npz']['total_s']} s, "
               f"{res['open_old_npz']['RssAnon']} MB anonymous")
-    off = {"new": [], "old": []}
+    off = {"new": [], "old": [], "new_evaluation": [], "old_evaluation": []}
     for _ in range(max(1, args.repeat - 2)):
-        off["new"].append(_cli_seconds(new, "imitate", "--offline", "--case-base", ca, "--test", HELIOS))
-        if args.old:
-            off["old"].append(_cli_seconds(args.old, "imitate", "--offline", "--case-base", cj, "--test", HELIOS))
+        for who, root, cb_path in (("new", new, ca), ("old", args.old, cj)):
+            if root is None:
+                continue
+            rep = work / f"offline-{who}.json"
+            off[who].append(_cli_seconds(root, "imitate", "--offline", "--case-base", cb_path, "--test", HELIOS, "--json", rep))
+            off[f"{who}_evaluation"].append(json.loads(rep.read_text())["seconds"])
     res["imitate_offline_s"] = {k: _med(v) for k, v in off.items() if v}
-    print(f"  imitate --offline, 3,848 test cases: {res['imitate_offline_s']['new']} s"
-          + (f"; before {res['imitate_offline_s']['old']} s" if args.old else ""))
+    res["experiment_start_s"] = round(experiment_start(new, ca, work / "camp-150"), 2)
+    print(f"  experiment connecting presents its first problem {res['experiment_start_s']} s after it is started")
+    o = res["imitate_offline_s"]
+    print(f"  imitate --offline, the game's 3,858 cases as test set: {o['new']} s in all, {o['new_evaluation']} s evaluating"
+          + (f"; before {o['old']} s, {o['old_evaluation']} s evaluating" if args.old else ""))
     if args.big:
         big = work / "cb-big.arrow"
         t = time.perf_counter()
@@ -298,6 +330,9 @@ def main() -> None:
         res["big_open"] = {k: _med([r[k] for r in opens]) for k in opens[0]}
         res["big_search"] = _child(new, "search", big, args.queries, args.reference)
         s = res["big_search"]
+        res["big_experiment_start_s"] = round(experiment_start(new, big, work / "camp-big"), 2)
+        print(f"{nb} cases ({res['big_file_mb']} MB): experiment connecting presents its first problem "
+              f"{res['big_experiment_start_s']} s after it is started")
         print(f"{nb} cases ({res['big_file_mb']} MB): open {res['big_open']['open_s']} s, open + index "
               f"{res['big_open']['total_s']} s, {res['big_open']['RssAnon']} MB anonymous; nearest median "
               f"{s['nearest_median_ms']:.2f} ms (p99 {s['nearest_p99_ms']:.2f}), top-1 agreement with the exact "

@@ -26,6 +26,10 @@ from .store_schema import cases_table
 __all__ = ["IndexView", "index_view"]
 
 _KEEP = 1 << 16  # candidates' slotless objects kept made
+#: groups of alike cases up to which the bounds' slot positions are held dense (float32,
+#: 480 bytes a group: 31 MB at most), computed when the view is made; beyond, gathered
+#: for each query's candidates
+DENSE_GROUPS = 1 << 16
 
 
 class _Part:
@@ -36,9 +40,10 @@ class _Part:
         if not current:  # an index of another version: computed again from the objects
             cols = index_columns(see, teams)
             slots, feats, counts = cols["index_slots"], cols["index_features"], cols["index_counts"]
+            scene = cols["index_scene"]
         else:
             slots, feats = batch.column("index_slots"), batch.column("index_features")
-            counts = batch.column("index_counts")
+            counts, scene = batch.column("index_counts"), batch.column("index_scene")
         self.offsets = see.offsets.to_numpy()
         values = see.values
         self.values = values.flatten() if values.offset else [values.field(i) for i in range(values.type.num_fields)]
@@ -48,6 +53,7 @@ class _Part:
         self.features = feats.values.to_numpy().reshape(-1, 14)
         self.counts = counts.values.to_numpy().reshape(-1, 7)
         self.has_see = see.is_valid().to_numpy(zero_copy_only=False)
+        self.scene = scene.to_numpy()
 
     def child(self, name: str) -> pa.Array:
         return self.values[self.names.index(name)]
@@ -102,7 +108,7 @@ class IndexView:
             not len(local) or (local[0] == 0 and np.all(np.diff(local) == 1))
         ):
             p = parts[0]  # the whole of one file: its mapped columns as they are
-            self.features, self.counts, self.has_see = p.features, p.counts, p.has_see
+            self.features, self.counts, self.has_see, scene = p.features, p.counts, p.has_see, p.scene
         else:
             def gather(name):
                 chunks = [getattr(p, name)[local[part_of == k]] for k, p in enumerate(parts)]
@@ -113,7 +119,49 @@ class IndexView:
                 return res
 
             self.features, self.counts, self.has_see = gather("features"), gather("counts"), gather("has_see")
+            scene = gather("scene")
         self._residual: dict[int, dict] = {}
+        self._group(scene)
+
+    def _group(self, scene: np.ndarray) -> None:
+        """Cases alike for the search (the same see, the same observer's team) in groups: the
+        search scores a group's first case (its representative) and gives the group's cases
+        in order. ``rep[g]`` the first position of group g, ``group_of[p]`` a position's
+        group, ``members[start[g]:start[g + 1]]`` its positions in order."""
+        from .store_index import mix
+
+        n = len(self.local)
+        teams = self.teams
+        codes = teams.codes if isinstance(teams, _Teams) else np.array(
+            [hash(t) & 0xFFFFFFFF for t in teams] or [0], dtype=np.uint64)[:n]
+        key = mix(np.asarray(scene, dtype=np.uint64) ^ mix(np.asarray(codes, dtype=np.uint64) + np.uint64(7)))
+        _u, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")  # groups numbered by their first position
+        renumber = np.empty_like(order)
+        renumber[order] = np.arange(len(order))
+        self.rep = first[order].astype(np.int64)
+        self.group_of = renumber[inverse.ravel()].astype(np.int64)
+        self.members = np.argsort(self.group_of, kind="stable").astype(np.int64)
+        self.start = np.concatenate([[0], np.cumsum(np.bincount(self.group_of, minlength=len(self.rep)))]).astype(np.int64)
+        self._xy32 = self._seen = None
+        if 0 < len(self.rep) <= DENSE_GROUPS:
+            dense = np.concatenate(
+                [self.dense(self.rep[s : s + 8192]).astype(np.float32) for s in range(0, len(self.rep), 8192)]
+            )
+            self._seen = ~np.isnan(dense[:, :, 0])
+            self._xy32 = np.nan_to_num(dense)
+
+    def bound_xy(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The slot positions the bounds read (float32, 0 where not seen) of the cases at
+        positions ``idx``, and the mask of the seen ones."""
+        if self._xy32 is not None:
+            g = self.group_of[idx]
+            return self._xy32[g], self._seen[g]
+        dense = self.dense(idx).astype(np.float32)
+        return np.nan_to_num(dense), ~np.isnan(dense[:, :, 0])
+
+    def group_members(self, g: int) -> np.ndarray:
+        return self.members[self.start[g] : self.start[g + 1]]
 
     def __len__(self) -> int:
         return len(self.local)

@@ -163,32 +163,39 @@ class CaseIndex:
         self.res_counts = {t: view.counts[:, k] for k, t in enumerate(_ALL_TYPES)}
         from scipy.spatial import cKDTree  # imported when first needed: a daemon never does
 
-        self.tree = cKDTree(self.features) if len(view) else None
+        # one point a group of alike cases (a copied episode's cases are one point, not forty)
+        self.tree = cKDTree(self.features[view.rep]) if len(view) else None
 
     def __len__(self) -> int:
         return len(self.view)
 
     # -- exact scoring, vectorised over candidates -----------------------------------------
 
-    def _slot_part(self, q: SceneArrays, dense: np.ndarray, fast: bool = False):
+    def _slot_part(self, q: SceneArrays, dense, fast: bool = False):
         """Per slot type, the (cost, units) of the named objects, vectorised (K,) over the
-        candidates' slot positions ``dense`` (K, S, 2; NaN not seen); in float32 when
-        ``fast`` (for the bounds), else float64 (the exact score)."""
+        candidates' slot positions: ``dense`` (K, S, 2; NaN not seen), or the pair (their
+        positions with 0 for not seen, a mask of the seen); in float32 when ``fast`` (for the
+        bounds), else float64 (the exact score). Distances only where the query saw the
+        slot: where it did not, a candidate's object costs 1 and so does a missing one."""
         dtype = np.float32 if fast else np.float64
-        cpres = ~np.isnan(dense[:, :, 0])
-        cxy = np.nan_to_num(dense).astype(dtype, copy=False)  # (K, S, 2)
+        if isinstance(dense, tuple):
+            cxy, cpres = dense
+        else:
+            cpres = ~np.isnan(dense[:, :, 0])
+            cxy = np.nan_to_num(dense)
         qpres = ~np.isnan(q.xy[:, 0])
-        qxy = np.nan_to_num(q.xy).astype(dtype)
-        dx = cxy[:, :, 0] - qxy[None, :, 0]
-        dy = cxy[:, :, 1] - qxy[None, :, 1]
+        cols, rest = np.flatnonzero(qpres), np.flatnonzero(~qpres)
+        qxy = q.xy[cols].astype(dtype)
+        sub = cxy[:, cols].astype(dtype, copy=False)  # (K, m, 2)
+        pair = cpres[:, cols]
+        dx = sub[:, :, 0] - qxy[None, :, 0]
+        dy = sub[:, :, 1] - qxy[None, :, 1]
         d = np.sqrt(dx * dx + dy * dy)
-        pair = cpres & qpres[None, :]
-        one = (cpres ^ qpres[None, :]).astype(dtype)
-        cost = np.where(pair, np.minimum(d, CAP) / CAP, 0.0).astype(dtype) + one
-        units = pair.astype(dtype) + one
+        cost_q = np.where(pair, np.minimum(d, CAP) / CAP, 1.0).astype(dtype, copy=False)
         onehot = _TYPE_ONEHOT.astype(dtype)
-        tc = cost @ onehot  # (K, 4)
-        tu = units @ onehot
+        only_c = cpres[:, rest].astype(dtype) @ onehot[rest]  # (K, 4): seen by the candidate alone
+        tc = cost_q @ onehot[cols] + only_c
+        tu = onehot[cols].sum(axis=0)[None, :] + only_c
         return {
             t: (tc[:, k].astype(float), tu[:, k].astype(float)) for k, t in enumerate(_SLOT_TYPES)
         }
@@ -238,7 +245,7 @@ class CaseIndex:
         for the rest the best their counts allow (every possible pair at cost 0, the extra
         objects alone)."""
         if q.has_see:
-            slot = self._slot_part(q, self.view.dense(idx) if dense is None else dense, fast=True)
+            slot = self._slot_part(q, self.view.bound_xy(idx) if dense is None else dense, fast=True)
         else:
             slot = {}
         extra_cost, extra_units = {}, {}
@@ -266,39 +273,56 @@ class CaseIndex:
         if not len(self):
             return []
         q = scene_arrays(scene, own_team)
-        m = min(len(self), max(candidates, k) + (len(exclude) if exclude else 0))
-        _d, idx = self.tree.query(_features(q), k=m)
-        idx = np.atleast_1d(idx).astype(np.int64)
+        groups = len(self.view.rep)
+        m = min(groups, max(candidates, k) + (len(exclude) if exclude else 0))
+        _d, g = self.tree.query(_features(q), k=m)
+        g = np.atleast_1d(g).astype(np.int64)
+        g = g[g < groups]  # (the tree pads with its size when asked for more than it has)
+        return self._groups_nearest(q, g, k, exclude)
+
+    def _groups_nearest(self, q: SceneArrays, g: np.ndarray, k: int, exclude, chunk: int | None = None) -> list[Match]:
+        """The ``k`` best cases of the groups ``g``: a representative a group (its first
+        case not excluded), branch and bound over those for the k best groups, then their
+        cases in order (what scoring every case would give: alike cases score alike)."""
+        view = self.view
+        reps = view.rep[g]
         if exclude:
-            idx = idx[~np.isin(idx, np.fromiter(exclude, dtype=np.int64))]
-        return self._branch_and_bound(q, idx, k)
+            ex = np.fromiter(exclude, dtype=np.int64)
+            hit = np.isin(reps, ex)
+            for j in np.flatnonzero(hit):  # the group's next case stands for it
+                left = view.group_members(int(g[j]))
+                left = left[~np.isin(left, ex)]
+                reps[j] = left[0] if len(left) else -1
+            g, reps = g[reps >= 0], reps[reps >= 0]
+        best = self._branch_and_bound(q, reps, k, chunk)
+        out: list[tuple[float, int]] = []
+        for match in best:
+            members = view.group_members(int(view.group_of[match.position]))
+            if exclude:
+                members = members[~np.isin(members, ex)]
+            out += [(match.similarity, int(p)) for p in members[:k]]
+        out.sort(key=lambda x: (-x[0], x[1]))
+        return [Match(self.cases[p], s, p) for s, p in out[:k]]
 
     def _branch_and_bound(self, q: SceneArrays, idx: np.ndarray, k: int, chunk: int | None = None) -> list[Match]:
         """The ``k`` best of the cases ``idx``: best first by the upper bound, scored exactly
         until no unscored case can beat the k-th best exact score. ``chunk``: bound the cases
         that many at a time (over a whole case base)."""
-        if chunk is None:
-            dense = self.view.dense(idx) if q.has_see else None
-            ub = self._upper_bound(q, idx, dense)
-        else:
-            ub = np.concatenate(
-                [self._upper_bound(q, idx[s : s + chunk]) for s in range(0, len(idx), chunk)]
-            ) if len(idx) else np.zeros(0)
-            dense = None
+        step = len(idx) if chunk is None else chunk
+        ub = np.concatenate(
+            [self._upper_bound(q, idx[s : s + step]) for s in range(0, len(idx), step)]
+        ) if len(idx) else np.zeros(0)
         order = np.lexsort((idx, -ub))
         idx, ub = idx[order], ub[order]
-        if dense is not None:
-            dense = dense[order]
         scored_idx: list[int] = []
         scored_sim: list[float] = []
         pos = 0
         size = 4  # small batches first: most queries are settled by the first few
         while pos < len(idx):
             batch = idx[pos : pos + size]
-            sub = None if dense is None else dense[pos : pos + size]
             size = min(2 * size, 32)
             scored_idx += batch.tolist()
-            scored_sim += self._exact(q, batch, sub).tolist()
+            scored_sim += self._exact(q, batch).tolist()
             pos += len(batch)
             if len(scored_sim) >= k:
                 kth = sorted(scored_sim, reverse=True)[k - 1]
@@ -316,10 +340,8 @@ class CaseIndex:
         bound (vectorised, in chunks), then exact scores best bound first until no case left
         can beat the k-th best. The reference at a scale where scoring all is too slow."""
         q = scene_arrays(scene, own_team)
-        idx = np.arange(len(self), dtype=np.int64)
-        if exclude:
-            idx = idx[~np.isin(idx, np.fromiter(exclude, dtype=np.int64))]
-        return self._branch_and_bound(q, idx, k, chunk=65536)
+        g = np.arange(len(self.view.rep), dtype=np.int64)
+        return self._groups_nearest(q, g, k, exclude, chunk=65536)
 
     def brute_force(
         self, scene: Scene, own_team: str | None = None, k: int = 1, exclude: set[int] | None = None

@@ -54,8 +54,9 @@ __all__ = [
 
 _ARROW_MAGIC = b"ARROW1"
 _PARQUET_MAGIC = b"PAR1"
-_BLOCK = 64  # cases made at once when one is asked for
-_KEEP_BLOCKS = 256  # blocks kept made (16,384 cases)
+_BLOCK = 8  # cases made at once when one is asked for (a search's match: few rows)
+_RUN = 256  # cases made at once when an episode is gone through in order
+_KEEP_BLOCKS = 2048  # blocks kept made (16,384 cases)
 
 
 def is_store(path: Path | str) -> str | None:
@@ -304,8 +305,15 @@ class StoredCases(Sequence):
         return self.store.case(self.lo + i)
 
     def __iter__(self):
-        for r in range(self.lo, self.hi):
-            yield self.store.case(r)
+        from .store_cases import cases_from_table
+
+        for lo in range(self.lo, self.hi, _RUN):
+            hi = min(self.hi, lo + _RUN)
+            while lo < hi:  # a run may cross from one record batch into the next
+                seg = self.store.segment_of(lo)
+                end = min(hi, seg.row0 + seg.batch.num_rows)
+                yield from cases_from_table(seg.batch.slice(lo - seg.row0, end - lo))
+                lo = end
 
     def __eq__(self, other) -> bool:
         if isinstance(other, StoredCases) and other.store is self.store:

@@ -11,6 +11,7 @@ each of the seven types. All of it numpy over the flat object table.
 from __future__ import annotations
 
 import functools
+import hashlib
 
 import numpy as np
 import pyarrow as pa
@@ -62,6 +63,42 @@ def object_codes(ids: pa.Array) -> tuple[np.ndarray, np.ndarray, np.ndarray, lis
     def as_arr(v, dt):
         return (np.asarray(v, dtype=dt)[codes] if len(v) else np.zeros(0, dt))
     return as_arr(slot, np.int16), as_arr(kind, np.int8), as_arr(team, np.int32), list(teams)
+
+
+_M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
+def mix(x: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser over uint64 arrays (wrapping)."""
+    x = np.asarray(x, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        x = (x ^ (x >> np.uint64(30))) * _M1
+        x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+@functools.lru_cache(maxsize=65536)
+def _text_hash(text: str) -> int:
+    return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "little")
+
+
+def scene_hashes(ids: pa.Array, dist: np.ndarray, direction: np.ndarray, offsets: np.ndarray,
+                 case_of: np.ndarray, has_see: np.ndarray) -> np.ndarray:
+    """A 64-bit hash a case of what the similarity reads of its see (each object's id,
+    distance and direction, in order; whether a see came): cases with equal hashes and equal
+    observer teams score alike against any query, so the search scores one of them."""
+    enc = pc.dictionary_encode(ids)
+    table = np.array([_text_hash(t) for t in enc.dictionary.to_pylist()] or [0], dtype=np.uint64)
+    idh = table[enc.indices.to_numpy(zero_copy_only=False)] if len(ids) else np.zeros(0, np.uint64)
+    place = (np.arange(len(case_of)) - offsets[case_of]).astype(np.uint64) if len(case_of) else np.zeros(0, np.uint64)
+    d = np.where(np.isnan(dist), -1.0, dist + 0.0).view(np.uint64)  # + 0.0: -0.0 is 0.0
+    a = (direction + 0.0).view(np.uint64)
+    with np.errstate(over="ignore"):
+        h = mix(idh ^ mix(d + np.uint64(1)) ^ mix(a + np.uint64(2)) ^ mix(place + np.uint64(3)))
+        cs = np.concatenate([np.zeros(1, np.uint64), np.cumsum(h, dtype=np.uint64)])
+        per = cs[offsets[1:]] - cs[offsets[:-1]]
+        n = np.diff(offsets).astype(np.uint64)
+        return mix(per ^ mix(n + (has_see.astype(np.uint64) << np.uint64(40))))
 
 
 def _first_sightings(case_of: np.ndarray, slot: np.ndarray) -> np.ndarray:
@@ -139,7 +176,7 @@ def features(xy: np.ndarray, has_see: np.ndarray, counts: np.ndarray) -> np.ndar
 
 
 def index_columns(see: pa.ListArray, teams) -> dict[str, pa.Array]:
-    """``index_slots``, ``index_features`` and ``index_counts`` for the ``see`` column of a
+    """``index_slots``, ``index_features``, ``index_counts`` and ``index_scene`` for the ``see`` column of a
     table whose case ``i`` is observed by a player of ``teams[i]``."""
     n = len(see)
     has_see = see.is_valid().to_numpy(zero_copy_only=False)
@@ -170,7 +207,9 @@ def index_columns(see: pa.ListArray, teams) -> dict[str, pa.Array]:
         xy = dense_xy(slot[a:b], dist[a:b], direction[a:b], case_of[a:b] - lo, hi - lo)
         feats[lo:hi] = features(xy, has_see[lo:hi], counts[lo:hi])
     mask = pa.array(~has_see, pa.bool_())
+    scene = scene_hashes(values.field("id"), dist, direction, offsets, case_of, has_see)
     return {
+        "index_scene": pa.array(scene, pa.uint64()),
         "index_slots": pa.ListArray.from_arrays(
             pa.array(offsets.astype(np.int32)), pa.array(slot.astype(np.int8)),
             type=pa.list_(pa.int8()), mask=mask,

@@ -5,7 +5,7 @@ had no see), as the JSON lines write them: the object's ``id`` text (``flag r t`
 TeamA 2 goalie``, ``ball ?``) and its numbers; the body sense a struct (its counters a struct
 of the nine counts), the hears a list of structs, the action a struct of its name, its
 arguments and the other commands sent with it. Absent values are nulls. The search index's
-columns (``index_slots``, ``index_features``, ``index_counts``) are computed when the store
+columns (``index_slots``, ``index_features``, ``index_counts``, ``index_scene``) are computed when the store
 is written (:mod:`sequences.store_index`).
 
 :func:`casebase_table` is the one writer from case objects; :mod:`sequences.store_cases`
@@ -90,6 +90,7 @@ SCHEMA = pa.schema(
         ("index_slots", pa.list_(pa.int8())),
         ("index_features", pa.list_(F64, INDEX_FEATURES)),
         ("index_counts", pa.list_(pa.int16(), INDEX_COUNTS)),
+        ("index_scene", pa.uint64()),
     ]
 )
 

@@ -339,3 +339,24 @@ def test_a_duckdb_query_over_a_store(games, stored):
         for o in (c.scene.objects or ()) if o.kind == "ball" and not o.close and o.dist is not None and o.dist < 1.0
     )
     assert got == want and want > 0
+
+
+def test_designs_read_a_stored_episode_without_making_its_cases(games, stored, tmp_path):
+    """An experiment over a big store starts at once: the game's end is found from the
+    play-mode column, and the campaign's fingerprint from the first and last cases."""
+    from fakeserver.commands.campaign import _fingerprint
+    from sequences.experiments import _played
+
+    cb = load_casebase(stored)
+    e = cb.episodes[0]
+    assert isinstance(_played(e.cases), StoredCases) and len(_played(e.cases)) == len(_played(games.episodes[0].cases))
+    assert _fingerprint(cb) == _fingerprint(games)
+    from sequences.store import _BLOCK
+
+    assert set(e.cases.store._made) <= {(0, 0), (0, (len(cb) - 1) // _BLOCK)}  # the first and last cases' blocks
+    assert tuple(_played(e.cases)) == _played(games.episodes[0].cases)
+    ended = CaseBase((attrs.evolve(games.episodes[1], cases=tuple(
+        attrs.evolve(c, play_mode="time_over") if c.index >= 200 else c for c in games.episodes[1].cases)),))
+    path = tmp_path / "ended.arrow"
+    write_store(path, ended)
+    assert len(_played(load_casebase(path).episodes[0].cases)) == len(_played(ended.episodes[0].cases)) == 200

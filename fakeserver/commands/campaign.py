@@ -76,11 +76,11 @@ def design_of(args) -> dict:
 
 
 def _fingerprint(cb) -> dict:
-    cases = [c for e in cb.episodes for c in e.cases]
+    full = [e for e in cb.episodes if len(e.cases)]
     return {
-        "cases": len(cases),
-        "first": cases[0].key if cases else None,
-        "last": cases[-1].key if cases else None,
+        "cases": len(cb),
+        "first": full[0].cases[0].key if full else None,
+        "last": full[-1].cases[-1].key if full else None,
     }
 
 
