@@ -41,7 +41,9 @@ def good(tmp_path_factory, data_dir):
         w.write_case(CaseRecord("s1", 1, i, "target", i + 1, p.time, client, p, p.answer, True,
                                 answer=p.answer))
     assert w.close() == 0
-    return {"cb": cb, "seq": seq, "log": log, "dir": d}
+    store = d / "cb.arrow"
+    assert cli_main(["casebase", "convert", str(cb), str(store)]) == 0
+    return {"cb": cb, "seq": seq, "log": log, "dir": d, "store": store}
 
 
 def _bad_input(kind: str, like, folder):
@@ -60,6 +62,10 @@ def _bad_input(kind: str, like, folder):
         path.write_bytes(data[: len(data) // 2])
     elif kind == "garbage":
         path.write_bytes(bytes(range(256)) * 40)
+    elif kind == "bad-line" and like.suffix == ".arrow":  # a store: its body damaged, its header whole
+        data = bytearray(like.read_bytes())
+        data[len(data) // 3 : 2 * len(data) // 3] = bytes(len(data) // 3 + 1)[: len(data[len(data) // 3 : 2 * len(data) // 3])]
+        path.write_bytes(bytes(data))
     elif kind == "bad-line":
         lines = like.read_text().splitlines(keepends=True)
         lines[min(2, len(lines) - 1)] = '{"kind": "case", "oops": [1, 2\n'
@@ -99,6 +105,11 @@ INPUT_CASES = {
     "evaluate": (["evaluate", "--answers", "{IN}"], "log"),
     "evaluate-known": (["evaluate", "--answers", "{log}", "--known", "{IN}"], "seq"),
     "import-caselog": (["import", "{IN}", "-o", "{OUT}"], "log"),
+    "import-to-store": (["import", "{IN}", "-o", "{OUT}.arrow"], "cb"),
+    "casebase-convert": (["casebase", "convert", "{IN}", "{OUT}.arrow"], "cb"),
+    "casebase-info": (["casebase", "info", "{IN}"], "cb"),
+    "casebase-append": (["casebase", "append", "{store}", "{IN}"], "cb"),
+    "casebase-append-to": (["casebase", "append", "{IN}", "{cb}"], "store"),
     "plot": (["plot", "{IN}", "-o", "{OUT}.png"], "seq"),
     "plot-casebase": (["plot", "--case-base", "{IN}", "--case", "x:0", "-o", "{OUT}.png"], "cb"),
     "imitate-offline": (["imitate", "--offline", "--case-base", "{IN}"], "cb"),
@@ -153,8 +164,10 @@ def _argv(template, good, bad, tmp_path, ctrl=None):
         "{IN}": str(bad),
         "{OUT}": str(out),
         "{OUT}.png": str(out.with_suffix(".png")),
+        "{OUT}.arrow": str(out.with_suffix(".arrow")),
         "{OUTDIR}": str(tmp_path / "out" / "campaign"),
         "{cb}": str(good["cb"]),
+        "{store}": str(good["store"]),
         "{seq}": str(good["seq"]),
         "{log}": str(good["log"]),
         "{FREE_UDP}": str(free_port(socket.SOCK_DGRAM)),
@@ -173,7 +186,7 @@ def test_bad_input(case, kind, good, tmp_path, capsys, request):
     argv, outdir = _argv(template, good, bad, tmp_path, ctrl)
     rc, err = _run(argv, capsys)
     line = _check_one_line(rc, err, bad)
-    if kind == "bad-line":
+    if kind == "bad-line" and like != "store":
         assert f"{bad}:3" in line, line  # the line, where there is one
     left = [p.name for p in outdir.rglob("*") if p.is_file()]
     assert left == [] or case == "serve", left  # nothing half-written (serve's case log: its header)
@@ -187,6 +200,9 @@ OUTPUT_CASES = {
              "--rare-below", "0.02", "-o", "{OUT}"],
     "plot": ["plot", "{seq}", "-o", "{OUT}.png"],
     "imitate-json": ["imitate", "--offline", "--case-base", "{cb}", "--split", "0.5", "--json", "{OUT}"],
+    "import-arrow": ["import", "{krislet}", "-o", "{OUT}"],
+    "import-parquet": ["import", "{krislet}", "-o", "{OUT}"],
+    "casebase-convert-arrow": ["casebase", "convert", "{cb}", "{OUT}"],
 }
 
 
@@ -197,6 +213,8 @@ def test_unwritable_output(case, where, good, data_dir, tmp_path, capsys, monkey
     out = tmp_path / "result.jsonl"
     if case == "plot":
         out = out.with_suffix(".png")
+    elif case.endswith(("-arrow", "-parquet")):
+        out = out.with_suffix("." + case.rsplit("-", 1)[1])
     if where == "missing-folder":
         out = tmp_path / "no-such-folder" / out.name
     elif where == "a-folder":

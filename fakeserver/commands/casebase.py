@@ -109,8 +109,9 @@ def _append(args) -> int:
     if bad:
         source, lineno, msg = bad[0]
         return _fail(f"{source}:{lineno}: {msg} (nothing appended)")
-    if not len(cb):
-        return _fail("no cases in the sources (nothing appended)")
+    empty = [rep.source for rep in reports if rep.cases == 0]
+    if empty or not len(cb):
+        return _fail(f"{empty[0] if empty else args.sources[0]}: no cases in it (nothing appended)")
     part = append_store(args.store, cb.episodes)
     print(f"appended {len(cb.episodes)} episodes, {len(cb)} cases to {args.store} ({part})")
     return 0
