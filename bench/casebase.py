@@ -244,7 +244,7 @@ def experiment_start(root: Path, case_base: Path, folder: Path, limit: float = 6
     proc = subprocess.Popen(cmd, env=env, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         while time.perf_counter() - t < limit:
-            for log in folder.rglob("cases*.jsonl"):
+            for log in (folder / "cases").glob("*.jsonl") if (folder / "cases").is_dir() else ():
                 with open(log, "rb") as fh:
                     if b'"kind":"case"' in fh.read():
                         return time.perf_counter() - t
