@@ -112,12 +112,11 @@ def trial_of(header: SequenceHeader) -> tuple[str, str, int] | None:
 
 def _played(cases) -> tuple:
     """The cases before the game ended: an expert told ``time_over`` leaves (as at a real
-    game's end), so no design presents what follows it. Of a stored episode, a view of its
-    rows found from the play-mode column (no case made)."""
+    game's end), so no design presents what follows it. Of a stored episode: a view, found
+    from the play-mode column."""
     column = getattr(cases, "column", None)
     if column is not None:
         import pyarrow.compute as pc
-
         i = pc.index(column("play_mode"), "time_over").as_py()
         return cases if i < 0 else cases[:i]
     for i, c in enumerate(cases):
