@@ -199,6 +199,11 @@ def case_from_json(obj, where: _Where, episode: str, index: int) -> Case:
     )
 
 
+def episode_fields(e: Episode) -> dict:
+    """An episode's own fields (not its cases, not its game), as both forms write them."""
+    return {"id": e.id, "team": e.team, "side": e.side, "unum": e.unum, "version": e.version, "source": e.source}
+
+
 def write_casebase(path: Path, cb: CaseBase) -> None:
     from .storage import atomic_output
 
@@ -216,16 +221,7 @@ def write_casebase(path: Path, cb: CaseBase) -> None:
             + "\n"
         )
         for e in cb.episodes:
-            head = {
-                "kind": "episode",
-                "id": e.id,
-                "team": e.team,
-                "side": e.side,
-                "unum": e.unum,
-                "version": e.version,
-                "source": e.source,
-                "cases": len(e.cases),
-            }
+            head = {"kind": "episode", **episode_fields(e), "cases": len(e.cases)}
             if e.game is not None:
                 head["game"] = json.loads(e.game)
             fh.write(json.dumps(head, separators=(",", ":")) + "\n")

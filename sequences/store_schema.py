@@ -97,17 +97,9 @@ SCHEMA = pa.schema(
 
 def episode_meta(e, start: int) -> dict:
     """An episode's line in the store's metadata (its cases are rows ``start`` on)."""
-    return {
-        "id": e.id,
-        "team": e.team,
-        "side": e.side,
-        "unum": e.unum,
-        "version": e.version,
-        "source": e.source,
-        "game": e.game,
-        "start": start,
-        "cases": len(e.cases),
-    }
+    from .case import episode_fields
+
+    return {**episode_fields(e), "game": e.game, "start": start, "cases": len(e.cases)}
 
 
 def _int(v, what: str):
