@@ -26,6 +26,7 @@ Writes bench/results/casebase.json.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -241,7 +242,8 @@ def experiment_start(root: Path, case_base: Path, folder: Path, limit: float = 6
     cmd = [sys.executable, "-m", "fakeserver", "experiment", "connecting", "--case-base", str(case_base),
            "--runs", "1", "--per-run", "5", "--expert", "stub-reactive", "--clock", "synch", "-o", str(folder)]
     t = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, env=env, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)  # its daemon and experts go with it
     try:
         while time.perf_counter() - t < limit:
             for log in (folder / "cases").glob("*.jsonl") if (folder / "cases").is_dir() else ():
@@ -253,7 +255,10 @@ def experiment_start(root: Path, case_base: Path, folder: Path, limit: float = 6
             time.sleep(0.05)
         raise SystemExit(f"no case record within {limit} s")
     finally:
-        proc.kill()
+        import signal
+
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
 
 

@@ -54,6 +54,9 @@ class _Part:
         self.counts = counts.values.to_numpy().reshape(-1, 7)
         self.has_see = see.is_valid().to_numpy(zero_copy_only=False)
         self.scene = scene.to_numpy()
+        from .search import SLOTS
+
+        self.slot_names = SLOTS
 
     def child(self, name: str) -> pa.Array:
         return self.values[self.names.index(name)]
@@ -168,10 +171,15 @@ class IndexView:
 
     def _objects(self, idx: np.ndarray, want_slotted: bool):
         """Per part: (positions' places in idx, flat object indices, their owner in idx)."""
-        for k, p in enumerate(self.parts):
-            sel = np.flatnonzero(self.part_of[idx] == k) if len(self.parts) > 1 else np.arange(len(idx))
-            if not len(sel):
-                continue
+        if len(self.parts) == 1:
+            groups = [(0, np.arange(len(idx)))]
+        else:
+            part = self.part_of[idx]
+            order = np.argsort(part, kind="stable")
+            cuts = np.flatnonzero(np.diff(part[order])) + 1
+            groups = [(int(part[c[0]]), c) for c in np.split(order, cuts) if len(c)]
+        for k, sel in groups:
+            p = self.parts[k]
             rows = self.local[idx[sel]]
             obj, owner = _ranges(p.offsets[rows], p.offsets[rows + 1])
             keep = (p.slots[obj] >= 0) if want_slotted else (p.slots[obj] < 0)
@@ -180,15 +188,12 @@ class IndexView:
     def dense(self, idx: np.ndarray) -> np.ndarray:
         """(K, S, 2): the slot positions of the cases at positions ``idx`` (NaN: not seen)."""
         idx = np.asarray(idx, dtype=np.int64)
-        out = None
+        out = np.full((len(idx), len(self.parts[0].slot_names), 2), np.nan)
         for p, obj, owner in self._objects(idx, True):
             take = pa.array(obj)
             dist = pc.take(p.child("dist"), take).to_numpy(zero_copy_only=False)
             direction = pc.take(p.child("dir"), take).to_numpy(zero_copy_only=False)
-            xy = dense_xy(p.slots[obj].astype(np.int64), dist, direction, owner, len(idx))
-            out = xy if out is None else np.where(np.isnan(out), xy, out)
-        if out is None:
-            out = dense_xy(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), len(idx))
+            dense_xy(p.slots[obj].astype(np.int64), dist, direction, owner, len(idx), out)
         return out
 
     def residuals(self, idx: np.ndarray) -> list[dict]:

@@ -120,10 +120,12 @@ def _numbers(values: pa.StructArray, name: str) -> np.ndarray:
     return values.field(name).to_numpy(zero_copy_only=False)  # null -> NaN
 
 
-def dense_xy(slots: np.ndarray, dist: np.ndarray, direction: np.ndarray, case_of: np.ndarray, n: int) -> np.ndarray:
-    """(n, S, 2): each case's slotted objects in the agent's frame (NaN: not seen)."""
+def dense_xy(slots: np.ndarray, dist: np.ndarray, direction: np.ndarray, case_of: np.ndarray, n: int,
+             out: np.ndarray | None = None) -> np.ndarray:
+    """(n, S, 2): each case's slotted objects in the agent's frame (NaN: not seen); written
+    into ``out`` when given."""
     S = len(_slots()[0])
-    xy = np.full((n, S, 2), np.nan)
+    xy = np.full((n, S, 2), np.nan) if out is None else out
     m = slots >= 0
     d = np.where(np.isnan(dist[m]), CAP, dist[m])
     a = np.radians(direction[m])
