@@ -317,7 +317,9 @@ class CaseIndex:
         scored_idx: list[int] = []
         scored_sim: list[float] = []
         pos = 0
-        size = 4  # small batches first: most queries are settled by the first few
+        # small batches first: most queries are settled by the first few, and one whose best
+        # bound is 1 (a case alike, copied or recorded twice) by the first alone
+        size = 1 if len(ub) and ub[0] >= 1.0 else 4
         while pos < len(idx):
             batch = idx[pos : pos + size]
             size = min(2 * size, 32)

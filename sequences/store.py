@@ -56,7 +56,7 @@ _ARROW_MAGIC = b"ARROW1"
 _PARQUET_MAGIC = b"PAR1"
 _BLOCK = 8  # cases made at once when one is asked for (a search's match: few rows)
 _RUN = 256  # cases made at once when an episode is gone through in order
-_KEEP_BLOCKS = 2048  # blocks kept made (16,384 cases)
+_KEEP_BLOCKS = 16384  # blocks kept made
 
 
 def is_store(path: Path | str) -> str | None:
