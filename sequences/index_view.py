@@ -17,19 +17,19 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from .case import CaseBase
-from .scene import object_type
+from .scene import SeenObject, object_type
+from .scene_json import _id_fields
 from .store import stored_rows
-from .store_cases import objects_from
 from .store_index import dense_xy, index_columns
 from .store_schema import cases_table
 
 __all__ = ["IndexView", "index_view"]
 
 _KEEP = 1 << 16  # candidates' slotless objects kept made
-#: groups of alike cases up to which the bounds' slot positions are held dense (float32,
-#: 480 bytes a group: 31 MB at most), computed when the view is made; beyond, gathered
-#: for each query's candidates
-DENSE_GROUPS = 1 << 16
+#: groups of alike cases up to which the slot positions are held dense (float64 and a mask,
+#: 1,020 bytes a group: 267 MB at most), computed when the view is made; beyond, gathered
+#: from the object table for each query's candidates (slower by a millisecond or more)
+DENSE_GROUPS = 1 << 18
 
 
 class _Part:
@@ -60,6 +60,16 @@ class _Part:
 
     def child(self, name: str) -> pa.Array:
         return self.values[self.names.index(name)]
+
+
+def _scored_objects(p: _Part, obj: np.ndarray) -> list[SeenObject]:
+    """The objects at flat rows ``obj`` with what the similarity reads of them (identity,
+    distance, direction; the rest left out): the search scores them and gives them to no one."""
+    take = pa.array(obj)
+    ids = pc.take(p.child("id"), take).to_pylist()
+    dist = pc.take(p.child("dist"), take).to_pylist()
+    direction = pc.take(p.child("dir"), take).to_pylist()
+    return [SeenObject(*_id_fields(t), d, a) for t, d, a in zip(ids, dist, direction, strict=True)]
 
 
 def _ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,22 +156,21 @@ class IndexView:
         self.group_of = renumber[inverse.ravel()].astype(np.int64)
         self.members = np.argsort(self.group_of, kind="stable").astype(np.int64)
         self.start = np.concatenate([[0], np.cumsum(np.bincount(self.group_of, minlength=len(self.rep)))]).astype(np.int64)
-        self._xy32 = self._seen = None
+        self._xy = self._seen = None
         if 0 < len(self.rep) <= DENSE_GROUPS:
-            dense = np.concatenate(
-                [self.dense(self.rep[s : s + 8192]).astype(np.float32) for s in range(0, len(self.rep), 8192)]
-            )
+            dense = np.concatenate([self.dense(self.rep[s : s + 8192]) for s in range(0, len(self.rep), 8192)])
             self._seen = ~np.isnan(dense[:, :, 0])
-            self._xy32 = np.nan_to_num(dense)
+            self._xy = np.nan_to_num(dense, copy=False)
 
-    def bound_xy(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The slot positions the bounds read (float32, 0 where not seen) of the cases at
-        positions ``idx``, and the mask of the seen ones."""
-        if self._xy32 is not None:
+    def slot_xy(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The slot positions (0 where not seen) of the cases at positions ``idx``, and the
+        mask of the seen ones: held dense for a case base of up to :data:`DENSE_GROUPS`
+        groups, else gathered."""
+        if self._xy is not None:
             g = self.group_of[idx]
-            return self._xy32[g], self._seen[g]
-        dense = self.dense(idx).astype(np.float32)
-        return np.nan_to_num(dense), ~np.isnan(dense[:, :, 0])
+            return self._xy[g], self._seen[g]
+        dense = self.dense(idx)
+        return np.nan_to_num(dense, copy=False), ~np.isnan(dense[:, :, 0])
 
     def group_members(self, g: int) -> np.ndarray:
         return self.members[self.start[g] : self.start[g + 1]]
@@ -206,7 +215,7 @@ class IndexView:
             for k in missing:
                 out[k] = {}
             for p, obj, owner in self._objects(idx[missing], False):
-                objs = objects_from(pc.take(p.struct, pa.array(obj))) if len(obj) else []
+                objs = _scored_objects(p, obj) if len(obj) else []
                 for o, w in zip(objs, owner.tolist(), strict=True):
                     k = int(missing[w])
                     out[k].setdefault(object_type(o, self.teams[int(idx[k])]), []).append(o)

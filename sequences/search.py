@@ -223,7 +223,7 @@ class CaseIndex:
         cases ``idx`` (``dense``: their slot positions, when already gathered)."""
         idx = np.asarray(idx, dtype=np.int64)
         if q.has_see:
-            slot = self._slot_part(q, self.view.dense(idx) if dense is None else dense)
+            slot = self._slot_part(q, self.view.slot_xy(idx) if dense is None else dense)
         else:
             slot = {}
         types = (*_SLOT_TYPES, *_RESIDUAL_TYPES)
@@ -245,7 +245,7 @@ class CaseIndex:
         for the rest the best their counts allow (every possible pair at cost 0, the extra
         objects alone)."""
         if q.has_see:
-            slot = self._slot_part(q, self.view.bound_xy(idx) if dense is None else dense, fast=True)
+            slot = self._slot_part(q, self.view.slot_xy(idx) if dense is None else dense, fast=True)
         else:
             slot = {}
         extra_cost, extra_units = {}, {}
