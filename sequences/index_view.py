@@ -57,6 +57,26 @@ class _Part:
         from .search import SLOTS
 
         self.slot_names = SLOTS
+        self.held = None
+
+    def hold(self) -> None:
+        """Keep the objects' distances, directions and identities as numpy arrays (18 bytes
+        an object), for a case base small enough to keep its slot positions dense."""
+        enc = pc.dictionary_encode(self.child("id"))
+        self.held = (
+            self.child("dist").to_numpy(zero_copy_only=False),
+            self.child("dir").to_numpy(zero_copy_only=False),
+            enc.indices.to_numpy(zero_copy_only=False),
+            [_id_fields(t) for t in enc.dictionary.to_pylist()],
+        )
+
+    def numbers(self, obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The distances and directions of the objects at flat rows ``obj``."""
+        if self.held is not None:
+            return self.held[0][obj], self.held[1][obj]
+        take = pa.array(obj)
+        return (pc.take(self.child("dist"), take).to_numpy(zero_copy_only=False),
+                pc.take(self.child("dir"), take).to_numpy(zero_copy_only=False))
 
     def child(self, name: str) -> pa.Array:
         return self.values[self.names.index(name)]
@@ -65,6 +85,11 @@ class _Part:
 def _scored_objects(p: _Part, obj: np.ndarray) -> list[SeenObject]:
     """The objects at flat rows ``obj`` with what the similarity reads of them (identity,
     distance, direction; the rest left out): the search scores them and gives them to no one."""
+    if p.held is not None:
+        dist, direction, codes, idents = p.held
+        d = dist[obj]
+        return [SeenObject(*idents[c], None if x != x else x, a)
+                for c, x, a in zip(codes[obj].tolist(), d.tolist(), direction[obj].tolist(), strict=True)]
     take = pa.array(obj)
     ids = pc.take(p.child("id"), take).to_pylist()
     dist = pc.take(p.child("dist"), take).to_pylist()
@@ -158,6 +183,8 @@ class IndexView:
         self.start = np.concatenate([[0], np.cumsum(np.bincount(self.group_of, minlength=len(self.rep)))]).astype(np.int64)
         self._xy = self._seen = None
         if 0 < len(self.rep) <= DENSE_GROUPS:
+            for p in self.parts:
+                p.hold()
             dense = np.concatenate([self.dense(self.rep[s : s + 8192]) for s in range(0, len(self.rep), 8192)])
             self._seen = ~np.isnan(dense[:, :, 0])
             self._xy = np.nan_to_num(dense, copy=False)
@@ -199,9 +226,7 @@ class IndexView:
         idx = np.asarray(idx, dtype=np.int64)
         out = np.full((len(idx), len(self.parts[0].slot_names), 2), np.nan)
         for p, obj, owner in self._objects(idx, True):
-            take = pa.array(obj)
-            dist = pc.take(p.child("dist"), take).to_numpy(zero_copy_only=False)
-            direction = pc.take(p.child("dir"), take).to_numpy(zero_copy_only=False)
+            dist, direction = p.numbers(obj)
             dense_xy(p.slots[obj].astype(np.int64), dist, direction, owner, len(idx), out)
         return out
 
