@@ -139,7 +139,9 @@ class _Teams(Sequence):
 
 
 class IndexView:
-    def __init__(self, parts: list[_Part], part_of: np.ndarray, local: np.ndarray, cases, teams) -> None:
+    def __init__(self, parts: list[_Part], part_of: np.ndarray, local: np.ndarray, cases, teams,
+                 whole: bool = False) -> None:
+        """``whole``: the positions are every row of the parts, in order."""
         self.parts, self.part_of, self.local = parts, part_of, local
         self.cases, self.teams = cases, teams
         if len(parts) == 1 and len(local) == len(parts[0].has_see) and (
@@ -148,13 +150,16 @@ class IndexView:
             p = parts[0]  # the whole of one file: its mapped columns as they are
             self.features, self.counts, self.has_see, scene = p.features, p.counts, p.has_see, p.scene
         else:
+            order = None if whole else np.argsort(part_of, kind="stable")
+            masks = None if whole else [order[part_of[order] == k] for k in range(len(parts))]
+
             def gather(name):
-                chunks = [getattr(p, name)[local[part_of == k]] for k, p in enumerate(parts)]
-                order = np.argsort(part_of, kind="stable")
-                out = np.concatenate(chunks) if chunks else np.zeros(0)
-                res = np.empty_like(out)
-                res[order] = out
-                return res
+                if whole:  # every row of the store in order: the parts one after another
+                    return np.concatenate([getattr(p, name) for p in parts])
+                out = np.empty((len(local), *getattr(parts[0], name).shape[1:]), dtype=getattr(parts[0], name).dtype)
+                for k, p in enumerate(parts):
+                    out[masks[k]] = getattr(p, name)[local[masks[k]]]
+                return out
 
             self.features, self.counts, self.has_see = gather("features"), gather("counts"), gather("has_see")
             scene = gather("scene")
@@ -269,7 +274,9 @@ def index_view(cb: CaseBase) -> IndexView:
             if not store.index_current:
                 teams = [names[c] for c in per_row[seg.row0 : seg.row0 + seg.batch.num_rows]]
             parts.append(_Part(seg.batch, teams, store.index_current))
-        return IndexView(parts, part_of.astype(np.int64), local, _RowCases(store, rows), _Teams(names, per_row[rows]))
+        whole = len(rows) == store.rows and bool(np.array_equal(rows, np.arange(store.rows)))
+        return IndexView(parts, part_of.astype(np.int64), local, _RowCases(store, rows), _Teams(names, per_row[rows]),
+                         whole)
     cases, teams = [], []
     for e in cb.episodes:
         cases.extend(e.cases)

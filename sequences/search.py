@@ -164,7 +164,9 @@ class CaseIndex:
         from scipy.spatial import cKDTree  # imported when first needed: a daemon never does
 
         # one point a group of alike cases (a copied episode's cases are one point, not forty)
-        self.tree = cKDTree(self.features[view.rep]) if len(view) else None
+        # (the sliding-midpoint tree, neither balanced nor compacted: built in a third of the
+        # time, and its queries on these points were no slower)
+        self.tree = cKDTree(self.features[view.rep], balanced_tree=False, compact_nodes=False) if len(view) else None
 
     def __len__(self) -> int:
         return len(self.view)

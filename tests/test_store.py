@@ -283,6 +283,16 @@ def test_appending_adds_a_part_and_never_writes_the_store_again(games, stored, t
     assert CaseIndex(cb).nearest(added.cases[3].scene, added.team)[0].similarity == pytest.approx(1.0)
     with pytest.raises(SequenceFileError, match="in the store already"):
         append_store(path, [added])
+    # a split of a store of two files: its rows gathered from both
+    from sequences.imitation import split_by_time
+
+    train, _ = split_by_time(cb, 0.5)
+    mem_train, _ = split_by_time(CaseBase((*games.episodes, added)), 0.5)
+    a, b = CaseIndex(train), CaseIndex(mem_train)
+    for i in (0, 5, len(a) - 1):
+        q = b.cases[i]
+        assert [(m.position, m.similarity) for m in a.nearest(q.scene, b.teams[i], k=2, exclude={i})] == [
+            (m.position, m.similarity) for m in b.nearest(q.scene, b.teams[i], k=2, exclude={i})]
     # the store as it was before the append, and a redone append
     assert len(open_store(path, parts=0)) == len(games)
     drop_parts(path, 0)
