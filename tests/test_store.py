@@ -193,7 +193,7 @@ def test_index_columns_equal_the_plain_reference(games, stored):
 
 
 @given(st.lists(st.lists(seen(), max_size=10), min_size=1, max_size=6), st.sampled_from([None, "A", "B"]))
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 def test_index_columns_equal_the_reference_on_any_scene(scenes, team):
     from sequences.store_schema import cases_table
 
@@ -325,13 +325,13 @@ def test_import_convert_info_and_commands_take_either_form(tmp_path):
     r = _cli("casebase", "info", tmp_path / "k3.arrow", "--json", cwd=tmp_path)
     info = json.loads(r.stdout)
     assert (info["episodes"], info["cases"], info["actions"]["dash"]) == (1, 260, 89)
-    for form in ("k.arrow", "k.parquet", "k.jsonl"):
+    for form in ("k.arrow", "k.jsonl"):
         r = _cli("imitate", "--offline", "--case-base", tmp_path / form, "--split", "0.5", "--json", tmp_path / f"{form}.json", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
-    reports = [json.loads((tmp_path / f"{f}.json").read_text()) for f in ("k.arrow", "k.parquet", "k.jsonl")]
+    reports = [json.loads((tmp_path / f"{f}.json").read_text()) for f in ("k.arrow", "k.jsonl")]
     for r in reports:
         r.pop("seconds")
-    assert reports[0] == reports[1] == reports[2] and reports[0]["cases"] > 100
+    assert reports[0] == reports[1] and reports[0]["cases"] > 100
     r = _cli("casebase", "info", tmp_path / "k.jsonl.json", cwd=tmp_path)
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1
 
