@@ -4,7 +4,7 @@ Per object, its slot (:data:`sequences.search.SLOTS`: the ball, the goals, the f
 lines) or -1 when it has none (players, close objects, a second sighting of a slot in the
 same see, which the similarity pairs as the rest); per case, the prefilter's point (the
 agent's pose fitted to its flags, the ball, the goals, the player counts: what
-``tests/reference_search.py`` computes for one scene) and the count of slotless objects of
+``sequences.search._features`` computes for one scene) and the count of slotless objects of
 each of the seven types. All of it numpy over the flat object table.
 """
 
@@ -135,7 +135,7 @@ def dense_xy(slots: np.ndarray, dist: np.ndarray, direction: np.ndarray, case_of
 
 
 def features(xy: np.ndarray, has_see: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """The prefilter's points of the cases (``tests/reference_search.py`` the plain reference)."""
+    """The prefilter's points of the cases (``sequences.search._features``, vectorised)."""
     SLOTS, SLOT_INDEX, FLAG_XY = _slots()
     w = TYPE_WEIGHTS
     n = len(xy)

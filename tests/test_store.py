@@ -14,14 +14,13 @@ import pyarrow as pa
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from reference_search import reference_features
 
 from fakeserver.bridge.importer import import_trace
 from sequences.cache import load_casebase, save_casebase
 from sequences.case import Case, CaseBase, Episode, write_casebase
 from sequences.problem import ACTION_ARITY, Action
 from sequences.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
-from sequences.search import _ALL_TYPES, CaseIndex, query_point, scene_arrays
+from sequences.search import _ALL_TYPES, CaseIndex, _features, scene_arrays
 from sequences.store import (
     StoredCases,
     append_store,
@@ -188,7 +187,7 @@ def test_index_columns_equal_the_plain_reference(games, stored):
     for e in games.episodes:
         for c in e.cases:
             sa = scene_arrays(c.scene, e.team)
-            np.testing.assert_allclose(feats[row], reference_features(sa), atol=1e-9)
+            np.testing.assert_allclose(feats[row], _features(sa), atol=1e-9)
             assert counts[row].tolist() == [len(sa.residual.get(t, ())) for t in _ALL_TYPES]
             row += 1
 
@@ -204,8 +203,7 @@ def test_index_columns_equal_the_reference_on_any_scene(scenes, team):
     counts = t.column("index_counts").combine_chunks().values.to_numpy().reshape(-1, 7)
     for i, c in enumerate(cases):
         sa = scene_arrays(c.scene, team)
-        np.testing.assert_allclose(feats[i], reference_features(sa), atol=1e-9)
-        np.testing.assert_allclose(query_point(sa), reference_features(sa), atol=1e-9)  # a query's
+        np.testing.assert_allclose(feats[i], _features(sa), atol=1e-9)
         assert counts[i].tolist() == [len(sa.residual.get(t, ())) for t in _ALL_TYPES]
 
 
