@@ -47,16 +47,12 @@ class _Part:
         self.offsets = see.offsets.to_numpy()
         values = see.values
         self.values = values.flatten() if values.offset else [values.field(i) for i in range(values.type.num_fields)]
-        self.struct = values
         self.names = [f.name for f in values.type]
         self.slots = slots.values.to_numpy()
         self.features = feats.values.to_numpy().reshape(-1, 14)
         self.counts = counts.values.to_numpy().reshape(-1, 7)
         self.has_see = see.is_valid().to_numpy(zero_copy_only=False)
         self.scene = scene.to_numpy()
-        from .search import SLOTS
-
-        self.slot_names = SLOTS
         self.held = None
 
     def hold(self) -> None:
@@ -144,9 +140,7 @@ class IndexView:
         """``whole``: the positions are every row of the parts, in order."""
         self.parts, self.part_of, self.local = parts, part_of, local
         self.cases, self.teams = cases, teams
-        if len(parts) == 1 and len(local) == len(parts[0].has_see) and (
-            not len(local) or (local[0] == 0 and np.all(np.diff(local) == 1))
-        ):
+        if whole and len(parts) == 1:
             p = parts[0]  # the whole of one file: its mapped columns as they are
             self.features, self.counts, self.has_see, scene = p.features, p.counts, p.has_see, p.scene
         else:
@@ -173,10 +167,7 @@ class IndexView:
         group, ``members[start[g]:start[g + 1]]`` its positions in order."""
         from .store_index import mix
 
-        n = len(self.local)
-        teams = self.teams
-        codes = teams.codes if isinstance(teams, _Teams) else np.array(
-            [hash(t) & 0xFFFFFFFF for t in teams] or [0], dtype=np.uint64)[:n]
+        codes = self.teams.codes
         key = mix(np.asarray(scene, dtype=np.uint64) ^ mix(np.asarray(codes, dtype=np.uint64) + np.uint64(7)))
         _u, first, inverse = np.unique(key, return_index=True, return_inverse=True)
         order = np.argsort(first, kind="stable")  # groups numbered by their first position
@@ -229,7 +220,9 @@ class IndexView:
     def dense(self, idx: np.ndarray) -> np.ndarray:
         """(K, S, 2): the slot positions of the cases at positions ``idx`` (NaN: not seen)."""
         idx = np.asarray(idx, dtype=np.int64)
-        out = np.full((len(idx), len(self.parts[0].slot_names), 2), np.nan)
+        from .search import SLOTS
+
+        out = np.full((len(idx), len(SLOTS), 2), np.nan)
         for p, obj, owner in self._objects(idx, True):
             dist, direction = p.numbers(obj)
             dense_xy(p.slots[obj].astype(np.int64), dist, direction, owner, len(idx), out)
@@ -287,4 +280,7 @@ def index_view(cb: CaseBase) -> IndexView:
 
         batch = [pa.RecordBatch.from_pylist([], schema=SCHEMA)]
     n = len(cases)
-    return IndexView([_Part(batch[0], teams, True)], np.zeros(n, np.int64), np.arange(n, dtype=np.int64), cases, teams)
+    names = sorted(set(teams), key=str)
+    code = {t: i for i, t in enumerate(names)}
+    return IndexView([_Part(batch[0], teams, True)], np.zeros(n, np.int64), np.arange(n, dtype=np.int64), cases,
+                     _Teams(names, np.array([code[t] for t in teams], dtype=np.int32)), whole=True)

@@ -173,18 +173,14 @@ class CaseIndex:
 
     # -- exact scoring, vectorised over candidates -----------------------------------------
 
-    def _slot_part(self, q: SceneArrays, dense, fast: bool = False):
+    def _slot_part(self, q: SceneArrays, slots: tuple[np.ndarray, np.ndarray], fast: bool = False):
         """Per slot type, the (cost, units) of the named objects, vectorised (K,) over the
-        candidates' slot positions: ``dense`` (K, S, 2; NaN not seen), or the pair (their
-        positions with 0 for not seen, a mask of the seen); in float32 when ``fast`` (for the
+        candidates' slot positions ``slots`` (their positions with 0 for not seen, and the
+        mask of the seen: :meth:`IndexView.slot_xy`); in float32 when ``fast`` (for the
         bounds), else float64 (the exact score). Distances only where the query saw the
         slot: where it did not, a candidate's object costs 1 and so does a missing one."""
         dtype = np.float32 if fast else np.float64
-        if isinstance(dense, tuple):
-            cxy, cpres = dense
-        else:
-            cpres = ~np.isnan(dense[:, :, 0])
-            cxy = np.nan_to_num(dense)
+        cxy, cpres = slots
         qpres = ~np.isnan(q.xy[:, 0])
         cols, rest = np.flatnonzero(qpres), np.flatnonzero(~qpres)
         qxy = q.xy[cols].astype(dtype)
@@ -220,14 +216,11 @@ class CaseIndex:
         sim = np.where(den > 0, 1.0 - num / np.where(den > 0, den, 1.0), 1.0)
         return np.where(self.has_see[idx], np.clip(sim, 0.0, 1.0), 0.0)
 
-    def _exact(self, q: SceneArrays, idx: np.ndarray, dense: np.ndarray | None = None) -> np.ndarray:
+    def _exact(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
         """Exact similarity (as :func:`sequences.similarity.similarity`) of the query to the
-        cases ``idx`` (``dense``: their slot positions, when already gathered)."""
+        cases ``idx``."""
         idx = np.asarray(idx, dtype=np.int64)
-        if q.has_see:
-            slot = self._slot_part(q, self.view.slot_xy(idx) if dense is None else dense)
-        else:
-            slot = {}
+        slot = self._slot_part(q, self.view.slot_xy(idx)) if q.has_see else {}
         types = (*_SLOT_TYPES, *_RESIDUAL_TYPES)
         extra_cost = {t: np.zeros(len(idx)) for t in types}
         extra_units = {t: np.zeros(len(idx)) for t in types}
@@ -242,14 +235,11 @@ class CaseIndex:
                     extra_units[t][k] += u_
         return self._combine(idx, slot, extra_cost, extra_units, q)
 
-    def _upper_bound(self, q: SceneArrays, idx: np.ndarray, dense: np.ndarray | None = None) -> np.ndarray:
+    def _upper_bound(self, q: SceneArrays, idx: np.ndarray) -> np.ndarray:
         """An upper bound of the exact similarity, vectorised: the named objects exactly, and
         for the rest the best their counts allow (every possible pair at cost 0, the extra
         objects alone)."""
-        if q.has_see:
-            slot = self._slot_part(q, self.view.slot_xy(idx) if dense is None else dense, fast=True)
-        else:
-            slot = {}
+        slot = self._slot_part(q, self.view.slot_xy(idx), fast=True) if q.has_see else {}
         extra_cost, extra_units = {}, {}
         for t in (*_SLOT_TYPES, *_RESIDUAL_TYPES):
             na = len(q.residual.get(t, ()))
@@ -290,26 +280,25 @@ class CaseIndex:
         reps = view.rep[g]
         if exclude:
             ex = np.fromiter(exclude, dtype=np.int64)
-            hit = np.isin(reps, ex)
-            for j in np.flatnonzero(hit):  # the group's next case stands for it
+            for j in np.flatnonzero(np.isin(reps, ex)):  # the group's next case stands for it
                 left = view.group_members(int(g[j]))
                 left = left[~np.isin(left, ex)]
                 reps[j] = left[0] if len(left) else -1
-            g, reps = g[reps >= 0], reps[reps >= 0]
-        best = self._branch_and_bound(q, reps, k, chunk)
+            reps = reps[reps >= 0]
         out: list[tuple[float, int]] = []
-        for match in best:
-            members = view.group_members(int(view.group_of[match.position]))
+        for sim, pos in self._branch_and_bound(q, reps, k, chunk):
+            members = view.group_members(int(view.group_of[pos]))
             if exclude:
                 members = members[~np.isin(members, ex)]
-            out += [(match.similarity, int(p)) for p in members[:k]]
+            out += [(sim, int(p)) for p in members[:k]]
         out.sort(key=lambda x: (-x[0], x[1]))
         return [Match(self.cases[p], s, p) for s, p in out[:k]]
 
-    def _branch_and_bound(self, q: SceneArrays, idx: np.ndarray, k: int, chunk: int | None = None) -> list[Match]:
-        """The ``k`` best of the cases ``idx``: best first by the upper bound, scored exactly
-        until no unscored case can beat the k-th best exact score. ``chunk``: bound the cases
-        that many at a time (over a whole case base)."""
+    def _branch_and_bound(self, q: SceneArrays, idx: np.ndarray, k: int,
+                          chunk: int | None = None) -> list[tuple[float, int]]:
+        """(similarity, position) of the ``k`` best of the cases ``idx``, best first: by the
+        upper bound, scored exactly until no unscored case can beat the k-th best exact
+        score. ``chunk``: bound the cases that many at a time (over a whole case base)."""
         step = len(idx) if chunk is None else chunk
         ub = np.concatenate(
             [self._upper_bound(q, idx[s : s + step]) for s in range(0, len(idx), step)]
@@ -335,7 +324,7 @@ class CaseIndex:
         sims = np.array(scored_sim)
         ids = np.array(scored_idx, dtype=np.int64)
         best = np.lexsort((ids, -sims))[:k]  # best first; ties by case order
-        return [Match(self.cases[int(ids[j])], float(sims[j]), int(ids[j])) for j in best]
+        return [(float(sims[j]), int(ids[j])) for j in best]
 
     def exact_nearest(
         self, scene: Scene, own_team: str | None = None, k: int = 1, exclude: set[int] | None = None
