@@ -1,9 +1,8 @@
 """Case objects from the store's columns, made only for the rows asked for.
 
 :func:`cases_from_table` turns a slice of the table (a few rows, an episode, a whole base)
-into :class:`sequences.case.Case` values, column by column (one conversion a column, not a
-Python call a field); :func:`objects_from` makes the seen objects of chosen flat object rows
-(the search scores players that way without making their cases).
+into :class:`sequences.case.Case` values: the case columns turned into Python values in one
+conversion, then the values made of them.
 """
 
 from __future__ import annotations
@@ -14,21 +13,9 @@ from .case import Case
 from .problem import Action
 from .scene import BodySense, Heard, Scene, SeenObject
 from .scene_json import _id_fields
-from .store_schema import OBJECT_NUMBERS, TIMING
+from .store_schema import TIMING
 
-__all__ = ["cases_from_table", "objects_from"]
-
-
-def objects_from(values: pa.StructArray) -> list[SeenObject]:
-    """The seen objects of a struct array of the ``see`` column's values, in order."""
-    ids = values.field("id").to_pylist()
-    nums = [values.field(k).to_pylist() for k in OBJECT_NUMBERS]
-    acts = values.field("action").to_pylist()
-    out = []
-    for i, text in enumerate(ids):
-        ident = _id_fields(text)
-        out.append(SeenObject(*ident, *(col[i] for col in nums), acts[i]))
-    return out
+__all__ = ["cases_from_table"]
 
 
 _CASE_COLUMNS = ("episode", "index", "time", "play_mode", "see", "body", "hear", "action",

@@ -20,10 +20,10 @@ import pyarrow.compute as pc
 from .scene_json import _id_fields
 from .similarity import CAP, TYPE_WEIGHTS
 
-__all__ = ["index_columns", "object_codes", "dense_xy", "features", "TYPE_ORDER"]
+__all__ = ["index_columns", "object_codes", "dense_xy", "features", "mix", "scene_hashes"]
 
-#: the types in the order of ``index_counts`` (the slot types, then the players')
-TYPE_ORDER = ("ball", "goal", "flag", "line", "teammate", "opponent", "unknown player")
+#: a kind's place among the types of ``index_counts`` (``sequences.search._ALL_TYPES``: the
+#: slot types, then teammate, opponent, unknown player)
 _KIND_TYPE = {"ball": 0, "goal": 1, "flag": 2, "line": 3}
 _CHUNK = 1 << 15  # cases a dense block holds (32,768 x 60 slots x 2 doubles: 31 MB)
 
@@ -48,10 +48,9 @@ def _id_code(text: str) -> tuple[int, int, str | None]:
     return slot, _KIND_TYPE[kind], None
 
 
-def object_codes(ids: pa.Array) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
-    """For each object id of ``ids``: its slot (-1: none), its kind's type (-1: a player), the
-    code of its team (-1: none) in the returned team list."""
-    enc = pc.dictionary_encode(ids)
+def object_codes(enc: pa.DictionaryArray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """For each object id of ``enc`` (the ids dictionary-encoded): its slot (-1: none), its
+    kind's type (-1: a player), the code of its team (-1: none) in the returned team list."""
     codes = enc.indices.to_numpy(zero_copy_only=False)
     slot, kind, team = [], [], []
     teams: dict[str, int] = {}
@@ -82,14 +81,14 @@ def _text_hash(text: str) -> int:
     return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "little")
 
 
-def scene_hashes(ids: pa.Array, dist: np.ndarray, direction: np.ndarray, offsets: np.ndarray,
+def scene_hashes(enc: pa.DictionaryArray, dist: np.ndarray, direction: np.ndarray, offsets: np.ndarray,
                  case_of: np.ndarray, has_see: np.ndarray) -> np.ndarray:
     """A 64-bit hash a case of what the similarity reads of its see (each object's id,
     distance and direction, in order; whether a see came): cases with equal hashes and equal
-    observer teams score alike against any query, so the search scores one of them."""
-    enc = pc.dictionary_encode(ids)
+    observer teams score alike against any query, so the search scores one of them (``enc``:
+    the objects' ids, dictionary-encoded)."""
     table = np.array([_text_hash(t) for t in enc.dictionary.to_pylist()] or [0], dtype=np.uint64)
-    idh = table[enc.indices.to_numpy(zero_copy_only=False)] if len(ids) else np.zeros(0, np.uint64)
+    idh = table[enc.indices.to_numpy(zero_copy_only=False)] if len(enc) else np.zeros(0, np.uint64)
     place = (np.arange(len(case_of)) - offsets[case_of]).astype(np.uint64) if len(case_of) else np.zeros(0, np.uint64)
     d = np.where(np.isnan(dist), -1.0, dist + 0.0).view(np.uint64)  # + 0.0: -0.0 is 0.0
     a = (direction + 0.0).view(np.uint64)
@@ -188,7 +187,8 @@ def index_columns(see: pa.ListArray, teams) -> dict[str, pa.Array]:
     offsets = offsets - start
     lengths = np.diff(offsets)
     case_of = np.repeat(np.arange(n, dtype=np.int64), lengths)
-    slot, kind, team, team_names = object_codes(values.field("id"))
+    ids = pc.dictionary_encode(values.field("id"))  # once: the slots and the scene hashes read it
+    slot, kind, team, team_names = object_codes(ids)
     slot = _first_sightings(case_of, slot)
     # each object's type: its kind's, or for a player teammate / opponent / unknown
     vocab = {t: i for i, t in enumerate(team_names)}
@@ -209,7 +209,7 @@ def index_columns(see: pa.ListArray, teams) -> dict[str, pa.Array]:
         xy = dense_xy(slot[a:b], dist[a:b], direction[a:b], case_of[a:b] - lo, hi - lo)
         feats[lo:hi] = features(xy, has_see[lo:hi], counts[lo:hi])
     mask = pa.array(~has_see, pa.bool_())
-    scene = scene_hashes(values.field("id"), dist, direction, offsets, case_of, has_see)
+    scene = scene_hashes(ids, dist, direction, offsets, case_of, has_see)
     return {
         "index_scene": pa.array(scene, pa.uint64()),
         "index_slots": pa.ListArray.from_arrays(

@@ -142,8 +142,8 @@ def _body_rows(bodies) -> list[dict]:
     return rows
 
 
-def _objects_array(cases) -> tuple[pa.Array, list]:
-    """The ``see`` column, and every object in row order (for the index)."""
+def _objects_array(cases) -> pa.Array:
+    """The ``see`` column."""
     offsets = [0]
     no_see = []
     ids: list[str] = []
@@ -168,7 +168,7 @@ def _objects_array(cases) -> tuple[pa.Array, list]:
     see = pa.ListArray.from_arrays(
         pa.array(offsets, I32), values, type=pa.list_(OBJECT), mask=pa.array(no_see, pa.bool_())
     )
-    return see, flat
+    return see
 
 
 def _hear_array(cases) -> pa.Array:
@@ -202,7 +202,7 @@ def cases_table(cases, teams) -> pa.Table:
     from .store_index import index_columns
 
     cases = list(cases)
-    see, _flat = _objects_array(cases)
+    see = _objects_array(cases)
     columns = {
         "episode": pa.array([c.episode for c in cases], STR),
         "index": pa.array([c.index for c in cases], I32),
