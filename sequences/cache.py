@@ -16,13 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from .case import CaseBase, read_casebase, write_casebase
-from .store import is_store, open_store, stored_rows, write_store
+from .store import is_store, open_store, store_kind, stored_rows, write_store
 from .store_schema import episode_meta, store_metadata
 from .textfiles import SequenceFileError
 
-__all__ = ["load_casebase", "save_casebase", "cache_path", "store_kind", "STORE_SUFFIXES"]
-
-STORE_SUFFIXES = (".arrow", ".feather", ".parquet")
+__all__ = ["load_casebase", "save_casebase", "cache_path"]
 
 
 def cache_path(path: Path) -> Path:
@@ -33,16 +31,6 @@ def cache_path(path: Path) -> Path:
 def _stamp(path: Path) -> list[int]:
     st = Path(path).stat()
     return [int(st.st_size), int(st.st_mtime_ns)]
-
-
-def store_kind(path: Path | str) -> str | None:
-    """What ``save_casebase`` writes for this name: ``arrow``, ``parquet`` or None (JSON)."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".parquet":
-        return "parquet"
-    if suffix in (".arrow", ".feather"):
-        return "arrow"
-    return None
 
 
 def load_casebase(path: Path | str, cache: bool = True) -> CaseBase:

@@ -125,7 +125,7 @@ class CaseBase:
         for e in self.episodes:
             column = getattr(e.cases, "column", None)
             if column is not None:
-                import pyarrow.compute as pc
+                import pyarrow.compute as pc  # a stored case base: pyarrow is loaded already
 
                 col = column(top)
                 if sub:

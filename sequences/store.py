@@ -34,8 +34,6 @@ from .store_schema import (
     STORE_FORMAT,
     STORE_VERSION,
     casebase_table,
-    episode_meta,
-    store_metadata,
 )
 from .textfiles import SequenceFileError
 
@@ -50,6 +48,8 @@ __all__ = [
     "parts_dir",
     "part_files",
     "drop_parts",
+    "store_kind",
+    "stored_rows",
 ]
 
 _ARROW_MAGIC = b"ARROW1"
@@ -70,6 +70,17 @@ def is_store(path: Path | str) -> str | None:
         return "arrow"
     if head[:4] == _PARQUET_MAGIC:
         return "parquet"
+    return None
+
+
+def store_kind(path: Path | str) -> str | None:
+    """What a case base of this name is written as: ``arrow`` (``.arrow``, ``.feather``),
+    ``parquet`` (``.parquet``), or None (JSON lines)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".parquet":
+        return "parquet"
+    if suffix in (".arrow", ".feather"):
+        return "arrow"
     return None
 
 
@@ -98,12 +109,12 @@ def _fail(path, message: str):
 
 def write_store(path: Path | str, cb: CaseBase | pa.Table, *, stamp=None, files=None) -> Path:
     """Write ``cb`` (a case base, or a table with the store's metadata) as one store file:
-    Parquet when the name ends in ``.parquet``, else Arrow IPC. Whole or not at all; parts of
+    Parquet when :func:`store_kind` says so, else Arrow IPC. Whole or not at all; parts of
     an earlier store of that name are removed once the new file is in place."""
     path = Path(path)
     table = cb if isinstance(cb, pa.Table) else casebase_table(cb, stamp=stamp)
     with atomic_output(path, "wb", files=files) as fh:
-        if path.suffix == ".parquet":
+        if store_kind(path) == "parquet":
             import pyarrow.parquet as pq
 
             pq.write_table(table, fh, compression="zstd")
@@ -130,15 +141,7 @@ def append_store(path: Path | str, episodes, *, files=None) -> Path:
     parts = parts_dir(path)
     parts.mkdir(exist_ok=True)
     n = len(store.files)  # the main file is 0: the first part is 1
-    part = parts / f"part-{n:06d}.arrow"
-    return _write_part(part, episodes, files)
-
-
-def _write_part(part: Path, episodes, files) -> Path:
-    table = casebase_table(CaseBase(tuple(episodes))).combine_chunks()
-    with atomic_output(part, "wb", files=files) as fh, pa.ipc.new_file(fh, table.schema) as w:
-        w.write_table(table, max_chunksize=max(1, table.num_rows))
-    return part
+    return write_store(parts / f"part-{n:06d}.arrow", CaseBase(tuple(episodes)), files=files)
 
 
 @attrs.frozen(eq=False)
@@ -244,7 +247,7 @@ class CaseStore:
         return self.segments[k]
 
     def case(self, row: int):
-        """The case of one row (made with its block of 64, kept for a while)."""
+        """The case of one row (made with its block of :data:`_BLOCK`, kept for a while)."""
         from .store_cases import cases_from_table
 
         if not 0 <= row < self.rows:
@@ -361,5 +364,3 @@ def stored_rows(cb: CaseBase) -> tuple[CaseStore, np.ndarray] | None:
     rows = np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in ranges]) if ranges else np.zeros(0, np.int64)
     return store, rows
 
-
-__all__ += ["stored_rows", "episode_meta", "store_metadata"]
