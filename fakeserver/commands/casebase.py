@@ -58,6 +58,7 @@ def main(args, rcss_words: list[str]) -> int:
 
 
 def _info(args, cb) -> int:
+    from sequences.case import episode_fields
     from sequences.store import StoredCases, parts_dir
 
     actions = cb.action_counts()
@@ -71,11 +72,8 @@ def _info(args, cb) -> int:
         "actions": dict(actions.most_common()),
         "play_modes": dict(cb.field_counts("play_mode").most_common()),
         "episode_list": [
-            {
-                "id": e.id, "team": e.team, "side": e.side, "unum": e.unum, "version": e.version,
-                "cases": len(e.cases), "source": e.source,
-                "game": None if e.game is None else sorted(json.loads(e.game)),
-            }
+            {**episode_fields(e), "cases": len(e.cases),
+             "game": None if e.game is None else sorted(json.loads(e.game))}
             for e in cb.episodes
         ],
     }
