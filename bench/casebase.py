@@ -38,6 +38,7 @@ from pathlib import Path
 
 ROOT = Path(os.environ.get("BENCH_ROOT", Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/search.py's jitter
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 HELIOS = DATA / "helios_base_l_7.lsf.gz"
 
@@ -69,6 +70,7 @@ def child_open(path: str) -> dict:
 
 def child_search(path: str, queries: int, reference: int) -> dict:
     import numpy as np
+    from search import jitter  # bench/search.py's: what its case base's copies are made with
 
     from sequences.cache import load_casebase
     from sequences.imitation import Imitator
@@ -82,7 +84,7 @@ def child_search(path: str, queries: int, reference: int) -> dict:
     qs = []
     for i in picks:
         c = index.cases[int(i)]
-        qs.append((int(i), _jitter_scene(c.scene, rng), index.teams[int(i)]))
+        qs.append((int(i), jitter(c.scene, rng), index.teams[int(i)]))
     fast, sims = [], []
     for i, scene, team in qs:
         s = time.perf_counter()
@@ -113,19 +115,6 @@ def child_search(path: str, queries: int, reference: int) -> dict:
         "top1_agreement": f"{agree}/{len(ref_ms)}", "top1_agreement_pct": 100.0 * agree / max(1, len(ref_ms)),
         "decide": decide, **_rss(),
     }
-
-
-def _jitter_scene(scene, rng):
-    import attrs
-
-    if scene.objects is None:
-        return scene
-    objs = tuple(
-        attrs.evolve(o, dist=None if o.dist is None else round(o.dist * (1 + rng.normal(0, 0.03)), 1),
-                     dir=float(round(o.dir + rng.normal(0, 2.0))))
-        for o in scene.objects
-    )
-    return attrs.evolve(scene, objects=objs)
 
 
 # ------------------------------------------------------------------------------ building bases
