@@ -33,6 +33,7 @@ import errno as _errno
 import fnmatch
 import io
 import os
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -234,7 +235,8 @@ def atomic_output(
     if mode not in ("w", "wb"):
         raise ValueError(f"mode {mode!r}: an output is written whole, 'w' or 'wb'")
     files = files_for(path, files)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    # pid and a random token: writers in separate containers sharing a volume are all pid 1
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
     try:
         if path.is_dir():
             raise IsADirectoryError(_errno.EISDIR, "is a directory", str(path))

@@ -136,6 +136,18 @@ def test_an_output_is_whole_or_the_old_one(tmp_path, code, after):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.jsonl"]  # no temporary left
 
 
+def test_writers_of_one_output_with_one_pid_do_not_share_a_temporary(tmp_path):
+    """Pods of a Job write the same cache on a shared volume, each as pid 1 of its container:
+    two writers at once (here one process, so one pid) each leave the output whole."""
+    path = tmp_path / "cache.arrow"
+    with atomic_output(path, "wb") as a, atomic_output(path, "wb") as b:
+        for i in range(10_000):
+            a.write(b"a%05d\n" % i)
+            b.write(b"b%05d\n" % i)
+    assert path.read_bytes() == b"".join(b"a%05d\n" % i for i in range(10_000))  # a renamed last
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache.arrow"]
+
+
 def test_an_output_into_a_missing_folder_or_onto_a_folder(tmp_path):
     with pytest.raises(OutputError, match="no such file or directory"):
         write_output(tmp_path / "missing" / "x.json", "{}")
