@@ -112,3 +112,36 @@ def test_evaluate_draws_the_cases_answered_otherwise(tmp_path, capsys):
     assert main(["evaluate", "--answers", str(log), "--pictures", str(tmp_path / "pics"), "--most", "2"]) == 0
     out = capsys.readouterr().out
     assert out.count("answered") >= 2 and len(list((tmp_path / "pics").glob("case-*.png"))) == 2
+
+
+def test_without_matplotlib_reports_say_so_and_asked_pictures_are_refused(
+    files, tmp_path, monkeypatch, capsys
+):
+    """The ``plot`` extra not installed (matplotlib cannot be imported): a report is written
+    whole without its pictures and says why; a command asked for a picture fails at once."""
+    import json
+    import sys
+
+    from fakeserver.commands.experiment_report import write_report
+    from fakeserver.commands.plots import NOT_DRAWN, available
+
+    tmp, _cb, _trials = files
+    a = lambda k, ans: X.Answer("t", "connecting", "with", 0, 0, k, ans)  # noqa: E731
+    scores = X.score([a("dash", "dash"), a("turn", "dash")], rare="kick")
+    (tmp_path / "with").mkdir()
+    (tmp_path / "without").mkdir()
+    write_report(tmp_path / "with", scores, {"experiment": "connecting"})
+    assert json.loads((tmp_path / "with" / "report.json").read_text())["plots"]
+    assert NOT_DRAWN not in (tmp_path / "with" / "report.md").read_text()
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if not installed
+    assert not available()
+    write_report(tmp_path / "without", scores, {"experiment": "connecting"})
+    text = (tmp_path / "without" / "report.md").read_text()
+    assert NOT_DRAWN in text and "![" not in text and "| with connecting |" in text
+    assert json.loads((tmp_path / "without" / "report.json").read_text())["plots"] == []
+    assert not list((tmp_path / "without").rglob("*.png"))
+    capsys.readouterr()
+    assert main(["plot", str(tmp / "seq.jsonl"), "-o", str(tmp_path / "a.png")]) == 2
+    assert "pip install 'rcss-fakeserver[plot]'" in capsys.readouterr().err
+    assert not (tmp_path / "a.png").exists()

@@ -297,11 +297,12 @@ def _asked_before(camp: Path, r: int) -> set[str]:
 
 
 def _report(camp: Path, rows: list[dict], args) -> None:
-    from .plots import coverage_plot, rounds_plot
+    from .plots import NOT_DRAWN, available, coverage_plot, rounds_plot
 
     write_output((camp / "rounds.json"), json.dumps(rows, indent=1) + "\n")
-    rounds_plot(camp / "rounds.png", rows)
-    coverage_plot(camp / "coverage.png", [(f"round {x['round']}", [tuple(s) for s in x["sweep"]]) for x in rows], args.threshold)
+    if available():
+        rounds_plot(camp / "rounds.png", rows)
+        coverage_plot(camp / "coverage.png", [(f"round {x['round']}", [tuple(s) for s in x["sweep"]]) for x in rows], args.threshold)
     actions = sorted({a for x in rows for a in x["f"]})
     lines = [
         "# Active case acquisition",
@@ -324,11 +325,14 @@ def _report(camp: Path, rows: list[dict], args) -> None:
             + " | ".join(f"{x['f'].get(a, 0.0):.3f}" for a in actions)
             + " |"
         )
+    pictures = (
+        ["![coverage and F per round](rounds.png)", "", "![coverage against T, per round](coverage.png)"]
+        if available()
+        else [NOT_DRAWN]
+    )
     lines += [
         "",
-        "![coverage and F per round](rounds.png)",
-        "",
-        "![coverage against T, per round](coverage.png)",
+        *pictures,
         "",
         "Each round's folder holds its problems (`problems.jsonl`), the sequences presented "
         "(`sequences.jsonl`), the expert's case log (`cases.jsonl`) and the cases added (`added.jsonl`); "

@@ -117,7 +117,7 @@ def compare_command(args) -> int:
     """Each campaign's figures side by side, one column per campaign; the depth curves in
     one plot."""
     from .experiment_report import label, ordered_keys
-    from .plots import depth_plot
+    from .plots import NOT_DRAWN, available, depth_plot
 
     folders = [Path(c) for c in args.campaigns]
     if args.label and len(args.label) != len(folders):
@@ -163,7 +163,9 @@ def compare_command(args) -> int:
         )
         if pts:
             curves.append((name, pts))
-    if curves:
+    if curves and not available():
+        lines += ["", NOT_DRAWN]
+    elif curves:
         depth_plot(out / "plots" / "depth.png", curves)
         lines += [
             "",

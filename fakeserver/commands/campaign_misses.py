@@ -25,8 +25,10 @@ def _sequences_by_id(path: Path, ids: set[str]) -> list:
 
 def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
     """Pictures (``fakeserver plot``) of the first ``limit`` trials whose target was
-    answered otherwise than known, in ``plots/misses/``: what the expert was shown."""
+    answered otherwise than known, in ``plots/misses/``: what the expert was shown (none
+    without matplotlib)."""
     from .plot import plot_problem, plot_sequence
+    from .plots import available
 
     wrong = [a for a in answers if a.known != a.answered]
     chosen, seen = [], set()
@@ -36,7 +38,7 @@ def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
             chosen.append(a)
         if len(chosen) >= limit:
             break
-    if not chosen:
+    if not chosen or not available():
         return []
     out_dir = folder / "plots" / "misses"
     out_dir.mkdir(parents=True, exist_ok=True)

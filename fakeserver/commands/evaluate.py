@@ -41,6 +41,10 @@ def main(args, rcss_words: list[str]) -> int:
     from sequences.evaluation import evaluate, format_table
     from sequences.seqfile import SequenceFileError, read_sequences
 
+    from .plots import refused
+
+    if args.pictures and refused("evaluate --pictures"):
+        return 2
     known = {}
     try:
         for path in args.known:

@@ -160,7 +160,9 @@ def write_report(
 ) -> Path:
     """``report.md``, ``report.json`` and ``plots/`` in ``folder``; the markdown's path."""
     folder = Path(folder)
-    made = _plots(folder, scores) if scores else []
+    from .plots import NOT_DRAWN, available
+
+    made = _plots(folder, scores) if scores and available() else []
     lines = [f"# Experiment: {meta.get('experiment')}", "", *_header_lines(meta)]
     if scores:
         lines += [
@@ -174,6 +176,8 @@ def write_report(
     lines += _rare_lines(scores) + _presentation_lines(presentation)
     for title, path in made:
         lines += [f"![{title}]({path})", ""]
+    if scores and not available():
+        lines += [NOT_DRAWN, ""]
     if misses:
         lines += ["## Answered otherwise than known: what the expert was shown", ""]
         lines += [

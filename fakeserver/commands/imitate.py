@@ -93,7 +93,10 @@ def main(args, rcss_words: list[str]) -> int:
     from sequences.imitation import Imitator
 
     from .common import load_casebase
+    from .plots import refused
 
+    if args.plot and refused("imitate --plot"):
+        return 2
     if args.k < 1 or not 0.0 <= args.threshold <= 1.0:
         print("fakeserver imitate: --k is at least 1 and --threshold in [0, 1]", file=sys.stderr)
         return 2

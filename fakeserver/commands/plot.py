@@ -266,7 +266,10 @@ def main(args, rcss_words: list[str]) -> int:
     from sequences.seqfile import SequenceFileError, read_sequences
 
     from .common import load_casebase
+    from .plots import refused
 
+    if refused("plot"):
+        return 2
     out = Path(args.output)
     if out.suffix.lower() not in (".png", ".svg"):
         print(f"fakeserver plot: -o wants a .png or .svg file, got {out}", file=sys.stderr)

@@ -1,11 +1,54 @@
-"""Plots for the reports (matplotlib, drawn to files with its Agg backend: no display)."""
+"""Plots for the reports (matplotlib, drawn to files with its Agg backend: no display).
+
+matplotlib is the optional extra ``plot`` (``pip install 'rcss-fakeserver[plot]'``): without
+it the reports are written without their pictures and say so (:data:`NOT_DRAWN`), and a
+command asked for a picture fails with :data:`MISSING`."""
 
 from __future__ import annotations
 
-__all__ = ["save", "coverage_plot", "rounds_plot", "conditions_plot", "per_action_plot", "depth_plot"]
+__all__ = [
+    "MISSING",
+    "NOT_DRAWN",
+    "PlotsUnavailable",
+    "available",
+    "refused",
+    "save",
+    "coverage_plot",
+    "rounds_plot",
+    "conditions_plot",
+    "per_action_plot",
+    "depth_plot",
+]
+
+MISSING = "pictures need matplotlib: pip install 'rcss-fakeserver[plot]'"
+NOT_DRAWN = "Plots not drawn: matplotlib is not installed (`pip install 'rcss-fakeserver[plot]'`)."
+
+
+class PlotsUnavailable(RuntimeError):
+    """A picture was asked for and matplotlib is not installed."""
+
+
+def available() -> bool:
+    """matplotlib can be imported (the ``plot`` extra is installed)."""
+    import importlib.util
+
+    return importlib.util.find_spec("matplotlib") is not None
+
+
+def refused(command: str) -> bool:
+    """Before any work: a command asked for a picture without matplotlib says so on stderr
+    (its exit code is then 2)."""
+    if available():
+        return False
+    import sys
+
+    print(f"fakeserver {command}: {MISSING}", file=sys.stderr)
+    return True
 
 
 def _pyplot():
+    if not available():
+        raise PlotsUnavailable(MISSING)
     import matplotlib
 
     matplotlib.use("Agg")
