@@ -155,3 +155,48 @@ def test_the_clock_asked_for_is_the_clock_the_agents_are_told(tmp_path):
             agent.close()
             proc.terminate()
             proc.wait(timeout=10)
+
+
+async def test_feed_inline_sends_the_lines_for_a_server_that_cannot_read_the_file(tmp_path):
+    """A daemon in a container reads its own files, not the host's: ``feed --inline`` sends
+    the file's text (gzip read here), and a bad line's error still names the file."""
+    import gzip
+
+    port, cport = _free_port(), _free_port(socket.SOCK_STREAM)
+    plain = tmp_path / "plain.jsonl"
+    write_sequences(plain, [numbered_sequence(12, "inline-seq")])
+    packed = tmp_path / "host-only.jsonl.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    bad = tmp_path / "bad.jsonl"
+    lines = plain.read_text().splitlines()
+    bad.write_text("\n".join([lines[0], lines[1], '{"scene": 5}', *lines[3:]]) + "\n")
+    log = tmp_path / "cases.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port",
+         str(cport), "--time-scale", "5", "--case-log", str(log)],
+        stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            if _cli("status", "--control-port", str(cport), timeout=5).returncode == 0:
+                break
+            time.sleep(0.2)
+        wrong = _cli("feed", "--inline", str(bad), "--control-port", str(cport))
+        agent = ScriptedAgent(port, team="Inline")
+        await agent.connect()
+        async with trio.open_nursery() as nursery:
+            nursery.start_soon(agent.run, 15.0)
+            fed = await trio.to_thread.run_sync(
+                lambda: _cli("feed", "--inline", str(packed), "--wait", "--timeout", "15",
+                             "--control-port", str(cport))
+            )  # fmt: skip
+            nursery.cancel_scope.cancel()
+        agent.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert wrong.returncode == 1 and f"{bad}:3" in wrong.stderr, wrong.stderr
+    assert fed.returncode == 0, fed.stderr
+    assert "inline-seq: done, 12/12 presented" in fed.stdout
+    assert sum('"kind":"case"' in line for line in log.read_text().splitlines()) == 12

@@ -26,7 +26,31 @@ def add_parser(sub) -> None:
         metavar="K",
         help="show each problem for K cycles and take the first answer over them",
     )
+    p.add_argument(
+        "--inline",
+        action="store_true",
+        help="send the files' lines, not their names: for a server that cannot read this "
+        "machine's files (in a container, elsewhere); 64 MiB a file at most",
+    )
     add_control_args(p)
+
+
+def _inline(path) -> dict | None:
+    """The feed request that carries the file's text (gzip or not, as the server reads it)."""
+    from fakeserver.daemon.control import MAX_LINE
+    from sequences.seqfile import SequenceFileError
+    from sequences.textfiles import read_file_text
+
+    try:
+        text = read_file_text(path)
+    except SequenceFileError as exc:
+        print(f"fakeserver feed: {exc}", file=sys.stderr)
+        return None
+    if len(text) > MAX_LINE // 2:  # a request is one line: JSON escaping may double it
+        print(f"fakeserver feed: {path}: over {MAX_LINE // 2 >> 20} MiB, too large to send inline; "
+              "put it where the server can read it and feed its path", file=sys.stderr)
+        return None
+    return {"op": "feed", "sequence": text, "source": str(path)}
 
 
 def main(args, rcss_words: list[str]) -> int:
@@ -44,7 +68,9 @@ def main(args, rcss_words: list[str]) -> int:
     ids = []
     with client:
         for path in args.files:
-            req = {"op": "feed", "path": str(Path(path).resolve())}
+            req = _inline(path) if args.inline else {"op": "feed", "path": str(Path(path).resolve())}
+            if req is None:
+                return 1
             if args.to:
                 req["to"] = args.to
             if args.hold != 1:

@@ -3,7 +3,7 @@
 One request a line, one reply a line (``docs/control.md``)::
 
     {"op": "feed", "path": "seq.jsonl", "to": "TeamA:7"}      -> {"ok": true, "fed": [...]}
-    {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines)
+    {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines; "source": a name)
     {"op": "status"}                                            -> clients, feeds, counters
     {"op": "status", "feeds": "counts"}                         (feeds counted by state)
     {"op": "wait", "sequence": "seq-1", "timeout": 30}         -> when done (or timed out)
@@ -107,10 +107,13 @@ async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
             text = lines
         else:
             raise ValueError('"sequence" must be the file\'s lines (strings or objects)')
+        source = req.get("source", "<inline>")  # the file the lines came from, for errors
+        if not isinstance(source, str) or "\0" in source or len(source) > 4096:
+            raise ValueError('"source" must name where the lines came from (a string without NUL)')
         if compiler is not None:
-            sequences = await compiler.read(text=text, source="<inline>", versions=versions)
+            sequences = await compiler.read(text=text, source=source, versions=versions)
         else:
-            sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, "<inline>", compact))
+            sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, source, compact))
         return sequences, "inline", to, hold
     raise ValueError('feed needs "path" or "sequence"')
 
