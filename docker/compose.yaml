@@ -3,12 +3,17 @@
 #
 #   AGENT_IMAGE=my-team:latest docker compose -f docker/compose.yaml up
 #   docker compose -f docker/compose.yaml exec fakeserver fakeserver feed /data/seq.jsonl --wait
+#   fakeserver feed --inline seq.jsonl --wait     # from the host: the daemon cannot read its files
 services:
   fakeserver:
     build:
       context: ..
       dockerfile: docker/Dockerfile
-    command: ["--log-format", "json", "server::synch_mode=false"]
+      target: daemon        # the daemon alone (docs/docker.md); omit for the whole package
+    # inside its own network the daemon listens on the container's interfaces; the ports are
+    # published on the host's loopback only (below)
+    command: ["--host", "0.0.0.0", "--control-host", "0.0.0.0", "--log-format", "json",
+              "server::synch_mode=false"]
     volumes:
       # sequences to feed, and cases.jsonl; the daemon runs as uid 10001, so the host folder
       # must be writable by it: mkdir -p docker/data && sudo chown 10001 docker/data

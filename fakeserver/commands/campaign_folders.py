@@ -32,7 +32,9 @@ def print_summary(data: dict, folder: Path, out=None) -> None:
             f"restarts {p['restarts']}, presented again {p['represented']}, unanswered {len(p.get('unanswered', []))}",
             file=out,
         )
-    print(f"report: {folder / 'report.md'} (plots in {folder / 'plots'})", file=out)
+    from .plots import where
+
+    print(f"report: {folder / 'report.md'} ({where(folder)})", file=out)
 
 
 def merge_command(args) -> int:

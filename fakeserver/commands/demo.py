@@ -257,10 +257,9 @@ def run_demo(
         file=out,
     )
     print(f"answers equal to the policy's own on the same problems in the same order: {same}/{total}", file=out)
-    from .plots import MISSING, available
+    from .plots import where
 
-    pictures = f"plots in {workdir / 'plots'}" if available() else f"no plots: {MISSING}"
-    print(f"report: {workdir / 'report.md'} ({pictures}); each experiment's in {workdir}/<name>/", file=out)
+    print(f"report: {workdir / 'report.md'} ({where(workdir)}); each experiment's in {workdir}/<name>/", file=out)
     print(f"{presented} problems presented, {time.monotonic() - t0:.1f} s in all", file=out)
     return {"scores": scores, "exact": same, "cases": total, "workdir": str(workdir), "order": order}
 

@@ -12,6 +12,7 @@ __all__ = [
     "PlotsUnavailable",
     "available",
     "refused",
+    "where",
     "save",
     "coverage_plot",
     "rounds_plot",
@@ -33,6 +34,13 @@ def available() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("matplotlib") is not None
+
+
+def where(folder) -> str:
+    """Where a report's pictures are, for the line that names the report."""
+    from pathlib import Path
+
+    return f"plots in {Path(folder) / 'plots'}" if available() else f"no plots: {MISSING}"
 
 
 def refused(command: str) -> bool:
