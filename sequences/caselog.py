@@ -55,6 +55,7 @@ __all__ = [
     "case_record_line",
     "end_record_line",
     "iter_caselog",
+    "parse_caselog_line",
     "read_caselog",
     "is_caselog",
 ]
@@ -428,10 +429,9 @@ def _outcome_from_json(obj: dict, where: _Where) -> CaseOutcome:
 def iter_caselog(
     path: Path | str, outcomes: bool = False
 ) -> Iterator[CaseRecord | CaseOutcome | SequenceEndRecord | SequenceFileError]:
-    """Every record of a case log in order; a line that cannot be read yields the error
-    (naming the file, line and field) in its place, and reading goes on. ``outcomes``: case
-    records as :class:`CaseOutcome` (scoring a campaign of 100,000 cases: the problems and
-    datagrams are not decoded)."""
+    """Every record of a case log in order; a line that cannot be read yields its error
+    (file, line, field) in its place and reading goes on. ``outcomes``: cases as
+    :class:`CaseOutcome` (problems and datagrams not decoded: scoring 100,000 cases)."""
     name = str(path)
     lines = iter_file_lines(path)  # gzip or not
     while True:
@@ -442,31 +442,34 @@ def iter_caselog(
         except SequenceFileError as exc:  # unreadable, cut short, binary: nothing after it
             yield exc
             return
-        line = raw.strip()
-        if not line:
+        if not (line := raw.strip()):
             continue
-        where = _Where(name, lineno)
         try:
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError as exc:
-                where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
-            kind = obj.get("kind") if isinstance(obj, dict) else None
-            if kind == "caselog":
-                if obj.get("format") != CASELOG_FORMAT:
-                    where.fail("header.format", f"expected {CASELOG_FORMAT}")
-                if obj.get("format_version") != CASELOG_VERSION:
-                    where.fail(
-                        "header.format_version", f"this reader knows version {CASELOG_VERSION}"
-                    )
-            elif kind == "case":
-                yield _outcome_from_json(obj, where) if outcomes else _case_from_json(obj, where)
-            elif kind == "sequence_end":
-                yield _end_from_json(obj, where)
-            else:
-                where.fail("kind", f'expected "case" or "sequence_end", got {json.dumps(kind)}')
+            if (record := parse_caselog_line(line, name, lineno, outcomes)) is not None:
+                yield record
         except SequenceFileError as exc:
             yield exc
+
+
+def parse_caselog_line(line: str, name: str, lineno: int, outcomes: bool = False):
+    """One line's record (None for the header); SequenceFileError names file, line, field."""
+    where = _Where(name, lineno)
+    try:
+        obj = json.loads(line)
+    except json.JSONDecodeError as exc:
+        where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+    kind = obj.get("kind") if isinstance(obj, dict) else None
+    if kind == "caselog":
+        if obj.get("format") != CASELOG_FORMAT:
+            where.fail("header.format", f"expected {CASELOG_FORMAT}")
+        if obj.get("format_version") != CASELOG_VERSION:
+            where.fail("header.format_version", f"this reader knows version {CASELOG_VERSION}")
+        return None
+    if kind == "case":
+        return _outcome_from_json(obj, where) if outcomes else _case_from_json(obj, where)
+    if kind == "sequence_end":
+        return _end_from_json(obj, where)
+    where.fail("kind", f'expected "case" or "sequence_end", got {json.dumps(kind)}')
 
 
 def read_caselog(path: Path | str, outcomes: bool = False) -> CaseLogContents:

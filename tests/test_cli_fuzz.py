@@ -105,6 +105,7 @@ INPUT_CASES = {
     "evaluate": (["evaluate", "--answers", "{IN}"], "log"),
     "evaluate-known": (["evaluate", "--answers", "{log}", "--known", "{IN}"], "seq"),
     "import-caselog": (["import", "{IN}", "-o", "{OUT}"], "log"),
+    "gamelog": (["gamelog", "{IN}", "-o", "{OUTDIR}"], "log"),
     "import-to-store": (["import", "{IN}", "-o", "{OUT}.arrow"], "cb"),
     "casebase-convert": (["casebase", "convert", "{IN}", "{OUT}.arrow"], "cb"),
     "casebase-info": (["casebase", "info", "{IN}"], "cb"),

@@ -34,9 +34,10 @@ SUBCOMMANDS = {
     "acquire": "acquire",
     "experiment": "experiment",
     "plot": "plot",
+    "gamelog": "gamelog",
 }
 #: the subcommands that take rcssserver-style options
-TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire", "experiment")
+TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire", "experiment", "gamelog")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     rest = [a for a in argv if not is_rcss_option(a)]
     args = _build_parser().parse_args(rest)
     if rcss_words and args.command not in TAKES_RCSS_OPTIONS:
-        print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence, acquire and experiment", file=sys.stderr)
+        print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence, acquire, experiment and gamelog", file=sys.stderr)
         return 2
     module = import_module(f"{__package__}.{SUBCOMMANDS[args.command]}")
     try:
