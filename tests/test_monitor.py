@@ -9,7 +9,7 @@ import re
 
 import trio
 
-from fakeserver.core.monitor import PlayerShow, show_text
+from fakeserver.core.monitor import idle_player, show_text
 from fakeserver.core.options import parse_rcss_options
 from fakeserver.daemon.daemon import FakeServer, ServeConfig
 
@@ -33,7 +33,7 @@ def test_show_is_formatted_as_rcssserver_formats_it():
         r"\(\((l|r) (\d+)\) 0 (0x\d+|0) [-\d]+ -37 0 0 0 0 \(v (h|l) (\d+)\)", recorded
     ):
         flags = int(state, 16) if state != "0" else 0
-        players.append(PlayerShow(side, int(unum), bool(flags & 1), bool(flags & 8), 0, quality, float(angle)))
+        players.append(idle_player(side, int(unum), bool(flags & 1), bool(flags & 8), quality=quality, angle=float(angle)))
     assert len(players) == 22
     text = show_text(5, 0, "before_kick_off", "TeamA", "TeamB", players)
     assert (text + "\0").encode("latin-1") == recorded.encode("latin-1")

@@ -242,7 +242,8 @@ def run_campaign(
         log = folder / "cases" / f"attempt-{n}.jsonl"
         with (
             ProgressBar(progress, out) as bar,
-            Engine(expert, log, folder / "logs" / f"attempt-{n}", out) as engine,
+            Engine(expert, log, folder / "logs" / f"attempt-{n}", out,
+                   folder / "game-logs" / f"attempt-{n}") as engine,  # fmt: skip
         ):
             result = engine.present(todo, bar, folder / "presented")
         presentation = _add_presentation(folder, presentation, result, expert)

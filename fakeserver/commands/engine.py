@@ -117,7 +117,8 @@ def _chunks(paths, folder: Path, size: int) -> tuple[list[Path], int]:
 class Engine:
     """The daemon and the experts for one case log; :meth:`present` sequence files."""
 
-    def __init__(self, settings: ExpertSettings, case_log: Path, logdir: Path, out=None) -> None:
+    def __init__(self, settings: ExpertSettings, case_log: Path, logdir: Path, out=None,
+                 game_log: Path | None = None) -> None:  # fmt: skip
         self.settings = settings
         self.spec = spec_from(settings.expert, settings.expert_dir, settings.cwd, dict(settings.env) or None)
         self.case_log, self.logdir = Path(case_log), Path(logdir)
@@ -126,6 +127,7 @@ class Engine:
         self.options = [
             *(["--as-observed"] if settings.as_observed else []),
             *(["--relay-say"] if settings.relay_say else []),
+            *(["--game-log", str(game_log)] if game_log is not None and settings.game_logs else []),
             *options,
         ]
         self.agents: list[AgentProcess] = []

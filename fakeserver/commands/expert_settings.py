@@ -52,6 +52,7 @@ class ExpertSettings:
     relay_say: bool = False
     attempts: int = 3  # presentations of a sequence, the first included
     max_restarts: int = 10  # experts started again after exiting, in all
+    game_logs: bool = True  # the experts' game logs (.rcg) beside the case log
 
     @players.validator
     def _players(self, _attr, value) -> None:
@@ -133,6 +134,11 @@ def add_expert_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="relay the experts' says to each other by rcssserver's hearing rules",
     )
+    p.add_argument(
+        "--no-game-logs",
+        action="store_true",
+        help="no game logs (.rcg, one an expert, written by a process beside the daemon)",
+    )
 
 
 def settings_from_args(args, rcss_words: list[str], team_default: str = "Expert") -> ExpertSettings:
@@ -155,6 +161,7 @@ def settings_from_args(args, rcss_words: list[str], team_default: str = "Expert"
         restart_between=args.restart_between,
         hold=args.hold,
         relay_say=args.relay_say,
+        game_logs=not args.no_game_logs,
     )
 
 

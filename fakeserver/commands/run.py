@@ -44,7 +44,8 @@ def run_loop(
     stopped cleanly by SIGTERM as by Ctrl-C."""
     out = sys.stdout if out is None else out
     logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
-    with sigterm_as_interrupt(), Engine(settings, Path(case_log), logdir, out) as engine:
+    game_logs = logdir / "game-logs"
+    with sigterm_as_interrupt(), Engine(settings, Path(case_log), logdir, out, game_logs) as engine:
         with ProgressBar(progress, out) as bar:
             presented = engine.present(sequences, bar, logdir / "presented")
         feeds = engine.status_all()["feeds"]

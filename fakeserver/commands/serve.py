@@ -70,6 +70,7 @@ def add_parser(sub) -> None:
         default="cases.jsonl",
         help="JSON-lines case log, appended (default cases.jsonl)",
     )
+    _add_watching(p)
     p.add_argument(
         "--as-observed",
         action="store_true",
@@ -86,6 +87,25 @@ def add_parser(sub) -> None:
     p.add_argument("--log-format", choices=["console", "json"], default="console")
     p.add_argument("--log-level", default="info")
     add_control_args(p)
+
+
+def _add_watching(p) -> None:
+    """The options of what people watch: game logs, the monitors' followed expert."""
+    p.add_argument(
+        "--game-log",
+        default=None,
+        metavar="DIR",
+        help="write a game log (.rcg) an expert into DIR as the case log grows, for "
+        "rcssmonitor (docs/gamelog.md)",
+    )
+    p.add_argument("--game-log-version", type=int, choices=(5, 6), default=6)
+    p.add_argument(
+        "--monitor-follow",
+        default=None,
+        metavar="TEAM:UNUM",
+        help="show connected monitors this expert's presented world (default: the first "
+        "expert; the control socket's follow changes it)",
+    )
 
 
 class _Refused(Exception):
@@ -139,7 +159,19 @@ def config_of(args, rcss_words: list[str]):
         relay_say=args.relay_say,
         prepared_problems=max(0, args.prepared_problems),
         compile_workers=None if args.compile_workers < 0 else args.compile_workers,
+        game_log=args.game_log,
+        game_log_version=args.game_log_version,
+        monitor_follow=_follow(args.monitor_follow),
     )
+
+
+def _follow(text: str | None) -> tuple[str, int] | None:
+    from ..daemon.control import parse_to
+
+    try:
+        return parse_to(text)
+    except ValueError as exc:
+        raise _Refused(f"--monitor-follow wants TEAM:UNUM, got {text!r}") from exc
 
 
 async def _run(server, args, failed: list) -> None:

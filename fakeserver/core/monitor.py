@@ -21,9 +21,12 @@ import attrs
 
 from sequences.field import visible_angle
 
-from ..protocol import PLAY_MODES, frame
+from ..protocol import PLAY_MODES, frame, rcg
+from ..protocol.rcg import ShowPlayer
 
-__all__ = ["MonitorClient", "PlayerShow", "show_text", "monitor_show"]
+frame_text = frame  # (the name frame is a presented problem's picture below)
+
+__all__ = ["MonitorClient", "idle_player", "show_text", "monitor_show", "FollowedWorld"]
 
 
 @attrs.define
@@ -33,44 +36,13 @@ class MonitorClient:
     version: int
 
 
-@attrs.frozen
-class PlayerShow:
-    side: str
-    unum: int
-    standing: bool
-    goalie: bool = False
-    type_id: int = 0
-    #: "h"/"l" and the visible angle in degrees (``sequences.field.visible_angle``)
-    quality: str = "h"
-    angle: float = 90.0
-    stamina: float = 8000.0
-    effort: float = 1.0
-    recovery: float = 1.0
-    capacity: float = 130600.0
-    #: kick dash turn catch move turn_neck change_view say tackle pointto attentionto
-    #: change_focus
-    counts: tuple[int, ...] = (0,) * 12
-
-
-def _num(x: float) -> str:
-    """As a C++ ostream prints a double by default (6 significant digits)."""
-    return f"{x:.6g}"
-
-
-def _player(p: PlayerShow, version: int) -> str:
-    state = (0x1 if p.standing else 0) | (0x8 if p.goalie and p.standing else 0)
-    x = -3 * p.unum if p.side == "l" else 3 * p.unum
-    parts = [
-        f"(({p.side} {p.unum}) {p.type_id} {hex(state) if state else 0} {x} -37 0 0 0 0",
-        f"(v {p.quality} {_num(p.angle)})",
-    ]
-    if version >= 5:
-        parts.append("(fp 0 0)")
-    stamina = f"(s {_num(p.stamina)} {_num(p.effort)} {_num(p.recovery)}"
-    parts.append(stamina + (f" {_num(p.capacity)})" if version >= 4 else ")"))
-    counts = p.counts if version >= 5 else p.counts[:11]
-    parts.append("(c " + " ".join(str(c) for c in counts) + "))")
-    return " ".join(parts)
+def idle_player(side: str, unum: int, standing: bool, goalie: bool = False, **rest) -> ShowPlayer:
+    """A player as rcssserver shows it before kick-off: at its initial place off the field,
+    standing (0x1, a goalie 0x9) while connected, disabled (0) once gone; ``rest``: its view,
+    stamina and counters (:class:`~fakeserver.protocol.rcg.ShowPlayer`'s fields)."""
+    state = (0x1 if standing else 0) | (0x8 if goalie and standing else 0)
+    x = -3 * unum if side == "l" else 3 * unum
+    return ShowPlayer(side, unum, 0, state, x, -37, **rest)
 
 
 def show_text(
@@ -79,13 +51,11 @@ def show_text(
     play_mode: str,
     team_l: str | None,
     team_r: str | None,
-    players: list[PlayerShow],
+    players: list[ShowPlayer],
 ) -> str:
-    """One ``(show ...)`` for a text monitor of ``version`` (3-5)."""
+    """One ``(show ...)`` for a text monitor of ``version`` (3-5), the ball at the centre."""
     pm = PLAY_MODES.index(play_mode) if play_mode in PLAY_MODES else 0
-    head = f"(show {time} (pm {pm}) (tm {team_l or 'null'} {team_r or 'null'} 0 0) ((b) 0 0 0 0)"
-    body = "".join(" " + _player(p, version) for p in players)
-    return head + body + ")"
+    return rcg.monitor_show(version, time, pm, team_l, team_r, rcg.ShowBall(), players)
 
 
 def monitor_show(mon: MonitorClient, roster, live_clients, options, presented_problem) -> bytes:
@@ -99,7 +69,7 @@ def monitor_show(mon: MonitorClient, roster, live_clients, options, presented_pr
             slot = team.slots[unum]
             c = live.get((slot.side, unum))
             if c is None:
-                players.append(PlayerShow(slot.side, unum, False))
+                players.append(idle_player(slot.side, unum, False))
                 continue
             s = c.session
             k = s.counters
@@ -107,22 +77,78 @@ def monitor_show(mon: MonitorClient, roster, live_clients, options, presented_pr
             problem = presented_problem(c.id)
             if problem is not None:
                 body = problem.scene.body
+            have = body is not None and body.stamina is not None
             players.append(
-                PlayerShow(
-                    slot.side, unum, True, slot.goalie, 0,
-                    "h" if s.view_quality == "high" else "l",
-                    visible_angle(s.view_width, s.synch_see, options.server["visible_angle"]),
-                    *(
-                        (body.stamina, body.effort, body.recovery, body.capacity)
-                        if body is not None and body.stamina is not None
-                        else (options.server["stamina_max"], 1.0, 1.0,
-                              options.server["stamina_capacity"])
-                    ),
-                    (k.kick, k.dash, k.turn, k.catch, k.move, k.turn_neck, k.change_view,
-                     k.say, k.tackle, k.arm, k.focus, k.change_focus),
+                idle_player(
+                    slot.side, unum, True, slot.goalie,
+                    quality="h" if s.view_quality == "high" else "l",
+                    angle=visible_angle(s.view_width, s.synch_see, options.server["visible_angle"]),
+                    stamina=body.stamina if have else options.server["stamina_max"],
+                    effort=body.effort if have else 1.0,
+                    recovery=1.0,  # (a sense_body does not say it)
+                    capacity=body.capacity if have and body.capacity is not None
+                    else options.server["stamina_capacity"],
+                    counts=(k.kick, k.dash, k.turn, k.catch, k.move, k.turn_neck, k.change_view,
+                            k.say, k.tackle, k.arm, k.focus, k.change_focus),
                 )
             )  # fmt: skip
     teams = {t.side: t.name for t in roster.teams}
     time = first.wire_time if first is not None else 0
     mode = first.play_mode if first is not None else "before_kick_off"
     return frame(show_text(mon.version, time, mode, teams.get("l"), teams.get("r"), players))
+
+
+@attrs.define
+class FollowedWorld:
+    """What monitors are shown while an expert is presented a problem: that expert's world
+    (:mod:`sequences.shown`), the followed one (``target``: team and number; None: the first
+    expert connected), placed each cycle it is presented a problem, with the play mode and
+    the time it is shown; between sequences monitors get the plain show above."""
+
+    target: tuple[str, int] | None = None
+    _client: int | None = None
+    _world: object = None
+    _cycle: int = -1
+    _frame: object = None
+
+    def follow(self, target: tuple[str, int] | None) -> None:
+        self.target, self._client, self._world = target, None, None
+
+    def followed(self, live_clients):
+        if self.target is None:
+            return live_clients[0] if live_clients else None
+        return next((c for c in live_clients
+                     if (c.slot.team, c.slot.unum) == self.target), None)  # fmt: skip
+
+    def show(self, version: int, cycle: int, live_clients, roster, presented_problem) -> bytes | None:
+        """The followed expert's world as a ``(show ...)`` for a monitor of ``version``;
+        None when it is not presented a problem this cycle. The frame is placed once a
+        cycle, whatever the number of monitors."""
+        from sequences.shown import ShownWorld
+
+        from .gamelog import absent_players, frame_players
+
+        c = self.followed(live_clients)
+        problem = None if c is None else presented_problem(c.id)
+        if problem is None:
+            return None
+        if cycle != self._cycle:
+            feed = c.presenting[0]
+            team = feed.sequence.header.team or c.slot.team
+            if self._client != c.id or self._world is None or self._world.team != team:
+                self._client = c.id
+                self._world = ShownWorld(c.slot.side, c.slot.unum, team)
+            self._frame = self._world.step(problem)
+            self._cycle = cycle
+        frame = self._frame
+        players = frame_players(frame, problem.scene.body, c.slot.goalie, absent_players(version))
+        teams = {t.side: t.name for t in roster.teams}
+        if frame.opponent is not None:
+            teams.setdefault("r" if c.slot.side == "l" else "l", frame.opponent)
+        mode = frame.play_mode or c.play_mode
+        pm = PLAY_MODES.index(mode) if mode in PLAY_MODES else 0
+        b = frame.ball
+        ball = rcg.ShowBall() if b is None else rcg.ShowBall(b.x, b.y, b.vx, b.vy)
+        return frame_text(
+            rcg.monitor_show(version, c.wire_time, pm, teams.get("l"), teams.get("r"), ball, players)
+        )

@@ -52,7 +52,7 @@ from . import admission, audio, sequencing
 from .audio import Hearing
 from .client import Client
 from .feeding import Feed, FeedQueue, FeedState
-from .monitor import MonitorClient, monitor_show
+from .monitor import FollowedWorld, MonitorClient, monitor_show
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
 from .presentation import Presenter
@@ -121,6 +121,7 @@ class ServerCore:
     started: bool = False  # a sequence has started (before that, synch mode idles)
     presented: int = 0
     presenter: Presenter = attrs.Factory(Presenter)
+    followed: FollowedWorld = attrs.Factory(FollowedWorld)  # whose world monitors are shown
     _live: list[Client] = attrs.Factory(list)  # clients not gone, in connection order
     _next_id: int = 1
     _begun: bool = False  # a cycle has been made
@@ -437,7 +438,8 @@ class ServerCore:
             later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda item: item[0])
         for mon in self.monitors.values():
-            show = monitor_show(mon, self.roster, self._live, self.options, self.presented_problem)
+            shown = self.followed.show(mon.version, self.cycle, self._live, self.roster, self.presented_problem)
+            show = shown or monitor_show(mon, self.roster, self._live, self.options, self.presented_problem)
             sends.append(Send(mon.id, mon.addr, show))
         lengths = [self.presenter.cycle_ms(c) for c in self._live]
         length = max((x for x in lengths if x is not None), default=None)

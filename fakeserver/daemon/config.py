@@ -51,6 +51,11 @@ class ServeConfig:
     files: Files | None = None
     #: seconds between tries to write a case log that failed (no space, say)
     caselog_retry_s: float = 1.0
+    #: a folder for the experts' game logs (:mod:`.gamelogs`), and their text version
+    game_log: str | None = None
+    game_log_version: int = 6
+    #: TEAM:UNUM of the expert whose world the monitors are shown (None: the first)
+    monitor_follow: tuple[str, int] | None = None
 
     @property
     def step_s(self) -> float:

@@ -3,6 +3,7 @@
 One request a line, one reply a line (``docs/control.md``)::
 
     {"op": "feed", "path": "seq.jsonl", "to": "TeamA:7"}      -> {"ok": true, "fed": [...]}
+    {"op": "follow", "to": "TeamA:7"}                         the monitors' expert (null: the first)
     {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines; "source": a name)
     {"op": "status"}                                            -> clients, feeds, counters
     {"op": "status", "feeds": "counts"}                         (feeds counted by state)
@@ -58,6 +59,18 @@ async def handle_request(server, req) -> dict:
         if feeds not in ("all", "counts"):
             return {"ok": False, "error": f'"feeds" must be "all" or "counts", got {json.dumps(feeds)}'}
         return server.status(feeds)
+    if op == "follow":
+        try:
+            target = parse_to(req.get("to"))
+        except ValueError as exc:
+            return {"ok": False, "error": str(exc).replace('"to"', '"to" of follow')}
+        server.core.followed.follow(target)
+        c = server.core.followed.followed(server.core.live)
+        return {
+            "ok": True,
+            "follow": None if target is None else f"{target[0]}:{target[1]}",
+            "connected": c is not None,
+        }
     if op == "feed":
         return await _feed(server, req)
     if op == "wait":

@@ -35,6 +35,7 @@ from ..core.servercore import (
     Closed,
     Opened,
     Send,
+    SequenceStarted,
     ServerCore,
 )
 from .compiling import Compiler
@@ -66,12 +67,24 @@ class FakeServer:
             settle_cycles=1 if config.clock == "synch" else 0,
         )
         self.queue = self.core.queue
+        self.core.followed.follow(config.monitor_follow)
         #: the case log: records of closed cycles and ended sequences, written in order once
         #: the cycle's datagrams are out (the agent's time, not its wait); while the file
         #: does not take them the clock is held (:attr:`held`)
         self.records = CaseLogKeeper(
             CaseLogWriter(config.case_log, config.files), self.core, config.caselog_retry_s
         )
+        #: the game logs' worker (``--game-log``), which follows the case log
+        self.gamelogs = None
+        if config.game_log is not None:
+            from .gamelogs import GameLogFollower
+
+            if config.case_log is None:
+                raise OSError("--game-log follows the case log: give --case-log too")
+            words = [f"{k}={v}" for k, v in _given_words(config.options)]
+            self.gamelogs = GameLogFollower(
+                config.case_log, config.game_log, words, config.game_log_version
+            )
         self.runtimes: dict[int, Runtime] = {}
         #: what reads and compiles fed sequences off the loop (None: read as before)
         self.compiler = None if config.compile_workers is None else Compiler(config.compile_workers)
@@ -102,6 +115,8 @@ class FakeServer:
         self.port = sock.getsockname()[1]
         if self.compiler is not None:
             self.compiler.start()
+        if self.gamelogs is not None:
+            self.gamelogs.start()
         log.info(
             "listening",
             host=self.config.host,
@@ -121,6 +136,8 @@ class FakeServer:
                 rt.sock.close()
             self.records.take(self.core.shutdown_records())
             self.records.close()
+            if self.gamelogs is not None:
+                self.gamelogs.close()  # after the case log's last records
             if self.compiler is not None:
                 self.compiler.close()
             self.clock.close()
@@ -180,7 +197,12 @@ class FakeServer:
                 self._closed_socket(out)
 
     def _note(self, notes) -> None:
-        """The core's notes, as log lines (and wake-ups for whoever waits on feeds)."""
+        """The core's notes, as log lines (and wake-ups for whoever waits on feeds); a
+        sequence's start to the game logs' worker."""
+        if self.gamelogs is not None:
+            for n in notes:
+                if type(n) is SequenceStarted:
+                    self.gamelogs.sequence(n.feed.id, n.feed.sequence.header.team)
         if log_notes(notes, self.runtimes, log):
             self._changed.set()
             self._changed = trio.Event()
@@ -345,3 +367,11 @@ class FakeServer:
     async def wait(self, sequence: str | None = None, timeout: float | None = None) -> dict:
         """Until the sequence (every feed with that id), or every feed, is done or incomplete."""
         return await wait_for_feeds(self.queue, lambda: self._changed, sequence, timeout)
+
+
+def _given_words(options):
+    """The rcssserver options given, as (``server::NAME``, value) in rcssserver's spelling."""
+    for module, values in options.given_values().items():
+        for name, value in values.items():
+            text = str(value).lower() if isinstance(value, bool) else str(value)
+            yield f"{module}::{name}", text
