@@ -65,7 +65,7 @@ if [ -z "$BASE" ]; then
         rm -rf "$WORK/rootfs"
         debootstrap --variant=minbase --include=python3 bookworm "$WORK/rootfs" "$MIRROR" \
             >"$WORK/debootstrap.log" 2>&1 || fail "debootstrap (see $WORK/debootstrap.log)"
-        tar -C "$WORK/rootfs" -c . | podman import - "$BASE" >/dev/null
+        tar -C "$WORK/rootfs" -c . | podman import -q - "$BASE" >/dev/null
         rm -rf "$WORK/rootfs"
     fi
 fi
