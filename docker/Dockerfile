@@ -1,12 +1,12 @@
 # The fake rcssserver as an image: the package (daemon, CLI, stub agents), no agent code.
 #
-#   docker build -f docker/Dockerfile -t rcss-fakeserver .                    # everything
-#   docker build -f docker/Dockerfile --target daemon -t rcss-fakeserver:daemon .
+#   docker build -f docker/Dockerfile -t rcss-fakeserver .                    # the daemon
+#   docker build -f docker/Dockerfile --target full -t rcss-fakeserver:full .  # everything
 #   docker run --rm -p 127.0.0.1:6000:6000/udp -p 127.0.0.1:6010:6010 rcss-fakeserver
 #
-# Two images from one file (docs/docker.md): `daemon` holds what `fakeserver serve`, `feed`,
-# `status` and the stub agents load (no scipy, no pyarrow: a third of the size); the default,
-# last stage holds the whole package, for campaigns (`experiment`, `acquire`, `run`, case
+# Two images from one file (docs/docker.md): the default, `daemon`, holds what `fakeserver
+# serve`, `feed`, `status` and the stub agents load (no scipy, no pyarrow: a third of the
+# size); `full` holds the whole package, for campaigns (`experiment`, `acquire`, `run`, case
 # bases). Podman works the same (`podman build --format docker` keeps the HEALTHCHECK).
 # Build arguments:
 #   BASE        the base image, any Debian-like image with Python 3.11+ and useradd
@@ -59,8 +59,10 @@ STOPSIGNAL SIGTERM
 ENTRYPOINT ["fakeserver", "serve", "--case-log", "/data/cases.jsonl"]
 CMD ["--host", "0.0.0.0", "--control-host", "0.0.0.0", "--log-format", "json"]
 
-FROM runtime AS daemon
-COPY --from=build-daemon /opt/venv /opt/venv
-
+# the whole package, for campaigns: docker build --target full
 FROM runtime AS full
 COPY --from=build-full /opt/venv /opt/venv
+
+# the default image (the last stage): the daemon
+FROM runtime AS daemon
+COPY --from=build-daemon /opt/venv /opt/venv

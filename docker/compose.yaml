@@ -9,7 +9,7 @@ services:
     build:
       context: ..
       dockerfile: docker/Dockerfile
-      target: daemon        # the daemon alone (docs/docker.md); omit for the whole package
+      target: daemon        # the daemon alone (docs/docker.md); full: the whole package
     # inside its own network the daemon listens on the container's interfaces; the ports are
     # published on the host's loopback only (below)
     command: ["--host", "0.0.0.0", "--control-host", "0.0.0.0", "--log-format", "json",

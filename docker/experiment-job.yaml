@@ -4,7 +4,7 @@
 # folder on a shared volume, and `fakeserver experiment merge` joins them (docs/experiments.md).
 #
 # Bring your own image: this project's package plus your expert, e.g.
-#   FROM rcss-fakeserver            (docker/Dockerfile)
+#   FROM rcss-fakeserver:full       (docker build --target full -f docker/Dockerfile)
 #   COPY --chown=fakeserver my-agent/ /agent/
 # and a ReadWriteMany volume (claim `fakeserver-campaign`) holding the case base.
 #

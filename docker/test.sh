@@ -90,8 +90,8 @@ ls docker/wheelhouse/*.whl | wc -l | xargs echo wheels:
 
 say "build (no network)"
 t0=$(now)
-for target in daemon full; do
-    tag=$([ $target = full ] && echo latest || echo $target)
+for target in daemon full; do  # the default image is the daemon; campaigns use :full
+    tag=$([ $target = daemon ] && echo latest || echo $target)
     podman build --format docker --network none -f docker/Dockerfile --build-arg "BASE=$BASE" \
         --target $target -t "$IMAGE:$tag" . >"$WORK/build-$target.log" 2>&1 ||
         fail "podman build --target $target (see $WORK/build-$target.log)"
@@ -99,11 +99,11 @@ done
 t1=$(now)
 size() { podman image inspect --format '{{.Size}}' "$1"; }
 base_mb=$(( $(size "$BASE") / 1000000 ))
-daemon_mb=$(( $(size "$IMAGE:daemon") / 1000000 ))
-full_mb=$(( $(size "$IMAGE:latest") / 1000000 ))
+daemon_mb=$(( $(size "$IMAGE:latest") / 1000000 ))
+full_mb=$(( $(size "$IMAGE:full") / 1000000 ))
 echo "built in $(secs "$t0" "$t1") s: base $base_mb MB; daemon $daemon_mb MB" \
      "(+$((daemon_mb - base_mb))); whole package $full_mb MB (+$((full_mb - base_mb)))"
-[ "$(podman run --rm --network none --entrypoint id "$IMAGE:daemon" -u)" = 10001 ] ||
+[ "$(podman run --rm --network none --entrypoint id "$IMAGE:latest" -u)" = 10001 ] ||
     fail "the image does not run as uid 10001"
 
 say "sequences on the host: stretches of the shared helios-base game"
@@ -124,7 +124,7 @@ DATA=$WORK/data
 rm -rf "$DATA" && mkdir -p "$DATA" && chown 10001 "$DATA"
 t0=$(now)
 # (podman without systemd says it cannot set the health check's timer: it is run by hand below)
-podman run -d --name fakeserver-test --network host -v "$DATA:/data" "$IMAGE:daemon" \
+podman run -d --name fakeserver-test --network host -v "$DATA:/data" "$IMAGE:latest" \
     --host 127.0.0.1 --control-host 127.0.0.1 --log-format json >/dev/null 2>"$WORK/run.log"
 containers+=(fakeserver-test)
 # the first answered init: what an agent started with the container waits for
@@ -215,7 +215,7 @@ echo "pod command: $script"
 pod() {  # completion index, shards, volume: one pod as the Job runs it
     podman run --rm --network none --user 10001 -w /campaign -v "$3:/campaign" \
         -e "JOB_COMPLETION_INDEX=$1" -e "SHARDS=$2" -e EXPERT=stub-memory \
-        --entrypoint /bin/sh "$IMAGE:latest" -c "$script" >"$WORK/pod-$(basename "$3")-$1.log" 2>&1
+        --entrypoint /bin/sh "$IMAGE:full" -c "$script" >"$WORK/pod-$(basename "$3")-$1.log" 2>&1
 }
 t0=$(now)
 pids=()
@@ -225,7 +225,7 @@ t1=$(now)
 pod 0 1 "$WHOLE" || fail "the unsharded campaign (see $WORK/pod-whole-0.log)"
 t2=$(now)
 podman run --rm --network none --user 10001 -v "$CAMP:/campaign" --entrypoint fakeserver \
-    "$IMAGE:latest" experiment merge $(cd "$CAMP" && ls -d shard-* | sed 's|^|/campaign/|') \
+    "$IMAGE:full" experiment merge $(cd "$CAMP" && ls -d shard-* | sed 's|^|/campaign/|') \
     -o /campaign/merged >"$WORK/merge.log" 2>&1 || fail "the merge (see $WORK/merge.log)"
 "$HOSTPY" - "$CAMP/merged" "$WHOLE/shard-1" "$CAMP" <<'EOF' || fail "the merge is not the whole campaign"
 import json, pathlib, sys
