@@ -320,3 +320,16 @@ def test_a_monitor_is_shown_the_followed_world_or_the_plain_show_with_the_body_s
     world = [x for k in range(3, 6) for x in shows(k)]
     parsed = [r.show for r in read_rcg("ULG5\n" + "\n".join(world) + "\n") if r.kind == "show"]
     assert parsed and all(len(x.players) == 22 for x in parsed)
+
+
+def test_plot_draws_a_show_of_a_game_log_and_names_a_bad_line(tmp_path, capsys):
+    from fakeserver.commands.cli import main
+
+    assert main(["plot", "--rcg", str(REAL), "--time", "12", "-o", str(tmp_path / "a.png")]) == 0
+    assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG" and "(time 12)" in capsys.readouterr().out
+    bad = tmp_path / "bad.rcg"
+    bad.write_text("ULG6\n(show 1 ((b) 0 0 0))\n")
+    assert main(["plot", "--rcg", str(bad), "-o", str(tmp_path / "b.png")]) == 1
+    assert f"{bad}:2: " in capsys.readouterr().err and not (tmp_path / "b.png").exists()
+    assert main(["plot", "--rcg", str(REAL), "--time", "999", "-o", str(tmp_path / "c.png")]) == 1
+    assert "no show at time 999" in capsys.readouterr().err

@@ -19,7 +19,7 @@ import math
 import sys
 from pathlib import Path
 
-__all__ = ["add_parser", "main", "draw_problem", "plot_sequence", "plot_problem"]
+__all__ = ["add_parser", "main", "draw_problem", "plot_sequence", "plot_problem", "plot_show"]
 
 ROLE_COLOUR = {"context": "0.5", "connecting": "tab:orange", "target": "tab:green"}
 
@@ -33,6 +33,8 @@ def add_parser(sub) -> None:
     p.add_argument("--case", default=None, metavar="EPISODE:INDEX")
     p.add_argument("--team", default=None, help="the observer's team (default: the sequence's)")
     p.add_argument("--strip", type=int, default=12, help="small fields in a sequence's strip")
+    p.add_argument("--rcg", default=None, help="a game log (.rcg, text): draw one of its shows")
+    p.add_argument("--time", type=int, default=None, help="--rcg: the show at this time (default the last)")
     p.add_argument("-o", "--output", required=True, help="a .png or .svg file")
 
 
@@ -162,6 +164,35 @@ def plot_problem(path, problem, team: str | None = None, title: str = "") -> Non
     save(plt, fig, path)
 
 
+def plot_show(path, records, time: int | None = None, title: str = "") -> int:
+    """A game log's show drawn on the field (the last at ``time``, or the last of all), with
+    the message lines of its cycle under it; the time drawn."""
+    from .plots import _pyplot, save
+
+    shows = [r for r in records if r.kind == "show" and (time is None or r.time == time)]
+    if not shows:
+        raise ValueError(f"no show at time {time}" if time is not None else "no show in it")
+    show = shows[-1].show
+    teams = next((r.fields for r in reversed(records) if r.kind == "team" and r.time <= show.time), ())
+    msgs = [r.fields[1] for r in records if r.kind == "msg" and r.time == show.time]
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5.6), dpi=110)
+    _field(ax)
+    for side, color in (("l", "#1f77b4"), ("r", "#d62728")):
+        ps = [p for p in show.players if p.side == side and p.state & 1]
+        ax.scatter([p.x for p in ps], [p.y for p in ps], s=60, color=color, zorder=3,
+                   label=f"{side}: {teams[0 if side == 'l' else 1] if teams else side}")  # fmt: skip
+        for p in ps:
+            a = math.radians(p.body)
+            ax.plot([p.x, p.x + 2 * math.cos(a)], [p.y, p.y + 2 * math.sin(a)], color=color, lw=1.2)
+            ax.annotate(str(p.unum), (p.x, p.y), xytext=(4, 4), textcoords="offset points", fontsize=7)
+    ax.scatter([show.ball.x], [show.ball.y], s=25, color="white", edgecolor="black", zorder=4, label="ball")
+    ax.set_title((f"{title} time {show.time}" + ("\n" + "\n".join(msgs) if msgs else "")).strip(), fontsize=8)
+    ax.legend(loc="lower right", fontsize=7)
+    save(plt, fig, path)
+    return show.time
+
+
 def _legend(ax) -> None:
     from matplotlib.lines import Line2D
 
@@ -262,6 +293,21 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
     }
 
 
+def _plot_rcg(args, out: Path) -> int:
+    from sequences.textfiles import read_file_text
+
+    from ..protocol.rcg import RcgError, read_rcg
+
+    try:
+        records = read_rcg(read_file_text(args.rcg), args.rcg)
+        drawn = plot_show(out, records, args.time, Path(args.rcg).name)
+    except (RcgError, ValueError) as exc:
+        print(f"fakeserver plot: {exc if isinstance(exc, RcgError) else f'{args.rcg}: {exc}'}", file=sys.stderr)
+        return 1
+    print(f"wrote {out} (time {drawn})")
+    return 0
+
+
 def main(args, rcss_words: list[str]) -> int:
     from sequences.seqfile import SequenceFileError, read_sequences
 
@@ -274,6 +320,8 @@ def main(args, rcss_words: list[str]) -> int:
     if out.suffix.lower() not in (".png", ".svg"):
         print(f"fakeserver plot: -o wants a .png or .svg file, got {out}", file=sys.stderr)
         return 2
+    if args.rcg is not None:
+        return _plot_rcg(args, out)
     if args.case is not None:
         if args.case_base is None:
             print("fakeserver plot: --case needs --case-base", file=sys.stderr)
