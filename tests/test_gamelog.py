@@ -333,3 +333,20 @@ def test_plot_draws_a_show_of_a_game_log_and_names_a_bad_line(tmp_path, capsys):
     assert f"{bad}:2: " in capsys.readouterr().err and not (tmp_path / "b.png").exists()
     assert main(["plot", "--rcg", str(REAL), "--time", "999", "-o", str(tmp_path / "c.png")]) == 1
     assert "no show at time 999" in capsys.readouterr().err
+
+
+def test_the_worker_waits_a_little_for_a_sequences_team_still_on_its_way():
+    import os
+    import threading
+
+    from fakeserver.daemon.gamelogs import Teams
+
+    r, w = os.pipe()
+    teams = Teams(os.fdopen(r))
+    late = threading.Timer(0.15, lambda: os.write(w, b'{"sequence": "s", "team": "HELIOS_base"}\n'))
+    late.start()
+    t0 = time.monotonic()
+    assert teams.team_of("s") == "HELIOS_base" and time.monotonic() - t0 >= 0.1
+    os.close(w)
+    assert teams.done.wait(2)
+    assert teams.team_of("other") is None  # its stream closed: nothing more will come

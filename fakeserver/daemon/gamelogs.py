@@ -105,6 +105,15 @@ class Teams:
         self._stream = sys.stdin if stream is None else stream
         threading.Thread(target=self._read, daemon=True).start()
 
+    def team_of(self, seq_id: str, wait: float = 1.0) -> str | None:
+        """The observed team of a sequence. The daemon sends it as the sequence starts,
+        before any of its cases is in the case log; should the line still be on its way
+        (its thread not yet run), wait for it a little."""
+        deadline = time.monotonic() + wait
+        while seq_id not in self.teams and not self.done.is_set() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        return self.teams.get(seq_id)
+
     def _read(self) -> None:
         for line in self._stream:
             try:
@@ -159,7 +168,8 @@ def follow(case_log: Path, out_dir: Path, params, version: int, teams: Teams, pa
                 for i in range(1, len(recs) + 1):  # one team name a run of one sequence
                     if i == len(recs) or recs[i].sequence != recs[start].sequence:
                         run = recs[start:i]
-                        files[key].write(logs[key].records(run, teams.teams.get(run[0].sequence)))
+                        team = teams.team_of(run[0].sequence)
+                        files[key].write(logs[key].records(run, team))
                         start = i
                 files[key].flush()
                 written += len(recs)
