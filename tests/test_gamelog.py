@@ -264,6 +264,10 @@ def test_game_log_without_case_log_and_a_bad_follow_are_refused(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fakeserver", "serve", "--monitor-follow", "x"],
                        capture_output=True, text=True, timeout=30)  # fmt: skip
     assert r.returncode == 2 and "--monitor-follow wants TEAM:UNUM" in r.stderr
+    (tmp_path / "a-file").write_text("")
+    r = subprocess.run([sys.executable, "-m", "fakeserver", "serve", "--case-log", str(tmp_path / "c.jsonl"),
+                        "--game-log", str(tmp_path / "a-file")], capture_output=True, text=True, timeout=30)  # fmt: skip
+    assert r.returncode == 1 and f"--game-log {tmp_path / 'a-file'}: cannot make the folder" in r.stderr
     missing = subprocess.run(
         [sys.executable, "-m", "fakeserver", "gamelog", str(tmp_path / "none.jsonl"), "-o", str(tmp_path)],
         capture_output=True, text=True, timeout=30,

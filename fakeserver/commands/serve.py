@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from .common import add_control_args, configure_logging
 
@@ -145,6 +146,12 @@ def config_of(args, rcss_words: list[str]):
         if side not in ("l", "r") or not unum.isdigit() or not 1 <= int(unum) <= 11:
             raise _Refused(f"--place wants SIDE:UNUM such as l:7, got {p!r}")
         place.append((side, int(unum)))
+    if args.game_log is not None:
+        try:  # said now, before anything listens
+            Path(args.game_log).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise _Refused(f"--game-log {args.game_log}: cannot make the folder: "
+                           f"{(exc.strerror or str(exc)).lower()}", 1) from None  # fmt: skip
     return ServeConfig(
         host=args.host,
         port=args.port if args.port is not None else sp["port"],
