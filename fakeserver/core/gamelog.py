@@ -28,7 +28,8 @@ from sequences.shown import Frame, Placed, ShownWorld, worlds
 
 from ..protocol import rcg
 
-__all__ = ["GameLog", "COUNTERS", "log_params", "expert_file", "frame_players", "absent_players"]
+__all__ = ["GameLog", "COUNTERS", "log_params", "expert_file", "frame_players", "absent_players",
+           "show_ball"]
 
 #: the monitor's command counters, in its order, by the sense_body's names
 COUNTERS = ("kick", "dash", "turn", "catch", "move", "turn_neck", "change_view", "say",
@@ -84,7 +85,8 @@ class GameLog:
         if teams != self._teams:
             self._teams = teams
             lines.append(rcg.log_team(t, *teams))
-        lines.append(rcg.log_show(self.version, t, _ball(frame.ball), self._players(rec, frame)))
+        players = frame_players(frame, rec.problem.scene.body, self.goalie, self._absent)
+        lines.append(rcg.log_show(self.version, t, show_ball(frame.ball), players))
         if (rec.sequence, rec.feed) != self._feed:
             self._feed = (rec.sequence, rec.feed)
             lines.append(rcg.log_msg(t, f"sequence {rec.sequence} (feed {rec.feed})"))
@@ -93,9 +95,6 @@ class GameLog:
                                     f"answered {rec.action.name}{known}"))  # fmt: skip
         self.shows += 1
         return "".join(lines)
-
-    def _players(self, rec: CaseRecord, frame: Frame) -> list:
-        return frame_players(frame, rec.problem.scene.body, self.goalie, self._absent)
 
 
 def frame_players(frame: Frame, body, goalie: bool, absent: dict) -> list:
@@ -150,7 +149,8 @@ def log_params(options, player_types) -> tuple[str, str, tuple[str, ...]]:
     )
 
 
-def _ball(b: Placed | None) -> rcg.ShowBall:
+def show_ball(b: Placed | None) -> rcg.ShowBall:
+    """The ball of a show (at the centre, still, where it is not placed)."""
     return rcg.ShowBall() if b is None else rcg.ShowBall(b.x, b.y, b.vx, b.vy)
 
 

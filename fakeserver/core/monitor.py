@@ -24,8 +24,6 @@ from sequences.field import visible_angle
 from ..protocol import PLAY_MODES, frame, rcg
 from ..protocol.rcg import ShowPlayer
 
-frame_text = frame  # (the name frame is a presented problem's picture below)
-
 __all__ = ["MonitorClient", "idle_player", "show_text", "monitor_show", "FollowedWorld"]
 
 
@@ -126,7 +124,7 @@ class FollowedWorld:
         cycle, whatever the number of monitors."""
         from sequences.shown import ShownWorld
 
-        from .gamelog import absent_players, frame_players
+        from .gamelog import absent_players, frame_players, show_ball
 
         c = self.followed(live_clients)
         problem = None if c is None else presented_problem(c.id)
@@ -140,15 +138,14 @@ class FollowedWorld:
                 self._world = ShownWorld(c.slot.side, c.slot.unum, team)
             self._frame = self._world.step(problem)
             self._cycle = cycle
-        frame = self._frame
-        players = frame_players(frame, problem.scene.body, c.slot.goalie, absent_players(version))
+        placed = self._frame
+        players = frame_players(placed, problem.scene.body, c.slot.goalie, absent_players(version))
         teams = {t.side: t.name for t in roster.teams}
-        if frame.opponent is not None:
-            teams.setdefault("r" if c.slot.side == "l" else "l", frame.opponent)
-        mode = frame.play_mode or c.play_mode
+        if placed.opponent is not None:
+            teams.setdefault("r" if c.slot.side == "l" else "l", placed.opponent)
+        mode = placed.play_mode or c.play_mode
         pm = PLAY_MODES.index(mode) if mode in PLAY_MODES else 0
-        b = frame.ball
-        ball = rcg.ShowBall() if b is None else rcg.ShowBall(b.x, b.y, b.vx, b.vy)
-        return frame_text(
+        ball = show_ball(placed.ball)
+        return frame(
             rcg.monitor_show(version, c.wire_time, pm, teams.get("l"), teams.get("r"), ball, players)
         )

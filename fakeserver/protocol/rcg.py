@@ -74,13 +74,9 @@ class ShowPlayer:
     counts: tuple[int, ...] = (0,) * 12
 
 
-def _num(x: float) -> str:
-    """As a C++ ostream prints a double by default (6 significant digits)."""
-    return "%.6g" % x
-
-
 def _q(x: float, prec: float) -> str:
-    """rcssserver's ``Quantize(x, prec)`` (rint(x / prec) * prec), printed as a double."""
+    """rcssserver's ``Quantize(x, prec)`` (rint(x / prec) * prec), printed as a C++ ostream
+    prints a double (6 significant digits; the hot paths below write it out inline)."""
     return "%.6g" % (round(x / prec) * prec)
 
 
@@ -98,8 +94,9 @@ def _tail(version: int, quality: str, angle: float, stamina: float, effort: floa
     return " ".join(parts)
 
 
-def _player(p: ShowPlayer, version: int) -> str:
-    """One player of a show with the monitor serializer ``version`` (3-5)."""
+def player_text(p: ShowPlayer, version: int) -> str:
+    """One player of a show with the monitor serializer ``version`` (3-5); a writer keeps
+    the text of players that do not change and gives it to :func:`show_players`."""
     head = "((%s %d) %d %s %.6g %.6g %.6g %.6g %.6g %.6g " % (
         p.side, p.unum, p.type_id, hex(p.state) if p.state else "0",
         round(p.x / 1e-4) * 1e-4, round(p.y / 1e-4) * 1e-4, round(p.vx / 1e-4) * 1e-4,
@@ -109,12 +106,6 @@ def _player(p: ShowPlayer, version: int) -> str:
                         p.capacity, p.counts)  # fmt: skip
 
 
-def player_text(p: ShowPlayer, version: int) -> str:
-    """One player as a show writes it (for a writer that keeps the text of players that do
-    not change: :func:`show_players` takes it in their place)."""
-    return _player(p, version)
-
-
 def show_players(version: int, ball: ShowBall, players) -> str:
     """The ball and the players of a show (with a space before each), serializer ``version``;
     a player may be given as its :func:`player_text`."""
@@ -122,7 +113,7 @@ def show_players(version: int, ball: ShowBall, players) -> str:
         round(ball.x / 1e-4) * 1e-4, round(ball.y / 1e-4) * 1e-4,
         round(ball.vx / 1e-4) * 1e-4, round(ball.vy / 1e-4) * 1e-4,
     )  # fmt: skip
-    return b + "".join([" " + (p if type(p) is str else _player(p, version)) for p in players])
+    return b + "".join([" " + (p if type(p) is str else player_text(p, version)) for p in players])
 
 
 def monitor_show(version: int, time: int, pm: int, team_l, team_r, ball, players) -> str:
