@@ -32,9 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fakeserver.bridge.importer import import_any  # noqa: E402
-from fakeserver.core.gamelog import log_params  # noqa: E402
+from fakeserver.core.monitor import monitor_params  # noqa: E402
 from fakeserver.core.options import parse_rcss_options  # noqa: E402
-from fakeserver.core.player_types import default_player_types  # noqa: E402
 from fakeserver.daemon.gamelogs import GameLogFollower, Teams, follow  # noqa: E402
 from sequences.build import case_problem  # noqa: E402
 from sequences.case import CaseBase, write_casebase  # noqa: E402
@@ -56,7 +55,7 @@ def _loop_us(per_sequence: int, tmp: Path) -> float:
     """The pipe write a sequence start costs, shared by its records (the worker running)."""
     log = tmp / "loop.jsonl"
     log.write_text("")
-    f = GameLogFollower(log, tmp / "loop-games")
+    f = GameLogFollower(log, tmp / "loop-games", monitor_params(parse_rcss_options([])))
     f.start()
     times = []
     for n in range(2000):
@@ -80,8 +79,7 @@ def _worker_us(tmp: Path, records: int) -> float:
         w.write_case(CaseRecord("stretch", 1, i, "target", i + 1, c.time, ClientRef("HELIOS_base", 7, "l", 19),
                                 case_problem(c), c.action, answer=Action(c.action.name, c.action.args)))  # fmt: skip
     w.close()
-    o = parse_rcss_options([])
-    params = log_params(o, default_player_types(o.player["player_types"]))
+    params = monitor_params(parse_rcss_options([]))
     teams = Teams(io.StringIO('{"sequence": "stretch", "team": "HELIOS_base"}\n'))
     teams.done.wait(5)  # its stream closed at once: the case log is followed to its end
     (tmp / "worker-games").mkdir()

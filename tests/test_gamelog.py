@@ -20,9 +20,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fakeserver.commands.run import free_port
-from fakeserver.core.gamelog import GameLog, log_params
+from fakeserver.core.gamelog import GameLog
+from fakeserver.core.monitor import monitor_params
 from fakeserver.core.options import parse_rcss_options
-from fakeserver.core.player_types import default_player_types
 from fakeserver.protocol import rcg
 from fakeserver.protocol.rcg import RcgError, read_rcg
 from sequences.build import case_problem
@@ -49,8 +49,7 @@ def helios_cb():
 
 
 def _params():
-    o = parse_rcss_options([])
-    return log_params(o, default_player_types(o.player["player_types"]))
+    return monitor_params(parse_rcss_options([]))
 
 
 # -- the format, against rcssserver's own ----------------------------------------------------

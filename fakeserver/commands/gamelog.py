@@ -46,7 +46,7 @@ def write_game_logs(
     keep_going: bool = False,
 ) -> list[tuple[Path, int]]:  # fmt: skip
     """One ``.rcg`` an expert of these case logs in ``out`` (each written whole, or not at
-    all); ``params``: the header's parameter texts (:func:`~fakeserver.core.gamelog.log_params`);
+    all); ``params``: the header's parameter texts (:func:`~fakeserver.core.monitor.monitor_params`);
     ``teams``: sequence id -> the observer's team name in its problems (the sequence
     header's ``team``). Returns each file and its shows. A case log line that cannot be
     read raises its SequenceFileError (no game log is left half-written), or with
@@ -110,15 +110,12 @@ def sequence_teams(paths) -> dict[str, str]:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from ..core.gamelog import log_params
+    from ..core.monitor import monitor_params
     from ..core.options import parse_rcss_options
-    from ..core.player_types import default_player_types
 
-    options = parse_rcss_options(rcss_words)
-    types = default_player_types(options.player["player_types"])
     teams = sequence_teams(args.sequences)
     made = write_game_logs(
-        args.caselogs, Path(args.output), log_params(options, types), args.version, teams,
+        args.caselogs, Path(args.output), monitor_params(parse_rcss_options(rcss_words)), args.version, teams,
         args.keep_going,
     )
     if not made:

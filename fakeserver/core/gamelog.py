@@ -28,7 +28,7 @@ from sequences.shown import Frame, Placed, ShownWorld, worlds
 
 from ..protocol import rcg
 
-__all__ = ["GameLog", "COUNTERS", "log_params", "expert_file", "frame_players", "absent_players",
+__all__ = ["GameLog", "COUNTERS", "expert_file", "frame_players", "absent_players",
            "show_ball"]
 
 #: the monitor's command counters, in its order, by the sense_body's names
@@ -45,7 +45,7 @@ class GameLog:
             raise ValueError(f"game logs are written as text versions 5 or 6, not {version}")
         self.team, self.side, self.unum, self.goalie = team, side, unum, goalie
         self.version = version
-        self.params = params  # server_param, player_param and player_type texts
+        self.params = params  # server_param, player_param, player_types (monitor_params)
         self.keep = keep
         self._world: ShownWorld | None = None
         self._seen_team: str | None = None  # the observer's team name in the problems' sees
@@ -138,15 +138,6 @@ def expert_file(team: str, side: str | None, unum: int) -> str:
 
 
 _SLOTS = tuple((side, n) for side in "lr" for n in range(1, 12))
-
-
-def log_params(options, player_types) -> tuple[str, str, tuple[str, ...]]:
-    """The parameter lines of a game log, as a monitor gets them at its init."""
-    return (
-        options.server.format_monitor(),
-        options.player.format(19),
-        tuple(t.format(19) for t in player_types),
-    )
 
 
 def show_ball(b: Placed | None) -> rcg.ShowBall:

@@ -24,7 +24,7 @@ from sequences.field import visible_angle
 from ..protocol import PLAY_MODES, frame, rcg
 from ..protocol.rcg import ShowPlayer
 
-__all__ = ["MonitorClient", "idle_player", "show_text", "monitor_show", "FollowedWorld"]
+__all__ = ["MonitorClient", "idle_player", "show_text", "monitor_show", "monitor_params", "FollowedWorld"]
 
 
 @attrs.define
@@ -32,6 +32,21 @@ class MonitorClient:
     id: int
     addr: tuple[str, int]
     version: int
+
+
+def monitor_params(options, player_types=None) -> tuple[str, str, tuple[str, ...]]:
+    """What a monitor gets at its init, and a game log carries after its header line: every
+    server parameter, the player parameters and the player types (by default those the
+    options make)."""
+    if player_types is None:
+        from .player_types import default_player_types
+
+        player_types = default_player_types(options.player["player_types"])
+    return (
+        options.server.format_monitor(),
+        options.player.format(19),
+        tuple(t.format(19) for t in player_types),
+    )
 
 
 def idle_player(side: str, unum: int, standing: bool, goalie: bool = False, **rest) -> ShowPlayer:

@@ -52,7 +52,7 @@ from . import admission, audio, sequencing
 from .audio import Hearing
 from .client import Client
 from .feeding import Feed, FeedQueue, FeedState
-from .monitor import FollowedWorld, MonitorClient, monitor_show
+from .monitor import FollowedWorld, MonitorClient, monitor_params, monitor_show
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
 from .presentation import Presenter
@@ -352,9 +352,8 @@ class ServerCore:
         mid = self._next_id
         self._next_id += 1
         self.monitors[mid] = MonitorClient(mid, addr, version)
-        server, player = self.options.server, self.options.player
-        texts = [server.format_monitor(), player.format(19)]
-        texts += [t.format(19) for t in self.player_types]
+        server, player, types = monitor_params(self.options, self.player_types)
+        texts = (server, player, *types)
         return Received((Opened(mid, addr, None), *(Send(mid, addr, frame(t)) for t in texts)))
 
 

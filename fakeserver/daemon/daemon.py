@@ -77,13 +77,14 @@ class FakeServer:
         #: the game logs' worker (``--game-log``), which follows the case log
         self.gamelogs = None
         if config.game_log is not None:
+            from ..core.monitor import monitor_params
             from .gamelogs import GameLogFollower
 
             if config.case_log is None:
                 raise OSError("--game-log follows the case log: give --case-log too")
-            words = [f"{k}={v}" for k, v in _given_words(config.options)]
+            params = monitor_params(self.core.options, self.core.player_types)
             self.gamelogs = GameLogFollower(
-                config.case_log, config.game_log, words, config.game_log_version
+                config.case_log, config.game_log, params, config.game_log_version
             )
         self.runtimes: dict[int, Runtime] = {}
         #: what reads and compiles fed sequences off the loop (None: read as before)
@@ -367,11 +368,3 @@ class FakeServer:
     async def wait(self, sequence: str | None = None, timeout: float | None = None) -> dict:
         """Until the sequence (every feed with that id), or every feed, is done or incomplete."""
         return await wait_for_feeds(self.queue, lambda: self._changed, sequence, timeout)
-
-
-def _given_words(options):
-    """The rcssserver options given, as (``server::NAME``, value) in rcssserver's spelling."""
-    for module, values in options.given_values().items():
-        for name, value in values.items():
-            text = str(value).lower() if isinstance(value, bool) else str(value)
-            yield f"{module}::{name}", text

@@ -5,8 +5,9 @@ Placing a problem on the field and writing its show costs about a hundred micros
 record, four times what the whole case record costs the loop: so the loop does not do it. A
 worker process follows the case log file (the daemon flushes it every cycle), and writes one
 ``.rcg`` an expert into DIR, flushed after each batch, so that a monitor can open a game log
-while a campaign runs. The daemon tells it, over its stdin, each sequence's observed team as
-the sequence starts (which team in the problems' sees is the expert's own); closing its stdin
+while a campaign runs. The daemon tells it, over its stdin, first the parameter lines the
+header carries (those its monitors get), then each sequence's observed team as the sequence
+starts (which team in the problems' sees is the expert's own); closing its stdin
 asks it to read the case log to its end, write the rest and exit. The worker exits as well
 when the daemon is gone. It runs at the lowest priority (nice 19): it takes the processor
 time the daemon and the experts leave, and catches up when they wait. What it costs the
@@ -35,9 +36,9 @@ log = structlog.get_logger("fakeserver")
 class GameLogFollower:
     """The daemon's side: the worker process, and the sequences' teams sent to it."""
 
-    def __init__(self, case_log: Path, out_dir: Path, words=(), version: int = 6) -> None:
+    def __init__(self, case_log: Path, out_dir: Path, params, version: int = 6) -> None:
         self.case_log, self.out_dir = Path(case_log), Path(out_dir)
-        self.words, self.version = list(words), version
+        self.params, self.version = params, version  # the header's texts (monitor_params)
         self._proc: subprocess.Popen | None = None
         self._pending = b""
 
@@ -49,9 +50,12 @@ class GameLogFollower:
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "fakeserver.daemon.gamelogs", str(self.case_log),
              str(self.out_dir), "--version", str(self.version), "--parent", str(os.getpid()),
-             "--offset", str(offset), *(a for w in self.words for a in ("--rcss", w))],
+             "--offset", str(offset)],
             stdin=subprocess.PIPE,
         )  # fmt: skip
+        server, player, types = self.params  # the first line: what the header carries
+        self._proc.stdin.write((json.dumps({"params": [server, player, list(types)]}) + "\n").encode())
+        self._proc.stdin.flush()
         os.set_blocking(self._proc.stdin.fileno(), False)
         log.info("game logs", folder=str(self.out_dir), version=self.version)
 
@@ -185,16 +189,14 @@ def main(argv=None) -> int:
     ap.add_argument("--version", type=int, default=6)
     ap.add_argument("--parent", type=int, default=os.getppid())
     ap.add_argument("--offset", type=int, default=0, help="where in the case log to begin")
-    ap.add_argument("--rcss", action="append", default=[], help="an rcssserver option the daemon runs with")
     args = ap.parse_args(argv)
     with contextlib.suppress(OSError):  # idle time first: the daemon and experts keep theirs
         os.nice(19)
-    from ..core.gamelog import log_params
-    from ..core.options import parse_rcss_options
-    from ..core.player_types import default_player_types
-
-    options = parse_rcss_options(args.rcss)
-    params = log_params(options, default_player_types(options.player["player_types"]))
+    line = sys.stdin.readline()  # the header's texts, as the daemon's monitors get them
+    if not line:
+        return 0  # the daemon went before it said them: nothing to write
+    server, player, types = json.loads(line)["params"]
+    params = (server, player, tuple(types))
     follow(Path(args.case_log), Path(args.out_dir), params, args.version, Teams(), args.parent,
            args.offset)  # fmt: skip
     return 0
