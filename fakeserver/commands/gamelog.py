@@ -65,9 +65,7 @@ def write_game_logs(
     with contextlib.ExitStack() as stack:
 
         def flush(key) -> None:
-            recs = waiting.pop(key, [])
-            if recs:
-                files[key].write(logs[key].records(recs, teams.get(recs[0].sequence)))
+            files[key].write(logs[key].records(waiting.pop(key, []), teams.get))
 
         for path in caselogs:
             for rec in iter_caselog(path):
@@ -84,10 +82,9 @@ def write_game_logs(
                     logs[key] = GameLog(c.team, c.side or "l", c.unum, params, version=version)
                     files[key] = stack.enter_context(atomic_output(out / expert_file(*key)))
                     files[key].write(logs[key].header())
-                held = waiting.get(key)
-                if held and (len(held) >= BATCH or held[-1].sequence != rec.sequence):
-                    flush(key)  # a batch is one sequence's: one team name for its sees
                 waiting.setdefault(key, []).append(rec)
+                if len(waiting[key]) >= BATCH:
+                    flush(key)
         for key in list(waiting):
             flush(key)
     return [(out / expert_file(*k), logs[k].shows) for k in logs]
@@ -95,18 +92,9 @@ def write_game_logs(
 
 def sequence_teams(paths) -> dict[str, str]:
     """Sequence id -> its header's team, from sequence files (their header lines only)."""
-    import json
+    from sequences.seqfile import read_headers
 
-    from sequences.textfiles import iter_file_lines
-
-    out = {}
-    for path in paths:
-        for _n, line in iter_file_lines(path):
-            if line.startswith('{"kind":"sequence"') or '"kind": "sequence"' in line[:40]:
-                h = json.loads(line)
-                if h.get("team"):
-                    out[h["id"]] = h["team"]
-    return out
+    return {h.id: h.team for path in paths for h in read_headers(path) if h.team}
 
 
 def main(args, rcss_words: list[str]) -> int:

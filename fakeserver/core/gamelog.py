@@ -59,20 +59,18 @@ class GameLog:
         server, player, types = self.params
         return rcg.log_header(self.version, server, player, types)
 
-    def records(self, records: list[CaseRecord], seen_team: str | None = None) -> str:
+    def records(self, records: list[CaseRecord], team_of=None) -> str:
         """The lines of these case records (the expert's, in order): their problems placed
-        all at once. ``seen_team``: the observer's team name in the problems' sees (the
-        sequence's ``team``; default the expert's own)."""
-        if not records:
-            return ""
-        team = seen_team or self.team
-        if self._world is None or team != self._seen_team:
-            self._world = ShownWorld(self.side, self.unum, team, self.keep)
-            self._seen_team = team
+        all at once. ``team_of``: sequence id -> the observer's team name in its problems'
+        sees (the sequence header's ``team``); where it says none, the expert's own. A new
+        team name starts a new world."""
         out = []
         for rec, placed in zip(records, worlds([r.problem for r in records]), strict=True):
-            frame = self._world.track(rec.problem.play_mode, *placed)
-            out.append(self._cycle(rec, frame))
+            team = (team_of(rec.sequence) if team_of is not None else None) or self.team
+            if self._world is None or team != self._seen_team:
+                self._world = ShownWorld(self.side, self.unum, team, self.keep)
+                self._seen_team = team
+            out.append(self._cycle(rec, self._world.track(rec.problem.play_mode, *placed)))
         return "".join(out)
 
     def _cycle(self, rec: CaseRecord, frame: Frame) -> str:

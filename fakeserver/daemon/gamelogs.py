@@ -168,13 +168,7 @@ def follow(case_log: Path, out_dir: Path, params, version: int, teams: Teams, pa
                     logs[key] = GameLog(key[0], key[1] or "l", key[2], params, version=version)
                     files[key] = open(out_dir / expert_file(*key), "w", encoding="utf-8")  # noqa: SIM115
                     files[key].write(logs[key].header())
-                start = 0
-                for i in range(1, len(recs) + 1):  # one team name a run of one sequence
-                    if i == len(recs) or recs[i].sequence != recs[start].sequence:
-                        run = recs[start:i]
-                        team = teams.team_of(run[0].sequence)
-                        files[key].write(logs[key].records(run, team))
-                        start = i
+                files[key].write(logs[key].records(recs, teams.team_of))
                 files[key].flush()
                 written += len(recs)
     for f in files.values():
