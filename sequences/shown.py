@@ -2,7 +2,8 @@
 
 The fake server has no shared world: each expert is shown the problems of its own sequence.
 For people watching (a game log, a monitor) each problem is localised as the world
-connectors do (:func:`sequences.world.world_of`): the observer at its pose, the ball and the
+connectors do (:func:`sequences.world.world_of`; here for a batch of problems at once, which
+the tests check against it): the observer at its pose, the ball and the
 seen players placed by team and number. A player of the observer's team name is on its side,
 another team's on the other; a player seen without a number takes the first number free on
 its side that cycle (as a monitor must show a number); a player seen without a team is not
@@ -23,7 +24,7 @@ import attrs
 import numpy as np
 
 from .problem import Problem
-from .world import landmark_xy, world_of
+from .world import landmark_xy
 
 __all__ = ["Placed", "Frame", "ShownWorld", "worlds"]
 
@@ -75,17 +76,8 @@ class ShownWorld:
     _mode: str | None = None
 
     def step(self, problem: Problem) -> Frame:
-        """The frame of the next presented problem."""
-        w = world_of(problem.scene)
-        if w is None:
-            return self.track(problem.play_mode, None, ())
-        movers = tuple(
-            (o, float(w.xy[m, 0]), float(w.xy[m, 1]), float(w.vel[m, 0]), float(w.vel[m, 1]),
-             float(w.body[m]))
-            for m, o in enumerate(w.objects)
-        )  # fmt: skip
-        p = w.pose
-        return self.track(problem.play_mode, (p.x, p.y, p.body, p.neck, *w.v), movers)
+        """The frame of the next presented problem (a batch of one: :func:`worlds`)."""
+        return self.track(problem.play_mode, *worlds([problem])[0])
 
     def track(self, mode: str, observer, movers) -> Frame:
         """The next frame from a problem's world: ``observer`` (x, y, body, neck, vx, vy)

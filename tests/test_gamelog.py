@@ -160,12 +160,28 @@ def test_frames_place_the_observer_the_ball_and_players_and_keep_the_unseen_a_wh
     assert r.observer.side == "r" and [(p.side, p.unum) for p in r.players] == [("r", 4)]
 
 
+def _reference_step(w: ShownWorld, problem: Problem):
+    """One problem placed by the connectors' own world (``world_of``), not the batch."""
+    from sequences.world import world_of
+
+    world = world_of(problem.scene)
+    if world is None:
+        return w.track(problem.play_mode, None, ())
+    movers = tuple(
+        (o, float(world.xy[m, 0]), float(world.xy[m, 1]), float(world.vel[m, 0]),
+         float(world.vel[m, 1]), float(world.body[m]))
+        for m, o in enumerate(world.objects)
+    )  # fmt: skip
+    p = world.pose
+    return w.track(problem.play_mode, (p.x, p.y, p.body, p.neck, *world.v), movers)
+
+
 def test_frames_of_a_real_stretch_at_once_equal_one_by_one(helios_cb):
     e = helios_cb.episodes[0]
     problems = [case_problem(c) for c in e.cases[:600]]
     one, batch = ShownWorld("r", e.unum, e.team), ShownWorld("r", e.unum, e.team)
     for p, placed in zip(problems, worlds(problems), strict=True):
-        a, b = one.step(p), batch.track(p.play_mode, *placed)
+        a, b = _reference_step(one, p), batch.track(p.play_mode, *placed)
         assert len(a.players) == len(b.players) and (a.observer is None) == (b.observer is None)
         for x, y in zip((a.observer, a.ball, *a.players), (b.observer, b.ball, *b.players), strict=True):
             if x is None:
