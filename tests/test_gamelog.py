@@ -352,6 +352,9 @@ def test_plot_draws_a_show_of_a_game_log_and_names_a_bad_line(tmp_path, capsys):
     assert f"{bad}:2: " in capsys.readouterr().err and not (tmp_path / "b.png").exists()
     assert main(["plot", "--rcg", str(REAL), "--time", "999", "-o", str(tmp_path / "c.png")]) == 1
     assert "no show at time 999" in capsys.readouterr().err
+    assert main(["plot", "--rcg", str(tmp_path / "none.rcg"), "-o", str(tmp_path / "d.png")]) == 1
+    err = capsys.readouterr().err
+    assert err.count(str(tmp_path / "none.rcg")) == 1 and "no such file" in err  # named once
 
 
 def test_the_worker_waits_a_little_for_a_sequences_team_still_on_its_way():

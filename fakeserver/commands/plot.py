@@ -294,15 +294,19 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
 
 
 def _plot_rcg(args, out: Path) -> int:
-    from sequences.textfiles import read_file_text
+    from sequences.textfiles import SequenceFileError, read_file_text
 
     from ..protocol.rcg import RcgError, read_rcg
 
     try:
         records = read_rcg(read_file_text(args.rcg), args.rcg)
+    except (SequenceFileError, RcgError) as exc:  # each names the file (and line) itself
+        print(f"fakeserver plot: {exc}", file=sys.stderr)
+        return 1
+    try:
         drawn = plot_show(out, records, args.time, Path(args.rcg).name)
-    except (RcgError, ValueError) as exc:
-        print(f"fakeserver plot: {exc if isinstance(exc, RcgError) else f'{args.rcg}: {exc}'}", file=sys.stderr)
+    except ValueError as exc:  # no such show
+        print(f"fakeserver plot: {args.rcg}: {exc}", file=sys.stderr)
         return 1
     print(f"wrote {out} (time {drawn})")
     return 0

@@ -1,8 +1,8 @@
 """``serve --game-log DIR``: game logs (``.rcg``) written as the case log grows, by a process
 of their own (:mod:`fakeserver.core.gamelog` for the text).
 
-Placing a problem on the field and writing its show costs about a hundred microseconds a
-record, four times what the whole case record costs the loop: so the loop does not do it. A
+Placing a problem on the field and writing its show costs a few hundred microseconds a
+record, ten times what the whole case record costs the loop: so the loop does not do it. A
 worker process follows the case log file (the daemon flushes it every cycle), and writes one
 ``.rcg`` an expert into DIR, flushed after each batch, so that a monitor can open a game log
 while a campaign runs. The daemon tells it, over its stdin, first the parameter lines the
