@@ -107,6 +107,7 @@ def main(argv=None) -> int:
     ap.add_argument("--from", dest="t_from", type=int, default=300)
     ap.add_argument("--to", dest="t_to", type=int, default=1100)
     ap.add_argument("--team", default=None)
+    ap.add_argument("--keep", default=None, help="write the replayed stream here (a .jsonl recording)")
     args = ap.parse_args(argv)
     rows = recorded(Path(args.trace))
     team = args.team or rows[0]["raw"].split()[1]
@@ -117,12 +118,13 @@ def main(argv=None) -> int:
     started = time.monotonic()
     stream = replay(rows, args.expert, args.cwd, team, until + 0.05)
     with tempfile.TemporaryDirectory() as tmp:  # the replay as a proxy recording, imported
-        replayed = Path(tmp) / "replay.jsonl"
+        replayed = Path(args.keep) if args.keep else Path(tmp) / "replay.jsonl"
         replayed.write_text(
             "".join(json.dumps({"t": t, "dir": d, "raw": raw}) + "\n" for t, d, raw in stream)
         )
         got = actions_of(replayed)
-    pairs = [(w[1], g[1]) for w, g in zip(want, got, strict=False) if args.t_from <= w[0] <= args.t_to]
+    kept = [(w[0], w[1], g[1]) for w, g in zip(want, got, strict=False) if args.t_from <= w[0] <= args.t_to]
+    pairs = [(w, g) for _t, w, g in kept]
     f = evaluate(pairs).global_f
     result = {
         "trace": Path(args.trace).name,
@@ -131,6 +133,7 @@ def main(argv=None) -> int:
         "as_recorded": sum(a == b for a, b in pairs),
         "global_f": round(f, 3),
         "seconds": round(time.monotonic() - started, 1),
+        "misses": [{"time": t, "recorded": w, "answered": g} for t, w, g in kept if w != g],
     }
     print(f"exact replay: global F {result['global_f']} over {result['cycles']} cycles "
           f"({result['as_recorded']} as recorded), {result['seconds']} s")  # fmt: skip
