@@ -20,7 +20,7 @@ from .connectors import SceneTable, connect_many
 from .problem import Problem, Sequence, SequenceHeader
 from .search import CaseIndex
 
-__all__ = ["case_problem", "case_problems", "episode_header", "episode_stretch", "bridge_pairs", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "episode_header", "episode_stretch", "bridge_pairs", "connect_problem", "connect_problems"]
 
 
 def case_problem(case: Case, role: str = "target", after: Case | None = None) -> Problem:
@@ -45,6 +45,23 @@ def case_problem(case: Case, role: str = "target", after: Case | None = None) ->
         case.since_init_ms,
         case.answer_offset_ms,
     )
+
+
+def seen_last(cases, last=None) -> list:
+    """``cases`` (in their episode's order) with each one that has no see of its own given
+    the see its player last had: that of the last case before it with one (``last``: the
+    objects seen before the first). For presenting them out of order: in the original order
+    the agent still has that see when such a case comes (an agent on the follow timing is
+    even sent it again); after another case it would have that one's instead, and the same
+    case would not be the same problem in both orders."""
+    out = []
+    for c in cases:
+        if c.scene.objects is not None:
+            last = c.scene.objects
+        elif last is not None:
+            c = attrs.evolve(c, scene=attrs.evolve(c.scene, objects=last))
+        out.append(c)
+    return out
 
 
 def case_problems(cases, role: str = "target", after: Case | None = None) -> list[Problem]:
@@ -104,6 +121,9 @@ def episode_stretch(
     warm = case_problems(before, "context")
     if order not in ("original", "random", "reverse"):
         raise ValueError(f"order must be original, random or reverse, not {order!r}")
+    if order != "original":
+        prior = [c.scene.objects for c in episode.cases[: cases[0].index] if c.scene.objects is not None]
+        cases = seen_last(cases, prior[-1] if prior else None)
     if order == "random":
         perm = np.random.default_rng(seed).permutation(len(cases))
         cases = [cases[i] for i in perm]

@@ -32,13 +32,21 @@ from collections.abc import Iterable
 import attrs
 import numpy as np
 
-from .build import bridge_pairs, case_problem, case_problems, connect_problems, episode_header
+from .build import (
+    bridge_pairs,
+    case_problem,
+    case_problems,
+    connect_problems,
+    episode_header,
+    seen_last,
+)
 from .case import Case, CaseBase
 from .caselog import CaseLogContents
 from .evaluation import evaluate
 from .hidden_state import HiddenPair, answers_case_base, hidden_state
 from .problem import Sequence, SequenceHeader
 from .search import CaseIndex
+from .shards import parse_shard, shard
 
 __all__ = [
     "EXPERIMENTS",
@@ -151,8 +159,9 @@ def ordering_trials(
     stretch: tuple[int, int] | None = None,
 ) -> list[Trial]:
     """Each episode (the cases of the game times ``stretch`` when given, and of those the
-    first ``max_cases``) in original and in random order, every case scored; the random
-    order has a new seed each run."""
+    first ``max_cases``) in original and in random order (a new seed each run; a case with
+    no see shown with its player's last, :func:`seen_last`), every case scored. The header
+    names the case each step shows (``cases``): :mod:`sequences.agreement`."""
     out = []
     for run in range(runs):
         rng = _rng(seed, "ordering", run)
@@ -166,12 +175,13 @@ def ordering_trials(
                 continue
             for order in ("original", "random"):
                 if order == "random":
+                    cases = seen_last(cases)
                     cases = [cases[i] for i in rng.permutation(len(cases))]
                 tid = f"ordering/r{run:02d}/{e.id}/{order}"
                 seq = Sequence(episode_header(tid, e, "experiment"), tuple(case_problems(cases)))
-                trials.append(
-                    Trial("ordering", order, run, _tagged(seq, tid, "ordering", order, run))
-                )
+                shown = [int(c.index) for c in cases]
+                seq = _tagged(seq, tid, "ordering", order, run, cases=shown)
+                trials.append(Trial("ordering", order, run, seq))
         out += _shuffled(trials, rng)
     return out
 
@@ -351,31 +361,6 @@ def depth_trials(
                 trials.append(Trial("depth", f"d{d}", run, seq))
         out += _shuffled(trials, rng)
     return out
-
-
-def parse_shard(text: str) -> tuple[int, int]:
-    """``K/N`` (1 <= K <= N) as (K, N)."""
-    k, sep, n = text.partition("/")
-    try:
-        k_, n_ = int(k), int(n)
-    except ValueError:
-        raise ValueError(f"a shard is K/N, as 2/5, not {text!r}") from None
-    if not sep or not 1 <= k_ <= n_:
-        raise ValueError(f"a shard is K/N with 1 <= K <= N, not {text!r}")
-    return k_, n_
-
-
-def shard(trials: list[Trial], k: int, n: int) -> list[Trial]:
-    """The ``k``-th of ``n`` disjoint parts (1-based), whole units of a run: the trials
-    sharing a ``tNNN`` (a connecting pick with and without, one depth target at every depth)
-    stay together, so that each part is a fair sample of the conditions."""
-
-    def unit(t: Trial) -> str:
-        return t.id.rsplit("/", 1)[0]
-
-    units = sorted({unit(t) for t in trials})
-    mine = {u for j, u in enumerate(units) if j % n == k - 1}
-    return [t for t in trials if unit(t) in mine]
 
 
 # ------------------------------------------------------------------------------- scoring

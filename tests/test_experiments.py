@@ -109,6 +109,63 @@ def test_ordering_presents_each_episode_whole_in_both_orders(cb):
     assert [t.sequence.problems for t in r0] != [t.sequence.problems for t in r1]
 
 
+def test_random_order_shows_a_case_without_a_see_with_its_players_last(data_dir):
+    """Krislet sees every 150 ms, so a third of its cycles have no see: in the original
+    order the agent still has the last one, and shuffled the case keeps it."""
+    from fakeserver.bridge.importer import import_trace
+    from sequences.build import episode_stretch
+
+    episode, _ = import_trace(data_dir / "krislet_small_1.lsf")
+    last, had = None, {}
+    for c in episode.cases:
+        last = c.scene.objects if c.scene.objects is not None else last
+        had[c.index] = last
+    assert sum(c.scene.objects is None for c in episode.cases) > 50
+    trials = X.ordering_trials(CaseBase((episode,)), runs=1, seed=0)
+    shuffled = next(t for t in trials if t.condition == "random")
+    shown = dict(shuffled.sequence.header.extra)["cases"]
+    assert sorted(shown) == [c.index for c in episode.cases] and shown != sorted(shown)
+    assert [p.scene.objects for p in shuffled.sequence.problems] == [had[i] for i in shown]
+    original = next(t for t in trials if t.condition == "original")
+    assert [p.scene for p in original.sequence.problems] == [c.scene for c in episode.cases]
+    # the same in fakeserver sequence's shuffled stretches, from the see before the stretch
+    seq = episode_stretch(CaseBase((episode,)), episode.id, 100, 3000, order="random")
+    times = {c.time: c.index for c in episode.cases}
+    assert all(p.scene.objects == had[times[p.time]] for p in seq.problems)
+
+
+def test_order_agreement_compares_each_problem_across_the_orders(cb):
+    from sequences.agreement import order_agreement
+
+    trials = X.ordering_trials(cb, runs=2, seed=0)
+    headers = {t.id: t.sequence.header for t in trials}
+
+    def answers(policy):
+        out = []
+        for t in trials:
+            cases = dict(t.sequence.header.extra)["cases"]
+            for step, p in enumerate(t.sequence.problems):
+                answered = policy(t, cases[step], step, p)
+                out.append(X.Answer(t.id, "ordering", t.condition, t.run, step, p.answer.name, answered))
+        return out
+
+    n = sum(len(t.sequence.problems) for t in trials if t.condition == "original")
+    # an answer that is a function of the problem alone: alike in both orders
+    a = order_agreement(answers(lambda t, i, step, p: p.answer.name), headers)
+    assert a["alike"] == a["of"] == n and a["share"] == 1.0 and a["differ"] == []
+    assert set(a["runs"]) == {"0", "1"}
+    # case 7 of each episode answered otherwise in random order: two differences a run
+    a = order_agreement(
+        answers(lambda t, i, step, p: "tackle" if t.condition == "random" and i == 7 else p.answer.name),
+        headers,
+    )
+    assert a["of"] - a["alike"] == 2 * len(cb.episodes)
+    assert {d["random"] for d in a["differ"]} == {"tackle"}
+    # an answer that follows the step, not the problem, differs where the orders do
+    a = order_agreement(answers(lambda t, i, step, p: "dash" if step % 2 else "turn"), headers)
+    assert 0.3 < a["share"] < 0.7
+
+
 def test_depth_gives_each_target_every_context(cb):
     trials = X.depth_trials(cb, targets=5, depths=(0, 2, 8), seed=3)
     assert Counter(t.condition for t in trials) == {"d0": 5, "d2": 5, "d8": 5}
@@ -307,6 +364,9 @@ def test_reactive_stub_answers_the_same_in_every_condition(tmp_path):
         )
         f.update({k: v["paper_f"]["mean"] for k, v in data["scores"].items()})
     assert len(f) == 6 and set(f.values()) == {1.0}, f
+    agreement = json.loads((tmp_path / "ordering" / "report.json").read_text())["scores"]["ordering/random"]["order_agreement"]
+    assert agreement["alike"] == agreement["of"] == 2 * len(cb.episodes[0].cases)
+    assert "answered alike in original and in random order: **400 of 400 (1.000)**" in (tmp_path / "ordering" / "report.md").read_text()
     # the depth curve of a second expert beside it
     from fakeserver.commands.cli import main
 

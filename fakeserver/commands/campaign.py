@@ -191,7 +191,12 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
         rare = saved_state(f)["design"].get("rare", rare)
     scored = {a.trial for a in answers}
     missing = sorted(set(headers) - scored)
-    return score(answers, rare), {
+    scores = score(answers, rare)
+    if "ordering/random" in scores:
+        from sequences.agreement import order_agreement
+
+        scores["ordering/random"]["order_agreement"] = order_agreement(answers, headers)
+    return scores, {
         "unanswered": missing,
         "incomplete_presentations": sum(unfinished.values()),
     }

@@ -82,6 +82,22 @@ def table1_lines(scores: dict) -> list[str]:
     return lines
 
 
+def _agreement_lines(scores: dict) -> list[str]:
+    """The same problem answered alike in original and in random order (sequences.agreement)."""
+    a = (scores.get("ordering/random") or {}).get("order_agreement")
+    if not a or not a["of"]:
+        return []
+    runs = ", ".join(f"{r['alike']} / {r['of']}" for r in a["runs"].values())
+    lines = [
+        f"The same problem answered alike in original and in random order: **{a['alike']} of "
+        f"{a['of']} ({a['share']:.3f})**; per run {runs}."
+    ]
+    if a["differ"]:
+        pairs = ", ".join(f"{d['original']} / {d['random']} {d['count']}" for d in a["differ"][:6])
+        lines[0] += f" Answered otherwise (original / random): {pairs}."
+    return [*lines, ""]
+
+
 def _per_action(r: dict) -> list[str]:
     out = [
         "| action | precision | recall | F | known | answered |",
@@ -172,6 +188,7 @@ def write_report(
             "",
             *table1_lines(scores),
             "",
+            *_agreement_lines(scores),
         ]
     lines += _rare_lines(scores) + _presentation_lines(presentation)
     for title, path in made:
