@@ -161,6 +161,41 @@ def test_a_held_problem_is_answered_over_its_cycles(tmp_path):
     assert [len(c.commands) for c in cases] == [2, 1]
 
 
+def test_a_held_problem_is_answered_after_its_see_reached_the_agent():
+    """A timer agent's command that comes before a held problem's see answers what it was
+    shown before (Krislet's 200 ms tick reads its last see): the answer is the first body
+    command after the see; rcssserver still ran the first one of the cycle."""
+    core = ServerCore()
+    cid = _client(core, 7)
+    problems = (_problem(10, see_offset=40.0), _problem(11, see_offset=40.0))
+    feed = core.queue.new(Sequence(SequenceHeader("s", timing="recorded"), problems), "t", None, hold=2)
+    core.queue.enqueue(feed)
+    records = []
+
+    def cycle(k, before=None, after=None):
+        c = core.begin_cycle(k)
+        records.extend(c.records)
+        if before:
+            assert not core.receive_dedicated(cid, ADDR, before).first_answer
+        assert [kind for _o, client, kind, _i in c.later if client == cid] == ["see"]
+        core.later_message(cid, "see", 0)
+        if after:
+            assert core.receive_dedicated(cid, ADDR, after).first_answer
+
+    cycle(0, b"(turn 5)\0", b"(dash 9)\0")  # the turn before the see, the dash after it
+    cycle(1, b"(dash 3)\0")
+    cycle(2, b"(turn 7)\0")  # the second problem: the turn before its see ...
+    cycle(3, None, b"(kick 1 2)\0")  # ... the kick in its next cycle, after it
+    records += core.begin_cycle(4).records
+    cases = [core.case_record(r) for r in records if hasattr(r, "step")]
+    assert [(c.step, c.action, c.held) for c in cases] == [
+        (0, Action("dash", (9.0,)), 2),
+        (1, Action("kick", (1.0, 2.0)), 2),
+    ]
+    assert [len(c.commands) for c in cases] == [3, 2]
+    assert cases[0].executed is False  # the server ran the turn, the cycle's first
+
+
 # -- import against the recorded arrival times ----------------------------------------------
 
 

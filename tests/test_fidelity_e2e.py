@@ -81,19 +81,15 @@ def test_an_agent_that_acts_on_when_its_see_arrives(tmp_path, orca):
 
 def test_a_timer_driven_agent_answers_every_held_problem(tmp_path):
     """A stub that acts every 200 ms on its own clock answers some 100 ms cycles and not
-    others; each problem held for 3 cycles gets its answer, the policy's for that problem."""
+    others; each problem held for 4 cycles gets its answer, the policy's for that problem:
+    a command its timer sent in the first instant of a problem, before the problem's see
+    had reached it (the policy's for the one before, as a real timer agent does), is not
+    taken as the answer."""
     seq = numbered_sequence(8, "timer")
     policy_says = answers(ReactivePolicy("l"), [p.scene for p in seq.problems])
-    cases = _run(tmp_path, [seq], "--policy reactive --act-on timer:200", clock="realtime", hold=3)
-    assert [c.held for c in cases] == [3] * 8
-    assert all(c.action.name != "none" for c in cases)  # every held problem got an answer
-    # the policy's for that problem; where the stub's timer fired in the first instant of a
-    # problem, before its see had reached the stub, the policy's for the one before (a real
-    # timer agent does the same): 2 of 5 full runs of the suite failed on it before
-    for i, c in enumerate(cases):
-        assert c.action == policy_says[i] or (i > 0 and c.action == policy_says[i - 1]), i
-    # most for their own problem (5 of 8 seen with the machine loaded: the see comes later)
-    assert sum(c.action == policy_says[i] for i, c in enumerate(cases)) >= 5
+    cases = _run(tmp_path, [seq], "--policy reactive --act-on timer:200", clock="realtime", hold=4)
+    assert [c.held for c in cases] == [4] * 8
+    assert [c.action for c in cases] == policy_says
 
 
 def test_observed_places_name_the_players_the_inits_will_take(tmp_path, orca):

@@ -25,13 +25,29 @@ Address = tuple[str, int]
 class Answers:
     """What the agent sent while a problem was shown: every datagram, its first body
     command, and (a problem held for several cycles) the cycles held and the first body
-    command run over them."""
+    command run over them. A held problem's answer is the first body command after a see
+    showed it (``seen``): one sent before answers what was shown before; only where no see
+    went out while it was held does the first one over its cycles (``early``) stand."""
 
     #: (bytes, came compressed, parsed) of every datagram
     commands: list = attrs.Factory(list)
     first_body: object | None = None  # the first body command the agent sent
     held: int = 0  # cycles the problem shown has been held for already
     held_executed: object | None = None  # the first body command run while it was held
+    seen: bool = False  # a see has shown the problem (the agent has had it)
+    early: object | None = None  # a held problem: the first body command before its see
+
+    def offer(self, body, held: bool) -> bool:
+        """A datagram's first body command (or None) while there is no answer yet: whether
+        it is the answer (for a held problem, only once a see has shown it)."""
+        if body is None:
+            return False
+        if self.seen or not held:
+            self.first_body = body
+            return True
+        if self.early is None:
+            self.early = body  # held, its see not out yet: an answer to what came before
+        return False
 
 
 @attrs.frozen

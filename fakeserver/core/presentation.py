@@ -239,6 +239,8 @@ class Presenter:
                 client.last_see_tail = tail
         if tail is None:
             tail = self.idle_tail(client)
+        else:
+            client.answers.seen = True  # a held problem's answer may come now
         return client.conn.send_text(f"(see {wire_time}{tail}")
 
     def idle_tail(self, client) -> str:

@@ -39,6 +39,8 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
     if a.held_executed is not None:
         executed = a.held_executed
     held, body, commands = a.held + 1, a.first_body, a.commands
+    if body is None and not a.seen:
+        body = a.early  # held with no see shown: the first body command over its cycles
     c.answers = Answers()
     records: list = []
     notes: list = []

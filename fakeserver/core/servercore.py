@@ -320,10 +320,8 @@ class ServerCore:
         # kept as received; formatted for the case log when its record is made
         answers = client.answers
         answers.commands.append((data, compressed, dg))
-        first_answer = False
-        if answers.first_body is None:
-            answers.first_body = first_body_command(dg)
-            first_answer = answers.first_body is not None
+        held = client.presenting is not None and client.presenting[0].hold > 1
+        first_answer = answers.first_body is None and answers.offer(first_body_command(dg), held)
         out: list = [Send(client.id, client.addr, client.conn.send(e)) for e in handled.now]
         client.after_sense_body.extend(handled.after_sense_body)
         if handled.sense_body_requested:
