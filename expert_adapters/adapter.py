@@ -17,6 +17,10 @@ Presets (point one at your own build with ``--expert-dir``):
 * ``helios``: ``{dir}/sample_player --player-config {dir}/player.conf --config_dir
   {dir}/formations-dt -h {host} -p {port} -t {team} {goalie}`` with goalie ``-g`` (helios-base;
   ``{dir}`` is the directory with ``sample_player`` and its formations, e.g. ``build/bin``)
+* ``trilearn``: ``{dir}/trilearn_player -number {unum} -host {host} -port {port} -team {team}
+  -f formations.conf -c player.conf``, run in ``{dir}`` (the UvA Trilearn 2003 base code's
+  ``src``; its formation slot is ``-number``, slot 1 the goalie), on a server with
+  ``player::player_types=7`` (it keeps 7 player types; added unless given);
 * ``stub-reactive``, ``stub-memory``: this project's stub agents.
 """
 
@@ -53,6 +57,12 @@ PRESETS = {
         "-goalie",
         in_dir=True,
         server_options=("player::player_types=7", "player::allow_mult_default_type=true"),
+    ),
+    "trilearn": Preset(
+        "{dir}/trilearn_player -number {unum} -host {host} -port {port} -team {team} "
+        "-f formations.conf -c player.conf",
+        in_dir=True,
+        server_options=("player::player_types=7",),
     ),
     "helios": Preset(
         "{dir}/sample_player --player-config {dir}/player.conf --config_dir {dir}/formations-dt "

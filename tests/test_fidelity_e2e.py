@@ -108,3 +108,15 @@ def test_a_presets_server_options_yield_to_the_users():
         "player::allow_mult_default_type=true",
         "player::player_types=18",
     ]
+
+
+def test_the_trilearn_preset_runs_in_its_folder_in_its_formation_slot():
+    from expert_adapters.adapter import spec_from
+
+    spec = spec_from("trilearn", "/opt/trilearn/src")
+    assert spec.cwd == "/opt/trilearn/src"  # formations.conf and player.conf are relative
+    assert spec.command("127.0.0.1", 6000, "UvA_Trilearn", 7, False) == [
+        "/opt/trilearn/src/trilearn_player", "-number", "7", "-host", "127.0.0.1", "-port",
+        "6000", "-team", "UvA_Trilearn", "-f", "formations.conf", "-c", "player.conf",
+    ]  # fmt: skip
+    assert _with_preset_options(spec.server_options, []) == ["player::player_types=7"]

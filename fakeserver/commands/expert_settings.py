@@ -35,7 +35,7 @@ def _env_pairs(value) -> tuple[tuple[str, str], ...]:
 class ExpertSettings:
     """Who the experts are and how they are shown their sequences."""
 
-    expert: str  # a preset (krislet, cmunited, helios, stub-*) or a command template
+    expert: str  # a preset (krislet, cmunited, trilearn, helios, stub-*) or a command template
     players: int = attrs.field(default=1)
     team: str = "Expert"
     expert_dir: str | None = None
@@ -48,7 +48,7 @@ class ExpertSettings:
     goalie_first: bool = False
     as_observed: bool = False
     restart_between: bool = False
-    hold: int = 1  # cycles each problem is shown (the first answer over them)
+    hold: int = 1  # cycles each problem is shown (the first answer over them after its see)
     relay_say: bool = False
     attempts: int = 3  # presentations of a sequence, the first included
     max_restarts: int = 10  # experts started again after exiting, in all
@@ -85,8 +85,8 @@ def add_expert_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--expert",
         required=True,
-        help="a preset (krislet, cmunited, helios, stub-reactive, stub-memory) or a command "
-        "template with {host} {port} {team} {unum} {goalie}",
+        help="a preset (krislet, cmunited, trilearn, helios, stub-reactive, stub-memory) or a "
+        "command template with {host} {port} {team} {unum} {goalie}",
     )
     p.add_argument("--expert-dir", default=None, help="where the preset's binary is")
     p.add_argument("--cwd", default=None, help="working directory of the experts")
@@ -126,8 +126,8 @@ def add_expert_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=1,
         metavar="K",
-        help="show each problem for K cycles and take the first answer over them (for agents "
-        "that act on their own timer, as Krislet does)",
+        help="show each problem for K cycles and take the first answer over them after its see "
+        "(for agents that act on their own timer, as Krislet does: --hold 4)",
     )
     p.add_argument(
         "--relay-say",

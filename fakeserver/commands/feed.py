@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
         type=int,
         default=1,
         metavar="K",
-        help="show each problem for K cycles and take the first answer over them",
+        help="show each problem for K cycles and take the first answer over them after its see",
     )
     p.add_argument(
         "--inline",

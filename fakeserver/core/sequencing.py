@@ -27,8 +27,9 @@ class Closed:
 
 def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Closed:
     """Close the client's cycle: the answer to its problem becomes a pending case (unless
-    the problem is held for another cycle: then the first body command over them all is
-    the answer), a finished sequence ends, a long silence is noted once."""
+    the problem is held for another cycle: then the first body command over them all after
+    a see showed it is the answer, :class:`~.client.Answers`), a finished sequence ends, a
+    long silence is noted once."""
     executed = c.session.new_cycle()
     a = c.answers
     if c.presenting is not None and a.held + 1 < c.presenting[0].hold:
