@@ -191,13 +191,18 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
     return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(_played(e.cases)))]
 
 
-def _connecting_pair(episode, kept, steps, role, name, run, tag) -> list[Trial]:
+def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> list[Trial]:
     """The two trials of one gap: ``with`` the connecting ``steps`` and ``without`` them,
-    the real cases kept before the target."""
+    the real cases kept before the target; and, given the ``whole`` window, the control:
+    the same target after every case of its window, none removed."""
     real = case_problems(kept[:-1], role)
     last = case_problem(kept[-1], "target", after=kept[-2])
+    conditions = [("with", [*real, *steps, last]), ("without", [*real, last])]
+    if whole is not None:
+        target = case_problem(whole[-1], "target", after=whole[-2])
+        conditions.append(("whole", [*case_problems(whole[:-1], role), target]))
     out = []
-    for condition, problems in (("with", [*real, *steps, last]), ("without", [*real, last])):
+    for condition, problems in conditions:
         tid = f"connecting/{name}/{condition}"
         alpha = tag["alpha"] if condition == "with" else None
         header = episode_header(tid, episode, "experiment", alpha=alpha, target=kept[-1].key)
@@ -228,11 +233,13 @@ def connecting_trials(
     score: str = "last",
     mode: str = "absolute",
     connector=None,
+    control: bool = False,
 ) -> list[Trial]:
     """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
     ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
     removed, and two sequences: ``with`` the gap bridged by Algorithm 1 at ``alpha``,
-    ``without`` it. ``score``: ``last`` (the paper: the last case is the target, the others
+    ``without`` it (``control``: and ``whole``, the window with none removed, the ceiling
+    connecting is measured against). ``score``: ``last`` (the paper: the last case is the target, the others
     context) or ``every`` (every real case is scored). ``mode``: what alpha bounds
     (:mod:`sequences.connectors`: a share of each attribute's range, or of its change).
     ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`)."""
@@ -251,10 +258,12 @@ def connecting_trials(
         picks = rng.choice(len(pool), size=per_run, replace=len(pool) < per_run)
         cuts = rng.integers(lo, hi + 1, size=per_run)
         kept_all: list[list[Case]] = []
+        windows: list = []
         for p, k in zip(picks.tolist(), cuts.tolist(), strict=True):
             n, i = pool[p]
             cases = cb.episodes[n].cases[i - window + 1 : i + 1]
             kept_all.append([*cases[: window - 1 - k], cases[-1]])
+            windows.append(list(cases) if control else None)
         # every gap of the run in one batch (of Algorithm 1, or the world walked)
         # the world walk starts from the last kept case with a see (a cycle without one shows
         # no world); Algorithm 1, the paper's, from the case before the gap as it is
@@ -268,13 +277,13 @@ def connecting_trials(
         teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
         bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector)
         trials = []
-        for t, (kept, bridge, p, k) in enumerate(
-            zip(kept_all, bridges, picks.tolist(), cuts.tolist(), strict=True)
+        for t, (kept, bridge, p, k, whole) in enumerate(
+            zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, strict=True)
         ):
             episode = cb.episodes[pool[p][0]]
             tag = dict(removed=k, score=score, mode=mode, connector=connector, alpha=alpha)
             trials += _connecting_pair(
-                episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag
+                episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag, whole
             )
         out += _shuffled(trials, rng)
     return out

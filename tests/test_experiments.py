@@ -79,6 +79,48 @@ def test_connecting_follows_the_paper_protocol(cb):
         ]
 
 
+def test_the_connecting_control_is_the_same_target_after_its_whole_window(cb):
+    plain = X.connecting_trials(cb, runs=2, per_run=12, seed=4)
+    trials = X.connecting_trials(cb, runs=2, per_run=12, seed=4, control=True)
+    # the same picks, the same with and without, and a third condition beside them
+    assert {t.id: t.sequence for t in trials if t.condition != "whole"} == {t.id: t.sequence for t in plain}
+    assert Counter(t.condition for t in trials) == {"with": 24, "without": 24, "whole": 24}
+    units = {}
+    for t in trials:
+        units.setdefault(t.id.rsplit("/", 1)[0], {})[t.condition] = t.sequence
+    for u in units.values():
+        whole, wo = u["whole"], u["without"]
+        assert whole.header.target == wo.header.target and whole.header.alpha is None
+        ep, idx = whole.header.target.rsplit(":", 1)
+        cases = cb.episode(ep).cases[int(idx) - 19 : int(idx) + 1]
+        assert [p.scene for p in whole.problems] == [c.scene for c in cases]  # none removed
+        assert [p.role for p in whole.problems] == ["context"] * 19 + ["target"]
+        assert whole.problems[-1].scene == wo.problems[-1].scene
+    # a shard keeps a pick's three trials together
+    parts = [X.shard(trials, k, 3) for k in (1, 2, 3)]
+    for part in parts:
+        got = Counter(t.id.rsplit("/", 1)[0] for t in part)
+        assert set(got.values()) == {3}
+
+
+def test_recovered_is_the_share_of_the_gap_with_a_bootstrap_interval():
+    from sequences.recovery import recovered
+
+    with_, without, whole = {"0": 0.8, "1": 0.7, "2": 0.75}, {"0": 0.6, "1": 0.5, "2": 0.55}, {"0": 1.0, "1": 0.9, "2": 0.95}
+    r = recovered(with_, without, whole)
+    assert r["recovered"] == pytest.approx(0.5) and r["gap"] == pytest.approx(0.4)
+    assert r["gained"] == pytest.approx(0.2) and r["runs"] == 3
+    assert r["low"] <= 0.5 <= r["high"] and r["low"] < r["high"]
+    assert recovered(with_, without, whole) == r  # seeded
+    # the ceiling reached, and no better than the jump
+    assert recovered(whole, without, whole)["recovered"] == pytest.approx(1.0)
+    assert recovered(without, without, whole)["recovered"] == pytest.approx(0.0)
+    # no gap: no ratio; no common run: nothing
+    assert recovered(with_, without, without)["recovered"] is None
+    assert recovered({"0": 1.0}, {"1": 1.0}, {"2": 1.0}) is None
+    assert recovered({"0": 0.7}, {"0": 0.5}, {"0": 0.9})["low"] is None  # one run: no interval
+
+
 def test_connecting_every_scores_all_real_cases(cb):
     t = X.connecting_trials(cb, runs=1, per_run=2, seed=1, score="every")[0]
     assert {p.role for p in t.sequence.problems if p.answer is not None} == {"target"}
@@ -394,6 +436,26 @@ def test_reactive_stub_answers_the_same_in_every_condition(tmp_path):
     text = (tmp_path / "cmp" / "compare.md").read_text()
     assert "| stub-reactive | stub-memory |" in text and "| context 4 | 1.000 |" in text
     assert (tmp_path / "cmp" / "plots" / "depth.png").stat().st_size > 5000
+
+
+@pytest.mark.slow
+def test_a_connecting_campaign_reports_the_control_and_what_connecting_recovers(tmp_path):
+    cb = observed_case_base("memory", episodes=1, cycles=300, seed=2)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    design = {**_paper_connecting(tmp_path / "cb.jsonl", per_run=15), "control": True}
+    data = run_campaign(design, cb, tmp_path / "c", _expert("memory"), progress=False, out=io.StringIO())
+    scores = data["scores"]
+    assert {k: v["scored"] for k, v in scores.items()} == {
+        "connecting/with": 30, "connecting/without": 30, "connecting/whole": 30,
+    }  # fmt: skip
+    mean = {c: scores[f"connecting/{c}"]["paper_f"]["mean"] for c in ("with", "without", "whole")}
+    rec = scores["connecting/with"]["recovered"]["paper_f"]
+    assert rec["gap"] == pytest.approx(mean["whole"] - mean["without"])
+    if abs(rec["gap"]) > 1e-9:
+        assert rec["recovered"] == pytest.approx((mean["with"] - mean["without"]) / rec["gap"])
+    report = (tmp_path / "c" / "report.md").read_text()
+    assert "| none removed (the control) |" in report
+    assert ("Connecting recovered" in report) == (rec["recovered"] is not None)
 
 
 @pytest.mark.slow

@@ -54,6 +54,7 @@ DESIGN = {
         "mode",
         "method",
         "timing",
+        "control",
     ),
     "mining": ("rare", "alpha", "context", "limit", "method", "timing"),
     "depth": ("runs", "targets", "depths", "timing"),
@@ -127,6 +128,7 @@ def _design_trials(design: dict, cb, secondary=None):
             design["score"],
             design.get("mode", "absolute"),
             connector_for(design.get("method", "stimulus"), cb),
+            control=bool(design.get("control", False)),
         )
     if exp == "mining":
         return X.mining_trials(
@@ -196,6 +198,17 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
         from sequences.agreement import order_agreement
 
         scores["ordering/random"]["order_agreement"] = order_agreement(answers, headers)
+    if {"connecting/with", "connecting/without", "connecting/whole"} <= set(scores):
+        from sequences.recovery import recovered
+
+        per_run = {
+            f: [
+                {r: v[f] for r, v in scores[f"connecting/{c}"]["runs"].items()}
+                for c in ("with", "without", "whole")
+            ]
+            for f in ("paper_f", "all_f")
+        }
+        scores["connecting/with"]["recovered"] = {f: recovered(*rs) for f, rs in per_run.items()}
     return scores, {
         "unanswered": missing,
         "incomplete_presentations": sum(unfinished.values()),

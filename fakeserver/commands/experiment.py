@@ -107,6 +107,13 @@ def _connecting_parser(esub) -> None:
         default="absolute",
         help="what alpha bounds: a share of each attribute's range, or of its change (docs/connectors.md)",
     )
+    c.add_argument(
+        "--control",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also each target after its whole window, none removed: the ceiling, and how much "
+        "of the gap to it connecting recovers (default on)",
+    )
     add_method_arg(c)
     _campaign_args(c)
 

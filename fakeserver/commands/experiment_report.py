@@ -16,6 +16,7 @@ _ORDER = [
     "ordering/random",
     "connecting/with",
     "connecting/without",
+    "connecting/whole",
     "mining/mined",
     "mining/random",
 ]
@@ -24,6 +25,7 @@ _LABEL = {
     "ordering/random": "random order",
     "connecting/with": "with connecting",
     "connecting/without": "without connecting",
+    "connecting/whole": "none removed (the control)",
     "mining/mined": "mined (rare action)",
     "mining/random": "drawn at random",
 }
@@ -96,6 +98,30 @@ def _agreement_lines(scores: dict) -> list[str]:
         pairs = ", ".join(f"{d['original']} / {d['random']} {d['count']}" for d in a["differ"][:6])
         lines[0] += f" Answered otherwise (original / random): {pairs}."
     return [*lines, ""]
+
+
+def _recovered_lines(scores: dict) -> list[str]:
+    """How much of the gap between without and none removed connecting recovers."""
+    rec = (scores.get("connecting/with") or {}).get("recovered")
+    if not rec:
+        return []
+    parts = []
+    for key, what in (("paper_f", "dash/turn/kick"), ("all_f", "every action")):
+        r = rec.get(key)
+        if not r or r["recovered"] is None:
+            continue
+        ci = f" [{r['low']:.2f}, {r['high']:.2f}]" if r["low"] is not None else ""
+        parts.append(
+            f"{r['recovered']:.2f}{ci} of a gap of {r['gap']:.3f} ({what}, {r['runs']} runs)"
+        )
+    if not parts:
+        return []
+    return [
+        "Connecting recovered (with - without) / (none removed - without): "
+        + "; ".join(parts)
+        + " (95% interval: a bootstrap over runs).",
+        "",
+    ]
 
 
 def _per_action(r: dict) -> list[str]:
@@ -189,6 +215,7 @@ def write_report(
             *table1_lines(scores),
             "",
             *_agreement_lines(scores),
+            *_recovered_lines(scores),
         ]
     lines += _rare_lines(scores) + _presentation_lines(presentation)
     for title, path in made:
