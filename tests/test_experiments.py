@@ -454,7 +454,7 @@ def test_a_connecting_campaign_reports_the_control_and_what_connecting_recovers(
     if abs(rec["gap"]) > 1e-9:
         assert rec["recovered"] == pytest.approx((mean["with"] - mean["without"]) / rec["gap"])
     report = (tmp_path / "c" / "report.md").read_text()
-    assert "| none removed (the control) |" in report
+    assert "| none removed (control) |" in report
     assert ("Connecting recovered" in report) == (rec["recovered"] is not None)
 
 

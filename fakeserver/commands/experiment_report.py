@@ -25,7 +25,7 @@ _LABEL = {
     "ordering/random": "random order",
     "connecting/with": "with connecting",
     "connecting/without": "without connecting",
-    "connecting/whole": "none removed (the control)",
+    "connecting/whole": "none removed (control)",
     "mining/mined": "mined (rare action)",
     "mining/random": "drawn at random",
 }
