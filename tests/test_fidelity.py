@@ -196,6 +196,26 @@ def test_a_held_problem_is_answered_after_its_see_reached_the_agent():
     assert cases[0].executed is False  # the server ran the turn, the cycle's first
 
 
+def test_a_held_problems_answer_comes_not_at_once_after_its_see():
+    """A command that comes within a few milliseconds of the see was made before the agent
+    had read it (its timer fired while the see waited in its socket): not the answer."""
+    from fakeserver.core.client import REACTION_S
+
+    core = ServerCore()
+    cid = _client(core, 7)
+    feed = core.queue.new(
+        Sequence(SequenceHeader("s", timing="recorded"), (_problem(10, see_offset=40.0),)), "t", None, hold=2
+    )
+    core.queue.enqueue(feed)
+    records = list(core.begin_cycle(0).records)
+    core.later_message(cid, "see", 0, now=100.0)
+    assert not core.receive_dedicated(cid, ADDR, b"(turn 5)\0", now=100.0 + REACTION_S / 4).first_answer
+    assert core.receive_dedicated(cid, ADDR, b"(dash 9)\0", now=100.0 + REACTION_S * 2).first_answer
+    records += core.begin_cycle(1).records + core.begin_cycle(2).records
+    (case,) = [core.case_record(r) for r in records if hasattr(r, "step")]
+    assert case.action == Action("dash", (9.0,)) and len(case.commands) == 2
+
+
 # -- import against the recorded arrival times ----------------------------------------------
 
 

@@ -20,6 +20,10 @@ __all__ = ["Client", "Answers", "Listener", "ClientStatus"]
 
 Address = tuple[str, int]
 
+#: a held problem: the least time after its see went out for a command to be an answer to it
+#: (the agent reads and parses the see first; a Python stub or Krislet's Java take some ms)
+REACTION_S = 0.020
+
 
 @attrs.define
 class Answers:
@@ -35,14 +39,21 @@ class Answers:
     held: int = 0  # cycles the problem shown has been held for already
     held_executed: object | None = None  # the first body command run while it was held
     seen: bool = False  # a see has shown the problem (the agent has had it)
+    #: when the first see showing it went out (the shell's clock, s; None: not told)
+    seen_at: float | None = None
     early: object | None = None  # a held problem: the first body command before its see
 
-    def offer(self, body, held: bool) -> bool:
-        """A datagram's first body command (or None) while there is no answer yet: whether
-        it is the answer (for a held problem, only once a see has shown it)."""
+    def offer(self, body, held: bool, now: float | None = None) -> bool:
+        """A datagram's first body command (or None) while there is no answer yet, come at
+        ``now`` (the shell's clock, where it says): whether it is the answer. For a held
+        problem, only once a see has shown it, and not sooner than :data:`REACTION_S` after
+        it went out: one that comes at once was made from the see before (the agent's timer
+        fired while the new see waited in its socket or was being parsed)."""
         if body is None:
             return False
-        if self.seen or not held:
+        if not held or (
+            self.seen and (now is None or self.seen_at is None or now - self.seen_at >= REACTION_S)
+        ):
             self.first_body = body
             return True
         if self.early is None:

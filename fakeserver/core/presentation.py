@@ -202,10 +202,14 @@ class Presenter:
         out.sort(key=lambda item: (item[0], item[1] != "see"))
         return out
 
-    def later_message(self, client, kind: str, index: int, wire_time: int) -> bytes | None:
-        """The datagram of one of :meth:`later`'s items, made when it is due."""
+    def later_message(self, client, kind: str, index: int, wire_time: int, now=None) -> bytes | None:
+        """The datagram of one of :meth:`later`'s items, made when it is due (``now``: the
+        shell's clock, where it says; a held problem's answer comes after its see)."""
         if kind == "see":
-            return self.see(client, wire_time)
+            see = self.see(client, wire_time)
+            if client.answers.seen and client.answers.seen_at is None:
+                client.answers.seen_at = now
+            return see
         problem = self.problem(client)
         if problem is None:
             return None

@@ -310,7 +310,7 @@ class ServerCore:
 
     # -- a dedicated port -----------------------------------------------------------------
 
-    def receive_dedicated(self, client_id: int, addr: Address, data: bytes) -> Received:
+    def receive_dedicated(self, client_id: int, addr: Address, data: bytes, now=None) -> Received:
         client = self.clients.get(client_id)
         if client is None or addr != client.addr or client.session.gone:
             return Received()  # a stranger, or a closed port: the real kernel drops it
@@ -321,7 +321,7 @@ class ServerCore:
         answers = client.answers
         answers.commands.append((data, compressed, dg))
         held = client.presenting is not None and client.presenting[0].hold > 1
-        first_answer = answers.first_body is None and answers.offer(first_body_command(dg), held)
+        first_answer = answers.first_body is None and answers.offer(first_body_command(dg), held, now)
         out: list = [Send(client.id, client.addr, client.conn.send(e)) for e in handled.now]
         client.after_sense_body.extend(handled.after_sense_body)
         if handled.sense_body_requested:
@@ -452,12 +452,14 @@ class ServerCore:
         feed, step = c.presenting
         return feed.facts(step) if facts else feed.problems[step]
 
-    def later_message(self, client_id: int, kind: str = "see", index: int = 0) -> Send | None:
-        """A message due later in the cycle (:attr:`Cycle.later`), made now."""
+    def later_message(
+        self, client_id: int, kind: str = "see", index: int = 0, now: float | None = None
+    ) -> Send | None:
+        """A message due later in the cycle (:attr:`Cycle.later`), made ``now`` (shell's clock)."""
         c = self.clients.get(client_id)
         if c is None or c.session.gone:
             return None
-        data = self.presenter.later_message(c, kind, index, c.wire_time)
+        data = self.presenter.later_message(c, kind, index, c.wire_time, now)
         return None if data is None else Send(c.id, c.addr, data)
 
     def think(self, client_id: int) -> Send | None:

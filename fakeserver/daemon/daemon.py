@@ -279,16 +279,16 @@ class FakeServer:
             await self.clock.read_client(rt)
         rt.sock.close()
 
-    def receive(self, rt: Runtime, data: bytes):
-        """One datagram from a client's port; returns the core's :class:`Received` (None for
-        a monitor's, or where it failed)."""
+    def receive(self, rt: Runtime, data: bytes, arrived: float | None = None):
+        """One datagram from a client's port (``arrived``: when, by the kernel's stamp);
+        returns the core's :class:`Received` (None for a monitor's, or where it failed)."""
         mon = self.core.monitors.get(rt.client_id)
         if mon is not None:
             self._handle(self.core.receive_monitor(mon.id, mon.addr, data))
             return None
         client = self.core.clients[rt.client_id]
         try:
-            received = self.core.receive_dedicated(rt.client_id, client.addr, data)
+            received = self.core.receive_dedicated(rt.client_id, client.addr, data, arrived)
             self._handle(received)
             return received
         except Exception as exc:  # ends that client (its sequence incomplete), not the daemon
@@ -306,9 +306,10 @@ class FakeServer:
                 self.vanished(rt, exc)
                 return
             for data, age in batch:
-                received = self.receive(rt, data)
+                arrived = trio.current_time() - age
+                received = self.receive(rt, data, arrived)
                 if first_answer is not None and received is not None and received.first_answer:
-                    first_answer(rt, trio.current_time() - age)
+                    first_answer(rt, arrived)
                 if rt.closed:
                     break
 

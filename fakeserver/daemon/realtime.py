@@ -63,7 +63,7 @@ class RealtimeClock:
             server.flush_log()
             for offset, cid, kind, index in cycle.later:
                 await sleep_until_precisely(boundary + offset / 1000.0 / scale, config.spin)
-                message = server.core.later_message(cid, kind, index)
+                message = server.core.later_message(cid, kind, index, trio.current_time())
                 if message is not None:
                     server.send(message)
             length = step if cycle.length_ms is None else cycle.length_ms / 1000.0 / scale
