@@ -5,7 +5,7 @@ one that answers on arrival (it does not)."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fakeserver.core.phase import PhaseLock
@@ -39,6 +39,17 @@ def test_a_timer_agent_is_brought_to_its_recorded_phase(recorded, live):
     near = np.minimum(np.abs(tail), np.abs(np.abs(tail) - 20.0))
     assert np.median(near) < lock.min_shift_ms + 0.3  # what is left is below the first shift
     assert lock.state in ("locked", "locking")
+
+
+def test_an_agent_that_answers_on_arrival_is_left_alone_whatever_its_jitter():
+    # a probe whose answer looks like a quarter to a half of it followed is asked again,
+    # larger: an agent on arrival must still come out off, not locked by a run of chance
+    states = set()
+    for seed in range(200):
+        lock = PhaseLock()
+        run(lock, lambda start, phase: 3.0, 5.0, 5.0, cycles=300, seed=seed)
+        states.add(lock.state.value)
+    assert states == {"off"}
 
 
 def test_an_agent_that_answers_on_arrival_is_left_alone():
@@ -109,6 +120,7 @@ def test_an_answer_is_timed_by_its_arrival_not_by_when_it_was_read():
 
 
 @given(recorded=st.floats(0, 20), live=st.floats(0, 20), seed=st.integers(0, 1000))
+@example(recorded=0.0, live=0.0, seed=208)  # the jitter made the 1 ms probe look half followed
 @settings(max_examples=40, deadline=None)
 def test_once_locked_the_phase_is_held_to_a_fraction_of_a_millisecond(recorded, live, seed):
     """With 0.3 ms of jitter on each answer, tracking the median of the last differences

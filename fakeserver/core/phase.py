@@ -10,8 +10,9 @@ again, the agent's timer has a phase of its own (ORCA's starts when the process 
 :class:`PhaseLock` compares, cycle by cycle, when the agent answered after the daemon's
 sense_body with when it answered in the recording, and asks the shell to start the next cycle
 later (or sooner) by the median difference. Locking is tried, not assumed: after a shift the
-agent's offsets must move by it; an agent that answers on arrival (its offset does not depend
-on the phase: helios-base, the stub agents) is left alone from then on.
+agent's offsets must move by it (a move of a quarter to a half of it is asked again, with a
+probe twice as large); an agent that answers on arrival (its offset does not depend on the
+phase: helios-base, the stub agents) is left alone from then on.
 
 Once locked it keeps tracking: the last ``track`` differences (each moved by the shifts made
 since it was taken), their median corrected as soon as it is ``track_shift_ms`` off. Some
@@ -55,6 +56,9 @@ class PhaseLock:
     track: int = 60
     track_shift_ms: float = 0.1
     track_max_ms: float = 2.0
+    #: a shift that moved the offsets by a quarter to a half of it says neither: it is
+    #: asked again (a probe twice as large), this many times at most (then the lock is off)
+    max_probes: int = 3
     #: locking; locked (the last shift moved the offsets as asked); off (they did not move:
     #: the agent answers on arrival)
     state: LockState = LockState.LOCKING
@@ -62,6 +66,7 @@ class PhaseLock:
     _diffs: list = attrs.Factory(list)
     _expect: float | None = None  # the median the last shift should have brought
     _history: list = attrs.Factory(list)  # locked: the last ``track`` differences
+    _probes: int = 0  # shifts asked again
 
     def add(self, live_ms: float, recorded_ms: float) -> float:
         """One cycle's first answer: ``live_ms`` after the daemon's sense_body,
@@ -80,10 +85,15 @@ class PhaseLock:
         if q75 - q25 > self.max_spread_ms:
             return 0.0
         if self._expect is not None and self.state is LockState.LOCKING:
-            if abs(med - self._expect) > 0.5 * abs(self.shifts[-1]):
+            asked = self.shifts[-1]
+            moved = self._expect + asked - med  # how far the shift moved the offsets
+            if abs(moved - asked) <= 0.5 * abs(asked):
+                self.state = LockState.LOCKED
+            elif abs(moved) <= 0.25 * abs(asked) or self._probes >= self.max_probes:
                 self.state = LockState.OFF  # the answers follow the messages, not the phase
                 return 0.0
-            self.state = LockState.LOCKED
+            else:  # moved, but by less than half of it: the jitter's doing? ask again
+                self._probes += 1
         self._expect = None
         if self.state is LockState.LOCKED:
             self._history = [float(x) for x in d]
@@ -91,8 +101,9 @@ class PhaseLock:
             return 0.0
         if self.state is LockState.LOCKING and abs(med) < self.min_shift_ms:
             # too near to tell a timer from an agent that answers on arrival: probe with a
-            # shift of the first size, and see whether the answers follow it
-            shift = self.min_shift_ms
+            # shift of the first size (twice as large each time it is asked again), and see
+            # whether the answers follow it
+            shift = self.min_shift_ms * 2.0**self._probes
             self.shifts.append(shift)
             self._expect = med - shift
             return shift
