@@ -47,6 +47,7 @@ from .hidden_state import HiddenPair, answers_case_base, hidden_state
 from .problem import Sequence, SequenceHeader
 from .search import CaseIndex
 from .shards import parse_shard, shard
+from .shares import wilson
 
 __all__ = [
     "EXPERIMENTS",
@@ -488,6 +489,7 @@ def score(answers: list[Answer], rare: str | None = None) -> dict:
                 "answered": sum(a == rare for _k, a in pooled),
                 "of": len(pooled),
             }
+            row["rare"]["interval"] = wilson(row["rare"]["answered"], len(pooled))  # 95%
             if exp == "mining" and cond in PAPER_MINING:
                 row["rare"]["paper"] = list(PAPER_MINING[cond])
         out[f"{exp}/{cond}"] = row

@@ -103,6 +103,22 @@ def test_the_connecting_control_is_the_same_target_after_its_whole_window(cb):
         assert set(got.values()) == {3}
 
 
+@given(n=st.integers(1, 2000), data=st.data())
+@settings(max_examples=60, deadline=None)
+def test_a_share_has_its_wilson_interval(n, data):
+    """Checked against scipy's (binomtest(...).proportion_ci(method="wilson"))."""
+    from scipy.stats import binomtest
+
+    from sequences.shares import wilson
+
+    k = data.draw(st.integers(0, n))
+    ref = binomtest(k, n).proportion_ci(method="wilson")
+    lo, hi = wilson(k, n)
+    assert lo == pytest.approx(ref.low, abs=1e-7) and hi == pytest.approx(ref.high, abs=1e-7)
+    assert 0.0 <= lo <= k / n <= hi <= 1.0
+    assert wilson(0, 0) is None
+
+
 def test_recovered_is_the_share_of_the_gap_with_a_bootstrap_interval():
     from sequences.recovery import recovered
 
@@ -479,7 +495,18 @@ def test_mining_counts_the_rare_action(tmp_path):
     assert mined["of"] == drawn["of"] == 15
     # the memory stub kicks what it is shown at its feet: the mined problems draw more kicks
     assert mined["answered"] > drawn["answered"]
-    assert "| mined (rare action) |" in (tmp_path / "m" / "report.md").read_text()
+    report = (tmp_path / "m" / "report.md").read_text()
+    assert "| mined (rare action) |" in report
+    # each share with its 95% (Wilson) interval, in the table and in a plot of its own
+    from sequences.shares import wilson
+
+    for r in (mined, drawn):
+        assert tuple(r["interval"]) == wilson(r["answered"], 15)
+        lo, hi = r["interval"]
+        assert lo <= r["answered"] / 15 <= hi
+        assert f"| {r['answered']} kick | 15 | {r['answered'] / 15:.3f} [{lo:.3f}, {hi:.3f}] |" in report
+    assert "634 of 883 (0.718)" in report
+    assert (tmp_path / "m" / "plots" / "rare.png").stat().st_size > 5000
     assert (
         replay_offline([tmp_path / "m"], "memory")[0]
         == replay_offline([tmp_path / "m"], "memory")[1]

@@ -146,7 +146,7 @@ def _confusion(r: dict) -> list[str]:
 
 
 def _plots(folder: Path, scores: dict) -> list[tuple[str, str]]:
-    from .plots import conditions_plot, depth_plot, per_action_plot
+    from .plots import conditions_plot, depth_plot, per_action_plot, rare_plot
 
     plots = folder / "plots"
     plots.mkdir(exist_ok=True)
@@ -176,6 +176,13 @@ def _plots(folder: Path, scores: dict) -> list[tuple[str, str]]:
             ],
         )
         made.append(("F per action and condition (pooled over runs)", "plots/per_action.png"))
+    rare = [k for k in every if scores[k].get("rare", {}).get("interval")]
+    if rare and all(k.startswith("mining/") for k in rare):
+        rare_plot(
+            plots / "rare.png",
+            [{"label": label(k), **scores[k]["rare"]} for k in rare],
+        )
+        made.append(("the rare action's share answered, 95% intervals, the paper's as red diamonds", "plots/rare.png"))
     depth = [k for k in every if k.startswith("depth/")]
     if depth:
         pts = [
@@ -274,12 +281,20 @@ def _rare_lines(scores: dict) -> list[str]:
     rare = [(k, scores[k]["rare"]) for k in ordered_keys(scores) if "rare" in scores[k]]
     if not rare:
         return []
-    lines = ["## Rare action answered", "", "| condition | answered | of | paper |", "| --- | --- | --- | --- |"]
+    lines = [
+        "## Rare action answered",
+        "",
+        "| condition | answered | of | share (95% Wilson interval) | paper |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for k, r in rare:
         p = PAPER_MINING.get(k.split("/", 1)[1])
-        lines.append(
-            f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {f'{p[0]} of {p[1]}' if p else '-'} |"
-        )
+        ci = r.get("interval")
+        share = "-" if not r["of"] else f"{r['answered'] / r['of']:.3f}"
+        if ci:
+            share += f" [{ci[0]:.3f}, {ci[1]:.3f}]"
+        paper = f"{p[0]} of {p[1]} ({p[0] / p[1]:.3f})" if p else "-"
+        lines.append(f"| {label(k)} | {r['answered']} {r['action']} | {r['of']} | {share} | {paper} |")
     return [*lines, ""]
 
 

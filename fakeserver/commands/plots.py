@@ -140,6 +140,33 @@ def conditions_plot(path, rows: list[dict], paper: dict | None = None) -> None:
     save(plt, fig, path)
 
 
+def rare_plot(path, rows: list[dict]) -> None:
+    """The share of problems answered with the rare action per condition (mining), with
+    its 95% interval and the paper's share where it has one. ``rows``: label, action,
+    answered, of, interval, paper ([k, n] or absent)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(rows) + 2), 4), dpi=100)
+    xs = range(len(rows))
+    shares = [r["answered"] / r["of"] if r["of"] else 0.0 for r in rows]
+    err = [
+        [s - r["interval"][0] for s, r in zip(shares, rows, strict=True)],
+        [r["interval"][1] - s for s, r in zip(shares, rows, strict=True)],
+    ]
+    ax.bar(xs, shares, yerr=err, capsize=4, color="tab:blue", alpha=0.8, label="this expert")
+    for x, s, r in zip(xs, shares, rows, strict=True):
+        ax.annotate(f"{r['answered']} of {r['of']}", (x, s), textcoords="offset points", xytext=(0, 4), ha="center", fontsize="small")
+    marks = [(x, r["paper"][0] / r["paper"][1]) for x, r in zip(xs, rows, strict=True) if r.get("paper")]
+    if marks:
+        ax.scatter([x for x, _p in marks], [p for _x, p in marks], color="tab:red", marker="D", zorder=3, label="paper (CMUnited)")
+    ax.set_xticks(list(xs))
+    ax.set_xticklabels([r["label"] for r in rows], rotation=15)
+    ax.set_ylabel(f"share answered with {rows[0]['action']}" if rows else "share")
+    ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="upper right")
+    save(plt, fig, path)
+
+
 def per_action_plot(path, conditions: list[tuple[str, dict]]) -> None:
     """F per action, grouped by action, one bar per condition (``{action: F}``)."""
     plt = _pyplot()
