@@ -331,7 +331,8 @@ def test_score_over_the_paper_actions_and_every_action():
     # run 1: dash P 0 -> F 0, turn P 1/2 R 1 F 2/3
     assert s["runs"]["1"]["paper_f"] == pytest.approx(1 / 3)
     assert s["paper_f"]["mean"] == pytest.approx((5 / 6 + 1 / 3) / 2)
-    assert s["paper"] == 0.80 and s["rare"] == {"action": "kick", "answered": 0, "of": 5}
+    assert s["paper"] == 0.80
+    assert s["rare"] == {"action": "kick", "answered": 0, "of": 5, "interval": (0.0, pytest.approx(0.4345, abs=1e-4))}
 
 
 def test_hidden_state_finds_the_same_scene_answered_otherwise():
