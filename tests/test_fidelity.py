@@ -216,6 +216,28 @@ def test_a_held_problems_answer_comes_not_at_once_after_its_see():
     assert case.action == Action("dash", (9.0,)) and len(case.commands) == 2
 
 
+def test_a_synch_see_players_held_problem_is_answered_not_at_once_after_its_see():
+    """The see of a synch-see player goes out with the cycle's rest: the shell says when."""
+    from fakeserver.core.client import REACTION_S
+
+    core = ServerCore()
+    cid = _client(core, 19)
+    core.receive_dedicated(cid, ADDR, b"(synch_see)\0")
+    feed = core.queue.new(Sequence(SequenceHeader("s", timing="recorded"), (_problem(10), _problem(11))), "t", None, hold=2)
+    core.queue.enqueue(feed)
+    records = []
+    for k, now in enumerate((100.0, 100.1, 100.2, 100.3)):
+        records += core.begin_cycle_heads(k).records
+        rest = core.cycle_rest(k, now)
+        if k in (0, 2):
+            assert any(s.client == cid and s.data.startswith(b"(see ") for s in rest.sends)
+            assert not core.receive_dedicated(cid, ADDR, b"(turn 5)\0", now=now + REACTION_S / 4).first_answer
+            assert core.receive_dedicated(cid, ADDR, b"(dash 9)\0", now=now + REACTION_S * 2).first_answer
+    records += core.begin_cycle_heads(4).records
+    cases = [core.case_record(r) for r in records if hasattr(r, "step")]
+    assert [c.action for c in cases] == [Action("dash", (9.0,))] * 2
+
+
 # -- import against the recorded arrival times ----------------------------------------------
 
 

@@ -141,9 +141,10 @@ class Presenter:
         out.append(self.sense_body(client, wire_time))
         return out
 
-    def rest(self, client, cycle: int, wire_time: int) -> list[bytes]:
+    def rest(self, client, cycle: int, wire_time: int, now=None) -> list[bytes]:
         """What follows the sense_body: replies due after it, the problem's hears, and the
-        see for synch-see players."""
+        see for synch-see players (``now``: the shell's clock, where it says: when a held
+        problem's see went out)."""
         out: list[bytes] = []
         problem = self.problem(client)
         for event in client.after_sense_body:
@@ -164,6 +165,8 @@ class Presenter:
                     out.append(self.see(client, wire_time))
             elif problem is not None and problem.has_see:
                 out.append(self.see(client, wire_time))
+            if client.answers.seen and client.answers.seen_at is None:
+                client.answers.seen_at = now
         return out
 
     def cycle_ms(self, client) -> float | None:

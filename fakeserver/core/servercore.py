@@ -424,14 +424,14 @@ class ServerCore:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, c.wire_time)]
         return Cycle(tuple(sends), (), tuple(records), tuple(notes))
 
-    def cycle_rest(self, k: int) -> Cycle:
+    def cycle_rest(self, k: int, now=None) -> Cycle:
         """The second half of :meth:`begin_cycle`: what follows the heads (the sees of
         synch-see players, hears, replies due after the sense_body, monitors' shows), what is
-        due later in the cycle, and its length."""
+        due later in the cycle, and its length (``now``: the shell's clock, as it sends them)."""
         sends: list[Send] = []
         later: list[tuple[float, int, str, int]] = []
         for c in self._live:
-            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time)]
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time, now)]
             later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda item: item[0])
         for mon in self.monitors.values():

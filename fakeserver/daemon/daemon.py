@@ -328,16 +328,17 @@ class FakeServer:
 
     # -- the clock -------------------------------------------------------------------------
 
-    def begin_cycle(self, k: int):
+    def begin_cycle(self, k: int, timed: bool = False):
         """Close the last cycle and present this one. Every client's sense_body (the head)
         is sent before the rest of the cycle is even made: with 22 clients presenting, the
         sees and hears take as long again, and the heads' time on the wire should not wait
-        for them (nor vary with them)."""
+        for them (nor vary with them). ``timed`` (real time): the core is told when the
+        rest went out (a held problem's answer comes a little after its see)."""
         head = self.core.begin_cycle_heads(k, _time.time())
         self.records.take(head.records)
         self._apply(head.sends)
         self._note(head.notes)
-        rest = self.core.cycle_rest(k)
+        rest = self.core.cycle_rest(k, trio.current_time() if timed else None)
         self._apply(rest.sends)
         return rest
 

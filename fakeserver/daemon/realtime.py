@@ -57,7 +57,7 @@ class RealtimeClock:
                 boundary = trio.current_time()  # no burst of missed cycles
             late = trio.current_time() - boundary
             self._cycle_start = boundary
-            cycle = server.begin_cycle(k)
+            cycle = server.begin_cycle(k, timed=True)
             # how late the cycle started, and how long presenting it took (ms), for status
             server.timing.add(late * 1000.0, (trio.current_time() - boundary) * 1000.0)
             server.flush_log()
