@@ -61,9 +61,9 @@ def _server_with_cycle_starts(tmp_path):
     starts = []
     original = server.begin_cycle
 
-    def spy(k):
+    def spy(k, **kw):
         starts.append(trio.current_time())
-        return original(k)
+        return original(k, **kw)
 
     server.begin_cycle = spy
     return server, starts
