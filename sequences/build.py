@@ -122,8 +122,9 @@ def episode_stretch(
     if order not in ("original", "random", "reverse"):
         raise ValueError(f"order must be original, random or reverse, not {order!r}")
     if order != "original":
-        prior = [c.scene.objects for c in episode.cases[: cases[0].index] if c.scene.objects is not None]
-        cases = seen_last(cases, prior[-1] if prior else None)
+        earlier = episode.cases[: cases[0].index]
+        prior = next((c.scene.objects for c in reversed(earlier) if c.scene.objects is not None), None)
+        cases = seen_last(cases, prior)
     if order == "random":
         perm = np.random.default_rng(seed).permutation(len(cases))
         cases = [cases[i] for i in perm]

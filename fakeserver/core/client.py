@@ -43,6 +43,11 @@ class Answers:
     seen_at: float | None = None
     early: object | None = None  # a held problem: the first body command before its see
 
+    def saw(self, now: float | None) -> None:
+        """A see showed the problem (at ``now``, where the shell says): the first one counts."""
+        if not self.seen:
+            self.seen, self.seen_at = True, now
+
     def offer(self, body, held: bool, now: float | None = None) -> bool:
         """A datagram's first body command (or None) while there is no answer yet, come at
         ``now`` (the shell's clock, where it says): whether it is the answer. For a held

@@ -162,11 +162,9 @@ class Presenter:
                 if client.view_clock.sees_in_cycle(
                     cycle, True, session.view_width, session.view_quality
                 ):
-                    out.append(self.see(client, wire_time))
+                    out.append(self.see(client, wire_time, now))
             elif problem is not None and problem.has_see:
-                out.append(self.see(client, wire_time))
-            if client.answers.seen and client.answers.seen_at is None:
-                client.answers.seen_at = now
+                out.append(self.see(client, wire_time, now))
         return out
 
     def cycle_ms(self, client) -> float | None:
@@ -209,10 +207,7 @@ class Presenter:
         """The datagram of one of :meth:`later`'s items, made when it is due (``now``: the
         shell's clock, where it says; a held problem's answer comes after its see)."""
         if kind == "see":
-            see = self.see(client, wire_time)
-            if client.answers.seen and client.answers.seen_at is None:
-                client.answers.seen_at = now
-            return see
+            return self.see(client, wire_time, now)
         problem = self.problem(client)
         if problem is None:
             return None
@@ -233,7 +228,9 @@ class Presenter:
         # the counters, view mode and focus as the player's own commands left them
         return client.conn.send_text(client.session.sense_body_text(template, wire_time))
 
-    def see(self, client, wire_time: int) -> bytes:
+    def see(self, client, wire_time: int, now=None) -> bytes:
+        """The client's see now (``now``: the shell's clock, where it says, for when a held
+        problem was first shown)."""
         version = client.slot.version
         low = client.session.view_quality == "low"
         tail = None
@@ -247,7 +244,7 @@ class Presenter:
         if tail is None:
             tail = self.idle_tail(client)
         else:
-            client.answers.seen = True  # a held problem's answer may come now
+            client.answers.saw(now)  # a held problem's answer may come from now on
         return client.conn.send_text(f"(see {wire_time}{tail}")
 
     def idle_tail(self, client) -> str:
