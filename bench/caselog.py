@@ -27,6 +27,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from results_file import write_results  # noqa: E402
 
 from fakeserver.bridge.importer import import_any  # noqa: E402
 from fakeserver.core.servercore import Opened, PendingCase, ServerCore  # noqa: E402
@@ -95,10 +98,7 @@ def main() -> int:
         f"{out['us']['per_record']} us a record in the loop (serialising the problem again would add "
         f"{out['us']['problem_json']} us)"
     )
-    path = ROOT / "bench" / "results" / "caselog.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {path}")
+    write_results("caselog.json", out)
     return 0
 
 

@@ -47,6 +47,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+from results_file import write_results  # noqa: E402
+
 from fakeserver.core.servercore import Opened, PendingCase, ServerCore  # noqa: E402
 from fakeserver.protocol import ClientConnection, Init  # noqa: E402
 from sequences.caselog import CaseLogWriter  # noqa: E402
@@ -250,10 +252,7 @@ def main() -> int:
     )
     out = {"clients": args.clients, "cycles": args.cycles, "feeds": args.feeds, "work_us": w, "floor": f,
            "preparation_us": prep, "estimate_cycles_per_s": round(est, 1)}
-    path = ROOT / "bench" / "results" / "cycle.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {path}")
+    write_results("cycle.json", out)
     return 0
 
 

@@ -25,6 +25,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from results_file import write_results  # noqa: E402
 
 from sequences.caselog import read_caselog  # noqa: E402
 from sequences.evaluation import evaluate  # noqa: E402
@@ -127,10 +130,7 @@ def main(argv=None) -> int:
             f"run to run: {agreement['same']} / {agreement['cases']} "
             f"({agreement['same'] / agreement['cases']:.3f})"
         )
-    out = ROOT / "bench" / "results" / f"fidelity-{episode}-{args.timing}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {out}")
+    write_results(f"fidelity-{episode}-{args.timing}.json", result, indent=2)
     return 0
 
 

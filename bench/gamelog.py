@@ -30,6 +30,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from results_file import write_results  # noqa: E402
 
 from fakeserver.bridge.importer import import_any  # noqa: E402
 from fakeserver.core.monitor import monitor_params  # noqa: E402
@@ -136,10 +139,7 @@ def main() -> int:
     print(f"campaign (connecting {args.runs} x {args.per_run}, memory stub, synch): with game logs "
           f"{med_on:.2f} s, without {med_off:.2f} s (medians of {args.rounds}, alternated): "
           f"{med_on / med_off:.3f}x")  # fmt: skip
-    path = ROOT / "bench" / "results" / "gamelog.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {path}")
+    write_results("gamelog.json", out)
     return 0
 
 

@@ -14,7 +14,6 @@ rate (ms a test case, and what 7,000 would take), writes bench/results/imitate.j
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -26,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+from results_file import write_results  # noqa: E402
 from search import build, jitter  # noqa: E402
 
 from sequences.imitation import Imitator, offline_evaluation  # noqa: E402
@@ -79,10 +79,7 @@ def main() -> None:
         f"offline: {o['ms_per_case']} ms a test case, 7,000 test cases in {o['seconds_for_7000']} s (goal 30 s); "
         f"global F {o['global_f']}, coverage at 0.8 {o['coverage_at_0.8']} on jittered cases of the base"
     )
-    out = ROOT / "bench" / "results" / "imitate.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {out}")
+    write_results("imitate.json", results)
 
 
 if __name__ == "__main__":
