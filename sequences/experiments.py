@@ -31,6 +31,7 @@ from collections.abc import Iterable
 import attrs
 import numpy as np
 
+from .ablation import COMPONENTS, ablated_problems
 from .build import (
     bridge_pairs,
     case_problem,
@@ -190,6 +191,9 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
     if whole is not None:
         target = case_problem(whole[-1], "target", after=whole[-2])
         conditions.append(("whole", [*case_problems(whole[:-1], role), target]))
+    for component in tag["ablate"]:  # the whole window, one component of the gap from the jump
+        problems = ablated_problems(whole, tag["removed"], (component,), role)
+        conditions.append((f"ablate-{component}", problems))
     out = []
     for condition, problems in conditions:
         tid = f"connecting/{name}/{condition}"
@@ -206,6 +210,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             connecting=len(steps),
             mode=tag["mode"],
             method="stimulus" if tag["connector"] is None else "world",
+            **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )
         out.append(Trial("connecting", condition, run, seq))
     return out
@@ -223,6 +228,7 @@ def connecting_trials(
     mode: str = "absolute",
     connector=None,
     control: bool = False,
+    ablate: Iterable[str] = (),
 ) -> list[Trial]:
     """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
     ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
@@ -231,12 +237,21 @@ def connecting_trials(
     connecting is measured against). ``score``: ``last`` (the paper: the last case is the target, the others
     context) or ``every`` (every real case is scored). ``mode``: what alpha bounds
     (:mod:`sequences.connectors`: a share of each attribute's range, or of its change).
-    ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`)."""
+    ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`).
+    ``ablate``: components (:mod:`sequences.ablation`, ``all`` for every one at once), each a
+    condition ``ablate-<component>``: the whole window with that component of the removed
+    cases taken from the jump."""
     if score not in ("last", "every"):
         raise ValueError(f"score must be last or every, not {score!r}")
     lo, hi = remove
     if not 1 <= lo <= hi <= window - 2:
         raise ValueError(f"remove must be within 1..{window - 2}, not {lo}..{hi}")
+    ablate = tuple(ablate)
+    if ablate and not control:
+        raise ValueError("the ablation is measured against the control: it needs control (--control)")
+    for component in ablate:
+        if component not in (*COMPONENTS, "all"):
+            raise ValueError(f"unknown component {component!r}; known: {', '.join(COMPONENTS)}, all")
     pool = _eligible(cb, window - 1)
     if not pool:
         raise ValueError(f"no episode has {window} cases")
@@ -252,7 +267,7 @@ def connecting_trials(
             n, i = pool[p]
             cases = cb.episodes[n].cases[i - window + 1 : i + 1]
             kept_all.append([*cases[: window - 1 - k], cases[-1]])
-            windows.append(list(cases) if control else None)
+            windows.append(list(cases) if control or ablate else None)
         # every gap of the run in one batch (of Algorithm 1, or the world walked)
         # the world walk starts from the last kept case with a see (a cycle without one shows
         # no world); Algorithm 1, the paper's, from the case before the gap as it is
@@ -270,7 +285,10 @@ def connecting_trials(
             zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, strict=True)
         ):
             episode = cb.episodes[pool[p][0]]
-            tag = dict(removed=k, score=score, mode=mode, connector=connector, alpha=alpha)
+            tag = dict(
+                removed=k, score=score, mode=mode, connector=connector, alpha=alpha,
+                ablate=ablate,
+            )
             trials += _connecting_pair(
                 episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag, whole
             )

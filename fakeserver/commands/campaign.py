@@ -55,6 +55,7 @@ DESIGN = {
         "method",
         "timing",
         "control",
+        "ablate",
     ),
     "mining": ("rare", "alpha", "context", "limit", "method", "timing"),
     "depth": ("runs", "targets", "depths", "timing"),
@@ -129,6 +130,7 @@ def _design_trials(design: dict, cb, secondary=None):
             design.get("mode", "absolute"),
             connector_for(design.get("method", "stimulus"), cb),
             control=bool(design.get("control", False)),
+            ablate=tuple(design.get("ablate") or ()),
         )
     if exp == "mining":
         return X.mining_trials(
@@ -209,9 +211,24 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
             for f in ("paper_f", "all_f")
         }
         scores["connecting/with"]["recovered"] = {f: recovered(*rs) for f, rs in per_run.items()}
+        _ablation(scores)
     return scores, {
         "unanswered": missing,
         "incomplete_presentations": sum(unfinished.values()),
+    }
+
+
+def _ablation(scores: dict) -> None:
+    """What each component of the gap taken from the jump costs the whole window
+    (:func:`sequences.ablation.ablation_rows`), under the control's scores."""
+    from sequences.ablation import ablation_rows
+
+    conditions = {k.split("/", 1)[1]: v for k, v in scores.items() if k.startswith("connecting/")}
+    if not any(c.startswith("ablate-") for c in conditions):
+        return
+    scores["connecting/whole"]["ablation"] = {
+        f: ablation_rows({c: {r: v[f] for r, v in s["runs"].items()} for c, s in conditions.items()})
+        for f in ("paper_f", "all_f")
     }
 
 
@@ -283,10 +300,11 @@ def _check_resume(folder: Path, design: dict, cb, shard, resume: bool) -> None:
     if not (resume and state.exists()):
         return
     saved = saved_state(folder)
-    if saved["design"] != design or saved.get("shard") != (list(shard) if shard else None):
-        diff = [k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)]
-        if saved.get("shard") != (list(shard) if shard else None):
-            diff.append("shard")
+    # an option a campaign was designed before (absent from its campaign.json) was None then
+    diff = [k for k in {*design, *saved["design"]} if design.get(k) != saved["design"].get(k)]
+    if saved.get("shard") != (list(shard) if shard else None):
+        diff.append("shard")
+    if diff:
         raise ValueError(f"--resume with other design options than {state}: {', '.join(sorted(diff))}")
     if saved.get("fingerprint") != _fingerprint(cb):
         raise ValueError(f"the case base is not the one {state} was designed on")

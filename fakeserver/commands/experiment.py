@@ -114,6 +114,15 @@ def _connecting_parser(esub) -> None:
         help="also each target after its whole window, none removed: the ceiling, and how much "
         "of the gap to it connecting recovers (default on)",
     )
+    c.add_argument(
+        "--ablate",
+        nargs="*",
+        default=None,
+        metavar="COMPONENT",
+        help="also the whole window with one component of the removed cases taken from the jump, "
+        "per component (hears body ball players landmarks unseen changes clock, and all; none "
+        "named: every one): what each one costs (docs/experiments.md)",
+    )
     add_method_arg(c)
     _campaign_args(c)
 
@@ -190,6 +199,16 @@ def main(args, rcss_words: list[str]) -> int:
     for key in ("runs", "per_run", "targets", "window"):
         if getattr(args, key, 1) < 1:
             return _fail(f"--{key.replace('_', '-')} must be at least 1")
+    if getattr(args, "ablate", None) is not None:  # connecting's ablation
+        from sequences.ablation import COMPONENTS
+
+        named = args.ablate or [*COMPONENTS, "all"]
+        unknown = sorted(set(named) - {*COMPONENTS, "all"})
+        if unknown:
+            return _fail(f"--ablate: unknown component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}, all")
+        if not args.control:
+            return _fail("--ablate is measured against the control: it needs --control")
+        args.ablate = list(dict.fromkeys(named))
     alpha = getattr(args, "alpha", None)  # connecting and mining have one
     if alpha is not None and not 0.0 < alpha <= 1.0:
         return _fail("--alpha is a share of each attribute's range, in (0, 1]")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from sequences.ablation import CONDITIONS as ABLATED
 from sequences.experiments import PAPER_MINING, PAPER_TABLE1
 from sequences.storage import write_output
 
@@ -36,6 +37,8 @@ def ordered_keys(scores: dict) -> list[str]:
         if k in _ORDER:
             return (0, _ORDER.index(k), 0)
         exp, _, cond = k.partition("/")
+        if exp == "connecting" and cond in ABLATED:
+            return (0, len(_ORDER), ABLATED.index(cond))
         if exp == "depth" and cond[1:].isdigit():
             return (1, 0, int(cond[1:]))
         return (2, 0, k)
@@ -49,6 +52,9 @@ def label(key: str) -> str:
     exp, _, cond = key.partition("/")
     if exp == "depth":
         return f"context {cond[1:]}"
+    if exp == "connecting" and cond in ABLATED:
+        part = cond.removeprefix("ablate-")
+        return "every component from the jump" if part == "all" else f"{part} from the jump"
     return key
 
 
@@ -122,6 +128,32 @@ def _recovered_lines(scores: dict) -> list[str]:
         + " (95% interval: a bootstrap over runs).",
         "",
     ]
+
+
+def _ablation_lines(scores: dict) -> list[str]:
+    """What each component of the gap taken from the jump costs (sequences.ablation)."""
+    rows = ((scores.get("connecting/whole") or {}).get("ablation") or {}).get("paper_f")
+    if not rows:
+        return []
+
+    def iv(x, lo, hi, fmt):
+        return "-" if x is None else fmt.format(x) + ("" if lo is None else f" [{fmt.format(lo)}, {fmt.format(hi)}]")
+
+    lines = [
+        "## Ablation: the whole window with one component of the removed cases taken from the jump",
+        "",
+        f"Cost: none removed - ablated (global F, dash/turn/kick); share: of the gap between "
+        f"none removed and without ({rows[0]['gap']:.3f}); 95% intervals, a bootstrap over runs.",
+        "",
+        "| component from the jump | global F | cost | share of the gap | runs |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['component']} | {r['f']:.3f} | {iv(r['cost'], r['cost_low'], r['cost_high'], '{:+.3f}')} | "
+            f"{iv(r['share'], r['share_low'], r['share_high'], '{:.2f}')} | {r['runs']} |"
+        )
+    return [*lines, ""]
 
 
 def _per_action(r: dict) -> list[str]:
@@ -223,6 +255,7 @@ def write_report(
             "",
             *_agreement_lines(scores),
             *_recovered_lines(scores),
+            *_ablation_lines(scores),
         ]
     lines += _rare_lines(scores) + _presentation_lines(presentation)
     for title, path in made:
