@@ -273,7 +273,7 @@ def connect_problems(
                     extra=(
                         ("similarity", match.similarity),
                         ("mode", mode),
-                        ("method", "stimulus" if connector is None else "world"),
+                        ("method", "stimulus" if connector is None else getattr(connector, "method", "world")),
                         ("context", context),
                     ),
                 ),

@@ -209,7 +209,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             score=tag["score"],
             connecting=len(steps),
             mode=tag["mode"],
-            method="stimulus" if tag["connector"] is None else "world",
+            method="stimulus" if tag["connector"] is None else getattr(tag["connector"], "method", "world"),
             **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )
         out.append(Trial("connecting", condition, run, seq))

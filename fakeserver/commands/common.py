@@ -63,15 +63,17 @@ def check_sequence_files(paths) -> int:
 def add_method_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--method",
-        choices=["stimulus", "world"],
+        choices=["stimulus", "world", "runin"],
         default="stimulus",
-        help="connecting problems by Algorithm 1 on the stimuli (the paper's), or by walking "
-        "the localised world and seeing each step by rcssserver's rules (docs/connectors.md)",
+        help="connecting problems by Algorithm 1 on the stimuli (the paper's), by walking "
+        "the localised world and seeing each step by rcssserver's rules, or by that walk to a "
+        "run-in: the target's own world rewound by the game's physics (docs/connectors.md)",
     )
 
 
 def connector_for(method: str, cb=None):
-    """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk, rendered
+    """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk (``runin``:
+    the walk to a run-in, :mod:`fakeserver.bridge.runin`), rendered
     for the case base's protocol version (its first episode's, else 19), within the limits of
     its observed game's setup (:meth:`sequences.world.Limits.from_game`)."""
     if method == "stimulus":
@@ -89,9 +91,23 @@ def connector_for(method: str, cb=None):
     game = json.loads(first.game) if first is not None else None
     unum = first.unum if first is not None else None
 
-    def connector(start, end, alpha):
-        return connect_world(start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha))
+    if method == "runin":
+        from sequences.runin import Physics
 
+        from ..bridge.runin import connect_runin
+
+        physics = Physics.from_game(game, unum)
+
+        def connector(start, end, alpha):
+            return connect_runin(
+                start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha), physics=physics
+            )
+    else:
+
+        def connector(start, end, alpha):
+            return connect_world(start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha))
+
+    connector.method = method  # what the sequences' headers name
     return connector
 
 

@@ -1,0 +1,51 @@
+"""Run-in connecting problems (``--method runin``): the world walked from the start to the
+problem of interest's own world rewound by the game's physics, then the run-in's steps into
+it (:mod:`sequences.runin`), every step seen by rcssserver's rules
+(:func:`fakeserver.bridge.world.render_step`)."""
+
+from __future__ import annotations
+
+from sequences.problem import Problem
+from sequences.runin import Physics, as_world, rewind
+from sequences.world import Limits, walk, world_of
+
+from .world import guess_synch_see, render_step
+
+__all__ = ["RUN_IN", "connect_runin"]
+
+#: the run-in's length: helios-base's depth curve rises to 0.90 of its ceiling at 4 cycles of
+#: real context (docs/experiments.md)
+RUN_IN = 4
+
+
+def connect_runin(
+    start: Problem,
+    end: Problem,
+    alpha: float = 0.05,
+    *,
+    version: int = 19,
+    limits: Limits | None = None,
+    physics: Physics | None = None,
+    n: int = RUN_IN,
+    synch_see: bool | None = None,
+) -> list[Problem] | None:
+    """The connecting problems from ``start`` to ``end`` (role ``connecting``, without the end
+    itself): the world walk to the end's world ``n`` cycles back, then the ``n`` cycles of
+    the run-in. None where the end cannot be localised (Algorithm 1 bridges it); none where
+    it has no see (no world to rewind: the expert meets it as a first see); only the run-in
+    where the start has no see or cannot be localised."""
+    if end.scene.objects is None:
+        return []
+    b = world_of(end.scene)
+    if b is None:
+        return None
+    a = world_of(start.scene) if start.scene.objects is not None else None
+    if synch_see is None:
+        synch_see = guess_synch_see(end.scene, *([start.scene] if a is not None else []))
+    run = rewind(b, n, physics)
+    steps = []
+    if a is not None:
+        steps = walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha))
+    steps += run
+    # as Algorithm 1's and the world walk's: the end's time and play mode
+    return [Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting") for st in steps]
