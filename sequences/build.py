@@ -178,6 +178,7 @@ def _cut_problems(cases, before, cut, every, connect, alpha, episode, connector)
             alpha,
             team=episode.team,
             connector=connector,
+            cycles=[kept[i].index - kept[j].index for j, i in zip(seen, gaps, strict=True)],
         )
         bridges = dict(zip(gaps, made, strict=True))
     problems: list[Problem] = []
@@ -195,15 +196,19 @@ def bridge_pairs(
     team=None,
     mode: str = "absolute",
     connector=None,
+    cycles: list[int | None] | None = None,
 ) -> list[list[Problem]]:
     """The connecting problems (role ``connecting``, without the end) of each (start, end):
     Algorithm 1 for all at once (:func:`connect_many`), or ``connector(start, end, alpha)``
     for each (``fakeserver.bridge.world.connect_world``: the world walked), which may answer
-    None (it cannot localise a problem): Algorithm 1 bridges that one."""
+    None (it cannot localise a problem): Algorithm 1 bridges that one. ``cycles``: how many
+    cycles passed from each start to its end where that is known (both of one episode),
+    for a connector that takes them (``--method runin``)."""
     out: list[list[Problem] | None] = [None] * len(pairs)
     if connector is not None:
         for k, (a, b) in enumerate(pairs):
-            out[k] = connector(a, b, alpha)
+            c = None if cycles is None else cycles[k]
+            out[k] = connector(a, b, alpha) if c is None else connector(a, b, alpha, cycles=c)
     rest = [k for k, x in enumerate(out) if x is None]
     if rest:
         table = SceneTable.of([q for k in rest for q in pairs[k]])

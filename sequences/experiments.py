@@ -271,15 +271,11 @@ def connecting_trials(
         # every gap of the run in one batch (of Algorithm 1, or the world walked)
         # the world walk starts from the last kept case with a see (a cycle without one shows
         # no world); Algorithm 1, the paper's, from the case before the gap as it is
-        ends = [
-            (
-                case_problem(_last_seen(kept[:-1]) if connector is not None else kept[-2]),
-                case_problem(kept[-1]),
-            )
-            for kept in kept_all
-        ]
+        starts = [_last_seen(kept[:-1]) if connector is not None else kept[-2] for kept in kept_all]
+        ends = [(case_problem(s), case_problem(kept[-1])) for s, kept in zip(starts, kept_all, strict=True)]
         teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
-        bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector)
+        cycles = [kept[-1].index - s.index for s, kept in zip(starts, kept_all, strict=True)]
+        bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector, cycles=cycles)
         trials = []
         for t, (kept, bridge, p, k, whole) in enumerate(
             zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, strict=True)

@@ -281,13 +281,18 @@ def _speed_dir(sense: BodySense, v: tuple[float, float], head: float) -> float |
     return float(round(_norm(math.degrees(math.atan2(v[1], v[0])) - head)))
 
 
-def walk(a: World, b: World, limits: Limits | None = None) -> list[Step]:
+def walk(a: World, b: World, limits: Limits | None = None, k_steps: int | None = None) -> list[Step]:
     """The steps strictly between ``a`` and ``b`` (K - 1 of them; the K-th is ``b`` itself):
     every quantity at k/K of the way; an object seen in one world only stays where it was
-    seen (moving with its velocity's decay is the game's, not known here)."""
+    seen (moving with its velocity's decay is the game's, not known here). K is the least
+    that keeps every step within ``limits``, or ``k_steps`` where given (the cycles that
+    really passed between the two)."""
     limits = limits or Limits()
     pairs = _match(a, b)
-    k_steps = steps_needed(a, b, limits, pairs)
+    if k_steps is None:
+        k_steps = steps_needed(a, b, limits, pairs)
+    elif k_steps < 1:
+        raise ValueError(f"a walk takes 1 or more steps, not {k_steps}")
     objects = tuple(
         _richer(a.objects[i] if i is not None else None, b.objects[j] if j is not None else None)
         for i, j in pairs

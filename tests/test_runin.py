@@ -146,3 +146,44 @@ def test_the_observed_helios_game_runs_in_consistently(helios_cb):
         medians[method] = float(np.median(errors))
     assert medians["runin"] < 0.5  # within the see's quantisation of both balls
     assert medians["world"] > 2 * medians["runin"]  # the walk arrives from elsewhere
+
+
+def test_with_the_cycles_known_the_bridge_takes_as_many_steps_as_passed():
+    start = Problem(_scene(-20.0, 10.0, 0.0, ball=(-10.0, 8.0)), role="context")
+    end = Problem(_scene(-18.0, 9.0, 10.0, ball=(-8.0, 7.0)))
+    for cycles in (1, 2, 3, 5, 6, 12):
+        steps = connect_runin(start, end, 0.05, n=4, cycles=cycles)
+        assert len(steps) == cycles - 1
+        assert all(_flag_pairs_error(p.scene) == 0.0 for p in steps)
+    free = connect_runin(start, end, 0.05, n=4)
+    assert len(free) >= 4  # the walk's own count, then the run-in
+    # the run-in's steps are the same however many cycles the walk has before them
+    assert [p.scene for p in connect_runin(start, end, 0.05, n=4, cycles=12)[-4:]] == [p.scene for p in free[-4:]]
+    with pytest.raises(ValueError):
+        connect_runin(start, end, 0.05, cycles=0)
+
+
+def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb):
+    from fakeserver.commands.common import connector_for
+    from sequences import experiments as X
+
+    trials = X.connecting_trials(helios_cb, runs=1, per_run=30, seed=1, connector=connector_for("runin", helios_cb))
+    exact = shown = 0
+    for t in trials:
+        if t.condition != "with":
+            continue
+        extra = dict(t.sequence.header.extra)
+        assert extra["method"] == "runin"
+        problems = t.sequence.problems
+        ep, idx = t.sequence.header.target.rsplit(":", 1)
+        cases = helios_cb.episode(ep).cases
+        kept = int(idx) - extra["removed"] - 1  # the case before the gap
+        seen = next(j for j in range(kept, kept - 20, -1) if cases[j].scene.objects is not None or j == kept - 19)
+        after = len(problems) - 1 - extra["connecting"]  # the real cases shown before the bridge
+        assert [p.role for p in problems[after : len(problems) - 1]] == ["connecting"] * extra["connecting"]
+        if cases[int(idx)].scene.objects is None:  # no see at the end: no world, no bridge
+            assert extra["connecting"] == 0
+            continue
+        shown += 1
+        exact += extra["connecting"] == int(idx) - seen - 1
+    assert shown >= 10 and exact >= shown - 2  # but those whose end cannot be localised

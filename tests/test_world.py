@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from fakeserver.bridge.view import see_from
@@ -76,6 +76,7 @@ def _scene(x, y, body, neck=0.0, view="normal", ball=None, players=(), synch=Tru
 
 
 @settings(max_examples=200, deadline=None)
+@example(-26.875, -26.875, -70.75, -90.0, "narrow", False)  # three bunched flags: 1.9 deg off
 @given(
     st.floats(-52, 52),
     st.floats(-34, 34),
@@ -97,9 +98,16 @@ def test_localising_a_rendered_world_gets_it_back(x, y, body, neck, view, synch)
         for o in scene.objects
         if landmark_xy(o) is not None and o.dist is not None
     )
-    assert math.hypot(pose.x - x, pose.y - y) <= max(0.6, 2 * bound)
-    assert abs((pose.head - (body + neck) + 180) % 360 - 180) < 1.5
-    assert abs((pose.body - body + 180) % 360 - 180) < 1.5
+    off = math.hypot(pose.x - x, pose.y - y)
+    assert off <= max(0.6, 2 * bound)
+    # the heading is as good as the position leaves it: each flag's bearing from where the
+    # pose is, so a position ``off`` turns it by up to off / distance (three bunched flags
+    # 26-31 m away in a narrow cone, 0.9 m off: 1.9 degrees), and the whole-degree
+    # directions by a degree at most
+    nearest = min(o.dist for o in scene.objects if landmark_xy(o) is not None and (o.dist or 0.0) >= 1.0)
+    turn = 1.0 + math.degrees(off / nearest)
+    assert abs((pose.head - (body + neck) + 180) % 360 - 180) < turn
+    assert abs((pose.body - body + 180) % 360 - 180) < turn
     assert _flag_pairs_error(scene) == 0.0
 
 

@@ -28,12 +28,19 @@ def connect_runin(
     physics: Physics | None = None,
     n: int = RUN_IN,
     synch_see: bool | None = None,
+    cycles: int | None = None,
 ) -> list[Problem] | None:
     """The connecting problems from ``start`` to ``end`` (role ``connecting``, without the end
     itself): the world walk to the end's world ``n`` cycles back, then the ``n`` cycles of
-    the run-in. None where the end cannot be localised (Algorithm 1 bridges it); none where
-    it has no see (no world to rewind: the expert meets it as a first see); only the run-in
-    where the start has no see or cannot be localised."""
+    the run-in. ``cycles``: how many cycles really passed from the start to the end, where
+    that is known (both of one episode): then the bridge takes ``cycles - 1`` steps, the
+    run-in at most that many. None where the end cannot be localised (Algorithm 1 bridges
+    it); none where it has no see (no world to rewind: the expert meets it as a first see);
+    only the run-in where the start has no see or cannot be localised."""
+    if cycles is not None:
+        if cycles < 1:
+            raise ValueError(f"the end comes 1 or more cycles after the start, not {cycles}")
+        n = min(n, cycles - 1)
     if end.scene.objects is None:
         return []
     b = world_of(end.scene)
@@ -45,7 +52,9 @@ def connect_runin(
     run = rewind(b, n, physics)
     steps = []
     if a is not None:
-        steps = walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha))
+        # with the cycles known, the walk takes those the run-in leaves (K = 1: no step)
+        k = None if cycles is None else cycles - n
+        steps = walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha), k)
     steps += run
     # as Algorithm 1's and the world walk's: the end's time and play mode
     return [Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting") for st in steps]

@@ -98,13 +98,14 @@ def connector_for(method: str, cb=None):
 
         physics = Physics.from_game(game, unum)
 
-        def connector(start, end, alpha):
+        def connector(start, end, alpha, cycles=None):
             return connect_runin(
-                start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha), physics=physics
+                start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha), physics=physics,
+                cycles=cycles,
             )
     else:
 
-        def connector(start, end, alpha):
+        def connector(start, end, alpha, cycles=None):  # the world walk takes the steps it needs
             return connect_world(start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha))
 
     connector.method = method  # what the sequences' headers name
