@@ -21,7 +21,10 @@ had it, rewound from what the target shows:
   its command counters are the expert's own, the daemon counts them).
 
 What is before the run-in comes from the world walk (:func:`sequences.world.walk`) from the
-start to the run-in's first world.
+start to the run-in's first world; where the cycles that passed from the start to the target
+are known (both of one episode), the walk and the run-in take that many between them. Where
+the target has no see (no world of its own: the expert meets it with what it saw before),
+the start's world runs on through those cycles by the same rules (:func:`advance`).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import numpy as np
 
 from .world import Pose, Step, World
 
-__all__ = ["Physics", "rewind", "as_world"]
+__all__ = ["Physics", "rewind", "advance", "as_world"]
 
 
 @attrs.frozen
@@ -96,6 +99,29 @@ def rewind(end: World, n: int, physics: Physics | None = None) -> list[Step]:
         pose = Pose(x, y, end.pose.head, end.pose.neck)
         out.append(Step(pose, v, end.objects, xy.copy(), vel.copy(), end.body.copy(), end.sense))
     return out[::-1]
+
+
+def advance(start: World, n: int, physics: Physics | None = None) -> list[Step]:
+    """The ``n`` worlds after ``start`` as the game would have them, by the rules :func:`rewind`
+    undoes: the ball rolls on and decays, players and the observer keep dashing as they are
+    seen to (their body and neck as in ``start``)."""
+    if n < 0:
+        raise ValueError(f"a run is 0 or more steps, not {n}")
+    physics = physics or Physics()
+    is_ball = np.array([o.kind == "ball" for o in start.objects], dtype=bool)
+    xy, vel = start.xy.astype(float).copy(), start.vel.astype(float).copy()
+    moved = _capped(vel / physics.player_decay, physics.player_speed_max)
+    own = _capped(np.array([start.v]) / physics.own_decay, physics.own_speed_max)[0]
+    x, y = start.pose.x, start.pose.y
+    out = []
+    for _ in range(n):
+        xy[is_ball] = xy[is_ball] + vel[is_ball]
+        vel[is_ball] = vel[is_ball] * physics.ball_decay
+        xy[~is_ball] = xy[~is_ball] + moved[~is_ball]
+        x, y = x + float(own[0]), y + float(own[1])
+        pose = Pose(x, y, start.pose.head, start.pose.neck)
+        out.append(Step(pose, start.v, start.objects, xy.copy(), vel.copy(), start.body.copy(), start.sense))
+    return out
 
 
 def _capped(v: np.ndarray, top: float) -> np.ndarray:

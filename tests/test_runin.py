@@ -15,8 +15,8 @@ from test_world import _flag_pairs_error, _scene
 from fakeserver.bridge.runin import connect_runin
 from sequences.build import case_problem
 from sequences.problem import Problem
-from sequences.runin import Physics, as_world, rewind
-from sequences.scene import BodySense, SeenObject
+from sequences.runin import Physics, advance, as_world, rewind
+from sequences.scene import BodySense, Scene, SeenObject
 from sequences.world import Pose, World, world_of
 
 from paths import DATA
@@ -103,7 +103,7 @@ def test_the_run_in_ends_in_the_targets_world_and_every_step_is_a_real_see():
     assert math.hypot(last.pose.x - b.pose.x, last.pose.y - b.pose.y) < 0.5
     assert abs(last.pose.body - b.pose.body) < 1.5
     # without a localisable start: only the run-in; without a see at the end: nothing
-    lost = Problem(_scene(0.0, 0.0, 0.0).__class__(None, BodySense()), role="context")
+    lost = Problem(Scene(None, BodySense()), role="context")
     assert len(connect_runin(lost, end, 0.05, n=4)) == 4
     assert connect_runin(start, lost, 0.05) == []
 
@@ -157,10 +157,37 @@ def test_with_the_cycles_known_the_bridge_takes_as_many_steps_as_passed():
         assert all(_flag_pairs_error(p.scene) == 0.0 for p in steps)
     free = connect_runin(start, end, 0.05, n=4)
     assert len(free) >= 4  # the walk's own count, then the run-in
-    # the run-in's steps are the same however many cycles the walk has before them
-    assert [p.scene for p in connect_runin(start, end, 0.05, n=4, cycles=12)[-4:]] == [p.scene for p in free[-4:]]
     with pytest.raises(ValueError):
         connect_runin(start, end, 0.05, cycles=0)
+    # an end without a see: the start's world runs on through the cycles known
+    blind = Problem(Scene(None, BodySense()))
+    assert connect_runin(start, blind, 0.05) == []
+    on = connect_runin(start, blind, 0.05, cycles=4)
+    assert len(on) == 3
+    balls = [next(o for o in p.scene.objects if o.kind == "ball") for p in on]
+    assert all(b.dist == balls[0].dist for b in balls)  # a ball at rest stays at rest
+
+
+def _ball(w):
+    k = [i for i, o in enumerate(w.objects) if o.kind == "ball"][0]
+    return w.xy[k], w.vel[k]
+
+
+def test_the_start_runs_on_by_the_games_steps():
+    ph = Physics()
+    a = _world((0.0, 0.0), (0.8, -0.3), (10.0, 0.0), (0.2, 0.1), self_v=(0.1, 0.0))
+    run = advance(a, 3, ph)
+    pos, vel = a.xy[0].copy(), a.vel[0].copy()
+    for k, s in enumerate(run, start=1):
+        pos, vel = _forward(pos, vel, ph.ball_decay)
+        assert np.allclose(s.xy[0], pos) and np.allclose(s.vel[0], vel)
+        assert np.allclose(s.xy[1], np.array([10.0, 0.0]) + k * np.array([0.2, 0.1]) / ph.player_decay)
+        assert s.pose.x == pytest.approx(k * 0.1 / ph.own_decay)
+    # and rewinding what it ran to gives the start back
+    end = as_world(run[-1])
+    assert np.allclose(rewind(end, 3, ph)[0].xy[0], a.xy[0])
+    with pytest.raises(ValueError):
+        advance(a, -1, ph)
 
 
 def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb):
@@ -168,7 +195,7 @@ def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb)
     from sequences import experiments as X
 
     trials = X.connecting_trials(helios_cb, runs=1, per_run=30, seed=1, connector=connector_for("runin", helios_cb))
-    exact = shown = 0
+    exact = shown = blind = 0
     for t in trials:
         if t.condition != "with":
             continue
@@ -181,9 +208,7 @@ def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb)
         seen = next(j for j in range(kept, kept - 20, -1) if cases[j].scene.objects is not None or j == kept - 19)
         after = len(problems) - 1 - extra["connecting"]  # the real cases shown before the bridge
         assert [p.role for p in problems[after : len(problems) - 1]] == ["connecting"] * extra["connecting"]
-        if cases[int(idx)].scene.objects is None:  # no see at the end: no world, no bridge
-            assert extra["connecting"] == 0
-            continue
+        blind += cases[int(idx)].scene.objects is None  # the start's world runs on to it
         shown += 1
         exact += extra["connecting"] == int(idx) - seen - 1
-    assert shown >= 10 and exact >= shown - 2  # but those whose end cannot be localised
+    assert shown == 30 and blind >= 5 and exact >= shown - 2  # but ends that cannot be localised

@@ -1,12 +1,12 @@
-"""Run-in connecting problems (``--method runin``): the world walked from the start to the
-problem of interest's own world rewound by the game's physics, then the run-in's steps into
-it (:mod:`sequences.runin`), every step seen by rcssserver's rules
+"""Run-in connecting problems (``--method runin``): the problem of interest's own world
+rewound by the game's physics and, where the cycles between are known, the start's run on
+and blended into it (:mod:`sequences.runin`), every step seen by rcssserver's rules
 (:func:`fakeserver.bridge.world.render_step`)."""
 
 from __future__ import annotations
 
 from sequences.problem import Problem
-from sequences.runin import Physics, as_world, rewind
+from sequences.runin import Physics, advance, as_world, rewind
 from sequences.world import Limits, walk, world_of
 
 from .world import guess_synch_see, render_step
@@ -31,30 +31,36 @@ def connect_runin(
     cycles: int | None = None,
 ) -> list[Problem] | None:
     """The connecting problems from ``start`` to ``end`` (role ``connecting``, without the end
-    itself): the world walk to the end's world ``n`` cycles back, then the ``n`` cycles of
-    the run-in. ``cycles``: how many cycles really passed from the start to the end, where
-    that is known (both of one episode): then the bridge takes ``cycles - 1`` steps, the
-    run-in at most that many. None where the end cannot be localised (Algorithm 1 bridges
-    it); none where it has no see (no world to rewind: the expert meets it as a first see);
-    only the run-in where the start has no see or cannot be localised."""
+    itself), by what is known of the two:
+
+    * the world walk to the end's world ``n`` cycles back, then the run-in
+      (:func:`sequences.runin.rewind`); only the run-in where the start cannot be localised;
+    * ``cycles``, how many cycles really passed from the start to the end, where that is
+      known (both of one episode: the connecting design, ``sequence --cut``): the bridge
+      takes ``cycles - 1`` steps, the run-in at most that many, the walk the rest;
+    * the cycles known and the end without a see (no world of its own: what the expert
+      has at it is what it saw before): the start's world run on through them by the
+      game's physics (:func:`sequences.runin.advance`).
+
+    None where the end has a see that cannot be localised (Algorithm 1 bridges it); none
+    where the end has no see and the cycles are not known."""
     if cycles is not None:
         if cycles < 1:
             raise ValueError(f"the end comes 1 or more cycles after the start, not {cycles}")
         n = min(n, cycles - 1)
-    if end.scene.objects is None:
-        return []
-    b = world_of(end.scene)
-    if b is None:
-        return None
     a = world_of(start.scene) if start.scene.objects is not None else None
+    b = world_of(end.scene) if end.scene.objects is not None else None
+    if end.scene.objects is not None and b is None:
+        return None
     if synch_see is None:
-        synch_see = guess_synch_see(end.scene, *([start.scene] if a is not None else []))
-    run = rewind(b, n, physics)
-    steps = []
-    if a is not None:
+        synch_see = guess_synch_see(*(p.scene for p, w in ((start, a), (end, b)) if w is not None))
+    if b is None:  # no see at the end: the start's world runs on through the cycles known
+        steps = advance(a, cycles - 1, physics) if a is not None and cycles is not None else []
+    else:
+        run = rewind(b, n, physics)
         # with the cycles known, the walk takes those the run-in leaves (K = 1: no step)
         k = None if cycles is None else cycles - n
-        steps = walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha), k)
-    steps += run
+        steps = [] if a is None else walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha), k)
+        steps += run
     # as Algorithm 1's and the world walk's: the end's time and play mode
     return [Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting") for st in steps]
