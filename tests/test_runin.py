@@ -212,3 +212,49 @@ def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb)
         shown += 1
         exact += extra["connecting"] == int(idx) - seen - 1
     assert shown == 30 and blind >= 5 and exact >= shown - 2  # but ends that cannot be localised
+
+
+def test_the_commands_take_the_runin_method(tmp_path, helios_cb):
+    """connect --method runin and sequence --cut --connect --method runin: the headers say
+    so, every connecting problem is a see rcssserver could send, and the cut's gaps get as
+    many steps as they had cycles where their ends have a see."""
+    import attrs
+
+    from fakeserver.commands.cli import main
+    from sequences.case import CaseBase, Episode, write_casebase
+    from sequences.problem import Sequence, SequenceHeader
+    from sequences.seqfile import read_sequences, write_sequences
+
+    e = helios_cb.episodes[0]
+    kept = tuple(attrs.evolve(c, index=i) for i, c in enumerate(e.cases[300:700]))
+    small = CaseBase((Episode(e.id, kept, e.team, e.side, e.unum, e.version, e.source, game=e.game),))
+    write_casebase(tmp_path / "cb.jsonl", small)
+    targets = [c for c in e.cases[900:1000] if c.scene.objects][:3]
+    write_sequences(
+        tmp_path / "poi.jsonl",
+        [Sequence(SequenceHeader(f"t{k}", team=e.team), (case_problem(c),)) for k, c in enumerate(targets)],
+    )
+    out = tmp_path / "c.jsonl"
+    assert main(["connect", "--case-base", str(tmp_path / "cb.jsonl"), "--problems", str(tmp_path / "poi.jsonl"),
+                 "--method", "runin", "-o", str(out)]) == 0
+    seqs = read_sequences(out)
+    assert len(seqs) == 3 and {dict(s.header.extra)["method"] for s in seqs} == {"runin"}
+    steps = [p for s in seqs for p in s.problems if p.role == "connecting"]
+    assert len(steps) >= 12 and all(_flag_pairs_error(p.scene) == 0.0 for p in steps)
+    out = tmp_path / "stretch.jsonl"
+    assert main(["sequence", "--case-base", str(tmp_path / "cb.jsonl"), "--episode", e.id, "--from", str(kept[0].time),
+                 "--to", str(kept[200].time), "--cut", "3", "--every", "6", "--connect", "--method", "runin",
+                 "-o", str(out)]) == 0  # fmt: skip
+    (seq,) = read_sequences(out)
+    bridged = [p for p in seq.problems if p.role == "connecting"]
+    assert bridged and all(_flag_pairs_error(p.scene) == 0.0 for p in bridged)
+    # 3 of every 6 cut: a gap with a see at both ends is bridged by 3 steps or more (the cut
+    # ones, and those back to the last kept case with a see)
+    runs, n = [], 0
+    for p in seq.problems:
+        if p.role == "connecting":
+            n += 1
+        elif n:
+            runs.append(n)
+            n = 0
+    assert runs and min(runs) >= 3
