@@ -32,7 +32,7 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from .world import Pose, Step, World
+from .world import Pose, Step, World, player_types
 
 __all__ = ["Physics", "rewind", "advance", "as_world"]
 
@@ -58,11 +58,7 @@ class Physics:
         base = cls()
         decay = float(sp.get("player_decay", base.player_decay))
         top = float(sp.get("player_speed_max", base.player_speed_max))
-        types = {int(t.get("id", k)): t for k, t in enumerate(game.get("player_types") or [])}
-        own = 0
-        for u, t in game.get("change_player_types") or ():
-            if u == unum and t is not None:
-                own = int(t)
+        types, own = player_types(game, unum)
         mine = types.get(own, {})
         return cls(
             float(sp.get("ball_decay", base.ball_decay)),

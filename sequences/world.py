@@ -144,6 +144,17 @@ def world_of(scene: Scene, pose: Pose | None = None) -> World | None:
     return World(pose, v_self, tuple(movers), xy, vel, body, sense)
 
 
+def player_types(game: dict, unum: int | None) -> tuple[dict, int]:
+    """An observed game's player types by id, and the observer's (its last
+    ``change_player_type``; 0, the default type, without one)."""
+    types = {int(t.get("id", k)): t for k, t in enumerate(game.get("player_types") or [])}
+    own = 0
+    for u, t in game.get("change_player_types") or ():
+        if u == unum and t is not None:
+            own = int(t)
+    return types, own
+
+
 @attrs.frozen
 class Limits:
     """How far a step may move each quantity: alpha of its range (``alpha``, as Algorithm 1)
@@ -169,11 +180,7 @@ class Limits:
         if not game:
             return base
         sp = game.get("server_params") or {}
-        types = {int(t.get("id", k)): t for k, t in enumerate(game.get("player_types") or [])}
-        own = 0
-        for u, t in game.get("change_player_types") or ():
-            if u == unum and t is not None:
-                own = int(t)
+        types, own = player_types(game, unum)
         speeds = [float(t["player_speed_max"]) for t in types.values() if "player_speed_max" in t]
         return attrs.evolve(
             base,
