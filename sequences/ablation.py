@@ -90,10 +90,16 @@ def _see(objects, reference, target_ids, parts) -> tuple[SeenObject, ...]:
     return objects
 
 
-def ablated_problems(whole, removed: int, components, role: str = "context") -> list[Problem]:
+def ablated_problems(
+    whole, removed: int, components, role: str = "context", donor=None
+) -> list[Problem]:
     """The problems of a connecting pick's ``whole`` window (its cases, the target last) with
     ``components`` of the ``removed`` cases before the target taken from the jump (module
-    docstring). The cases before the gap keep ``role``; the target is ``target``."""
+    docstring), or, given ``donor`` (the connector's steps, the last of them just before the
+    target, one a cycle), from the connector: the gap's ``i``-th cycle from the step as far
+    from the target (the case before the gap's where the connector took fewer steps). A
+    connector has no hears and a running clock: ``hears`` and ``clock`` are the jump's
+    either way. The cases before the gap keep ``role``; the target is ``target``."""
     parts = set(COMPONENTS if "all" in components else components)
     unknown = parts - set(COMPONENTS)
     if unknown:
@@ -104,18 +110,22 @@ def ablated_problems(whole, removed: int, components, role: str = "context") -> 
     last = before[-1]
     seen = next((c.scene.objects for c in reversed(before) if c.scene.objects is not None), None)
     target_ids = {o.identity for o in target.scene.objects or ()}
+    donors = [None] * removed
+    if donor is not None:
+        donors = [None] * max(0, removed - len(donor)) + [q.scene for q in list(donor)[-removed:]]
     out = case_problems(before, role)
     previous = last
-    for c in gap:
+    for c, given in zip(gap, donors, strict=True):
         p = case_problem(c, role, after=previous)
         previous = c
         scene = c.scene
         objects = scene.objects
+        ref, body = (seen, last.scene.body) if given is None else (given.objects, given.body)
         if objects is not None and parts & {"ball", "players", "landmarks", "unseen", "changes"}:
-            objects = _see(objects, seen, target_ids, parts)
+            objects = _see(objects, ref, target_ids, parts)
         scene = Scene(
             objects,
-            last.scene.body if "body" in parts else scene.body,
+            body if "body" in parts else scene.body,
             () if "hears" in parts else scene.heard,
         )
         out.append(attrs.evolve(p, scene=scene, clock_stopped=p.clock_stopped or "clock" in parts))

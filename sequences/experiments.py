@@ -191,8 +191,9 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
     if whole is not None:
         target = case_problem(whole[-1], "target", after=whole[-2])
         conditions.append(("whole", [*case_problems(whole[:-1], role), target]))
+    donor = steps if tag["ablate_from"] == "connector" else None
     for component in tag["ablate"]:  # the whole window, one component of the gap from the jump
-        problems = ablated_problems(whole, tag["removed"], (component,), role)
+        problems = ablated_problems(whole, tag["removed"], (component,), role, donor)
         conditions.append((f"ablate-{component}", problems))
     out = []
     for condition, problems in conditions:
@@ -229,6 +230,7 @@ def connecting_trials(
     connector=None,
     control: bool = False,
     ablate: Iterable[str] = (),
+    ablate_from: str = "jump",
 ) -> list[Trial]:
     """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
     ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
@@ -240,13 +242,15 @@ def connecting_trials(
     ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`).
     ``ablate``: components (:mod:`sequences.ablation`, ``all`` for every one at once), each a
     condition ``ablate-<component>``: the whole window with that component of the removed
-    cases taken from the jump."""
+    cases taken from the jump (``ablate_from="connector"``: from the connecting steps)."""
     if score not in ("last", "every"):
         raise ValueError(f"score must be last or every, not {score!r}")
     lo, hi = remove
     if not 1 <= lo <= hi <= window - 2:
         raise ValueError(f"remove must be within 1..{window - 2}, not {lo}..{hi}")
     ablate = tuple(ablate)
+    if ablate_from not in ("jump", "connector"):
+        raise ValueError(f"ablate_from is jump or connector, not {ablate_from!r}")
     if ablate and not control:
         raise ValueError("the ablation is measured against the control: it needs control (--control)")
     for component in ablate:
@@ -283,7 +287,7 @@ def connecting_trials(
             episode = cb.episodes[pool[p][0]]
             tag = dict(
                 removed=k, score=score, mode=mode, connector=connector, alpha=alpha,
-                ablate=ablate,
+                ablate=ablate, ablate_from=ablate_from,
             )
             trials += _connecting_pair(
                 episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag, whole

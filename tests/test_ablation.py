@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 from collections import Counter
 
+import attrs
 import pytest
 
 from expert_adapters.simulation import observed_case_base
@@ -172,8 +173,9 @@ def test_an_ablation_campaign_reports_what_each_component_costs(tmp_path):
         assert r["f"] == pytest.approx(f)
         assert r["cost"] == pytest.approx(scores["connecting/whole"]["paper_f"]["mean"] - f)
     report = (tmp_path / "c" / "report.md").read_text()
-    assert "## Ablation" in report and "| body from the jump |" in report and "| every component from the jump |" in report
-    assert report.index("| none removed (control) |") < report.index("| body from the jump |")
+    assert "## Ablation: the whole window with one component of the removed cases taken from the jump" in report
+    assert "| ablated: body |" in report and "| ablated: every component |" in report and "| body | " in report
+    assert report.index("| none removed (control) |") < report.index("| ablated: body |")
 
 
 def test_the_ablate_option_is_checked(tmp_path, capsys):
@@ -186,5 +188,46 @@ def test_the_ablate_option_is_checked(tmp_path, capsys):
     assert "smell" in capsys.readouterr().err
     assert main([*base, "--ablate", "--no-control", "-o", str(tmp_path / "b")]) == 2
     assert "--control" in capsys.readouterr().err
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    assert main([*base, "--ablate-from", "connector", "-o", str(tmp_path / "c")]) == 2
+    assert "--ablate too" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
     assert len(CONDITIONS) == len(COMPONENTS) + 1
+
+
+def test_a_component_can_come_from_the_connector_instead(cb):
+    whole = _window(cb)
+    k = 5
+    # a donor of 3 steps (fewer than the gap's 5): the gap's last 3 cycles take theirs, the
+    # first 2 the case before the gap's
+    donor = [attrs.evolve(p, role="connecting") for p in case_problems(cb.episodes[1].cases[50:53], "connecting")]
+    got = ablated_problems(whole, k, ("body", "ball"), donor=donor)
+    last = whole[19 - k - 1]
+    seen = next(c.scene.objects for c in reversed(whole[: 19 - k]) if c.scene.objects is not None)
+    for i, (p, c) in enumerate(zip(got[19 - k : 19], whole[19 - k : 19], strict=True)):
+        src = None if i < 2 else donor[i - 2].scene
+        assert p.scene.body == (last.scene.body if src is None else src.body)
+        if c.scene.objects is not None:
+            want = _by_kind(seen if src is None else src.objects, {"ball"})
+            assert _by_kind(p.scene.objects, {"ball"}) == want
+        assert p.scene.heard == c.scene.heard and p.clock_stopped == c.clock_stopped
+    # the design: the donor is the pick's connecting steps
+    plain = X.connecting_trials(cb, runs=1, per_run=6, seed=2, control=True, ablate=("ball",))
+    donated = X.connecting_trials(cb, runs=1, per_run=6, seed=2, control=True, ablate=("ball",), ablate_from="connector")
+    by_id = {t.id: t.sequence for t in donated}
+    differ = 0
+    for t in plain:
+        if t.condition != "ablate-ball":
+            assert by_id[t.id] == t.sequence  # the rest is the same design
+            continue
+        w = by_id[t.id.replace("ablate-ball", "with")]
+        steps = [p for p in w.problems if p.role == "connecting"]
+        k = dict(t.sequence.header.extra)["removed"]
+        mine = by_id[t.id].problems[19 - k : 19]
+        for j, p in enumerate(mine):
+            back = k - j  # cycles before the target
+            if back <= len(steps) and p.scene.objects is not None:
+                assert _by_kind(p.scene.objects, {"ball"}) == _by_kind(steps[-back].scene.objects, {"ball"})
+        differ += by_id[t.id] != t.sequence
+    assert differ >= 3
+    with pytest.raises(ValueError, match="ablate_from"):
+        X.connecting_trials(cb, runs=1, per_run=3, control=True, ablate=("body",), ablate_from="elsewhere")

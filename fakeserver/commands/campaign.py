@@ -56,6 +56,7 @@ DESIGN = {
         "timing",
         "control",
         "ablate",
+        "ablate_from",
     ),
     "mining": ("rare", "alpha", "context", "limit", "method", "timing"),
     "depth": ("runs", "targets", "depths", "timing"),
@@ -131,6 +132,7 @@ def _design_trials(design: dict, cb, secondary=None):
             connector_for(design.get("method", "stimulus"), cb),
             control=bool(design.get("control", False)),
             ablate=tuple(design.get("ablate") or ()),
+            ablate_from=design.get("ablate_from") or "jump",
         )
     if exp == "mining":
         return X.mining_trials(
@@ -211,24 +213,28 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
             for f in ("paper_f", "all_f")
         }
         scores["connecting/with"]["recovered"] = {f: recovered(*rs) for f, rs in per_run.items()}
-        _ablation(scores)
+        _ablation(scores, saved_state(folders[0])["design"])
     return scores, {
         "unanswered": missing,
         "incomplete_presentations": sum(unfinished.values()),
     }
 
 
-def _ablation(scores: dict) -> None:
-    """What each component of the gap taken from the jump costs the whole window
-    (:func:`sequences.ablation.ablation_rows`), under the control's scores."""
+def _ablation(scores: dict, design: dict) -> None:
+    """What each component of the gap taken from the jump (or the connector) costs the whole
+    window (:func:`sequences.ablation.ablation_rows`), under the control's scores."""
     from sequences.ablation import ablation_rows
 
     conditions = {k.split("/", 1)[1]: v for k, v in scores.items() if k.startswith("connecting/")}
     if not any(c.startswith("ablate-") for c in conditions):
         return
+    source = design.get("ablate_from") or "jump"
     scores["connecting/whole"]["ablation"] = {
-        f: ablation_rows({c: {r: v[f] for r, v in s["runs"].items()} for c, s in conditions.items()})
-        for f in ("paper_f", "all_f")
+        "from": "the jump" if source == "jump" else f"the connector ({design.get('method', 'stimulus')})",
+        **{
+            f: ablation_rows({c: {r: v[f] for r, v in s["runs"].items()} for c, s in conditions.items()})
+            for f in ("paper_f", "all_f")
+        },
     }
 
 

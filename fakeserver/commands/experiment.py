@@ -123,6 +123,13 @@ def _connecting_parser(esub) -> None:
         "per component (hears body ball players landmarks unseen changes clock, and all; none "
         "named: every one): what each one costs (docs/experiments.md)",
     )
+    c.add_argument(
+        "--ablate-from",
+        choices=["jump", "connector"],
+        default=None,
+        help="where --ablate takes each component from: the jump (the case before the gap; the "
+        "default), or the connecting steps of --method",
+    )
     add_method_arg(c)
     _campaign_args(c)
 
@@ -209,6 +216,8 @@ def main(args, rcss_words: list[str]) -> int:
         if not args.control:
             return _fail("--ablate is measured against the control: it needs --control")
         args.ablate = list(dict.fromkeys(named))
+    elif getattr(args, "ablate_from", None) is not None:
+        return _fail("--ablate-from says where --ablate takes its components from: give --ablate too")
     alpha = getattr(args, "alpha", None)  # connecting and mining have one
     if alpha is not None and not 0.0 < alpha <= 1.0:
         return _fail("--alpha is a share of each attribute's range, in (0, 1]")

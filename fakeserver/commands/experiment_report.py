@@ -54,7 +54,7 @@ def label(key: str) -> str:
         return f"context {cond[1:]}"
     if exp == "connecting" and cond in ABLATED:
         part = cond.removeprefix("ablate-")
-        return "every component from the jump" if part == "all" else f"{part} from the jump"
+        return "ablated: every component" if part == "all" else f"ablated: {part}"
     return key
 
 
@@ -132,7 +132,8 @@ def _recovered_lines(scores: dict) -> list[str]:
 
 def _ablation_lines(scores: dict) -> list[str]:
     """What each component of the gap taken from the jump costs (sequences.ablation)."""
-    rows = ((scores.get("connecting/whole") or {}).get("ablation") or {}).get("paper_f")
+    ablation = (scores.get("connecting/whole") or {}).get("ablation") or {}
+    rows, source = ablation.get("paper_f"), ablation.get("from", "the jump")
     if not rows:
         return []
 
@@ -140,12 +141,12 @@ def _ablation_lines(scores: dict) -> list[str]:
         return "-" if x is None else fmt.format(x) + ("" if lo is None else f" [{fmt.format(lo)}, {fmt.format(hi)}]")
 
     lines = [
-        "## Ablation: the whole window with one component of the removed cases taken from the jump",
+        f"## Ablation: the whole window with one component of the removed cases taken from {source}",
         "",
         f"Cost: none removed - ablated (global F, dash/turn/kick); share: of the gap between "
         f"none removed and without ({rows[0]['gap']:.3f}); 95% intervals, a bootstrap over runs.",
         "",
-        "| component from the jump | global F | cost | share of the gap | runs |",
+        f"| component from {source} | global F | cost | share of the gap | runs |",
         "| --- | --- | --- | --- | --- |",
     ]
     for r in rows:
