@@ -306,13 +306,20 @@ def mining_trials(
     limit: int | None = None,
     index: CaseIndex | None = None,
     connector=None,
+    last_see: bool = False,
 ) -> list[Trial]:
     """Section 6.3: the secondary cases whose action is ``rare`` (``mined``; at most
     ``limit``, drawn at random when there are more), against as many secondary cases drawn at
     random (``random``); each connected from its nearest primary case (``context`` of that
-    case's predecessors first) at ``alpha``."""
+    case's predecessors first) at ``alpha``. ``last_see``: a case of a cycle without a see is
+    the problem with the see its player last had (:func:`seen_last`): its own holds no world
+    (no ball) to answer from."""
     rng = _rng(seed, "mining", 0)
-    cases = [(e, c) for e in secondary.episodes for c in _played(e.cases)]
+    cases = [
+        (e, c)
+        for e in secondary.episodes
+        for c in (seen_last(_played(e.cases)) if last_see else _played(e.cases))
+    ]
     mined = [j for j, (_e, c) in enumerate(cases) if c.action.name == rare]
     if not mined:
         raise ValueError(f"the secondary case base has no {rare!r} case")

@@ -247,6 +247,30 @@ def test_mining_against_as_many_at_random(cb):
         X.mining_trials(primary, secondary, rare="catch")
 
 
+def test_mining_can_show_a_seeless_case_with_its_players_last_see(cb):
+    import attrs
+
+    primary = CaseBase(cb.episodes[:1])
+    e = cb.episodes[1]
+    # every other cycle without a see, as in normal view on synch see
+    blind = tuple(c if c.index % 2 else attrs.evolve(c, scene=attrs.evolve(c.scene, objects=None)) for c in e.cases)
+    secondary = CaseBase((attrs.evolve(e, cases=blind),))
+    plain = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=20)
+    shown = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=20, last_see=True)
+    assert [t.id for t in plain] == [t.id for t in shown]  # the same picks
+    seeless = 0
+    for a, b in zip(plain, shown, strict=True):
+        target_a, target_b = a.sequence.problems[-1], b.sequence.problems[-1]
+        idx = int(a.sequence.header.target.rsplit(":", 1)[1])
+        if target_a.scene.objects is None:
+            seeless += 1
+            assert target_b.scene.objects == blind[idx - 1].scene.objects  # its player's last
+            assert target_b.scene.body == target_a.scene.body and target_b.answer == target_a.answer
+        else:
+            assert target_b == target_a
+    assert seeless >= 5
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 6), st.integers(0, 2**16))
 def test_shards_are_disjoint_and_make_the_whole(n, seed):

@@ -58,7 +58,7 @@ DESIGN = {
         "ablate",
         "ablate_from",
     ),
-    "mining": ("rare", "alpha", "context", "limit", "method", "timing"),
+    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see"),
     "depth": ("runs", "targets", "depths", "timing"),
 }
 
@@ -144,6 +144,7 @@ def _design_trials(design: dict, cb, secondary=None):
             design["seed"],
             design["limit"],
             connector=connector_for(design.get("method", "stimulus"), cb),
+            last_see=bool(design.get("last_see")),
         )
     if exp == "depth":
         return X.depth_trials(

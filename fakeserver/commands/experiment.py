@@ -145,6 +145,13 @@ def _mining_parser(esub) -> None:
     m.add_argument("--alpha", type=float, default=0.05)
     m.add_argument("--context", type=int, default=0)
     m.add_argument(
+        "--last-see",
+        action="store_true",
+        default=None,
+        help="a case of a cycle without a see is shown with the see its player last had "
+        "(its own has no ball to answer from)",
+    )
+    m.add_argument(
         "--limit", type=int, default=None, help="at most N mined problems (and as many random)"
     )
     add_method_arg(m)
