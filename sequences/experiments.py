@@ -184,7 +184,9 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
 def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> list[Trial]:
     """The two trials of one gap: ``with`` the connecting ``steps`` and ``without`` them,
     the real cases kept before the target; and, given the ``whole`` window, the control:
-    the same target after every case of its window, none removed."""
+    the same target after every case of its window, none removed, and the ablation's
+    conditions (``tag["ablate"]``: that window with one component of the removed cases from
+    the jump, or from ``steps`` where ``tag["ablate_from"]`` is ``connector``)."""
     real = case_problems(kept[:-1], role)
     last = case_problem(kept[-1], "target", after=kept[-2])
     conditions = [("with", [*real, *steps, last]), ("without", [*real, last])]
@@ -192,7 +194,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
         target = case_problem(whole[-1], "target", after=whole[-2])
         conditions.append(("whole", [*case_problems(whole[:-1], role), target]))
     donor = steps if tag["ablate_from"] == "connector" else None
-    for component in tag["ablate"]:  # the whole window, one component of the gap from the jump
+    for component in tag["ablate"]:
         problems = ablated_problems(whole, tag["removed"], (component,), role, donor)
         conditions.append((f"ablate-{component}", problems))
     out = []
