@@ -13,8 +13,8 @@ from .world import guess_synch_see, render_step
 
 __all__ = ["RUN_IN", "connect_runin"]
 
-#: the run-in's length: helios-base's depth curve rises to 0.90 of its ceiling at 4 cycles of
-#: real context (docs/experiments.md)
+#: the run-in's length: helios-base's depth curve (issue #27) rises to a global F of 0.90 at 4
+#: cycles of real context before the target (0.52 at none, 0.95 at 32)
 RUN_IN = 4
 
 
