@@ -76,13 +76,9 @@ def rewind(end: World, n: int, physics: Physics | None = None) -> list[Step]:
     if n < 0:
         raise ValueError(f"a run-in is 0 or more steps, not {n}")
     physics = physics or Physics()
-    is_ball = np.array([o.kind == "ball" for o in end.objects], dtype=bool)
-    xy, vel = end.xy.astype(float).copy(), end.vel.astype(float).copy()
+    is_ball, xy, vel, moved, own = _motion(end, physics)
     x, y = end.pose.x, end.pose.y
     v = end.v
-    # players move vel / decay a cycle (at most their top speed), the same every cycle back
-    moved = _capped(vel / physics.player_decay, physics.player_speed_max)
-    own = _capped(np.array([v]) / physics.own_decay, physics.own_speed_max)[0]
     out = []
     for _ in range(n):
         # a cycle back: the ball came from pos - vel / decay at vel / decay (at most its top
@@ -104,10 +100,7 @@ def advance(start: World, n: int, physics: Physics | None = None) -> list[Step]:
     if n < 0:
         raise ValueError(f"a run is 0 or more steps, not {n}")
     physics = physics or Physics()
-    is_ball = np.array([o.kind == "ball" for o in start.objects], dtype=bool)
-    xy, vel = start.xy.astype(float).copy(), start.vel.astype(float).copy()
-    moved = _capped(vel / physics.player_decay, physics.player_speed_max)
-    own = _capped(np.array([start.v]) / physics.own_decay, physics.own_speed_max)[0]
+    is_ball, xy, vel, moved, own = _motion(start, physics)
     x, y = start.pose.x, start.pose.y
     out = []
     for _ in range(n):
@@ -118,6 +111,18 @@ def advance(start: World, n: int, physics: Physics | None = None) -> list[Step]:
         pose = Pose(x, y, start.pose.head, start.pose.neck)
         out.append(Step(pose, start.v, start.objects, xy.copy(), vel.copy(), start.body.copy(), start.sense))
     return out
+
+
+def _motion(world: World, physics: Physics):
+    """What a run from ``world`` starts from: which objects are balls, copies of the positions
+    and velocities, how far each player moves a cycle (``vel / player_decay``: the velocity
+    seen is the one after the step's decay; at most the top speed) and the observer (by its
+    own player type's), the same every cycle of the run."""
+    is_ball = np.array([o.kind == "ball" for o in world.objects], dtype=bool)
+    xy, vel = world.xy.astype(float).copy(), world.vel.astype(float).copy()
+    moved = _capped(vel / physics.player_decay, physics.player_speed_max)
+    own = _capped(np.array([world.v]) / physics.own_decay, physics.own_speed_max)[0]
+    return is_ball, xy, vel, moved, own
 
 
 def _capped(v: np.ndarray, top: float) -> np.ndarray:

@@ -48,6 +48,8 @@ def connect_runin(
         if cycles < 1:
             raise ValueError(f"the end comes 1 or more cycles after the start, not {cycles}")
         n = min(n, cycles - 1)
+    if end.scene.objects is None and cycles is None:
+        return []  # no world at the end, and no cycles to run the start's on through
     a = world_of(start.scene) if start.scene.objects is not None else None
     b = world_of(end.scene) if end.scene.objects is not None else None
     if end.scene.objects is not None and b is None:
@@ -55,7 +57,7 @@ def connect_runin(
     if synch_see is None:
         synch_see = guess_synch_see(*(p.scene for p, w in ((start, a), (end, b)) if w is not None))
     if b is None:  # no see at the end: the start's world runs on through the cycles known
-        steps = advance(a, cycles - 1, physics) if a is not None and cycles is not None else []
+        steps = [] if a is None else advance(a, cycles - 1, physics)
     else:
         run = rewind(b, n, physics)
         # with the cycles known, the walk takes those the run-in leaves (K = 1: no step)
