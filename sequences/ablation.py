@@ -39,13 +39,20 @@ from .problem import Problem
 from .recovery import recovered
 from .scene import Scene, SeenObject
 
-__all__ = ["COMPONENTS", "CONDITIONS", "ablated_problems", "ablation_rows"]
+__all__ = ["COMPONENTS", "CONDITIONS", "check_components", "ablated_problems", "ablation_rows"]
 
 COMPONENTS = ("hears", "body", "ball", "players", "landmarks", "unseen", "changes", "clock")
 #: the ablation's conditions of a connecting campaign, one per component and ``all``
 CONDITIONS = tuple(f"ablate-{c}" for c in (*COMPONENTS, "all"))
 _RANK = {"flag": 0, "goal": 0, "ball": 1, "player": 2, "line": 3}  # rcssserver's order in a see
 _LANDMARKS = {"flag", "goal", "line"}
+
+
+def check_components(components) -> None:
+    """ValueError naming what of ``components`` is neither a component nor ``all``."""
+    unknown = sorted(set(components) - {*COMPONENTS, "all"})
+    if unknown:
+        raise ValueError(f"unknown component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}, all")
 
 
 def _held(objects, reference, which) -> tuple[SeenObject, ...]:
@@ -100,10 +107,8 @@ def ablated_problems(
     from the target (the case before the gap's where the connector took fewer steps). A
     connector has no hears and a running clock: ``hears`` and ``clock`` are the jump's
     either way. The cases before the gap keep ``role``; the target is ``target``."""
+    check_components(components)
     parts = set(COMPONENTS if "all" in components else components)
-    unknown = parts - set(COMPONENTS)
-    if unknown:
-        raise ValueError(f"unknown component(s) {sorted(unknown)}; known: {', '.join(COMPONENTS)}")
     if not 1 <= removed <= len(whole) - 2:
         raise ValueError(f"removed must be within 1..{len(whole) - 2}, not {removed}")
     before, gap, target = whole[: -1 - removed], whole[-1 - removed : -1], whole[-1]

@@ -20,7 +20,7 @@ from .connectors import SceneTable, connect_many
 from .problem import Problem, Sequence, SequenceHeader
 from .search import CaseIndex
 
-__all__ = ["case_problem", "case_problems", "seen_last", "episode_header", "episode_stretch", "bridge_pairs", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "connect_problem", "connect_problems"]
 
 
 def case_problem(case: Case, role: str = "target", after: Case | None = None) -> Problem:
@@ -189,6 +189,12 @@ def _cut_problems(cases, before, cut, every, connect, alpha, episode, connector)
     return problems
 
 
+def method_of(connector) -> str:
+    """What a sequence header names a connector: ``stimulus`` for Algorithm 1 (None), else
+    the connector's ``method`` (``world`` where it says none)."""
+    return "stimulus" if connector is None else getattr(connector, "method", "world")
+
+
 def bridge_pairs(
     pairs: list[tuple[Problem, Problem]],
     alpha: float,
@@ -278,7 +284,7 @@ def connect_problems(
                     extra=(
                         ("similarity", match.similarity),
                         ("mode", mode),
-                        ("method", "stimulus" if connector is None else getattr(connector, "method", "world")),
+                        ("method", method_of(connector)),
                         ("context", context),
                     ),
                 ),

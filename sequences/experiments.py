@@ -31,13 +31,14 @@ from collections.abc import Iterable
 import attrs
 import numpy as np
 
-from .ablation import COMPONENTS, ablated_problems
+from .ablation import ablated_problems, check_components
 from .build import (
     bridge_pairs,
     case_problem,
     case_problems,
     connect_problems,
     episode_header,
+    method_of,
     seen_last,
 )
 from .case import Case, CaseBase
@@ -212,7 +213,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             score=tag["score"],
             connecting=len(steps),
             mode=tag["mode"],
-            method="stimulus" if tag["connector"] is None else getattr(tag["connector"], "method", "world"),
+            method=method_of(tag["connector"]),
             **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )
         out.append(Trial("connecting", condition, run, seq))
@@ -255,9 +256,7 @@ def connecting_trials(
         raise ValueError(f"ablate_from is jump or connector, not {ablate_from!r}")
     if ablate and not control:
         raise ValueError("the ablation is measured against the control: it needs control (--control)")
-    for component in ablate:
-        if component not in (*COMPONENTS, "all"):
-            raise ValueError(f"unknown component {component!r}; known: {', '.join(COMPONENTS)}, all")
+    check_components(ablate)
     pool = _eligible(cb, window - 1)
     if not pool:
         raise ValueError(f"no episode has {window} cases")

@@ -193,9 +193,8 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
     answers, unfinished = answers_from_caselog(logs, headers)
     if answers_out is not None:
         answers_out.extend(answers)
-    rare = None
-    for f in folders:
-        rare = saved_state(f)["design"].get("rare", rare)
+    designs = [saved_state(f)["design"] for f in folders]  # the shards of one design
+    rare = next((d["rare"] for d in reversed(designs) if "rare" in d), None)
     scored = {a.trial for a in answers}
     missing = sorted(set(headers) - scored)
     scores = score(answers, rare)
@@ -203,39 +202,37 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
         from sequences.agreement import order_agreement
 
         scores["ordering/random"]["order_agreement"] = order_agreement(answers, headers)
-    if {"connecting/with", "connecting/without", "connecting/whole"} <= set(scores):
+    conditions = {k.split("/", 1)[1]: v for k, v in scores.items() if k.startswith("connecting/")}
+    if {"with", "without", "whole"} <= set(conditions):
         from sequences.recovery import recovered
 
+        # each condition's global F per run, both ways
         per_run = {
-            f: [
-                {r: v[f] for r, v in scores[f"connecting/{c}"]["runs"].items()}
-                for c in ("with", "without", "whole")
-            ]
+            f: {c: {r: v[f] for r, v in s["runs"].items()} for c, s in conditions.items()}
             for f in ("paper_f", "all_f")
         }
-        scores["connecting/with"]["recovered"] = {f: recovered(*rs) for f, rs in per_run.items()}
-        _ablation(scores, saved_state(folders[0])["design"])
+        scores["connecting/with"]["recovered"] = {
+            f: recovered(pr["with"], pr["without"], pr["whole"]) for f, pr in per_run.items()
+        }
+        _ablation(scores, per_run, designs[0])
     return scores, {
         "unanswered": missing,
         "incomplete_presentations": sum(unfinished.values()),
     }
 
 
-def _ablation(scores: dict, design: dict) -> None:
+def _ablation(scores: dict, per_run: dict, design: dict) -> None:
     """What each component of the gap taken from the jump (or the connector) costs the whole
-    window (:func:`sequences.ablation.ablation_rows`), under the control's scores."""
+    window (:func:`sequences.ablation.ablation_rows`, from each connecting condition's global F
+    per run), under the control's scores."""
     from sequences.ablation import ablation_rows
 
-    conditions = {k.split("/", 1)[1]: v for k, v in scores.items() if k.startswith("connecting/")}
-    if not any(c.startswith("ablate-") for c in conditions):
+    if not any(c.startswith("ablate-") for c in per_run["paper_f"]):
         return
     source = design.get("ablate_from") or "jump"
     scores["connecting/whole"]["ablation"] = {
         "from": "the jump" if source == "jump" else f"the connector ({design.get('method', 'stimulus')})",
-        **{
-            f: ablation_rows({c: {r: v[f] for r, v in s["runs"].items()} for c, s in conditions.items()})
-            for f in ("paper_f", "all_f")
-        },
+        **{f: ablation_rows(pr) for f, pr in per_run.items()},
     }
 
 

@@ -214,12 +214,13 @@ def main(args, rcss_words: list[str]) -> int:
         if getattr(args, key, 1) < 1:
             return _fail(f"--{key.replace('_', '-')} must be at least 1")
     if getattr(args, "ablate", None) is not None:  # connecting's ablation
-        from sequences.ablation import COMPONENTS
+        from sequences.ablation import COMPONENTS, check_components
 
         named = args.ablate or [*COMPONENTS, "all"]
-        unknown = sorted(set(named) - {*COMPONENTS, "all"})
-        if unknown:
-            return _fail(f"--ablate: unknown component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}, all")
+        try:
+            check_components(named)
+        except ValueError as exc:
+            return _fail(f"--ablate: {exc}")
         if not args.control:
             return _fail("--ablate is measured against the control: it needs --control")
         args.ablate = list(dict.fromkeys(named))
