@@ -78,6 +78,7 @@ def connector_for(method: str, cb=None):
     its observed game's setup (:meth:`sequences.world.Limits.from_game`)."""
     if method == "stimulus":
         return None
+    import functools
     import json
 
     from sequences.world import Limits
@@ -90,6 +91,8 @@ def connector_for(method: str, cb=None):
     first = next((e for e in episodes if e.game), None)
     game = json.loads(first.game) if first is not None else None
     unum = first.unum if first is not None else None
+    # the same for every connection of a campaign's alpha: made once, not per gap
+    limits = functools.cache(lambda alpha: Limits.from_game(game, unum, alpha))
 
     if method == "runin":
         from sequences.runin import Physics
@@ -100,13 +103,12 @@ def connector_for(method: str, cb=None):
 
         def connector(start, end, alpha, cycles=None):
             return connect_runin(
-                start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha), physics=physics,
-                cycles=cycles,
+                start, end, alpha, version=version, limits=limits(alpha), physics=physics, cycles=cycles
             )
     else:
 
         def connector(start, end, alpha, cycles=None):  # the world walk takes the steps it needs
-            return connect_world(start, end, alpha, version=version, limits=Limits.from_game(game, unum, alpha))
+            return connect_world(start, end, alpha, version=version, limits=limits(alpha))
 
     connector.method = method  # what the sequences' headers name
     return connector
