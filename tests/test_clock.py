@@ -144,7 +144,9 @@ async def test_realtime_cycle_period_is_100ms(tmp_path):
 
 async def test_a_lone_expert_gets_the_recorded_phase_and_cycle_lengths(autojump_clock, tmp_path):
     """Recorded timing: the first cycle comes where the recording's did after the init reply,
-    and each cycle lasts as long as its recorded one (then the nominal 100 ms, idle)."""
+    and each cycle lasts as long as its recorded one (then the nominal 100 ms, idle); the
+    sequence opens mid-game, so the lead-in's whole cycles before kick-off come first, at
+    the nominal 100 ms (the phase against the agent's timer is kept)."""
     import attrs
 
     from fakeserver.daemon.control import handle_request
@@ -164,10 +166,11 @@ async def test_a_lone_expert_gets_the_recorded_phase_and_cycle_lengths(autojump_
         agent = ScriptedAgent(port)
         await agent.connect()
         connected = trio.current_time()
-        await trio.sleep(1.0)
+        await trio.sleep(1.5)
         nursery.cancel_scope.cancel()
     after = [t - connected for t in starts if t > connected]
     assert after[0] == pytest.approx(0.0708, abs=0.002)
     gaps = [round((b - a) * 1000.0, 3) for a, b in zip(after, after[1:], strict=False)]
-    assert gaps[:4] == [101.0, 102.0, 103.0, 100.0]
+    lead_in = server.config.lead_in
+    assert lead_in > 0 and gaps[: lead_in + 4] == [100.0] * lead_in + [101.0, 102.0, 103.0, 100.0]
     agent.close()

@@ -82,6 +82,36 @@ def test_before_kick_off_the_clock_stays_at_zero_and_idle_it_stands():
     assert times == [[0], [0], [1], [1]]
 
 
+def _modes(events) -> list[str]:
+    return [e.message for e in events if isinstance(e, Hear) and e.sender == "referee"]
+
+
+def test_a_first_sequence_that_opens_mid_game_is_led_in_by_cycles_before_kick_off():
+    """rcssserver sends a new player sense_body at time 0, before kick-off, before its clock
+    runs; ORCA does not parse a hear before it has acted once in them."""
+    core = ServerCore(lead_in_cycles=3)
+    cid = _client(core)
+    _feed(core, [_problem(500), _problem(501)])
+    cycles = [_events(core, cid, core.begin_cycle(k)) for k in range(5)]
+    assert [_times(c) for c in cycles] == [[0], [0], [0], [1], [2]]
+    assert [_modes(c) for c in cycles] == [[], [], [], ["play_on"], []]
+    assert core.clients[cid].presenting is not None and cycles[3].index(Hear(1, "referee", "play_on")) == 0
+    _feed(core, [_problem(900)])  # its clock has left the kick-off: no lead-in again
+    assert _times(_events(core, cid, core.begin_cycle(5))) == [3]
+
+
+@pytest.mark.parametrize("opening", ["before_kick_off", "start_play_mode"])
+def test_a_sequence_that_opens_before_kick_off_is_its_own_lead_in(opening):
+    core = ServerCore(lead_in_cycles=3)
+    cid = _client(core)
+    if opening == "before_kick_off":
+        _feed(core, [_problem(0, mode="before_kick_off"), _problem(1)])
+    else:  # the header says the first problem is shown in before_kick_off
+        _feed(core, [_problem(700), _problem(701)], start_play_mode="before_kick_off")
+    core.begin_cycle(0)
+    assert core.clients[cid].presenting is not None  # at once
+
+
 def test_connecting_steps_do_not_stop_the_clock():
     """Connecting problems all carry their end's time; only clock_stopped stops the clock."""
     core = ServerCore()

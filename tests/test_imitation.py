@@ -195,8 +195,9 @@ def test_runtime_identification_against_the_daemon_fed_a_recorded_stretch(tmp_pa
     during = [(rec["best_similarity"], p) for _id, p, rec in got if p.scene.objects in objects]
     # every stimulus of the stretch that was below T, and only those, with the same similarity
     assert [x for x, _p in sorted(during, key=lambda x: x[0])] == pytest.approx(below, abs=1e-9)
-    # the rest: the daemon's idle cycles before and after the stretch (no problem shown)
-    assert len(got) - len(during) <= 5
+    # the rest: the daemon's idle cycles before the stretch (its settling cycle and the five
+    # of its lead-in before kick-off: the stretch opens mid-game) and after it
+    assert len(got) - len(during) <= 10
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["uncovered"] == len(got) and summary["decisions"] >= len(seq)
     # the problems file is what `fakeserver connect` takes

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -65,6 +66,15 @@ def add_parser(sub) -> None:
         action="store_true",
         help="realtime: do not lock the cycle phase to a lone expert's own timer (where the "
         "sequence says when the observed player answered; docs/serve.md)",
+    )
+    p.add_argument(
+        "--lead-in",
+        type=_cycles,
+        default=5,
+        metavar="N",
+        help="cycles at time 0 before kick-off shown to a new client before a first sequence "
+        "that opens mid-game, as rcssserver shows them before its kick-off (default 5; 0: "
+        "none; docs/serve.md)",
     )
     p.add_argument(
         "--case-log",
@@ -163,6 +173,7 @@ def config_of(args, rcss_words: list[str]):
         place=tuple(place),
         synch_spin=args.synch_spin / 1000.0,
         phase_lock=not args.no_phase_lock,
+        lead_in=args.lead_in,
         relay_say=args.relay_say,
         prepared_problems=max(0, args.prepared_problems),
         compile_workers=None if args.compile_workers < 0 else args.compile_workers,
@@ -170,6 +181,17 @@ def config_of(args, rcss_words: list[str]):
         game_log_version=args.game_log_version,
         monitor_follow=_follow(args.monitor_follow),
     )
+
+
+def _cycles(text: str) -> int:
+    """A count of cycles for an option (argparse names the option in its error)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a number of cycles (0 or more), not {text!r}")
+    return n
 
 
 def _follow(text: str | None) -> tuple[str, int] | None:

@@ -12,7 +12,7 @@ from .client import Answers, Client
 from .feeding import KEEP_BEHIND, FeedQueue, FeedState
 from .results import PendingCase, SequenceEnded, SequenceStarted, Silent
 
-__all__ = ["Closed", "close_cycle", "end_sequence", "advance"]
+__all__ = ["Closed", "close_cycle", "end_sequence", "advance", "settle_for"]
 
 
 @attrs.frozen
@@ -68,6 +68,23 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
     return Closed(tuple(records), tuple(notes), presented)
 
 
+def settle_for(c: Client, feed, settle: int, lead_in: int) -> int:
+    """Whole cycles since it connected the client is shown idle before ``feed`` starts.
+
+    rcssserver never opens a game mid-play: a player connects before kick-off and is sent
+    sense_body and see at time 0 (about 100 cycles of them in the recorded games) before the
+    clock runs. Agents count on it: ORCA (CMUnited) does not parse a hear until it has acted
+    once, and acts only once the stopped clock has run a cycle, so a first problem in
+    play_on right after the init reply leaves it in before_kick_off with its clock stopped,
+    moving in play_on and, at the next kick-off, spinning in its time arithmetic for good.
+    So a sequence that opens in any other mode than before_kick_off is led in by ``lead_in``
+    such cycles while the client's wire time is still 0."""
+    if not lead_in or c.wire_time != 0 or not feed.problems:
+        return settle
+    mode = feed.sequence.header.start_play_mode or feed.facts(0).play_mode
+    return settle if mode == "before_kick_off" else max(settle, lead_in)
+
+
 def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
     """The client's running sequence ends (whole or not): its end record and note."""
     feed = c.feed
@@ -79,19 +96,23 @@ def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
     return record, SequenceEnded(c.id, feed, complete, cycle, reason)
 
 
-def advance(c: Client, queue: FeedQueue, cycle: int, settle: int = 0) -> SequenceStarted | None:
+def advance(
+    c: Client, queue: FeedQueue, cycle: int, settle: int = 0, lead_in: int = 0
+) -> SequenceStarted | None:
     """The client's next problem (the same one while held), from the next sequence queued
     for it when none is running (once it has been shown ``settle`` whole cycles since it
-    connected); says when a sequence started."""
+    connected, or ``lead_in`` where the sequence opens mid-game and the client's clock
+    has not left the kick-off: :func:`settle_for`); says when a sequence started."""
     if c.answers.held:  # the same problem again
         return None
     started = None
     if c.feed is None:
-        if settle and cycle <= c.joined + settle:
-            return None  # still settling in: shown idle
         feed = queue.take_for(c.slot.team, c.slot.unum)
         if feed is None:
             return None
+        wait = settle_for(c, feed, settle, lead_in)
+        if wait and cycle <= c.joined + wait:
+            return None  # still settling in, or before its kick-off: shown idle
         feed.transition("start")
         feed.client = c.id
         c.feed = feed

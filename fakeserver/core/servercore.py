@@ -116,6 +116,10 @@ class ServerCore:
     seed: int = 0
     #: whole cycles a new client is shown idle before its first sequence (synch: 1)
     settle_cycles: int = 0
+    #: whole cycles at time 0 in before_kick_off a client is shown before a first sequence
+    #: that opens mid-game, as rcssserver shows them before its kick-off
+    #: (:func:`~.sequencing.settle_for`; the daemon's ``--lead-in``)
+    lead_in_cycles: int = 0
     play_mode: str = "before_kick_off"
     cycle: int = 0  # cycles run
     started: bool = False  # a sequence has started (before that, synch mode idles)
@@ -487,7 +491,9 @@ class ServerCore:
         notes.append(note)
 
     def _advance(self, c: Client, notes: list) -> None:
-        started = sequencing.advance(c, self.queue, self.cycle, self.settle_cycles)
+        started = sequencing.advance(
+            c, self.queue, self.cycle, self.settle_cycles, self.lead_in_cycles
+        )
         if started is not None:
             self.started = True
             notes.append(started)

@@ -28,6 +28,9 @@ class ServeConfig:
     place: tuple[tuple[str, int], ...] = ()
     #: report a client after this many cycles in a row without a body command
     silence_report: int = 50
+    #: cycles at time 0 before kick-off a new client is shown before a first sequence that
+    #: opens mid-game (``fakeserver.core.sequencing.settle_for``)
+    lead_in: int = 5
     seed: int = 0
     #: seconds before a cycle boundary at which the clock stops sleeping and yields instead
     #: (epoll wakes up to 1 ms late); 0 with a virtual clock

@@ -65,6 +65,7 @@ class FakeServer:
             relay_say=config.relay_say,
             seed=config.seed,
             settle_cycles=1 if config.clock == "synch" else 0,
+            lead_in_cycles=config.lead_in,
         )
         self.queue = self.core.queue
         self.core.followed.follow(config.monitor_follow)
