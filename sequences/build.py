@@ -23,15 +23,23 @@ from .search import CaseIndex
 __all__ = ["case_problem", "case_problems", "seen_last", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "connect_problem", "connect_problems"]
 
 
-def case_problem(case: Case, role: str = "target", after: Case | None = None) -> Problem:
+def case_problem(
+    case: Case, role: str = "target", after: Case | None = None, cut: bool = False
+) -> Problem:
     """A case as a problem whose known answer is the case's action. ``after``: the case
     presented just before it; where that is its predecessor in the episode and the recorded
-    clock stood still between them, so does the wire time."""
+    clock stood still between them, so does the wire time. ``cut``: the cases between
+    ``after`` and this one were left out (in order: a gap of the connecting experiment or a
+    cut stretch); where both have one time the clock stood still across them too (it never
+    goes back)."""
     stopped = (
         case.clock_stopped
         and after is not None
         and after.episode == case.episode
-        and after.index + 1 == case.index
+        and (
+            after.index + 1 == case.index
+            or (cut and after.index < case.index and after.time == case.time)
+        )
     )
     return Problem(
         case.scene,
@@ -181,11 +189,12 @@ def _cut_problems(cases, before, cut, every, connect, alpha, episode, connector)
             cycles=[kept[i].index - kept[j].index for j, i in zip(seen, gaps, strict=True)],
         )
         bridges = dict(zip(gaps, made, strict=True))
+    in_order = all(a.index < b.index for a, b in zip(kept, kept[1:], strict=False))
     problems: list[Problem] = []
     for i, c in enumerate(kept):
         problems += bridges.get(i, [])
         previous = kept[i - 1] if i else (before[-1] if before else None)
-        problems.append(case_problem(c, after=previous))
+        problems.append(case_problem(c, after=previous, cut=in_order))
     return problems
 
 
@@ -209,7 +218,9 @@ def bridge_pairs(
     for each (``fakeserver.bridge.world.connect_world``: the world walked), which may answer
     None (it cannot localise a problem): Algorithm 1 bridges that one. ``cycles``: how many
     cycles passed from each start to its end where that is known (both of one episode),
-    for a connector that takes them (``--method runin``)."""
+    for a connector that takes them (``--method runin``); where they are known and both
+    problems have one time, the steps keep the wire time standing, as the recorded clock
+    stood (an offside's or a goal's stoppage)."""
     out: list[list[Problem] | None] = [None] * len(pairs)
     if connector is not None:
         for k, (a, b) in enumerate(pairs):
@@ -222,6 +233,12 @@ def bridge_pairs(
         teams = team if not isinstance(team, list) else [team[k] for k in rest]
         for k, bridge in zip(rest, connect_many(table, idx, alpha, mode=mode, team=teams), strict=True):
             out[k] = bridge.problems(role="connecting")[:-1]
+    if cycles is not None:
+        for k, (a, b) in enumerate(pairs):
+            if cycles[k] is not None and cycles[k] > 0 and a.time == b.time:
+                # one episode's two cases of one time: the recorded clock stood still from
+                # the start to the end, so it does through the steps that stand for them
+                out[k] = [attrs.evolve(q, clock_stopped=True) for q in out[k]]
     return out
 
 

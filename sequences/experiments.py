@@ -189,7 +189,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
     conditions (``tag["ablate"]``: that window with one component of the removed cases from
     the jump, or from ``steps`` where ``tag["ablate_from"]`` is ``connector``)."""
     real = case_problems(kept[:-1], role)
-    last = case_problem(kept[-1], "target", after=kept[-2])
+    last = case_problem(kept[-1], "target", after=kept[-2], cut=True)
     conditions = [("with", [*real, *steps, last]), ("without", [*real, last])]
     if whole is not None:
         target = case_problem(whole[-1], "target", after=whole[-2])

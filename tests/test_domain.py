@@ -506,3 +506,29 @@ def test_a_seen_object_reads_back_as_written(o):
     from sequences.seqfile import _Where, object_from_json, object_to_json
 
     assert object_from_json(json.loads(json.dumps(object_to_json(o))), _Where("x", 1), "o") == o
+
+
+def test_a_gap_inside_a_stoppage_keeps_the_clock_standing(helios):
+    """Two cases of one episode and one time: the recorded clock stood still from one to
+    the other (it never goes back), so the jump and the steps that stand for the cases
+    between keep the wire time standing too; across a change of time they do not."""
+    from sequences.build import bridge_pairs, case_problem
+
+    cases = helios[0].cases
+    at_268 = [c for c in cases if c.time == 268]
+    start, end = at_268[3], at_268[12]
+    assert case_problem(end, after=start, cut=True).clock_stopped
+    assert case_problem(end, after=at_268[0], cut=True).clock_stopped  # the stoppage's first
+    assert not case_problem(end, after=start).clock_stopped  # not said to be a cut in order
+    moved = next(c for c in cases if c.time == 267)
+    assert not case_problem(end, after=moved, cut=True).clock_stopped  # it moved to 268
+    later = next(c for c in cases if c.time == 290)
+    assert not case_problem(later, after=start, cut=True).clock_stopped
+    pairs = [(case_problem(start), case_problem(end)), (case_problem(moved), case_problem(end))]
+    cycles = [end.index - start.index, end.index - moved.index]
+    inside, across = bridge_pairs(pairs, 0.05, team=helios[0].team, cycles=cycles)
+    assert inside and all(p.clock_stopped for p in inside)
+    assert across and not any(p.clock_stopped for p in across)
+    # not known to be of one episode (no cycles): the steps do not stop the clock
+    (unknown,) = bridge_pairs(pairs[:1], 0.05, team=helios[0].team)
+    assert not any(p.clock_stopped for p in unknown)
