@@ -90,6 +90,15 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--wait-while-stopped", action="store_true")
     ap.add_argument("--classic-see", action="store_true", help="keep the version's see timing")
     ap.add_argument("--max-seconds", type=float, default=3600.0)
+    ap.add_argument(
+        "--wedge-after",
+        type=int,
+        default=None,
+        metavar="K",
+        help="after K sense_bodies send nothing more, as a wedged agent (for tests of the "
+        "engine's --restart-silent); with --wedge-flag only the process that creates it does",
+    )
+    ap.add_argument("--wedge-flag", default=None, help="a file: the first stub to create it wedges")
     return ap
 
 
@@ -125,6 +134,17 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _take_flag(path: str | None) -> bool:
+    """Whether this process is the one to wedge: no flag named, or it created the flag."""
+    if path is None:
+        return True
+    try:
+        with open(path, "x"):
+            return True
+    except FileExistsError:
+        return False
+
+
 class _Stub:
     """The stub's play once connected: the latest see, the cycles counted by sense_body,
     the last cycle answered, and when to act in deadline and timer modes."""
@@ -141,14 +161,23 @@ class _Stub:
         self.times: list[int] = []  # sense_body times, for a stopped clock
         self.deadline: float | None = None  # deadline mode: when to act without a see
         self.next_tick = time.monotonic() + self.period if self.mode == "timer" else None
+        self.wedge = args.wedge_after is not None and _take_flag(args.wedge_flag)
 
     @property
     def fresh_cycle(self) -> bool:
         """Not yet answered this cycle."""
         return self.answered != self.cycle
 
+    @property
+    def wedged(self) -> bool:
+        """``--wedge-after``: past its cycles (and holding the flag, where one is named)."""
+        after = self.args.wedge_after
+        return after is not None and self.cycle > after and self.wedge
+
     def act(self) -> None:
         self.answered = self.cycle
+        if self.wedged:
+            return
         times = self.times
         if self.args.wait_while_stopped and len(times) >= 2 and times[-1] == times[-2]:
             return  # the clock stands still: wait
@@ -173,7 +202,7 @@ class _Stub:
             elif self.mode == "deadline" and self.deadline is not None and self.fresh_cycle:
                 self.deadline = None
                 self.act()
-        elif t is Think:
+        elif t is Think and not self.wedged:
             self.sock.sendto(self.conn.send(Done()), self.server)
         elif t is Hear and event.sender == "referee" and event.message == "time_over":
             return False

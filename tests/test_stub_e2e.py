@@ -280,3 +280,37 @@ def test_the_engine_restarts_as_observed_experts_between_sequences(tmp_path):
             placed.setdefault(rec["sequence"], set()).add(rec["client"]["unum"])
     assert placed == {"s7": {7}, "s3": {3}, "s9": {9}}
     assert (tmp_path / "cases.logs" / "agent-1.out").read_text().count("stub:") == 3
+
+
+def test_a_wedged_expert_is_started_again_and_its_sequence_presented_again(tmp_path):
+    """An expert alive but silent while presenting (ORCA spinning for good in its time
+    arithmetic) is stopped after --restart-silent cycles and started again, and the sequence
+    it held is presented whole to the fresh one."""
+    import json
+    import sys
+
+    from fakeserver.commands.engine import ExpertSettings
+    from fakeserver.commands.run import run_loop
+    from sequences.seqfile import write_sequences
+
+    path = tmp_path / "s.jsonl"
+    write_sequences(path, demo_sequences()[:2])
+    expert = (
+        f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} "
+        f"--wedge-after 12 --wedge-flag {tmp_path / 'wedged'}"
+    )
+    out = io.StringIO()
+    settings = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=5.0, restart_silent=10)
+    log = tmp_path / "cases.jsonl"
+    result = run_loop(settings, [str(path)], str(log), progress=False, out=out)
+    assert result["restarts"] == 1 and result["represented"] == 1 and result["unfinished"] == []
+    assert "silent for" in out.getvalue() and "started again" in out.getvalue()
+    ends = [json.loads(x) for x in log.read_text().splitlines() if '"sequence_end"' in x]
+    whole = {e["sequence"] for e in ends if e["complete"]}
+    assert whole == {"demo-approach", "demo-lost-ball"}
+    assert any(not e["complete"] for e in ends)  # the one the wedged expert held
+    # never: the silence is waited out (the sequences end, answered with nothing)
+    quiet = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=5.0, restart_silent=0)
+    (tmp_path / "wedged").unlink()
+    again = run_loop(quiet, [str(path)], str(tmp_path / "c2.jsonl"), progress=False, out=io.StringIO())
+    assert again["restarts"] == 0 and all(f["state"] == "done" for f in again["feeds"])

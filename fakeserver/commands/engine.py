@@ -132,6 +132,7 @@ class Engine:
         ]
         self.agents: list[AgentProcess] = []
         self.restarts = 0
+        self.silenced = 0  # experts stopped as wedged (silent while presenting)
         self._server = None
         self._client: ControlClient | None = None
         self._port = 0
@@ -225,6 +226,34 @@ class Engine:
                     )
                 self.restarts += 1
                 a.start()
+
+    def _wake(self, status: dict) -> None:
+        """Stop every expert that has been silent ``restart_silent`` cycles in a row while
+        presenting: :meth:`_revive` starts it again, and its sequence, ended incomplete
+        once the daemon sees it gone, is presented again."""
+        limit = self.settings.restart_silent
+        if not limit:
+            return
+        for c in status["clients"]:
+            if c["state"] != "playing" or c["silent_cycles"] < limit:
+                continue
+            agent = self._agent_of(c)
+            if agent is not None and agent.running:
+                print(
+                    f"expert {agent.number} ({c['team']} {c['unum']}) silent for "
+                    f"{c['silent_cycles']} cycles while presenting {c['sequence']}: started again",
+                    file=self.out or sys.stderr,
+                )
+                self.silenced += 1
+                agent.stop()
+
+    def _agent_of(self, client: dict):
+        """The expert process of a client of the status: the one its unum names, else the
+        only one."""
+        named = [a for a in self.agents if a.args[3] == client["unum"]]
+        if len(named) == 1:
+            return named[0]
+        return self.agents[0] if len(self.agents) == 1 else None
 
     def _say_held(self, status: dict) -> None:
         """A case log that cannot be written holds the daemon: said once, while it lasts."""
@@ -323,6 +352,7 @@ class Engine:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise RuntimeError("the sequences did not finish in time")
+            self._wake(status)
             self._revive()
             # until every feed is finished (at once, so that a synch-mode daemon does not run
             # idle cycles meanwhile), or a moment passed to look again: sooner while chunks
@@ -378,7 +408,9 @@ class Engine:
             )
             if not reply.get("timed_out"):
                 return reply["feeds"][-1]["state"]
-            self._say_held(self.status())
+            status = self.status()
+            self._say_held(status)
+            self._wake(status)
             self._revive()
 
 

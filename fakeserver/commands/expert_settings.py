@@ -52,6 +52,10 @@ class ExpertSettings:
     relay_say: bool = False
     attempts: int = 3  # presentations of a sequence, the first included
     max_restarts: int = 10  # experts started again after exiting, in all
+    #: an expert silent this many cycles in a row while presenting is wedged (ORCA can spin
+    #: for good in its stopped-clock arithmetic): stopped, started again, its sequence
+    #: presented again (0: never)
+    restart_silent: int = 300
     game_logs: bool = True  # the experts' game logs (.rcg) beside the case log
 
     @players.validator
@@ -66,6 +70,8 @@ class ExpertSettings:
             raise ValueError("--time-scale must be positive")
         if not self.timeout > 0:
             raise ValueError("--timeout must be positive")
+        if self.restart_silent < 0:
+            raise ValueError("--restart-silent must be 0 or more cycles")
 
     def public(self) -> dict:
         """What a campaign records of its experts (campaign.json, the report)."""
@@ -135,6 +141,14 @@ def add_expert_arguments(p: argparse.ArgumentParser) -> None:
         help="relay the experts' says to each other by rcssserver's hearing rules",
     )
     p.add_argument(
+        "--restart-silent",
+        type=int,
+        default=300,
+        metavar="N",
+        help="start an expert again that sent no body command for N cycles in a row while "
+        "presenting (wedged), and present its sequence again (default 300; 0: never)",
+    )
+    p.add_argument(
         "--no-game-logs",
         action="store_true",
         help="no game logs (.rcg, one an expert, written by a process beside the daemon)",
@@ -162,6 +176,7 @@ def settings_from_args(args, rcss_words: list[str], team_default: str = "Expert"
         hold=args.hold,
         relay_say=args.relay_say,
         game_logs=not args.no_game_logs,
+        restart_silent=args.restart_silent,
     )
 
 
