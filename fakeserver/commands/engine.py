@@ -217,15 +217,19 @@ class Engine:
         return self._request(request, timeout=3600.0)["fed"]
 
     def _revive(self) -> None:
-        """Start again every expert that exited."""
-        for a in self.agents:
-            if not a.running:
-                if self.restarts >= self.settings.max_restarts:
-                    raise RuntimeError(
-                        f"the experts exited {self.restarts} times (see {self.logdir}/agent-*.err)"
-                    )
-                self.restarts += 1
-                a.start()
+        """Start again every expert that exited, once the daemon has seen it gone (its next
+        send is refused): as observed, the fresh init must find the observed player's place
+        free, not take the next one."""
+        dead = [a for a in self.agents if not a.running]
+        if not dead:
+            return
+        exits = self.restarts - self.silenced + len(dead)  # wedged ones were stopped, not exits
+        if exits > self.settings.max_restarts:
+            raise RuntimeError(f"the experts exited {exits} times (see {self.logdir}/agent-*.err)")
+        self._wait_live(len(self.agents) - len(dead), check=False)
+        for a in dead:
+            self.restarts += 1
+            a.start()
 
     def _wake(self, status: dict) -> None:
         """Stop every expert that has been silent ``restart_silent`` cycles in a row while
