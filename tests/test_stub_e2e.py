@@ -303,7 +303,8 @@ def test_a_wedged_expert_is_started_again_and_its_sequence_presented_again(tmp_p
     settings = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=5.0, restart_silent=10)
     log = tmp_path / "cases.jsonl"
     result = run_loop(settings, [str(path)], str(log), progress=False, out=out)
-    assert result["restarts"] == 1 and result["represented"] == 1 and result["unfinished"] == []
+    assert result["restarts"] == result["silenced"] == 1
+    assert result["represented"] == 1 and result["unfinished"] == []
     assert "silent for" in out.getvalue() and "started again" in out.getvalue()
     ends = [json.loads(x) for x in log.read_text().splitlines() if '"sequence_end"' in x]
     whole = {e["sequence"] for e in ends if e["complete"]}

@@ -356,6 +356,7 @@ def _add_presentation(folder: Path, prev: dict, result, expert: ExpertSettings) 
         "problems": prev["problems"] + result.problems,
         "seconds": prev["seconds"] + result.seconds,
         "restarts": prev["restarts"] + result.restarts,
+        "silenced": prev.get("silenced", 0) + result.silenced,
         "represented": prev["represented"] + result.represented,
         "cycles": prev.get("cycles", 0) + result.cycles,
         "unfinished": list(result.unfinished),

@@ -65,8 +65,8 @@ def merge_command(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     pres = [previous_presentation(f) for f in folders]
     presentation = {
-        k: sum(p[k] for p in pres)
-        for k in ("sequences", "problems", "seconds", "restarts", "represented")
+        k: sum(p.get(k, 0) for p in pres)
+        for k in ("sequences", "problems", "seconds", "restarts", "silenced", "represented")
     }
     presentation["rate"] = (
         presentation["problems"] / presentation["seconds"] if presentation["seconds"] else 0.0

@@ -82,6 +82,7 @@ class Presented:
     represented: int  # sequences presented again after an incomplete presentation
     unfinished: tuple[str, ...]  # sequences never presented whole (attempts used up)
     cycles: int = 0  # the daemon's cycles it took (synch mode: up to one problem per expert each)
+    silenced: int = 0  # of the restarts, experts stopped as wedged (silent while presenting)
 
 
 def _chunks(paths, folder: Path, size: int) -> tuple[list[Path], int]:
@@ -286,6 +287,7 @@ class Engine:
         t0 = time.monotonic()
         deadline = t0 + self.settings.timeout
         cycle0 = self.status()["cycle"]
+        silenced0 = self.silenced
         if self.settings.restart_between:
             done = self._present_one_by_one(paths, progress, deadline)
         else:
@@ -299,6 +301,7 @@ class Engine:
             represented,
             tuple(unfinished),
             self.status()["cycle"] - cycle0,
+            self.silenced - silenced0,
         )
 
     def _present_together(self, paths, progress, deadline, retry_dir):

@@ -64,6 +64,7 @@ def summarise(case_log, feeds: list[dict], presented, out) -> dict:
         "cases": len(cases),
         "feeds": feeds,
         "restarts": presented.restarts,
+        "silenced": presented.silenced,
         "represented": presented.represented,
         "unfinished": list(presented.unfinished),
     }
@@ -72,7 +73,8 @@ def summarise(case_log, feeds: list[dict], presented, out) -> dict:
         print(f"  {f['sequence']}: {f['state']}, {f['presented']}/{f['problems']}", file=out)
     if presented.restarts or presented.represented:
         print(
-            f"  experts started again {presented.restarts} times, sequences presented again "
+            f"  experts started again {presented.restarts} times ({presented.silenced} after falling "
+            f"silent), sequences presented again "
             f"{presented.represented}, never whole {len(presented.unfinished)}",
             file=out,
         )
