@@ -282,10 +282,10 @@ def test_the_engine_restarts_as_observed_experts_between_sequences(tmp_path):
     assert (tmp_path / "cases.logs" / "agent-1.out").read_text().count("stub:") == 3
 
 
-def test_a_wedged_expert_is_started_again_and_its_sequence_presented_again(tmp_path):
+def test_a_wedged_expert_is_started_again_and_its_sequences_presented_again(tmp_path):
     """An expert alive but silent while presenting (ORCA spinning for good in its time
-    arithmetic) is stopped after --restart-silent cycles and started again, and the sequence
-    it held is presented whole to the fresh one."""
+    arithmetic) is stopped after --restart-silent cycles and started again; the sequence it
+    held and the ones it finished while silent are presented whole to the fresh one."""
     import json
     import sys
 
@@ -293,23 +293,30 @@ def test_a_wedged_expert_is_started_again_and_its_sequence_presented_again(tmp_p
     from fakeserver.commands.run import run_loop
     from sequences.seqfile import write_sequences
 
+    demo = {s.id: s for s in demo_sequences()}
     path = tmp_path / "s.jsonl"
-    write_sequences(path, demo_sequences()[:2])
+    # 8 problems, wedged after 5: it finishes silent; then 24, held when the watchdog bites
+    write_sequences(path, [demo["demo-connect"], demo["demo-dribble"]])
     expert = (
         f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} "
-        f"--wedge-after 12 --wedge-flag {tmp_path / 'wedged'}"
+        f"--wedge-after 5 --wedge-flag {tmp_path / 'wedged'}"
     )
     out = io.StringIO()
-    settings = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=5.0, restart_silent=10)
+    settings = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=2.0, restart_silent=12)
     log = tmp_path / "cases.jsonl"
     result = run_loop(settings, [str(path)], str(log), progress=False, out=out)
     assert result["restarts"] == result["silenced"] == 1
-    assert result["represented"] == 1 and result["unfinished"] == []
+    assert result["represented"] == 2 and result["unfinished"] == []
     assert "silent for" in out.getvalue() and "started again" in out.getvalue()
     ends = [json.loads(x) for x in log.read_text().splitlines() if '"sequence_end"' in x]
-    whole = {e["sequence"] for e in ends if e["complete"]}
-    assert whole == {"demo-approach", "demo-lost-ball"}
-    assert any(not e["complete"] for e in ends)  # the one the wedged expert held
+    assert [(e["sequence"], e["complete"]) for e in ends[:2]] == [
+        ("demo-connect", True),  # answered silent: presented again
+        ("demo-dribble", False),  # held by the wedged expert
+    ]
+    assert sorted((e["sequence"], e["complete"]) for e in ends[2:]) == [
+        ("demo-connect", True),
+        ("demo-dribble", True),
+    ]
     # never: the silence is waited out (the sequences end, answered with nothing)
     quiet = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=5.0, restart_silent=0)
     (tmp_path / "wedged").unlink()

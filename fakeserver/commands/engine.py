@@ -134,6 +134,8 @@ class Engine:
         self.agents: list[AgentProcess] = []
         self.restarts = 0
         self.silenced = 0  # experts stopped as wedged (silent while presenting)
+        #: feeds a wedged expert finished while silent, to present again
+        self.wedged_feeds: list[int] = []
         self._server = None
         self._client: ControlClient | None = None
         self._port = 0
@@ -235,7 +237,8 @@ class Engine:
     def _wake(self, status: dict) -> None:
         """Stop every expert that has been silent ``restart_silent`` cycles in a row while
         presenting: :meth:`_revive` starts it again, and its sequence, ended incomplete
-        once the daemon sees it gone, is presented again."""
+        once the daemon sees it gone, is presented again, as are the ones it finished while
+        silent (:attr:`wedged_feeds`: answered by a wedged agent)."""
         limit = self.settings.restart_silent
         if not limit:
             return
@@ -250,6 +253,7 @@ class Engine:
                     file=self.out or sys.stderr,
                 )
                 self.silenced += 1
+                self.wedged_feeds += c.get("silent_feeds", [])
                 agent.stop()
 
     def _agent_of(self, client: dict):
@@ -333,7 +337,9 @@ class Engine:
             if progress is not None:
                 progress(min(total, counts["presented"] - base), total)
             again = []
-            for f in counts["incomplete"]:
+            wedged = [{"feed": n} for n in self.wedged_feeds]
+            self.wedged_feeds.clear()
+            for f in [*counts["incomplete"], *wedged]:
                 if f["feed"] in mine and f["feed"] not in handled:
                     handled.add(f["feed"])
                     seq = mine[f["feed"]]

@@ -5,6 +5,8 @@ and the values the core hands out of it (:class:`Listener` for the hearing rules
 
 from __future__ import annotations
 
+import collections
+
 import attrs
 
 from sequences.caselog import ClientRef
@@ -96,6 +98,8 @@ class ClientStatus:
     silent_cycles: int
     view: str
     synch_see: bool
+    #: the feeds that ended while it has been silent (answered by an agent that may be wedged)
+    silent_feeds: tuple[int, ...] = ()
 
 
 @attrs.define
@@ -129,6 +133,8 @@ class Client:
     hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
     #: the core's cycle shown when it connected (-1: before the first)
     joined: int = -1
+    #: the feeds that ended since its last body command (numbers; the last 256)
+    silent_ends: collections.deque = attrs.Factory(lambda: collections.deque(maxlen=256))
     #: the ``presenting`` the presenter last looked up, and its problem's facts
     shown: tuple = (None, None)
     #: the last context made for this client, and what it was made of
@@ -163,4 +169,5 @@ class Client:
             silent_cycles=s.silent_cycles,
             view=f"{s.view_width} {s.view_quality}",
             synch_see=s.synch_see,
+            silent_feeds=tuple(self.silent_ends),
         )

@@ -31,6 +31,8 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
     a see showed it is the answer, :class:`~.client.Answers`), a finished sequence ends, a
     long silence is noted once."""
     executed = c.session.new_cycle()
+    if c.session.silent_cycles == 0:
+        c.silent_ends.clear()
     a = c.answers
     if c.presenting is not None and a.held + 1 < c.presenting[0].hold:
         a.held += 1
@@ -55,6 +57,8 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
         presented = 1
         c.presenting = None
         if feed.step >= len(feed.problems) and feed.state is FeedState.RUNNING:
+            if c.session.silent_cycles:
+                c.silent_ends.append(feed.number)
             record, note = end_sequence(c, True, cycle)
             records.append(record)
             notes.append(note)
