@@ -100,6 +100,37 @@ def test_a_first_sequence_that_opens_mid_game_is_led_in_by_cycles_before_kick_of
     assert _times(_events(core, cid, core.begin_cycle(5))) == [3]
 
 
+def test_a_lead_in_to_another_mode_than_play_on_ends_in_the_kick_off_taken():
+    """rcssserver's game goes from before_kick_off through a kick-off into play: a first
+    sequence opening in a free kick meets the agent in play (ORCA reads no free_kick_r, and
+    straight out of before_kick_off would stay there with its clock stopped)."""
+    core = ServerCore(lead_in_cycles=3)
+    cid = _client(core)
+    _feed(core, [_problem(270, mode="free_kick_r"), _problem(271, mode="free_kick_r")])
+    cycles = [_events(core, cid, core.begin_cycle(k)) for k in range(5)]
+    assert [_times(c) for c in cycles] == [[0], [0], [1], [2], [3]]
+    assert [_modes(c) for c in cycles] == [[], [], ["play_on"], ["free_kick_r"], []]
+    assert core.clients[cid].presenting[1] == 1 and not core.clients[cid].kick_off
+
+
+@pytest.mark.parametrize(
+    ("ended", "opens", "heard"),
+    [
+        ("before_kick_off", "free_kick_r", ["play_on", "free_kick_r"]),
+        ("goal_l", "offside_l", ["play_on", "offside_l"]),
+        ("goal_l", "kick_off_r", ["kick_off_r"]),  # rcssserver's own way on from a goal
+        ("play_on", "free_kick_r", ["free_kick_r"]),
+    ],
+)
+def test_a_sequence_opening_in_play_after_one_ended_before_a_kick_off_has_it_taken(ended, opens, heard):
+    core = ServerCore()
+    cid = _client(core)
+    _feed(core, [_problem(10, mode=ended)])
+    _feed(core, [_problem(500, mode=opens)])
+    _events(core, cid, core.begin_cycle(0))
+    assert _modes(_events(core, cid, core.begin_cycle(1))) == heard
+
+
 @pytest.mark.parametrize("opening", ["before_kick_off", "start_play_mode"])
 def test_a_sequence_that_opens_before_kick_off_is_its_own_lead_in(opening):
     core = ServerCore(lead_in_cycles=3)

@@ -133,6 +133,8 @@ class Client:
     hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
     #: the core's cycle shown when it connected (-1: before the first)
     joined: int = -1
+    #: this cycle ends its lead-in: the kick-off taken, play_on at time 1 (idle)
+    kick_off: bool = False
     #: the feeds that ended since its last body command (numbers; the last 256)
     silent_ends: collections.deque = attrs.Factory(lambda: collections.deque(maxlen=256))
     #: the ``presenting`` the presenter last looked up, and its problem's facts

@@ -38,6 +38,13 @@ from .feeding import see_tail
 
 __all__ = ["Presenter", "IMMEDIATE_MS"]
 
+#: play modes after which rcssserver's game goes on only through a kick-off
+KICK_OFF_PENDING = frozenset({"before_kick_off", "goal_l", "goal_r"})
+#: play modes a game can be in before its kick-off is taken
+NO_KICK_OFF_YET = frozenset(
+    {"play_on", "before_kick_off", "kick_off_l", "kick_off_r", "goal_l", "goal_r", "half_time", "time_over"}
+)
+
 #: recorded messages this soon after the sense_body go out with it (rcssserver sends a
 #: cycle's hears and synch-see see in the same tick as its sense_body)
 IMMEDIATE_MS = 3.0
@@ -82,6 +89,8 @@ class Presenter:
         """The client's wire time for the cycle about to be presented (set and returned)."""
         problem = Presenter.problem(client)
         if problem is None:
+            if client.kick_off:  # the lead-in's kick-off taken: the clock runs
+                client.wire_time += 1
             return client.wire_time  # idle: the clock stands, as before kick-off
         first = client.presenting[1] == 0 and client.answers.held == 0
         if first and client.wire_time == 0 and problem.play_mode == "before_kick_off":
@@ -104,6 +113,8 @@ class Presenter:
         out: list[bytes] = []
         problem = self.problem(client)
         mode = problem.play_mode if problem is not None else client.heard_mode
+        if client.kick_off:  # the lead-in's last cycle (:func:`~.sequencing.settle_for`)
+            mode, client.kick_off = "play_on", False
         if (
             problem is not None
             and client.presenting[1] == 0
@@ -128,6 +139,10 @@ class Presenter:
                 h.sender == "referee" and play_mode_of(h.message) == mode
                 for h in problem.heard
             )
+            if client.heard_mode in KICK_OFF_PENDING and mode not in NO_KICK_OFF_YET:
+                # a sequence opening in play after one that ended before a kick-off: the
+                # kick-off taken first, as a game goes (ORCA reads play_on, not free_kick_r)
+                out.append(client.conn.send(Hear(wire_time, "referee", "play_on")))
             if not announced:
                 out.append(client.conn.send(Hear(wire_time, "referee", mode)))
             client.heard_mode = mode

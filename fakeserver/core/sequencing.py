@@ -82,11 +82,20 @@ def settle_for(c: Client, feed, settle: int, lead_in: int) -> int:
     play_on right after the init reply leaves it in before_kick_off with its clock stopped,
     moving in play_on and, at the next kick-off, spinning in its time arithmetic for good.
     So a sequence that opens in any other mode than before_kick_off is led in by ``lead_in``
-    such cycles while the client's wire time is still 0."""
+    such cycles while the client's wire time is still 0; where it opens in another mode than
+    play_on, the last of them is the kick-off taken (``Client.kick_off``: play_on at time 1,
+    as rcssserver's game goes on from a kick-off), so that the agent meets that mode in play,
+    not straight out of before_kick_off (ORCA misreads most of rcssserver 19's referee
+    messages, free_kick_r among them, and would stay in before_kick_off with its clock
+    stopped while the wire clock ran: a state in which it wedges at the next play_on)."""
     if not lead_in or c.wire_time != 0 or not feed.problems:
         return settle
-    mode = feed.sequence.header.start_play_mode or feed.facts(0).play_mode
-    return settle if mode == "before_kick_off" else max(settle, lead_in)
+    return settle if _opening(feed) == "before_kick_off" else max(settle, lead_in)
+
+
+def _opening(feed) -> str:
+    """The play mode a feed's first problem is shown in."""
+    return feed.sequence.header.start_play_mode or feed.facts(0).play_mode
 
 
 def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
@@ -116,6 +125,8 @@ def advance(
             return None
         wait = settle_for(c, feed, settle, lead_in)
         if wait and cycle <= c.joined + wait:
+            if wait > settle and cycle == c.joined + wait and _opening(feed) != "play_on":
+                c.kick_off = True  # the lead-in's last cycle: the kick-off taken
             return None  # still settling in, or before its kick-off: shown idle
         feed.transition("start")
         feed.client = c.id
