@@ -318,7 +318,7 @@ def test_a_wedged_expert_is_started_again_and_its_sequences_presented_again(tmp_
         ("demo-dribble", True),
     ]
     # never: the silence is waited out (the sequences end, answered with nothing)
-    quiet = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=5.0, restart_silent=0)
+    quiet = ExpertSettings(expert, timeout=120, clock="realtime", time_scale=10.0, restart_silent=0)
     (tmp_path / "wedged").unlink()
     again = run_loop(quiet, [str(path)], str(tmp_path / "c2.jsonl"), progress=False, out=io.StringIO())
     assert again["restarts"] == 0 and all(f["state"] == "done" for f in again["feeds"])
