@@ -10,6 +10,17 @@ from ..daemon.logs import configure_logging
 __all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
 
 
+def count_arg(text: str, what: str) -> int:
+    """A whole number 0 or more for an option (argparse names the option in its error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected {what} (0 or more), not {text!r}")
+    return value
+
+
 def add_control_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--control-host", default="127.0.0.1")
     p.add_argument("--control-port", type=int, default=6010)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from ..core.options import OptionError, parse_rcss_options
-from .common import add_method_arg, connector_for, load_casebase
+from .common import add_method_arg, connector_for, count_arg, load_casebase
 
 __all__ = ["add_parser", "main"]
 
@@ -53,13 +52,7 @@ def add_parser(sub) -> None:
 def _context(text: str) -> int:
     if text == "all":
         return 10**9  # every case before the stretch
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--context takes a number of cases or 'all', not {text!r}")
-    return value
+    return count_arg(text, "a number of cases or 'all'")
 
 
 def main(args, rcss_words: list[str]) -> int:

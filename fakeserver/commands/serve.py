@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from .common import add_control_args, configure_logging
+from .common import add_control_args, configure_logging, count_arg
 
 __all__ = ["add_parser", "main"]
 
@@ -68,19 +67,11 @@ def add_parser(sub) -> None:
         "sequence says when the observed player answered; docs/serve.md)",
     )
     p.add_argument(
-        "--lead-in",
-        type=_cycles,
-        default=5,
-        metavar="N",
-        help="cycles at time 0 before kick-off shown to a new client before a first sequence "
-        "that opens mid-game, as rcssserver shows them before its kick-off (default 5; 0: "
-        "none; docs/serve.md)",
-    )
-    p.add_argument(
         "--case-log",
         default="cases.jsonl",
         help="JSON-lines case log, appended (default cases.jsonl)",
     )
+    _add_lead_in(p)
     _add_watching(p)
     p.add_argument(
         "--as-observed",
@@ -98,6 +89,18 @@ def add_parser(sub) -> None:
     p.add_argument("--log-format", choices=["console", "json"], default="console")
     p.add_argument("--log-level", default="info")
     add_control_args(p)
+
+
+def _add_lead_in(p) -> None:
+    p.add_argument(
+        "--lead-in",
+        type=_cycles,
+        default=5,
+        metavar="N",
+        help="cycles at time 0 before kick-off shown to a new client before a first sequence "
+        "that opens mid-game, as rcssserver shows them before its kick-off (default 5; 0: "
+        "none; docs/serve.md)",
+    )
 
 
 def _add_watching(p) -> None:
@@ -184,14 +187,7 @@ def config_of(args, rcss_words: list[str]):
 
 
 def _cycles(text: str) -> int:
-    """A count of cycles for an option (argparse names the option in its error)."""
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a number of cycles (0 or more), not {text!r}")
-    return n
+    return count_arg(text, "a number of cycles")
 
 
 def _follow(text: str | None) -> tuple[str, int] | None:

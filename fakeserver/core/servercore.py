@@ -116,9 +116,7 @@ class ServerCore:
     seed: int = 0
     #: whole cycles a new client is shown idle before its first sequence (synch: 1)
     settle_cycles: int = 0
-    #: whole cycles at time 0 in before_kick_off a client is shown before a first sequence
-    #: that opens mid-game, as rcssserver shows them before its kick-off
-    #: (:func:`~.sequencing.settle_for`; the daemon's ``--lead-in``)
+    #: cycles before kick-off shown before a first sequence opening mid-game (``--lead-in``)
     lead_in_cycles: int = 0
     play_mode: str = "before_kick_off"
     cycle: int = 0  # cycles run
@@ -203,9 +201,8 @@ class ServerCore:
 
     @property
     def in_play_on(self) -> bool:
-        """The fake server's play mode for rcssserver's reconnect rule: play_on while any
-        client is shown a problem in play_on (each client has its own play mode; a reconnect
-        must not take a playing client's slot over)."""
+        """The play mode for rcssserver's reconnect rule: play_on while any client is shown a
+        problem in play_on (a reconnect must not take a playing client's slot over)."""
         return any(c.presenting is not None and c.play_mode == "play_on" for c in self._live)
 
     case_record = staticmethod(case_record)  # the case log's record of a closed cycle
@@ -225,7 +222,6 @@ class ServerCore:
         return all(c.session.done for c in self._live if c.thought == k)
 
     # -- placement (the operator's choice of side and unum) --------------------------------
-
 
     def versions_for(self, feed: Feed) -> set[int]:
         """The protocol versions a feed's see texts are likely needed in: its addressee's,
@@ -491,9 +487,8 @@ class ServerCore:
         notes.append(note)
 
     def _advance(self, c: Client, notes: list) -> None:
-        started = sequencing.advance(
-            c, self.queue, self.cycle, self.settle_cycles, self.lead_in_cycles
-        )
+        lead_in = self.lead_in_cycles  # :func:`~.sequencing.settle_for`
+        started = sequencing.advance(c, self.queue, self.cycle, self.settle_cycles, lead_in)
         if started is not None:
             self.started = True
             notes.append(started)
