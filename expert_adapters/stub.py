@@ -171,8 +171,7 @@ class _Stub:
     @property
     def wedged(self) -> bool:
         """``--wedge-after``: past its cycles (and holding the flag, where one is named)."""
-        after = self.args.wedge_after
-        return after is not None and self.cycle > after and self.wedge
+        return self.wedge and self.cycle > self.args.wedge_after
 
     def act(self) -> None:
         self.answered = self.cycle

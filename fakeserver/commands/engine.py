@@ -337,12 +337,12 @@ class Engine:
             if progress is not None:
                 progress(min(total, counts["presented"] - base), total)
             again = []
-            wedged = [{"feed": n} for n in self.wedged_feeds]
-            self.wedged_feeds.clear()
-            for f in [*counts["incomplete"], *wedged]:
-                if f["feed"] in mine and f["feed"] not in handled:
-                    handled.add(f["feed"])
-                    seq = mine[f["feed"]]
+            ended = [f["feed"] for f in counts["incomplete"]] + self.wedged_feeds
+            self.wedged_feeds = []
+            for number in ended:
+                if number in mine and number not in handled:
+                    handled.add(number)
+                    seq = mine[number]
                     (again if tries.get(seq, 1) < self.settings.attempts else unfinished).append(seq)
             if again:
                 retry_no += 1
