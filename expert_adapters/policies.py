@@ -16,7 +16,10 @@ between those and what came back through the daemon is a daemon fault.
   met at full speed (dash 100); with no ball in view it keeps dashing (40) if the ball was
   within 2.5 m at most 3 cycles ago,
   else turns to where the ball was last seen (for up to 15 cycles); in dribble mode it kicks
-  softly (20) where chase mode would dash or kick hard.
+  softly (20) where chase mode would dash or kick hard. It plays a formation slot, as real
+  agents do: with nothing remembered it searches by turning ``60 + 4 * (unum - 7)`` degrees,
+  and it chases with ``unum - 7`` more dash power (as player 7, neither changes), so an
+  expert placed at another number than the observed player answers differently.
 
 Scenes are :class:`sequences.scene.Scene` values; a scene without a see (``objects`` None) is
 a cycle with nothing new seen.
@@ -75,6 +78,7 @@ class ReactivePolicy:
 @attrs.define
 class MemoryPolicy:
     side: str = "l"
+    unum: int = 7  # its formation slot: where it looks for a ball it has lost
     name: str = "memory"
     mode: str = "chase"
     last_ball: tuple[float, float] | None = None  # (dist, dir relative to the body)
@@ -115,7 +119,7 @@ class MemoryPolicy:
             elif self.last_ball is not None and self.since <= self.memory_cycles:
                 action = Action("turn", (float(round(self.last_ball[1])) or 30.0,))
             else:
-                action = Action("turn", (60.0,))
+                action = Action("turn", (60.0 + 4.0 * (self.unum - 7),))
         elif approach > 1.5 and ball.dist > 2.0:
             action = Action("dash", (100.0,))  # the ball comes fast: go and meet it
         elif self.mode == "dribble":
@@ -127,18 +131,20 @@ class MemoryPolicy:
         elif abs(ball.dir) > 10:
             action = Action("turn", (float(ball.dir),))
         elif ball.dist > 0.9:
-            action = Action("dash", (float(min(100, 20 + round(10 * ball.dist))),))
+            action = Action("dash", (float(min(100, 20 + round(10 * ball.dist) + self.unum - 7)),))
         else:
             action = Action("kick", (100.0, 0.0))
         self._forget_motion(action)
         return action
 
 
-def make_policy(name: str, side: str = "l"):
+def make_policy(name: str, side: str = "l", unum: int = 7):
+    """A policy by name, for a player of ``side`` and ``unum`` (its formation slot: the
+    memory policy's search turn depends on it)."""
     if name == "reactive":
         return ReactivePolicy(side)
     if name == "memory":
-        return MemoryPolicy(side)
+        return MemoryPolicy(side, unum)
     raise ValueError(f"unknown policy {name!r} (reactive, memory)")
 
 

@@ -52,6 +52,10 @@ def _ball_seen(x, y, body, bx, by, prev: tuple[float, float] | None) -> SeenObje
     )
 
 
+#: the observed player's number (the slot the simulated stub plays)
+OBSERVED_UNUM = 7
+
+
 def observed_game(
     policy: str = "memory",
     cycles: int = 600,
@@ -61,7 +65,7 @@ def observed_game(
 ) -> Episode:
     """``cycles`` cases of ``policy`` playing alone against a ball kicked about by others."""
     rng = np.random.default_rng(seed)
-    agent = make_policy(policy)
+    agent = make_policy(policy, "l", OBSERVED_UNUM)
     agent.reset()
     x, y, body = (
         float(rng.uniform(-30, 0)),
@@ -115,7 +119,7 @@ def observed_game(
         tuple(cases),
         team="Stub",
         side="l",
-        unum=7,
+        unum=OBSERVED_UNUM,
         version=version,
         source=f"simulated:{policy}:{seed}",
     )

@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.version < 18 and not args.classic_see:
         sock.sendto(conn.send(SynchSee()), server)
     sock.sendto(conn.send(ChangeView("narrow")), server)
-    _Stub(args, conn, sock, server, reply.side).run()
+    _Stub(args, conn, sock, server, reply.side, reply.unum).run()
     sock.sendto(conn.send(Bye()), server)
     return 0
 
@@ -149,10 +149,11 @@ class _Stub:
     """The stub's play once connected: the latest see, the cycles counted by sense_body,
     the last cycle answered, and when to act in deadline and timer modes."""
 
-    def __init__(self, args, conn: ClientConnection, sock: socket.socket, server, side: str):
+    def __init__(self, args, conn: ClientConnection, sock: socket.socket, server, side: str, unum: int):
         self.args, self.conn, self.sock, self.server = args, conn, sock, server
         self.see_age = args.policy == "see-age"
-        self.policy = _SeeAge() if self.see_age else make_policy(args.policy, side)
+        # it plays the slot the server placed it at (the memory policy's search depends on it)
+        self.policy = _SeeAge() if self.see_age else make_policy(args.policy, side, unum)
         self.mode, self.period = args.act_on
         self.scene = Scene(None)  # the latest see
         self.cycle = 0  # sense_bodies so far

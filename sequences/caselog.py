@@ -70,12 +70,18 @@ _HEADER = json.dumps(
 
 @attrs.frozen
 class ClientRef:
-    """The client a record is of, as the server placed it."""
+    """The client a record is of, as the server placed it: its team, number, side and
+    protocol version; the daemon's number for the connection (``id``: one agent process
+    from its init to its end; None in logs written before it was recorded); and its seat
+    at its place (several experts may stand at one observed place, each in a game of its
+    own: 1 for the first, 2 for one that came while the first was there, ...)."""
 
     team: str
     unum: int
     side: str | None = None
     version: int | None = None
+    id: int | None = None
+    seat: int = 1
 
 
 @attrs.frozen
@@ -147,7 +153,7 @@ class CaseLogContents:
 
 
 def _client_json(c: ClientRef) -> dict:
-    return {"team": c.team, "side": c.side, "unum": c.unum, "version": c.version}
+    return {"team": c.team, "side": c.side, "unum": c.unum, "version": c.version, "id": c.id, "seat": c.seat}
 
 
 #: the C string encoder ``json.dumps`` itself uses (ensure_ascii): a record line is spelt
@@ -173,7 +179,11 @@ def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
     a few microseconds a record, not a dict and an encoder pass."""
     c = r.client
     version = "null" if c.version is None else int(c.version)
-    client = f'{{"team":{_str(c.team)},"side":{_opt_str(c.side)},"unum":{int(c.unum)},"version":{version}}}'
+    cid = "null" if c.id is None else int(c.id)
+    client = (
+        f'{{"team":{_str(c.team)},"side":{_opt_str(c.side)},"unum":{int(c.unum)},"version":{version},'
+        f'"id":{cid},"seat":{int(c.seat)}}}'
+    )
     commands = ",".join([_datagram_line(d) for d in r.commands])
     action = action_line(r.action)
     answer = "null" if r.answer is None else action_line(r.answer)
@@ -342,7 +352,16 @@ def _client_from_json(obj, where: _Where, field: str) -> ClientRef:
         unum=where.integer(obj, "unum", field),
         side=where.string(obj, "side", field, optional=True),
         version=where.integer(obj, "version", field, optional=True),
+        id=where.integer(obj, "id", field, optional=True),
+        seat=_seat(where, obj, field),
     )
+
+
+def _seat(where: _Where, obj: dict, field: str) -> int:
+    seat = where.integer(obj, "seat", field, optional=True, default=1)
+    if seat < 1:
+        where.fail(f"{field}.seat", f"a seat is 1 or more, got {seat}")
+    return seat
 
 
 def _datagram_from_json(obj, where: _Where, field: str) -> LoggedDatagram:

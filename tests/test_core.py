@@ -329,39 +329,62 @@ def test_an_observed_games_setup_keeps_the_daemons_clock(clock):
     assert "(half_time 150)" in text
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(
+    st.booleans(),
     st.lists(
-        st.tuples(st.sampled_from(["feed", "take", "finish"]), st.sampled_from([None, ("A", 1), ("A", 2)])),
+        st.tuples(
+            st.sampled_from(["feed", "take", "finish"]),
+            st.sampled_from([None, ("A", 1), ("A", 2)]),
+            st.sampled_from([None, 1, 2]),  # the observed player's unum (side l)
+        ),
         max_size=60,
-    )
+    ),
 )
-def test_the_queue_gives_each_client_its_feed_as_a_scan_of_every_feed_would(ops):
-    from fakeserver.core.feeding import FeedQueue, FeedState
+def test_the_queue_gives_each_client_its_feed_as_a_scan_of_every_feed_would(by_place, ops):
+    """Addressed feeds first; then, by place (as observed), the first feed of the client's
+    observed place or of none; else the first feed: as a walk over every feed finds it."""
+    from fakeserver.core.feeding import FeedQueue, FeedState, place_of
 
     def scan(queue, team, unum):  # the rule, walking every feed
         for f in queue.feeds:
             if f.state is FeedState.QUEUED and f.to == (team, unum):
                 return f
-        return next((f for f in queue.feeds if f.state is FeedState.QUEUED and f.to is None), None)
+        return next(
+            (
+                f
+                for f in queue.feeds
+                if f.state is FeedState.QUEUED
+                and f.to is None
+                and (not by_place or place_of(f) in (None, ("l", unum)))
+            ),
+            None,
+        )
 
-    queue = FeedQueue()
+    queue = FeedQueue(by_place=by_place)
     running = []
-    for n, (op, who) in enumerate(ops):
+    for n, (op, who, observed) in enumerate(ops):
         if op == "feed":
-            queue.enqueue(queue.new(numbered_sequence(1, f"s{n}"), "t", who))
+            seq = numbered_sequence(1, f"s{n}", side="l", unum=observed)
+            queue.enqueue(queue.new(seq, "t", who))
         elif op == "take" and who is not None:
             want = scan(queue, *who)
-            got = queue.take_for(*who)
+            got = queue.take_for(*who, "l")
             assert got is want
             if got is not None:
-                got.transition("start")
+                queue.start(got, 1)
                 running.append(got)
         elif op == "finish" and running:
             running.pop(0).transition("finish")
         assert queue.all_finished() == all(f.state.finished for f in queue.feeds)
+        if by_place:  # what waits at each place, in the order first fed
+            waiting = [f for f in queue.feeds if f.state is FeedState.QUEUED and f.to is None and place_of(f)]
+            assert [(d.place, d.feeds, d.first) for d in queue.demand()] == [
+                (p, sum(place_of(f) == p for f in waiting), next(f.number for f in waiting if place_of(f) == p))
+                for p in dict.fromkeys(place_of(f) for f in waiting)
+            ]
     for who in (("A", 1), ("A", 2), ("B", 9)):
-        assert queue.take_for(*who) is scan(queue, *who)
+        assert queue.take_for(*who, "l") is scan(queue, *who)
     for f in queue.feeds:
         assert queue.by_id(f.id) == [f]
 

@@ -66,7 +66,8 @@ async def test_fifty_problems_give_fifty_cases(tmp_path, clock, autojump_clock):
     ]
     assert cycles[0] == 1  # the first problem is the first cycle after before_kick_off
     assert all(
-        c["client"] == {"team": "Stub", "side": "l", "unum": 1, "version": 19} for c in cases
+        c["client"] == {"team": "Stub", "side": "l", "unum": 1, "version": 19, "id": 1, "seat": 1}
+        for c in cases
     )
     end = [c for c in _cases(tmp_path) if c["kind"] == "sequence_end"]
     assert end and end[0]["complete"] and end[0]["presented"] == 50
@@ -273,20 +274,33 @@ def test_conf_files_and_includes(tmp_path):
         parse_rcss_options(["server::port=abc"])
 
 
-async def test_as_observed_places_the_expert_as_the_observed_player(tmp_path):
+async def test_as_observed_places_every_expert_as_an_observed_player(tmp_path):
+    """Several experts may stand at one observed place, each in a game of its own: an init
+    goes to a place nobody stands at first, then where the most queued feeds wait for each
+    expert already there (the place fed first among equals); with nothing queued,
+    rcssserver's order."""
     async with trio.open_nursery() as nursery:
         server, port = await _start(nursery, tmp_path, as_observed=True)
-        seq = numbered_sequence(3, "obs", team="HELIOS_base", side="l", unum=7)
-        await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
-        agent = ScriptedAgent(port, team="HELIOS_base")
-        reply = await agent.connect()
-        other = ScriptedAgent(port, team="HELIOS_base")
-        reply2 = await other.connect()
+        server.pause()  # nothing starts while they connect: the queue decides alone
+        for name, unum in (("a", 7), ("b", 7), ("c", 9)):
+            seq = numbered_sequence(3, name, team="HELIOS_base", side="l", unum=unum)
+            await handle_request(server, {"op": "feed", "sequence": list(sequence_to_lines(seq))})
+        agents = [ScriptedAgent(port, team="HELIOS_base") for _ in range(3)]
+        replies = [await a.connect() for a in agents]
         nursery.cancel_scope.cancel()
-    assert (reply.side, reply.unum) == ("l", 7)
-    assert (reply2.side, reply2.unum) == ("l", 1)  # nothing more queued: connection order
-    agent.close()
-    other.close()
+    # 7 and 9 wait for an expert (7 has more); then 7's two for one beat 9's one for one
+    assert [(r.side, r.unum) for r in replies] == [("l", 7), ("l", 9), ("l", 7)]
+    for a in agents:
+        a.close()
+    async with trio.open_nursery() as nursery:
+        (tmp_path / "empty").mkdir()
+        _server, port = await _start(nursery, tmp_path / "empty", as_observed=True)
+        first, second = ScriptedAgent(port, team="X"), ScriptedAgent(port, team="X")
+        replies = [await first.connect(), await second.connect()]
+        nursery.cancel_scope.cancel()
+    assert [r.unum for r in replies] == [1, 2]  # nothing queued: connection order
+    first.close()
+    second.close()
 
 
 async def test_as_observed_a_restarted_expert_takes_the_observed_place_again(tmp_path):

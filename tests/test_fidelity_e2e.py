@@ -93,12 +93,21 @@ def test_a_timer_driven_agent_answers_every_held_problem(tmp_path):
 
 
 def test_observed_places_name_the_players_the_inits_will_take(tmp_path, orca):
+    """Every expert stands at an observed place of the sequences: each place with
+    sequences gets one first (the one with more first), then the most sequences for each
+    expert standing there; none named: rcssserver's order."""
+    from fakeserver.commands.expert_settings import ExpertPlace as P
+
     a = episode_stretch(orca, "orca_l_7", 700, 705)
     b = attrs.evolve(a, header=attrs.evolve(a.header, id="b", unum=1, goalie=True))
     path = tmp_path / "s.jsonl"
     write_sequences(path, [a, b, a])
-    assert _observed_places([str(path)], 2, False) == [(7, False), (1, True)]
-    assert _observed_places([str(path)], 3, False) == [(7, False), (1, True), (2, False)]
+    assert _observed_places([str(path)], 1, False) == [P("l", 7)]
+    assert _observed_places([str(path)], 2, False) == [P("l", 7), P("l", 1, True)]
+    assert _observed_places([str(path)], 4, False) == [P("l", 7), P("l", 1, True), P("l", 7), P("l", 7)]
+    plain = attrs.evolve(a, header=attrs.evolve(a.header, unum=None))
+    write_sequences(path, [plain])
+    assert _observed_places([str(path)], 2, True) == [P("l", 1, True), P("l", 2)]
 
 
 def test_a_presets_server_options_yield_to_the_users():

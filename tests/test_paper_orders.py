@@ -46,7 +46,8 @@ def _episode(n: int = 240) -> list[Scene]:
 def _sequences(policy: str) -> dict[str, Sequence]:
     scenes = _episode()
     # the expert observed in order: its answers are the known ones
-    known = answers(make_policy(policy), [wire_scene(s, 19) for s in scenes])
+    # (as player 1: the stub connects alone; the memory policy searches by its number)
+    known = answers(make_policy(policy, "l", 1), [wire_scene(s, 19) for s in scenes])
     problems = [
         Problem(s, 1000 + t, "play_on", "target", None, a)
         for t, (s, a) in enumerate(zip(scenes, known, strict=True))

@@ -207,7 +207,8 @@ def test_cli_end_to_end_from_the_shared_traces(tmp_path):
     assert seqs
     for policy in ("reactive", "memory"):
         flat = [wire_scene(p.scene, 19) for s in seqs for p in s.problems]
-        acts = iter(policy_answers(make_policy(policy), flat))
+        # the stub connects alone: player 1 (the memory policy searches by its number)
+        acts = iter(policy_answers(make_policy(policy, "l", 1), flat))
         known = [
             attrs.evolve(s, problems=tuple(attrs.evolve(p, answer=next(acts)) for p in s.problems))
             for s in seqs

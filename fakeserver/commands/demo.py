@@ -104,8 +104,9 @@ def demo_sequences() -> list[Sequence]:
 
 
 def _with_answers(seqs: list[Sequence], policy_name: str, version: int) -> list[Sequence]:
-    """The known answers: the policy's, offline, on what the wire shows, in feed order."""
-    policy = make_policy(policy_name)
+    """The known answers: the policy's, offline, on what the wire shows, in feed order, as
+    player 1 (the stub connects alone: rcssserver's first number)."""
+    policy = make_policy(policy_name, "l", 1)
     flat = [wire_scene(p.scene, version) for s in seqs for p in s.problems]
     acts = iter(answers(policy, flat))
     return [
@@ -180,7 +181,8 @@ def replay_offline(folders: list[Path], policy: str, version: int = 19) -> tuple
     same = total = 0
     for recs in by_client.values():
         recs.sort(key=lambda r: (r.feed, r.step))
-        want = answers(make_policy(policy), [wire_scene(r.problem.scene, version) for r in recs])
+        unum = recs[0].client.unum  # each stub plays the slot it was placed at
+        want = answers(make_policy(policy, "l", unum), [wire_scene(r.problem.scene, version) for r in recs])
         same += sum(w == r.action for w, r in zip(want, recs, strict=True))
         total += len(recs)
     return same, total
@@ -225,7 +227,10 @@ def run_demo(
         f"{len(cb)} cases ({', '.join(f'{n} {a}' for a, n in counts.most_common())})",
         file=out,
     )
-    expert = ExpertSettings(f"stub-{policy}", players=players, team="Stub", clock="synch", timeout=timeout)
+    # as observed: each stub plays the observed player (its number decides how it searches)
+    expert = ExpertSettings(
+        f"stub-{policy}", players=players, team="Stub", clock="synch", timeout=timeout, as_observed=True
+    )
     base = {"seed": seed, "case_base": str(cb_path.resolve())}
     designs = {
         "ordering": {"experiment": "ordering", **base, "runs": sc["ordering_runs"], "max_cases": None},

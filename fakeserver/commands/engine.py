@@ -23,6 +23,7 @@ says so once on its output and waits for it to go on.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import sys
 import time
@@ -36,12 +37,16 @@ from sequences.storage import write_output
 from sequences.textfiles import is_header_line
 
 from ..daemon.control import ControlClient
+from ..core.admission import next_place
 from .expert_settings import (
     DEFAULT_TIMEOUT,
+    ExpertPlace,
     ExpertSettings,
+    Waiting,
     add_expert_arguments,
+    demand_of,
+    expert_places,
     observed_places,
-    observed_places_of,
     observed_team,
     settings_from_args,
     with_preset_options,
@@ -62,6 +67,7 @@ __all__ = [
     "stop_daemon",
     "sigterm_as_interrupt",
     "observed_places",
+    "expert_places",
     "observed_team",
     "with_preset_options",
 ]
@@ -83,6 +89,7 @@ class Presented:
     unfinished: tuple[str, ...]  # sequences never presented whole (attempts used up)
     cycles: int = 0  # the daemon's cycles it took (synch mode: up to one problem per expert each)
     silenced: int = 0  # of the restarts, experts stopped as wedged (silent while presenting)
+    moved: int = 0  # experts started again at another observed place (theirs had no more)
 
 
 def _chunks(paths, folder: Path, size: int) -> tuple[list[Path], int]:
@@ -116,7 +123,13 @@ def _chunks(paths, folder: Path, size: int) -> tuple[list[Path], int]:
 
 
 class Engine:
-    """The daemon and the experts for one case log; :meth:`present` sequence files."""
+    """The daemon and the experts for one case log; :meth:`present` sequence files.
+
+    Each expert process is known by the client it became in the daemon (the id of the
+    client that connected after it was started: experts are started one at a time), so a
+    wedged one is stopped by what the daemon says of its client, and, as observed, each
+    is placed at the observed place it was started for (the daemon's ``place`` request
+    before its start, so that no feed starting meanwhile moves it)."""
 
     def __init__(self, settings: ExpertSettings, case_log: Path, logdir: Path, out=None,
                  game_log: Path | None = None) -> None:  # fmt: skip
@@ -132,8 +145,12 @@ class Engine:
             *options,
         ]
         self.agents: list[AgentProcess] = []
+        #: where each expert (by its number) stands, and the client it became
+        self.places: dict[int, ExpertPlace] = {}
+        self.clients: dict[int, int] = {}
         self.restarts = 0
         self.silenced = 0  # experts stopped as wedged (silent while presenting)
+        self.moved = 0  # experts started again at another observed place
         #: feeds a wedged expert finished while silent, to present again
         self.wedged_feeds: list[int] = []
         self._server = None
@@ -147,10 +164,10 @@ class Engine:
         self._server, self._port, self._client = start_daemon(
             str(self.case_log), self.logdir, self.settings.clock, self.settings.time_scale, self.options
         )
-        if self.settings.as_observed:  # the experts start once the first sequences are queued
+        if self.settings.as_observed:  # the experts start once their places are known
             return self
         try:
-            self._start([(n + 1, n == 0 and self.settings.goalie_first) for n in range(self.settings.players)])
+            self._start(expert_places((), self.settings.players, self.settings.goalie_first))
         except BaseException:
             self.__exit__(None, None, None)
             raise
@@ -165,48 +182,55 @@ class Engine:
         if self._server is not None:
             stop_daemon(self._server)
 
-    def _start(self, places: list[tuple[int, bool]]) -> None:
-        for n, (unum, goalie) in enumerate(places):
+    def _start(self, places: list[ExpertPlace]) -> None:
+        """An expert a place, started one at a time (each known by the client it became)."""
+        for place in places:
+            n = len(self.agents) + 1
             a = AgentProcess(
-                self.spec, "127.0.0.1", self._port, self.settings.team, unum, goalie, self.logdir, n + 1
-            )
+                self.spec, "127.0.0.1", self._port, self.settings.team, place.unum, place.goalie,
+                self.logdir, n,
+            )  # fmt: skip
             self.agents.append(a)
-            a.start()
-            if self.settings.as_observed:
-                # one at a time: the n-th init takes the n-th observed player, the one its
-                # command line ({unum}, {goalie}) names
-                self._wait_live(n + 1)
-        self._wait_live(self.settings.players)
+            self.places[n] = place
+            self._launch(a)
+
+    def _launch(self, agent: AgentProcess) -> None:
+        """Start ``agent`` (again) at its place and wait until the daemon has its client."""
+        place = self.places[agent.number]
+        agent.args = (*agent.args[:3], place.unum, place.goalie)
+        if self.settings.as_observed:
+            self._request({"op": "place", "at": [place.text()]})
+        known = {c["client"] for c in self.status()["clients"]}
+        agent.start()
+        self.clients[agent.number] = self._wait_new_client(known, agent)
+
+    def _wait_new_client(self, known: set[int], agent: AgentProcess, seconds: float = 30.0) -> int:
+        """The id of the client that connects after ``agent`` started."""
+        deadline = time.monotonic() + seconds
+        while True:
+            new = [c for c in self.status()["clients"] if c["client"] not in known and c["state"] != "gone"]
+            if new:
+                return new[0]["client"]
+            if not agent.running:
+                raise RuntimeError(f"expert {agent.number} exited before connecting (see {self.logdir})")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"expert {agent.number} did not connect in {seconds:g} s (see {self.logdir})")
+            time.sleep(0.02)
 
     def _stop_all(self) -> None:
         for a in self.agents:
             a.stop()
-        self._wait_live(0, check=False)  # the daemon has seen them go
+        self._wait_gone(self.agents)
 
-    def _start_again(self) -> None:
-        """The experts started again (as observed: one at a time, each init placed at the
-        next queued sequence's observed player)."""
-        for n, a in enumerate(self.agents):
-            a.start()
-            if self.settings.as_observed:
-                self._wait_live(n + 1)
-        self._wait_live(self.settings.players)
-
-    def _live(self) -> int:
-        return sum(c["state"] != "gone" for c in self._request({"op": "status", "feeds": "counts"})["clients"])
-
-    def _wait_live(self, n: int, seconds: float = 30.0, check: bool = True) -> None:
-        """Until exactly ``n`` clients are connected (not gone)."""
+    def _wait_gone(self, agents, seconds: float = 30.0) -> None:
+        """Until the daemon has seen the clients of ``agents`` gone (their next send is
+        refused): as observed, a fresh init must not find its place held by a ghost."""
+        ids = {self.clients.get(a.number) for a in agents} - {None}
         deadline = time.monotonic() + seconds
-        while self._live() != n:
-            dead = [a for a in self.agents if not a.running] if check else []
-            if dead:
-                raise RuntimeError(
-                    f"expert {dead[0].number} exited before connecting (see {self.logdir})"
-                )
+        while any(c["client"] in ids and c["state"] != "gone" for c in self.status()["clients"]):
             if time.monotonic() > deadline:
-                raise RuntimeError(f"{self._live()} experts connected, expected {n}")
-            time.sleep(0.05)
+                raise RuntimeError("the daemon did not see the stopped experts go")
+            time.sleep(0.02)
 
     def _request(self, req: dict, timeout: float = 30.0) -> dict:
         reply = self._client.request(req, timeout=timeout)
@@ -220,19 +244,17 @@ class Engine:
         return self._request(request, timeout=3600.0)["fed"]
 
     def _revive(self) -> None:
-        """Start again every expert that exited, once the daemon has seen it gone (its next
-        send is refused): as observed, the fresh init must find the observed player's place
-        free, not take the next one."""
+        """Start again every expert that exited, once the daemon has seen it gone."""
         dead = [a for a in self.agents if not a.running]
         if not dead:
             return
         exits = self.restarts - self.silenced + len(dead)  # wedged ones were stopped, not exits
         if exits > self.settings.max_restarts:
             raise RuntimeError(f"the experts exited {exits} times (see {self.logdir}/agent-*.err)")
-        self._wait_live(len(self.agents) - len(dead), check=False)
+        self._wait_gone(dead)
         for a in dead:
             self.restarts += 1
-            a.start()
+            self._launch(a)
 
     def _wake(self, status: dict) -> None:
         """Stop every expert that has been silent ``restart_silent`` cycles in a row while
@@ -245,7 +267,7 @@ class Engine:
         for c in status["clients"]:
             if c["state"] != "playing" or c["silent_cycles"] < limit:
                 continue
-            agent = self._agent_of(c)
+            agent = self._agent_of(c["client"])
             if agent is not None and agent.running:
                 print(
                     f"expert {agent.number} ({c['team']} {c['unum']}) silent for "
@@ -256,13 +278,44 @@ class Engine:
                 self.wedged_feeds += c.get("silent_feeds", [])
                 agent.stop()
 
-    def _agent_of(self, client: dict):
-        """The expert process of a client of the status: the one its unum names, else the
-        only one."""
-        named = [a for a in self.agents if a.args[3] == client["unum"]]
-        if len(named) == 1:
-            return named[0]
-        return self.agents[0] if len(self.agents) == 1 else None
+    def _agent_of(self, client: int) -> AgentProcess | None:
+        """The expert process that became ``client`` in the daemon."""
+        return next((a for a in self.agents if self.clients.get(a.number) == client), None)
+
+    def _move(self, status: dict, unfed: dict) -> None:
+        """As observed: an expert with nothing left at its place (none queued, none to be
+        fed, none running on it) is started again at the place that waits most for one
+        (:func:`~fakeserver.core.admission.next_place`), as a restart would place it."""
+        if not self.settings.as_observed:
+            return
+        waiting = {tuple_place(d["place"]): (d["queued"], d["goalie"]) for d in status["places"]}
+        for key, (count, goalie) in unfed.items():
+            waiting[key] = (waiting.get(key, (0, goalie))[0] + count, goalie)
+        if not waiting:
+            return
+        by_client = {c["client"]: c for c in status["clients"]}
+        standing = collections.Counter(
+            self.places[a.number].key for a in self.agents if a.running
+        )
+        demand = [Waiting(k, n, i, g) for i, (k, (n, g)) in enumerate(waiting.items())]
+        for a in self.agents:
+            c = by_client.get(self.clients.get(a.number))
+            place = self.places[a.number]
+            idle = c is not None and c["state"] != "gone" and c["sequence"] is None
+            if not a.running or not idle or waiting.get(place.key, (0,))[0] > 0:
+                continue
+            standing[place.key] -= 1
+            best = next_place(demand, standing)
+            if best is None or best.feeds <= standing[best.place]:
+                # nothing waits, or no more than the experts already there will take
+                standing[place.key] += 1
+                return
+            a.stop()
+            self._wait_gone([a])
+            self.places[a.number] = ExpertPlace(*best.place, best.goalie)
+            standing[best.place] += 1
+            self.moved += 1
+            self._launch(a)
 
     def _say_held(self, status: dict) -> None:
         """A case log that cannot be written holds the daemon: said once, while it lasts."""
@@ -291,7 +344,7 @@ class Engine:
         t0 = time.monotonic()
         deadline = t0 + self.settings.timeout
         cycle0 = self.status()["cycle"]
-        silenced0 = self.silenced
+        silenced0, moved0 = self.silenced, self.moved
         if self.settings.restart_between:
             done = self._present_one_by_one(paths, progress, deadline)
         else:
@@ -306,25 +359,30 @@ class Engine:
             tuple(unfinished),
             self.status()["cycle"] - cycle0,
             self.silenced - silenced0,
+            self.moved - moved0,
         )
 
     def _present_together(self, paths, progress, deadline, retry_dir):
         """Fed a chunk at a time, the next while the last is presented: the daemon deals each
-        sequence to whichever expert is free."""
+        sequence to whichever expert is free (as observed: at its observed place)."""
         restarts0 = self.restarts
         base = self.status()["feed_counts"]["presented"]
         chunks, total = _chunks(paths, retry_dir, CHUNK_PROBLEMS)
+        #: as observed: what each chunk not fed yet holds for each place
+        unfed = [_places_in(c) for c in chunks] if self.settings.as_observed else []
         mine: dict[int, str] = {}
         fed = 0
 
         def feed_next() -> None:
             nonlocal fed
+            if unfed:
+                unfed.pop(0)
             reply = self._feed({"op": "feed", "path": str(chunks.pop(0).resolve())})
             mine.update({f["feed"]: f["sequence"] for f in reply})
             fed += len(reply)
 
         feed_next()
-        if not self.agents:  # as observed: placed at the queued sequences' observed players
+        if not self.agents:  # as observed: each at an observed place of the sequences
             self._start(observed_places([str(p) for p in paths], self.settings.players, self.settings.goalie_first))
         tries: dict[str, int] = {}
         handled: set[int] = set()
@@ -367,11 +425,13 @@ class Engine:
                 raise RuntimeError("the sequences did not finish in time")
             self._wake(status)
             self._revive()
+            if not again:  # what was fed again is in the next status's places
+                self._move(status, _summed(unfed))
             # until every feed is finished (at once, so that a synch-mode daemon does not run
             # idle cycles meanwhile), or a moment passed to look again: sooner while chunks
             # wait to be fed
             wait = min(0.2 if chunks else 1.0, left)
-            self._client.request({"op": "wait", "timeout": wait}, timeout=wait + 30)
+            self._client.request({"op": "wait", "timeout": wait, "feeds": "none"}, timeout=wait + 30)
         return fed, total, self.restarts - restarts0, represented, unfinished
 
     def _present_one_by_one(self, paths, progress, deadline):
@@ -392,10 +452,14 @@ class Engine:
                 # queued before the fresh experts connect: as observed, each init is placed
                 # at this sequence's observed player
                 self._feed({"op": "feed", "sequence": list(sequence_to_lines(seq))})
+                places = expert_places([seq.header], self.settings.players, self.settings.goalie_first)
                 if not self.agents:  # as observed, the first: the places its command lines name
-                    self._start(observed_places_of([seq.header], self.settings.players, self.settings.goalie_first))
+                    self._start(places)
                 elif not first:
-                    self._start_again()
+                    if self.settings.as_observed:
+                        self.places.update({a.number: p for a, p in zip(self.agents, places, strict=True)})
+                    for a in self.agents:
+                        self._launch(a)
                 first = False
                 state = self._wait_sequence(seq.id, deadline)
                 if state == "done":
@@ -427,3 +491,22 @@ class Engine:
             self._revive()
 
 
+def tuple_place(text: str) -> tuple[str, int]:
+    side, _, unum = text.partition(":")
+    return side, int(unum)
+
+
+def _places_in(path: Path) -> dict:
+    """The observed places of a sequence file's headers: place -> (sequences, goalie)."""
+    from sequences.seqfile import read_headers
+
+    return {w.place: (w.feeds, w.goalie) for w in demand_of(read_headers(path))}
+
+
+def _summed(chunks) -> dict:
+    """Place -> (sequences, goalie) over the chunks not fed yet."""
+    total: dict = {}
+    for chunk in chunks:
+        for key, (n, goalie) in chunk.items():
+            total[key] = (total.get(key, (0, goalie))[0] + n, goalie)
+    return total

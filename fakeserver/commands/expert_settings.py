@@ -6,6 +6,7 @@ placed."""
 from __future__ import annotations
 
 import argparse
+import collections
 
 import attrs
 
@@ -19,7 +20,10 @@ __all__ = [
     "with_preset_options",
     "observed_team",
     "observed_places",
-    "observed_places_of",
+    "expert_places",
+    "demand_of",
+    "ExpertPlace",
+    "Waiting",
 ]
 
 #: seconds a presentation may take unless told otherwise (a campaign at the paper's scale
@@ -197,23 +201,69 @@ def observed_team(paths, as_observed: bool) -> str:
     return "Expert"
 
 
-def observed_places(paths, players: int, goalie_first: bool) -> list[tuple[int, bool]]:
-    """(unum, goalie) of the observed players the first ``players`` inits will be placed as
-    (the daemon places each init at the observed player of the next queued sequence whose
-    place is free), for the experts' command lines; rcssserver's order after those."""
-    return observed_places_of([h for p in paths for h in read_headers(p)], players, goalie_first)
+@attrs.frozen
+class ExpertPlace:
+    """Where an expert stands: the side and unum its init is placed at, and whether it is
+    started as the goalie (its command line's ``{unum}`` and ``{goalie}``)."""
 
-def observed_places_of(headers, players: int, goalie_first: bool) -> list[tuple[int, bool]]:
-    """:func:`observed_places` of headers already read."""
-    places: list[tuple[int, bool]] = []
-    seen: set = set()
-    for h in headers:
-        if h.unum is not None and (h.side, h.unum) not in seen:
-            seen.add((h.side, h.unum))
-            places.append((h.unum, h.goalie))
-    places = places[:players]
-    taken = {u for u, _ in places}
-    rest = [u for u in range(1, 12) if u not in taken]
-    while len(places) < players:
-        places.append((rest.pop(0), goalie_first and not places))
-    return places
+    side: str
+    unum: int
+    goalie: bool = False
+
+    @property
+    def key(self) -> tuple[str, int]:
+        return self.side, self.unum
+
+    def text(self) -> str:
+        return f"{self.side}:{self.unum}"
+
+
+@attrs.frozen
+class Waiting:
+    """What waits at an observed place, as :func:`~fakeserver.core.admission.next_place`
+    reads it: how many sequences, the first one's index, whether its player is a goalie."""
+
+    place: tuple[str, int]
+    feeds: int
+    first: int
+    goalie: bool
+
+
+def demand_of(headers) -> list[Waiting]:
+    """The observed places of sequence headers, with how many sequences each (the order
+    first named)."""
+    out: dict[tuple[str, int], Waiting] = {}
+    for n, h in enumerate(headers):
+        if h.unum is None:
+            continue
+        key = (h.side, h.unum)
+        w = out.get(key)
+        out[key] = Waiting(key, 1, n, h.goalie) if w is None else attrs.evolve(w, feeds=w.feeds + 1)
+    return list(out.values())
+
+
+def observed_places(paths, players: int, goalie_first: bool) -> list[ExpertPlace]:
+    """Where ``players`` experts stand for the sequences of the files ``paths``
+    (:func:`expert_places`)."""
+    return expert_places([h for p in paths for h in read_headers(p)], players, goalie_first)
+
+
+def expert_places(headers, players: int, goalie_first: bool) -> list[ExpertPlace]:
+    """Where each of ``players`` experts stands as observed: each at an observed place of
+    the sequences (by the daemon's own rule, :func:`~fakeserver.core.admission.next_place`:
+    every place with sequences gets an expert while there are experts for it, then the
+    most sequences for each expert standing there), so that every expert is shown only its
+    own place's sequences; with none named, rcssserver's order (the first the goalie with
+    ``goalie_first``)."""
+    from ..core.admission import next_place
+
+    demand = demand_of(headers)
+    if not demand:
+        return [ExpertPlace("l", n + 1, goalie_first and n == 0) for n in range(players)]
+    standing: collections.Counter = collections.Counter()
+    out = []
+    for _ in range(players):
+        best = next_place(demand, standing)
+        standing[best.place] += 1
+        out.append(ExpertPlace(*best.place, best.goalie))
+    return out

@@ -77,7 +77,7 @@ def write_game_logs(
                 if not isinstance(rec, CaseRecord):
                     continue
                 c = rec.client
-                key = (c.team, c.side, c.unum)
+                key = (c.team, c.side, c.unum, c.seat)
                 if key not in logs:
                     logs[key] = GameLog(c.team, c.side or "l", c.unum, params, version=version)
                     files[key] = stack.enter_context(atomic_output(out / expert_file(*key)))

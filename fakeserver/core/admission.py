@@ -4,31 +4,55 @@ state)."""
 
 from __future__ import annotations
 
+import collections
+
 from ..protocol import PlayerParamMessage, PlayerType, PlayerTypeMessage, ServerParamMessage
-from .feeding import FeedState
 from .results import GameSetup
 
-__all__ = ["placement", "game_setup", "init_messages"]
+__all__ = ["placement", "next_place", "game_setup", "init_messages"]
 
 
-def placement(place: list, as_observed: bool, live, queue) -> tuple:
-    """(side, unum, game) for an init: ``place`` first (taken from the front as used), then
-    with ``as_observed`` the observed player (and game setup) of the next queued sequence,
-    else rcssserver's (None, None, None)."""
-    taken = {(c.slot.side, c.slot.unum) for c in live}
-    while place:
-        side, unum = place.pop(0)
-        if (side, unum) not in taken:
-            return side, unum, None
+def placement(place, as_observed: bool, live, queue) -> tuple:
+    """(side, unum, game) for an init, and the operator's places left (``place``, taken from
+    the front as used; the list given is not changed).
+
+    Without ``as_observed``: the first of ``place`` that no live client holds, else
+    rcssserver's (None, None, None). With ``as_observed`` every client stands where an
+    observed player stood, each in a game of its own, so several may stand at one place:
+    the first of ``place`` as it is, else the observed place that has the most queued
+    feeds for each client already standing there (the one fed first among equals); with
+    the setup of that place's observed game (its first queued feed's). Nothing queued:
+    rcssserver's order."""
+    place = tuple(place)
     if not as_observed:
-        return None, None, None
-    for feed in queue.feeds:
-        h = feed.sequence.header
-        queued = feed.state is FeedState.QUEUED and feed.client is None
-        if queued and h.unum is not None and (h.side, h.unum) not in taken:
-            # the expert plays the observed player, in the observed game's setup
-            return h.side, h.unum, dict(h.extra).get("game")
-    return None, None, None
+        taken = {(c.slot.side, c.slot.unum) for c in live}
+        while place:
+            (side, unum), place = place[0], place[1:]
+            if (side, unum) not in taken:
+                return (side, unum, None), place
+        return (None, None, None), place
+    demand = queue.demand()
+    if place:
+        (side, unum), place = place[0], place[1:]
+        game = next((d.game for d in demand if d.place == (side, unum)), None)
+        return (side, unum, game), place
+    best = next_place(demand, collections.Counter((c.slot.side, c.slot.unum) for c in live))
+    if best is None:
+        return (None, None, None), place
+    return (*best.place, best.game), place
+
+
+def next_place(demand, standing):
+    """Where the next expert should stand, of ``demand`` (what waits at each observed
+    place: ``.place``, ``.feeds``, ``.first``, the number it was fed as), with ``standing``
+    experts at each place already: a place nobody stands at first, then the most feeds for
+    each expert standing there, the place fed first among equals; None where nothing waits.
+    The daemon places an init by it, and an engine its experts."""
+    waiting = [d for d in demand if d.feeds > 0]
+    if not waiting:
+        return None
+    return max(waiting, key=lambda d: (standing[d.place] == 0, d.feeds / (standing[d.place] + 1), -d.first))
+
 
 def game_setup(cid: int, game: dict, options) -> GameSetup:
     """What a client given an observed game's setup got from it, from the options and from

@@ -133,6 +133,12 @@ class Client:
     hearing: Hearing = attrs.Factory(Hearing)  # ``--relay-say``
     #: the core's cycle shown when it connected (-1: before the first)
     joined: int = -1
+    #: the cycle it is shown: the core's (every client in one cycle), or its own count
+    #: (synch mode, each in a game of its own), from ``joined`` on
+    cycle: int = -1
+    #: its seat at its place: 1, or the lowest not held by a live client there (as observed,
+    #: several clients stand at one place, each in a game of its own)
+    seat: int = 1
     #: this cycle ends its lead-in: the kick-off taken, play_on at time 1 (idle)
     kick_off: bool = False
     #: the feeds that ended since its last body command (numbers; the last 256)
@@ -145,7 +151,7 @@ class Client:
     @property
     def ref(self) -> ClientRef:
         s = self.slot
-        return ClientRef(s.team, s.unum, s.side, s.version)
+        return ClientRef(s.team, s.unum, s.side, s.version, self.id, self.seat)
 
     def listener(self) -> Listener:
         """What hearing rules need of this client, as a value (:mod:`.audio`)."""

@@ -24,7 +24,7 @@ from ..bridge.render import see_event, sense_body_event
 from ..protocol import SenseBody, SenseBodyTemplate, format_see
 from .compiled import CompiledProblems, Facts, facts_of
 
-__all__ = ["Feed", "FeedQueue", "FeedState", "FEED_TRANSITIONS", "see_tail", "low_quality"]
+__all__ = ["Feed", "FeedQueue", "FeedState", "Place", "PlaceDemand", "place_of", "FEED_TRANSITIONS", "see_tail", "low_quality"]
 
 
 class FeedState(enum.Enum):
@@ -268,17 +268,47 @@ class Feed:
         }
 
 
+#: where an observed player stood: (side, unum)
+Place = tuple[str, int]
+
+
+def place_of(feed: Feed) -> Place | None:
+    """The observed player's place of a feed's sequence, or None where its header names none."""
+    h = feed.sequence.header
+    return None if h.unum is None else (h.side, h.unum)
+
+
+@attrs.frozen
+class PlaceDemand:
+    """The queued feeds of one observed place: how many, the first one's number (the order
+    they were fed in), whether its observed player is a goalie, and its observed game's setup."""
+
+    place: Place
+    feeds: int
+    first: int
+    goalie: bool
+    game: dict | None
+
+
 @attrs.define
 class FeedQueue:
     """Every feed the daemon was given, in order; the queued ones also by addressee, so that
-    finding a client's next feed does not walk a campaign's thousands of finished ones."""
+    finding a client's next feed does not walk a campaign's thousands of finished ones.
 
+    ``by_place`` (the daemon's ``--as-observed``): a feed that is not addressed goes only to
+    a client standing at its observed player's place (side and unum; several clients may
+    stand at one place, each in a game of its own), and to anyone where its header names no
+    observed player. Otherwise any free client takes it, in the order fed."""
+
+    by_place: bool = False
     _feeds: list[Feed] = attrs.Factory(list)
     _next: int = 1
     #: queued feeds (and some that have started since: skipped when met) by addressee, in
     #: the order they were queued
     _waiting_to: dict = attrs.Factory(dict)
     _waiting_any: collections.deque = attrs.Factory(collections.deque)
+    #: ``by_place``: the unaddressed queued feeds of each observed place
+    _waiting_at: dict = attrs.Factory(dict)
     _by_number: dict = attrs.Factory(dict)
     _by_id: dict = attrs.Factory(dict)
     #: every feed before this index is finished (finished is final)
@@ -299,10 +329,13 @@ class FeedQueue:
 
     def enqueue(self, feed: Feed) -> Feed:
         self._feeds.append(feed)
-        if feed.to is None:
-            self._waiting_any.append(feed)
-        else:
+        place = place_of(feed) if self.by_place else None
+        if feed.to is not None:
             self._waiting_to.setdefault(feed.to, collections.deque()).append(feed)
+        elif place is not None:
+            self._waiting_at.setdefault(place, collections.deque()).append(feed)
+        else:
+            self._waiting_any.append(feed)
         self._by_number[feed.number] = feed
         self._by_id.setdefault(feed.id, []).append(feed)
         return feed
@@ -315,11 +348,36 @@ class FeedQueue:
             waiting.popleft()  # started: it never waits again
         return None
 
-    def take_for(self, team: str, unum: int) -> Feed | None:
-        """The first queued feed addressed to (team, unum), else the first addressed to
-        anyone."""
+    def take_for(self, team: str, unum: int, side: str | None = None) -> Feed | None:
+        """The first queued feed addressed to (team, unum); else the first not addressed
+        that the client may take: with ``by_place``, the first of its place (``side``,
+        ``unum``) or of no place, whichever was fed first; else the first."""
         feed = self._first_queued(self._waiting_to.get((team, unum)))
-        return feed if feed is not None else self._first_queued(self._waiting_any)
+        if feed is not None:
+            return feed
+        anyone = self._first_queued(self._waiting_any)
+        if not self.by_place:
+            return anyone
+        mine = self._first_queued(self._waiting_at.get((side, unum)))
+        if mine is None or (anyone is not None and anyone.number < mine.number):
+            return anyone
+        return mine
+
+    def start(self, feed: Feed, client: int) -> None:
+        """``feed`` starts on ``client`` (taken by :meth:`take_for`)."""
+        feed.transition("start")
+        feed.client = client
+
+    def demand(self) -> list[PlaceDemand]:
+        """``by_place``: the observed places with unaddressed feeds queued, in the order
+        their first queued feed was fed."""
+        out = []
+        for place, waiting in self._waiting_at.items():
+            queued = [f for f in waiting if f.state is FeedState.QUEUED]
+            if queued:
+                h = queued[0].sequence.header
+                out.append(PlaceDemand(place, len(queued), queued[0].number, h.goalie, dict(h.extra).get("game")))
+        return sorted(out, key=lambda d: d.first)
 
     def retire(self, number: int) -> None:
         """Feed ``number`` is finished and its records written: keep its summary only."""

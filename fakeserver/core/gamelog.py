@@ -1,6 +1,6 @@
 """Game logs of what the experts were shown, sans-IO: case records in, ``.rcg`` text out.
 
-One :class:`GameLog` an expert (a client's team and number): its header (``ULG6`` and the
+One :class:`GameLog` an expert (a client's team, number and seat at its place): its header (``ULG6`` and the
 parameters the presenting server ran with), then for its case records, in order, what
 rcssserver writes a cycle (:mod:`fakeserver.protocol.rcg`): a ``playmode`` line when the play
 mode changed, a ``team`` line when the team names did (the expert's team on its side, the
@@ -128,11 +128,12 @@ def absent_players(serializer: int) -> dict:
     }
 
 
-def expert_file(team: str, side: str | None, unum: int) -> str:
-    """An expert's game log's file name: ``TEAM-SIDEUNUM.rcg`` (the name's characters that
-    are not letters, digits, ``_ . -`` as ``_``)."""
+def expert_file(team: str, side: str | None, unum: int, seat: int = 1) -> str:
+    """An expert's game log's file name: ``TEAM-SIDEUNUM.rcg``, ``TEAM-SIDEUNUM-SEAT.rcg``
+    for the second expert and on at one place (the name's characters that are not letters,
+    digits, ``_ . -`` as ``_``)."""
     safe = "".join(ch if ch.isascii() and (ch.isalnum() or ch in "_.-") else "_" for ch in team)
-    return f"{safe}-{side or 'l'}{unum}.rcg"
+    return f"{safe}-{side or 'l'}{unum}{'' if seat == 1 else f'-{seat}'}.rcg"
 
 
 _SLOTS = tuple((side, n) for side in "lr" for n in range(1, 12))

@@ -150,6 +150,9 @@ class Cycle:
     #: how long this cycle lasts in ms where the problems shown say (recorded timing: as
     #: long as the recorded cycle, the longest of them); None: ``simulator_step``
     length_ms: float | None = None
+    #: one client's cycle (:meth:`~.servercore.ServerCore.begin_client_cycle`) that showed
+    #: it nothing, with nothing queued that it may take
+    idle: bool = False
 
 
 def case_record(p: PendingCase) -> CaseRecord:

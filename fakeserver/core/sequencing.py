@@ -120,7 +120,7 @@ def advance(
         return None
     started = None
     if c.feed is None:
-        feed = queue.take_for(c.slot.team, c.slot.unum)
+        feed = queue.take_for(c.slot.team, c.slot.unum, c.slot.side)
         if feed is None:
             return None
         wait = settle_for(c, feed, settle, lead_in)
@@ -128,8 +128,7 @@ def advance(
             if wait > settle and cycle == c.joined + wait and _opening(feed) != "play_on":
                 c.kick_off = True  # the lead-in's last cycle: the kick-off taken
             return None  # still settling in, or before its kick-off: shown idle
-        feed.transition("start")
-        feed.client = c.id
+        queue.start(feed, c.id)
         c.feed = feed
         c.session.transition("start_sequence")
         c.last_see_tail = None

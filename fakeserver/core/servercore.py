@@ -106,7 +106,7 @@ class ServerCore:
     queue: FeedQueue = attrs.Factory(FeedQueue)
     player_types: list[PlayerType] = attrs.Factory(list)
     #: (side, unum) for the first inits, in order (``--place l:7``); then rcssserver's order
-    place: list[tuple[str, int]] = attrs.Factory(list)
+    place: tuple[tuple[str, int], ...] = attrs.field(default=(), converter=tuple)
     #: place inits at the side and unum of the observed player of the next queued sequence
     as_observed: bool = False
     #: report a client after this many cycles in a row without a body command
@@ -118,6 +118,9 @@ class ServerCore:
     settle_cycles: int = 0
     #: cycles before kick-off shown before a first sequence opening mid-game (``--lead-in``)
     lead_in_cycles: int = 0
+    #: each client's cycles its own (:meth:`begin_client_cycle`: synch mode, every client in
+    #: a game of its own), not one cycle for every client (:meth:`begin_cycle`)
+    independent: bool = False
     play_mode: str = "before_kick_off"
     cycle: int = 0  # cycles run
     started: bool = False  # a sequence has started (before that, synch mode idles)
@@ -130,6 +133,9 @@ class ServerCore:
     _rng: random.Random | None = attrs.field(init=False, default=None)  # seeded: relay, placing
 
     def __attrs_post_init__(self) -> None:
+        if self.as_observed:  # each feed to a client at its observed player's place
+            assert not self.queue.feeds, "the queue is made by_place before anything is fed"
+            self.queue.by_place = True
         if not self.player_types:
             self.player_types = default_player_types(self.options.player["player_types"])
         self._rng = random.Random(self.seed)
@@ -191,7 +197,7 @@ class ServerCore:
         c = self.clients.get(client_id)
         if c is None:
             return None
-        feed = self.queue.take_for(c.slot.team, c.slot.unum)
+        feed = self.queue.take_for(c.slot.team, c.slot.unum, c.slot.side)
         if feed is None or feed.sequence.header.timing != "recorded" or not feed.problems:
             return None
         since = feed.facts(0).since_init_ms
@@ -209,19 +215,34 @@ class ServerCore:
 
     def shutdown_records(self, reason: str = "shutdown") -> list:
         """The server stops: every running sequence ends incomplete; their end records."""
-        records: list = []
-        for c in self._live:
-            if c.feed is not None and c.feed.state is FeedState.RUNNING:
-                self._end(c, False, records, [], reason)
-        return records
+        return [
+            sequencing.end_sequence(c, False, c.cycle, reason)[0]
+            for c in self._live
+            if c.feed is not None and c.feed.state is FeedState.RUNNING
+        ]
 
     def all_done(self) -> bool:
         """Synch mode: every live client sent this cycle's ``(think)`` sent ``(done)`` (one
         that connected after the thinks went out is not waited for)."""
-        k = self.cycle
-        return all(c.session.done for c in self._live if c.thought == k)
+        return all(c.session.done for c in self._live if c.thought == c.cycle)
 
     # -- placement (the operator's choice of side and unum) --------------------------------
+
+    def expect(self, places) -> tuple[tuple[str, int], ...]:
+        """The next inits are placed at ``places`` ((side, unum), in order; as observed,
+        with that place's observed game): what an engine that starts its experts one at a
+        time says before each, so that no feed starting meanwhile moves the place its
+        command line names. Returns the places still expected."""
+        for side, unum in places:
+            if side not in ("l", "r") or not 1 <= unum <= 11:
+                raise ValueError(f"a place is a side l or r and a unum 1..11, got {side}:{unum}")
+        self.place = (*self.place, *places)
+        return self.place
+
+    def demand(self) -> list:
+        """As observed: the places with feeds queued for them
+        (:class:`~.feeding.PlaceDemand`, in the order first fed), else none."""
+        return self.queue.demand() if self.as_observed else []
 
     def versions_for(self, feed: Feed) -> set[int]:
         """The protocol versions a feed's see texts are likely needed in: its addressee's,
@@ -252,11 +273,11 @@ class ServerCore:
             return self._monitor_init(addr, req)
         try:
             if isinstance(req, Init):
-                want_side, want_unum, game = admission.placement(
+                (want_side, want_unum, game), self.place = admission.placement(
                     self.place, self.as_observed, self._live, self.queue
                 )
-                # a placed unum is free of live clients (_placement): one that left may be
-                # taken over
+                # a placed unum is free of live clients, or as observed shared by several
+                # (each in a game of its own); one that left may be taken over
                 slot = self.roster.init(req, want_side, want_unum, takeover=want_unum is not None)
                 reply = InitReply(slot.side, slot.unum, self.play_mode)
                 notes: list = []
@@ -286,7 +307,9 @@ class ServerCore:
         self._next_id += 1
         conn = ServerConnection(slot.version)
         joined = self.cycle if self._begun else -1  # the cycle shown as it connected
-        client = Client(cid, addr, slot, conn, PlayerSession(slot), joined=joined)
+        held = {c.seat for c in self._live if (c.slot.team, c.slot.side, c.slot.unum) == (slot.team, slot.side, slot.unum)}
+        seat = next(k for k in range(1, len(held) + 2) if k not in held)
+        client = Client(cid, addr, slot, conn, PlayerSession(slot), joined=joined, seat=seat, cycle=joined)
         most = self.options.server["hear_max"]
         client.hearing = Hearing(most, most)  # Player(): full capacity at connection
         self.clients[cid] = client
@@ -377,19 +400,18 @@ class ServerCore:
         client = self.clients.get(client_id)
         if client is None or client not in self._live:
             return Received(client=client_id)
-        records: list = []
-        notes: list = []
+        ended: tuple = ()
         if not client.session.gone:
             client.session.transition("gone")
         if client.feed is not None and client.feed.state is FeedState.RUNNING:
-            self._end(client, False, records, notes, reason)
+            ended = sequencing.end_sequence(client, False, client.cycle, reason)
         client.presenting = None
         self._live.remove(client)
-        return Received((Closed(client.id, reason),), client.id, records=tuple(records), notes=tuple(notes))
+        return Received((Closed(client.id, reason),), client.id, records=ended[:1], notes=ended[1:])
 
     def waiting_for_done(self) -> list[int]:
         """Synch mode: the live clients that have not sent ``(done)`` this cycle."""
-        return [c.id for c in self._live if not c.session.done and c.thought == self.cycle]
+        return [c.id for c in self._live if not c.session.done and c.thought == c.cycle]
 
     # -- cycles ---------------------------------------------------------------------------
 
@@ -411,9 +433,14 @@ class ServerCore:
         records: list = []
         notes: list = []
         for c in self._live:
-            self._close_cycle(c, wall, records, notes)
+            c.cycle = k
+            closed = self._close_cycle(c, wall)
+            records += closed.records
+            notes += closed.notes
         for c in self._live:
-            self._advance(c, notes)
+            started = self._advance(c)
+            if started is not None:
+                notes.append(started)
             self.presenter.advance_time(c)
         if self.relay_say:
             audio.hearing_cycle(self._live, self.options.server, self._rng)
@@ -434,13 +461,51 @@ class ServerCore:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time, now)]
             later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda item: item[0])
+        sends += self._monitor_shows()
+        lengths = [self.presenter.cycle_ms(c) for c in self._live]
+        length = max((x for x in lengths if x is not None), default=None)
+        return Cycle(tuple(sends), tuple(later), (), (), length)
+
+    def begin_client_cycle(self, client_id: int, wall: float = 0.0, now=None) -> Cycle:
+        """Synch mode with every client in a game of its own (``independent``): close the
+        client's last cycle and make its next one whole, in the order rcssserver sends a
+        synch cycle (the referee's hears and the sense_body, the rest, the classic sees due
+        in it), then its ``(think)``; the client's cycles run as fast as it answers, never
+        waiting for another's ``(done)``. ``wall``: the Unix time, for the records; ``now``:
+        the shell's clock. The cycle is ``idle`` where the client was shown nothing and
+        nothing is queued that it may take (rcssserver's before-kick-off pace is the
+        shell's to keep)."""
+        c = self.clients.get(client_id)
+        if c is None or c not in self._live:
+            return Cycle()
+        self.cycle += 1
+        self._begun = True
+        c.cycle += 1
+        closed = self._close_cycle(c, wall)
+        started = self._advance(c)
+        notes = closed.notes if started is None else (*closed.notes, started)
+        self.presenter.advance_time(c)
+        p, t = self.presenter, c.wire_time
+        data = [*p.head(c, t), *p.rest(c, c.cycle, t, now)]
+        for _offset, kind, i in p.later(c, c.cycle):
+            message = p.later_message(c, kind, i, t, now)
+            if message is not None:
+                data.append(message)
+        sends = [Send(c.id, c.addr, d) for d in data]
+        if self.monitors and self.followed.followed(self._live) is c:
+            sends += self._monitor_shows()
+        sends.append(self.think(c.id))
+        idle = c.feed is None and self.queue.take_for(c.slot.team, c.slot.unum, c.slot.side) is None
+        return Cycle(tuple(sends), (), closed.records, notes, None, idle)
+
+    def _monitor_shows(self) -> list[Send]:
+        """Every monitor's show of this cycle: the followed expert's world, or the plain show."""
+        sends = []
         for mon in self.monitors.values():
             shown = self.followed.show(mon.version, self.cycle, self._live, self.roster, self.presented_problem)
             show = shown or monitor_show(mon, self.roster, self._live, self.options, self.presented_problem)
             sends.append(Send(mon.id, mon.addr, show))
-        lengths = [self.presenter.cycle_ms(c) for c in self._live]
-        length = max((x for x in lengths if x is not None), default=None)
-        return Cycle(tuple(sends), tuple(later), (), (), length)
+        return sends
 
     def presented_problem(self, client_id: int, facts: bool = False):
         """The problem the client is shown this cycle (None between sequences, or while a
@@ -467,7 +532,7 @@ class ServerCore:
         c = self.clients.get(client_id)
         if c is None or c.session.gone:
             return None
-        c.thought = self.cycle
+        c.thought = c.cycle
         level, data = c.think
         if level != c.conn.compression:
             level = c.conn.compression
@@ -475,23 +540,17 @@ class ServerCore:
             c.think = (level, data)
         return Send(c.id, c.addr, data)
 
-    def _close_cycle(self, c: Client, wall: float, records: list, notes: list) -> None:
-        closed = sequencing.close_cycle(c, wall, self.cycle, self.silence_report)
-        records += closed.records
-        notes += closed.notes
+    def _close_cycle(self, c: Client, wall: float) -> sequencing.Closed:
+        closed = sequencing.close_cycle(c, wall, c.cycle, self.silence_report)
         self.presented += closed.presented
+        return closed
 
-    def _end(self, c: Client, complete: bool, records: list, notes: list, reason=None) -> None:
-        record, note = sequencing.end_sequence(c, complete, self.cycle, reason)
-        records.append(record)
-        notes.append(note)
-
-    def _advance(self, c: Client, notes: list) -> None:
+    def _advance(self, c: Client) -> SequenceStarted | None:
         lead_in = self.lead_in_cycles  # :func:`~.sequencing.settle_for`
-        started = sequencing.advance(c, self.queue, self.cycle, self.settle_cycles, lead_in)
+        started = sequencing.advance(c, self.queue, c.cycle, self.settle_cycles, lead_in)
         if started is not None:
             self.started = True
-            notes.append(started)
+        return started
 
 
 def _plain(event) -> bytes:

@@ -5,9 +5,11 @@ One request a line, one reply a line (``docs/control.md``)::
     {"op": "feed", "path": "seq.jsonl", "to": "TeamA:7"}      -> {"ok": true, "fed": [...]}
     {"op": "follow", "to": "TeamA:7"}                         the monitors' expert (null: the first)
     {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines; "source": a name)
+    {"op": "place", "at": ["l:7", "l:7"]}                      the next inits' places, in order
     {"op": "status"}                                            -> clients, feeds, counters
     {"op": "status", "feeds": "counts"}                         (feeds counted by state)
     {"op": "wait", "sequence": "seq-1", "timeout": 30}         -> when done (or timed out)
+    {"op": "wait", "timeout": 1, "feeds": "none"}               (every feed; no summaries back)
     {"op": "pause"} / {"op": "resume"} / {"op": "shutdown"}
 
 A bad request gets ``{"ok": false, "error": "..."}`` naming what is wrong, and changes
@@ -28,7 +30,7 @@ from sequences.storage import describe_error
 
 from ..core.feeding import PREPARE_AHEAD
 
-__all__ = ["serve_control", "open_control_listeners", "ControlClient", "handle_request", "parse_to"]
+__all__ = ["serve_control", "open_control_listeners", "ControlClient", "handle_request", "parse_to", "parse_place"]
 
 log = structlog.get_logger("fakeserver.control")
 MAX_LINE = 64 * 1024 * 1024
@@ -47,6 +49,14 @@ def parse_to(text) -> tuple[str, int] | None:
     if not team or not unum.isdigit() or not 1 <= int(unum) <= 11:
         raise ValueError(f'"to" must be "TEAM:UNUM" with UNUM 1..11, got {json.dumps(text)}')
     return team, int(unum)
+
+
+def parse_place(text) -> tuple[str, int]:
+    """``"l:7"`` as ("l", 7); ValueError naming what is wrong."""
+    side, _, unum = text.partition(":") if isinstance(text, str) else ("", "", "")
+    if side not in ("l", "r") or not unum.isdigit() or not 1 <= int(unum) <= 11:
+        raise ValueError(f'a place is "SIDE:UNUM" with SIDE l or r and UNUM 1..11, got {json.dumps(text)}')
+    return side, int(unum)
 
 
 async def handle_request(server, req) -> dict:
@@ -71,6 +81,16 @@ async def handle_request(server, req) -> dict:
             "follow": None if target is None else f"{target[0]}:{target[1]}",
             "connected": c is not None,
         }
+    if op == "place":
+        at = req.get("at")
+        if not isinstance(at, list) or not at:
+            return {"ok": False, "error": '"at" of place must be a list of "SIDE:UNUM" such as ["l:7"]'}
+        try:
+            places = [parse_place(p) for p in at]
+            left = server.core.expect(places)
+        except ValueError as exc:
+            return {"ok": False, "error": str(exc)}
+        return {"ok": True, "expected": [f"{s}:{u}" for s, u in left]}
     if op == "feed":
         return await _feed(server, req)
     if op == "wait":
@@ -85,7 +105,7 @@ async def handle_request(server, req) -> dict:
         return {"ok": True, "shutdown": True}
     return {
         "ok": False,
-        "error": f"unknown op {json.dumps(op)} (feed, status, wait, pause, resume, shutdown)",
+        "error": f"unknown op {json.dumps(op)} (feed, place, follow, status, wait, pause, resume, shutdown)",
     }
 
 
@@ -172,7 +192,10 @@ async def _wait(server, req) -> dict:
         or not 0 <= timeout <= MAX_WAIT  # NaN fails too
     ):
         return {"ok": False, "error": f'"timeout" must be a number of seconds from 0 to {MAX_WAIT:g}'}
-    return await server.wait(seq, timeout)
+    feeds = req.get("feeds", "all")
+    if feeds not in ("all", "none"):
+        return {"ok": False, "error": f'"feeds" of wait must be "all" or "none", got {json.dumps(feeds)}'}
+    return await server.wait(seq, timeout, summaries=feeds == "all")
 
 
 async def _connection(server, stream: trio.abc.Stream) -> None:

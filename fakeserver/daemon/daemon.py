@@ -59,13 +59,15 @@ class FakeServer:
         self.config = config
         self.core = ServerCore(
             options=config.options,
-            place=list(config.place),
+            place=config.place,
             as_observed=config.as_observed,
             silence_report=config.silence_report,
             relay_say=config.relay_say,
             seed=config.seed,
             settle_cycles=1 if config.clock == "synch" else 0,
             lead_in_cycles=config.lead_in,
+            # synch mode: each client's cycles its own, unless they share one game
+            independent=config.clock == "synch" and not config.relay_say,
         )
         self.queue = self.core.queue
         self.core.followed.follow(config.monitor_follow)
@@ -261,7 +263,7 @@ class FakeServer:
         self.flush_log()
         if rt.scope is not None:
             rt.scope.cancel()  # its receive loop closes the socket
-        self.clock.client_done()
+        self.clock.client_done(out.client)
 
     # -- sockets ---------------------------------------------------------------------------
 
@@ -321,7 +323,7 @@ class FakeServer:
         if received.notes:
             self._note(received.notes)
         if received.done:
-            self.clock.client_done()
+            self.clock.client_done(received.client)
 
     def vanished(self, rt: Runtime, exc: OSError) -> None:
         """A receive found the agent's port gone (ECONNREFUSED)."""
@@ -342,6 +344,15 @@ class FakeServer:
         rest = self.core.cycle_rest(k, trio.current_time() if timed else None)
         self._apply(rest.sends)
         return rest
+
+    def begin_client_cycle(self, cid: int):
+        """One client's cycle on its own (synch mode, every client in a game of its own):
+        its last cycle closed, the next one made and sent, its records taken."""
+        cycle = self.core.begin_client_cycle(cid, _time.time())
+        self.records.take(cycle.records)
+        self._apply(cycle.sends)
+        self._note(cycle.notes)
+        return cycle
 
     def read_client(self, rt: Runtime) -> None:
         """Every datagram queued on one client's socket, handled in order."""
@@ -368,6 +379,8 @@ class FakeServer:
     def status(self, feeds: str = "all") -> dict:
         return status_of(self, feeds)
 
-    async def wait(self, sequence: str | None = None, timeout: float | None = None) -> dict:
+    async def wait(
+        self, sequence: str | None = None, timeout: float | None = None, summaries: bool = True
+    ) -> dict:
         """Until the sequence (every feed with that id), or every feed, is done or incomplete."""
-        return await wait_for_feeds(self.queue, lambda: self._changed, sequence, timeout)
+        return await wait_for_feeds(self.queue, lambda: self._changed, sequence, timeout, summaries)

@@ -161,7 +161,7 @@ def follow(case_log: Path, out_dir: Path, params, version: int, teams: Teams, pa
                     continue  # the case log's own readers name it; the game log leaves it out
                 if isinstance(rec, CaseRecord):
                     c = rec.client
-                    key = (c.team, c.side, c.unum)
+                    key = (c.team, c.side, c.unum, c.seat)
                     batch.setdefault(key, []).append(rec)
             for key, recs in batch.items():
                 if key not in logs:

@@ -91,7 +91,7 @@ class RealtimeClock:
         timed = self._phase_answer if self.phase is not None else None
         await self.server.receive_as_they_arrive(rt, timed)
 
-    def client_done(self) -> None:
+    def client_done(self, cid: int | None = None) -> None:
         """A client sent (done) or went away: nothing waits for it in real time."""
 
     def rephase(self, cid: int) -> None:

@@ -94,6 +94,11 @@ def status_of(server, feeds: str = "all") -> dict:
         "cases": server.records.writer.cases,
         "case_log": _caselog_status(server),
         "clients": [_client_status(c) for c in core.clients.values()],
+        #: as observed: the observed places with feeds queued, and how many
+        "places": [
+            {"place": f"{d.place[0]}:{d.place[1]}", "queued": d.feeds, "goalie": d.goalie}
+            for d in core.demand()
+        ],
         **(
             {"feeds": [f.summary() for f in core.queue.feeds]}
             if feeds == "all"
@@ -102,9 +107,12 @@ def status_of(server, feeds: str = "all") -> dict:
     }
 
 
-async def wait_for_feeds(queue, changed, sequence: str | None, timeout: float | None) -> dict:
+async def wait_for_feeds(
+    queue, changed, sequence: str | None, timeout: float | None, summaries: bool = True
+) -> dict:
     """Until the sequence (every feed with that id), or every feed, is done or incomplete;
-    ``changed()`` is the event set when a feed next changes state."""
+    ``changed()`` is the event set when a feed next changes state; ``summaries``: the
+    reply names each feed (a campaign's poll does without)."""
 
     def pending() -> bool:
         if sequence is None:
@@ -120,6 +128,6 @@ async def wait_for_feeds(queue, changed, sequence: str | None, timeout: float | 
     return {
         "ok": not scope.cancelled_caught,
         "timed_out": scope.cancelled_caught,
-        "feeds": [f.summary() for f in feeds],
+        **({"feeds": [f.summary() for f in feeds]} if summaries else {}),
         **({"error": "timed out"} if scope.cancelled_caught else {}),
     }

@@ -1,6 +1,14 @@
-"""The synch-mode clock (``server::synch_mode``): each cycle sends the core's cycle, the
-classic sees due in it, then ``(think)``, back to back, and goes on as soon as every client
-sent ``(done)``, after 1250 ms at most.
+"""The synch-mode clock (``server::synch_mode``): a cycle sends the sense_body, the rest,
+the classic sees due in it, then ``(think)``, back to back, and the next one goes out as soon
+as ``(done)`` came, after 1250 ms at most.
+
+Each expert is in a game of its own (it never sees another), so each client's cycles run on
+their own: a client's next cycle goes out as soon as *it* sent ``(done)``, whatever the others
+do, and N experts present N problems at once where rcssserver's one barrier would hold each
+cycle for the slowest. Only where the clients share one game (``--relay-say``: they hear each
+other) is there one cycle for all, going on once every client sent ``(done)``. Before
+kick-off, and while a client is shown nothing and nothing is queued for it, each of its
+cycles also waits 50 ms, as rcssserver's do before kick-off.
 
 The clients' sockets are read by the clock loop itself while it waits for every ``(done)``:
 in one epoll (where the platform has it), without yielding for a short spin and then as they
@@ -23,9 +31,18 @@ __all__ = ["SYNCH_MAX_WAIT", "SynchClock"]
 SYNCH_MAX_WAIT = 1.25
 
 
+#: rcssserver's sleep a cycle before kick-off (and, here, while a client is idle)
+IDLE_PACE = 0.05
+#: how fast a client's answers must have come (seconds, its recent mean) for the loop to
+#: spin for its (done) rather than sleep in epoll
+SPIN_ANSWERS_WITHIN = 0.0002
+
+
 class SynchClock:
     """The clock loop and socket reading of a synch-mode daemon (``server``: its
-    :class:`~fakeserver.daemon.daemon.FakeServer`)."""
+    :class:`~fakeserver.daemon.daemon.FakeServer`): a cycle each client on its own
+    (:meth:`run_independent`), or one for every client (:meth:`run_shared`, where they share
+    one game)."""
 
     stamps_arrivals = False
 
@@ -36,8 +53,117 @@ class SynchClock:
         self.done = trio.Event()  # without epoll: set when every client sent (done)
         #: the cycle's datagrams while they are made, sent together after
         self._outbox: list | None = None
+        #: independent cycles: when each client was sent its (think), while it has not
+        #: answered; when each client's next cycle may start (its (done) came); how fast
+        #: each answers (a running mean, seconds); which clients' last cycle was idle
+        self._thinking: dict[int, float] = {}
+        self._due: dict[int, float] = {}
+        self._answers_in: dict[int, float] = {}
+        self._idle: set[int] = set()
+
+    @property
+    def independent(self) -> bool:
+        return self.server.core.independent
 
     async def run(self) -> None:
+        if self.independent:
+            await self.run_independent()
+        else:
+            await self.run_shared()
+
+    async def run_independent(self) -> None:
+        """Each client's cycles on their own: a cycle goes out as soon as the client's
+        (done) for the last came (or 1250 ms passed), 50 ms later where it was idle."""
+        server, core = self.server, self.server.core
+        thinking, due = self._thinking, self._due
+        yielded = _time.perf_counter()
+        while True:
+            if server.held:
+                await server.until_released()
+            now = trio.current_time()
+            live = {c.id for c in core.live}
+            for cid in live - thinking.keys() - due.keys():
+                due[cid] = now  # connected since: its first cycle now
+            # (t + wait <= now, the very sum the sleep below waits for: float-exact)
+            for cid in [c for c, t in thinking.items() if t + SYNCH_MAX_WAIT <= now or c not in live]:
+                del thinking[cid]
+                if cid in live:
+                    due[cid] = now + (IDLE_PACE if cid in self._idle else 0.0)
+            starting = [cid for cid, t in due.items() if t <= now and cid in live]
+            for cid in [c for c in due if c not in live]:
+                del due[cid]
+            if starting:
+                self._outbox = []
+                for cid in starting:
+                    del due[cid]
+                    cycle = server.begin_client_cycle(cid)
+                    thinking[cid] = now
+                    if cycle.idle:
+                        self._idle.add(cid)
+                    else:
+                        self._idle.discard(cid)
+                outbox, self._outbox = self._outbox, None
+                for rt, data in outbox:
+                    server.send_now(rt, data)
+                server.flush_log()
+            if due and min(due.values()) <= trio.current_time():
+                continue  # answered while this batch was made: at once
+            fast = [self._answers_in.get(cid, 0.0) for cid in thinking]
+            if fast and min(fast) < SPIN_ANSWERS_WITHIN and self.spin_for_any_done(server.config.synch_spin):
+                if _time.perf_counter() - yielded > 0.001:
+                    # the spin never yields: let the control socket and the init port in
+                    await trio.lowlevel.checkpoint()
+                    yielded = _time.perf_counter()
+                continue
+            wake = [t + SYNCH_MAX_WAIT for t in thinking.values()] + list(due.values())
+            await self.wait_readable_until(min(wake) if wake else trio.current_time() + IDLE_PACE)
+            yielded = _time.perf_counter()
+
+    def client_done(self, cid: int | None = None) -> None:
+        """A client sent (done) or went away: its next cycle may start (independent), or
+        the cycle may be over (shared)."""
+        if not self.independent:
+            self.check_all_done()
+            return
+        sent = self._thinking.pop(cid, None)
+        if sent is None:
+            return
+        now = trio.current_time()
+        answered = now - sent
+        mean = self._answers_in.get(cid)
+        self._answers_in[cid] = answered if mean is None else 0.8 * mean + 0.2 * answered
+        self._due[cid] = now + (IDLE_PACE if cid in self._idle else 0.0)
+
+    def spin_for_any_done(self, seconds: float) -> bool:
+        """Read the clients' sockets without yielding until some client's next cycle is due
+        or ``seconds`` passed; True if one is."""
+        deadline = _time.perf_counter() + seconds
+        while True:
+            self.read_ready()
+            if self._due and min(self._due.values()) <= trio.current_time():
+                return True
+            if _time.perf_counter() >= deadline:
+                return False
+
+    async def wait_readable_until(self, deadline: float) -> None:
+        """Sleep until a client's socket is readable (then read them) or ``deadline``."""
+        left = deadline - trio.current_time()
+        if left <= 0:
+            self.read_ready()
+            return
+        if self.poll is None:
+            await trio.sleep(min(left, 0.001))
+            for rt in list(self.server.runtimes.values()):
+                if not rt.closed:
+                    self.server.read_client(rt)
+            return
+        with trio.move_on_after(left):
+            await trio.lowlevel.wait_readable(self.poll.fileno())
+        self.read_ready()
+
+    async def run_shared(self) -> None:
+        """One cycle for every client (they share one game): it goes on once every client
+        sent (done), after 1250 ms at most."""
         server, core = self.server, self.server.core
         k = 0
         yielded = _time.perf_counter()
@@ -90,10 +216,6 @@ class SynchClock:
             with self.registered(rt):
                 await trio.sleep_forever()
         await self.server.receive_as_they_arrive(rt)
-
-    def client_done(self) -> None:
-        """A client sent (done) or went away: the cycle may be over."""
-        self.check_all_done()
 
     def rephase(self, cid: int) -> None:
         """Synch mode keeps no phase: its cycles run as fast as the clients answer."""
