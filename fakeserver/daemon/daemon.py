@@ -75,7 +75,8 @@ class FakeServer:
         #: the cycle's datagrams are out (the agent's time, not its wait); while the file
         #: does not take them the clock is held (:attr:`held`)
         self.records = CaseLogKeeper(
-            CaseLogWriter(config.case_log, config.files), self.core, config.caselog_retry_s
+            # a case log removed under the daemon is made again within half a second
+            CaseLogWriter(config.case_log, config.files, recheck_s=0.5), self.core, config.caselog_retry_s
         )
         #: the game logs' worker (``--game-log``), which follows the case log
         self.gamelogs = None
@@ -231,6 +232,7 @@ class FakeServer:
         bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
         self._nursery.start_soon(self._client_loop, rt)
         if out.slot is not None:
+            self.clock.opened(out.client)
             self.clock.rephase(out.client)
 
     def send(self, out: Send) -> None:
@@ -263,7 +265,7 @@ class FakeServer:
         self.flush_log()
         if rt.scope is not None:
             rt.scope.cancel()  # its receive loop closes the socket
-        self.clock.client_done(out.client)
+        self.clock.client_gone(out.client)
 
     # -- sockets ---------------------------------------------------------------------------
 

@@ -91,6 +91,12 @@ class RealtimeClock:
         timed = self._phase_answer if self.phase is not None else None
         await self.server.receive_as_they_arrive(rt, timed)
 
+    def opened(self, cid: int) -> None:
+        """A player connected: the next boundary is its first cycle."""
+
+    def client_gone(self, cid: int) -> None:
+        """A client is closed: nothing waits for it in real time."""
+
     def client_done(self, cid: int | None = None) -> None:
         """A client sent (done) or went away: nothing waits for it in real time."""
 

@@ -18,6 +18,7 @@ loop had already read (tens of microseconds each, 22 clients a cycle)."""
 from __future__ import annotations
 
 import contextlib
+import math
 import select
 import time as _time
 
@@ -36,6 +37,8 @@ IDLE_PACE = 0.05
 #: how fast a client's answers must have come (seconds, its recent mean) for the loop to
 #: spin for its (done) rather than sleep in epoll
 SPIN_ANSWERS_WITHIN = 0.0002
+#: the longest the loop waits in its own epoll before it yields to trio (seconds)
+YIELD_EVERY = 0.004
 
 
 class SynchClock:
@@ -73,25 +76,28 @@ class SynchClock:
 
     async def run_independent(self) -> None:
         """Each client's cycles on their own: a cycle goes out as soon as the client's
-        (done) for the last came (or 1250 ms passed), 50 ms later where it was idle."""
-        server, core = self.server, self.server.core
-        thinking, due = self._thinking, self._due
+        (done) for the last came (or 1250 ms passed), 50 ms later where it was idle.
+
+        On a real clock (``spin`` > 0) the loop waits for answers in its own epoll, outside
+        trio (whose wait costs a cancel scope and a re-registration a time: tens of
+        microseconds an answer), and yields to trio at least every :data:`YIELD_EVERY` so
+        that the control socket and the init port are served; with no client thinking, or
+        on a virtual clock, it waits through trio."""
+        server = self.server
+        thinking, due, idle = self._thinking, self._due, self._idle
+        direct = self.poll is not None and server.config.spin > 0
+        spin = server.config.synch_spin
         yielded = _time.perf_counter()
         while True:
             if server.held:
                 await server.until_released()
             now = trio.current_time()
-            live = {c.id for c in core.live}
-            for cid in live - thinking.keys() - due.keys():
-                due[cid] = now  # connected since: its first cycle now
-            # (t + wait <= now, the very sum the sleep below waits for: float-exact)
-            for cid in [c for c, t in thinking.items() if t + SYNCH_MAX_WAIT <= now or c not in live]:
+            # (t + wait <= now, the very sum the sleeps below wait for: float-exact)
+            late = [cid for cid, t in thinking.items() if t + SYNCH_MAX_WAIT <= now]
+            for cid in late:
                 del thinking[cid]
-                if cid in live:
-                    due[cid] = now + (IDLE_PACE if cid in self._idle else 0.0)
-            starting = [cid for cid, t in due.items() if t <= now and cid in live]
-            for cid in [c for c in due if c not in live]:
-                del due[cid]
+                due[cid] = now + (IDLE_PACE if cid in idle else 0.0)
+            starting = [cid for cid, t in due.items() if t <= now]
             if starting:
                 self._outbox = []
                 for cid in starting:
@@ -99,29 +105,57 @@ class SynchClock:
                     cycle = server.begin_client_cycle(cid)
                     thinking[cid] = now
                     if cycle.idle:
-                        self._idle.add(cid)
+                        idle.add(cid)
                     else:
-                        self._idle.discard(cid)
+                        idle.discard(cid)
                 outbox, self._outbox = self._outbox, None
                 for rt, data in outbox:
                     server.send_now(rt, data)
                 server.flush_log()
-            if due and min(due.values()) <= trio.current_time():
-                continue  # answered while this batch was made: at once
-            fast = [self._answers_in.get(cid, 0.0) for cid in thinking]
-            if fast and min(fast) < SPIN_ANSWERS_WITHIN and self.spin_for_any_done(server.config.synch_spin):
-                if _time.perf_counter() - yielded > 0.001:
-                    # the spin never yields: let the control socket and the init port in
+                continue  # a client answered meanwhile may be due at once
+            if not thinking and not due:
+                await self.wait_readable_until(now + IDLE_PACE)  # nobody here: sleep in trio
+                yielded = _time.perf_counter()
+                continue
+            fast = thinking and min(self._answers_in.get(c, 0.0) for c in thinking) < SPIN_ANSWERS_WITHIN
+            if fast and self.spin_for_any_done(spin):  # an agent that answers at once
+                if _time.perf_counter() - yielded > YIELD_EVERY:
                     await trio.lowlevel.checkpoint()
                     yielded = _time.perf_counter()
                 continue
-            wake = [t + SYNCH_MAX_WAIT for t in thinking.values()] + list(due.values())
-            await self.wait_readable_until(min(wake) if wake else trio.current_time() + IDLE_PACE)
-            yielded = _time.perf_counter()
+            wake = min(min(due.values(), default=math.inf), min(thinking.values(), default=math.inf) + SYNCH_MAX_WAIT)
+            if direct:
+                left = min(wake - trio.current_time(), yielded + YIELD_EVERY - _time.perf_counter())
+                if left > 0:
+                    for fd, _events in self.poll.poll(left):
+                        rt = self.by_fd.get(fd)
+                        if rt is not None and not rt.closed:
+                            server.read_client(rt)
+                if _time.perf_counter() - yielded >= YIELD_EVERY:
+                    await trio.lowlevel.checkpoint()  # the control socket and the init port
+                    yielded = _time.perf_counter()
+            else:
+                await self.wait_readable_until(wake)
+                yielded = _time.perf_counter()
+
+    def opened(self, cid: int) -> None:
+        """A player connected: its first cycle now (independent cycles)."""
+        if self.independent:
+            self._due[cid] = trio.current_time()
+
+    def client_gone(self, cid: int) -> None:
+        """A client is closed: it is waited for no more."""
+        if not self.independent:
+            self.check_all_done()
+            return
+        self._thinking.pop(cid, None)
+        self._due.pop(cid, None)
+        self._idle.discard(cid)
+        self._answers_in.pop(cid, None)
 
     def client_done(self, cid: int | None = None) -> None:
-        """A client sent (done) or went away: its next cycle may start (independent), or
-        the cycle may be over (shared)."""
+        """A client sent (done): its next cycle may start (independent), or the cycle may
+        be over (shared)."""
         if not self.independent:
             self.check_all_done()
             return
