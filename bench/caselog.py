@@ -5,8 +5,8 @@ problem when the feed is prepared, or in the cycle before it for a feed held as 
 expert's datagrams as received, the action, the known answer. Measured on the shared
 helios-base game presented as one sequence, with a one-command answer per cycle:
 
-* ``make``: the record from the closed cycle (``ServerCore.case_record``);
-* ``line``: its log line (``case_record_line``, the problem JSON spliced in as text);
+* ``line``: the closed cycle's log line as the daemon makes it (``ServerCore.record_lines``:
+  the problem's JSON and its known answer spliced in as the text the feed holds);
 * ``write``: appended and flushed (``CaseLogWriter``), the fsync left to the writer's thread;
 * ``problem_json``: serialising the problem, which ``line`` does not do again per record.
 
@@ -36,7 +36,7 @@ from fakeserver.core.servercore import Opened, PendingCase, ServerCore  # noqa: 
 from fakeserver.protocol import ClientConnection, Init  # noqa: E402
 from sequences.build import episode_stretch  # noqa: E402
 from sequences.case import CaseBase  # noqa: E402
-from sequences.caselog import CaseLogWriter, case_record_line  # noqa: E402
+from sequences.caselog import CaseLogWriter  # noqa: E402
 from sequences.seqfile import problem_to_json  # noqa: E402
 
 TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
@@ -61,23 +61,21 @@ def main() -> int:
     for k in range(n + 1):
         pending += [r for r in core.begin_cycle(k).records if type(r) is PendingCase]
         core.receive_dedicated(cid, ADDR, b"(dash 80)\0")
-    make, line, write, pj, sizes = [], [], [], [], []
+    line, write, pj, sizes = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         writer = CaseLogWriter(Path(tmp) / "cases.jsonl")
         for p in pending:
             t0 = time.perf_counter()
-            rec = core.case_record(p)
+            ((kind, text),) = core.record_lines([p])
             t1 = time.perf_counter()
-            text = case_record_line(rec, feed.problem_json(p.step))
+            writer.write_line(text, kind)
+            writer.flush()
             t2 = time.perf_counter()
-            writer._write(text)
+            json.dumps(problem_to_json(core.case_record(p).problem, p.step), separators=(",", ":"))
             t3 = time.perf_counter()
-            json.dumps(problem_to_json(rec.problem, p.step), separators=(",", ":"))
-            t4 = time.perf_counter()
-            make.append(t1 - t0)
-            line.append(t2 - t1)
-            write.append(t3 - t2)
-            pj.append(t4 - t3)
+            line.append(t1 - t0)
+            write.append(t2 - t1)
+            pj.append(t3 - t2)
             sizes.append(len(text) + 1)
         writer.sync(wait=False)
         writer.close()
@@ -89,12 +87,12 @@ def main() -> int:
         "records": len(pending),
         "bytes_median": int(statistics.median(sizes)),
         "bytes_mean": round(statistics.fmean(sizes)),
-        "us": {"make": us(make), "line": us(line), "write": us(write), "problem_json": us(pj)},
+        "us": {"line": us(line), "write": us(write), "problem_json": us(pj)},
     }
-    out["us"]["per_record"] = round(out["us"]["make"] + out["us"]["line"] + out["us"]["write"], 1)
+    out["us"]["per_record"] = round(out["us"]["line"] + out["us"]["write"], 1)
     print(
         f"{out['records']} records: {out['bytes_median']} bytes a record (median; mean {out['bytes_mean']}); "
-        f"make {out['us']['make']} us, line {out['us']['line']} us, write {out['us']['write']} us: "
+        f"line {out['us']['line']} us, write {out['us']['write']} us: "
         f"{out['us']['per_record']} us a record in the loop (serialising the problem again would add "
         f"{out['us']['problem_json']} us)"
     )

@@ -49,7 +49,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from results_file import write_results  # noqa: E402
 
-from fakeserver.core.servercore import Opened, PendingCase, ServerCore  # noqa: E402
+from fakeserver.core.servercore import Opened, ServerCore  # noqa: E402
 from fakeserver.protocol import ClientConnection, Init  # noqa: E402
 from sequences.caselog import CaseLogWriter  # noqa: E402
 from sequences.seqfile import read_sequence_text, sequence_to_lines  # noqa: E402
@@ -99,9 +99,8 @@ def work(n: int, cycles: int, feeds: str) -> dict:
                 core.receive_dedicated(cid, addr, answer)
                 core.receive_dedicated(cid, addr, done)
             t3 = time.perf_counter()
-            for r in cycle.records:
-                if type(r) is PendingCase:
-                    writer.write_case(core.case_record(r), r.feed.problem_json(r.step), False)
+            for kind, line in core.record_lines(cycle.records):
+                writer.write_line(line, kind)
             writer.flush()  # as the daemon does: the cycle's records flushed together
             t4 = time.perf_counter()
             if k >= 2:  # the first cycles close nothing

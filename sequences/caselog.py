@@ -29,6 +29,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import attrs
+import orjson
 
 from .problem import Action, Problem
 from .seqfile import (
@@ -53,6 +54,9 @@ __all__ = [
     "CaseLogContents",
     "CaseLogWriter",
     "case_record_line",
+    "case_line",
+    "client_line",
+    "datagram_line",
     "end_record_line",
     "iter_caselog",
     "parse_caselog_line",
@@ -165,10 +169,41 @@ def _opt_str(x: str | None) -> str:
     return "null" if x is None else _str(x)
 
 
+def client_line(c: ClientRef) -> str:
+    """A record's ``client`` as its JSON text."""
+    version = "null" if c.version is None else int(c.version)
+    cid = "null" if c.id is None else int(c.id)
+    return (
+        f'{{"team":{_str(c.team)},"side":{_opt_str(c.side)},"unum":{int(c.unum)},"version":{version},'
+        f'"id":{cid},"seat":{int(c.seat)}}}'
+    )
+
+
+def datagram_line(raw: str, parsed, error: bool) -> str:
+    """One datagram of a record's ``commands`` as its JSON text."""
+    texts = ",".join([_str(p) for p in parsed])
+    return f'{{"raw":{_str(raw)},"parsed":[{texts}],"error":{"true" if error else "false"}}}'
+
+
 def _datagram_line(d: LoggedDatagram) -> str:
-    parsed = ",".join([_str(p) for p in d.parsed])
-    error = "true" if d.error else "false"
-    return f'{{"raw":{_str(d.raw)},"parsed":[{parsed}],"error":{error}}}'
+    return datagram_line(d.raw, d.parsed, d.error)
+
+
+def case_line(
+    sequence: str, feed: int, step: int, role: str, cycle: int, time: int, client: str,
+    commands: str, action: str, executed: bool, answer: str, wall: float, held: int, problem: str,
+) -> str:  # fmt: skip
+    """A case record's line (no newline) from its fields, those of JSON form already as
+    their text (``client``, ``commands``: the datagrams' JSON joined by commas, ``action``,
+    ``answer``: ``null`` where none, ``problem``): the one layout of a case line, for
+    :func:`case_record_line` and for a daemon that keeps a record's parts as text."""
+    held_text = "" if held == 1 else f',"held":{int(held)}'
+    return (
+        f'{{"kind":"case","sequence":{_str(sequence)},"feed":{int(feed)},"step":{int(step)},'
+        f'"role":{_str(role)},"cycle":{int(cycle)},"time":{int(time)},"client":{client},'
+        f'"commands":[{commands}],"action":{action},"executed":{"true" if executed else "false"},'
+        f'"answer":{answer},"wall":{float(round(wall, 6))!r}{held_text},"problem":{problem}}}'
+    )
 
 
 def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
@@ -177,25 +212,13 @@ def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
     once, not once per presentation. The text is ``json.dumps`` of the record's fields in
     this order (a test holds it to that), written out directly: the log costs the daemon
     a few microseconds a record, not a dict and an encoder pass."""
-    c = r.client
-    version = "null" if c.version is None else int(c.version)
-    cid = "null" if c.id is None else int(c.id)
-    client = (
-        f'{{"team":{_str(c.team)},"side":{_opt_str(c.side)},"unum":{int(c.unum)},"version":{version},'
-        f'"id":{cid},"seat":{int(c.seat)}}}'
-    )
-    commands = ",".join([_datagram_line(d) for d in r.commands])
-    action = action_line(r.action)
-    answer = "null" if r.answer is None else action_line(r.answer)
-    held = "" if r.held == 1 else f',"held":{int(r.held)}'
     if problem_json is None:
         problem_json = json.dumps(problem_to_json(r.problem, r.step), separators=(",", ":"))
-    return (
-        f'{{"kind":"case","sequence":{_str(r.sequence)},"feed":{int(r.feed)},"step":{int(r.step)},'
-        f'"role":{_str(r.role)},"cycle":{int(r.cycle)},"time":{int(r.time)},"client":{client},'
-        f'"commands":[{commands}],"action":{action},"executed":{"true" if r.executed else "false"},'
-        f'"answer":{answer},"wall":{float(round(r.wall, 6))!r}{held},"problem":{problem_json}}}'
-    )
+    return case_line(
+        r.sequence, r.feed, r.step, r.role, r.cycle, r.time, client_line(r.client),
+        ",".join([_datagram_line(d) for d in r.commands]), action_line(r.action), r.executed,
+        "null" if r.answer is None else action_line(r.answer), r.wall, r.held, problem_json,
+    )  # fmt: skip
 
 
 def end_record_line(r: SequenceEndRecord) -> str:
@@ -258,7 +281,7 @@ class CaseLogWriter:
     tries again. Nothing taken in is lost while the process lives; :meth:`close` returns how
     many records could not be written at the end."""
 
-    def __init__(self, path: Path | str | None, files: Files | None = None) -> None:
+    def __init__(self, path: Path | str | None, files: Files | None = None, recheck_s: float = 0.0) -> None:
         self.path = Path(path) if path is not None else None
         self._log: AppendLog | None = None
         self._syncer: _BackgroundSync | None = None
@@ -269,7 +292,7 @@ class CaseLogWriter:
                 if self.path.is_dir():
                     raise IsADirectoryError(errno.EISDIR, "is a directory")
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._log = AppendLog(self.path, files, (_HEADER + "\n").encode())
+                self._log = AppendLog(self.path, files, (_HEADER + "\n").encode(), recheck_s)
             except OSError as exc:
                 raise OutputError(self.path, exc) from None
 
@@ -299,6 +322,16 @@ class CaseLogWriter:
         take the records in (they wait)."""
         self.cases += 1
         return self._write(case_record_line(record, problem_json), flush)
+
+    def write_line(self, line: str, kind: str) -> None:
+        """Take in a record's line already made (``kind``: ``case`` or ``sequence_end``),
+        written with the next :meth:`flush`."""
+        if kind == "case":
+            self.cases += 1
+        else:
+            self.ends += 1
+        if self._log is not None:
+            self._log.append((line + "\n").encode())
 
     def write_end(self, record: SequenceEndRecord) -> bool:
         self.ends += 1
@@ -473,10 +506,23 @@ def iter_caselog(
 def parse_caselog_line(line: str, name: str, lineno: int, outcomes: bool = False):
     """One line's record (None for the header); SequenceFileError names file, line, field."""
     where = _Where(name, lineno)
+    if outcomes and line.startswith('{"kind":"case",'):
+        # this writer's case line ends in its problem, which an outcome does not need: read
+        # the fields before it (a quote inside a JSON string is escaped, so the first
+        # ',"problem":' is the record's own key); a line this does not read is read whole
+        cut = line.find(',"problem":')
+        if cut > 0:
+            try:
+                return _outcome_from_json(orjson.loads(line[:cut] + "}"), where)
+            except (orjson.JSONDecodeError, SequenceFileError):
+                pass
     try:
-        obj = json.loads(line)
-    except json.JSONDecodeError as exc:
-        where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+        obj = orjson.loads(line)
+    except orjson.JSONDecodeError:
+        try:  # json's message names the column (and reads what orjson does not)
+            obj = json.loads(line)
+        except json.JSONDecodeError as exc:
+            where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
     kind = obj.get("kind") if isinstance(obj, dict) else None
     if kind == "caselog":
         if obj.get("format") != CASELOG_FORMAT:

@@ -32,8 +32,10 @@ import contextlib
 import errno as _errno
 import fnmatch
 import io
+import math
 import os
 import secrets
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -289,8 +291,14 @@ class AppendLog:
     path with everything written so far (the old inode is read back), then written on.
     """
 
-    def __init__(self, path: Path | str, files: Files | None = None, header: bytes | None = None):
+    def __init__(
+        self, path: Path | str, files: Files | None = None, header: bytes | None = None, recheck_s: float = 0.0
+    ):
         self.path = Path(path)
+        #: seconds between looks at whether the file was removed under the log (two system
+        #: calls a look: a daemon flushing a thousand times a second looks twice a second)
+        self.recheck_s = recheck_s
+        self._looked = -math.inf
         self.files = files_for(self.path, files)
         self._fd = self.files.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o666)
         self.size = os.fstat(self._fd).st_size  # bytes on file, up to its last whole line
@@ -323,9 +331,15 @@ class AppendLog:
         self.size = start + cut + 1 if cut >= 0 else start
         self.files.truncate(self._fd, self.size)
 
-    def _reopen_if_removed(self) -> None:
+    def _reopen_if_removed(self, always: bool = False) -> None:
         """The file was removed (or replaced) under the log: make it again at its path with
-        what the old one held, and write on there."""
+        what the old one held, and write on there. Looked at every :attr:`recheck_s`
+        seconds (and ``always`` on closing, and while a write fails): what was written to
+        the removed file meanwhile is read back from it, so nothing is lost either way."""
+        now = time.monotonic()
+        if not always and self.fault is None and now - self._looked < self.recheck_s:
+            return
+        self._looked = now
         try:
             same = os.path.samestat(os.fstat(self._fd), os.stat(self.path))
         except FileNotFoundError:
@@ -399,6 +413,8 @@ class AppendLog:
         """Flush, fsync and close; returns the lines that could not be written (lost)."""
         if self._fd is None:
             return len(self._pending)
+        with contextlib.suppress(OSError):
+            self._reopen_if_removed(always=True)
         self.flush()
         with contextlib.suppress(OSError):
             self.files.fsync(self._fd)

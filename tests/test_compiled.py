@@ -15,12 +15,11 @@ from fakeserver.bridge.importer import import_any
 from fakeserver.bridge.render import sense_body_event
 from fakeserver.core.compiled import CompiledProblems, compile_text, facts_of
 from fakeserver.core.feeding import see_tail
-from fakeserver.core.servercore import Opened, PendingCase, ServerCore
+from fakeserver.core.servercore import Opened, ServerCore
 from fakeserver.daemon.compiling import Compiler
 from fakeserver.protocol import ClientConnection, Init, SenseBodyTemplate
 from sequences.build import episode_stretch
 from sequences.case import CaseBase
-from sequences.caselog import case_record_line
 from sequences.seqfile import read_sequence_text, sequence_to_lines
 
 from paths import DATA
@@ -117,10 +116,8 @@ def _present(text: str, version: int, compiled: bool, cycles: int) -> tuple[list
         for _offset, c, kind, index in cycle.later:
             m = core.later_message(c, kind, index)
             sends.append(None if m is None else m.data)
-        for r in cycle.records:
-            if type(r) is PendingCase:
-                line = case_record_line(core.case_record(r), r.feed.problem_json(r.step))
-                records.append(json.loads(line))
+        # the lines the daemon writes: from a compiled feed's texts, or from decoded problems
+        records += [json.loads(line) for kind, line in core.record_lines(cycle.records) if kind == "case"]
         core.receive_dedicated(cid, addr, answers[k % len(answers)])
     return sends, records
 

@@ -111,11 +111,11 @@ def logged_datagram(data: bytes, compressed: bool, dg: PlayerDatagram | None) ->
     at most rcssserver's 8192-byte buffer (the real server reads no more; ``<zlib>`` when it
     came compressed), each command as the codec read it."""
     raw = "<zlib>" if compressed else data[:MAX_MESSAGE].split(b"\0", 1)[0].decode("latin-1")
-    parsed = () if dg is None else tuple(_command_text(c) for c in dg.commands)
+    parsed = () if dg is None else tuple(command_text(c) for c in dg.commands)
     return LoggedDatagram(raw, parsed, bool(dg and dg.syntax_error))
 
 
-def _command_text(cmd) -> str:
+def command_text(cmd) -> str:
     """The codec's form of a command; for one the protocol cannot carry (``(dash 1e309)`` is
     read as strtod reads it, an infinity), its fields."""
     try:

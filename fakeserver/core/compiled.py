@@ -253,6 +253,11 @@ class CompiledProblems(CompactProblems):
             tuple((n, tuple(xs)) for n, xs in a.get("others", ())),
         )
 
+    def answer_json(self, i: int) -> str | None:
+        """The known answer's JSON text as compiled (``action_line``'s text), or None."""
+        raw = self._answers.raw(i)
+        return None if raw is None else raw.decode("utf-8")
+
     def tail(self, i: int, version: int) -> str | None:
         """The see text after the time for ``version`` (None: no see); KeyError where the
         version was not compiled."""

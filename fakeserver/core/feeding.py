@@ -18,6 +18,7 @@ import attrs
 
 from sequences.problem import Problem, Sequence
 from sequences.scene import SeenObject
+from sequences.scene_json import action_line
 from sequences.seqfile import CompactProblems, problem_to_json
 
 from ..bridge.render import see_event, sense_body_event
@@ -140,6 +141,14 @@ class Feed:
     def answer(self, step: int):
         """The known answer of problem ``step`` (an Action), or None."""
         return self.problems.answer(step) if self.compiled else self.problems[step].answer
+
+    def answer_json(self, step: int) -> str:
+        """The known answer of problem ``step`` as the case log writes it (``null``: none)."""
+        if self.compiled:
+            text = self.problems.answer_json(step)
+            return "null" if text is None else text
+        answer = self.problems[step].answer
+        return "null" if answer is None else action_line(answer)
 
     def decoded(self, step: int) -> Problem | None:
         """Problem ``step`` where it is at hand decoded (not for a compiled feed: its case
@@ -379,8 +388,12 @@ class FeedQueue:
                 out.append(PlaceDemand(place, len(queued), queued[0].number, h.goalie, dict(h.extra).get("game")))
         return sorted(out, key=lambda d: d.first)
 
+    def get(self, number: int) -> Feed | None:
+        """Feed ``number`` (None: no such feed)."""
+        return self._by_number.get(number)
+
     def retire(self, number: int) -> None:
-        """Feed ``number`` is finished and its records written: keep its summary only."""
+        """Feed ``number`` is finished and its records made: keep its summary only."""
         feed = self._by_number.get(number)
         if feed is not None and feed.state.finished:
             feed.retire()

@@ -102,11 +102,12 @@ class GameSetup:
 
 @attrs.frozen
 class PendingCase:
-    """A closed cycle's case, with what its record is made of: the record itself
-    (:meth:`ServerCore.case_record`) is made after the next cycle's datagrams are out."""
+    """A closed cycle's case, with what its record is made of (``feed``: the feed's number;
+    its line is made by :meth:`~.servercore.ServerCore.record_lines` once the next cycle's
+    datagrams are out)."""
 
     client: ClientRef
-    feed: Feed
+    feed: int
     step: int
     commands: tuple  # (datagram bytes, came compressed, parsed datagram) of the cycle
     body: object | None  # the first body command sent in the cycle
@@ -155,23 +156,23 @@ class Cycle:
     idle: bool = False
 
 
-def case_record(p: PendingCase) -> CaseRecord:
-    """The case log's record of a closed cycle (its problem decoded where the feed holds it
-    so; a compiled feed's record is written with the problem's line)."""
-    facts = p.feed.facts(p.step)
+def case_record(p: PendingCase, feed: Feed) -> CaseRecord:
+    """The case log's record of a closed cycle of ``feed`` (its problem decoded where the
+    feed holds it so; a compiled feed's record is written with the problem's line)."""
+    facts = feed.facts(p.step)
     return CaseRecord(
-        sequence=p.feed.id,
-        feed=p.feed.number,
+        sequence=feed.id,
+        feed=feed.number,
         step=p.step,
         role=facts.role,
         cycle=p.cycle,
         time=facts.time,
         client=p.client,
-        problem=p.feed.decoded(p.step),
+        problem=feed.decoded(p.step),
         action=action_of(p.body),
         executed=p.body is not None and p.executed is p.body,
         commands=tuple(logged_datagram(*c) for c in p.commands),
-        answer=p.feed.answer(p.step),
+        answer=feed.answer(p.step),
         wall=p.wall,
         held=p.held,
     )

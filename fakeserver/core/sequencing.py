@@ -51,7 +51,7 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
     if c.presenting is not None:
         feed, step = c.presenting
         records.append(
-            PendingCase(c.ref, feed, step, tuple(commands), body, executed, c.wire_time, wall, held)
+            PendingCase(c.ref, feed.number, step, tuple(commands), body, executed, c.wire_time, wall, held)
         )
         feed.presented += 1
         presented = 1

@@ -28,6 +28,8 @@ import random
 
 import attrs
 
+from sequences.caselog import end_record_line
+
 from ..bridge.actions import first_body_command
 from ..protocol import (
     ChangePlayerType,
@@ -50,6 +52,7 @@ from ..protocol.events import Error
 from ..protocol.numbers import c_int
 from . import admission, audio, sequencing
 from .audio import Hearing
+from .caselines import CaseLines
 from .client import Client
 from .feeding import Feed, FeedQueue, FeedState
 from .monitor import FollowedWorld, MonitorClient, monitor_params, monitor_show
@@ -128,6 +131,7 @@ class ServerCore:
     presenter: Presenter = attrs.Factory(Presenter)
     followed: FollowedWorld = attrs.Factory(FollowedWorld)  # whose world monitors are shown
     _live: list[Client] = attrs.Factory(list)  # clients not gone, in connection order
+    _lines: CaseLines = attrs.Factory(CaseLines)  # the case log's lines of records
     _next_id: int = 1
     _begun: bool = False  # a cycle has been made
     _rng: random.Random | None = attrs.field(init=False, default=None)  # seeded: relay, placing
@@ -211,7 +215,25 @@ class ServerCore:
         problem in play_on (a reconnect must not take a playing client's slot over)."""
         return any(c.presenting is not None and c.play_mode == "play_on" for c in self._live)
 
-    case_record = staticmethod(case_record)  # the case log's record of a closed cycle
+    def case_record(self, p: PendingCase):
+        """The case log's record of a closed cycle (a :class:`~sequences.caselog.CaseRecord`,
+        its problem decoded where the feed holds it so): for tools and tests; the daemon
+        writes :meth:`record_lines`."""
+        return case_record(p, self.queue.get(p.feed))
+
+    def record_lines(self, records) -> list[tuple[str, str]]:
+        """The case log's lines of ``records`` (the :class:`PendingCase` and
+        :class:`~sequences.caselog.SequenceEndRecord` values the core returned), in order,
+        each as (kind, line). A feed whose end line is made keeps its summary only (its
+        problems and what was made of them go)."""
+        out = []
+        for r in records:
+            if type(r) is PendingCase:
+                out.append(("case", self._lines.case(r, self.queue.get(r.feed))))
+            else:
+                out.append(("sequence_end", end_record_line(r)))
+                self.queue.retire(r.feed)
+        return out
 
     def shutdown_records(self, reason: str = "shutdown") -> list:
         """The server stops: every running sequence ends incomplete; their end records."""

@@ -13,9 +13,7 @@ from __future__ import annotations
 import structlog
 import trio
 
-from sequences.caselog import CaseLogWriter, SequenceEndRecord
-
-from ..core.results import PendingCase, case_record
+from sequences.caselog import CaseLogWriter
 
 __all__ = ["CaseLogKeeper"]
 
@@ -25,7 +23,7 @@ log = structlog.get_logger("fakeserver")
 class CaseLogKeeper:
     def __init__(self, writer: CaseLogWriter, core, retry_s: float = 1.0) -> None:
         self.writer = writer
-        self.core = core  # for the cycle in log lines and its queue (feeds retired when logged)
+        self.core = core  # the records' lines (its feeds retired as their ends are made)
         self.retry_s = retry_s
         self.held = False  # the file does not take records: the clock stands
         self.lost = 0  # records that could not be written by the end
@@ -46,14 +44,12 @@ class CaseLogKeeper:
         if not pending:
             return False
         w = self.writer
-        for record in pending:
-            if type(record) is PendingCase:
-                w.write_case(case_record(record), record.feed.problem_json(record.step), False)
-            else:
-                assert type(record) is SequenceEndRecord
-                w.write_end(record)
-                w.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
-                self.core.queue.retire(record.feed)  # its line is made: keep its summary
+        ended = False
+        for kind, line in self.core.record_lines(pending):
+            w.write_line(line, kind)
+            ended = ended or kind == "sequence_end"
+        if ended:
+            w.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
         if w.flush() or self.held:
             return False
         self.held = True
