@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 import attrs
@@ -81,11 +82,19 @@ def case_problems(cases, role: str = "target", after: Case | None = None) -> lis
     return out
 
 
+# A pure memo: a campaign makes a header for each of thousands of trials of one game, whose
+# setup (every parameter of the game, kilobytes of JSON) is the same text each time. The
+# dict it gives is shared by those headers: read, never changed.
+@functools.lru_cache(maxsize=16)
+def _game(text: str) -> dict:
+    return json.loads(text)
+
+
 def episode_header(seq_id: str, episode: Episode, made_by: str, extra=(), **kw) -> SequenceHeader:
     """The header of a sequence made from ``episode``: its observed player, and the game's
     setup (``extra["game"]``) when the episode recorded it."""
     if episode.game is not None:
-        extra = (*extra, ("game", json.loads(episode.game)))
+        extra = (*extra, ("game", _game(episode.game)))
     return SequenceHeader(
         seq_id,
         made_by=made_by,

@@ -270,7 +270,8 @@ def connecting_trials(
         windows: list = []
         for p, k in zip(picks.tolist(), cuts.tolist(), strict=True):
             n, i = pool[p]
-            cases = cb.episodes[n].cases[i - window + 1 : i + 1]
+            # made once (a stored episode's slice is a view: each reading makes its cases)
+            cases = tuple(cb.episodes[n].cases[i - window + 1 : i + 1])
             kept_all.append([*cases[: window - 1 - k], cases[-1]])
             windows.append(list(cases) if control or ablate else None)
         # every gap of the run in one batch (of Algorithm 1, or the world walked)

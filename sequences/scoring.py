@@ -105,14 +105,16 @@ def answered_ids(logs: Iterable[CaseLogContents]) -> set[str]:
 def mean_interval(values: list[float], level: float = 0.95) -> dict:
     """Mean, standard deviation and the ``level`` confidence interval of the mean (Student's
     t over runs, clipped to [0, 1]: the values are F-measures); no interval from one run."""
-    from scipy import stats
+    from scipy.special import (
+        stdtrit,  # Student's t quantile (scipy.stats's t.ppf; a third of its import)
+    )
 
     v = np.asarray(values, dtype=float)
     n = len(v)
     out = {"mean": float(v.mean()) if n else None, "runs": n, "sd": None, "low": None, "high": None}
     if n >= 2:
         sd = float(v.std(ddof=1))
-        half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
+        half = float(stdtrit(n - 1, 0.5 + level / 2)) * sd / math.sqrt(n)
         out.update(sd=sd, low=max(0.0, out["mean"] - half), high=min(1.0, out["mean"] + half))
     return out
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections.abc
 import json
+import math
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -271,7 +272,27 @@ def header_from_json(obj, where: _Where) -> tuple[SequenceHeader, int | None]:
 def sequence_to_lines(seq: Sequence) -> Iterator[str]:
     yield json.dumps(header_to_json(seq.header, len(seq.problems)), separators=(",", ":"))
     for i, p in enumerate(seq.problems):
-        yield json.dumps(problem_to_json(p, i), separators=(",", ":"))
+        yield _problem_line(problem_to_json(p, i))
+
+
+def _problem_line(obj: dict) -> str:
+    """A problem's line: orjson's compact JSON (a fifth of ``json.dumps``'s time; the same
+    values read back: floats in their shortest round-trip form, text as UTF-8). A value
+    orjson cannot write as JSON says so (a NaN, which it would write as null)."""
+    text = orjson.dumps(obj).decode("utf-8")
+    if "null" in text and _has_nan(obj):
+        raise ValueError("a problem holds a NaN: JSON has no NaN")
+    return text
+
+
+def _has_nan(x) -> bool:
+    if isinstance(x, float):
+        return x != x or x in (math.inf, -math.inf)
+    if isinstance(x, dict):
+        return any(_has_nan(v) for v in x.values())
+    if isinstance(x, (list, tuple)):
+        return any(_has_nan(v) for v in x)
+    return False
 
 
 def write_sequences(path: Path, sequences: Iterable[Sequence]) -> int:
