@@ -6,6 +6,7 @@ same in all; every answer equal to the policy's own on the same problems in the 
 
 from __future__ import annotations
 
+import argparse
 import io
 import json
 import math
@@ -421,11 +422,18 @@ def test_the_demo_is_the_paper_in_miniature(tmp_path):
         "connecting/with",
         "connecting/without",
     }
-    # the connecting campaign's report shows what the misses were shown
+    # the connecting campaign's report names its misses; pictures of what they were shown
+    # are drawn on request (experiment report --miss-plots N), not with every campaign
     misses = json.loads((tmp_path / "connecting" / "report.json").read_text())["misses"]
-    assert misses and all(m["known"] != m["answered"] for m in misses)
+    assert misses and all(m["known"] != m["answered"] and "picture" not in m for m in misses)
+    assert not (tmp_path / "connecting" / "plots" / "misses").exists()
+    from fakeserver.commands.campaign_folders import report_command
+
+    assert report_command(argparse.Namespace(campaign=str(tmp_path / "connecting"), miss_plots=2)) == 0
+    misses = json.loads((tmp_path / "connecting" / "report.json").read_text())["misses"]
+    assert sum("picture" in m for m in misses) == 2 and len(misses) >= 2
     text = (tmp_path / "connecting" / "report.md").read_text()
-    for m in misses:
+    for m in [m for m in misses if "picture" in m]:
         assert (
             f"({m['picture']})" in text
             and (tmp_path / "connecting" / m["picture"]).stat().st_size > 20_000

@@ -247,9 +247,10 @@ def run_campaign(
     resume: bool = False,
     progress: bool = True,
     out=None,
+    miss_plots: int = 0,
 ) -> dict:
     """Design (or, resuming, read) the trials, present what no case log holds whole, score,
-    write the report; the report's data."""
+    write the report (with pictures of the first ``miss_plots`` misses); the report's data."""
     out = sys.stdout if out is None else out
     from sequences.experiments import answered_ids
     from sequences.seqfile import read_sequences, write_sequences
@@ -290,7 +291,7 @@ def run_campaign(
     scores, missing = score_campaigns([folder], answers)
     meta = {**design, **expert.public(), "shards": f"{shard[0]}/{shard[1]}" if shard else None}
     presentation = {**presentation, **missing}
-    misses = miss_pictures(folder, answers)
+    misses = miss_pictures(folder, answers, miss_plots)
     write_report(folder, scores, meta, presentation, misses=misses)
     return {"scores": scores, "presentation": presentation, "meta": meta}
 

@@ -100,6 +100,8 @@ def report_command(args) -> int:
     from .experiment_report import write_report
 
     folder = Path(args.campaign)
+    if args.miss_plots < 0:
+        return _fail("--miss-plots must be 0 or more")
     saved = saved_state(folder)
     if saved is None:
         return _fail(f"{folder} is not a campaign folder (no campaign.json)")
@@ -107,7 +109,7 @@ def report_command(args) -> int:
     answers: list = []
     scores, rest = score_campaigns(folders, answers)
     pres = {**previous_presentation(folder), **rest}
-    misses = miss_pictures(folder, answers) if len(folders) == 1 and folders[0] == folder else []
+    misses = miss_pictures(folder, answers, args.miss_plots) if len(folders) == 1 and folders[0] == folder else []
     write_report(
         folder, scores, {**saved["design"], **saved.get("expert", {})}, pres, misses=misses
     )

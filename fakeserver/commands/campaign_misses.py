@@ -23,13 +23,20 @@ def _sequences_by_id(path: Path, ids: set[str]) -> list:
     return read_sequence_text("".join(keep), str(path)) if keep else []
 
 
-def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
-    """Pictures (``fakeserver plot``) of the first ``limit`` trials whose target was
-    answered otherwise than known, in ``plots/misses/``: what the expert was shown (none
-    without matplotlib)."""
-    from .plot import plot_problem, plot_sequence
+#: the misses a report names
+LISTED = 6
+
+
+def miss_pictures(folder: Path, answers: list, pictures: int = 0) -> list[dict]:
+    """The first :data:`LISTED` trials (or ``pictures``, if more) whose target was answered
+    otherwise than known, and for the first ``pictures`` of them a picture (``fakeserver
+    plot``, in ``plots/misses/``) of what the expert was shown (none without matplotlib).
+    Pictures are asked for (``--miss-plots N``): a campaign's report is written without
+    drawing them (seconds of matplotlib a picture), and ``experiment report --miss-plots
+    N`` draws them later."""
     from .plots import available
 
+    limit = max(LISTED, pictures)
     wrong = [a for a in answers if a.known != a.answered]
     chosen, seen = [], set()
     for a in wrong:
@@ -38,8 +45,11 @@ def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
             chosen.append(a)
         if len(chosen) >= limit:
             break
-    if not chosen or not available():
-        return []
+    listed = [{"trial": a.trial, "step": a.step, "known": a.known, "answered": a.answered} for a in chosen]
+    if not chosen or pictures <= 0 or not available():
+        return listed
+    from .plot import plot_problem, plot_sequence
+
     out_dir = folder / "plots" / "misses"
     out_dir.mkdir(parents=True, exist_ok=True)
     by_id = {
@@ -48,7 +58,8 @@ def miss_pictures(folder: Path, answers: list, limit: int = 6) -> list[dict]:
     made = []
     for n, a in enumerate(chosen, 1):
         seq = by_id.get(a.trial)
-        if seq is None:
+        if seq is None or n > pictures:
+            made.append(listed[n - 1])
             continue
         path = out_dir / f"miss-{n}.png"
         if len(seq) > 60:  # a whole episode: the problem alone

@@ -58,6 +58,18 @@ def _campaign_args(p: argparse.ArgumentParser) -> None:
         "offsets (what fidelity needs for experts on their own timer, docs/experts.md)",
     )
     p.add_argument("-o", "--output", required=True, help="the campaign folder")
+    _miss_plots_arg(p)
+
+
+def _miss_plots_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--miss-plots",
+        type=int,
+        default=0,
+        metavar="N",
+        help="pictures of what the expert was shown for the first N trials it answered "
+        "otherwise than known (plots/misses/; matplotlib takes seconds a picture; default 0)",
+    )
 
 
 def add_parser(sub) -> None:
@@ -185,6 +197,7 @@ def _folder_parsers(esub) -> None:
     g.add_argument("-o", "--output", required=True)
     r = esub.add_parser("report", help="make a campaign's report again from its folder")
     r.add_argument("campaign")
+    _miss_plots_arg(r)
     k = esub.add_parser(
         "compare",
         help="campaigns of several experts side by side (the depth curve, one per expert)",
@@ -213,6 +226,8 @@ def main(args, rcss_words: list[str]) -> int:
     for key in ("runs", "per_run", "targets", "window"):
         if getattr(args, key, 1) < 1:
             return _fail(f"--{key.replace('_', '-')} must be at least 1")
+    if args.miss_plots < 0:
+        return _fail("--miss-plots must be 0 or more")
     if getattr(args, "ablate", None) is not None:  # connecting's ablation
         from sequences.ablation import COMPONENTS, check_components
 
@@ -254,6 +269,7 @@ def main(args, rcss_words: list[str]) -> int:
                 secondary=secondary,
                 shard=shard,
                 resume=args.resume,
+                miss_plots=args.miss_plots,
             )
     except (RuntimeError, ValueError) as exc:
         return _fail(str(exc), 1)

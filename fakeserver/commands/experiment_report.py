@@ -266,10 +266,12 @@ def write_report(
     if misses:
         lines += ["## Answered otherwise than known: what the expert was shown", ""]
         lines += [
-            f"- `{m['trial']}` step {m['step']}: known {m['known']}, answered {m['answered']}: "
-            f"[picture]({m['picture']})"
+            f"- `{m['trial']}` step {m['step']}: known {m['known']}, answered {m['answered']}"
+            + (f": [picture]({m['picture']})" if "picture" in m else "")
             for m in misses
         ]
+        if not any("picture" in m for m in misses):
+            lines += ["", "(pictures of what the expert was shown: `fakeserver experiment report FOLDER --miss-plots N`)"]
         lines.append("")
     for k in ordered_keys(scores):
         lines += [
