@@ -36,8 +36,8 @@ from sequences.seqfile import read_sequences, write_sequences
 from sequences.storage import write_output
 from sequences.textfiles import is_header_line
 
-from ..daemon.control import ControlClient
 from ..core.admission import next_place
+from ..daemon.control import ControlClient
 from .expert_settings import (
     DEFAULT_TIMEOUT,
     ExpertPlace,
