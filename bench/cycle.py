@@ -118,8 +118,7 @@ def preparation(cycles: int) -> dict:
     JSON line parsed, the problem built from it (checked), its see text and sense_body
     template made for v19. A feed held decoded pays this when it is fed (a worker thread,
     under the same interpreter lock), one held as lines in the cycle before the problem's."""
-    from fakeserver.bridge.render import sense_body_event
-    from fakeserver.core.feeding import see_tail
+    from fakeserver.bridge.render import see_tail, sense_body_event
     from fakeserver.protocol import SenseBodyTemplate
     from sequences.seqfile import _Where, problem_from_json
 

@@ -310,6 +310,11 @@ _json_str = json.encoder.encode_basestring_ascii
 _NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 
 
+def non_finite(text: str) -> float:
+    """An action argument written as text (``"inf"``, ``"-inf"``, ``"nan"``) as its float."""
+    return _NON_FINITE[text]
+
+
 def _arg_json(x: float):
     if math.isfinite(x):
         return x

@@ -6,20 +6,21 @@ from __future__ import annotations
 
 import json
 
+import attrs
 import pytest
 import trio
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fakeserver.bridge.importer import import_any
-from fakeserver.bridge.render import sense_body_event
+from fakeserver.bridge.render import see_tail, sense_body_event
 from fakeserver.core.compiled import CompiledProblems, compile_text, facts_of
-from fakeserver.core.feeding import see_tail
 from fakeserver.core.servercore import Opened, ServerCore
 from fakeserver.daemon.compiling import Compiler
 from fakeserver.protocol import ClientConnection, Init, SenseBodyTemplate
 from sequences.build import episode_stretch
 from sequences.case import CaseBase
+from sequences.problem import Sequence
 from sequences.seqfile import read_sequence_text, sequence_to_lines
 
 from paths import DATA
@@ -239,3 +240,112 @@ def _alive(pid: int) -> bool:
             return fh.read().split(") ", 1)[1][0] != "Z"
     except OSError:
         return False
+
+
+def _compiled_file(tmp_path, pieces: int = 3):
+    """The helios game's first 150 problems as ``pieces`` sequences, written as a sequence
+    file and compiled from the same objects and lines (as a campaign does)."""
+    from fakeserver.core.compiled import compile_sequences, write_compiled
+
+    text = _game_text(TRACES[0], 100, 150)
+    (seq,) = read_sequence_text(text, "<t>")
+    n = len(seq.problems) // pieces
+    seqs = [
+        Sequence(attrs.evolve(seq.header, id=f"part-{k}"), seq.problems[k * n : (k + 1) * n])
+        for k in range(pieces)
+    ]
+    lines = [list(sequence_to_lines(s)) for s in seqs]
+    path = tmp_path / "s.compiled"
+    write_compiled(path, compile_sequences([(s, ls[1:]) for s, ls in zip(seqs, lines, strict=True)], "s.jsonl", ()))
+    return path, "\n".join(line for ls in lines for line in ls)
+
+
+def test_a_compiled_file_holds_what_compiling_its_sequence_file_makes(tmp_path):
+    """Compiled from the objects and read back from its file, every problem of every
+    sequence is what compiling the JSON file makes: facts, answer, see text and
+    sense_body template for the versions that share the header's texts, its line."""
+    from fakeserver.core.compiled import read_compiled
+
+    path, text = _compiled_file(tmp_path)
+    from_file = read_compiled(path)
+    from_text = compile_text(text, "s.jsonl", {18})
+    assert [s.header for s in from_file] == [s.header for s in from_text]
+    for a, b in zip(from_file, from_text, strict=True):
+        assert len(a.problems) == len(b.problems) > 40
+        assert a.problems.versions == b.problems.versions == {18, 19}  # 18 and 19 get the same texts
+        for i in range(len(a.problems)):
+            assert a.problems.facts(i) == b.problems.facts(i)
+            assert a.problems.answer(i) == b.problems.answer(i)
+            assert a.problems.answer_json(i) == b.problems.answer_json(i)
+            assert a.problems.line(i) == b.problems.line(i)
+            for v in (18, 19):
+                assert a.problems.tail(i, v) == b.problems.tail(i, v)
+                assert a.problems.template(i, v) == b.problems.template(i, v)
+        assert tuple(a.problems) == tuple(b.problems)
+
+
+def test_a_compiled_file_fed_whole_puts_the_same_bytes_on_the_wire(tmp_path):
+    from fakeserver.core.compiled import read_compiled
+
+    path, text = _compiled_file(tmp_path, pieces=1)
+    core = {}
+    for name, seqs in (("file", read_compiled(path)), ("text", compile_text(text, "s.jsonl", {19}))):
+        c = ServerCore()
+        addr = ("127.0.0.1", 41000)
+        got = c.receive_init_port(addr, ClientConnection(19).send(Init("A", 19.0)))
+        cid = next(o.client for o in got.outputs if isinstance(o, Opened))
+        c.queue.enqueue(c.queue.new(seqs[0], name, None))
+        out = []
+        for k in range(60):
+            cycle = c.begin_cycle(k, 0.0)
+            out += [s.data for s in cycle.sends]
+            out += [line for _kind, line in c.record_lines(cycle.records)]
+            c.receive_dedicated(cid, addr, b"(dash 50)\0")
+        core[name] = out
+    assert core["file"] == core["text"]
+
+
+@pytest.fixture(scope="module")
+def compiled_bytes(tmp_path_factory) -> bytes:
+    path, _ = _compiled_file(tmp_path_factory.mktemp("compiled"), pieces=2)
+    return path.read_bytes()
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_a_damaged_compiled_file_is_one_error_naming_it(tmp_path_factory, compiled_bytes, data):
+    """A compiled file cut short, with a byte changed, or with its first line rewritten
+    (its buffers' checksums then still match) is refused with one SequenceFileError naming
+    it, or read whole; never another exception, never a problem that fails when asked."""
+    from fakeserver.core.compiled import read_compiled
+    from sequences.textfiles import SequenceFileError
+
+    tmp = tmp_path_factory.mktemp("damaged")
+    raw = bytearray(compiled_bytes)
+    head_end = raw.index(b"\n")
+    how = data.draw(st.sampled_from(["cut", "flip", "head"]))
+    if how == "cut":
+        raw = raw[: data.draw(st.integers(0, len(raw) - 1))]
+    elif how == "flip":
+        i = data.draw(st.integers(0, len(raw) - 1))
+        raw[i] ^= data.draw(st.integers(1, 255))
+    else:  # a field of the first line made something else, as JSON
+        head = json.loads(raw[:head_end])
+        key = data.draw(st.sampled_from(["problems", "modes", "versions", "extras", "sequences", "buffers", "format_version"]))
+        head[key] = data.draw(st.sampled_from([None, -1, 0, 10**6, "x", [], {}, [["a"]], {"18": 99}]))
+        raw = bytearray(json.dumps(head).encode()) + raw[head_end:]
+    bad = tmp / "bad.compiled"
+    bad.write_bytes(bytes(raw))
+    try:
+        seqs = read_compiled(bad)
+    except SequenceFileError as exc:
+        assert str(bad) in str(exc)
+        return
+    for s in seqs:  # read whole (a byte of a header's text changed, say): every part readable
+        for i in range(len(s.problems)):
+            s.problems.facts(i)
+            s.problems.line(i)
+            s.problems.answer(i)
+            for v in s.problems.versions:
+                s.problems.tail(i, v)
+                s.problems.template(i, v)

@@ -28,6 +28,9 @@ __all__ = [
     "body_sense",
     "heard",
     "wire_scene",
+    "see_tail",
+    "low_quality",
+    "see_text_class",
 ]
 
 _LINE_FLAG_MARKERS = frozenset(["t", "b", "r", "l"])
@@ -220,3 +223,19 @@ def wire_scene(scene: Scene, version: int) -> Scene:
         return scene
     see = parse_see(format_see(see_event(0, scene.objects, version), version))
     return attrs.evolve(scene, objects=seen_objects(see))
+
+
+def see_tail(objects: tuple[SeenObject, ...], version: int) -> str:
+    """``format_see`` without the ``(see T`` head: what follows the time."""
+    text = format_see(see_event(0, objects, version), version)
+    return text[len("(see 0") :]
+
+
+def low_quality(objects: tuple[SeenObject, ...]) -> tuple[SeenObject, ...]:
+    """What a player in low view quality gets: directions only."""
+    return tuple(
+        attrs.evolve(
+            o, dist=None, dist_chg=None, dir_chg=None, body=None, head=None, point_dir=None
+        )
+        for o in objects
+    )

@@ -17,15 +17,14 @@ import json
 import attrs
 
 from sequences.problem import Problem, Sequence
-from sequences.scene import SeenObject
 from sequences.scene_json import action_line
 from sequences.seqfile import CompactProblems, problem_to_json
 
-from ..bridge.render import see_event, sense_body_event
-from ..protocol import SenseBody, SenseBodyTemplate, format_see
+from ..bridge.render import low_quality, see_tail, sense_body_event
+from ..protocol import SenseBody, SenseBodyTemplate
 from .compiled import CompiledProblems, Facts, facts_of
 
-__all__ = ["Feed", "FeedQueue", "FeedState", "Place", "PlaceDemand", "place_of", "FEED_TRANSITIONS", "see_tail", "low_quality"]
+__all__ = ["Feed", "FeedQueue", "FeedState", "Place", "PlaceDemand", "place_of", "FEED_TRANSITIONS"]
 
 
 class FeedState(enum.Enum):
@@ -45,22 +44,6 @@ FEED_TRANSITIONS: dict[tuple[FeedState, str], FeedState] = {
     (FeedState.RUNNING, "finish"): FeedState.DONE,
     (FeedState.RUNNING, "abandon"): FeedState.INCOMPLETE,
 }
-
-
-def see_tail(objects: tuple[SeenObject, ...], version: int) -> str:
-    """``format_see`` without the ``(see T`` head: what follows the time."""
-    text = format_see(see_event(0, objects, version), version)
-    return text[len("(see 0") :]
-
-
-def low_quality(objects: tuple[SeenObject, ...]) -> tuple[SeenObject, ...]:
-    """What a player in low view quality gets: directions only."""
-    return tuple(
-        attrs.evolve(
-            o, dist=None, dist_chg=None, dir_chg=None, body=None, head=None, point_dir=None
-        )
-        for o in objects
-    )
 
 
 #: problems prepared when a feed is queued; the rest in the cycles before theirs

@@ -29,12 +29,11 @@ import attrs
 from sequences.field import initial_position
 from sequences.scene import BodySense
 
-from ..bridge.render import hear_event, sense_body_event
+from ..bridge.render import hear_event, see_tail, sense_body_event
 from ..bridge.view import see_from
 from ..protocol import Hear, SenseBodyTemplate, play_mode_of
 from ..protocol.timing import visual_checks_in_cycle
 from .compiled import Facts
-from .feeding import see_tail
 
 __all__ = ["Presenter", "IMMEDIATE_MS"]
 
