@@ -33,7 +33,7 @@ COPY expert_adapters /src/expert_adapters
 # what `fakeserver serve`, `feed`, `status` and the stub agents load: the package's
 # dependencies but scipy and pyarrow (tests/test_docker.py keeps this list so)
 FROM sources AS build-daemon
-ARG DAEMON_DEPS="trio>=0.25 numpy>=1.26 attrs>=23.1 structlog>=24.1 rich>=13 orjson>=3.9"
+ARG DAEMON_DEPS="trio>=0.25 numpy>=1.26 attrs>=23.1 structlog>=24.1 rich>=13 orjson>=3.10"
 RUN install-venv.sh /opt/venv $DAEMON_DEPS && install-venv.sh /opt/venv --no-deps /src
 
 FROM sources AS build-full

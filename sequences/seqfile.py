@@ -15,6 +15,7 @@ import math
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+import attrs
 import orjson
 
 from .problem import ROLES, Problem, Sequence, SequenceHeader
@@ -62,6 +63,10 @@ __all__ = [
     "timing_from_json",
     "CompactProblems",
     "read_headers",
+    "write_sequence_lines",
+    "ProblemLines",
+    "Continued",
+    "problem_from_line",
 ]
 
 FORMAT = "rcss-fakeserver/sequence"
@@ -269,20 +274,61 @@ def header_from_json(obj, where: _Where) -> tuple[SequenceHeader, int | None]:
 # ------------------------------------------------------------------------------ files
 
 
-def sequence_to_lines(seq: Sequence) -> Iterator[str]:
-    yield json.dumps(header_to_json(seq.header, len(seq.problems)), separators=(",", ":"))
+def sequence_to_lines(seq: Sequence, lines: ProblemLines | None = None) -> Iterator[str]:
+    """A sequence's lines: its header, then its problems (``lines``: what makes them, to
+    share between sequences that show the same scenes)."""
+    yield _json(header_to_json(seq.header, len(seq.problems))).decode("utf-8")
+    lines = lines or ProblemLines()
     for i, p in enumerate(seq.problems):
-        yield _problem_line(problem_to_json(p, i))
+        yield lines.line(p, i)
 
 
-def _problem_line(obj: dict) -> str:
-    """A problem's line: orjson's compact JSON (a fifth of ``json.dumps``'s time; the same
-    values read back: floats in their shortest round-trip form, text as UTF-8). A value
-    orjson cannot write as JSON says so (a NaN, which it would write as null)."""
-    text = orjson.dumps(obj).decode("utf-8")
-    if "null" in text and _has_nan(obj):
-        raise ValueError("a problem holds a NaN: JSON has no NaN")
+class ProblemLines:
+    """Problems' lines with orjson (a fifth of ``json.dumps``'s time; the same values read
+    back: floats in their shortest round-trip form, text as UTF-8), the JSON of a scene's
+    objects and body made once each while it lives (a campaign shows one case in several
+    conditions, its scene the same object each time). A value JSON cannot hold (a NaN,
+    which orjson would write as null) is refused."""
+
+    def __init__(self) -> None:
+        self._made: dict[int, tuple] = {}  # id -> (the value kept alive, its JSON)
+
+    def _fragment(self, value, make):
+        made = self._made.get(id(value))
+        if made is None:
+            made = self._made[id(value)] = (value, orjson.Fragment(_json(make(value))))
+        return made[1]
+
+    def line(self, p: Problem, step: int) -> str:
+        objects = p.scene.objects
+        out: dict = {
+            "kind": "problem",
+            "step": step,
+            "role": p.role,
+            "time": p.time,
+            "play_mode": p.play_mode,
+            "see": None if objects is None else self._fragment(objects, _objects_json),
+            "body": self._fragment(p.scene.body, body_to_json),
+        }
+        if p.scene.heard:
+            out["hear"] = [heard_to_json(h) for h in p.scene.heard]
+        if p.answer is not None:
+            out["answer"] = action_to_json(p.answer)
+        out.update(timing_to_json(p))
+        return _json(out).decode("utf-8")
+
+
+def _json(obj) -> bytes:
+    """orjson's JSON of ``obj``, which writes a NaN or an infinity as null: where the text
+    has a null, the value is looked through for one (and refused)."""
+    text = orjson.dumps(obj)
+    if b"null" in text and _has_nan(obj):
+        raise ValueError("a problem holds a NaN or an infinity: JSON has neither")
     return text
+
+
+def _objects_json(objects) -> list:
+    return [object_to_json(o) for o in objects]
 
 
 def _has_nan(x) -> bool:
@@ -297,12 +343,19 @@ def _has_nan(x) -> bool:
 
 def write_sequences(path: Path, sequences: Iterable[Sequence]) -> int:
     """Write one or more sequences to one file (each a header followed by its problems)."""
+    lines = ProblemLines()
+    return write_sequence_lines(path, (sequence_to_lines(seq, lines) for seq in sequences))
+
+
+def write_sequence_lines(path: Path, sequences: Iterable[Iterable[str]]) -> int:
+    """Write sequences already made into their lines (:func:`sequence_to_lines`, a header
+    then its problems), whole or not at all: the old file, or none, on a failure."""
     from .storage import atomic_output
 
     n = 0
-    with atomic_output(path) as fh:  # whole or not at all: the old file, or none, on a failure
-        for seq in sequences:
-            for line in sequence_to_lines(seq):
+    with atomic_output(path) as fh:
+        for lines in sequences:
+            for line in lines:
                 fh.write(line + "\n")
             n += 1
     return n
@@ -364,8 +417,28 @@ class CompactProblems(collections.abc.Sequence):
         return f"CompactProblems({len(self)} problems from {self._path})"
 
 
+@attrs.frozen
+class Continued:
+    """Where a part of a sequence file begins inside a sequence (:func:`read_sequence_text`
+    reading a part, as compiling workers each read one of a large file): that sequence's
+    header, the problems before the part, what its header line said of its count (checked
+    by whoever joins the parts), and the header's line number."""
+
+    header: SequenceHeader
+    before: int
+    expected: int | None = None
+    header_line: int = 0
+
+
 def read_sequence_text(
-    text: str, path: str = "<inline>", compact: bool | int = False, compiler=None
+    text: str,
+    path: str = "<inline>",
+    compact: bool | int = False,
+    compiler=None,
+    *,
+    first_line: int = 1,
+    continues: Continued | None = None,
+    goes_on: bool = False,
 ) -> list[Sequence]:
     """Parse sequence file content (one or more sequences). ``compact``: each sequence's
     problems are held as their JSON lines (:class:`CompactProblems`), every line checked as
@@ -373,7 +446,13 @@ def read_sequence_text(
     (a large file of many sequences: the first ones decoded, the rest as lines).
     ``compiler``: for the sequences held as lines, ``compiler(header)`` is given each
     problem as it is read (``add(line number, line, problem)``) and holds them
-    (``finish()``), instead of :class:`CompactProblems`."""
+    (``finish()``), instead of :class:`CompactProblems`.
+
+    A part of a file (``first_line``: its first line's number there): ``continues`` says
+    it begins inside a sequence (its first problems are that sequence's, numbered from
+    ``continues.before``), ``goes_on`` that its last sequence goes on in the next part; the
+    count a header line says is checked for a sequence that begins and ends in the text
+    (whoever joins the parts checks the others)."""
     budget = (0 if compact else None) if isinstance(compact, bool) else int(compact)
     decoded = 0
     as_lines = budget is not None and budget <= 0
@@ -384,17 +463,24 @@ def read_sequence_text(
     line_numbers: list[int] = []
     header_line = 0
     building = None  # the compiler of the sequence being read
+    before = 0  # problems of the sequence being read that came before this text
+    if continues is not None:
+        header, expected, header_line, before = continues.header, None, continues.header_line, continues.before
+        building = compiler(header) if as_lines and compiler is not None else None
 
     def close(lineno: int) -> None:
         nonlocal decoded
         if header is None:
             return
-        if expected is not None and expected != len(problems):
+        if lineno == 0 and goes_on:
+            pass  # it goes on in the next part (one that began in the part before has
+            # no count here: whoever joins the parts checks it)
+        elif expected is not None and expected != before + len(problems):
             raise SequenceFileError(
                 path,
                 header_line,
                 "header.problems",
-                f"says {expected} problems, the file has {len(problems)}",
+                f"says {expected} problems, the file has {before + len(problems)}",
             )
         if as_lines and building is not None:
             held = building.finish()
@@ -406,30 +492,27 @@ def read_sequence_text(
         if not as_lines:
             decoded += len(problems)
 
-    for lineno, raw in enumerate(text.splitlines(), 1):
+    for lineno, raw in enumerate(text.splitlines(), first_line):
         if not raw.strip():
             continue
         where = _Where(path, lineno)
-        try:
-            obj = json.loads(raw)
-        except json.JSONDecodeError as exc:
-            where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
+        obj = _decode(raw, where)
         if isinstance(obj, dict) and obj.get("kind") == "sequence":
             close(lineno)
             as_lines = budget is not None and decoded >= budget
             header, expected = header_from_json(obj, where)
             header_line = lineno
-            problems, line_numbers = [], []
+            problems, line_numbers, before = [], [], 0
             building = compiler(header) if as_lines and compiler is not None else None
             continue
         if header is None:
             where.fail("header", "the file must start with a sequence header line")
         try:
-            problem = problem_from_json(obj, where, len(problems))
+            problem = problem_from_json(obj, where, before + len(problems))
         except ValueError as exc:
             if isinstance(exc, SequenceFileError):
                 raise
-            where.fail(f"problems[{len(problems)}]", str(exc))
+            where.fail(f"problems[{before + len(problems)}]", str(exc))
         if building is not None:
             building.add(lineno, raw.strip(), problem)
             problems.append(None)  # counted; the compiler holds it
@@ -439,9 +522,28 @@ def read_sequence_text(
         else:
             problems.append(problem)
     if header is None:
-        raise SequenceFileError(path, 1, "header", "empty file: no sequence header")
+        raise SequenceFileError(path, first_line, "header", "empty file: no sequence header")
     close(0)
     return sequences
+
+
+def problem_from_line(line: str, path: str, lineno: int, step: int) -> Problem:
+    """One problem line read and checked (``step``: the problem's index in its sequence)."""
+    where = _Where(path, lineno)
+    return problem_from_json(_decode(line, where), where, step)
+
+
+def _decode(raw: str, where: _Where):
+    """A line's JSON: orjson's (a third of json's time), json's where orjson refuses it (its
+    message names the column, and it reads what orjson does not: integers past 64 bits,
+    NaN); the values are the same either way."""
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError:
+        try:
+            return json.loads(raw)
+        except json.JSONDecodeError as exc:
+            where.fail("line", f"not JSON: {exc.msg} at column {exc.colno}")
 
 
 def read_headers(path: Path) -> list[SequenceHeader]:

@@ -3,6 +3,7 @@ engine, scoring its case logs (``docs/experiments.md``).
 
     campaign.json          the design (experiment, seed, sizes, case base) and the shard
     sequences.jsonl        every trial of this shard (its header names experiment, condition, run)
+    sequences.compiled     the same trials compiled for the wire (what the daemon is fed, whole)
     cases/attempt-N.jsonl  the case log of each presentation (``--resume`` adds one)
     presented/             sequences presented again after an expert exited
     logs/attempt-N/        the daemon's and the experts' logs
@@ -40,6 +41,9 @@ __all__ = [
 ]
 
 RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
+
+#: the trials compiled for the wire, beside sequences.jsonl (``fakeserver.core.compiled``)
+COMPILED_NAME = "sequences.compiled"
 
 
 DESIGN = {
@@ -267,7 +271,8 @@ def run_campaign(
         _design_campaign(folder, design, cb, secondary, shard, expert)
     attempts = sorted((folder / "cases").glob("attempt-*.jsonl"))
     done = answered_ids(campaign_logs(folder)) if attempts else set()
-    todo = seq_file
+    compiled = folder / COMPILED_NAME
+    todo = compiled if compiled.exists() else seq_file  # (a campaign designed before: its file)
     if done:
         pending = [s for s in read_sequences(seq_file, compact=True) if s.id not in done]
         todo = folder / "presented" / f"pending-{len(attempts) + 1}.jsonl"
@@ -283,7 +288,7 @@ def run_campaign(
         with (
             ProgressBar(progress, out) as bar,
             Engine(expert, log, folder / "logs" / f"attempt-{n}", out,
-                   folder / "game-logs" / f"attempt-{n}") as engine,  # fmt: skip
+                   folder / "game-logs" / f"attempt-{n}", compiled=todo == compiled) as engine,  # fmt: skip
         ):
             result = engine.present(todo, bar, folder / "presented")
         presentation = _add_presentation(folder, presentation, result, expert)
@@ -319,12 +324,11 @@ def _design_campaign(folder: Path, design: dict, cb, secondary, shard, expert: E
     """The trials designed and written (sequences.jsonl), then the state (campaign.json):
     a state only ever stands beside the sequences it describes."""
     from sequences.experiments import shard as take_shard
-    from sequences.seqfile import write_sequences
 
     trials = make_trials(design, cb, secondary)
     if shard is not None:
         trials = take_shard(trials, *shard)
-    write_sequences(folder / "sequences.jsonl", [t.sequence for t in trials])
+    _write_trials(folder, [t.sequence for t in trials])
     state = {
         "design": design,
         "shard": list(shard) if shard else None,
@@ -334,6 +338,23 @@ def _design_campaign(folder: Path, design: dict, cb, secondary, shard, expert: E
         "created": time.time(),
     }
     write_output(folder / "campaign.json", json.dumps(state, indent=1) + "\n")
+
+
+def _write_trials(folder: Path, sequences: list) -> None:
+    """The trials as a sequence file (``sequences.jsonl``, the campaign's record of them)
+    and compiled for the wire from the same objects and lines (``sequences.compiled``, what
+    the daemon is fed whole: no second reading and checking of the file it was written
+    from), for the observed players' protocol versions."""
+    from sequences.seqfile import ProblemLines, sequence_to_lines, write_sequence_lines
+
+    from ..core.compiled import compile_sequences, write_compiled
+
+    made = ProblemLines()  # a scene shown in several trials is made into JSON once
+    lines = [list(sequence_to_lines(s, made)) for s in sequences]
+    path = folder / "sequences.jsonl"
+    write_sequence_lines(path, lines)
+    compiled = compile_sequences([(s, ls[1:]) for s, ls in zip(sequences, lines, strict=True)], str(path), ())
+    write_compiled(folder / COMPILED_NAME, compiled)
 
 
 def previous_presentation(folder: Path) -> dict:

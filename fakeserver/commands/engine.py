@@ -32,11 +32,12 @@ from pathlib import Path
 import attrs
 
 from expert_adapters.adapter import AgentProcess, spec_from
-from sequences.seqfile import read_sequences, write_sequences
+from sequences.seqfile import read_headers, read_sequences, write_sequences
 from sequences.storage import write_output
 from sequences.textfiles import is_header_line
 
 from ..core.admission import next_place
+from ..core.compiled import read_compiled
 from ..daemon.control import ControlClient
 from .expert_settings import (
     DEFAULT_TIMEOUT,
@@ -74,6 +75,8 @@ __all__ = [
 
 #: problems fed at a time (the next chunk goes in when fewer than half of one are left)
 CHUNK_PROBLEMS = 4000
+#: a compiled file (``fakeserver.core.compiled``): fed whole, not in chunks
+COMPILED_SUFFIX = ".compiled"
 
 
 
@@ -132,7 +135,10 @@ class Engine:
     before its start, so that no feed starting meanwhile moves it)."""
 
     def __init__(self, settings: ExpertSettings, case_log: Path, logdir: Path, out=None,
-                 game_log: Path | None = None) -> None:  # fmt: skip
+                 game_log: Path | None = None, compiled: bool = False) -> None:  # fmt: skip
+        """``compiled``: what is presented is compiled files (a campaign's), so the daemon
+        starts no worker process to read sequence files (what it is fed again, a few
+        sequences, is read on a thread of its own)."""
         self.settings = settings
         self.spec = spec_from(settings.expert, settings.expert_dir, settings.cwd, dict(settings.env) or None)
         self.case_log, self.logdir = Path(case_log), Path(logdir)
@@ -142,6 +148,7 @@ class Engine:
             *(["--as-observed"] if settings.as_observed else []),
             *(["--relay-say"] if settings.relay_say else []),
             *(["--game-log", str(game_log)] if game_log is not None and settings.game_logs else []),
+            *(["--compile-workers", "0"] if compiled else []),
             *options,
         ]
         self.agents: list[AgentProcess] = []
@@ -367,23 +374,35 @@ class Engine:
         sequence to whichever expert is free (as observed: at its observed place)."""
         restarts0 = self.restarts
         base = self.status()["feed_counts"]["presented"]
-        chunks, total = _chunks(paths, retry_dir, CHUNK_PROBLEMS)
+        whole = all(p.suffix == COMPILED_SUFFIX for p in paths)
+        if whole:  # compiled files: each taken whole by the daemon, in one request
+            chunks, total = list(paths), 0
+        else:
+            chunks, total = _chunks(paths, retry_dir, CHUNK_PROBLEMS)
         #: as observed: what each chunk not fed yet holds for each place
-        unfed = [_places_in(c) for c in chunks] if self.settings.as_observed else []
+        unfed = [_places_in(c) for c in chunks] if self.settings.as_observed and not whole else []
         mine: dict[int, str] = {}
         fed = 0
 
         def feed_next() -> None:
-            nonlocal fed
+            nonlocal fed, total
             if unfed:
                 unfed.pop(0)
-            reply = self._feed({"op": "feed", "path": str(chunks.pop(0).resolve())})
+            path = str(chunks.pop(0).resolve())
+            reply = self._feed({"op": "feed", **({"compiled": path} if whole else {"path": path})})
             mine.update({f["feed"]: f["sequence"] for f in reply})
             fed += len(reply)
+            if whole:
+                total += sum(f["problems"] for f in reply)
 
         feed_next()
+        while whole and chunks:
+            feed_next()
         if not self.agents:  # as observed: each at an observed place of the sequences
-            self._start(observed_places([str(p) for p in paths], self.settings.players, self.settings.goalie_first))
+            headers = [s.header for p in paths for s in _sequences_of(p)] if whole else [
+                h for p in paths for h in read_headers(p)
+            ]
+            self._start(expert_places(headers, self.settings.players, self.settings.goalie_first))
         tries: dict[str, int] = {}
         handled: set[int] = set()
         unfinished: list[str] = []
@@ -407,9 +426,7 @@ class Engine:
                 retry = retry_dir / f"{paths[0].stem}.again-{retry_no}.jsonl"
                 retry.parent.mkdir(parents=True, exist_ok=True)
                 wanted = set(again)
-                write_sequences(
-                    retry, [s for p in paths for s in read_sequences(p, compact=True) if s.id in wanted]
-                )
+                write_sequences(retry, [s for p in paths for s in _sequences_of(p) if s.id in wanted])
                 for f in self._feed({"op": "feed", "path": str(retry.resolve())}):
                     mine[f["feed"]] = f["sequence"]
                     tries[f["sequence"]] = tries.get(f["sequence"], 1) + 1
@@ -439,7 +456,7 @@ class Engine:
         (after fresh experts) while it ends incomplete, up to ``attempts`` times."""
         from sequences.seqfile import sequence_to_lines
 
-        seqs = [s for p in paths for s in read_sequences(p, compact=True)]
+        seqs = [s for p in paths for s in _sequences_of(p)]
         total = sum(len(s) for s in seqs)
         done = represented = 0
         restarts0 = self.restarts
@@ -489,6 +506,13 @@ class Engine:
             self._say_held(status)
             self._wake(status)
             self._revive()
+
+
+def _sequences_of(path: Path) -> list:
+    """A sequence file's sequences (problems held as lines), or a compiled file's."""
+    if path.suffix == COMPILED_SUFFIX:
+        return read_compiled(path)
+    return read_sequences(path, compact=True)
 
 
 def tuple_place(text: str) -> tuple[str, int]:

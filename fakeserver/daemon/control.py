@@ -5,6 +5,7 @@ One request a line, one reply a line (``docs/control.md``)::
     {"op": "feed", "path": "seq.jsonl", "to": "TeamA:7"}      -> {"ok": true, "fed": [...]}
     {"op": "follow", "to": "TeamA:7"}                         the monitors' expert (null: the first)
     {"op": "feed", "sequence": ["{...header...}", "{...}"]}     (inline lines; "source": a name)
+    {"op": "feed", "compiled": "camp/sequences.compiled"}      (a compiled file, taken whole)
     {"op": "place", "at": ["l:7", "l:7"]}                      the next inits' places, in order
     {"op": "status"}                                            -> clients, feeds, counters
     {"op": "status", "feeds": "counts"}                         (feeds counted by state)
@@ -28,6 +29,7 @@ import trio
 from sequences.seqfile import SequenceFileError, read_sequence_text, read_sequences
 from sequences.storage import describe_error
 
+from ..core.compiled import read_compiled
 from ..core.feeding import PREPARE_AHEAD
 
 __all__ = ["serve_control", "open_control_listeners", "ControlClient", "handle_request", "parse_to", "parse_place"]
@@ -116,8 +118,17 @@ async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
     hold = req.get("hold", 1)
     if isinstance(hold, bool) or not isinstance(hold, int) or not 1 <= hold <= 100:
         raise ValueError(f'"hold" must be a whole number of cycles 1..100, got {json.dumps(hold)}')
-    if "path" in req and "sequence" in req:
-        raise ValueError('give "path" or "sequence", not both')
+    given = [k for k in ("path", "sequence", "compiled") if k in req]
+    if len(given) > 1:
+        raise ValueError(f'give one of "path", "sequence" and "compiled", not {" and ".join(json.dumps(k) for k in given)}')
+    if "compiled" in req:
+        # a compiled file (a campaign's, fakeserver.core.compiled): taken whole, checked as
+        # it is read, off the loop's thread
+        path = req["compiled"]
+        if not isinstance(path, str) or "\0" in path:
+            raise ValueError('"compiled" must be a file name (a string without NUL)')
+        sequences = await trio.to_thread.run_sync(read_compiled, path)
+        return sequences, path, to, hold
     # past the problems held decoded, sequences are held as their lines (docs/serve.md):
     # the first sequences of a file up to the budget decoded, the rest as lines
     compact = max(0, server.config.prepared_problems - server.held_prepared())
@@ -148,7 +159,7 @@ async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
         else:
             sequences = await trio.to_thread.run_sync(lambda: read_sequence_text(text, source, compact))
         return sequences, "inline", to, hold
-    raise ValueError('feed needs "path" or "sequence"')
+    raise ValueError('feed needs "path", "sequence" or "compiled"')
 
 
 async def _feed(server, req) -> dict:
