@@ -1,5 +1,6 @@
-"""Resident memory of the daemon against problems queued (issue #25's memory goal: 150,000
-problems queued in under 300 MB with 22 clients presenting), and how long feeding them took.
+"""Resident memory of the daemon, every process of it together (the daemon and its compiling
+workers), against problems queued (the goal: 150,000 problems queued in under 300 MB with 22
+clients presenting), and how long feeding them took (the goal: under 15 s).
 
     python bench/memory.py [--problems 150000] [--limit-mb 4000] [--clients 22]
 
@@ -33,11 +34,42 @@ from fakeserver.daemon.control import ControlClient  # noqa: E402
 TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
 
 
+def _rss_of(pid: int) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.append(int(d.name))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def rss_by_process(pid: int) -> dict[int, float]:
+    """The resident memory (MB) of the daemon and of every process under it (its compiling
+    workers and their resource tracker), by pid."""
+    todo, out = [pid], {}
+    while todo:
+        p = todo.pop()
+        out[p] = _rss_of(p)
+        todo += _children(p)
+    return out
+
+
 def rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    raise RuntimeError("no VmRSS")
+    """The resident memory of the daemon and every process under it, in MB."""
+    return sum(rss_by_process(pid).values())
 
 
 def fakeserver(*args: str) -> None:
@@ -121,6 +153,9 @@ def main(argv=None) -> int:
                                      "feed_s": 0.0, "presenting": True})
                         print(f"presenting: {presented:>8} presented, {queued - presented:>8} still queued: "
                               f"{rss:8.1f} MB resident", flush=True)
+            parts = rss_by_process(server.pid)
+            print("by process (MB): " + ", ".join(
+                f"{'daemon' if p == server.pid else p} {v:.1f}" for p, v in parts.items()))
         finally:
             if agents is not None:
                 agents.kill()

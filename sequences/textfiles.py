@@ -42,9 +42,21 @@ def read_file_text(path: Path | str) -> str:
     """A text file's content, gzip or not (by its first bytes, whatever its name): one
     :class:`SequenceFileError` for a file that is missing, a folder, a gzip stream cut short
     or not UTF-8 (naming the line)."""
+    return utf8_text(read_file_bytes(path), str(path))
+
+
+def read_file_bytes(path: Path | str, start: int = 0, end: int | None = None) -> bytes:
+    """A file's bytes, ``start:end`` of them, unpacked first where it is gzip (by its first
+    bytes); one :class:`SequenceFileError` for a file that is missing, a folder or a gzip
+    stream cut short. A plain file's part is read alone (a worker compiling one part of a
+    large file)."""
     name = str(path)
     try:
         with open(path, "rb") as fh:
+            if fh.read(2) != GZIP_MAGIC:
+                fh.seek(start)
+                return fh.read() if end is None else fh.read(max(0, end - start))
+            fh.seek(0)
             data = fh.read()
     except OSError as exc:
         raise _cannot_read(name, exc) from None
@@ -58,10 +70,16 @@ def read_file_text(path: Path | str) -> str:
             raise SequenceFileError(name, 0, "file", "the gzip stream is cut short (a truncated file)") from None
         except (OSError, zlib.error) as exc:
             raise SequenceFileError(name, 0, "file", f"not a valid gzip file ({exc})") from None
+    return data[start:end]
+
+
+def utf8_text(data: bytes, name: str, first_line: int = 1) -> str:
+    """Bytes of a text file (from its line ``first_line``) as text: one
+    :class:`SequenceFileError` naming the line where they are not UTF-8."""
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
+        line = data.count(b"\n", 0, exc.start) + first_line
         raise SequenceFileError(
             name, line, "line", f"not UTF-8 text (byte 0x{data[exc.start]:02x}): a binary file?"
         ) from None

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 from .common import add_control_args, configure_logging, count_arg
 
 __all__ = ["add_parser", "main"]
+
+
+#: compiling workers unless told: a core each, at most four
+DEFAULT_COMPILE_WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 
 def add_parser(sub) -> None:
@@ -48,10 +53,11 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--compile-workers",
         type=int,
-        default=1,
+        default=DEFAULT_COMPILE_WORKERS,
         help="worker processes that read fed sequences and compile their problems for the "
-        "wire, off the clock's process (0: a thread of the daemon's own; -1: no compiling, "
-        "problems made ready in the loop as before; default 1)",
+        "wire, off the clock's process, a large file in parts at once (0: a thread of the "
+        "daemon's own; -1: no compiling, problems made ready in the loop as before; default: "
+        f"a worker a core, at most 4: {DEFAULT_COMPILE_WORKERS} here)",
     )
     p.add_argument(
         "--prepared-problems",
