@@ -40,13 +40,17 @@ SUBCOMMANDS = {
 TAKES_RCSS_OPTIONS = ("serve", "run", "sequence", "acquire", "experiment", "gamelog")
 
 
-def _build_parser() -> argparse.ArgumentParser:
+def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The CLI's parser: every subcommand's (``fakeserver --help``), or ``only`` that one's:
+    a command imports its own module, not all seventeen (a third of a second, in every
+    daemon and campaign started)."""
     ap = argparse.ArgumentParser(
         prog="fakeserver", description="A fake rcssserver 19 for active case generation."
     )
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in SUBCOMMANDS.values():
-        import_module(f"{__package__}.{module}").add_parser(sub)
+    for name, module in SUBCOMMANDS.items():
+        if only is None or name == only:
+            import_module(f"{__package__}.{module}").add_parser(sub)
     return ap
 
 
@@ -58,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     rcss_words = [a for a in argv if is_rcss_option(a)]
     rest = [a for a in argv if not is_rcss_option(a)]
-    args = _build_parser().parse_args(rest)
+    first = rest[0] if rest else None
+    args = _build_parser(first if first in SUBCOMMANDS else None).parse_args(rest)
     if rcss_words and args.command not in TAKES_RCSS_OPTIONS:
         print(f"fakeserver {args.command}: rcssserver options only go with serve, run, sequence, acquire, experiment and gamelog", file=sys.stderr)
         return 2

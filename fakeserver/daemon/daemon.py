@@ -368,6 +368,16 @@ class FakeServer:
             if rt.closed:
                 break
 
+    def read_one(self, rt: Runtime) -> None:
+        """One datagram of a client's socket, handled (readiness said one is queued)."""
+        try:
+            data = rt.sock.recv_one(RECV_SIZE)
+        except OSError as exc:
+            self.vanished(rt, exc)
+            return
+        if data is not None:
+            self.receive(rt, data)
+
     # -- records ---------------------------------------------------------------------------
 
     def flush_log(self) -> None:

@@ -10,6 +10,9 @@ is shown whose answer could not be kept, and no client is dropped.
 
 from __future__ import annotations
 
+import math
+import time
+
 import structlog
 import trio
 
@@ -18,6 +21,10 @@ from sequences.caselog import CaseLogWriter
 __all__ = ["CaseLogKeeper"]
 
 log = structlog.get_logger("fakeserver")
+
+#: seconds between fsyncs of the case log while sequences end (each record is written to the
+#: kernel as its cycle ends; the fsync is against the machine going down)
+SYNC_EVERY_S = 1.0
 
 
 class CaseLogKeeper:
@@ -29,6 +36,11 @@ class CaseLogKeeper:
         self.lost = 0  # records that could not be written by the end
         self.fault_at_close: str | None = None
         self._pending: list = []
+        #: a sequence ended since the last fsync, and when that was: the file is fsync'ed
+        #: on the writer's thread at most every SYNC_EVERY_S (each wake of that thread takes
+        #: the interpreter lock from the loop: a campaign ends a sequence every few ms)
+        self._unsynced = False
+        self._synced = -math.inf
 
     def take(self, records) -> None:
         """Records to write at the next :meth:`flush`, in order."""
@@ -41,16 +53,17 @@ class CaseLogKeeper:
         writer's). True when this write failed and the clock is now held: the caller starts
         :meth:`retry`."""
         pending, self._pending = self._pending, []
+        w = self.writer
+        if self._unsynced and time.monotonic() - self._synced >= SYNC_EVERY_S and not self.held:
+            self._unsynced = False
+            self._synced = time.monotonic()
+            w.sync(wait=False)  # fsync'ed off the loop's thread
         if not pending:
             return False
-        w = self.writer
-        ended = False
         for kind, line in self.core.record_lines(pending):
             w.write_line(line, kind)
-            ended = ended or kind == "sequence_end"
-        if ended:
-            w.sync(wait=False)  # flushed now, fsync'ed off the loop's thread
-        if w.flush() or self.held:
+            self._unsynced = self._unsynced or kind == "sequence_end"
+        if w.flush() or self.held:  # handed to the kernel: a killed daemon loses none of it
             return False
         self.held = True
         log.error(

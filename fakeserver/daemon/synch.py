@@ -130,7 +130,7 @@ class SynchClock:
                     for fd, _events in self.poll.poll(left):
                         rt = self.by_fd.get(fd)
                         if rt is not None and not rt.closed:
-                            server.read_client(rt)
+                            server.read_one(rt)  # (epoll says again while more wait)
                 if _time.perf_counter() - yielded >= YIELD_EVERY:
                     await trio.lowlevel.checkpoint()  # the control socket and the init port
                     yielded = _time.perf_counter()

@@ -93,6 +93,15 @@ class UdpSocket:
                 break
         return out
 
+    def recv_one(self, size: int = 65536) -> bytes | None:
+        """One datagram already queued, or None (connected sockets; OSError as
+        :meth:`recv_ready`): for a loop that waits on level-triggered readiness, which says
+        again while more are queued, without the system call that finds the queue empty."""
+        try:
+            return self._sock.recv(size)
+        except BlockingIOError:
+            return None
+
     async def recv_stamped_batch(self, size: int = 65536) -> list[tuple[bytes, float]]:
         """Wait for at least one datagram, return every one queued (connected sockets), each
         with its age: seconds it waited since the kernel stamped its arrival (0.0 where it is
