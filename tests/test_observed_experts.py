@@ -109,3 +109,36 @@ def test_an_expert_with_nothing_left_at_its_place_is_moved_where_sequences_wait(
     for c in cases2:
         first_of.setdefault(c.client.id, c.client.unum)
     assert [first_of[k] for k in sorted(first_of)][:2] == [7, 9]
+
+
+def test_experts_over_two_daemons_answer_as_one_each_in_its_share(tmp_path, stub_cb):
+    """Four experts over two daemons (two each, their own case logs): every sequence
+    presented once, by an expert at its observed place, its answers the policy's; the shares
+    as even as the sequences allow."""
+    from fakeserver.commands.daemons import Engines, case_logs_of
+
+    trials = connecting_trials(stub_cb, 1, 20, 0, 0.05, 20, (1, 3), "last", "absolute", None, control=True)
+    seqs = [t.sequence for t in trials]
+    path = tmp_path / "s.jsonl"
+    write_sequences(path, seqs)
+    log = tmp_path / "cases.jsonl"
+    settings = ExpertSettings(
+        "stub-memory", players=4, team="Stub", timeout=180, as_observed=True, game_logs=False, daemons=2
+    )
+    with Engines(settings, log, tmp_path / "logs", io.StringIO()) as engines:
+        assert len(engines.engines) == 2
+        presented = engines.present(path)
+    logs = case_logs_of(log)
+    assert logs == [log, tmp_path / "cases.d2.jsonl"]
+    by_log = [read_caselog(p).cases for p in logs]
+    cases = [c for cs in by_log for c in cs]
+    assert presented.unfinished == () and presented.sequences == len(seqs)
+    assert {c.sequence for c in cases} == {s.header.id for s in seqs}
+    assert all(cs for cs in by_log)  # both daemons presented
+    sizes = [sum(1 for c in cs) for cs in by_log]
+    assert abs(sizes[0] - sizes[1]) <= 60  # about half each (a sequence is at most 22)
+    assert {(c.client.side, c.client.unum) for c in cases} == {("l", 7)}
+    for cs in by_log:
+        for shown in _per_expert(cs).values():
+            want = answers(make_policy("memory", "l", 7), [wire_scene(c.problem.scene, 19) for c in shown])
+            assert [c.action for c in shown] == want

@@ -181,6 +181,8 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
     from sequences.seqfile import write_sequences
     from sequences.store import append_store, open_store
 
+    from .daemons import case_logs_of
+
     started = time.monotonic()
     targets = _targets(r, rd, cb, index, secondary, runtime, args)
     if not targets:
@@ -203,7 +205,7 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
     with (rd / "run.txt").open("w", encoding="utf-8") as run_out:
         result = _present(settings, rd, run_out)
     print(f"round {r}: {result.get('cases')} cases logged ({rd / 'run.txt'} has the run's summary)", flush=True)
-    records = list(read_caselog(rd / "cases.jsonl").cases)
+    records = [c for path in case_logs_of(rd / "cases.jsonl") for c in read_caselog(path).cases]
     by_id = {t.id: t for t in targets}
     episodes = answers_as_episodes(r, records, by_id, args.connecting_cases, args.expert)
     write_casebase(rd / "added.jsonl", CaseBase(tuple(episodes)))

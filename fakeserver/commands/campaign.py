@@ -4,7 +4,8 @@ engine, scoring its case logs (``docs/experiments.md``).
     campaign.json          the design (experiment, seed, sizes, case base) and the shard
     sequences.jsonl        every trial of this shard (its header names experiment, condition, run)
     sequences.compiled     the same trials compiled for the wire (what the daemon is fed, whole)
-    cases/attempt-N.jsonl  the case log of each presentation (``--resume`` adds one)
+    cases/attempt-N.jsonl  the case log of each presentation (``--resume`` adds one; with
+                           several daemons, attempt-N.dK.jsonl beside it from the K-th)
     presented/             sequences presented again after an expert exited
     logs/attempt-N/        the daemon's and the experts' logs
     report.md, report.json, plots/*.png
@@ -25,7 +26,8 @@ from sequences.storage import write_output
 from sequences.textfiles import read_json_file
 
 from .common import connector_for
-from .engine import Engine, ExpertSettings, ProgressBar
+from .daemons import Engines
+from .engine import ExpertSettings, ProgressBar
 
 __all__ = [
     "RUN_EXPERIMENTS",
@@ -269,7 +271,8 @@ def run_campaign(
     seq_file = folder / "sequences.jsonl"
     if not (resume and seq_file.exists() and (folder / "campaign.json").exists()):
         _design_campaign(folder, design, cb, secondary, shard, expert)
-    attempts = sorted((folder / "cases").glob("attempt-*.jsonl"))
+    # (each presentation's first daemon's log: the others' are attempt-N.dK.jsonl beside it)
+    attempts = sorted(p for p in (folder / "cases").glob("attempt-*.jsonl") if ".d" not in p.stem)
     done = answered_ids(campaign_logs(folder)) if attempts else set()
     compiled = folder / COMPILED_NAME
     todo = compiled if compiled.exists() else seq_file  # (a campaign designed before: its file)
@@ -287,8 +290,8 @@ def run_campaign(
         log = folder / "cases" / f"attempt-{n}.jsonl"
         with (
             ProgressBar(progress, out) as bar,
-            Engine(expert, log, folder / "logs" / f"attempt-{n}", out,
-                   folder / "game-logs" / f"attempt-{n}", compiled=todo == compiled) as engine,  # fmt: skip
+            Engines(expert, log, folder / "logs" / f"attempt-{n}", out,
+                    folder / "game-logs" / f"attempt-{n}", compiled=todo == compiled) as engine,  # fmt: skip
         ):
             result = engine.present(todo, bar, folder / "presented")
         presentation = _add_presentation(folder, presentation, result, expert)

@@ -61,6 +61,9 @@ class ExpertSettings:
     #: presented again (0: never)
     restart_silent: int = 300
     game_logs: bool = True  # the experts' game logs (.rcg) beside the case log
+    #: daemons the experts are spread over (None: one a core while there are experts for
+    #: them, :func:`~.daemons.daemons_for`)
+    daemons: int | None = None
 
     @players.validator
     def _players(self, _attr, value) -> None:
@@ -76,6 +79,8 @@ class ExpertSettings:
             raise ValueError("--timeout must be positive")
         if self.restart_silent < 0:
             raise ValueError("--restart-silent must be 0 or more cycles")
+        if self.daemons is not None and not 1 <= self.daemons <= 22:
+            raise ValueError("--daemons must be 1..22")
 
     def public(self) -> dict:
         """What a campaign records of its experts (campaign.json, the report)."""
@@ -86,6 +91,7 @@ class ExpertSettings:
             "time_scale": self.time_scale,
             "restart_between": self.restart_between,
             "as_observed": self.as_observed,
+            "daemons": self.daemons,
         }
 
 
@@ -153,6 +159,14 @@ def add_expert_arguments(p: argparse.ArgumentParser) -> None:
         "presenting (wedged), and present its sequence again (default 300; 0: never)",
     )
     p.add_argument(
+        "--daemons",
+        type=int,
+        default=None,
+        metavar="K",
+        help="spread the experts over K daemon processes, each its share of the sequences "
+        "(default: one a core, at most one an expert; run: 1)",
+    )
+    p.add_argument(
         "--no-game-logs",
         action="store_true",
         help="no game logs (.rcg, one an expert, written by a process beside the daemon)",
@@ -181,6 +195,7 @@ def settings_from_args(args, rcss_words: list[str], team_default: str = "Expert"
         relay_say=args.relay_say,
         game_logs=not args.no_game_logs,
         restart_silent=args.restart_silent,
+        daemons=args.daemons,
     )
 
 

@@ -14,11 +14,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import attrs
+
 from sequences.caselog import read_caselog
 from sequences.evaluation import evaluate, format_table
 
+from .daemons import Engines, case_logs_of
 from .engine import (
-    Engine,
     ExpertSettings,
     ProgressBar,
     add_expert_arguments,
@@ -45,7 +47,9 @@ def run_loop(
     out = sys.stdout if out is None else out
     logdir = Path(logdir or Path(case_log).with_suffix(".logs"))
     game_logs = logdir / "game-logs"
-    with sigterm_as_interrupt(), Engine(settings, Path(case_log), logdir, out, game_logs) as engine:
+    if settings.daemons is None:  # one case log, as the user named it, unless asked
+        settings = attrs.evolve(settings, daemons=1)
+    with sigterm_as_interrupt(), Engines(settings, Path(case_log), logdir, out, game_logs) as engine:
         with ProgressBar(progress, out) as bar:
             presented = engine.present(sequences, bar, logdir / "presented")
         feeds = engine.status_all()["feeds"]
@@ -54,7 +58,7 @@ def run_loop(
 
 def summarise(case_log, feeds: list[dict], presented, out) -> dict:
     """Cases logged, each sequence's state, and the scores where the answers are known."""
-    cases = read_caselog(case_log).cases
+    cases = [c for path in case_logs_of(case_log) for c in read_caselog(path).cases]
     known = [
         (c.answer.name, c.action.name)
         for c in cases

@@ -579,15 +579,22 @@ def _packed_buffers(name: str, t: PackedTexts) -> dict:
 
 
 def write_compiled(path: Path, sequences: list[Sequence]) -> None:
-    """Write sequences compiled into one store (:func:`compile_sequences`) as a compiled
-    file: a JSON line (what it is, the source, the sequences' headers, each buffer's place,
-    size and CRC-32), then the buffers. Whole or not at all."""
+    """Write sequences compiled into one store (:func:`compile_sequences`; all of its
+    sequences in order, or some of them: then a store of their own) as a compiled file: a
+    JSON line (what it is, the source, the sequences' headers, each buffer's place, size
+    and CRC-32), then the buffers. Whole or not at all."""
     from sequences.storage import atomic_output
 
     stores = {id(s.problems.store): s.problems.store for s in sequences}
     if len(stores) != 1:
         raise ValueError("a compiled file holds the sequences of one store")
     (store,) = stores.values()
+    spans = [s.problems.span for s in sequences]
+    if [lo for lo, _n in spans] != list(itertools.accumulate((n for _lo, n in spans[:-1]), initial=0)) or sum(
+        n for _lo, n in spans
+    ) != len(store):
+        sequences = _restored(sequences)  # some of a store's sequences: made a store of their own
+        store = sequences[0].problems.store if sequences else store
     buffers: dict[str, bytes] = {}
     for name in _PACKED:
         buffers.update(_packed_buffers(name, getattr(store, name)))
@@ -635,6 +642,44 @@ def write_compiled(path: Path, sequences: list[Sequence]) -> None:
         fh.write(orjson.dumps(head) + b"\n")
         for data in buffers.values():
             fh.write(data)
+
+
+def _restored(sequences: list[Sequence]) -> list[Sequence]:
+    """Sequences of one store (some of them, in any order) as the sequences of a store of
+    their own, holding their problems only, in their order: texts unpacked and packed
+    again, numbers copied."""
+    store = sequences[0].problems.store
+    order = [j for s in sequences for j in range(s.problems.span[0], s.problems.span[0] + s.problems.span[1])]
+
+    def packed(t: PackedTexts) -> PackedTexts:
+        reader = t.reader()
+        return PackedTexts.of([reader[j] for j in order])
+
+    def take(a, width: int, code: str):
+        out = array.array(code)
+        for j in order:
+            out.extend(a[width * j : width * j + width])
+        return out
+
+    def versions(kind: str) -> dict:
+        by = getattr(store, kind)
+        made: dict = {}
+        return {v: made.setdefault(id(t), packed(t)) for v, t in by.items()}
+
+    w, f = len(NUMBERS), len(FLAGS)
+    flags = bytes(store.flags)
+    own = CompiledStore(
+        store.path, take(store.first_line, 1, "q"), packed(store.lines), take(store.num, w, "d"),
+        b"".join(flags[f * j : f * j + f] for j in order), store.modes, take(store.mode, 1, "h"),
+        take(store.role, 1, "h"), packed(store.answers), packed(store.heard), versions("tails"),
+        versions("templates"),
+    )  # fmt: skip
+    out, lo = [], 0
+    for s in sequences:
+        n = s.problems.span[1]
+        out.append(attrs.evolve(s, problems=CompiledProblems(own, lo, n)))
+        lo += n
+    return out
 
 
 class _Reading:
