@@ -349,11 +349,25 @@ class FakeServer:
 
     def begin_client_cycle(self, cid: int):
         """One client's cycle on its own (synch mode, every client in a game of its own):
-        its last cycle closed, the next one made and sent, its records taken."""
+        its last cycle closed, the next one made and sent, back to back from the client's
+        socket (a monitor's show through :meth:`send`), its records taken."""
         cycle = self.core.begin_client_cycle(cid, _time.time())
-        self.records.take(cycle.records)
-        self._apply(cycle.sends)
-        self._note(cycle.notes)
+        if cycle.records:
+            self.records.take(cycle.records)
+        rt = self.runtimes.get(cid)
+        for out in cycle.sends:
+            if out.client != cid or rt is None:
+                self.send(out)
+                continue
+            if rt.closed:
+                break
+            try:
+                rt.sock.send(out.data)
+            except OSError as exc:
+                self._close(cid, f"send failed: {exc.strerror or exc}")
+                break
+        if cycle.notes:
+            self._note(cycle.notes)
         return cycle
 
     def read_client(self, rt: Runtime) -> None:

@@ -99,18 +99,14 @@ class SynchClock:
                 due[cid] = now + (IDLE_PACE if cid in idle else 0.0)
             starting = [cid for cid, t in due.items() if t <= now]
             if starting:
-                self._outbox = []
                 for cid in starting:
                     del due[cid]
-                    cycle = server.begin_client_cycle(cid)
                     thinking[cid] = now
-                    if cycle.idle:
+                    # made and sent at once, each client's datagrams back to back
+                    if server.begin_client_cycle(cid).idle:
                         idle.add(cid)
                     else:
                         idle.discard(cid)
-                outbox, self._outbox = self._outbox, None
-                for rt, data in outbox:
-                    server.send_now(rt, data)
                 server.flush_log()
                 continue  # a client answered meanwhile may be due at once
             if not thinking and not due:
