@@ -39,6 +39,9 @@ IDLE_PACE = 0.05
 SPIN_ANSWERS_WITHIN = 0.0002
 #: the longest the loop waits in its own epoll before it yields to trio (seconds)
 YIELD_EVERY = 0.004
+#: the longest the records of cycles started wait to be written while clients keep
+#: answering at once (seconds); they are written before the loop waits in any case
+FLUSH_EVERY = 0.001
 
 
 class SynchClock:
@@ -87,7 +90,7 @@ class SynchClock:
         thinking, due, idle = self._thinking, self._due, self._idle
         direct = self.poll is not None and server.config.spin > 0
         spin = server.config.synch_spin
-        yielded = _time.perf_counter()
+        yielded = flushed = _time.perf_counter()
         while True:
             if server.held:
                 await server.until_released()
@@ -107,8 +110,14 @@ class SynchClock:
                         idle.add(cid)
                     else:
                         idle.discard(cid)
-                server.flush_log()
+                if _time.perf_counter() - flushed >= FLUSH_EVERY:
+                    server.flush_log()
+                    flushed = _time.perf_counter()
                 continue  # a client answered meanwhile may be due at once
+            # the records of the cycles started, written before waiting (and at least every
+            # FLUSH_EVERY while clients keep answering at once): one write for many clients
+            server.flush_log()
+            flushed = _time.perf_counter()
             if not thinking and not due:
                 await self.wait_readable_until(now + IDLE_PACE)  # nobody here: sleep in trio
                 yielded = _time.perf_counter()
