@@ -8,12 +8,13 @@ the figures are the servers') and ``python`` (a selector loop, like the simple P
 clients the issue's rcssserver figures were measured with). The same agent runs against
 both servers, by turns, in one run.
 
-* synch mode, in **cycles per second** (a cycle serves every client: problems per second
-  are cycles x clients): each client answers every (think) at once with a body command and
-  (done) and stamps the (think)s; the rate is taken over the first cycles after the
-  problems were queued (ours: a problem per client per cycle, fed while paused) or after
-  play_on (rcssserver, ``synch_micro_sleep=0``, put in play_on by a trainer first: before
-  kick-off it sleeps 50 ms a cycle);
+* synch mode, in **problems per second** over every client, and cycles per second a
+  client (problems / clients): each client answers every (think) at once with a body
+  command and (done) and stamps the (think)s; the rate is taken over the window in which
+  every client was presenting, after the problems were queued (ours: a problem per client
+  per cycle, fed while paused; each client's cycles its own) or after play_on (rcssserver,
+  ``synch_micro_sleep=0``, put in play_on by a trainer first: before kick-off it sleeps
+  50 ms a cycle; one cycle for all, so its problems/s are cycles x clients);
 * realtime: the sense_body period seen by 22 clients, mean error against 100 ms and the p99
   jitter (|period - median|), as the clients timestamp the datagrams.
 
@@ -219,6 +220,23 @@ def _run(
     return {"out": out, "t_feed": t_feed, "status": status, "cpu": sampler}
 
 
+def problems_per_s(all_stamps: list[list[float]], since: float, cycles: int) -> tuple[float, int, float, float]:
+    """Problems per second over every client: each client's first ``cycles`` (think)s from
+    ``since`` on (later ones would be idle cycles), all of them over the span from the first
+    to the last. The same measure for a daemon whose clients each have their cycles (one
+    may finish before another) and for rcssserver's one cycle for all (there it is cycles x
+    clients). Returns the rate, the problems it is over and the span."""
+    got = [[t for t in stamps if t >= since][:cycles] for stamps in all_stamps]
+    got = [g for g in got if g]
+    if not got:
+        return 0.0, 0, 0.0, 0.0
+    t0, t1 = min(g[0] for g in got), max(g[-1] for g in got)
+    n = sum(len(g) for g in got) - 1
+    if t1 <= t0 or n < 1:
+        return 0.0, 0, 0.0, 0.0
+    return n / (t1 - t0), n, t0, t1
+
+
 def cycles_per_s(stamps: list[float], since: float, cycles: int) -> tuple[float, int, float, float]:
     """Cycles per second as a client sees them: its (think)s from ``since`` on (the feed or
     play_on), over the first ``cycles`` of them (the problems fed per client: later cycles
@@ -274,7 +292,7 @@ class CpuSampler:
 
 
 def _cpu_per_cycle(sampler: CpuSampler, rate: float, t0: float, t1: float) -> tuple[float, float] | None:
-    """The server's CPU a cycle over the window, us (user, kernel)."""
+    """The server's CPU a problem over the window, us (user, kernel), ``rate`` its problems/s."""
     cpu = sampler.between(t0, t1)
     if cpu is None or rate <= 0:
         return None
@@ -304,8 +322,8 @@ def synch(
             "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode,
             extra=extra, scenes=scenes,
         )
-        rate, measured, t0, t1 = cycles_per_s(r["out"]["stamps"][0], r["t_feed"], problems)
-        rates.append(rate)
+        rate, measured, t0, t1 = problems_per_s(r["out"]["stamps"], r["t_feed"], problems)
+        rates.append(rate / n_clients)  # cycles a client (a problem each)
         cpus.append(_cpu_per_cycle(r["cpu"], rate, t0, t1))
     return _rates(rates, n_clients, measured, cpus)
 
@@ -316,8 +334,8 @@ def _rates(rates: list[float], n_clients: int, measured: int, cpus=()) -> dict:
     cpu = {}
     if cpus:
         cpu = {
-            "server_user_us_per_cycle": round(statistics.median(c[0] for c in cpus), 1),
-            "server_kernel_us_per_cycle": round(statistics.median(c[1] for c in cpus), 1),
+            "server_user_us_per_problem": round(statistics.median(c[0] for c in cpus), 1),
+            "server_kernel_us_per_problem": round(statistics.median(c[1] for c in cpus), 1),
         }
     return {
         **cpu,
@@ -397,8 +415,8 @@ def synch_rcssserver(
             except subprocess.TimeoutExpired:
                 server.kill()
                 server.wait(timeout=10)
-        rate, measured, t0, t1 = cycles_per_s(out["stamps"][0], t_play_on, cycles)
-        rates.append(rate)
+        rate, measured, t0, t1 = problems_per_s(out["stamps"], t_play_on, cycles)
+        rates.append(rate / n_clients)
         cpus.append(_cpu_per_cycle(sampler, rate, t0, t1))
     return _rates(rates, n_clients, measured, cpus)
 
@@ -542,21 +560,21 @@ def main() -> None:
         print(name, json.dumps(r))
     print()
     def cpu(r):
-        if not r or "server_user_us_per_cycle" not in r:
+        if not r or "server_user_us_per_problem" not in r:
             return "?"
-        return f"{r['server_user_us_per_cycle']:,.0f} + {r['server_kernel_us_per_cycle']:,.0f}"
+        return f"{r['server_user_us_per_problem']:,.0f} + {r['server_kernel_us_per_problem']:,.0f}"
 
-    print("| agent | clients | fakeserver cycles/s | rcssserver 19 cycles/s | ratio "
-          "| fakeserver CPU a cycle, us (user + kernel) | rcssserver CPU a cycle "
-          "| uncompiled cycles/s | its CPU a cycle |")
+    print("| agent | clients | fakeserver problems/s (cycles/s a client) | rcssserver 19 problems/s "
+          "(cycles/s) | ratio | fakeserver CPU a problem, us (user + kernel) | rcssserver CPU a problem "
+          "| uncompiled problems/s | its CPU a problem |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for kind, n, ours, theirs, before in rows:
-        t = f"{theirs['cycles_per_s']:,.0f}" if theirs else "(RCSSSERVER not set)"
-        ratio = f"{ours['cycles_per_s'] / theirs['cycles_per_s']:.2f}" if theirs else ""
-        b = f"{before['cycles_per_s']:,.0f}" if before else ""
+        t = f"{theirs['problems_per_s']:,.0f} ({theirs['cycles_per_s']:,.0f})" if theirs else "(RCSSSERVER not set)"
+        ratio = f"{ours['problems_per_s'] / theirs['problems_per_s']:.2f}" if theirs else ""
+        b = f"{before['problems_per_s']:,.0f}" if before else ""
         print(
-            f"| {kind} | {n} | {ours['cycles_per_s']:,.0f} "
-            f"({ours['slowest']:,.0f}-{ours['fastest']:,.0f}) | {t} | {ratio} | {cpu(ours)} | {cpu(theirs)} "
+            f"| {kind} | {n} | {ours['problems_per_s']:,.0f} ({ours['cycles_per_s']:,.0f}; "
+            f"{ours['slowest'] * n:,.0f}-{ours['fastest'] * n:,.0f}) | {t} | {ratio} | {cpu(ours)} | {cpu(theirs)} "
             f"| {b} | {cpu(before) if before else ''} |"
         )
     out = ROOT / "bench" / "results"
