@@ -201,9 +201,16 @@ def _run(
             text=True,
         )
         assert agents.stdout.readline().strip() == "ready"
+        t_ready = time.monotonic()
         if problems:
             _feed_long_sequence(cport, problems, n_clients, scenes)
         t_feed = time.monotonic()  # resumed: the problems start now
+        if t_feed - t_ready > 0.8 * seconds:
+            print(
+                f"warning: feeding {problems} problems to each of {n_clients} clients took "
+                f"{t_feed - t_ready:.1f} s of the agents' {seconds:g} s: raise --synch-seconds",
+                file=sys.stderr,
+            )
         out = json.loads(agents.stdout.readline())
         status = None
         if want_status:
@@ -323,13 +330,16 @@ def synch(
             extra=extra, scenes=scenes,
         )
         rate, measured, t0, t1 = problems_per_s(r["out"]["stamps"], r["t_feed"], problems)
+        if measured == 0:
+            print(f"warning: no problem presented within --synch-seconds {seconds:g} ({n_clients} clients)", file=sys.stderr)
+            continue
         rates.append(rate / n_clients)  # cycles a client (a problem each)
         cpus.append(_cpu_per_cycle(r["cpu"], rate, t0, t1))
     return _rates(rates, n_clients, measured, cpus)
 
 
 def _rates(rates: list[float], n_clients: int, measured: int, cpus=()) -> dict:
-    med = statistics.median(rates)
+    med = statistics.median(rates) if rates else 0.0  # (no run measured anything)
     cpus = [c for c in cpus if c is not None]
     cpu = {}
     if cpus:
@@ -343,8 +353,8 @@ def _rates(rates: list[float], n_clients: int, measured: int, cpus=()) -> dict:
         "cycles_measured": measured,
         "runs": len(rates),
         "cycles_per_s": round(med, 1),
-        "slowest": round(min(rates), 1),
-        "fastest": round(max(rates), 1),
+        "slowest": round(min(rates, default=0.0), 1),
+        "fastest": round(max(rates, default=0.0), 1),
         "problems_per_s": round(med * n_clients, 1),
     }
 
@@ -466,7 +476,10 @@ def main() -> None:
     ap.add_argument(
         "--cycles-scale", type=float, default=1.0, help=f"times the cycles per run {CYCLES}"
     )
-    ap.add_argument("--synch-seconds", type=float, default=14.0)
+    ap.add_argument(
+        "--synch-seconds", type=float, default=30.0,
+        help="how long the agents run in each synch run, feeding included (default 30)",
+    )
     ap.add_argument("--realtime-seconds", type=float, default=6.0)
     ap.add_argument("--port", type=int, default=16000)
     ap.add_argument("--control-port", type=int, default=16010)
