@@ -26,7 +26,7 @@ and per condition their mean over runs with a 95% confidence interval.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 import attrs
 import numpy as np
@@ -70,6 +70,7 @@ __all__ = [
     "trial_of",
     "ordering_trials",
     "connecting_trials",
+    "connecting_runs",
     "mining_trials",
     "depth_trials",
     "shard",
@@ -246,6 +247,30 @@ def connecting_trials(
     ``ablate``: components (:mod:`sequences.ablation`, ``all`` for every one at once), each a
     condition ``ablate-<component>``: the whole window with that component of the removed
     cases taken from the jump (``ablate_from="connector"``: from the connecting steps)."""
+    return [t for run in connecting_runs(
+        cb, runs, per_run, seed, alpha, window, remove, score, mode, connector, control, ablate, ablate_from
+    ) for t in run]
+
+
+def connecting_runs(
+    cb: CaseBase,
+    runs: int = 25,
+    per_run: int = 100,
+    seed: int = 0,
+    alpha: float = 0.05,
+    window: int = 20,
+    remove: tuple[int, int] = (1, 10),
+    score: str = "last",
+    mode: str = "absolute",
+    connector=None,
+    control: bool = False,
+    ablate: Iterable[str] = (),
+    ablate_from: str = "jump",
+) -> Iterator[list[Trial]]:
+    """:func:`connecting_trials` a run at a time: each run's trials (in their presented,
+    shuffled order) as soon as they are made, the same trials in the same order, so that a
+    campaign can present the first runs while it designs the next. The arguments are checked
+    at once, before the first run is made."""
     if score not in ("last", "every"):
         raise ValueError(f"score must be last or every, not {score!r}")
     lo, hi = remove
@@ -260,42 +285,44 @@ def connecting_trials(
     pool = _eligible(cb, window - 1)
     if not pool:
         raise ValueError(f"no episode has {window} cases")
-    out = []
     role = "target" if score == "every" else "context"
-    for run in range(runs):
-        rng = _rng(seed, "connecting", run)
-        picks = rng.choice(len(pool), size=per_run, replace=len(pool) < per_run)
-        cuts = rng.integers(lo, hi + 1, size=per_run)
-        kept_all: list[list[Case]] = []
-        windows: list = []
-        for p, k in zip(picks.tolist(), cuts.tolist(), strict=True):
-            n, i = pool[p]
-            # made once (a stored episode's slice is a view: each reading makes its cases)
-            cases = tuple(cb.episodes[n].cases[i - window + 1 : i + 1])
-            kept_all.append([*cases[: window - 1 - k], cases[-1]])
-            windows.append(list(cases) if control or ablate else None)
-        # every gap of the run in one batch (of Algorithm 1, or the world walked)
-        # the world walk starts from the last kept case with a see (a cycle without one shows
-        # no world); Algorithm 1, the paper's, from the case before the gap as it is
-        starts = [_last_seen(kept[:-1]) if connector is not None else kept[-2] for kept in kept_all]
-        ends = [(case_problem(s), case_problem(kept[-1])) for s, kept in zip(starts, kept_all, strict=True)]
-        teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
-        cycles = [kept[-1].index - s.index for s, kept in zip(starts, kept_all, strict=True)]
-        bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector, cycles=cycles)
-        trials = []
-        for t, (kept, bridge, p, k, whole) in enumerate(
-            zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, strict=True)
-        ):
-            episode = cb.episodes[pool[p][0]]
-            tag = dict(
-                removed=k, score=score, mode=mode, connector=connector, alpha=alpha,
-                ablate=ablate, ablate_from=ablate_from,
-            )
-            trials += _connecting_pair(
-                episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag, whole
-            )
-        out += _shuffled(trials, rng)
-    return out
+
+    def each_run() -> Iterator[list[Trial]]:
+        for run in range(runs):
+            rng = _rng(seed, "connecting", run)
+            picks = rng.choice(len(pool), size=per_run, replace=len(pool) < per_run)
+            cuts = rng.integers(lo, hi + 1, size=per_run)
+            kept_all: list[list[Case]] = []
+            windows: list = []
+            for p, k in zip(picks.tolist(), cuts.tolist(), strict=True):
+                n, i = pool[p]
+                # made once (a stored episode's slice is a view: each reading makes its cases)
+                cases = tuple(cb.episodes[n].cases[i - window + 1 : i + 1])
+                kept_all.append([*cases[: window - 1 - k], cases[-1]])
+                windows.append(list(cases) if control or ablate else None)
+            # every gap of the run in one batch (of Algorithm 1, or the world walked)
+            # the world walk starts from the last kept case with a see (a cycle without one shows
+            # no world); Algorithm 1, the paper's, from the case before the gap as it is
+            starts = [_last_seen(kept[:-1]) if connector is not None else kept[-2] for kept in kept_all]
+            ends = [(case_problem(s), case_problem(kept[-1])) for s, kept in zip(starts, kept_all, strict=True)]
+            teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
+            cycles = [kept[-1].index - s.index for s, kept in zip(starts, kept_all, strict=True)]
+            bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector, cycles=cycles)
+            trials = []
+            for t, (kept, bridge, p, k, whole) in enumerate(
+                zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, strict=True)
+            ):
+                episode = cb.episodes[pool[p][0]]
+                tag = dict(
+                    removed=k, score=score, mode=mode, connector=connector, alpha=alpha,
+                    ablate=ablate, ablate_from=ablate_from,
+                )
+                trials += _connecting_pair(
+                    episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag, whole
+                )
+            yield _shuffled(trials, rng)
+
+    return each_run()
 
 
 def mining_trials(

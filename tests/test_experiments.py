@@ -844,3 +844,42 @@ def test_a_malformed_env_is_one_clear_error(argv, tmp_path, capsys, monkeypatch)
     assert main([*argv, "--env", "NOEQUALS"]) == 2
     assert "--env wants NAME=VALUE, got 'NOEQUALS'" in capsys.readouterr().err
     assert not (tmp_path / "camp").exists() and not (tmp_path / "c.jsonl").exists()
+
+
+@pytest.mark.slow
+def test_a_campaign_presents_each_run_as_it_is_designed_and_the_design_is_the_whole_one(tmp_path):
+    """The trials are compiled a run at a time and each run presented while the next is
+    designed: sequences.jsonl holds the very trials make_trials gives, in its order, every
+    trial is answered, and a design that did not finish is made again on --resume."""
+    from fakeserver.commands.campaign import make_trials, trial_units
+    from sequences.seqfile import read_sequences, sequence_to_lines
+
+    cb = observed_case_base("memory", episodes=1, cycles=300, seed=5)
+    write_casebase(tmp_path / "cb.jsonl", cb)
+    design = {**_paper_connecting(tmp_path / "cb.jsonl", per_run=8), "runs": 3}
+    whole = make_trials(design, cb)
+    assert [t.id for unit in trial_units(design, cb) for t in unit] == [t.id for t in whole]
+    camp = tmp_path / "c"
+    data = run_campaign(design, cb, camp, _expert("memory", players=2), progress=False, out=io.StringIO())
+    assert sorted(p.name for p in (camp / "compiled").iterdir()) == [f"part-000{k}.compiled" for k in (1, 2, 3)]
+    written = read_sequences(camp / "sequences.jsonl")
+    assert [s.id for s in written] == [t.sequence.id for t in whole]
+    lines = (camp / "sequences.jsonl").read_text().splitlines()
+    assert lines == [line for t in whole for line in sequence_to_lines(t.sequence)]
+    state = json.loads((camp / "campaign.json").read_text())
+    assert state["designed"] is True and state["trials"] == len(whole) == 48
+    assert data["presentation"]["unanswered"] == [] and data["presentation"]["problems"] == sum(
+        len(t.sequence.problems) for t in whole
+    )
+    assert {k: v["scored"] for k, v in data["scores"].items()} == {"connecting/with": 24, "connecting/without": 24}
+    # a design cut short (the state says so): --resume designs it again and presents only
+    # the trials no case log holds whole
+    state["designed"], state["trials"] = False, None
+    (camp / "campaign.json").write_text(json.dumps(state))
+    (camp / "sequences.jsonl").write_text((camp / "sequences.jsonl").read_text()[:1000])
+    out = io.StringIO()
+    again = run_campaign(design, cb, camp, _expert("memory"), resume=True, progress=False, out=out)
+    assert "resuming: 48 trials answered, 0 to present" in out.getvalue()
+    assert json.loads((camp / "campaign.json").read_text())["designed"] is True
+    assert [s.id for s in read_sequences(camp / "sequences.jsonl")] == [t.sequence.id for t in whole]
+    assert again["scores"]["connecting/with"]["scored"] == 24

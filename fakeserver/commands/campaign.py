@@ -3,7 +3,8 @@ engine, scoring its case logs (``docs/experiments.md``).
 
     campaign.json          the design (experiment, seed, sizes, case base) and the shard
     sequences.jsonl        every trial of this shard (its header names experiment, condition, run)
-    sequences.compiled     the same trials compiled for the wire (what the daemon is fed, whole)
+    compiled/part-K.compiled  the same trials compiled for the wire, a file a connecting run
+                           (or the design), each presented as soon as it is made
     cases/attempt-N.jsonl  the case log of each presentation (``--resume`` adds one; with
                            several daemons, attempt-N.dK.jsonl beside it from the K-th)
     presented/             sequences presented again after an expert exited
@@ -19,7 +20,9 @@ from __future__ import annotations
 
 import json
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from sequences.storage import write_output
@@ -27,7 +30,7 @@ from sequences.textfiles import read_json_file
 
 from .common import connector_for
 from .daemons import Engines
-from .engine import ExpertSettings, ProgressBar
+from .engine import COMPILED_SUFFIX, ExpertSettings, ProgressBar
 
 __all__ = [
     "RUN_EXPERIMENTS",
@@ -44,7 +47,10 @@ __all__ = [
 
 RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
 
-#: the trials compiled for the wire, beside sequences.jsonl (``fakeserver.core.compiled``)
+#: the trials compiled for the wire, a file a unit of the design (a connecting run), made
+#: and presented while the next are designed (``fakeserver.core.compiled``)
+COMPILED_DIR = "compiled"
+#: the trials compiled for the wire in one file, as campaigns before wrote them
 COMPILED_NAME = "sequences.compiled"
 
 
@@ -95,37 +101,42 @@ def _fingerprint(cb) -> dict:
 
 def make_trials(design: dict, cb, secondary=None):
     """The trials of a design, each sequence with the design's timing."""
+    return [t for unit in trial_units(design, cb, secondary) for t in unit]
+
+
+def trial_units(design: dict, cb, secondary=None) -> Iterator[list]:
+    """The trials of a design in the units they are made in, each sequence with the
+    design's timing: a connecting run at a time (the same trials, in the same order, as
+    :func:`make_trials`), the other experiments' all at once. The design is checked before
+    this returns; each unit is made as it is asked for."""
     import attrs
 
-    trials = _design_trials(design, cb, secondary)
+    units = _design_units(design, cb, secondary)
     timing = design.get("timing", "follow")
     if timing == "follow":
-        return trials
-    return [
-        attrs.evolve(
-            t,
-            sequence=attrs.evolve(
-                t.sequence, header=attrs.evolve(t.sequence.header, timing=timing)
-            ),
-        )
-        for t in trials
-    ]
+        return units
+
+    def timed(t):
+        header = attrs.evolve(t.sequence.header, timing=timing)
+        return attrs.evolve(t, sequence=attrs.evolve(t.sequence, header=header))
+
+    return ([timed(t) for t in unit] for unit in units)
 
 
-def _design_trials(design: dict, cb, secondary=None):
+def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
     from sequences import experiments as X
 
     exp = design["experiment"]
     if exp == "ordering":
-        return X.ordering_trials(
+        return iter([X.ordering_trials(
             cb,
             design["runs"],
             design["seed"],
             design["max_cases"],
             tuple(design["stretch"]) if design.get("stretch") else None,
-        )
+        )])
     if exp == "connecting":
-        return X.connecting_trials(
+        return X.connecting_runs(
             cb,
             design["runs"],
             design["per_run"],
@@ -141,7 +152,7 @@ def _design_trials(design: dict, cb, secondary=None):
             ablate_from=design.get("ablate_from") or "jump",
         )
     if exp == "mining":
-        return X.mining_trials(
+        return iter([X.mining_trials(
             cb,
             secondary,
             design["rare"],
@@ -151,11 +162,11 @@ def _design_trials(design: dict, cb, secondary=None):
             design["limit"],
             connector=connector_for(design.get("method", "stimulus"), cb),
             last_see=bool(design.get("last_see")),
-        )
+        )])
     if exp == "depth":
-        return X.depth_trials(
+        return iter([X.depth_trials(
             cb, design["targets"], design["depths"], design["seed"], design["runs"]
-        )
+        )])
     raise ValueError(f"unknown experiment {exp!r}")
 
 
@@ -269,32 +280,43 @@ def run_campaign(
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "cases").mkdir(exist_ok=True)
     seq_file = folder / "sequences.jsonl"
-    if not (resume and seq_file.exists() and (folder / "campaign.json").exists()):
-        _design_campaign(folder, design, cb, secondary, shard, expert)
-    # (each presentation's first daemon's log: the others' are attempt-N.dK.jsonl beside it)
-    attempts = sorted(p for p in (folder / "cases").glob("attempt-*.jsonl") if ".d" not in p.stem)
-    done = answered_ids(campaign_logs(folder)) if attempts else set()
-    compiled = folder / COMPILED_NAME
-    todo = compiled if compiled.exists() else seq_file  # (a campaign designed before: its file)
-    if done:
-        pending = [s for s in read_sequences(seq_file, compact=True) if s.id not in done]
-        todo = folder / "presented" / f"pending-{len(attempts) + 1}.jsonl"
-        todo.parent.mkdir(exist_ok=True)
-        write_sequences(todo, pending)
-        print(f"resuming: {len(done)} trials answered, {len(pending)} to present", file=out)
-    else:
-        pending = None
-    presentation = previous_presentation(folder)
-    if pending is None or pending:
-        n = len(attempts) + 1
-        log = folder / "cases" / f"attempt-{n}.jsonl"
-        with (
-            ProgressBar(progress, out) as bar,
-            Engines(expert, log, folder / "logs" / f"attempt-{n}", out,
-                    folder / "game-logs" / f"attempt-{n}", compiled=todo == compiled) as engine,  # fmt: skip
-        ):
-            result = engine.present(todo, bar, folder / "presented")
-        presentation = _add_presentation(folder, presentation, result, expert)
+    designer = None
+    if not (resume and seq_file.exists() and _designed(folder)):
+        # the first unit designed here (what is wrong with the design said before anything
+        # starts), the rest while the first are presented
+        designer = _design_campaign(folder, design, cb, secondary, shard, expert)
+    try:
+        # (each presentation's first daemon's log: the others' are attempt-N.dK.jsonl beside it)
+        attempts = sorted(p for p in (folder / "cases").glob("attempt-*.jsonl") if ".d" not in p.stem)
+        done = answered_ids(campaign_logs(folder)) if attempts else set()
+        if done:
+            if designer is not None:  # (a design that had not finished: made again whole)
+                designer.wait()
+            pending = [s for s in read_sequences(seq_file, compact=True) if s.id not in done]
+            todo = folder / "presented" / f"pending-{len(attempts) + 1}.jsonl"
+            todo.parent.mkdir(exist_ok=True)
+            write_sequences(todo, pending)
+            print(f"resuming: {len(done)} trials answered, {len(pending)} to present", file=out)
+        else:
+            pending = None
+            todo = designer.parts if designer is not None else _compiled_trials(folder)
+        presentation = previous_presentation(folder)
+        if pending is None or pending:
+            n = len(attempts) + 1
+            log = folder / "cases" / f"attempt-{n}.jsonl"
+            compiled = not isinstance(todo, Path) or todo.suffix == COMPILED_SUFFIX
+            with (
+                ProgressBar(progress, out) as bar,
+                Engines(expert, log, folder / "logs" / f"attempt-{n}", out,
+                        folder / "game-logs" / f"attempt-{n}", compiled=compiled) as engine,  # fmt: skip
+            ):
+                result = engine.present(todo, bar, folder / "presented")
+            presentation = _add_presentation(folder, presentation, result, expert)
+        if designer is not None:
+            designer.wait()  # sequences.jsonl and the state written whole
+    finally:
+        if designer is not None:
+            designer.stop()
     answers: list = []
     scores, missing = score_campaigns([folder], answers)
     meta = {**design, **expert.public(), "shards": f"{shard[0]}/{shard[1]}" if shard else None}
@@ -323,41 +345,140 @@ def _check_resume(folder: Path, design: dict, cb, shard, resume: bool) -> None:
         raise ValueError(f"the case base is not the one {state} was designed on")
 
 
-def _design_campaign(folder: Path, design: dict, cb, secondary, shard, expert: ExpertSettings) -> None:
-    """The trials designed and written (sequences.jsonl), then the state (campaign.json):
-    a state only ever stands beside the sequences it describes."""
+def _designed(folder: Path) -> bool:
+    """The campaign's design was written whole (a state from before designs were written
+    while presented says nothing, and was)."""
+    state = saved_state(folder)
+    return state is not None and state.get("designed", True)
+
+
+def _compiled_trials(folder: Path):
+    """What a campaign designed before presents: its trials compiled for the wire (a file
+    a unit, or one file as campaigns before wrote), else its sequence file."""
+    parts = sorted((folder / COMPILED_DIR).glob("part-*" + COMPILED_SUFFIX))
+    if parts:
+        return parts
+    whole = folder / COMPILED_NAME
+    return whole if whole.exists() else folder / "sequences.jsonl"
+
+
+def _design_campaign(folder: Path, design: dict, cb, secondary, shard, expert: ExpertSettings) -> _Designer:
+    """The trials designed and written: the first unit now, the rest on a thread
+    (:class:`_Designer`); the state (campaign.json) says ``designed`` once sequences.jsonl
+    is written whole."""
     from sequences.experiments import shard as take_shard
 
-    trials = make_trials(design, cb, secondary)
-    if shard is not None:
-        trials = take_shard(trials, *shard)
-    _write_trials(folder, [t.sequence for t in trials])
+    if shard is None:
+        units = trial_units(design, cb, secondary)
+    else:  # whole units of the run in each shard, drawn over every trial
+        units = iter([take_shard(make_trials(design, cb, secondary), *shard)])
     state = {
         "design": design,
         "shard": list(shard) if shard else None,
         "fingerprint": _fingerprint(cb),
         "expert": expert.public(),
-        "trials": len(trials),
+        "trials": None,
+        "designed": False,
         "created": time.time(),
     }
-    write_output(folder / "campaign.json", json.dumps(state, indent=1) + "\n")
+    designer = _Designer(folder, units, state)
+    designer.first()
+    designer.start()
+    return designer
 
 
-def _write_trials(folder: Path, sequences: list) -> None:
-    """The trials as a sequence file (``sequences.jsonl``, the campaign's record of them)
-    and compiled for the wire from the same objects and lines (``sequences.compiled``, what
-    the daemon is fed whole: no second reading and checking of the file it was written
-    from), for the observed players' protocol versions."""
-    from sequences.seqfile import ProblemLines, sequence_to_lines, write_sequence_lines
+class _Designer:
+    """A campaign's trials written as they are designed, a unit at a time (a connecting
+    run): each unit compiled for the wire into a file of its own (``compiled/part-K``, put
+    to :attr:`parts` for the engine to present at once), every trial's lines kept for
+    ``sequences.jsonl``, written whole with the state once the last unit is made. The
+    first unit on the caller's thread (:meth:`first`), the rest on a thread of its own
+    (:meth:`start`): the campaign presents the first runs while it designs the next."""
 
-    from ..core.compiled import compile_sequences, write_compiled
+    def __init__(self, folder: Path, units, state: dict) -> None:
+        from sequences.seqfile import ProblemLines
 
-    made = ProblemLines()  # a scene shown in several trials is made into JSON once
-    lines = [list(sequence_to_lines(s, made)) for s in sequences]
-    path = folder / "sequences.jsonl"
-    write_sequence_lines(path, lines)
-    compiled = compile_sequences([(s, ls[1:]) for s, ls in zip(sequences, lines, strict=True)], str(path), ())
-    write_compiled(folder / COMPILED_NAME, compiled)
+        from .engine import Parts
+
+        self.folder = folder
+        self._units = units
+        self._state = state
+        self.parts = Parts()
+        self._lines: list[list[str]] = []
+        self._made = ProblemLines()  # a scene shown in several trials made into JSON once
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+        self._k = 0
+        parts = folder / COMPILED_DIR
+        parts.mkdir(exist_ok=True)
+        for old in parts.glob("part-*" + COMPILED_SUFFIX):  # a design made again replaces them
+            old.unlink()
+        (folder / COMPILED_NAME).unlink(missing_ok=True)
+        write_output(folder / "campaign.json", json.dumps(state, indent=1) + "\n")
+
+    def first(self) -> None:
+        unit = next(self._units, None)
+        if unit is not None:
+            self._write(unit)
+        else:
+            self._finish()
+
+    def start(self) -> None:
+        if self._state["designed"]:
+            return
+        self._thread = threading.Thread(target=self._run, name="design", daemon=True)
+        self._thread.start()
+
+    def wait(self) -> None:
+        """Until every unit is written; what went wrong in the making is raised."""
+        if self._thread is not None:
+            self._thread.join()
+        if self._error is not None:
+            raise self._error
+
+    def stop(self) -> None:
+        """No more units made (the campaign stops: presenting failed, or was interrupted)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+
+    def _run(self) -> None:
+        try:
+            for unit in self._units:
+                if self._stop.is_set():
+                    raise RuntimeError("the campaign stopped before its design was made whole")
+                self._write(unit)
+            self._finish()
+        except BaseException as exc:
+            self._error = exc
+            self.parts.fail(exc)
+
+    def _write(self, trials: list) -> None:
+        """A unit's trials compiled (from the objects and the lines made of them: nothing
+        read back) into a part the engine is given at once."""
+        from sequences.seqfile import sequence_to_lines
+
+        from ..core.compiled import compile_sequences, write_compiled
+
+        sequences = [t.sequence for t in trials]
+        lines = [list(sequence_to_lines(s, self._made)) for s in sequences]
+        self._lines += lines
+        if not sequences:
+            return
+        self._k += 1
+        path = self.folder / COMPILED_DIR / f"part-{self._k:04d}{COMPILED_SUFFIX}"
+        source = str(self.folder / "sequences.jsonl")
+        write_compiled(path, compile_sequences([(s, ls[1:]) for s, ls in zip(sequences, lines, strict=True)], source, ()))
+        self.parts.put(path)
+
+    def _finish(self) -> None:
+        from sequences.seqfile import write_sequence_lines
+
+        write_sequence_lines(self.folder / "sequences.jsonl", self._lines)
+        self._state = {**self._state, "trials": len(self._lines), "designed": True}
+        write_output(self.folder / "campaign.json", json.dumps(self._state, indent=1) + "\n")
+        self.parts.close()
 
 
 def previous_presentation(folder: Path) -> dict:

@@ -26,7 +26,7 @@ import attrs
 from sequences.seqfile import write_sequences
 
 from ..core.compiled import CompiledProblems, write_compiled
-from .engine import COMPILED_SUFFIX, Engine, Presented, _sequences_of
+from .engine import COMPILED_SUFFIX, Engine, Parts, Presented, _sequences_of
 from .expert_settings import ExpertSettings
 
 __all__ = ["Engines", "daemons_for", "case_logs_of", "daemon_case_log"]
@@ -62,11 +62,12 @@ def _shares(total: int, k: int) -> list[int]:
     return [total // k + (1 if i < total % k else 0) for i in range(k)]
 
 
-def share_out(sequences: list, players: list[int]) -> list[list]:
+def share_out(sequences: list, players: list[int], given=None) -> list[list]:
     """Sequences over daemons with ``players`` experts each: each, in order, to the daemon
-    with the fewest problems for each of its experts (their order kept in each). Each
-    daemon's experts then stand where its share was observed (``Engine`` places them)."""
-    loads = [0.0] * len(players)
+    with the fewest problems for each of its experts (their order kept in each; ``given``:
+    the problems each was given before, by earlier parts). Each daemon's experts then stand
+    where its share was observed (``Engine`` places them)."""
+    loads = [0.0] * len(players) if given is None else [float(n) for n in given]
     out: list[list] = [[] for _ in players]
     for seq in sequences:
         k = min(range(len(players)), key=lambda i: (loads[i] / players[i], i))
@@ -121,25 +122,28 @@ class Engines:
         return {"feeds": [f for e in self.engines for f in e.status_all()["feeds"]]}
 
     def present(self, paths, progress=None, retry_dir: Path | None = None) -> Presented:
-        """Every sequence of ``paths`` presented whole, shared out among the daemons."""
+        """Every sequence of ``paths`` (files, or :class:`~.engine.Parts` as they are made)
+        presented whole, shared out among the daemons."""
         if len(self.engines) == 1:
             return self.engines[0].present(paths, progress, retry_dir)
-        paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
         retry_dir = Path(retry_dir or self.logdir)
         retry_dir.mkdir(parents=True, exist_ok=True)
-        sequences = [s for p in paths for s in _sequences_of(p)]
-        shares = share_out(sequences, [e.settings.players for e in self.engines])
-        files = []
-        for i, share in enumerate(shares, 1):
-            compiled = bool(share) and all(isinstance(s.problems, CompiledProblems) for s in share)
-            path = retry_dir / f"daemon-{i}{COMPILED_SUFFIX if compiled else '.jsonl'}"
-            if compiled:
-                write_compiled(path, share)
-            else:
-                write_sequences(path, share)
-            files.append(path if share else None)
+        players = [e.settings.players for e in self.engines]
+        splitter = None
+        if isinstance(paths, Parts):
+            files = [Parts() for _ in self.engines]
+            totals = [0] * len(self.engines)
+            splitter = threading.Thread(
+                target=_split_parts, args=(paths, files, players, retry_dir), name="parts", daemon=True
+            )
+            splitter.start()
+        else:
+            paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+            sequences = [s for p in paths for s in _sequences_of(p)]
+            shares = share_out(sequences, players)
+            files = [_write_share(share, retry_dir / f"daemon-{i}") for i, share in enumerate(shares, 1)]
+            totals = [sum(len(s.problems) for s in share) for share in shares]
         done = [0] * len(self.engines)
-        totals = [sum(len(s.problems) for s in share) for share in shares]
         lock = threading.Lock()
         results: list = [None] * len(self.engines)
         errors: list = []
@@ -164,7 +168,7 @@ class Engines:
             threading.Thread(target=run, args=(i,), name=f"daemon-{i + 1}", daemon=True)
             for i in range(len(self.engines))
             if files[i] is not None
-        ]
+        ]  # (a daemon given parts waits for its first, or for the last part made)
         for t in threads:
             t.start()
         try:
@@ -175,6 +179,8 @@ class Engines:
             for t in threads:
                 t.join(timeout=30)
             raise
+        if splitter is not None:
+            splitter.join(timeout=30)
         if errors:
             raise errors[0]
         got = [r for r in results if r is not None]
@@ -189,3 +195,42 @@ class Engines:
             silenced=sum(r.silenced for r in got),
             moved=sum(r.moved for r in got),
         )
+
+
+def _write_share(share: list, stem: Path) -> Path | None:
+    """A daemon's share of sequences as a file of its own (compiled where they are), None
+    for no share."""
+    if not share:
+        return None
+    if all(isinstance(s.problems, CompiledProblems) for s in share):
+        path = stem.with_name(stem.name + COMPILED_SUFFIX)
+        write_compiled(path, share)
+    else:
+        path = stem.with_name(stem.name + ".jsonl")
+        write_sequences(path, share)
+    return path
+
+
+def _split_parts(source: Parts, outs: list[Parts], players: list[int], folder: Path) -> None:
+    """On a thread: each compiled file ``source`` gives, shared out among the daemons as it
+    comes (:func:`share_out`, the problems given by the earlier parts counted), each
+    daemon's share put to its own :class:`~.engine.Parts`; closed (or failed) with the
+    source."""
+    given = [0] * len(outs)
+    k = 0
+    try:
+        while not source.done:
+            for path in source.take(wait=1.0):
+                k += 1
+                shares = share_out(_sequences_of(path), players, given)
+                for i, share in enumerate(shares):
+                    made = _write_share(share, folder / f"daemon-{i + 1}.part-{k}")
+                    if made is not None:
+                        outs[i].put(made)
+                        given[i] += sum(len(s.problems) for s in share)
+    except BaseException as exc:  # said by every daemon's presenter
+        for out in outs:
+            out.fail(exc)
+        return
+    for out in outs:
+        out.close()

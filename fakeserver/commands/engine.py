@@ -11,7 +11,8 @@ one set of options (:func:`add_expert_arguments`, read into the frozen
   expert is started once the sequences are queued, one at a time, so that the n-th init is
   placed at the n-th observed player its command line names;
 * a file is fed a chunk at a time (the daemon reads and checks a file before it replies),
-  the next while the last is presented; an expert that exits is started again (its sequence
+  the next while the last is presented; compiled files are fed whole, and :class:`Parts`
+  (compiled files still being made: a campaign designing its next runs) as each comes; an expert that exits is started again (its sequence
   ends incomplete) and every sequence that ended incomplete is presented again, up to
   ``attempts`` times;
 * ``restart_between``: fresh experts before every sequence but the first, each sequence fed
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import queue
 import sys
 import time
 from pathlib import Path
@@ -57,6 +59,7 @@ from .processes import ProgressBar, free_port, sigterm_as_interrupt, start_daemo
 __all__ = [
     "ExpertSettings",
     "Engine",
+    "Parts",
     "Presented",
     "ProgressBar",
     "CHUNK_PROBLEMS",
@@ -77,6 +80,46 @@ __all__ = [
 CHUNK_PROBLEMS = 4000
 #: a compiled file (``fakeserver.core.compiled``): fed whole, not in chunks
 COMPILED_SUFFIX = ".compiled"
+
+
+class Parts:
+    """Compiled files still being made, to present as each comes (a campaign designs its
+    next runs while the first are presented): the maker puts each file (:meth:`put`), then
+    closes (:meth:`close`), or fails with what went wrong (:meth:`fail`); the presenter
+    takes them in order (:meth:`take`). One maker thread, one taker thread."""
+
+    def __init__(self) -> None:
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.done = False  # closed, and every file taken
+        self._error: BaseException | None = None
+
+    def put(self, path: Path) -> None:
+        self._queue.put(Path(path))
+
+    def close(self) -> None:
+        self._queue.put(None)
+
+    def fail(self, exc: BaseException) -> None:
+        self._error = exc
+        self._queue.put(None)
+
+    def take(self, wait: float = 0.0) -> list[Path]:
+        """The files made since the last take, waiting up to ``wait`` seconds for the first
+        of them ([] when none came; :attr:`done` once the maker closed and all were taken).
+        What made the maker fail is raised here."""
+        out: list[Path] = []
+        while not self.done:
+            try:
+                item = self._queue.get(timeout=wait) if wait > 0 and not out else self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if item is None:
+                self.done = True
+                if self._error is not None:
+                    raise self._error
+                break
+            out.append(item)
+        return out
 
 
 
@@ -346,13 +389,18 @@ class Engine:
         """Every sequence of the files ``paths`` (one path or several) presented whole;
         ``progress(done, total)`` is called as problems are answered; the sequences
         presented again are written to ``retry_dir`` (default: the log folder)."""
-        paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+        if not isinstance(paths, Parts):
+            paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
         retry_dir = Path(retry_dir or self.logdir)
         t0 = time.monotonic()
         deadline = t0 + self.settings.timeout
         cycle0 = self.status()["cycle"]
         silenced0, moved0 = self.silenced, self.moved
         if self.settings.restart_between:
+            if isinstance(paths, Parts):  # one by one: every file first
+                parts, paths = paths, []
+                while not parts.done:
+                    paths += parts.take(wait=1.0)
             done = self._present_one_by_one(paths, progress, deadline)
         else:
             done = self._present_together(paths, progress, deadline, retry_dir)
@@ -374,7 +422,16 @@ class Engine:
         sequence to whichever expert is free (as observed: at its observed place)."""
         restarts0 = self.restarts
         base = self.status()["feed_counts"]["presented"]
-        whole = all(p.suffix == COMPILED_SUFFIX for p in paths)
+        parts = None
+        if isinstance(paths, Parts):  # compiled files as they are made
+            parts, paths = paths, []
+            while not paths and not parts.done:
+                paths += parts.take(wait=min(1.0, max(0.01, deadline - time.monotonic())))
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the sequences did not finish in time")
+            if not paths:
+                return 0, 0, 0, 0, []
+        whole = parts is not None or all(p.suffix == COMPILED_SUFFIX for p in paths)
         if whole:  # compiled files: each taken whole by the daemon, in one request
             chunks, total = list(paths), 0
         else:
@@ -435,7 +492,18 @@ class Engine:
             elif chunks and counts["waiting"] < CHUNK_PROBLEMS // 2:
                 feed_next()
                 continue
-            elif not chunks and counts["states"]["queued"] == 0 and counts["states"]["running"] == 0:
+            elif parts is not None and not parts.done and (made := parts.take()):
+                paths += made  # (sequences presented again are looked for in them too)
+                chunks += made
+                while chunks:
+                    feed_next()
+                continue
+            elif (
+                not chunks
+                and (parts is None or parts.done)
+                and counts["states"]["queued"] == 0
+                and counts["states"]["running"] == 0
+            ):
                 break
             left = deadline - time.monotonic()
             if left <= 0:
@@ -447,7 +515,7 @@ class Engine:
             # until every feed is finished (at once, so that a synch-mode daemon does not run
             # idle cycles meanwhile), or a moment passed to look again: sooner while chunks
             # wait to be fed
-            wait = min(0.2 if chunks else 1.0, left)
+            wait = min(0.2 if chunks or (parts is not None and not parts.done) else 1.0, left)
             self._client.request({"op": "wait", "timeout": wait, "feeds": "none"}, timeout=wait + 30)
         return fed, total, self.restarts - restarts0, represented, unfinished
 
