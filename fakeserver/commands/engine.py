@@ -516,6 +516,14 @@ class Engine:
             # idle cycles meanwhile), or a moment passed to look again: sooner while chunks
             # wait to be fed
             wait = min(0.2 if chunks or (parts is not None and not parts.done) else 1.0, left)
+            idle = counts["states"]["queued"] == 0 and counts["states"]["running"] == 0
+            if parts is not None and not parts.done and idle:
+                # everything fed is presented, the next part is being made: wait for it
+                # (the daemon's wait would return at once)
+                made = parts.take(wait=wait)
+                paths += made
+                chunks += made
+                continue
             self._client.request({"op": "wait", "timeout": wait, "feeds": "none"}, timeout=wait + 30)
         return fed, total, self.restarts - restarts0, represented, unfinished
 
