@@ -221,35 +221,10 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
     return out
 
 
-def connecting_trials(
-    cb: CaseBase,
-    runs: int = 25,
-    per_run: int = 100,
-    seed: int = 0,
-    alpha: float = 0.05,
-    window: int = 20,
-    remove: tuple[int, int] = (1, 10),
-    score: str = "last",
-    mode: str = "absolute",
-    connector=None,
-    control: bool = False,
-    ablate: Iterable[str] = (),
-    ablate_from: str = "jump",
-) -> list[Trial]:
-    """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
-    ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
-    removed, and two sequences: ``with`` the gap bridged by Algorithm 1 at ``alpha``,
-    ``without`` it (``control``: and ``whole``, the window with none removed, the ceiling
-    connecting is measured against). ``score``: ``last`` (the paper: the last case is the target, the others
-    context) or ``every`` (every real case is scored). ``mode``: what alpha bounds
-    (:mod:`sequences.connectors`: a share of each attribute's range, or of its change).
-    ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`).
-    ``ablate``: components (:mod:`sequences.ablation`, ``all`` for every one at once), each a
-    condition ``ablate-<component>``: the whole window with that component of the removed
-    cases taken from the jump (``ablate_from="connector"``: from the connecting steps)."""
-    return [t for run in connecting_runs(
-        cb, runs, per_run, seed, alpha, window, remove, score, mode, connector, control, ablate, ablate_from
-    ) for t in run]
+def connecting_trials(cb: CaseBase, *args, **kwargs) -> list[Trial]:
+    """The paper's Section 6.2, every run's trials in one list (:func:`connecting_runs`,
+    whose arguments these are)."""
+    return [t for run in connecting_runs(cb, *args, **kwargs) for t in run]
 
 
 def connecting_runs(
@@ -267,10 +242,21 @@ def connecting_runs(
     ablate: Iterable[str] = (),
     ablate_from: str = "jump",
 ) -> Iterator[list[Trial]]:
-    """:func:`connecting_trials` a run at a time: each run's trials (in their presented,
-    shuffled order) as soon as they are made, the same trials in the same order, so that a
-    campaign can present the first runs while it designs the next. The arguments are checked
-    at once, before the first run is made."""
+    """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
+    ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
+    removed, and two sequences: ``with`` the gap bridged by Algorithm 1 at ``alpha``,
+    ``without`` it (``control``: and ``whole``, the window with none removed, the ceiling
+    connecting is measured against). ``score``: ``last`` (the paper: the last case is the target, the others
+    context) or ``every`` (every real case is scored). ``mode``: what alpha bounds
+    (:mod:`sequences.connectors`: a share of each attribute's range, or of its change).
+    ``connector``: the world walked instead of Algorithm 1 (:func:`sequences.build.bridge_pairs`).
+    ``ablate``: components (:mod:`sequences.ablation`, ``all`` for every one at once), each a
+    condition ``ablate-<component>``: the whole window with that component of the removed
+    cases taken from the jump (``ablate_from="connector"``: from the connecting steps).
+
+    The trials come a run at a time (each run's in its presented, shuffled order) as soon as
+    they are made, so that a campaign can present the first runs while it designs the next;
+    the arguments are checked at once, before the first run is made."""
     if score not in ("last", "every"):
         raise ValueError(f"score must be last or every, not {score!r}")
     lo, hi = remove

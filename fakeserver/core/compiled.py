@@ -526,7 +526,16 @@ def compile_text(text: str, path: str, versions) -> list[Sequence]:
     :func:`~sequences.seqfile.read_sequence_text` does."""
     builder = StoreBuilder(path, set(versions) | _header_versions(text))
 
-    class _Part:  # what the reader gives each problem of one sequence
+    read = read_sequence_text(text, path, compact=True, compiler=_compiler_of(builder))
+    store = builder.finish()
+    return [attrs.evolve(s, problems=CompiledProblems(store, *s.problems)) for s in read]
+
+
+def _compiler_of(builder: StoreBuilder):
+    """What the sequence reader is given to compile each sequence it reads into
+    ``builder``: made with the sequence's header, given each problem, finished at its end."""
+
+    class _Part:
         def __init__(self, _header) -> None:
             builder.begin()
 
@@ -536,9 +545,7 @@ def compile_text(text: str, path: str, versions) -> list[Sequence]:
         def finish(self):
             return builder.end()
 
-    read = read_sequence_text(text, path, compact=True, compiler=_Part)
-    store = builder.finish()
-    return [attrs.evolve(s, problems=CompiledProblems(store, *s.problems)) for s in read]
+    return _Part
 
 
 def compile_sequences(sequences, path: str, versions) -> list[Sequence]:
@@ -922,17 +929,7 @@ def compile_part(text: str, path: str, versions, plan: PartPlan) -> CompiledPart
     ``versions`` (all the file's: every part compiles the same)."""
     builder = StoreBuilder(path, versions)
 
-    class _Part:
-        def __init__(self, _header) -> None:
-            builder.begin()
-
-        def add(self, lineno: int, line: str, problem: Problem) -> None:
-            builder.add(lineno, line, problem)
-
-        def finish(self):
-            return builder.end()
-
-    read = read_sequence_text(text, path, compact=True, compiler=_Part, first_line=plan.first_line,
+    read = read_sequence_text(text, path, compact=True, compiler=_compiler_of(builder), first_line=plan.first_line,
                               continues=plan.continues, goes_on=plan.lookahead is not None)  # fmt: skip
     if plan.lookahead is not None:
         lineno = plan.first_line + text.count("\n")
