@@ -120,3 +120,23 @@ def test_a_round_puts_the_rare_problems_first_then_the_least_covered():
     # a problem an earlier round put is not put again (rare ones stay rare for a while)
     again = select_targets(3, mined, runtime, limit=None, asked={"sec:2", "sec:1"})
     assert sorted(t.source for t in again) == ["poi-0:poi-0", "sec:0", "sec:3"]
+
+
+def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_one(tmp_path, monkeypatch):
+    """As observed, a round's experts play under the observed team's name unless --team
+    named one, Expert too (acquire took an explicit --team Expert for no --team)."""
+    import fakeserver.commands.run as run
+    from fakeserver.commands.acquire import _present
+    from fakeserver.commands.engine import ExpertSettings
+    from sequences.seqfile import write_sequences
+
+    from helpers import numbered_sequence
+
+    write_sequences(tmp_path / "sequences.jsonl", [numbered_sequence(3, team="HELIOS_base")])
+    teams = []
+    monkeypatch.setattr(run, "run_loop", lambda settings, *a, **k: teams.append(settings.team) or {})
+    settings = ExpertSettings(expert="stub-memory", team="Expert", as_observed=True)
+    _present(settings, tmp_path, None)
+    _present(settings, tmp_path, None, team_given=True)
+    _present(attrs.evolve(settings, as_observed=False), tmp_path, None)
+    assert teams == ["HELIOS_base", "Expert", "Expert"]
