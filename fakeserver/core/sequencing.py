@@ -12,11 +12,11 @@ from .client import Answers, Client
 from .feeding import KEEP_BEHIND, FeedQueue, FeedState
 from .results import PendingCase, SequenceEnded, SequenceStarted, Silent
 
-__all__ = ["Closed", "close_cycle", "end_sequence", "advance", "settle_for"]
+__all__ = ["CycleClosed", "close_cycle", "end_sequence", "advance", "settle_for"]
 
 
 @attrs.frozen
-class Closed:
+class CycleClosed:
     """What closing a client's cycle made: records (its case, a sequence's end), notes,
     and how many problems it presented (0 or 1)."""
 
@@ -25,7 +25,7 @@ class Closed:
     presented: int = 0
 
 
-def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Closed:
+def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> CycleClosed:
     """Close the client's cycle: the answer to its problem becomes a pending case (unless
     the problem is held for another cycle: then the first body command over them all after
     a see showed it is the answer, :class:`~.client.Answers`), a finished sequence ends, a
@@ -38,7 +38,7 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
         a.held += 1
         if a.held_executed is None:
             a.held_executed = executed
-        return Closed()
+        return CycleClosed()
     if a.held_executed is not None:
         executed = a.held_executed
     held, body, commands = a.held + 1, a.first_body, a.commands
@@ -69,7 +69,7 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Clos
         notes.append(Silent(c.id, session.silent_cycles, cycle))
     elif session.silent_cycles == 0:
         c.reported_silence = False
-    return Closed(tuple(records), tuple(notes), presented)
+    return CycleClosed(tuple(records), tuple(notes), presented)
 
 
 def settle_for(c: Client, feed, settle: int, lead_in: int) -> int:

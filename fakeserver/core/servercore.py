@@ -562,7 +562,7 @@ class ServerCore:
             c.think = (level, data)
         return Send(c.id, c.addr, data)
 
-    def _close_cycle(self, c: Client, wall: float) -> sequencing.Closed:
+    def _close_cycle(self, c: Client, wall: float) -> sequencing.CycleClosed:
         closed = sequencing.close_cycle(c, wall, c.cycle, self.silence_report)
         self.presented += closed.presented
         return closed
