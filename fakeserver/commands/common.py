@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from ..daemon.logs import configure_logging
 
-__all__ = ["configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity: fewer than the machine's under
+    ``taskset`` or a container's cpuset), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # (not on every platform)
+        return max(1, os.cpu_count() or 1)
+
+__all__ = ["usable_cores", "configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
 
 
 def count_arg(text: str, what: str) -> int:

@@ -17,7 +17,6 @@ its own case log (the first the case log named, the others beside it: ``cases.d2
 from __future__ import annotations
 
 import contextlib
-import os
 import threading
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import attrs
 from sequences.seqfile import write_sequences
 
 from ..core.compiled import CompiledProblems, write_compiled
+from .common import usable_cores
 from .engine import COMPILED_SUFFIX, Engine, Parts, Presented, _sequences_of
 from .expert_settings import ExpertSettings
 
@@ -37,7 +37,7 @@ def daemons_for(settings: ExpertSettings, cores: int | None = None) -> int:
     there are experts for them (one daemon an expert at most)."""
     if settings.daemons is not None:
         return max(1, min(settings.daemons, settings.players))
-    return max(1, min(settings.players, cores or os.cpu_count() or 1))
+    return max(1, min(settings.players, cores or usable_cores()))
 
 
 def daemon_case_log(case_log: Path, k: int) -> Path:

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
-from .common import add_control_args, configure_logging, count_arg
+from .common import add_control_args, configure_logging, count_arg, usable_cores
 
 __all__ = ["add_parser", "main"]
 
 
-#: compiling workers unless told: a core each, at most four
-DEFAULT_COMPILE_WORKERS = max(1, min(4, os.cpu_count() or 1))
+#: compiling workers unless told: a core each (of those this process may use), at most four
+DEFAULT_COMPILE_WORKERS = min(4, usable_cores())
 
 
 def add_parser(sub) -> None:
