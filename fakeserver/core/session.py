@@ -69,6 +69,13 @@ from .roster import Slot
 __all__ = ["SessionState", "CycleContext", "Handled", "Counters", "PlayerSession", "TRANSITIONS"]
 
 
+class Ran(enum.Enum):
+    """What running a command was, where the cycle needs to know (else None)."""
+
+    BODY = "body"  # the cycle's body command
+    SENSE_BODY = "sense_body"  # a sense_body asked for
+
+
 class SessionState(enum.Enum):
     CONNECTED = "connected"  # init done, no sequence yet
     PLAYING = "playing"  # presenting a sequence
@@ -259,18 +266,18 @@ class PlayerSession:
         for cmd in dg.commands:
             result = self._run(cmd, ctx, now, later)
             ran.append(cmd)
-            if result == "body":
+            if result is Ran.BODY:
                 body = cmd
-            elif result == "sense_body":
+            elif result is Ran.SENSE_BODY:
                 requested = True
             if self.state is SessionState.GONE:
                 break
         now.extend(dg.replies_after())
         return Handled(tuple(now), tuple(later), tuple(ran), body, requested)
 
-    def _run(self, cmd, ctx: CycleContext, now: list, later: list) -> str | None:
-        """Run one command (its rule from :data:`_COMMANDS`); says ``body`` when it was the
-        cycle's body command and ``sense_body`` when it asked for one."""
+    def _run(self, cmd, ctx: CycleContext, now: list, later: list) -> Ran | None:
+        """Run one command (its rule from :data:`_COMMANDS`); says :attr:`Ran.BODY` when it
+        was the cycle's body command and :attr:`Ran.SENSE_BODY` when it asked for one."""
         t = type(cmd)
         if t in BODY_COMMANDS:
             if self.body_done:
@@ -303,8 +310,8 @@ class PlayerSession:
         else:
             now.append(echo)
 
-    def _sense_body_request(self, cmd, ctx, now, later) -> str:
-        return "sense_body"
+    def _sense_body_request(self, cmd, ctx, now, later) -> Ran:
+        return Ran.SENSE_BODY
 
     def _score(self, cmd, ctx, now, later) -> None:
         now.append(Score(ctx.time, ctx.our_score, ctx.their_score))
@@ -370,7 +377,7 @@ class PlayerSession:
             return team
         return mine if team == self.slot.team else None
 
-    def _body(self, cmd, ctx: CycleContext, now: list) -> str | None:
+    def _body(self, cmd, ctx: CycleContext, now: list) -> Ran | None:
         c = self.counters
         t = type(cmd)
         if t is Move:
@@ -407,7 +414,7 @@ class PlayerSession:
             c.tackle += 1
         self.body_done = True
         self._body_this_cycle = cmd
-        return "body"
+        return Ran.BODY
 
 
 #: each non-body command's rule, by its event type
