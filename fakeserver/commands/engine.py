@@ -306,7 +306,7 @@ class Engine:
             self.restarts += 1
             self._launch(a)
 
-    def _wake(self, status: dict) -> None:
+    def _stop_wedged(self, status: dict) -> None:
         """Stop every expert that has been silent ``restart_silent`` cycles in a row while
         presenting: :meth:`_revive` starts it again, and its sequence, ended incomplete
         once the daemon sees it gone, is presented again, as are the ones it finished while
@@ -508,7 +508,7 @@ class Engine:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise RuntimeError("the sequences did not finish in time")
-            self._wake(status)
+            self._stop_wedged(status)
             self._revive()
             if not again:  # what was fed again is in the next status's places
                 self._move(status, _summed(unfed))
@@ -580,7 +580,7 @@ class Engine:
                 return reply["feeds"][-1]["state"]
             status = self.status()
             self._say_held(status)
-            self._wake(status)
+            self._stop_wedged(status)
             self._revive()
 
 
