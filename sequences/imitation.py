@@ -26,7 +26,8 @@ the argument that points at something, keeping the rest:
 
 **Runtime identification.** A decision is *uncovered* when its best similarity is below the
 threshold T: the learner logs that stimulus as a problem of interest for the expert
-(:func:`sequences.mining.runtime_problem`).
+(``expert_adapters.imitator``'s ``on_uncovered``, written by
+:class:`sequences.mining.ProblemsWriter` in the format ``fakeserver mine`` writes).
 """
 
 from __future__ import annotations

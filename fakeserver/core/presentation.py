@@ -1,7 +1,7 @@
 """What one client is sent in a cycle: the problem of its sequence, or the idle scene.
 
-Sans-IO like the rest of the core: every function returns the datagrams (bytes) to send to
-the client, in order, and changes only the client's presentation state (its wire time, what
+Sans-IO like the rest of the core: each of :class:`Presenter`'s methods that make a part of
+the cycle returns the datagrams (bytes) to send to the client, in order, and changes only the client's presentation state (its wire time, what
 play mode it last heard, what see it was last shown, its view schedule).
 
 Per cycle and client, in rcssserver's order: the referee's hears that opened the cycle (a new
