@@ -244,18 +244,6 @@ def problems_per_s(all_stamps: list[list[float]], since: float, cycles: int) -> 
     return n / (t1 - t0), n, t0, t1
 
 
-def cycles_per_s(stamps: list[float], since: float, cycles: int) -> tuple[float, int, float, float]:
-    """Cycles per second as a client sees them: its (think)s from ``since`` on (the feed or
-    play_on), over the first ``cycles`` of them (the problems fed per client: later cycles
-    would be idle ones). In synch mode a cycle waits for every client's (done), so one
-    client's thinks count the cycles of all. Returns the rate, the cycles it is over and the
-    window (monotonic seconds)."""
-    got = [t for t in stamps if t >= since][:cycles]
-    if len(got) < 2:
-        return 0.0, len(got), 0.0, 0.0
-    return (len(got) - 1) / (got[-1] - got[0]), len(got), got[0], got[-1]
-
-
 class CpuSampler:
     """A server process's CPU time, user and kernel, read from /proc every 50 ms on a thread,
     so that the CPU a measured window of cycles took is known the same way for both servers

@@ -8,6 +8,8 @@ import sys
 
 from ..daemon.logs import configure_logging
 
+__all__ = ["usable_cores", "configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
+
 
 def usable_cores() -> int:
     """The cores this process may run on (its affinity: fewer than the machine's under
@@ -17,7 +19,6 @@ def usable_cores() -> int:
     except (AttributeError, OSError):  # (not on every platform)
         return max(1, os.cpu_count() or 1)
 
-__all__ = ["usable_cores", "configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
 
 
 def count_arg(text: str, what: str) -> int:

@@ -12,9 +12,9 @@ one set of options (:func:`add_expert_arguments`, read into the frozen
   placed at the n-th observed player its command line names;
 * a file is fed a chunk at a time (the daemon reads and checks a file before it replies),
   the next while the last is presented; compiled files are fed whole, and :class:`Parts`
-  (compiled files still being made: a campaign designing its next runs) as each comes; an expert that exits is started again (its sequence
-  ends incomplete) and every sequence that ended incomplete is presented again, up to
-  ``attempts`` times;
+  (compiled files still being made: a campaign designing its next runs) as each comes; an
+  expert that exits is started again (its sequence ends incomplete) and every sequence that
+  ended incomplete is presented again, up to ``attempts`` times;
 * ``restart_between``: fresh experts before every sequence but the first, each sequence fed
   on its own (as observed too), presented again when it ended incomplete.
 
@@ -120,7 +120,6 @@ class Parts:
                 break
             out.append(item)
         return out
-
 
 
 @attrs.frozen
