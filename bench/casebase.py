@@ -58,7 +58,7 @@ def _rss() -> dict:
 def child_open(path: str) -> dict:
     t0 = time.perf_counter()
     from fakeserver.commands.common import load_casebase
-    from sequences.search import CaseIndex
+    from sequences.store.search import CaseIndex
 
     t1 = time.perf_counter()
     cb = load_casebase(path)
@@ -72,9 +72,9 @@ def child_search(path: str, queries: int, reference: int) -> dict:
     import numpy as np
     from search import jitter  # bench/search.py's: what its case base's copies are made with
 
-    from sequences.cache import load_casebase
-    from sequences.imitation import Imitator
-    from sequences.search import CaseIndex
+    from sequences.active.imitation import Imitator
+    from sequences.store.opening import load_casebase
+    from sequences.store.search import CaseIndex
 
     t0 = time.perf_counter()
     index = CaseIndex(load_casebase(path))
@@ -125,8 +125,8 @@ def build_copies(out_json: Path, out_arrow: Path, copies: int) -> int:
     import attrs
 
     from fakeserver.bridge.importer import import_trace
-    from sequences.case import CaseBase, write_casebase
-    from sequences.store import write_store
+    from sequences.cases.case import CaseBase, write_casebase
+    from sequences.store.arrow import write_store
 
     e, _ = import_trace(HELIOS)
     eps = [e] + [
@@ -145,9 +145,9 @@ def build_big(out: Path, n: int, seed: int = 0) -> int:
     import pyarrow as pa
 
     from fakeserver.bridge.importer import import_trace
-    from sequences.case import CaseBase
-    from sequences.store_index import index_columns
-    from sequences.store_schema import casebase_table, episode_meta, store_metadata
+    from sequences.cases.case import CaseBase
+    from sequences.store.index import index_columns
+    from sequences.store.schema import casebase_table, episode_meta, store_metadata
 
     base = CaseBase(tuple(import_trace(DATA / f)[0] for f in (
         "turn_last_seen_ball_carleton_1.lsf.gz", "krislet_small_1.lsf", "helios_base_l_7.lsf.gz")))

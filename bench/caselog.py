@@ -34,10 +34,10 @@ from results_file import write_results  # noqa: E402
 from fakeserver.bridge.importer import import_any  # noqa: E402
 from fakeserver.core.servercore import Opened, PendingCase, ServerCore  # noqa: E402
 from fakeserver.protocol import ClientConnection, Init  # noqa: E402
-from sequences.build import episode_stretch  # noqa: E402
-from sequences.case import CaseBase  # noqa: E402
-from sequences.caselog import CaseLogWriter  # noqa: E402
-from sequences.seqfile import problem_to_json  # noqa: E402
+from sequences.cases.case import CaseBase  # noqa: E402
+from sequences.cases.caselog import CaseLogWriter  # noqa: E402
+from sequences.cases.seqfile import problem_to_json  # noqa: E402
+from sequences.connecting.build import episode_stretch  # noqa: E402
 
 TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
 ADDR = ("127.0.0.1", 40001)

@@ -32,9 +32,9 @@ from reference_connectors import reference_connectors  # noqa: E402
 
 from fakeserver.bridge.importer import import_trace  # noqa: E402
 from fakeserver.commands.alloc import keep_freed_memory  # noqa: E402
-from sequences.connectors import SceneTable, connect_many, connectors  # noqa: E402
-from sequences.problem import Problem  # noqa: E402
-from sequences.scene import Scene  # noqa: E402
+from sequences.cases.problem import Problem  # noqa: E402
+from sequences.cases.scene import Scene  # noqa: E402
+from sequences.connecting.connectors import SceneTable, connect_many, connectors  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 

@@ -51,8 +51,8 @@ from results_file import write_results  # noqa: E402
 
 from fakeserver.core.servercore import Opened, ServerCore  # noqa: E402
 from fakeserver.protocol import ClientConnection, Init  # noqa: E402
-from sequences.caselog import CaseLogWriter  # noqa: E402
-from sequences.seqfile import read_sequence_text, sequence_to_lines  # noqa: E402
+from sequences.cases.caselog import CaseLogWriter  # noqa: E402
+from sequences.cases.seqfile import read_sequence_text, sequence_to_lines  # noqa: E402
 
 
 def _sequence_text(cycles: int) -> str:
@@ -120,7 +120,7 @@ def preparation(cycles: int) -> dict:
     under the same interpreter lock), one held as lines in the cycle before the problem's."""
     from fakeserver.bridge.render import see_tail, sense_body_event
     from fakeserver.protocol import SenseBodyTemplate
-    from sequences.seqfile import _Where, problem_from_json
+    from sequences.cases.seqfile import Where, problem_from_json
 
     lines = _sequence_text(cycles).splitlines()[1:]
     parse, build, see, body = [], [], [], []
@@ -128,7 +128,7 @@ def preparation(cycles: int) -> dict:
         t0 = time.perf_counter()
         obj = json.loads(line)
         t1 = time.perf_counter()
-        problem = problem_from_json(obj, _Where("<bench>", i + 2), i)
+        problem = problem_from_json(obj, Where("<bench>", i + 2), i)
         t2 = time.perf_counter()
         if problem.scene.objects is not None:
             see_tail(problem.scene.objects, 19)

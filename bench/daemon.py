@@ -89,8 +89,8 @@ def _recorded(problems: int):
     import attrs
 
     from fakeserver.bridge.importer import import_any
-    from sequences.build import episode_stretch
-    from sequences.case import CaseBase
+    from sequences.cases.case import CaseBase
+    from sequences.connecting.build import episode_stretch
 
     cb, _ = import_any([str(TRACE)])
     e = cb.episodes[0]
@@ -103,7 +103,7 @@ def _feed_long_sequence(
     server_port_control: int, problems: int, n_clients: int, scenes: str = "numbered"
 ) -> None:
     from fakeserver.daemon.control import ControlClient
-    from sequences.seqfile import sequence_to_lines
+    from sequences.cases.seqfile import sequence_to_lines
 
     from helpers import numbered_sequence
 

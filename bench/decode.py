@@ -106,18 +106,18 @@ def main() -> int:
     import orjson
     from cycle import _sequence_text
 
-    from sequences.seqfile import _Where, problem_from_json
+    from sequences.cases.seqfile import Where, problem_from_json
 
     lines = _sequence_text(args.problems).splitlines()[1:]
     raw = [x.encode() for x in lines]
 
     def checked_json():
         for i, line in enumerate(lines):
-            problem_from_json(json.loads(line), _Where("<bench>", i + 2), i)
+            problem_from_json(json.loads(line), Where("<bench>", i + 2), i)
 
     def checked_orjson():
         for i, line in enumerate(raw):
-            problem_from_json(orjson.loads(line), _Where("<bench>", i + 2), i)
+            problem_from_json(orjson.loads(line), Where("<bench>", i + 2), i)
 
     def typed():
         for line in raw:
@@ -137,7 +137,7 @@ def main() -> int:
     text = json.dumps(bad)
     messages = {}
     try:
-        problem_from_json(json.loads(text), _Where("seq.jsonl", 12), 10)
+        problem_from_json(json.loads(text), Where("seq.jsonl", 12), 10)
     except ValueError as exc:
         messages["checked"] = str(exc)
     try:

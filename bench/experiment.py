@@ -51,7 +51,7 @@ def main() -> int:
     from fakeserver.commands.common import load_casebase
     from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.experiment import run_campaign
-    from sequences.case import write_casebase
+    from sequences.cases.case import write_casebase
 
     work = Path(args.keep or tempfile.mkdtemp(prefix="bench-experiment-"))
     work.mkdir(parents=True, exist_ok=True)

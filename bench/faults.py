@@ -143,7 +143,7 @@ def _is_json(x: str) -> bool:
 
 def campaign_run(work: Path, mnt: Path, kb: int) -> dict:
     from expert_adapters.simulation import observed_case_base
-    from sequences.case import write_casebase
+    from sequences.cases.case import write_casebase
 
     cb = work / "small-cb.jsonl"
     write_casebase(cb, observed_case_base("reactive", episodes=1, cycles=200, seed=3))

@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from results_file import write_results  # noqa: E402
 
-from sequences.caselog import read_caselog  # noqa: E402
-from sequences.evaluation import evaluate  # noqa: E402
+from sequences.cases.caselog import read_caselog  # noqa: E402
+from sequences.experiments.evaluation import evaluate  # noqa: E402
 
 
 def fakeserver(*args: str) -> str:

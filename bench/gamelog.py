@@ -38,10 +38,10 @@ from fakeserver.bridge.importer import import_any  # noqa: E402
 from fakeserver.core.monitor import monitor_params  # noqa: E402
 from fakeserver.core.options import parse_rcss_options  # noqa: E402
 from fakeserver.daemon.gamelogs import GameLogFollower, Teams, follow  # noqa: E402
-from sequences.build import case_problem  # noqa: E402
-from sequences.case import CaseBase, write_casebase  # noqa: E402
-from sequences.caselog import CaseLogWriter, CaseRecord, ClientRef  # noqa: E402
-from sequences.problem import Action  # noqa: E402
+from sequences.cases.case import CaseBase, write_casebase  # noqa: E402
+from sequences.cases.caselog import CaseLogWriter, CaseRecord, ClientRef  # noqa: E402
+from sequences.cases.problem import Action  # noqa: E402
+from sequences.connecting.build import case_problem  # noqa: E402
 
 TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
 

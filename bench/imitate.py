@@ -4,7 +4,7 @@ The issue's goals: one decision within the cycle, at most 10 ms on a 150,000-cas
 offline evaluation of 7,000 test cases against 150,000 cases in under 30 s. The case base is
 ``bench/search.py``'s (the shared traces and jittered copies of them); the stimuli are its
 cases perturbed the same way (what a player meets is near what was recorded, never the same).
-A decision is :meth:`sequences.imitation.Imitator.decide`: the search, the vote (``--k``) and
+A decision is :meth:`sequences.active.imitation.Imitator.decide`: the search, the vote (``--k``) and
 the adaptation. Prints medians and p99 per decision (ms) for k = 1 and k = 5, the offline
 rate (ms a test case, and what 7,000 would take), writes bench/results/imitate.json.
 
@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 from results_file import write_results  # noqa: E402
 from search import build, jitter  # noqa: E402
 
-from sequences.imitation import Imitator, offline_evaluation  # noqa: E402
-from sequences.search import CaseIndex  # noqa: E402
+from sequences.active.imitation import Imitator, offline_evaluation  # noqa: E402
+from sequences.store.search import CaseIndex  # noqa: E402
 
 
 def main() -> None:

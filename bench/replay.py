@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from fakeserver.bridge.importer import import_trace  # noqa: E402
 from fakeserver.bridge.trace import open_text  # noqa: E402
-from sequences.evaluation import evaluate  # noqa: E402
+from sequences.experiments.evaluation import evaluate  # noqa: E402
 
 
 def recorded(path: Path) -> list[dict]:

@@ -26,8 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fakeserver.bridge.importer import import_trace  # noqa: E402
-from sequences.case import CaseBase  # noqa: E402
-from sequences.search import CaseIndex  # noqa: E402
+from sequences.cases.case import CaseBase  # noqa: E402
+from sequences.store.search import CaseIndex  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
 

@@ -7,7 +7,7 @@
 Each of its N players connects as a real agent does (init, then the server's dedicated port),
 and every cycle builds its scene as the case base's importer does (the see that came in the
 cycle, or none; the sense_body; what it heard), retrieves and adapts an action with
-:class:`sequences.imitation.Imitator`, and sends it as the cycle's body command:
+:class:`sequences.active.imitation.Imitator`, and sends it as the cycle's body command:
 
 * it asks for synch-see (older versions) and ``--view`` (the command's default: the view
   width most of the case base's cases had);
@@ -54,10 +54,10 @@ from fakeserver.protocol import (
     Think,
 )
 from fakeserver.protocol.events import Move
-from sequences.imitation import Decision, Imitator
-from sequences.mining import ProblemOfInterest, ProblemsWriter
-from sequences.problem import Problem
-from sequences.scene import BodySense, Scene
+from sequences.active.imitation import Decision, Imitator
+from sequences.active.mining import ProblemOfInterest, ProblemsWriter
+from sequences.cases.problem import Problem
+from sequences.cases.scene import BodySense, Scene
 
 __all__ = ["FORMATION", "Player", "run_players"]
 

@@ -21,7 +21,7 @@ between those and what came back through the daemon is a daemon fault.
   and it chases with ``unum - 7`` more dash power (as player 7, neither changes), so an
   expert placed at another number than the observed player answers differently.
 
-Scenes are :class:`sequences.scene.Scene` values; a scene without a see (``objects`` None) is
+Scenes are :class:`sequences.cases.scene.Scene` values; a scene without a see (``objects`` None) is
 a cycle with nothing new seen.
 """
 
@@ -31,8 +31,8 @@ from collections.abc import Iterable
 
 import attrs
 
-from sequences.problem import Action
-from sequences.scene import Scene
+from sequences.cases.problem import Action
+from sequences.cases.scene import Scene
 
 __all__ = ["ReactivePolicy", "MemoryPolicy", "make_policy", "answers"]
 

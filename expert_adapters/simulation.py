@@ -21,8 +21,8 @@ import numpy as np
 
 from fakeserver.bridge.render import wire_scene
 from fakeserver.bridge.view import see_from
-from sequences.case import Case, CaseBase, Episode
-from sequences.scene import BodySense, Scene, SeenObject
+from sequences.cases.case import Case, CaseBase, Episode
+from sequences.cases.scene import BodySense, Scene, SeenObject
 
 from .policies import make_policy
 

@@ -49,8 +49,8 @@ from fakeserver.protocol import (
     SynchSee,
     Think,
 )
-from sequences.problem import Action
-from sequences.scene import Scene
+from sequences.cases.problem import Action
+from sequences.cases.scene import Scene
 
 from .policies import make_policy
 

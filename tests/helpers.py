@@ -18,8 +18,8 @@ from fakeserver.protocol import (
     Think,
     Turn,
 )
-from sequences.problem import Action, Problem, Sequence, SequenceHeader
-from sequences.scene import BodySense, Scene, SeenObject
+from sequences.cases.problem import Action, Problem, Sequence, SequenceHeader
+from sequences.cases.scene import BodySense, Scene, SeenObject
 
 
 def numbered_sequence(n: int, seq_id: str = "seq-1", **header) -> Sequence:
@@ -122,7 +122,7 @@ async def fuzz_daemon(
     from expert_adapters.fuzz import datagrams
     from fakeserver.daemon.control import handle_request
     from fakeserver.daemon.daemon import FakeServer, ServeConfig
-    from sequences.seqfile import sequence_to_lines
+    from sequences.cases.seqfile import sequence_to_lines
 
     spin = {"spin": 0} if virtual else {}
     server = FakeServer(ServeConfig(port=0, time_scale=time_scale, case_log=str(case_log), **spin))

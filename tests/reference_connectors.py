@@ -2,7 +2,7 @@
 paper's Algorithm 1 reads (recursing one step at a time), to check the vectorised one against.
 
 It matches plainly, object by object (``reference_match``: identity, then the assignment
-rule ``sequences.connectors._match`` states), and then, one problem at a time, moves every
+rule ``sequences.connecting.stimuli.match_objects`` states), and then, one problem at a time, moves every
 stimulus by at most its bound: matched ones toward their match, leavers
 out across the nearest cone edge (gone once beyond it), entrants in from the edge once their
 turn comes (when a leaver of their type goes, or at once when there are more entrants)."""
@@ -14,9 +14,9 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from sequences.field import visible_angle
-from sequences.scene import object_type
-from sequences.similarity import position
+from sequences.cases.field import visible_angle
+from sequences.cases.scene import object_type
+from sequences.store.similarity import position
 
 # The tables of the reference, written here from what they stand for, not taken from the
 # implementation (a wrong table there must show as a difference): the attributes of a seen

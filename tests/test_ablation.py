@@ -1,4 +1,4 @@
-"""The ablation (sequences/ablation.py): the whole window with one component of the gap taken
+"""The ablation (sequences/experiments/ablation.py): the whole window with one component of the gap taken
 from the jump, its trials in the connecting design, its figures and its report."""
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ import pytest
 from expert_adapters.simulation import observed_case_base
 from fakeserver.commands.engine import ExpertSettings
 from fakeserver.commands.experiment import run_campaign
-from sequences import experiments as X
-from sequences.ablation import COMPONENTS, CONDITIONS, ablated_problems, ablation_rows
-from sequences.build import case_problems
-from sequences.case import write_casebase
-from sequences.scene import Heard, SeenObject
+from sequences.cases.case import write_casebase
+from sequences.cases.scene import Heard, SeenObject
+from sequences.connecting.build import case_problems
+from sequences.experiments import designs as X
+from sequences.experiments.ablation import COMPONENTS, CONDITIONS, ablated_problems, ablation_rows
 
 
 @pytest.fixture(scope="module")

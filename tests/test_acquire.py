@@ -1,4 +1,4 @@
-"""The active loop end to end (``fakeserver acquire``, sequences.acquire): one round with the
+"""The active loop end to end (``fakeserver acquire``, sequences.active.acquire): one round with the
 memory stub as the expert on the shared helios-base game, its campaign folder, report and
 resume."""
 
@@ -11,8 +11,8 @@ import sys
 import attrs
 import pytest
 
-from sequences.case import CaseBase, Episode
-from sequences.search import CaseIndex
+from sequences.cases.case import CaseBase, Episode
+from sequences.store.search import CaseIndex
 
 from paths import DATA, ROOT
 
@@ -30,7 +30,7 @@ def helios_cb():
 def test_a_round_of_acquire_with_the_memory_stub_raises_coverage_and_adds_rare_actions(tmp_path, helios_cb):
     """The loop end to end in CI: the shared helios-base trace cut in three by time (learn,
     secondary to mine, held-out test), the memory stub as the expert, one round."""
-    from sequences.case import read_casebase, write_casebase
+    from sequences.cases.case import read_casebase, write_casebase
 
     e = helios_cb.episodes[0]
     n = len(e.cases)
@@ -45,8 +45,8 @@ def test_a_round_of_acquire_with_the_memory_stub_raises_coverage_and_adds_rare_a
     first, secondary, test = part(0.0, 0.2, "first"), part(0.2, 0.5, "secondary"), part(0.8, 0.9, "test")
     # runtime problems, as `fakeserver imitate --log-uncovered` writes them: 20 stimuli of the
     # game's 60-70% that the first case base does not cover
-    from sequences.mining import ProblemOfInterest, ProblemsWriter
-    from sequences.problem import Problem
+    from sequences.active.mining import ProblemOfInterest, ProblemsWriter
+    from sequences.cases.problem import Problem
 
     index = CaseIndex(read_casebase(first))
     runtime = tmp_path / "runtime.jsonl"
@@ -83,8 +83,8 @@ def test_a_round_of_acquire_with_the_memory_stub_raises_coverage_and_adds_rare_a
     first_case = added.episodes[0].cases[0]
     assert first_case.source.startswith("active: round 1, connect:r1-p") and "stub-memory" in first_case.source
     assert added.action_counts()["kick"] >= rare["kick"]["answered_so"]
-    from sequences.cache import load_casebase
-    from sequences.store import open_store, part_files
+    from sequences.store.arrow import open_store, part_files
+    from sequences.store.opening import load_casebase
 
     assert len(part_files(camp / "casebase.arrow")) == 1  # the round's answers, appended
     assert len(open_store(camp / "casebase.arrow", parts=0)) == len(read_casebase(first))
@@ -101,10 +101,10 @@ def test_a_round_of_acquire_with_the_memory_stub_raises_coverage_and_adds_rare_a
 
 
 def test_a_round_puts_the_rare_problems_first_then_the_least_covered():
-    from sequences.acquire import select_targets
-    from sequences.mining import ProblemOfInterest
-    from sequences.problem import Problem
-    from sequences.scene import Scene
+    from sequences.active.acquire import select_targets
+    from sequences.active.mining import ProblemOfInterest
+    from sequences.cases.problem import Problem
+    from sequences.cases.scene import Scene
 
     def poi(i, reasons, sim):
         return ProblemOfInterest("sec", i, i, reasons, sim, None, "kick" if "rare" in reasons else "dash", 0.01, "T")
@@ -128,7 +128,7 @@ def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_o
     import fakeserver.commands.run as run
     from fakeserver.commands.acquire import _present
     from fakeserver.commands.engine import ExpertSettings
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     from helpers import numbered_sequence
 

@@ -12,7 +12,7 @@ import time
 import trio
 
 from fakeserver.commands.run import free_port
-from sequences.seqfile import write_sequences
+from sequences.cases.seqfile import write_sequences
 
 from helpers import ScriptedAgent, numbered_sequence
 

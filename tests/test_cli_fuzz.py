@@ -6,7 +6,7 @@ leave no half-written output behind.
 
 The commands run in this process (``fakeserver.commands.cli.main``), so that an uncaught
 exception fails the test with its traceback; the faults of a full disk are injected through
-``FAKESERVER_FAULTS`` (:mod:`sequences.storage`)."""
+``FAKESERVER_FAULTS`` (:mod:`sequences.cases.storage`)."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ import pytest
 
 from fakeserver.commands.cli import main as cli_main
 from fakeserver.commands.run import free_port
-from sequences.caselog import CaseLogWriter, CaseRecord, ClientRef
-from sequences.seqfile import write_sequences
+from sequences.cases.caselog import CaseLogWriter, CaseRecord, ClientRef
+from sequences.cases.seqfile import write_sequences
 
 from helpers import numbered_sequence
 
@@ -300,7 +300,7 @@ def test_acquire_resume_over_a_corrupt_campaign_leaves_it(tmp_path, good, capsys
 
 
 def test_evaluate_of_an_empty_log_is_no_score(tmp_path, capsys):
-    from sequences.caselog import CaseLogWriter
+    from sequences.cases.caselog import CaseLogWriter
 
     log = tmp_path / "cases.jsonl"
     CaseLogWriter(log).close()  # a header and nothing else

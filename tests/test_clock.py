@@ -150,7 +150,7 @@ async def test_a_lone_expert_gets_the_recorded_phase_and_cycle_lengths(autojump_
     import attrs
 
     from fakeserver.daemon.control import handle_request
-    from sequences.seqfile import sequence_to_lines
+    from sequences.cases.seqfile import sequence_to_lines
 
     server, starts = _server_with_cycle_starts(tmp_path)
     seq = numbered_sequence(3, "phase", timing="recorded")

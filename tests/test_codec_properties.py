@@ -457,7 +457,7 @@ def test_a_sense_body_template_formats_as_the_whole_event(version, commands, sta
     from fakeserver.core.session import CycleContext, PlayerSession
     from fakeserver.protocol import SenseBodyTemplate, format_sense_body
     from fakeserver.protocol.client_messages import parse_player_datagram
-    from sequences.scene import BodySense
+    from sequences.cases.scene import BodySense
 
     session = PlayerSession(Slot("A", "l", 3, version))
     base = sense_body_event(0, BodySense(stamina=stamina, capacity=120000.0, speed=0.3))

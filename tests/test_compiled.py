@@ -18,10 +18,10 @@ from fakeserver.core.compiled import CompiledProblems, compile_text, facts_of
 from fakeserver.core.servercore import Opened, ServerCore
 from fakeserver.daemon.compiling import Compiler
 from fakeserver.protocol import ClientConnection, Init, SenseBodyTemplate
-from sequences.build import episode_stretch
-from sequences.case import CaseBase
-from sequences.problem import Sequence
-from sequences.seqfile import read_sequence_text, sequence_to_lines
+from sequences.cases.case import CaseBase
+from sequences.cases.problem import Sequence
+from sequences.cases.seqfile import read_sequence_text, sequence_to_lines
+from sequences.connecting.build import episode_stretch
 
 from paths import DATA
 
@@ -84,7 +84,7 @@ def test_a_compiled_problem_is_the_codecs_own_output(games, trace, version, wher
 
 
 def sequence_to_lines_one(problems, i) -> str:
-    from sequences.seqfile import problem_to_json
+    from sequences.cases.seqfile import problem_to_json
 
     return json.dumps(problem_to_json(problems[i], i))
 
@@ -318,7 +318,7 @@ def test_a_damaged_compiled_file_is_one_error_naming_it(tmp_path_factory, compil
     (its buffers' checksums then still match) is refused with one SequenceFileError naming
     it, or read whole; never another exception, never a problem that fails when asked."""
     from fakeserver.core.compiled import read_compiled
-    from sequences.textfiles import SequenceFileError
+    from sequences.cases.textfiles import SequenceFileError
 
     tmp = tmp_path_factory.mktemp("damaged")
     raw = bytearray(compiled_bytes)

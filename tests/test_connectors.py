@@ -20,9 +20,9 @@ from reference_connectors import (  # the tests' own tables
 
 from fakeserver.bridge.render import see_event
 from fakeserver.protocol import format_see, parse_see
-from sequences.connectors import SceneTable, connect_many, connectors
-from sequences.problem import Problem
-from sequences.scene import BodySense, Scene, SeenObject, object_type
+from sequences.cases.problem import Problem
+from sequences.cases.scene import BodySense, Scene, SeenObject, object_type
+from sequences.connecting.connectors import SceneTable, connect_many, connectors
 
 FLAGS = [
     ("c",),

@@ -26,8 +26,8 @@ from fakeserver.protocol import (
     frame,
 )
 from fakeserver.protocol.events import Catch
-from sequences.caselog import CaseLogWriter, read_caselog
-from sequences.problem import ACTION_ARITY, Action
+from sequences.cases.caselog import CaseLogWriter, read_caselog
+from sequences.cases.problem import ACTION_ARITY, Action
 
 from helpers import numbered_sequence
 
@@ -242,7 +242,7 @@ def test_a_long_feed_holds_its_problems_as_lines_and_prepares_only_near_its_step
     made for a window ahead and let go behind, and a finished feed keeps its summary only;
     what is presented and logged is the same as from the problems themselves."""
     from fakeserver.core.feeding import FORGET_EVERY, KEEP_BEHIND, PREPARE_AHEAD
-    from sequences.seqfile import CompactProblems, read_sequences, write_sequences
+    from sequences.cases.seqfile import CompactProblems, read_sequences, write_sequences
 
     n = PREPARE_AHEAD + 3 * FORGET_EVERY + 5
     path = tmp_path / "long.jsonl"
@@ -276,7 +276,7 @@ def test_a_long_feed_holds_its_problems_as_lines_and_prepares_only_near_its_step
 def test_a_file_of_many_sequences_is_decoded_up_to_the_budget_and_held_as_lines_past_it(tmp_path):
     """A campaign's one file of thousands of sequences: its first sequences until the budget
     of decoded problems is reached, the rest as lines; the same problems either way."""
-    from sequences.seqfile import CompactProblems, read_sequences, write_sequences
+    from sequences.cases.seqfile import CompactProblems, read_sequences, write_sequences
 
     path = tmp_path / "many.jsonl"
     write_sequences(path, [numbered_sequence(10, f"s{k}") for k in range(8)])
@@ -295,7 +295,7 @@ def test_the_case_log_fsyncs_off_the_callers_thread_and_loses_nothing(tmp_path):
     thread of the writer's makes it, and closing waits for it."""
     import threading
 
-    from sequences.caselog import ClientRef, SequenceEndRecord
+    from sequences.cases.caselog import ClientRef, SequenceEndRecord
 
     path = tmp_path / "cases.jsonl"
     writer = CaseLogWriter(path)

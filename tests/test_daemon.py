@@ -12,7 +12,7 @@ from fakeserver.core.options import parse_rcss_options
 from fakeserver.daemon.control import ControlClient, handle_request, serve_control
 from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.protocol import ChangeView, Hear, See, SenseBody
-from sequences.seqfile import sequence_to_lines, write_sequences
+from sequences.cases.seqfile import sequence_to_lines, write_sequences
 
 from helpers import ScriptedAgent, numbered_sequence
 
@@ -357,8 +357,8 @@ async def test_unix_control_socket(tmp_path):
 
 async def test_kick_counts_only_when_the_ball_is_kickable(tmp_path):
     from fakeserver.protocol import Done, Kick, SenseBody, Think
-    from sequences.problem import Problem, Sequence, SequenceHeader
-    from sequences.scene import BodySense, Scene, SeenObject
+    from sequences.cases.problem import Problem, Sequence, SequenceHeader
+    from sequences.cases.scene import BodySense, Scene, SeenObject
 
     def problem(d):
         return Problem(

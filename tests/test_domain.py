@@ -11,15 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fakeserver.bridge.importer import import_caselog, import_trace
-from sequences.case import CaseBase, read_casebase, write_casebase
-from sequences.caselog import CaseRecord, ClientRef, LoggedDatagram, case_record_line
-from sequences.evaluation import evaluate, format_table
-from sequences.mining import mine
-from sequences.problem import ACTION_ARITY, Action, Problem
-from sequences.scene import BodySense, Scene, SeenObject
-from sequences.search import CaseIndex
-from sequences.seqfile import SequenceFileError, action_to_json
-from sequences.similarity import similarity
+from sequences.active.mining import mine
+from sequences.cases.case import CaseBase, read_casebase, write_casebase
+from sequences.cases.caselog import CaseRecord, ClientRef, LoggedDatagram, case_record_line
+from sequences.cases.problem import ACTION_ARITY, Action, Problem
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.cases.seqfile import SequenceFileError, action_to_json
+from sequences.experiments.evaluation import evaluate, format_table
+from sequences.store.search import CaseIndex
+from sequences.store.similarity import similarity
 
 from paths import DATA
 
@@ -280,8 +280,8 @@ def test_the_store_cache_of_a_json_case_base_round_trip_and_staleness(tmp_path, 
     import os
     import time
 
-    from sequences.cache import cache_path, load_casebase
-    from sequences.store import StoredCases, open_store
+    from sequences.store.arrow import StoredCases, open_store
+    from sequences.store.opening import cache_path, load_casebase
 
     episode, _ = carleton
     cb = CaseBase((attrs.evolve(episode, cases=episode.cases[:400]),))
@@ -305,7 +305,7 @@ def test_the_store_cache_of_a_json_case_base_round_trip_and_staleness(tmp_path, 
 
 
 def test_episode_stretch_orders_cuts_connects_and_warms_up(helios):
-    from sequences.build import episode_stretch
+    from sequences.connecting.build import episode_stretch
 
     cb = CaseBase((helios[0],))
     orig = episode_stretch(cb, "helios_base_l_7", 250, 300, context=5)
@@ -329,9 +329,9 @@ def test_episode_stretch_orders_cuts_connects_and_warms_up(helios):
 def test_connecting_many_problems_equals_connecting_each(index, helios):
     """connect_problems makes all connections in one batch; each sequence is what
     connect_problem makes of its target alone, and walks from the nearest case to it."""
-    from sequences.build import connect_problem, connect_problems
-    from sequences.problem import Problem
-    from sequences.scene import Scene
+    from sequences.cases.problem import Problem
+    from sequences.cases.scene import Scene
+    from sequences.connecting.build import connect_problem, connect_problems
 
     cases = [c for c in helios[0].cases if c.scene.objects][100:400:60]
     # every other object of a known scene: a problem no case equals
@@ -374,7 +374,7 @@ def test_play_modes_of_referee_messages(helios):
 
 
 def test_a_tired_player_stays_tired_in_a_sequence_file():
-    from sequences.seqfile import read_sequence_text, sequence_to_lines
+    from sequences.cases.seqfile import read_sequence_text, sequence_to_lines
 
     from helpers import numbered_sequence
 
@@ -387,7 +387,7 @@ def test_a_tired_player_stays_tired_in_a_sequence_file():
 
 
 def test_read_headers_reads_the_headers_alone(tmp_path):
-    from sequences.seqfile import read_headers, read_sequences, write_sequences
+    from sequences.cases.seqfile import read_headers, read_sequences, write_sequences
 
     from helpers import numbered_sequence
 
@@ -400,7 +400,7 @@ def test_read_headers_reads_the_headers_alone(tmp_path):
 def test_the_store_cache_keeps_every_timing_field_and_a_cases_source(tmp_path, carleton):
     """The phase lock needs answer_offset_ms: a case base read the second time (from its
     cache) lost it, and a sequence made from it left the lock nothing to lock to."""
-    from sequences.cache import load_casebase
+    from sequences.store.opening import load_casebase
 
     episode, _ = carleton
     cases = tuple(
@@ -505,16 +505,16 @@ def full_objects(draw):
 def test_a_seen_object_reads_back_as_written(o):
     """The reader builds objects positionally from a remembered id: every field lands where
     it belongs."""
-    from sequences.seqfile import _Where, object_from_json, object_to_json
+    from sequences.cases.seqfile import Where, object_from_json, object_to_json
 
-    assert object_from_json(json.loads(json.dumps(object_to_json(o))), _Where("x", 1), "o") == o
+    assert object_from_json(json.loads(json.dumps(object_to_json(o))), Where("x", 1), "o") == o
 
 
 def test_a_gap_inside_a_stoppage_keeps_the_clock_standing(helios):
     """Two cases of one episode and one time: the recorded clock stood still from one to
     the other (it never goes back), so the jump and the steps that stand for the cases
     between keep the wire time standing too; across a change of time they do not."""
-    from sequences.build import bridge_pairs, case_problem
+    from sequences.connecting.build import bridge_pairs, case_problem
 
     cases = helios[0].cases
     at_268 = [c for c in cases if c.time == 268]

@@ -1,4 +1,4 @@
-"""The paper's experiments (``sequences.experiments``, ``fakeserver experiment``): the designs
+"""The paper's experiments (``sequences.experiments.designs``, ``fakeserver experiment``): the designs
 follow the paper's protocol, shards split a campaign exactly, scoring picks the whole
 presentations, and end to end with stub experts the figures are what their policies must
 give: the memory stub original > with connecting > without > random, the reactive stub the
@@ -21,18 +21,18 @@ from expert_adapters.simulation import observed_case_base
 from fakeserver.commands.demo import replay_offline, run_demo
 from fakeserver.commands.engine import ExpertSettings
 from fakeserver.commands.experiment import run_campaign
-from sequences import experiments as X
-from sequences.case import CaseBase, Episode, write_casebase
-from sequences.caselog import (
+from sequences.cases.case import CaseBase, Episode, write_casebase
+from sequences.cases.caselog import (
     CaseLogContents,
     CaseRecord,
     ClientRef,
     SequenceEndRecord,
     read_caselog,
 )
-from sequences.problem import Action, Problem
-from sequences.scene import Scene, SeenObject
-from sequences.seqfile import read_headers
+from sequences.cases.problem import Action, Problem
+from sequences.cases.scene import Scene, SeenObject
+from sequences.cases.seqfile import read_headers
+from sequences.experiments import designs as X
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +110,7 @@ def test_a_share_has_its_wilson_interval(n, data):
     """Checked against scipy's (binomtest(...).proportion_ci(method="wilson"))."""
     from scipy.stats import binomtest
 
-    from sequences.shares import wilson
+    from sequences.experiments.shares import wilson
 
     k = data.draw(st.integers(0, n))
     ref = binomtest(k, n).proportion_ci(method="wilson")
@@ -121,7 +121,7 @@ def test_a_share_has_its_wilson_interval(n, data):
 
 
 def test_recovered_is_the_share_of_the_gap_with_a_bootstrap_interval():
-    from sequences.recovery import recovered
+    from sequences.experiments.recovery import recovered
 
     with_, without, whole = {"0": 0.8, "1": 0.7, "2": 0.75}, {"0": 0.6, "1": 0.5, "2": 0.55}, {"0": 1.0, "1": 0.9, "2": 0.95}
     r = recovered(with_, without, whole)
@@ -172,7 +172,7 @@ def test_random_order_shows_a_case_without_a_see_with_its_players_last(data_dir)
     """Krislet sees every 150 ms, so a third of its cycles have no see: in the original
     order the agent still has the last one, and shuffled the case keeps it."""
     from fakeserver.bridge.importer import import_trace
-    from sequences.build import episode_stretch
+    from sequences.connecting.build import episode_stretch
 
     episode, _ = import_trace(data_dir / "krislet_small_1.lsf")
     last, had = None, {}
@@ -194,7 +194,7 @@ def test_random_order_shows_a_case_without_a_see_with_its_players_last(data_dir)
 
 
 def test_order_agreement_compares_each_problem_across_the_orders(cb):
-    from sequences.agreement import order_agreement
+    from sequences.experiments.agreement import order_agreement
 
     trials = X.ordering_trials(cb, runs=2, seed=0)
     headers = {t.id: t.sequence.header for t in trials}
@@ -319,7 +319,7 @@ def _record(seq, feed, step, role, known, answered):
 
 
 def test_scoring_takes_the_last_whole_presentation():
-    from sequences.problem import SequenceHeader
+    from sequences.cases.problem import SequenceHeader
 
     h = SequenceHeader(
         "x", extra=(("experiment", "ordering"), ("condition", "original"), ("run", 0))
@@ -371,7 +371,7 @@ def test_hidden_state_finds_the_same_scene_answered_otherwise():
         Action("dash", (50.0,)),
         Action("dash", (50.0,)),
     ]
-    from sequences.case import Case
+    from sequences.cases.case import Case
 
     e = Episode(
         "e", tuple(Case(s, a, t, "e", t) for t, (s, a) in enumerate(zip(scenes, acts, strict=True)))
@@ -531,7 +531,7 @@ def test_mining_counts_the_rare_action(tmp_path):
     report = (tmp_path / "m" / "report.md").read_text()
     assert "| mined (rare action) |" in report
     # each share with its 95% (Wilson) interval, in the table and in a plot of its own
-    from sequences.shares import wilson
+    from sequences.experiments.shares import wilson
 
     for r in (mined, drawn):
         assert tuple(r["interval"]) == wilson(r["answered"], 15)
@@ -778,7 +778,7 @@ def test_the_kubernetes_job_gives_each_pod_its_shard(tmp_path):
 
 def test_a_campaign_file_is_fed_in_chunks_cut_at_sequence_headers(tmp_path):
     from fakeserver.commands.engine import _chunks
-    from sequences.seqfile import read_sequences, write_sequences
+    from sequences.cases.seqfile import read_sequences, write_sequences
 
     cb = observed_case_base("memory", episodes=1, cycles=200, seed=0)
     seqs = [t.sequence for t in X.depth_trials(cb, targets=9, depths=(0, 3, 7), seed=1)]
@@ -818,10 +818,10 @@ def test_as_observed_experts_take_the_observed_team_name():
 
 def test_run_and_acquire_as_observed_take_the_observed_team_name(tmp_path):
     from fakeserver.commands.engine import observed_team as _observed_team
-    from sequences.problem import Sequence, SequenceHeader
+    from sequences.cases.problem import Sequence, SequenceHeader
 
     path = tmp_path / "s.jsonl"
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     write_sequences(path, [Sequence(SequenceHeader("a"), ()), Sequence(SequenceHeader("b", team="HELIOS_base"), ())])
     assert _observed_team([str(path)], True) == "HELIOS_base"
@@ -852,7 +852,7 @@ def test_a_campaign_presents_each_run_as_it_is_designed_and_the_design_is_the_wh
     designed: sequences.jsonl holds the very trials make_trials gives, in its order, every
     trial is answered, and a design that did not finish is made again on --resume."""
     from fakeserver.commands.campaign import make_trials, trial_units
-    from sequences.seqfile import read_sequences, sequence_to_lines
+    from sequences.cases.seqfile import read_sequences, sequence_to_lines
 
     cb = observed_case_base("memory", episodes=1, cycles=300, seed=5)
     write_casebase(tmp_path / "cb.jsonl", cb)

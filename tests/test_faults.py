@@ -1,6 +1,6 @@
 """Faults: a full disk, an I/O error, a read-only file system or a file removed under a
 writer never loses a record taken in and never leaves a broken line or a half-written
-output. The faults are injected (:class:`sequences.storage.FaultyFiles`), so CI runs them
+output. The faults are injected (:class:`sequences.cases.storage.FaultyFiles`), so CI runs them
 without special file systems. Every loop is bounded in count and time."""
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 from fakeserver.daemon.control import handle_request
 from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.daemon.status import status_of
-from sequences.caselog import CaseLogWriter, read_caselog
-from sequences.seqfile import sequence_to_lines
-from sequences.storage import (
+from sequences.cases.caselog import CaseLogWriter, read_caselog
+from sequences.cases.seqfile import sequence_to_lines
+from sequences.cases.storage import (
     AppendLog,
     FaultyFiles,
     OutputError,
@@ -109,7 +109,7 @@ def test_case_log_on_a_read_only_file_system_names_the_file(tmp_path):
 
 
 def test_case_log_counts_cases_and_ends_apart(tmp_path):
-    from sequences.caselog import ClientRef, SequenceEndRecord
+    from sequences.cases.caselog import ClientRef, SequenceEndRecord
 
     w = CaseLogWriter(tmp_path / "cases.jsonl")
     w.write_end(SequenceEndRecord("s", 1, False, 0, 3, ClientRef("T", 1, "l", 19), "gone"))
@@ -273,7 +273,7 @@ def test_a_campaign_on_a_full_disk_fails_in_one_line_and_resumes_whole(
     with the report an uninterrupted campaign gives."""
     from expert_adapters.simulation import observed_case_base
     from fakeserver.commands.cli import main
-    from sequences.case import write_casebase
+    from sequences.cases.case import write_casebase
 
     write_casebase(tmp_path / "cb.jsonl", observed_case_base("reactive", episodes=1, cycles=200, seed=3))
     common = ["experiment", "connecting", "--case-base", str(tmp_path / "cb.jsonl"), "--expert",

@@ -19,10 +19,10 @@ from fakeserver.protocol import (
     parse_server_message,
 )
 from fakeserver.protocol.timing import classic_see_offsets
-from sequences.build import episode_stretch
-from sequences.case import CaseBase
-from sequences.problem import Action, Problem, Sequence, SequenceHeader
-from sequences.scene import BodySense, Heard, Scene, SeenObject
+from sequences.cases.case import CaseBase
+from sequences.cases.problem import Action, Problem, Sequence, SequenceHeader
+from sequences.cases.scene import BodySense, Heard, Scene, SeenObject
+from sequences.connecting.build import episode_stretch
 
 ADDR = ("127.0.0.1", 40001)
 

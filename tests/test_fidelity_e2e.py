@@ -17,10 +17,10 @@ from fakeserver.commands.engine import ExpertSettings
 from fakeserver.commands.engine import observed_places as _observed_places
 from fakeserver.commands.engine import with_preset_options as _with_preset_options
 from fakeserver.commands.run import run_loop
-from sequences.build import episode_stretch
-from sequences.case import CaseBase
-from sequences.caselog import read_caselog
-from sequences.seqfile import write_sequences
+from sequences.cases.case import CaseBase
+from sequences.cases.caselog import read_caselog
+from sequences.cases.seqfile import write_sequences
+from sequences.connecting.build import episode_stretch
 
 from helpers import numbered_sequence
 

@@ -11,7 +11,7 @@ import pytest
 from fakeserver.bridge.render import see_event
 from fakeserver.bridge.view import see_from
 from fakeserver.protocol import format_see, parse_see, unframe
-from sequences.field import LANDMARKS, initial_position
+from sequences.cases.field import LANDMARKS, initial_position
 
 from paths import TRANSCRIPTS
 

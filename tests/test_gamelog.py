@@ -25,13 +25,13 @@ from fakeserver.core.monitor import monitor_params
 from fakeserver.core.options import parse_rcss_options
 from fakeserver.protocol import rcg
 from fakeserver.protocol.rcg import RcgError, read_rcg
-from sequences.build import case_problem
-from sequences.caselog import CaseRecord, iter_caselog
-from sequences.problem import Problem
-from sequences.scene import BodySense, Scene, SeenObject
-from sequences.seqfile import write_sequences
-from sequences.shown import ShownWorld, worlds
-from sequences.world import localise
+from sequences.cases.caselog import CaseRecord, iter_caselog
+from sequences.cases.problem import Problem
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.cases.seqfile import write_sequences
+from sequences.connecting.build import case_problem
+from sequences.connecting.shown import ShownWorld, worlds
+from sequences.connecting.world import localise
 
 from helpers import ScriptedAgent
 from paths import DATA
@@ -162,7 +162,7 @@ def test_frames_place_the_observer_the_ball_and_players_and_keep_the_unseen_a_wh
 
 def _reference_step(w: ShownWorld, problem: Problem):
     """One problem placed by the connectors' own world (``world_of``), not the batch."""
-    from sequences.world import world_of
+    from sequences.connecting.world import world_of
 
     world = world_of(problem.scene)
     if world is None:
@@ -207,7 +207,7 @@ def _wait_control(cport, deadline=10.0):
 
 async def test_the_daemon_writes_each_experts_game_log_as_the_offline_command_does(tmp_path, helios_cb):
     e = helios_cb.episodes[0]
-    from sequences.build import episode_stretch
+    from sequences.connecting.build import episode_stretch
 
     seq = episode_stretch(helios_cb, e.id, 300, 340, seq_id="stretch")
     write_sequences(tmp_path / "seq.jsonl", [seq])

@@ -16,8 +16,8 @@ from fakeserver.core.servercore import Received, Send, ServerCore
 from fakeserver.daemon.control import handle_request
 from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.protocol import ClientConnection, Init, ProtocolError, parse_player_datagram
-from sequences.caselog import CaseLogWriter, read_caselog
-from sequences.seqfile import SequenceFileError, read_sequence_text, sequence_to_lines
+from sequences.cases.caselog import CaseLogWriter, read_caselog
+from sequences.cases.seqfile import SequenceFileError, read_sequence_text, sequence_to_lines
 
 from helpers import numbered_sequence
 
@@ -209,7 +209,7 @@ def test_run_stopped_by_sigterm_stops_its_experts_and_daemon(tmp_path):
     import sys
     import time
 
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     seq = tmp_path / "s.jsonl"
     write_sequences(seq, [numbered_sequence(600, "long")])

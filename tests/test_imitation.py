@@ -1,4 +1,4 @@
-"""The imitation agent (sequences.imitation, expert_adapters.imitator, ``fakeserver imitate``):
+"""The imitation agent (sequences.active.imitation, expert_adapters.imitator, ``fakeserver imitate``):
 its decision is the search's nearest case, adapted by the documented rule; offline scores and
 coverage; runtime identification over loopback against the daemon fed a recorded stretch."""
 
@@ -13,8 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sequences.case import CaseBase, Episode
-from sequences.imitation import (
+from sequences.active.imitation import (
     Imitator,
     adapt_action,
     coverage_sweep,
@@ -22,9 +21,10 @@ from sequences.imitation import (
     offline_evaluation,
     split_by_time,
 )
-from sequences.problem import Action
-from sequences.scene import BodySense, Scene, SeenObject
-from sequences.search import CaseIndex
+from sequences.cases.case import CaseBase, Episode
+from sequences.cases.problem import Action
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.store.search import CaseIndex
 
 from paths import DATA, ROOT
 
@@ -129,7 +129,7 @@ def test_offline_scores_coverage_and_the_split(helios_cb):
 
 
 def test_cli_offline_table_json_and_plot(tmp_path, helios_cb):
-    from sequences.case import write_casebase
+    from sequences.cases.case import write_casebase
 
     cb = tmp_path / "cb.jsonl"
     e = helios_cb.episodes[0]
@@ -156,12 +156,12 @@ def test_runtime_identification_against_the_daemon_fed_a_recorded_stretch(tmp_pa
     uncovered are exactly the presented ones whose best similarity (offline search over the
     same case base) is below T."""
     from fakeserver.commands.demo import wire_scene
-    from sequences.build import case_problems
-    from sequences.case import write_casebase
-    from sequences.caselog import read_caselog
-    from sequences.mining import read_problems
-    from sequences.problem import Sequence, SequenceHeader
-    from sequences.seqfile import write_sequences
+    from sequences.active.mining import read_problems
+    from sequences.cases.case import write_casebase
+    from sequences.cases.caselog import read_caselog
+    from sequences.cases.problem import Sequence, SequenceHeader
+    from sequences.cases.seqfile import write_sequences
+    from sequences.connecting.build import case_problems
 
     e = helios_cb.episodes[0]
     learn = CaseBase((Episode(e.id, e.cases[:600], e.team, e.side, e.unum, e.version),))

@@ -1,5 +1,7 @@
 """The layers of ``docs/architecture.md``: a module imports only its own layer and those
-below it. Read from the source with ``ast`` (nothing is imported)."""
+below it; the domain's subpackages likewise among themselves; no module imports inside a
+function (where an import circle would hide); and no import circle between modules. Read
+from the source with ``ast`` (nothing is imported)."""
 
 from __future__ import annotations
 
@@ -31,6 +33,16 @@ ALLOWED: dict[str, set[str]] = {
     },
 }
 OURS = ("sequences", "fakeserver", "expert_adapters")
+#: the domain's subpackages, lowest first: each imports only itself and those before it
+DOMAIN = (
+    "sequences.cases",
+    "sequences.store",
+    "sequences.connecting",
+    "sequences.experiments",
+    "sequences.active",
+)
+#: the library layers, where an import inside a function is not allowed
+LIBRARY = ("sequences", "fakeserver.core", "fakeserver.daemon", "fakeserver.protocol", "fakeserver.bridge")
 
 
 def layer_of(module: str) -> str:
@@ -50,23 +62,133 @@ def module_name(path: Path, root: Path = ROOT) -> str:
     return ".".join(parts)
 
 
-def imports_of(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
-    """(line, absolute module) of every import of one of our packages in the file."""
+def _targets(node: ast.Import | ast.ImportFrom, package: str) -> list[str]:
+    """The absolute module (or, for ``from package import module``, the modules) an import
+    names."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    if node.level:
+        base = package.split(".")
+        base = base[: len(base) - (node.level - 1)]
+        target = ".".join(base + ([node.module] if node.module else []))
+    else:
+        target = node.module or ""
+    return [target] + [f"{target}.{a.name}" for a in node.names]
+
+
+def _import_nodes(path: Path, root: Path):
+    """(node, absolute targets, inside a function) of every import of ours in the file."""
     name = module_name(path, root)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    out = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
-        if isinstance(node, ast.Import):
-            out += [(node.lineno, a.name) for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - (node.level - 1)]
-                target = ".".join(base + ([node.module] if node.module else []))
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    inner = {
+        id(n)
+        for f in ast.walk(tree)
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+        for n in ast.walk(f)
+    }
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            targets = [m for m in _targets(node, package) if m.split(".")[0] in OURS]
+            if targets:
+                yield node, targets, id(node) in inner
+
+
+def imports_of(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
+    """(line, absolute module) of every import of one of our packages in the file (for
+    ``from p import name``, the module ``p``)."""
+    return [(node.lineno, targets[0]) for node, targets, _ in _import_nodes(path, root)]
+
+
+def module_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    """Module -> the modules of ours it imports (``from p import m`` counts as importing the
+    module ``p.m`` where there is one, else ``p``)."""
+    paths = {module_name(p, root): p for p in sources(root)}
+    graph: dict[str, set[str]] = {m: set() for m in paths}
+    for m, path in paths.items():
+        for _, targets, _ in _import_nodes(path, root):
+            subs = [t for t in targets[1:] if t in paths]
+            for t in subs or targets[:1]:
+                if t in paths and t != m:
+                    graph[m].add(t)
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of a module graph: its strongly connected components of more than
+    one module (Tarjan's algorithm, without recursion)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found = []
+    for start in sorted(graph):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on.add(start)
+        while work:
+            v, nexts = work[-1]
+            for w in nexts:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                    break
+                if w in on:
+                    low[v] = min(low[v], index[w])
             else:
-                target = node.module or ""
-            out.append((node.lineno, target))
-    return [(line, m) for line, m in out if m.split(".")[0] in OURS]
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    scc = []
+                    while True:
+                        w = stack.pop()
+                        on.discard(w)
+                        scc.append(w)
+                        if w == v:
+                            break
+                    if len(scc) > 1:
+                        found.append(sorted(scc))
+    return found
+
+
+def imports_in_functions(root: Path = ROOT) -> list[str]:
+    """Every import of ours inside a function of a library layer, as ``file:line: module``."""
+    out = []
+    for path in sources(root):
+        name = module_name(path, root)
+        if not any(name == lib or name.startswith(lib + ".") for lib in LIBRARY):
+            continue
+        for node, targets, inner in _import_nodes(path, root):
+            if inner:
+                out.append(f"{path.relative_to(root)}:{node.lineno}: {targets[0]}")
+    return out
+
+
+def domain_of(module: str) -> int | None:
+    for k, sub in enumerate(DOMAIN):
+        if module == sub or module.startswith(sub + "."):
+            return k
+    return None
+
+
+def wrong_domain_imports(root: Path = ROOT) -> list[str]:
+    """Every import in the domain that goes to a subpackage above the importer's."""
+    wrong = []
+    for path in sources(root):
+        own = domain_of(module_name(path, root))
+        if own is None:
+            continue
+        for line, target in imports_of(path, root):
+            other = domain_of(target)
+            if other is not None and other > own:
+                wrong.append(f"{path.relative_to(root)}:{line}: {DOMAIN[own]} imports {target}")
+    return wrong
 
 
 def sources(root: Path = ROOT) -> list[Path]:
@@ -96,7 +218,7 @@ def test_the_checker_finds_planted_wrong_imports(tmp_path):
     function) and right ones beside them: it names exactly the wrong ones."""
     files = {
         "sequences/__init__.py": "",
-        "sequences/scene.py": "import math\nfrom sequences.field import x\nfrom fakeserver.protocol import See\n",
+        "sequences/cases/scene.py": "import math\nfrom sequences.cases.field import x\nfrom fakeserver.protocol import See\n",
         "fakeserver/__init__.py": "",
         "fakeserver/core/__init__.py": "",
         "fakeserver/core/cycle.py": "from ..bridge import render\nfrom ..daemon.udp import UdpSocket\n",
@@ -110,7 +232,7 @@ def test_the_checker_finds_planted_wrong_imports(tmp_path):
     assert sorted(wrong_imports(tmp_path)) == [
         "expert_adapters/stub.py:5: expert_adapters imports fakeserver.daemon (fakeserver.daemon)",
         "fakeserver/core/cycle.py:2: fakeserver.core imports fakeserver.daemon.udp (fakeserver.daemon)",
-        "sequences/scene.py:3: sequences imports fakeserver.protocol (fakeserver.protocol)",
+        "sequences/cases/scene.py:3: sequences imports fakeserver.protocol (fakeserver.protocol)",
     ]
 
 
@@ -118,3 +240,55 @@ def test_relative_imports_are_resolved():
     found = dict((m, line) for line, m in imports_of(ROOT / "fakeserver" / "core" / "servercore.py"))
     assert "fakeserver.core.feeding" in found and "fakeserver.protocol" in found
     assert "fakeserver.bridge.actions" in found
+
+
+def test_the_domain_subpackages_import_only_those_below():
+    wrong = wrong_domain_imports()
+    assert not wrong, "\n".join(wrong)
+
+
+def test_every_domain_module_is_in_a_subpackage():
+    loose = [
+        module_name(p)
+        for p in sorted((ROOT / "sequences").rglob("*.py"))
+        if module_name(p) != "sequences" and domain_of(module_name(p)) is None
+    ]
+    assert loose == []
+
+
+def test_no_library_module_imports_inside_a_function():
+    found = imports_in_functions()
+    assert not found, "\n".join(found)
+
+
+def test_no_import_circle_between_modules():
+    assert circles(module_graph()) == []
+
+
+def test_the_checkers_find_planted_circles_and_hidden_imports(tmp_path):
+    """A small tree with a circle of three modules (one leg of it hidden in a function, one
+    through ``from package import module``), a domain import going up, and right imports
+    beside them: each checker names exactly what was planted."""
+    files = {
+        "sequences/__init__.py": "",
+        "sequences/cases/__init__.py": "",
+        "sequences/cases/a.py": "from . import b\n",
+        "sequences/cases/b.py": "import math\n\n\ndef f():\n    from .c import x\n",
+        "sequences/cases/c.py": "from sequences.cases.a import y\nfrom ..store.s import z\n",
+        "sequences/store/__init__.py": "",
+        "sequences/store/s.py": "import math\n",
+        "fakeserver/__init__.py": "",
+        "fakeserver/commands/__init__.py": "",
+        "fakeserver/commands/run.py": "def main():\n    from sequences.cases import a\n",
+    }
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    assert circles(module_graph(tmp_path)) == [
+        ["sequences.cases.a", "sequences.cases.b", "sequences.cases.c"],
+    ]
+    # the command line may import lazily; the library may not
+    assert imports_in_functions(tmp_path) == ["sequences/cases/b.py:5: sequences.cases.c"]
+    assert wrong_domain_imports(tmp_path) == [
+        "sequences/cases/c.py:2: sequences.cases imports sequences.store.s"
+    ]

@@ -19,8 +19,8 @@ from fakeserver.daemon.control import handle_request
 from fakeserver.daemon.daemon import FakeServer, ServeConfig
 from fakeserver.daemon.observe import ObserveProxy, Only, parse_only
 from fakeserver.protocol import compress
-from sequences.caselog import read_caselog
-from sequences.seqfile import sequence_to_lines
+from sequences.cases.caselog import read_caselog
+from sequences.cases.seqfile import sequence_to_lines
 
 from helpers import numbered_sequence
 

@@ -17,9 +17,9 @@ from expert_adapters.policies import answers, make_policy
 from expert_adapters.simulation import observed_case_base
 from fakeserver.bridge.render import wire_scene
 from fakeserver.commands.engine import Engine, ExpertSettings
-from sequences.caselog import read_caselog
-from sequences.experiments import connecting_trials
-from sequences.seqfile import write_sequences
+from sequences.cases.caselog import read_caselog
+from sequences.cases.seqfile import write_sequences
+from sequences.experiments.designs import connecting_trials
 
 
 @pytest.fixture(scope="module")

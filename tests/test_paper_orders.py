@@ -19,12 +19,12 @@ from expert_adapters.policies import answers, make_policy
 from fakeserver.commands.demo import wire_scene
 from fakeserver.commands.engine import ExpertSettings
 from fakeserver.commands.run import run_loop
-from sequences.caselog import read_caselog
-from sequences.connectors import connectors
-from sequences.evaluation import evaluate
-from sequences.problem import Problem, Sequence, SequenceHeader
-from sequences.scene import BodySense, Scene, SeenObject
-from sequences.seqfile import write_sequences
+from sequences.cases.caselog import read_caselog
+from sequences.cases.problem import Problem, Sequence, SequenceHeader
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.cases.seqfile import write_sequences
+from sequences.connecting.connectors import connectors
+from sequences.experiments.evaluation import evaluate
 
 
 def _episode(n: int = 240) -> list[Scene]:

@@ -8,9 +8,9 @@ import pytest
 from expert_adapters.simulation import observed_case_base
 from fakeserver.commands.cli import main
 from fakeserver.commands.plot import plot_sequence
-from sequences import experiments as X
-from sequences.case import write_casebase
-from sequences.seqfile import write_sequences
+from sequences.cases.case import write_casebase
+from sequences.cases.seqfile import write_sequences
+from sequences.experiments import designs as X
 
 
 @pytest.fixture(scope="module")
@@ -98,8 +98,8 @@ def test_a_case_needs_its_case_base(capsys, tmp_path):
 def test_evaluate_draws_the_cases_answered_otherwise(tmp_path, capsys):
     """fakeserver evaluate --pictures: each case of the log answered otherwise than known,
     drawn as the expert was shown it."""
-    from sequences.caselog import CaseLogWriter, CaseRecord, ClientRef
-    from sequences.problem import Action, Problem
+    from sequences.cases.caselog import CaseLogWriter, CaseRecord, ClientRef
+    from sequences.cases.problem import Action, Problem
 
     cb = observed_case_base("memory", episodes=1, cycles=40, seed=0)
     log = tmp_path / "cases.jsonl"

@@ -1,4 +1,4 @@
-"""The run-in connector (sequences/runin.py, fakeserver/bridge/runin.py): the target's own
+"""The run-in connector (sequences/connecting/runin.py, fakeserver/bridge/runin.py): the target's own
 world rewound by the game's physics, so that stepping it forward by rcssserver's rules gives
 the target back; rendered as sees rcssserver could send; on the observed helios-base game."""
 
@@ -13,11 +13,11 @@ from hypothesis import strategies as st
 from test_world import _flag_pairs_error, _scene
 
 from fakeserver.bridge.runin import connect_runin
-from sequences.build import case_problem
-from sequences.problem import Problem
-from sequences.runin import Physics, advance, as_world, rewind
-from sequences.scene import BodySense, Scene, SeenObject
-from sequences.world import Pose, World, world_of
+from sequences.cases.problem import Problem
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.connecting.build import case_problem
+from sequences.connecting.runin import Physics, advance, as_world, rewind
+from sequences.connecting.world import Pose, World, world_of
 
 from paths import DATA
 
@@ -192,7 +192,7 @@ def test_the_start_runs_on_by_the_games_steps():
 
 def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb):
     from fakeserver.commands.common import connector_for
-    from sequences import experiments as X
+    from sequences.experiments import designs as X
 
     trials = X.connecting_trials(helios_cb, runs=1, per_run=30, seed=1, connector=connector_for("runin", helios_cb))
     exact = shown = blind = 0
@@ -221,9 +221,9 @@ def test_the_commands_take_the_runin_method(tmp_path, helios_cb):
     import attrs
 
     from fakeserver.commands.cli import main
-    from sequences.case import CaseBase, Episode, write_casebase
-    from sequences.problem import Sequence, SequenceHeader
-    from sequences.seqfile import read_sequences, write_sequences
+    from sequences.cases.case import CaseBase, Episode, write_casebase
+    from sequences.cases.problem import Sequence, SequenceHeader
+    from sequences.cases.seqfile import read_sequences, write_sequences
 
     e = helios_cb.episodes[0]
     kept = tuple(attrs.evolve(c, index=i) for i, c in enumerate(e.cases[300:700]))

@@ -16,12 +16,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fakeserver.bridge.importer import import_trace
-from sequences.cache import load_casebase, save_casebase
-from sequences.case import Case, CaseBase, Episode, write_casebase
-from sequences.problem import ACTION_ARITY, Action
-from sequences.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
-from sequences.search import _ALL_TYPES, CaseIndex, _features, scene_arrays
-from sequences.store import (
+from sequences.cases.case import Case, CaseBase, Episode, write_casebase
+from sequences.cases.problem import ACTION_ARITY, Action
+from sequences.cases.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
+from sequences.cases.textfiles import SequenceFileError
+from sequences.store.arrow import (
     StoredCases,
     append_store,
     drop_parts,
@@ -29,7 +28,9 @@ from sequences.store import (
     parts_dir,
     write_store,
 )
-from sequences.textfiles import SequenceFileError
+from sequences.store.opening import load_casebase, save_casebase
+from sequences.store.search import CaseIndex, _features, scene_arrays
+from sequences.store.slots import ALL_TYPES
 
 from paths import DATA
 
@@ -45,9 +46,9 @@ ids = st.sampled_from(
 
 @st.composite
 def seen(draw):
-    from sequences.scene_json import _id_fields
+    from sequences.cases.scene_json import id_fields
 
-    ident = _id_fields(draw(ids))
+    ident = id_fields(draw(ids))
     chg = draw(st.booleans())
     return SeenObject(
         *ident,
@@ -188,14 +189,14 @@ def test_index_columns_equal_the_plain_reference(games, stored):
         for c in e.cases:
             sa = scene_arrays(c.scene, e.team)
             np.testing.assert_allclose(feats[row], _features(sa), atol=1e-9)
-            assert counts[row].tolist() == [len(sa.residual.get(t, ())) for t in _ALL_TYPES]
+            assert counts[row].tolist() == [len(sa.residual.get(t, ())) for t in ALL_TYPES]
             row += 1
 
 
 @given(st.lists(st.lists(seen(), max_size=10), min_size=1, max_size=6), st.sampled_from([None, "A", "B"]))
 @settings(max_examples=100, deadline=None)
 def test_index_columns_equal_the_reference_on_any_scene(scenes, team):
-    from sequences.store_schema import cases_table
+    from sequences.store.schema import cases_table
 
     cases = [Case(Scene(tuple(objs)), Action(), 0, "e", i) for i, objs in enumerate(scenes)]
     t = cases_table(cases, [team] * len(cases))
@@ -204,7 +205,7 @@ def test_index_columns_equal_the_reference_on_any_scene(scenes, team):
     for i, c in enumerate(cases):
         sa = scene_arrays(c.scene, team)
         np.testing.assert_allclose(feats[i], _features(sa), atol=1e-9)
-        assert counts[i].tolist() == [len(sa.residual.get(t, ())) for t in _ALL_TYPES]
+        assert counts[i].tolist() == [len(sa.residual.get(t, ())) for t in ALL_TYPES]
 
 
 def test_the_search_over_a_store_equals_the_search_over_objects(games, stored):
@@ -224,7 +225,7 @@ def test_the_search_over_a_store_equals_the_search_over_objects(games, stored):
 
 
 def test_a_split_of_a_store_is_searched_from_its_rows(games, stored):
-    from sequences.imitation import split_by_time
+    from sequences.active.imitation import split_by_time
 
     train, test = split_by_time(load_casebase(stored), 0.5)
     mem_train, _ = split_by_time(games, 0.5)
@@ -284,7 +285,7 @@ def test_appending_adds_a_part_and_never_writes_the_store_again(games, stored, t
     with pytest.raises(SequenceFileError, match="in the store already"):
         append_store(path, [added])
     # a split of a store of two files: its rows gathered from both
-    from sequences.imitation import split_by_time
+    from sequences.active.imitation import split_by_time
 
     train, _ = split_by_time(cb, 0.5)
     mem_train, _ = split_by_time(CaseBase((*games.episodes, added)), 0.5)
@@ -355,13 +356,13 @@ def test_designs_read_a_stored_episode_without_making_its_cases(games, stored, t
     """An experiment over a big store starts at once: the game's end is found from the
     play-mode column, and the campaign's fingerprint from the first and last cases."""
     from fakeserver.commands.campaign import _fingerprint
-    from sequences.experiments import _played
+    from sequences.experiments.designs import _played
 
     cb = load_casebase(stored)
     e = cb.episodes[0]
     assert isinstance(_played(e.cases), StoredCases) and len(_played(e.cases)) == len(_played(games.episodes[0].cases))
     assert _fingerprint(cb) == _fingerprint(games)
-    from sequences.store import _BLOCK
+    from sequences.store.arrow import _BLOCK
 
     assert set(e.cases.store._made) <= {(0, 0), (0, (len(cb) - 1) // _BLOCK)}  # the first and last cases' blocks
     assert tuple(_played(e.cases)) == _played(games.episodes[0].cases)

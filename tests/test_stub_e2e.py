@@ -11,7 +11,7 @@ import pytest
 
 from expert_adapters.policies import MemoryPolicy, ReactivePolicy, answers
 from fakeserver.commands.demo import demo_sequences, run_loop_demo, wire_scene
-from sequences.scene import Scene, SeenObject
+from sequences.cases.scene import Scene, SeenObject
 
 
 @pytest.mark.parametrize("policy", ["memory", "reactive"])
@@ -53,7 +53,7 @@ async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(
 
     from fakeserver.daemon.control import handle_request
     from fakeserver.daemon.daemon import FakeServer, ServeConfig
-    from sequences.seqfile import sequence_to_lines
+    from sequences.cases.seqfile import sequence_to_lines
 
     from helpers import numbered_sequence
 
@@ -111,7 +111,7 @@ def test_run_with_a_preset_and_with_a_template(tmp_path):
     from fakeserver.commands.demo import demo_sequences
     from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.run import run_loop
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     seqs = demo_sequences()[:2]
     path = tmp_path / "seqs.jsonl"
@@ -163,7 +163,7 @@ def test_cli_end_to_end_from_the_shared_traces(tmp_path):
 
     from expert_adapters.policies import answers as policy_answers
     from expert_adapters.policies import make_policy
-    from sequences.seqfile import read_sequences, write_sequences
+    from sequences.cases.seqfile import read_sequences, write_sequences
 
     from paths import DATA
 
@@ -229,7 +229,7 @@ def test_run_restarts_the_experts_between_sequences(tmp_path):
     from fakeserver.commands.demo import demo_sequences
     from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.run import run_loop
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     paths = []
     for k, seq in enumerate(demo_sequences()[:3]):
@@ -262,7 +262,7 @@ def test_the_engine_restarts_as_observed_experts_between_sequences(tmp_path):
 
     from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.run import run_loop
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     from helpers import numbered_sequence
 
@@ -292,7 +292,7 @@ def test_a_wedged_expert_is_started_again_and_its_sequences_presented_again(tmp_
 
     from fakeserver.commands.engine import ExpertSettings
     from fakeserver.commands.run import run_loop
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     demo = {s.id: s for s in demo_sequences()}
     path = tmp_path / "s.jsonl"

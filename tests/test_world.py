@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 
 from fakeserver.bridge.view import see_from
 from fakeserver.bridge.world import connect_world, guess_synch_see, render_step
-from sequences.connectors import connectors
-from sequences.problem import Problem
-from sequences.scene import BodySense, Scene, SeenObject
-from sequences.world import Limits, landmark_xy, localise, walk, world_of
+from sequences.cases.problem import Problem
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.connecting.connectors import connectors
+from sequences.connecting.world import Limits, landmark_xy, localise, walk, world_of
 
 from paths import DATA
 
@@ -60,7 +60,7 @@ def _scene(x, y, body, neck=0.0, view="normal", ball=None, players=(), synch=Tru
         step_objects.append(SeenObject("player", team=team, unum=unum))
         xy.append(pos)
     if step_objects:
-        from sequences.world import Pose, Step
+        from sequences.connecting.world import Pose, Step
 
         st_ = Step(
             Pose(x, y, body + neck, neck),
@@ -196,7 +196,7 @@ def test_synch_see_is_told_from_the_cone():
 
 @pytest.mark.parametrize("gap", [3, 10])
 def test_the_observed_helios_game_connects_through_the_world(helios_cb, gap):
-    from sequences.build import case_problem
+    from sequences.connecting.build import case_problem
 
     cases = [c for c in helios_cb.episodes[0].cases[300:1100] if c.scene.objects]
     worst, made, steps_seen = 0.0, 0, 0
@@ -214,9 +214,9 @@ def test_the_commands_take_the_world_method(tmp_path, helios_cb):
     """connect --method world and sequence --connect --method world: the connecting problems
     are the world walk's (every flag pair at the field's distances), the headers say so."""
     from fakeserver.commands.cli import main
-    from sequences.case import CaseBase, Episode, write_casebase
-    from sequences.problem import Sequence, SequenceHeader
-    from sequences.seqfile import read_sequences, write_sequences
+    from sequences.cases.case import CaseBase, Episode, write_casebase
+    from sequences.cases.problem import Sequence, SequenceHeader
+    from sequences.cases.seqfile import read_sequences, write_sequences
 
     e = helios_cb.episodes[0]
     import attrs
@@ -225,7 +225,7 @@ def test_the_commands_take_the_world_method(tmp_path, helios_cb):
     small = CaseBase((Episode(e.id, kept, e.team, e.side, e.unum, e.version, e.source),))
     write_casebase(tmp_path / "cb.jsonl", small)
     targets = [c for c in e.cases[900:1000] if c.scene.objects][:3]
-    from sequences.build import case_problem
+    from sequences.connecting.build import case_problem
 
     write_sequences(
         tmp_path / "poi.jsonl",
@@ -265,6 +265,6 @@ def test_the_limits_come_from_the_observed_games_setup(helios_cb):
     # a faster observer covers a gap in fewer steps
     a = world_of(_scene(-30.0, 0.0, 0.0))
     b = world_of(_scene(-20.0, 0.0, 0.0))
-    from sequences.world import steps_needed
+    from sequences.connecting.world import steps_needed
 
     assert steps_needed(a, b, Limits(alpha=0.5, player_speed=2.0)) < steps_needed(a, b, Limits(alpha=0.5))

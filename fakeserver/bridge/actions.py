@@ -23,8 +23,8 @@ except where the table says what is not kept.
 
 from __future__ import annotations
 
-from sequences.caselog import LoggedDatagram
-from sequences.problem import Action
+from sequences.cases.caselog import LoggedDatagram
+from sequences.cases.problem import Action
 
 from ..protocol import (
     BODY_COMMANDS,

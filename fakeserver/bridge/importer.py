@@ -30,10 +30,13 @@ from pathlib import Path
 
 import attrs
 
-from sequences.case import Case, CaseBase, Episode
-from sequences.caselog import ClientRef, is_caselog, read_caselog
-from sequences.problem import Action
-from sequences.scene import Scene
+from sequences.cases.case import Case, CaseBase, Episode, read_casebase
+from sequences.cases.caselog import ClientRef, is_caselog, read_caselog
+from sequences.cases.problem import Action
+from sequences.cases.scene import Scene
+from sequences.cases.textfiles import SequenceFileError, iter_file_lines
+from sequences.store.arrow import is_store
+from sequences.store.opening import load_casebase
 
 from ..protocol import (
     BODY_COMMANDS,
@@ -365,11 +368,6 @@ def _count_lines(path: Path) -> int:
 
 
 def import_any(paths: list[Path]) -> tuple[CaseBase, list[ImportReport]]:
-    from sequences.cache import load_casebase
-    from sequences.case import read_casebase
-    from sequences.store import is_store
-    from sequences.textfiles import SequenceFileError, iter_file_lines
-
     episodes = []
     reports = []
     for p in paths:

@@ -16,7 +16,7 @@ import functools
 
 import attrs
 
-from sequences.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
+from sequences.cases.scene import COUNTERS, BodySense, Heard, Scene, SeenObject
 
 from ..protocol import Hear, ObjectName, See, SenseBody, format_see, parse_see
 

@@ -1,13 +1,13 @@
 """Run-in connecting problems (``--method runin``): the problem of interest's own world
 rewound by the game's physics and, where the cycles between are known, the start's run on
-and blended into it (:mod:`sequences.runin`), every step seen by rcssserver's rules
+and blended into it (:mod:`sequences.connecting.runin`), every step seen by rcssserver's rules
 (:func:`fakeserver.bridge.world.render_step`)."""
 
 from __future__ import annotations
 
-from sequences.problem import Problem
-from sequences.runin import Physics, advance, as_world, rewind
-from sequences.world import Limits, walk, world_of
+from sequences.cases.problem import Problem
+from sequences.connecting.runin import Physics, advance, as_world, rewind
+from sequences.connecting.world import Limits, walk, world_of
 
 from .world import guess_synch_see, render_step
 
@@ -34,13 +34,13 @@ def connect_runin(
     itself), by what is known of the two:
 
     * the world walk to the end's world ``n`` cycles back, then the run-in
-      (:func:`sequences.runin.rewind`); only the run-in where the start cannot be localised;
+      (:func:`sequences.connecting.runin.rewind`); only the run-in where the start cannot be localised;
     * ``cycles``, how many cycles really passed from the start to the end, where that is
       known (both of one episode: the connecting design, ``sequence --cut``): the bridge
       takes ``cycles - 1`` steps, the run-in at most that many, the walk the rest;
     * the cycles known and the end without a see (no world of its own: what the expert
       has at it is what it saw before): the start's world run on through them by the
-      game's physics (:func:`sequences.runin.advance`).
+      game's physics (:func:`sequences.connecting.runin.advance`).
 
     None where the end has a see that cannot be localised (Algorithm 1 bridges it); none
     where the end has no see and the cycles are not known."""

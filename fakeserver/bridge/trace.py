@@ -20,6 +20,8 @@ from pathlib import Path
 
 import attrs
 
+from sequences.cases.seqfile import SequenceFileError
+
 from ..protocol import (
     Init,
     MessageParseError,
@@ -51,8 +53,6 @@ class TraceLine:
 
 
 def open_text(path: Path):
-    from sequences.seqfile import SequenceFileError
-
     path = Path(path)
     try:
         with path.open("rb") as fh:

@@ -2,7 +2,7 @@
 
 The daemon shows a player the real server's scene between sequences and when idle: at its
 initial place off the field before kick-off (the s1 transcripts). The field's geometry is the
-domain's (:mod:`sequences.field`); the quantisation of distances and the rounding of
+domain's (:mod:`sequences.cases.field`); the quantisation of distances and the rounding of
 directions are the wire's (:mod:`fakeserver.protocol.numbers`), and meet here.
 
 Sources (rcssserver 19): ``visualsenderplayer.cpp`` (visibility, distances, lines),
@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from sequences.field import (
+from sequences.cases.field import (
     LANDMARK_VERSION,
     LANDMARK_XY,
     LANDMARKS,
@@ -26,7 +26,7 @@ from sequences.field import (
     norm_deg,
     visible_angle,
 )
-from sequences.scene import SeenObject
+from sequences.cases.scene import SeenObject
 
 from ..protocol.numbers import observed_distance, observed_distances
 

@@ -1,6 +1,6 @@
 """World-consistent connecting problems: walk the world, see each step by rcssserver's rules.
 
-:func:`connect_world` localises the start and end problems (:mod:`sequences.world`), walks
+:func:`connect_world` localises the start and end problems (:mod:`sequences.connecting.world`), walks
 from one world to the other by physically possible steps, and renders every step's see the
 way rcssserver would send it to that observer: the flags, goals and lines where the field
 puts them (:func:`fakeserver.bridge.view.see_from`: the view cone, the landmark distance
@@ -20,10 +20,10 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from sequences.field import VISIBLE_DISTANCE, visible_angle
-from sequences.problem import Problem
-from sequences.scene import Scene, SeenObject
-from sequences.world import Limits, Step, walk, world_of
+from sequences.cases.field import VISIBLE_DISTANCE, visible_angle
+from sequences.cases.problem import Problem
+from sequences.cases.scene import Scene, SeenObject
+from sequences.connecting.world import Limits, Step, walk, world_of
 
 from ..protocol.numbers import observed_changes, observed_distance
 from .view import see_from

@@ -15,8 +15,8 @@ import sys
 import time
 from pathlib import Path
 
-from sequences.storage import write_output
-from sequences.textfiles import read_json_file
+from sequences.cases.storage import write_output
+from sequences.cases.textfiles import read_json_file
 
 from .engine import add_expert_arguments, settings_from_args
 
@@ -50,9 +50,9 @@ def _fail(msg: str, code: int = 2) -> int:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.cache import save_casebase
-    from sequences.search import CaseIndex
-    from sequences.store import drop_parts, open_store
+    from sequences.store.arrow import drop_parts, open_store
+    from sequences.store.opening import save_casebase
+    from sequences.store.search import CaseIndex
 
     if args.rounds < 1 or args.max_problems < 1:
         return _fail("--rounds and --max-problems are at least 1")
@@ -116,11 +116,11 @@ def main(args, rcss_words: list[str]) -> int:
 def _inputs(args):
     """(first case base, held-out test set, secondary case base or None, runtime problems),
     or the exit code once the error is said."""
-    from sequences.imitation import split_by_time
-    from sequences.mining import read_problems
+    from sequences.active.imitation import split_by_time
+    from sequences.active.mining import read_problems
 
     from .common import load_casebase
-    from .imitate import _load
+    from .imitate import load_case_bases
 
     first = load_casebase(args.case_base)
     if first is None:
@@ -131,10 +131,10 @@ def _inputs(args):
         except ValueError as exc:
             return _fail(f"--split: {exc}")
     else:
-        test = _load(args.test)
+        test = load_case_bases(args.test)
         if test is None:
             return 1
-    secondary = _load(args.secondary) if args.secondary else None
+    secondary = load_case_bases(args.secondary) if args.secondary else None
     if args.secondary and secondary is None:
         return 1
     runtime = [p for path in args.problems or () for p in read_problems(path)]
@@ -151,7 +151,7 @@ def _say(row: dict) -> None:
 
 def _measure(r: int, index, test, args, extra: dict) -> dict:
     """The held-out test set against the case base ``index`` searches."""
-    from sequences.imitation import Imitator, labelled_cases, offline_evaluation
+    from sequences.active.imitation import Imitator, labelled_cases, offline_evaluation
 
     rep = offline_evaluation(Imitator(index, args.threshold, args.k, args.adapt), labelled_cases(test))
     return {
@@ -172,14 +172,14 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
     grown case base (its answers appended to ``store`` as part ``r``) and the search over that."""
     from collections import Counter
 
-    from sequences.acquire import answers_as_episodes
-    from sequences.build import connect_problems
-    from sequences.case import CaseBase, write_casebase
-    from sequences.caselog import read_caselog
-    from sequences.mining import ProblemOfInterest, ProblemsWriter
-    from sequences.search import CaseIndex
-    from sequences.seqfile import write_sequences
-    from sequences.store import append_store, open_store
+    from sequences.active.acquire import answers_as_episodes
+    from sequences.active.mining import ProblemOfInterest, ProblemsWriter
+    from sequences.cases.case import CaseBase, write_casebase
+    from sequences.cases.caselog import read_caselog
+    from sequences.cases.seqfile import write_sequences
+    from sequences.connecting.build import connect_problems
+    from sequences.store.arrow import append_store, open_store
+    from sequences.store.search import CaseIndex
 
     from .daemons import case_logs_of
 
@@ -236,9 +236,9 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
 def _targets(r, rd: Path, cb, index, secondary, runtime, args) -> list:
     """The round's problems of interest: mined from the secondary case base, and the runtime
     problems still below T against the case base as it is now; none asked before."""
-    from sequences.acquire import select_targets
-    from sequences.mining import mine
-    from sequences.problem import Problem
+    from sequences.active.acquire import select_targets
+    from sequences.active.mining import mine
+    from sequences.cases.problem import Problem
 
     mined = []
     if secondary is not None:

@@ -3,7 +3,7 @@
 numpy's temporaries of a few hundred kilobytes to a few megabytes (a batch of connections,
 a case base's scores) are, by glibc's defaults, mapped fresh from the kernel and handed
 back when freed, and every 4 KiB page of fresh memory costs a page fault when first
-touched: on a virtual machine here that was a third of :func:`sequences.connectors.connect_many`'s
+touched: on a virtual machine here that was a third of :func:`sequences.connecting.connectors.connect_many`'s
 time. :func:`keep_freed_memory` raises the size from which glibc maps memory apart (32 MiB,
 glibc's own upper bound for its adaptive threshold) and from which it returns the heap's
 free top to the kernel (128 MiB), so that freed memory is reused. The price is that a

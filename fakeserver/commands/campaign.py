@@ -25,8 +25,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from sequences.storage import write_output
-from sequences.textfiles import read_json_file
+from sequences.cases.storage import write_output
+from sequences.cases.textfiles import read_json_file
 
 from .common import connector_for
 from .daemons import Engines
@@ -124,7 +124,7 @@ def trial_units(design: dict, cb, secondary=None) -> Iterator[list]:
 
 
 def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
-    from sequences import experiments as X
+    from sequences.experiments import designs as X
 
     exp = design["experiment"]
     if exp == "ordering":
@@ -183,7 +183,7 @@ def campaign_parts(folder: Path, saved: dict) -> list[Path]:
 
 def campaign_logs(folder: Path):
     """A campaign's case logs, as the outcomes scoring needs."""
-    from sequences.caselog import read_caselog
+    from sequences.cases.caselog import read_caselog
 
     return [
         read_caselog(p, outcomes=True) for p in sorted((folder / "cases").glob("attempt-*.jsonl"))
@@ -191,7 +191,7 @@ def campaign_logs(folder: Path):
 
 
 def _headers(folder: Path) -> dict:
-    from sequences.seqfile import read_headers
+    from sequences.cases.seqfile import read_headers
 
     out = {h.id: h for h in read_headers(folder / "sequences.jsonl")}
     return out
@@ -200,7 +200,7 @@ def _headers(folder: Path) -> dict:
 def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tuple[dict, dict]:
     """The scores of one campaign, or of the shards of one, and how many presentations did
     not finish (``answers_out``: filled with the scored answers)."""
-    from sequences.experiments import answers_from_caselog, score
+    from sequences.experiments.designs import answers_from_caselog, score
 
     headers: dict = {}
     logs = []
@@ -216,12 +216,12 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
     missing = sorted(set(headers) - scored)
     scores = score(answers, rare)
     if "ordering/random" in scores:
-        from sequences.agreement import order_agreement
+        from sequences.experiments.agreement import order_agreement
 
         scores["ordering/random"]["order_agreement"] = order_agreement(answers, headers)
     conditions = {k.split("/", 1)[1]: v for k, v in scores.items() if k.startswith("connecting/")}
     if {"with", "without", "whole"} <= set(conditions):
-        from sequences.recovery import recovered
+        from sequences.experiments.recovery import recovered
 
         # each condition's global F per run, both ways
         per_run = {
@@ -240,9 +240,9 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
 
 def _ablation(scores: dict, per_run: dict, design: dict) -> None:
     """What each component of the gap taken from the jump (or the connector) costs the whole
-    window (:func:`sequences.ablation.ablation_rows`, from each connecting condition's global F
+    window (:func:`sequences.experiments.ablation.ablation_rows`, from each connecting condition's global F
     per run), under the control's scores."""
-    from sequences.ablation import ablation_rows
+    from sequences.experiments.ablation import ablation_rows
 
     if not any(c.startswith("ablate-") for c in per_run["paper_f"]):
         return
@@ -269,8 +269,8 @@ def run_campaign(
     """Design (or, resuming, read) the trials, present what no case log holds whole, score,
     write the report (with pictures of the first ``miss_plots`` misses); the report's data."""
     out = sys.stdout if out is None else out
-    from sequences.experiments import answered_ids
-    from sequences.seqfile import read_sequences, write_sequences
+    from sequences.cases.seqfile import read_sequences, write_sequences
+    from sequences.experiments.designs import answered_ids
 
     from .campaign_misses import miss_pictures
     from .experiment_report import write_report
@@ -366,7 +366,7 @@ def _design_campaign(folder: Path, design: dict, cb, secondary, shard, expert: E
     """The trials designed and written: the first unit now, the rest on a thread
     (:class:`_Designer`); the state (campaign.json) says ``designed`` once sequences.jsonl
     is written whole."""
-    from sequences.experiments import shard as take_shard
+    from sequences.experiments.designs import shard as take_shard
 
     if shard is None:
         units = trial_units(design, cb, secondary)
@@ -396,7 +396,7 @@ class _Designer:
     (:meth:`start`): the campaign presents the first runs while it designs the next."""
 
     def __init__(self, folder: Path, units, state: dict) -> None:
-        from sequences.seqfile import ProblemLines
+        from sequences.cases.seqfile import ProblemLines
 
         from .engine import Parts
 
@@ -457,7 +457,7 @@ class _Designer:
     def _write(self, trials: list) -> None:
         """A unit's trials compiled (from the objects and the lines made of them: nothing
         read back) into a part the engine is given at once."""
-        from sequences.seqfile import sequence_to_lines
+        from sequences.cases.seqfile import sequence_to_lines
 
         from ..core.compiled import compile_sequences, write_compiled
 
@@ -473,7 +473,7 @@ class _Designer:
         self.parts.put(path)
 
     def _finish(self) -> None:
-        from sequences.seqfile import write_sequence_lines
+        from sequences.cases.seqfile import write_sequence_lines
 
         write_sequence_lines(self.folder / "sequences.jsonl", self._lines)
         self._state = {**self._state, "trials": len(self._lines), "designed": True}

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from sequences.storage import write_output
+from sequences.cases.storage import write_output
 
 from .campaign import campaign_parts, previous_presentation, saved_state, score_campaigns
 from .campaign_misses import miss_pictures

@@ -11,8 +11,8 @@ __all__ = ["miss_pictures"]
 
 def _sequences_by_id(path: Path, ids: set[str]) -> list:
     """The sequences of ``path`` with these ids, reading only their lines."""
-    from sequences.seqfile import read_sequence_text
-    from sequences.textfiles import is_header_line, iter_file_lines
+    from sequences.cases.seqfile import read_sequence_text
+    from sequences.cases.textfiles import is_header_line, iter_file_lines
 
     keep, take = [], False
     for _lineno, line in iter_file_lines(path):

@@ -32,8 +32,8 @@ def _fail(msg: str) -> int:
 
 
 def _open(path: str, parts: int | None):
-    from sequences.cache import load_casebase
-    from sequences.store import is_store, open_store
+    from sequences.store.arrow import is_store, open_store
+    from sequences.store.opening import load_casebase
 
     if parts is None:
         return load_casebase(path, cache=False)
@@ -43,7 +43,7 @@ def _open(path: str, parts: int | None):
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.cache import save_casebase
+    from sequences.store.opening import save_casebase
 
     if args.verb == "convert":
         if Path(args.source).resolve() == Path(args.target).resolve():
@@ -58,8 +58,8 @@ def main(args, rcss_words: list[str]) -> int:
 
 
 def _info(args, cb) -> int:
-    from sequences.case import episode_fields
-    from sequences.store import StoredCases, parts_dir
+    from sequences.cases.case import episode_fields
+    from sequences.store.arrow import StoredCases, parts_dir
 
     actions = cb.action_counts()
     stored = bool(cb.episodes) and isinstance(cb.episodes[0].cases, StoredCases)
@@ -96,7 +96,7 @@ def _info(args, cb) -> int:
 
 
 def _append(args) -> int:
-    from sequences.store import append_store, is_store
+    from sequences.store.arrow import append_store, is_store
 
     from ..bridge.importer import import_any
 

@@ -12,7 +12,7 @@ import argparse
 import sys
 from importlib import import_module
 
-from sequences.seqfile import SequenceFileError
+from sequences.cases.seqfile import SequenceFileError
 
 __all__ = ["main", "SUBCOMMANDS"]
 
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
 def error_line(exc: BaseException) -> str | None:
     """The one line that says what went wrong with a file, or None for an error that is no
     file's (a bug: its traceback is shown)."""
-    from sequences.storage import OutputError, describe_error
+    from sequences.cases.storage import OutputError, describe_error
 
     if isinstance(exc, (OutputError, SequenceFileError)):
         return str(exc)

@@ -56,8 +56,8 @@ def control_client(args):
 def load_casebase(path):
     """The case base at ``path`` (a store mapped, or JSON lines through the store cached
     beside them), or None (the error said on stderr)."""
-    from sequences.cache import load_casebase
-    from sequences.seqfile import SequenceFileError
+    from sequences.cases.seqfile import SequenceFileError
+    from sequences.store.opening import load_casebase
 
     try:
         return load_casebase(path)
@@ -69,9 +69,9 @@ def load_casebase(path):
 def check_sequence_files(paths) -> int:
     """Every sequence file read and checked (gzip or not; lines kept, not decoded), before
     anything is started on them: the first bad one raises the
-    :class:`~sequences.seqfile.SequenceFileError` that names its file, line and field.
+    :class:`~sequences.cases.seqfile.SequenceFileError` that names its file, line and field.
     Returns the problems they hold."""
-    from sequences.seqfile import SequenceFileError, read_sequences
+    from sequences.cases.seqfile import SequenceFileError, read_sequences
 
     total = 0
     for path in paths:
@@ -97,13 +97,13 @@ def connector_for(method: str, cb=None):
     """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk (``runin``:
     the walk to a run-in, :mod:`fakeserver.bridge.runin`), rendered
     for the case base's protocol version (its first episode's, else 19), within the limits of
-    its observed game's setup (:meth:`sequences.world.Limits.from_game`)."""
+    its observed game's setup (:meth:`sequences.connecting.world.Limits.from_game`)."""
     if method == "stimulus":
         return None
     import functools
     import json
 
-    from sequences.world import Limits
+    from sequences.connecting.world import Limits
 
     from ..bridge.world import connect_world
 
@@ -117,7 +117,7 @@ def connector_for(method: str, cb=None):
     limits = functools.cache(lambda alpha: Limits.from_game(game, unum, alpha))
 
     if method == "runin":
-        from sequences.runin import Physics
+        from sequences.connecting.runin import Physics
 
         from ..bridge.runin import connect_runin
 

@@ -27,10 +27,10 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.build import connect_problems
-    from sequences.mining import read_problems
-    from sequences.search import CaseIndex
-    from sequences.seqfile import SequenceFileError, write_sequences
+    from sequences.active.mining import read_problems
+    from sequences.cases.seqfile import SequenceFileError, write_sequences
+    from sequences.connecting.build import connect_problems
+    from sequences.store.search import CaseIndex
 
     cb = load_casebase(args.case_base)
     if cb is None:

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import attrs
 
-from sequences.seqfile import write_sequences
+from sequences.cases.seqfile import write_sequences
 
 from ..core.compiled import CompiledProblems, write_compiled
 from .common import usable_cores
-from .engine import COMPILED_SUFFIX, Engine, Parts, Presented, _sequences_of
+from .engine import COMPILED_SUFFIX, Engine, Parts, Presented, sequences_of
 from .expert_settings import ExpertSettings
 
 __all__ = ["Engines", "daemons_for", "case_logs_of", "daemon_case_log"]
@@ -139,7 +139,7 @@ class Engines:
             splitter.start()
         else:
             paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
-            sequences = [s for p in paths for s in _sequences_of(p)]
+            sequences = [s for p in paths for s in sequences_of(p)]
             shares = share_out(sequences, players)
             files = [_write_share(share, retry_dir / f"daemon-{i}") for i, share in enumerate(shares, 1)]
             totals = [sum(len(s.problems) for s in share) for share in shares]
@@ -222,7 +222,7 @@ def _split_parts(source: Parts, outs: list[Parts], players: list[int], folder: P
         while not source.done:
             for path in source.take(wait=1.0):
                 k += 1
-                shares = share_out(_sequences_of(path), players, given)
+                shares = share_out(sequences_of(path), players, given)
                 for i, share in enumerate(shares):
                     made = _write_share(share, folder / f"daemon-{i + 1}.part-{k}")
                     if made is not None:

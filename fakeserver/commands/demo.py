@@ -34,11 +34,11 @@ from pathlib import Path
 import attrs
 
 from expert_adapters.policies import answers, make_policy
-from sequences.caselog import read_caselog
-from sequences.connectors import connectors
-from sequences.evaluation import evaluate, format_table
-from sequences.problem import Problem, Sequence, SequenceHeader
-from sequences.scene import BodySense, Scene, SeenObject
+from sequences.cases.caselog import read_caselog
+from sequences.cases.problem import Problem, Sequence, SequenceHeader
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.connecting.connectors import connectors
+from sequences.experiments.evaluation import evaluate, format_table
 
 from ..bridge.render import wire_scene
 from ..bridge.view import see_from
@@ -124,7 +124,7 @@ def run_loop_demo(
 ) -> dict:
     """Run the loop; print the cases and F; return the evaluation as JSON-ready data."""
     out = sys.stdout if out is None else out
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
 
     from .engine import ExpertSettings
     from .run import run_loop
@@ -171,7 +171,7 @@ def run_loop_demo(
 def replay_offline(folders: list[Path], policy: str, version: int = 19) -> tuple[int, int]:
     """(answers equal to the policy's own, answers): each expert's cases of the campaigns, in
     the order it was shown them, replayed through a fresh policy (as a stub process starts)."""
-    from sequences.caselog import read_caselog
+    from sequences.cases.caselog import read_caselog
 
     by_client: dict = {}
     for folder in folders:
@@ -207,8 +207,8 @@ def run_demo(
     import time
 
     from expert_adapters.simulation import observed_case_base
-    from sequences.case import write_casebase
-    from sequences.experiments import PAPER_TABLE1
+    from sequences.cases.case import write_casebase
+    from sequences.experiments.designs import PAPER_TABLE1
 
     from .engine import ExpertSettings
     from .experiment import run_campaign

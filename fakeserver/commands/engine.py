@@ -34,9 +34,9 @@ from pathlib import Path
 import attrs
 
 from expert_adapters.adapter import AgentProcess, spec_from
-from sequences.seqfile import read_headers, read_sequences, write_sequences
-from sequences.storage import write_output
-from sequences.textfiles import is_header_line
+from sequences.cases.seqfile import read_headers, read_sequences, write_sequences
+from sequences.cases.storage import write_output
+from sequences.cases.textfiles import is_header_line
 
 from ..core.admission import next_place
 from ..core.compiled import read_compiled
@@ -455,7 +455,7 @@ class Engine:
         while whole and chunks:
             feed_next()
         if not self.agents:  # as observed: each at an observed place of the sequences
-            headers = [s.header for p in paths for s in _sequences_of(p)] if whole else [
+            headers = [s.header for p in paths for s in sequences_of(p)] if whole else [
                 h for p in paths for h in read_headers(p)
             ]
             self._start(expert_places(headers, self.settings.players, self.settings.goalie_first))
@@ -482,7 +482,7 @@ class Engine:
                 retry = retry_dir / f"{paths[0].stem}.again-{retry_no}.jsonl"
                 retry.parent.mkdir(parents=True, exist_ok=True)
                 wanted = set(again)
-                write_sequences(retry, [s for p in paths for s in _sequences_of(p) if s.id in wanted])
+                write_sequences(retry, [s for p in paths for s in sequences_of(p) if s.id in wanted])
                 for f in self._feed({"op": "feed", "path": str(retry.resolve())}):
                     mine[f["feed"]] = f["sequence"]
                     tries[f["sequence"]] = tries.get(f["sequence"], 1) + 1
@@ -529,9 +529,9 @@ class Engine:
     def _present_one_by_one(self, paths, progress, deadline):
         """Fresh experts before every sequence but the first; each sequence presented again
         (after fresh experts) while it ends incomplete, up to ``attempts`` times."""
-        from sequences.seqfile import sequence_to_lines
+        from sequences.cases.seqfile import sequence_to_lines
 
-        seqs = [s for p in paths for s in _sequences_of(p)]
+        seqs = [s for p in paths for s in sequences_of(p)]
         total = sum(len(s) for s in seqs)
         done = represented = 0
         restarts0 = self.restarts
@@ -583,7 +583,7 @@ class Engine:
             self._revive()
 
 
-def _sequences_of(path: Path) -> list:
+def sequences_of(path: Path) -> list:
     """A sequence file's sequences (problems held as lines), or a compiled file's."""
     if path.suffix == COMPILED_SUFFIX:
         return read_compiled(path)
@@ -597,7 +597,7 @@ def tuple_place(text: str) -> tuple[str, int]:
 
 def _places_in(path: Path) -> dict:
     """The observed places of a sequence file's headers: place -> (sequences, goalie)."""
-    from sequences.seqfile import read_headers
+    from sequences.cases.seqfile import read_headers
 
     return {w.place: (w.feeds, w.goalie) for w in demand_of(read_headers(path))}
 

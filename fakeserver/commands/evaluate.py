@@ -38,8 +38,8 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.evaluation import evaluate, format_table
-    from sequences.seqfile import SequenceFileError, read_sequences
+    from sequences.cases.seqfile import SequenceFileError, read_sequences
+    from sequences.experiments.evaluation import evaluate, format_table
 
     from .plots import refused
 
@@ -55,7 +55,7 @@ def main(args, rcss_words: list[str]) -> int:
     except SequenceFileError as exc:
         print(f"fakeserver evaluate: {exc}", file=sys.stderr)
         return 1
-    from sequences.caselog import read_caselog
+    from sequences.cases.caselog import read_caselog
 
     log = read_caselog(args.answers)
     if log.errors:

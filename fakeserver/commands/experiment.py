@@ -213,7 +213,7 @@ def _folder_parsers(esub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.experiments import parse_shard
+    from sequences.experiments.designs import parse_shard
 
     from .common import load_casebase
 
@@ -229,7 +229,7 @@ def main(args, rcss_words: list[str]) -> int:
     if args.miss_plots < 0:
         return _fail("--miss-plots must be 0 or more")
     if getattr(args, "ablate", None) is not None:  # connecting's ablation
-        from sequences.ablation import COMPONENTS, check_components
+        from sequences.experiments.ablation import COMPONENTS, check_components
 
         named = args.ablate or [*COMPONENTS, "all"]
         try:

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from sequences.storage import write_output
+from sequences.cases.storage import write_output
 
 __all__ = ["hidden_command"]
 
@@ -18,7 +18,7 @@ def _fail(msg: str, code: int = 2) -> int:
 
 
 def hidden_command(args) -> int:
-    from sequences.experiments import answers_case_base, hidden_state
+    from sequences.experiments.designs import answers_case_base, hidden_state
 
     from .common import load_casebase
     from .experiment_report import write_report
@@ -37,7 +37,7 @@ def hidden_command(args) -> int:
         for f in args.answers:
             if not (Path(f) / "cases").is_dir():
                 return _fail(f"{f} is not a campaign folder (no cases/)")
-            from sequences.caselog import read_caselog
+            from sequences.cases.caselog import read_caselog
 
             logs += [read_caselog(p) for p in sorted((Path(f) / "cases").glob("attempt-*.jsonl"))]
         cb = answers_case_base(logs)

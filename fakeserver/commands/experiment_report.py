@@ -6,9 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from sequences.ablation import CONDITIONS as ABLATED
-from sequences.experiments import PAPER_MINING, PAPER_TABLE1
-from sequences.storage import write_output
+from sequences.cases.storage import write_output
+from sequences.experiments.ablation import CONDITIONS as ABLATED
+from sequences.experiments.designs import PAPER_MINING, PAPER_TABLE1
 
 __all__ = ["write_report", "table1_lines", "ordered_keys"]
 
@@ -91,7 +91,7 @@ def table1_lines(scores: dict) -> list[str]:
 
 
 def _agreement_lines(scores: dict) -> list[str]:
-    """The same problem answered alike in original and in random order (sequences.agreement)."""
+    """The same problem answered alike in original and in random order (sequences.experiments.agreement)."""
     a = (scores.get("ordering/random") or {}).get("order_agreement")
     if not a or not a["of"]:
         return []
@@ -131,7 +131,7 @@ def _recovered_lines(scores: dict) -> list[str]:
 
 
 def _ablation_lines(scores: dict) -> list[str]:
-    """What each component of the gap taken from the jump costs (sequences.ablation)."""
+    """What each component of the gap taken from the jump costs (sequences.experiments.ablation)."""
     ablation = (scores.get("connecting/whole") or {}).get("ablation") or {}
     rows, source = ablation.get("paper_f"), ablation.get("from", "the jump")
     if not rows:

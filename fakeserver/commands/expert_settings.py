@@ -10,7 +10,7 @@ import collections
 
 import attrs
 
-from sequences.seqfile import read_headers
+from sequences.cases.seqfile import read_headers
 
 __all__ = [
     "DEFAULT_TIMEOUT",

@@ -38,8 +38,8 @@ def add_parser(sub) -> None:
 def _inline(path) -> dict | None:
     """The feed request that carries the file's text (gzip or not, as the server reads it)."""
     from fakeserver.daemon.control import MAX_LINE
-    from sequences.seqfile import SequenceFileError
-    from sequences.textfiles import read_file_text
+    from sequences.cases.seqfile import SequenceFileError
+    from sequences.cases.textfiles import read_file_text
 
     try:
         text = read_file_text(path)

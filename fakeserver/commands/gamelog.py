@@ -53,8 +53,8 @@ def write_game_logs(
     ``keep_going`` is left out, said on stderr; a file that cannot be read at all raises."""
     import contextlib
 
-    from sequences.caselog import CaseRecord, iter_caselog
-    from sequences.storage import atomic_output
+    from sequences.cases.caselog import CaseRecord, iter_caselog
+    from sequences.cases.storage import atomic_output
 
     from ..core.gamelog import GameLog, expert_file
 
@@ -92,7 +92,7 @@ def write_game_logs(
 
 def sequence_teams(paths) -> dict[str, str]:
     """Sequence id -> its header's team, from sequence files (their header lines only)."""
-    from sequences.seqfile import read_headers
+    from sequences.cases.seqfile import read_headers
 
     return {h.id: h.team for path in paths for h in read_headers(path) if h.team}
 

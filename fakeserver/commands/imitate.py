@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from sequences.storage import write_output
+from sequences.cases.storage import write_output
 
 __all__ = ["add_parser", "main"]
 
@@ -53,10 +53,10 @@ def add_parser(sub) -> None:
     off.add_argument("--plot", default=None, help="draw coverage against T (PNG)")
 
 
-def _load(paths: list[str]):
+def load_case_bases(paths: list[str]):
     """Test cases from traces, case logs or case bases."""
-    from sequences.case import CaseBase
-    from sequences.textfiles import SequenceFileError, iter_file_lines
+    from sequences.cases.case import CaseBase
+    from sequences.cases.textfiles import SequenceFileError, iter_file_lines
 
     from ..bridge.importer import import_any
     from .common import load_casebase
@@ -90,7 +90,7 @@ def _load(paths: list[str]):
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.imitation import Imitator
+    from sequences.active.imitation import Imitator
 
     from .common import load_casebase
     from .plots import refused
@@ -109,7 +109,7 @@ def main(args, rcss_words: list[str]) -> int:
         print("fakeserver imitate: --players is 1 to 11", file=sys.stderr)
         return 2
     from expert_adapters.imitator import run_players
-    from sequences.search import CaseIndex
+    from sequences.store.search import CaseIndex
 
     imitator = Imitator(CaseIndex(cb), args.threshold, args.k, args.adapt, args.candidates)
     view = args.view
@@ -145,9 +145,14 @@ def main(args, rcss_words: list[str]) -> int:
 def _offline(args, cb) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-    from sequences.evaluation import format_table
-    from sequences.imitation import Imitator, labelled_cases, offline_evaluation, split_by_time
-    from sequences.search import CaseIndex
+    from sequences.active.imitation import (
+        Imitator,
+        labelled_cases,
+        offline_evaluation,
+        split_by_time,
+    )
+    from sequences.experiments.evaluation import format_table
+    from sequences.store.search import CaseIndex
 
     if (args.test is None) == (args.split is None):
         print("fakeserver imitate --offline: give --test TRACE... or --split FRACTION", file=sys.stderr)
@@ -160,7 +165,7 @@ def _offline(args, cb) -> int:
             return 2
         source = f"{args.case_base}, each episode's last {1 - args.split:.0%} held out"
     else:
-        train, test = cb, _load(args.test)
+        train, test = cb, load_case_bases(args.test)
         if test is None:
             return 1
         source = ", ".join(args.test)

@@ -22,7 +22,7 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.cache import save_casebase
+    from sequences.store.opening import save_casebase
 
     from ..bridge.importer import import_any
 

@@ -29,7 +29,7 @@ def add_parser(sub) -> None:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.mining import mine, write_problems
+    from sequences.active.mining import mine, write_problems
 
     primary = load_casebase(args.primary)
     secondary = load_casebase(args.secondary)

@@ -4,7 +4,7 @@
     fakeserver plot SEQUENCES.jsonl --sequence ID --step K -o p.svg  one problem of it
     fakeserver plot --case-base CB --case EPISODE:INDEX -o case.png   a case
 
-Each problem is localised from its flags as an agent would (:mod:`sequences.world`): the
+Each problem is localised from its flags as an agent would (:mod:`sequences.connecting.world`): the
 observer is drawn at that pose with its body direction and view cone; the ball and players
 where the scene puts them (teammates blue, opponents red, unknown grey); every seen flag
 where the pose puts it, joined to where the field has it: a see rcssserver could send shows
@@ -41,7 +41,12 @@ def add_parser(sub) -> None:
 def _field(ax) -> None:
     from matplotlib.patches import Arc, Circle, Rectangle
 
-    from sequences.field import GOAL_WIDTH, LANDMARK_XY, PENALTY_AREA_LENGTH, PENALTY_AREA_WIDTH
+    from sequences.cases.field import (
+        GOAL_WIDTH,
+        LANDMARK_XY,
+        PENALTY_AREA_LENGTH,
+        PENALTY_AREA_WIDTH,
+    )
 
     hl, hw = 52.5, 34.0
     ax.add_patch(Rectangle((-hl - 6, -hw - 6), 2 * hl + 12, 2 * hw + 12, color="#e9f5e9", zorder=0))
@@ -83,8 +88,8 @@ def draw_problem(ax, problem, team: str | None = None, detail: bool = True):
     """One problem on ``ax``: observer, cone, flags (seen against true), ball, players; the
     pose (None when the problem cannot be localised: then only a note)."""
     from fakeserver.bridge.world import guess_synch_see
-    from sequences.field import visible_angle
-    from sequences.world import landmark_xy, localise, world_of
+    from sequences.cases.field import visible_angle
+    from sequences.connecting.world import landmark_xy, localise, world_of
 
     _field(ax)
     scene = problem.scene
@@ -149,9 +154,9 @@ def draw_problem(ax, problem, team: str | None = None, detail: bool = True):
 
 
 def plot_problem(path, problem, team: str | None = None, title: str = "") -> None:
-    from .plots import _pyplot, save
+    from .plots import pyplot, save
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5.6), dpi=110)
     pose = draw_problem(ax, problem, team)
     where = (
@@ -167,7 +172,7 @@ def plot_problem(path, problem, team: str | None = None, title: str = "") -> Non
 def plot_show(path, records, time: int | None = None, title: str = "") -> int:
     """A game log's show drawn on the field (the last at ``time``, or the last of all), with
     the message lines of its cycle under it; the time drawn."""
-    from .plots import _pyplot, save
+    from .plots import pyplot, save
 
     shows = [r for r in records if r.kind == "show" and (time is None or r.time == time)]
     if not shows:
@@ -175,7 +180,7 @@ def plot_show(path, records, time: int | None = None, title: str = "") -> int:
     show = shows[-1].show
     teams = next((r.fields for r in reversed(records) if r.kind == "team" and r.time <= show.time), ())
     msgs = [r.fields[1] for r in records if r.kind == "msg" and r.time == show.time]
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5.6), dpi=110)
     _field(ax)
     for side, color in (("l", "#1f77b4"), ("r", "#d62728")):
@@ -235,12 +240,12 @@ def _legend(ax) -> None:
 def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
     """A sequence: the path of the observer over the field, a strip of small fields, and the
     similarity of each step to the target. Returns what it measured."""
-    from sequences.similarity import similarity
-    from sequences.world import localise
+    from sequences.connecting.world import localise
+    from sequences.store.similarity import similarity
 
-    from .plots import _pyplot, save
+    from .plots import pyplot, save
 
-    plt = _pyplot()
+    plt = pyplot()
     problems = list(seq.problems)
     team = team or seq.header.team
     target = next((p for p in reversed(problems) if p.role == "target"), problems[-1])
@@ -294,7 +299,7 @@ def plot_sequence(path, seq, team: str | None = None, strip: int = 12) -> dict:
 
 
 def _plot_rcg(args, out: Path) -> int:
-    from sequences.textfiles import SequenceFileError, read_file_text
+    from sequences.cases.textfiles import SequenceFileError, read_file_text
 
     from ..protocol.rcg import RcgError, read_rcg
 
@@ -313,7 +318,7 @@ def _plot_rcg(args, out: Path) -> int:
 
 
 def main(args, rcss_words: list[str]) -> int:
-    from sequences.seqfile import SequenceFileError, read_sequences
+    from sequences.cases.seqfile import SequenceFileError, read_sequences
 
     from .common import load_casebase
     from .plots import refused
@@ -340,7 +345,7 @@ def main(args, rcss_words: list[str]) -> int:
         except (KeyError, ValueError, IndexError):
             print(f"fakeserver plot: no case {args.case!r} in {args.case_base}", file=sys.stderr)
             return 1
-        from sequences.build import case_problem
+        from sequences.connecting.build import case_problem
 
         plot_problem(
             out, case_problem(case), args.team or e.team, f"{case.key}, {case.action.name}:"

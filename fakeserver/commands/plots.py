@@ -54,7 +54,7 @@ def refused(command: str) -> bool:
     return True
 
 
-def _pyplot():
+def pyplot():
     if not available():
         raise PlotsUnavailable(MISSING)
     import matplotlib
@@ -69,7 +69,7 @@ def save(plt, fig, path) -> None:
     """Lay the figure out, write it (PNG or SVG by the file's name) and let it go."""
     from pathlib import Path
 
-    from sequences.storage import atomic_output
+    from sequences.cases.storage import atomic_output
 
     fig.tight_layout()
     try:
@@ -81,7 +81,7 @@ def save(plt, fig, path) -> None:
 
 def coverage_plot(path, curves, threshold: float | None = None) -> None:
     """Coverage against the threshold T, one curve per (label, ((T, coverage), ...))."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for label, sweep in curves:
         ax.plot([t for t, _c in sweep], [c for _t, c in sweep], marker="o", label=label)
@@ -98,7 +98,7 @@ def coverage_plot(path, curves, threshold: float | None = None) -> None:
 def rounds_plot(path, rounds: list[dict]) -> None:
     """Per acquisition round: coverage at T and offline global F of the test set, and the
     cases added."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     xs = [r["round"] for r in rounds]
     ax.plot(xs, [r["coverage"] for r in rounds], marker="o", label="coverage at T")
@@ -119,7 +119,7 @@ def rounds_plot(path, rounds: list[dict]) -> None:
 def conditions_plot(path, rows: list[dict], paper: dict | None = None) -> None:
     """Global F per condition (mean over runs, 95% interval as error bars), the paper's
     figure beside each where it has one. ``rows``: label, mean, low, high."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(rows) + 2), 4), dpi=100)
     xs = range(len(rows))
     means = [r["mean"] or 0.0 for r in rows]
@@ -144,7 +144,7 @@ def rare_plot(path, rows: list[dict]) -> None:
     """The share of problems answered with the rare action per condition (mining), with
     its 95% interval and the paper's share where it has one. ``rows``: label, action,
     answered, of, interval, paper ([k, n] or absent)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(rows) + 2), 4), dpi=100)
     xs = range(len(rows))
     shares = [r["answered"] / r["of"] if r["of"] else 0.0 for r in rows]
@@ -169,7 +169,7 @@ def rare_plot(path, rows: list[dict]) -> None:
 
 def per_action_plot(path, conditions: list[tuple[str, dict]]) -> None:
     """F per action, grouped by action, one bar per condition (``{action: F}``)."""
-    plt = _pyplot()
+    plt = pyplot()
     actions = sorted({a for _c, fs in conditions for a in fs})
     fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(actions) + 2), 4), dpi=100)
     width = 0.8 / max(1, len(conditions))
@@ -186,7 +186,7 @@ def per_action_plot(path, conditions: list[tuple[str, dict]]) -> None:
 
 def depth_plot(path, curves: list[tuple[str, list[tuple[int, float, float | None, float | None]]]]) -> None:
     """Global F against the context length, one curve per expert: (depth, mean, low, high)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for label, pts in curves:
         xs = [p[0] for p in pts]

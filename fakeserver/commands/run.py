@@ -16,8 +16,8 @@ from pathlib import Path
 
 import attrs
 
-from sequences.caselog import read_caselog
-from sequences.evaluation import evaluate, format_table
+from sequences.cases.caselog import read_caselog
+from sequences.experiments.evaluation import evaluate, format_table
 
 from .daemons import Engines, case_logs_of
 from .engine import (

@@ -58,8 +58,8 @@ def _context(text: str) -> int:
 def main(args, rcss_words: list[str]) -> int:
     import attrs
 
-    from sequences.build import episode_stretch
-    from sequences.seqfile import write_sequences
+    from sequences.cases.seqfile import write_sequences
+    from sequences.connecting.build import episode_stretch
 
     cb = load_casebase(args.case_base)
     if cb is None:

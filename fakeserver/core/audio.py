@@ -31,6 +31,7 @@ import random
 import attrs
 
 from ..protocol import Hear
+from .results import Send
 
 __all__ = [
     "Hearing",
@@ -136,8 +137,6 @@ def relay(live, speaker, message: str, params, rng: random.Random) -> list:
     """What a say makes the other live clients hear: v1-v7 at once (the sends returned),
     v8+ cached for the next cycle. The listeners in random order, as rcssserver shuffles
     them."""
-    from .results import Send
-
     out = []
     listeners = [c for c in live if c is not speaker and not c.session.gone]
     rng.shuffle(listeners)

@@ -1,14 +1,14 @@
 """The case log's lines of what the core recorded, sans-IO: a closed cycle's
 :class:`~.results.PendingCase` and a sequence's end become their lines (the layout is
-:mod:`sequences.caselog`'s, the one reader and writer of the format), made from text the
+:mod:`sequences.cases.caselog`'s, the one reader and writer of the format), made from text the
 feed already holds (the problem's checked line, its known answer's JSON) and a client's
 JSON made once. (Commands are not cached by value: ``Dash(0.0) == Dash(-0.0)``, whose texts
 differ.)"""
 
 from __future__ import annotations
 
-from sequences.caselog import case_line, client_line, datagram_line
-from sequences.scene_json import action_line
+from sequences.cases.caselog import case_line, client_line, datagram_line
+from sequences.cases.scene_json import action_line
 
 from ..bridge.actions import action_of, command_text
 from ..protocol import MAX_MESSAGE

@@ -9,7 +9,7 @@ import collections
 
 import attrs
 
-from sequences.caselog import ClientRef
+from sequences.cases.caselog import ClientRef
 
 from ..protocol import ServerConnection
 from ..protocol.timing import ViewClock

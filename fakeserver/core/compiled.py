@@ -42,20 +42,21 @@ from pathlib import Path
 import attrs
 import orjson
 
-from sequences.problem import ROLES, Action, Problem, Sequence
-from sequences.scene import Heard
-from sequences.scene_json import action_line, heard_to_json, non_finite
-from sequences.seqfile import (
+from sequences.cases.problem import ROLES, Action, Problem, Sequence
+from sequences.cases.scene import Heard
+from sequences.cases.scene_json import action_line, heard_to_json, non_finite
+from sequences.cases.seqfile import (
     CompactProblems,
     Continued,
     SequenceFileError,
-    _Where,
+    Where,
     header_from_json,
     header_to_json,
     is_header_line,
     problem_from_line,
     read_sequence_text,
 )
+from sequences.cases.storage import atomic_output, describe_error
 
 from ..bridge.render import see_tail, see_text_class, sense_body_event
 from ..protocol import PLAY_MODES, SenseBodyTemplate
@@ -522,8 +523,8 @@ def compile_text(text: str, path: str, versions) -> list[Sequence]:
     """A sequence file's text read, checked and compiled for ``versions`` and the
     sequences' observed players' versions: its sequences, each holding
     :class:`CompiledProblems` of one store. Bad input raises
-    :class:`~sequences.textfiles.SequenceFileError` naming the file, line and field, as
-    :func:`~sequences.seqfile.read_sequence_text` does."""
+    :class:`~sequences.cases.textfiles.SequenceFileError` naming the file, line and field, as
+    :func:`~sequences.cases.seqfile.read_sequence_text` does."""
     builder = StoreBuilder(path, set(versions) | _header_versions(text))
 
     read = read_sequence_text(text, path, compact=True, compiler=_compiler_of(builder))
@@ -590,8 +591,6 @@ def write_compiled(path: Path, sequences: list[Sequence]) -> None:
     sequences in order, or some of them: then a store of their own) as a compiled file: a
     JSON line (what it is, the source, the sequences' headers, each buffer's place, size
     and CRC-32), then the buffers. Whole or not at all."""
-    from sequences.storage import atomic_output
-
     stores = {id(s.problems.store): s.problems.store for s in sequences}
     if len(stores) != 1:
         raise ValueError("a compiled file holds the sequences of one store")
@@ -745,14 +744,12 @@ def read_compiled(path: Path | str) -> list[Sequence]:
     :class:`CompiledProblems` of the file's one store. Everything is checked as it is read:
     the first line, every header (as a sequence file's), each buffer's place, size and
     CRC-32, every block (unpacked once), every play mode, role and index; what is wrong is
-    one :class:`~sequences.textfiles.SequenceFileError` naming the file and the field."""
+    one :class:`~sequences.cases.textfiles.SequenceFileError` naming the file and the field."""
     path = str(path)
     r = _Reading(path)
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
-        from sequences.storage import describe_error
-
         raise SequenceFileError(path, 0, "file", f"cannot read: {describe_error(exc)}") from None
     nl = data.find(b"\n")
     if nl < 0:
@@ -835,7 +832,7 @@ def read_compiled(path: Path | str) -> list[Sequence]:
             r.fail(f"sequences[{k}]", "its problems are not the next of the store's")
         covered += count
         header_obj = {**obj, **({"extra": extras[extra]} if extras[extra] is not None else {})}
-        header, expected = header_from_json(header_obj, _Where(path, 1))
+        header, expected = header_from_json(header_obj, Where(path, 1))
         if expected is not None and expected != count:
             r.fail(f"sequences[{k}].problems", f"says {expected} problems, the store has {count}")
         out.append(Sequence(header, CompiledProblems(store, lo, count)))
@@ -857,7 +854,7 @@ class PartPlan:
     start: int
     end: int
     first_line: int
-    continues: object | None = None  # sequences.seqfile.Continued
+    continues: object | None = None  # sequences.cases.seqfile.Continued
     lookahead: str | None = None
 
 
@@ -882,7 +879,7 @@ def plan_parts(data: bytes, path: str, parts: int) -> tuple[list[PartPlan], set[
         if is_header_line(text.decode("utf-8", "replace")):
             try:
                 obj = orjson.loads(text)
-                header, expected = header_from_json(obj, _Where(path, i + 1))
+                header, expected = header_from_json(obj, Where(path, i + 1))
             except (orjson.JSONDecodeError, SequenceFileError):
                 return [PartPlan(0, len(data), 1)], versions  # the reader says what is wrong
             headers.append((i, header, expected, i + 1))

@@ -16,9 +16,9 @@ import json
 
 import attrs
 
-from sequences.problem import Problem, Sequence
-from sequences.scene_json import action_line
-from sequences.seqfile import CompactProblems, problem_to_json
+from sequences.cases.problem import Problem, Sequence
+from sequences.cases.scene_json import action_line
+from sequences.cases.seqfile import CompactProblems, problem_to_json
 
 from ..bridge.render import low_quality, see_tail, sense_body_event
 from ..protocol import SenseBody, SenseBodyTemplate
@@ -202,7 +202,7 @@ class Feed:
 
     @property
     def compact(self) -> bool:
-        """Its problems are held as their JSON lines (:class:`~sequences.seqfile.CompactProblems`)."""
+        """Its problems are held as their JSON lines (:class:`~sequences.cases.seqfile.CompactProblems`)."""
         return isinstance(self.sequence.problems, CompactProblems)  # compiled ones too
 
     def prepare(self, versions) -> None:

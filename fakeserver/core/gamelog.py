@@ -5,7 +5,7 @@ parameters the presenting server ran with), then for its case records, in order,
 rcssserver writes a cycle (:mod:`fakeserver.protocol.rcg`): a ``playmode`` line when the play
 mode changed, a ``team`` line when the team names did (the expert's team on its side, the
 other team's name as its sees give it), and a ``show`` at the record's wire cycle with the
-presented problem placed on the field (:mod:`sequences.shown`); ``msg`` lines say which
+presented problem placed on the field (:mod:`sequences.connecting.shown`); ``msg`` lines say which
 sequence starts and, each cycle, the problem's step and role and what the expert answered
 against the known answer, where rcssmonitor shows messages.
 
@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import functools
 
-from sequences.caselog import CaseRecord
-from sequences.field import visible_angle
-from sequences.shown import Frame, Placed, ShownWorld, worlds
+from sequences.cases.caselog import CaseRecord
+from sequences.cases.field import visible_angle
+from sequences.connecting.shown import Frame, Placed, ShownWorld, worlds
 
 from ..protocol import rcg
 

@@ -19,10 +19,13 @@ from __future__ import annotations
 
 import attrs
 
-from sequences.field import visible_angle
+from sequences.cases.field import visible_angle
+from sequences.connecting.shown import ShownWorld
 
 from ..protocol import PLAY_MODES, frame, rcg
 from ..protocol.rcg import ShowPlayer
+from .gamelog import absent_players, frame_players, show_ball
+from .player_types import default_player_types
 
 __all__ = ["MonitorClient", "idle_player", "show_text", "monitor_show", "monitor_params", "FollowedWorld"]
 
@@ -39,8 +42,6 @@ def monitor_params(options, player_types=None) -> tuple[str, str, tuple[str, ...
     server parameter, the player parameters and the player types (by default those the
     options make)."""
     if player_types is None:
-        from .player_types import default_player_types
-
         player_types = default_player_types(options.player["player_types"])
     return (
         options.server.format_monitor(),
@@ -114,7 +115,7 @@ def monitor_show(mon: MonitorClient, roster, live_clients, options, presented_pr
 @attrs.define
 class FollowedWorld:
     """What monitors are shown while an expert is presented a problem: that expert's world
-    (:mod:`sequences.shown`), the followed one (``target``: team and number; None: the first
+    (:mod:`sequences.connecting.shown`), the followed one (``target``: team and number; None: the first
     expert connected), placed each cycle it is presented a problem, with the play mode and
     the time it is shown; between sequences monitors get the plain show above."""
 
@@ -137,9 +138,6 @@ class FollowedWorld:
         """The followed expert's world as a ``(show ...)`` for a monitor of ``version``;
         None when it is not presented a problem this cycle. The frame is placed once a
         cycle, whatever the number of monitors."""
-        from sequences.shown import ShownWorld
-
-        from .gamelog import absent_players, frame_players, show_ball
 
         c = self.followed(live_clients)
         problem = None if c is None else presented_problem(c.id)

@@ -26,8 +26,8 @@ import math
 
 import attrs
 
-from sequences.field import initial_position
-from sequences.scene import BodySense
+from sequences.cases.field import initial_position
+from sequences.cases.scene import BodySense
 
 from ..bridge.render import hear_event, see_tail, sense_body_event
 from ..bridge.view import see_from

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import attrs
 
-from sequences.caselog import CaseRecord, ClientRef
+from sequences.cases.caselog import CaseRecord, ClientRef
 
 from ..bridge.actions import action_of, logged_datagram
 from ..protocol import PlayerDatagram

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import attrs
 
-from sequences.caselog import SequenceEndRecord
+from sequences.cases.caselog import SequenceEndRecord
 
 from .client import Answers, Client
 from .feeding import KEEP_BEHIND, FeedQueue, FeedState

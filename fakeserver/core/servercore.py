@@ -28,7 +28,7 @@ import random
 
 import attrs
 
-from sequences.caselog import end_record_line
+from sequences.cases.caselog import end_record_line
 
 from ..bridge.actions import first_body_command
 from ..protocol import (
@@ -216,14 +216,14 @@ class ServerCore:
         return any(c.presenting is not None and c.play_mode == "play_on" for c in self._live)
 
     def case_record(self, p: PendingCase):
-        """The case log's record of a closed cycle (a :class:`~sequences.caselog.CaseRecord`,
+        """The case log's record of a closed cycle (a :class:`~sequences.cases.caselog.CaseRecord`,
         its problem decoded where the feed holds it so): for tools and tests; the daemon
         writes :meth:`record_lines`."""
         return case_record(p, self.queue.get(p.feed))
 
     def record_lines(self, records) -> list[tuple[str, str]]:
         """The case log's lines of ``records`` (the :class:`PendingCase` and
-        :class:`~sequences.caselog.SequenceEndRecord` values the core returned), in order,
+        :class:`~sequences.cases.caselog.SequenceEndRecord` values the core returned), in order,
         each as (kind, line). A feed whose end line is made keeps its summary only (its
         problems and what was made of them go)."""
         out = []

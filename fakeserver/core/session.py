@@ -31,7 +31,7 @@ from types import MappingProxyType
 
 import attrs
 
-from sequences.field import initial_position
+from sequences.cases.field import initial_position
 
 from ..protocol.events import (
     BODY_COMMANDS,

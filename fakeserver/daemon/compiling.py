@@ -19,8 +19,8 @@ import os
 
 import trio
 
-from sequences.problem import Sequence
-from sequences.textfiles import SequenceFileError, read_file_bytes, read_file_text, utf8_text
+from sequences.cases.problem import Sequence
+from sequences.cases.textfiles import SequenceFileError, read_file_bytes, read_file_text, utf8_text
 
 from ..core.compiled import PartPlan, compile_part, compile_text, join_parts, plan_parts
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import attrs
 import trio
 
-from sequences.storage import Files
+from sequences.cases.storage import Files
 
 from ..core.options import RcssOptions, parse_rcss_options
 from .udp import UdpSocket

@@ -26,8 +26,8 @@ import json
 import structlog
 import trio
 
-from sequences.seqfile import SequenceFileError, read_sequence_text, read_sequences
-from sequences.storage import describe_error
+from sequences.cases.seqfile import SequenceFileError, read_sequence_text, read_sequences
+from sequences.cases.storage import describe_error
 
 from ..core.compiled import read_compiled
 from ..core.feeding import PREPARE_AHEAD

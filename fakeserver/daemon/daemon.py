@@ -28,9 +28,10 @@ import time as _time
 import structlog
 import trio
 
-from sequences.caselog import CaseLogWriter
+from sequences.cases.caselog import CaseLogWriter
 
 from ..core.feeding import Feed
+from ..core.monitor import monitor_params
 from ..core.servercore import (
     Closed,
     Opened,
@@ -40,6 +41,7 @@ from ..core.servercore import (
 )
 from .compiling import Compiler
 from .config import Runtime, ServeConfig
+from .gamelogs import GameLogFollower
 from .notes import log_notes
 from .realtime import RealtimeClock
 from .records import CaseLogKeeper
@@ -81,9 +83,6 @@ class FakeServer:
         #: the game logs' worker (``--game-log``), which follows the case log
         self.gamelogs = None
         if config.game_log is not None:
-            from ..core.monitor import monitor_params
-            from .gamelogs import GameLogFollower
-
             if config.case_log is None:
                 raise OSError("--game-log follows the case log: give --case-log too")
             params = monitor_params(self.core.options, self.core.player_types)

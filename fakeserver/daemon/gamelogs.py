@@ -28,6 +28,10 @@ from pathlib import Path
 
 import structlog
 
+from sequences.cases.caselog import CaseRecord, parse_caselog_line
+
+from ..core.gamelog import GameLog, expert_file
+
 __all__ = ["GameLogFollower", "Teams", "follow"]
 
 log = structlog.get_logger("fakeserver")
@@ -132,9 +136,6 @@ def follow(case_log: Path, out_dir: Path, params, version: int, teams: Teams, pa
            offset: int = 0, poll: float = 0.1) -> int:  # fmt: skip
     """Follow ``case_log`` from byte ``offset`` until ``teams.done`` (then to its end); the
     records written."""
-    from sequences.caselog import CaseRecord, parse_caselog_line
-
-    from ..core.gamelog import GameLog, expert_file
 
     logs, files = {}, {}
     tail, lineno, written = b"", 0, 0

@@ -16,7 +16,7 @@ import time
 import structlog
 import trio
 
-from sequences.caselog import CaseLogWriter
+from sequences.cases.caselog import CaseLogWriter
 
 __all__ = ["CaseLogKeeper"]
 

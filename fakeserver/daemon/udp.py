@@ -17,7 +17,7 @@ import time
 
 import trio
 
-from sequences.storage import describe_error
+from sequences.cases.storage import describe_error
 
 __all__ = ["UdpSocket"]
 

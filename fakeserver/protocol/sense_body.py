@@ -91,7 +91,7 @@ _SENSE_BODY = re.compile(
 )
 
 
-def _opt_int(s: str | None) -> int | None:
+def opt_int(s: str | None) -> int | None:
     return None if s is None else int(s)
 
 
@@ -126,28 +126,28 @@ def parse_sense_body(text: str) -> SenseBody:
             float(g[4]),
             _opt_float(g[5]),
             float(g[6]),
-            _opt_int(g[7]),
-            _opt_int(g[8]),
+            opt_int(g[7]),
+            opt_int(g[8]),
             int(g[9]),
             int(g[10]),
             int(g[11]),
             int(g[12]),
-            _opt_int(g[13]),
-            _opt_int(g[14]),
-            _opt_int(g[15]),
-            _opt_int(g[16]),
-            _opt_int(g[17]),
-            _opt_int(g[18]),
-            _opt_int(g[19]),
+            opt_int(g[13]),
+            opt_int(g[14]),
+            opt_int(g[15]),
+            opt_int(g[16]),
+            opt_int(g[17]),
+            opt_int(g[18]),
+            opt_int(g[19]),
             _opt_float(g[20]),
-            _opt_int(g[21]),
-            _opt_int(g[22]),
+            opt_int(g[21]),
+            opt_int(g[22]),
             focus_target,
-            _opt_int(g[24]),
-            _opt_int(g[25]),
-            _opt_int(g[26]),
+            opt_int(g[24]),
+            opt_int(g[25]),
+            opt_int(g[26]),
             collision,
-            _opt_int(g[28]),
+            opt_int(g[28]),
             g[29],
             _opt_float(g[30]),
             _opt_float(g[31]),

@@ -33,7 +33,7 @@ from .events import (
     Warning,
 )
 from .params import PlayerParams, PlayerType, ServerParams
-from .sense_body import SenseBodyTemplate, _opt_int, format_sense_body, parse_sense_body
+from .sense_body import SenseBodyTemplate, format_sense_body, opt_int, parse_sense_body
 
 __all__ = [
     "SenseBodyTemplate",
@@ -421,7 +421,7 @@ def parse_server_message(text: str, version: int) -> object:
         return Score(int(m.group(1)), int(m.group(2)), int(m.group(3)))
     m = _CPT.match(text)
     if m:
-        return ChangePlayerType(int(m.group(1)), _opt_int(m.group(2)))
+        return ChangePlayerType(int(m.group(1)), opt_int(m.group(2)))
     m = _REPLY.match(text)
     if m:
         kind, subject, detail = m.groups()
