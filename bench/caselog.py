@@ -53,9 +53,9 @@ def main() -> int:
     core = ServerCore()
     got = core.receive_init_port(ADDR, ClientConnection(19).send(Init("T", 19.0)))
     cid = next(o.client for o in got.outputs if isinstance(o, Opened))
-    feed = core.queue.new(seq, "bench", None)
+    feed = core.new_feed(seq, "bench", None)
     feed.prepare({19})
-    core.queue.enqueue(feed)
+    core.enqueue([feed])
     pending = []
     n = min(args.records, len(seq))
     for k in range(n + 1):

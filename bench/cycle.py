@@ -81,9 +81,9 @@ def work(n: int, cycles: int, feeds: str) -> dict:
             seq = compile_text(text, "<bench>", {19})[0]
         else:
             seq = read_sequence_text(text, "<bench>", feeds == "lines")[0]
-        feed = core.queue.new(seq, "bench", ("A" if i < 11 else "B", i % 11 + 1))
+        feed = core.new_feed(seq, "bench", ("A" if i < 11 else "B", i % 11 + 1))
         feed.prepare({19})
-        core.queue.enqueue(feed)
+        core.enqueue([feed])
     stages: dict[str, list[float]] = {"make": [], "think": [], "parse": [], "log": []}
     answer, done = b"(dash 50)\0", b"(done)\0"
     with tempfile.TemporaryDirectory() as tmp:

@@ -88,7 +88,7 @@ async def test_time_scale_shortens_the_cycle(autojump_clock, tmp_path):
         await nursery.start(server.serve)
         await trio.sleep(10.0)
         nursery.cancel_scope.cancel()
-    assert server.cycle in (399, 400)
+    assert server.core.view().cycle in (399, 400)
 
 
 async def test_synch_mode_waits_1250ms_for_a_silent_client(autojump_clock, tmp_path):

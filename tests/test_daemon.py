@@ -140,7 +140,7 @@ async def test_a_vanished_client_leaves_an_incomplete_sequence_and_others_go_on(
 
         nursery.start_soon(run_a)
         with trio.fail_after(20):  # until a has answered five of its problems
-            while next(f for f in server.queue.feeds if f.id == "sa").presented < 5:
+            while server.core.feed_summaries("sa")[0]["presented"] < 5:
                 await trio.sleep(0.01)
         a_scope.cancel()
         a.close()  # the agent process is gone: its port is closed

@@ -207,9 +207,9 @@ async def test_a_full_disk_holds_presentation_and_loses_no_answer(tmp_path, cloc
         assert st["held"] and st["case_log"]["fault"] == "no space left on device"
         assert st["case_log"]["message"].startswith("case log: no space left on device, ")
         assert st["case_log"]["waiting"] > 0
-        cycle = server.core.cycle
+        cycle = server.core.view().cycle
         await trio.sleep(0.5)
-        assert server.core.cycle == cycle  # held: no problem shown whose answer cannot be kept
+        assert server.core.view().cycle == cycle  # held: no problem shown whose answer cannot be kept
         assert all(c["state"] != "gone" for c in status_of(server)["clients"])
         files.heal()
         with trio.fail_after(60):

@@ -114,10 +114,10 @@ async def test_pause_pause_resume_leaves_the_clock_running(autojump_clock, tmp_p
         await trio.sleep(0.55)
         for op in ("pause", "pause", "resume"):
             await handle_request(server, {"op": op})
-        before = server.cycle
+        before = server.core.view().cycle
         await trio.sleep(1.0)
         nursery.cancel_scope.cancel()
-    assert server.cycle >= before + 9
+    assert server.core.view().cycle >= before + 9
 
 
 async def _control(tmp_path, monkeypatch, **limits):

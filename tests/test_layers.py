@@ -292,3 +292,41 @@ def test_the_checkers_find_planted_circles_and_hidden_imports(tmp_path):
     assert wrong_domain_imports(tmp_path) == [
         "sequences/cases/c.py:2: sequences.cases imports sequences.store.s"
     ]
+
+
+def core_fields_read(root: Path = ROOT) -> list[str]:
+    """Every place in the daemon (the shell) that reads or writes an attribute of the core
+    other than calling its method: ``core.X`` or ``<anything>.core.X`` not called."""
+    out = []
+    for path in sorted((root / "fakeserver" / "daemon").glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
+        for n in ast.walk(tree):
+            if not isinstance(n, ast.Attribute) or id(n) in called:
+                continue
+            v = n.value
+            if (isinstance(v, ast.Name) and v.id == "core") or (isinstance(v, ast.Attribute) and v.attr == "core"):
+                out.append((str(path.relative_to(root)), n.lineno, f"core.{n.attr}"))
+    return [f"{f}:{line}: {what}" for f, line, what in sorted(out)]
+
+
+def test_the_shell_reads_no_field_of_the_core():
+    found = core_fields_read()
+    assert not found, "\n".join(found)
+
+
+def test_the_field_checker_finds_planted_reads(tmp_path):
+    (tmp_path / "fakeserver" / "daemon").mkdir(parents=True)
+    (tmp_path / "fakeserver" / "daemon" / "x.py").write_text(
+        "def f(server, core):\n"
+        "    core.view()\n"
+        "    server.core.status('all')\n"
+        "    n = len(server.core.live)\n"
+        "    core.queue.retire(3)\n"
+        "    core.cycle = 4\n"
+    )
+    assert core_fields_read(tmp_path) == [
+        "fakeserver/daemon/x.py:4: core.live",
+        "fakeserver/daemon/x.py:5: core.queue",
+        "fakeserver/daemon/x.py:6: core.cycle",
+    ]

@@ -88,7 +88,7 @@ async def test_a_killed_stub_leaves_its_sequence_incomplete_and_the_run_goes_on(
                 server, {"op": "feed", "sequence": list(sequence_to_lines(seq)), "to": f"{team}:1"}
             )
         with trio.fail_after(30):
-            while server.queue.by_id("sA")[0].presented < 50:
+            while server.core.feed_summaries("sA")[0]["presented"] < 50:
                 await trio.sleep(0.01)
         stubs[0].kill()  # mid-sequence
         done_b = await server.wait("sB", timeout=60)

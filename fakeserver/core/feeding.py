@@ -24,7 +24,17 @@ from ..bridge.render import low_quality, see_tail, sense_body_event
 from ..protocol import SenseBody, SenseBodyTemplate
 from .compiled import CompiledProblems, Facts, facts_of
 
-__all__ = ["Feed", "FeedQueue", "FeedState", "Place", "PlaceDemand", "place_of", "FEED_TRANSITIONS"]
+__all__ = [
+    "Feed",
+    "FeedQueue",
+    "FeedState",
+    "Place",
+    "PlaceDemand",
+    "place_of",
+    "prepare_feeds",
+    "feed_counts",
+    "FEED_TRANSITIONS",
+]
 
 
 class FeedState(enum.Enum):
@@ -262,6 +272,34 @@ class Feed:
 
 #: where an observed player stood: (side, unum)
 Place = tuple[str, int]
+
+
+def prepare_feeds(feeds, versions, ahead: int) -> None:
+    """Build what the feeds' problems need on the wire before their cycles (off the loop's
+    thread: it touches only these feeds, not yet queued): a feed held decoded whole, of
+    those held as lines the first ``ahead`` problems over all of them (thousands of short
+    sequences: the rest are made as their steps come). ``versions[i]``: the protocol
+    versions feed i is likely shown in (:meth:`~.servercore.ServerCore.versions_for`)."""
+    for f, v in zip(feeds, versions, strict=True):
+        if not f.compact:
+            f.prepare(v)
+        elif ahead > 0:
+            f.prepare_first(ahead, v)
+            ahead -= min(ahead, f.size)
+
+
+def feed_counts(feeds) -> dict:
+    """The feeds counted by state, the problems presented, fed and still to present (of the
+    feeds not finished), and the incomplete feeds' summaries (what a campaign polls, without
+    a line per feed)."""
+    counts = collections.Counter(f.state.value for f in feeds)
+    return {
+        "states": {s: counts.get(s, 0) for s in ("queued", "running", "done", "incomplete")},
+        "presented": sum(f.presented for f in feeds),
+        "problems": sum(f.size for f in feeds),
+        "waiting": sum(f.size - f.presented for f in feeds if not f.state.finished),
+        "incomplete": [f.summary() for f in feeds if f.state is FeedState.INCOMPLETE],
+    }
 
 
 def place_of(feed: Feed) -> Place | None:

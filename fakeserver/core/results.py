@@ -27,6 +27,7 @@ __all__ = [
     "PendingCase",
     "Received",
     "Cycle",
+    "CoreView",
     "case_record",
 ]
 
@@ -51,6 +52,8 @@ class Opened:
     client: int
     addr: Address
     slot: Slot | None  # None: a monitor
+    #: a monitor's protocol version (None: a player)
+    monitor: int | None = None
 
 
 @attrs.frozen
@@ -64,16 +67,28 @@ class Closed:
 
 @attrs.frozen
 class SequenceStarted:
+    """A client started a fed sequence: the feed's number and sequence id, the observed
+    team it is of, and its length."""
+
     client: int
-    feed: Feed
+    feed: int
+    sequence: str
+    team: str
+    problems: int
     cycle: int
 
 
 @attrs.frozen
 class SequenceEnded:
+    """A client's sequence ended, whole (``complete``) or not: the feed's number and
+    sequence id, how many of its problems were presented, and why where it did not end
+    whole."""
+
     client: int
-    feed: Feed
+    feed: int
+    sequence: str
     complete: bool
+    presented: int
     cycle: int
     reason: str | None = None
 
@@ -154,6 +169,21 @@ class Cycle:
     #: one client's cycle (:meth:`~.servercore.ServerCore.begin_client_cycle`) that showed
     #: it nothing, with nothing queued that it may take
     idle: bool = False
+
+
+@attrs.frozen
+class CoreView:
+    """The core at one moment, as the shell reads it (:meth:`~.servercore.ServerCore.view`):
+    cycles run, the latest time on the wire, whether a sequence has started, whether each
+    client's cycles are its own, the live clients' ids in connection order, and the
+    problems presented."""
+
+    cycle: int
+    wire_time: int
+    started: bool
+    independent: bool
+    live: tuple[int, ...]
+    presented: int
 
 
 def case_record(p: PendingCase, feed: Feed) -> CaseRecord:

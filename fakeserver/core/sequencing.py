@@ -106,7 +106,7 @@ def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
         feed.id, feed.number, complete, feed.presented, len(feed.problems), c.ref, reason
     )
     c.feed = None
-    return record, SequenceEnded(c.id, feed, complete, cycle, reason)
+    return record, SequenceEnded(c.id, feed.number, feed.id, complete, feed.presented, cycle, reason)
 
 
 def advance(
@@ -132,7 +132,7 @@ def advance(
         c.feed = feed
         c.session.transition("start_sequence")
         c.last_see_tail = None
-        started = SequenceStarted(c.id, feed, cycle)
+        started = SequenceStarted(c.id, feed.number, feed.id, feed.sequence.header.team, feed.size, cycle)
     feed = c.feed
     c.presenting = (feed, feed.step)
     feed.step += 1

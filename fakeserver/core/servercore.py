@@ -54,7 +54,7 @@ from . import admission, audio, sequencing
 from .audio import Hearing
 from .caselines import CaseLines
 from .client import Client
-from .feeding import Feed, FeedQueue, FeedState
+from .feeding import Feed, FeedQueue, FeedState, feed_counts
 from .monitor import FollowedWorld, MonitorClient, monitor_params, monitor_show
 from .options import RcssOptions, parse_rcss_options
 from .player_types import default_player_types
@@ -62,6 +62,7 @@ from .presentation import Presenter
 from .results import (
     Address,
     Closed,
+    CoreView,
     Cycle,
     GameSetup,
     Opened,
@@ -248,6 +249,81 @@ class ServerCore:
         that connected after the thinks went out is not waited for)."""
         return all(c.session.done for c in self._live if c.thought == c.cycle)
 
+    # -- what the shell may know (values, never the core's own objects) --------------------
+
+    def view(self) -> CoreView:
+        """The core at this moment, as the clocks and the status read it."""
+        return CoreView(
+            cycle=self.cycle,
+            wire_time=self.wire_time,
+            started=self.started,
+            independent=self.independent,
+            live=tuple(c.id for c in self._live),
+            presented=self.presented,
+        )
+
+    def status(self, feeds: str = "all") -> dict:
+        """The core's part of ``status`` (``docs/control.md``): cycle, time, problems
+        presented, every client there was, the observed places with feeds queued, and the
+        feeds (``all``: a summary each; ``counts``: :func:`~.feeding.feed_counts`)."""
+        queued = self.queue.feeds
+        return {
+            "cycle": self.cycle,
+            "time": self.wire_time,
+            "presented": self.presented,
+            "clients": [attrs.asdict(c.status()) for c in self.clients.values()],
+            "places": [
+                {"place": f"{d.place[0]}:{d.place[1]}", "queued": d.feeds, "goalie": d.goalie}
+                for d in self.demand()
+            ],
+            **(
+                {"feeds": [f.summary() for f in queued]}
+                if feeds == "all"
+                else {"feed_counts": feed_counts(queued)}
+            ),
+        }
+
+    def follow(self, target: tuple[str, int] | None) -> bool:
+        """Monitors are shown the world of the expert at ``target`` (team, unum; None: the
+        first connected); whether one is connected there now."""
+        self.followed.follow(target)
+        return self.followed.followed(self._live) is not None
+
+    def monitor_params(self) -> tuple[str, str, tuple[str, ...]]:
+        """What a monitor, and a game log after its header, is given: the server's
+        parameters, the player parameters and the player types."""
+        return monitor_params(self.options, self.player_types)
+
+    def live_versions(self) -> set[int]:
+        """The protocol versions of the connected clients."""
+        return {c.slot.version for c in self._live}
+
+    # -- feeds ------------------------------------------------------------------------------
+
+    def new_feed(self, sequence, source: str, to=None, hold: int = 1) -> Feed:
+        """A feed of ``sequence`` with the next number, not queued yet: the shell prepares
+        it off the loop (:func:`~.feeding.prepare_feeds`) and then :meth:`enqueue` s it."""
+        return self.queue.new(sequence, source, to, hold)
+
+    def enqueue(self, feeds) -> list[dict]:
+        """Queue feeds made by :meth:`new_feed`; their summaries."""
+        return [self.queue.enqueue(f).summary() for f in feeds]
+
+    def held_prepared(self) -> int:
+        """Problems of the feeds not finished that are held decoded (not as lines)."""
+        return sum(f.size for f in self.queue.feeds if not f.state.finished and not f.compact)
+
+    def feeds_pending(self, sequence: str | None = None) -> bool:
+        """Some feed of ``sequence`` (of any, for None) is queued or running."""
+        if sequence is None:
+            return not self.queue.all_finished()
+        return any(not f.state.finished for f in self.queue.by_id(sequence))
+
+    def feed_summaries(self, sequence: str | None = None) -> list[dict]:
+        """A summary of each feed of ``sequence`` (of every feed, for None), in order fed;
+        none where no such sequence was fed."""
+        return [f.summary() for f in (self.queue.by_id(sequence) if sequence else self.queue.feeds)]
+
     # -- placement (the operator's choice of side and unum) --------------------------------
 
     def expect(self, places) -> tuple[tuple[str, int], ...]:
@@ -397,7 +473,7 @@ class ServerCore:
         self.monitors[mid] = MonitorClient(mid, addr, version)
         server, player, types = monitor_params(self.options, self.player_types)
         texts = (server, player, *types)
-        return Received((Opened(mid, addr, None), *(Send(mid, addr, frame(t)) for t in texts)))
+        return Received((Opened(mid, addr, None, version), *(Send(mid, addr, frame(t)) for t in texts)))
 
 
     def receive_monitor(self, mid: int, addr: Address, data: bytes) -> Received:

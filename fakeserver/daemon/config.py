@@ -72,5 +72,10 @@ class Runtime:
     client_id: int
     sock: UdpSocket
     log: object
+    #: the client's address, the one its socket is connected to (the kernel gives the
+    #: socket only what comes from there)
+    addr: tuple[str, int]
+    #: a monitor's port, not a player's
+    monitor: bool = False
     scope: trio.CancelScope | None = None
     closed: bool = False

@@ -30,7 +30,7 @@ from sequences.cases.seqfile import SequenceFileError, read_sequence_text, read_
 from sequences.cases.storage import describe_error
 
 from ..core.compiled import read_compiled
-from ..core.feeding import PREPARE_AHEAD
+from ..core.feeding import PREPARE_AHEAD, prepare_feeds
 
 __all__ = ["serve_control", "open_control_listeners", "ControlClient", "handle_request", "parse_to", "parse_place"]
 
@@ -76,12 +76,11 @@ async def handle_request(server, req) -> dict:
             target = parse_to(req.get("to"))
         except ValueError as exc:
             return {"ok": False, "error": str(exc).replace('"to"', '"to" of follow')}
-        server.core.followed.follow(target)
-        c = server.core.followed.followed(server.core.live)
+        connected = server.core.follow(target)
         return {
             "ok": True,
             "follow": None if target is None else f"{target[0]}:{target[1]}",
-            "connected": c is not None,
+            "connected": connected,
         }
     if op == "place":
         at = req.get("at")
@@ -131,9 +130,9 @@ async def _read_feed(server, req) -> tuple[list, str, tuple | None, int]:
         return sequences, path, to, hold
     # past the problems held decoded, sequences are held as their lines (docs/serve.md):
     # the first sequences of a file up to the budget decoded, the rest as lines
-    compact = max(0, server.config.prepared_problems - server.held_prepared())
+    compact = max(0, server.config.prepared_problems - server.core.held_prepared())
     compiler = server.compiler
-    versions = {c.slot.version for c in server.core.live}
+    versions = server.core.live_versions()
     if "path" in req:
         if not isinstance(req["path"], str) or "\0" in req["path"]:
             raise ValueError('"path" must be a file name (a string without NUL)')
@@ -167,26 +166,13 @@ async def _feed(server, req) -> dict:
         sequences, source, to, hold = await _read_feed(server, req)
     except (SequenceFileError, ValueError) as exc:
         return {"ok": False, "error": str(exc)}
-    feeds = [server.queue.new(seq, source, to, hold) for seq in sequences]
+    feeds = [server.core.new_feed(seq, source, to, hold) for seq in sequences]
     # what each problem needs on the wire, built now rather than in its cycle (the
-    # versions asked of the server here: the thread touches no state of the loop's); a
-    # feed held as lines only for its first problems (the rest as its step comes)
-    versions = [server.versions_for(f) for f in feeds]
-
-    def prepare() -> None:
-        # feeds held decoded whole; of those held as lines, the first PREPARE_AHEAD
-        # problems of the request (thousands of short sequences: the rest are made as
-        # their steps come, as past any feed's first PREPARE_AHEAD)
-        ahead = PREPARE_AHEAD
-        for f, v in zip(feeds, versions, strict=True):
-            if not f.compact:
-                f.prepare(v)
-            elif ahead > 0:
-                f.prepare_first(ahead, v)
-                ahead -= min(ahead, f.size)
-
-    await trio.to_thread.run_sync(prepare)
-    fed = [f.summary() for f in server.enqueue(feeds)]
+    # versions asked of the core here: the thread touches no state of the loop's, only
+    # the feeds not queued yet); a feed held as lines only for its first problems
+    versions = [server.core.versions_for(f) for f in feeds]
+    await trio.to_thread.run_sync(prepare_feeds, feeds, versions, PREPARE_AHEAD)
+    fed = server.enqueue(feeds)
     for f in fed:
         log.info("fed", sequence=f["sequence"], problems=f["problems"], to=f["to"], source=source)
     return {"ok": True, "fed": fed}

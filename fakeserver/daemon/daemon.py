@@ -31,7 +31,6 @@ import trio
 from sequences.cases.caselog import CaseLogWriter
 
 from ..core.feeding import Feed
-from ..core.monitor import monitor_params
 from ..core.servercore import (
     Closed,
     Opened,
@@ -71,8 +70,7 @@ class FakeServer:
             # synch mode: each client's cycles its own, unless they share one game
             independent=config.clock == "synch" and not config.relay_say,
         )
-        self.queue = self.core.queue
-        self.core.followed.follow(config.monitor_follow)
+        self.core.follow(config.monitor_follow)
         #: the case log: records of closed cycles and ended sequences, written in order once
         #: the cycle's datagrams are out (the agent's time, not its wait); while the file
         #: does not take them the clock is held (:attr:`held`)
@@ -85,7 +83,7 @@ class FakeServer:
         if config.game_log is not None:
             if config.case_log is None:
                 raise OSError("--game-log follows the case log: give --case-log too")
-            params = monitor_params(self.core.options, self.core.player_types)
+            params = self.core.monitor_params()
             self.gamelogs = GameLogFollower(
                 config.case_log, config.game_log, params, config.game_log_version
             )
@@ -104,14 +102,6 @@ class FakeServer:
         self.clock = SynchClock(self) if config.clock == "synch" else RealtimeClock(self)
 
     # -- running ---------------------------------------------------------------------------
-
-    @property
-    def wire_time(self) -> int:
-        return self.core.wire_time
-
-    @property
-    def cycle(self) -> int:
-        return self.core.cycle
 
     async def serve(self, *, task_status=trio.TASK_STATUS_IGNORED) -> None:
         sock = listen(self.config.host, self.config.port)
@@ -146,24 +136,16 @@ class FakeServer:
                 self.compiler.close()
             self.clock.close()
 
-    def enqueue(self, feeds: list[Feed]) -> list[Feed]:
+    def enqueue(self, feeds: list[Feed]) -> list[dict]:
         """Queue prepared feeds. What they hold lives as long as the feed and holds no
         cycles, so it is moved out of the garbage collector's sight (``gc.freeze``: frozen
         objects are still freed by their reference counts when a feed is retired): a full
         collection then scans only what the cycles make, not every problem fed (nor the
         modules), and does not stall a cycle. A feed held as lines adds bytes, which the
         collector does not track anyway."""
-        for feed in feeds:
-            self.queue.enqueue(feed)
+        fed = self.core.enqueue(feeds)
         gc.freeze()
-        return feeds
-
-    def held_prepared(self) -> int:
-        """Problems of the feeds not finished that are held decoded (not as lines)."""
-        return sum(f.size for f in self.queue.feeds if not f.state.finished and not f.compact)
-
-    def versions_for(self, feed: Feed) -> set[int]:
-        return self.core.versions_for(feed)
+        return fed
 
     def shutdown(self) -> None:
         if self._nursery is not None:
@@ -206,7 +188,7 @@ class FakeServer:
         if self.gamelogs is not None:
             for n in notes:
                 if type(n) is SequenceStarted:
-                    self.gamelogs.sequence(n.feed.id, n.feed.sequence.header.team)
+                    self.gamelogs.sequence(n.sequence, n.team)
         if log_notes(notes, self.runtimes, log):
             self._changed.set()
             self._changed = trio.Event()
@@ -217,7 +199,7 @@ class FakeServer:
         if self.clock.stamps_arrivals:
             sock.stamp_arrivals()
         if out.slot is None:  # a monitor
-            bound = log.bind(client=out.client, monitor=self.core.monitors[out.client].version)
+            bound = log.bind(client=out.client, monitor=out.monitor)
         else:
             bound = log.bind(
                 client=out.client,
@@ -226,7 +208,7 @@ class FakeServer:
                 unum=out.slot.unum,
                 version=out.slot.version,
             )
-        rt = Runtime(out.client, sock, bound)
+        rt = Runtime(out.client, sock, bound, out.addr, monitor=out.slot is None)
         self.runtimes[out.client] = rt
         bound.info("connected", addr=f"{out.addr[0]}:{out.addr[1]}", port=sock.getsockname()[1])
         self._nursery.start_soon(self._client_loop, rt)
@@ -286,17 +268,15 @@ class FakeServer:
     def receive(self, rt: Runtime, data: bytes, arrived: float | None = None):
         """One datagram from a client's port (``arrived``: when, by the kernel's stamp);
         returns the core's :class:`Received` (None for a monitor's, or where it failed)."""
-        mon = self.core.monitors.get(rt.client_id)
-        if mon is not None:
-            self._handle(self.core.receive_monitor(mon.id, mon.addr, data))
+        if rt.monitor:
+            self._handle(self.core.receive_monitor(rt.client_id, rt.addr, data))
             return None
-        client = self.core.clients[rt.client_id]
         try:
-            received = self.core.receive_dedicated(rt.client_id, client.addr, data, arrived)
+            received = self.core.receive_dedicated(rt.client_id, rt.addr, data, arrived)
             self._handle(received)
             return received
         except Exception as exc:  # ends that client (its sequence incomplete), not the daemon
-            rt.log.exception("datagram failed", cycle=self.core.cycle, data=data[:200].decode("latin-1"))
+            rt.log.exception("datagram failed", cycle=self.core.view().cycle, data=data[:200].decode("latin-1"))
             self._close(rt.client_id, f"internal error: {exc!r}"[:200])
             return None
 
@@ -408,4 +388,4 @@ class FakeServer:
         self, sequence: str | None = None, timeout: float | None = None, summaries: bool = True
     ) -> dict:
         """Until the sequence (every feed with that id), or every feed, is done or incomplete."""
-        return await wait_for_feeds(self.queue, lambda: self._changed, sequence, timeout, summaries)
+        return await wait_for_feeds(self.core, lambda: self._changed, sequence, timeout, summaries)

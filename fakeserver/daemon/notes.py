@@ -17,16 +17,16 @@ def log_notes(notes, runtimes: dict, log) -> bool:
         if t is SequenceStarted:
             bound.info(
                 "sequence start",
-                sequence=n.feed.id,
-                problems=n.feed.size,
+                sequence=n.sequence,
+                problems=n.problems,
                 cycle=n.cycle,
             )
         elif t is SequenceEnded:
             (bound.info if n.complete else bound.warning)(
                 "sequence end",
-                sequence=n.feed.id,
+                sequence=n.sequence,
                 complete=n.complete,
-                presented=n.feed.presented,
+                presented=n.presented,
                 cycle=n.cycle,
                 **({"reason": n.reason} if n.reason else {}),
             )

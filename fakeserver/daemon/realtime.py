@@ -105,7 +105,7 @@ class RealtimeClock:
         where the recording's did after the init reply (now), as an exact replay times it, so
         that the recorded cycles have the same phase against the agent's own timer."""
         server = self.server
-        if len(server.core.live) != 1:
+        if len(server.core.view().live) != 1:
             return
         config = server.config
         phase = server.core.first_phase_ms(cid, config.options.server["simulator_step"])
@@ -120,7 +120,7 @@ class RealtimeClock:
         """The cycle's first body command from a lone expert under recorded timing: when it
         arrived against when it came in the recording."""
         core, scale = self.server.core, self.server.config.time_scale
-        if len(core.live) != 1 or self._cycle_start is None:
+        if self._cycle_start is None or len(core.view().live) != 1:
             return
         problem = core.presented_problem(rt.client_id, facts=True)
         if problem is None or problem.answer_offset_ms is None:
@@ -131,9 +131,9 @@ class RealtimeClock:
         shift = lock.add(live_ms, problem.answer_offset_ms)
         if shift:
             self._phase_shift_s += shift / 1000.0 / scale
-            rt.log.info("phase shift", cycle=core.cycle, shift_ms=round(shift, 2), lock=lock.state.value)
+            rt.log.info("phase shift", cycle=core.view().cycle, shift_ms=round(shift, 2), lock=lock.state.value)
         elif lock.state != before:
-            rt.log.info("phase lock", cycle=core.cycle, lock=lock.state.value)
+            rt.log.info("phase lock", cycle=core.view().cycle, lock=lock.state.value)
 
     def close(self) -> None:
         pass

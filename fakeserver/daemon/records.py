@@ -71,7 +71,7 @@ class CaseLogKeeper:
             path=None if w.path is None else str(w.path),
             error=w.fault,
             waiting=w.waiting,
-            cycle=self.core.cycle,
+            cycle=self.core.view().cycle,
         )
         return True
 
@@ -90,7 +90,7 @@ class CaseLogKeeper:
                     path=str(self.writer.path),
                     written=waiting,
                     tries=tries,
-                    cycle=self.core.cycle,
+                    cycle=self.core.view().cycle,
                 )
                 self.held = False
                 released()

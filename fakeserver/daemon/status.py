@@ -10,8 +10,6 @@ import attrs
 import numpy as np
 import trio
 
-from ..core.feeding import FeedState
-
 __all__ = ["CycleTiming", "status_of"]
 
 
@@ -40,23 +38,6 @@ class CycleTiming:
         }
 
 
-def _client_status(client) -> dict:
-    return attrs.asdict(client.status())
-
-
-def _feed_counts(feeds) -> dict:
-    """The feeds counted by state, the problems presented, fed and still to present (of the
-    feeds not finished), and the incomplete feeds' summaries (what a campaign polls, without a line per feed)."""
-    counts = collections.Counter(f.state.value for f in feeds)
-    return {
-        "states": {s: counts.get(s, 0) for s in ("queued", "running", "done", "incomplete")},
-        "presented": sum(f.presented for f in feeds),
-        "problems": sum(f.size for f in feeds),
-        "waiting": sum(f.size - f.presented for f in feeds if not f.state.finished),
-        "incomplete": [f.summary() for f in feeds if f.state is FeedState.INCOMPLETE],
-    }
-
-
 def _caselog_status(server) -> dict:
     """The case log's state; ``message`` is the one line a person reads
     (``case log: no space left on device, 12 records waiting``)."""
@@ -79,55 +60,44 @@ def _caselog_status(server) -> dict:
 
 def status_of(server, feeds: str = "all") -> dict:
     """The status of a running :class:`~fakeserver.daemon.daemon.FakeServer`; ``feeds``:
-    ``all`` (a summary per feed) or ``counts`` (:func:`_feed_counts`)."""
-    core = server.core
+    ``all`` (a summary per feed) or ``counts`` (:func:`~fakeserver.core.feeding.feed_counts`).
+    The core's part is :meth:`~fakeserver.core.servercore.ServerCore.status`; the rest is the
+    daemon's own."""
+    core = server.core.status(feeds)
     return {
         "ok": True,
         "port": server.port,
         "clock": server.config.clock,
-        "cycle": core.cycle,
-        "time": core.wire_time,
+        "cycle": core["cycle"],
+        "time": core["time"],
         "paused": server.paused,
         "held": server.held,
-        "presented": core.presented,
+        "presented": core["presented"],
         "timing_ms": server.timing.summary(),
         "cases": server.records.writer.cases,
         "case_log": _caselog_status(server),
-        "clients": [_client_status(c) for c in core.clients.values()],
+        "clients": core["clients"],
         #: as observed: the observed places with feeds queued, and how many
-        "places": [
-            {"place": f"{d.place[0]}:{d.place[1]}", "queued": d.feeds, "goalie": d.goalie}
-            for d in core.demand()
-        ],
-        **(
-            {"feeds": [f.summary() for f in core.queue.feeds]}
-            if feeds == "all"
-            else {"feed_counts": _feed_counts(core.queue.feeds)}
-        ),
+        "places": core["places"],
+        **({"feeds": core["feeds"]} if feeds == "all" else {"feed_counts": core["feed_counts"]}),
     }
 
 
 async def wait_for_feeds(
-    queue, changed, sequence: str | None, timeout: float | None, summaries: bool = True
+    core, changed, sequence: str | None, timeout: float | None, summaries: bool = True
 ) -> dict:
     """Until the sequence (every feed with that id), or every feed, is done or incomplete;
     ``changed()`` is the event set when a feed next changes state; ``summaries``: the
     reply names each feed (a campaign's poll does without)."""
 
-    def pending() -> bool:
-        if sequence is None:
-            return not queue.all_finished()
-        return any(not f.state.finished for f in queue.by_id(sequence))
-
-    if sequence is not None and not queue.by_id(sequence):
+    if sequence is not None and not core.feed_summaries(sequence):
         return {"ok": False, "error": f"no sequence {sequence!r} was fed"}
     with trio.move_on_after(math.inf if timeout is None else timeout) as scope:
-        while pending():
+        while core.feeds_pending(sequence):
             await changed().wait()
-    feeds = queue.by_id(sequence) if sequence else queue.feeds
     return {
         "ok": not scope.cancelled_caught,
         "timed_out": scope.cancelled_caught,
-        **({"feeds": [f.summary() for f in feeds]} if summaries else {}),
+        **({"feeds": core.feed_summaries(sequence)} if summaries else {}),
         **({"error": "timed out"} if scope.cancelled_caught else {}),
     }

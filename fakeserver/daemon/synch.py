@@ -66,10 +66,8 @@ class SynchClock:
         self._due: dict[int, float] = {}
         self._answers_in: dict[int, float] = {}
         self._idle: set[int] = set()
-
-    @property
-    def independent(self) -> bool:
-        return self.server.core.independent
+        #: each client's cycles its own (fixed when the core is made)
+        self.independent = server.core.view().independent
 
     async def run(self) -> None:
         if self.independent:
@@ -209,7 +207,8 @@ class SynchClock:
         while True:
             if server.held:
                 await server.until_released()
-            if not core.started or not core.live:
+            now = core.view()
+            if not now.started or not now.live:
                 # rcssserver sleeps 50 ms per cycle before kick-off; with nobody to wait
                 # for we do the same rather than spin
                 await trio.sleep(0.05)
@@ -224,8 +223,8 @@ class SynchClock:
                 message = core.later_message(cid, kind, index)
                 if message is not None:
                     server.send(message)
-            for c in list(core.live):
-                think = core.think(c.id)
+            for cid in core.view().live:
+                think = core.think(cid)
                 if think is not None:
                     server.send(think)
             outbox, self._outbox = self._outbox, None
