@@ -32,10 +32,44 @@ def count_arg(text: str, what: str) -> int:
     return value
 
 
-def add_control_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--control-host", default="127.0.0.1")
-    p.add_argument("--control-port", type=int, default=6010)
-    p.add_argument("--control-unix", default=None, help="a Unix socket path instead of TCP")
+def add_control_args(p: argparse.ArgumentParser, udp_port: bool = True) -> None:
+    """The control socket's options: by default a Unix socket only this user can open,
+    named by the daemon's UDP port; TCP on request."""
+    if udp_port:  # serve has its own --port
+        p.add_argument("--port", type=int, default=6000,
+                       help="the daemon's UDP init port, whose control socket is asked (default 6000)")  # fmt: skip
+    p.add_argument(
+        "--control-unix",
+        metavar="PATH",
+        default=None,
+        help="the control socket's path (a Unix socket, mode 0600; default "
+        "$XDG_RUNTIME_DIR/rcss-fakeserver/PORT.sock, else /tmp/rcss-fakeserver-UID/PORT.sock)",
+    )
+    p.add_argument("--control-port", type=int, default=None,
+                   help="the control socket on TCP at this port instead (any local user can connect)")  # fmt: skip
+    p.add_argument("--control-host", default=None,
+                   help="the control socket on TCP at this address (default 127.0.0.1; port 6010)")  # fmt: skip
+
+
+def control_address(args, udp_port: int) -> tuple[str | None, int | None, str | None, bool]:
+    """(host, port, unix path, the path is the default) of the control socket the options
+    name; ValueError where they name both kinds."""
+    from ..daemon.control import default_control_path
+
+    tcp = args.control_port is not None or args.control_host is not None
+    if tcp and args.control_unix:
+        raise ValueError("give --control-unix or --control-port/--control-host, not both")
+    if tcp:
+        return args.control_host, args.control_port, None, False
+    if args.control_unix:
+        return None, None, args.control_unix, False
+    return None, None, default_control_path(udp_port), True
+
+
+def control_where(host, port, unix) -> str:
+    from ..daemon.control import DEFAULT_CONTROL_PORT
+
+    return unix or f"{host or '127.0.0.1'}:{port or DEFAULT_CONTROL_PORT}"
 
 
 def control_client(args):
@@ -43,11 +77,16 @@ def control_client(args):
     from ..daemon.control import ControlClient
 
     try:
-        return ControlClient(args.control_host, args.control_port, args.control_unix)
+        host, port, unix, _ = control_address(args, args.port)
+    except ValueError as exc:
+        print(f"fakeserver: {exc}", file=sys.stderr)
+        return None
+    try:
+        return ControlClient(host, port, unix)
     except OSError as exc:
-        where = args.control_unix or f"{args.control_host}:{args.control_port}"
         print(
-            f"fakeserver: no server on the control socket {where}: {exc.strerror or exc}",
+            f"fakeserver: no server on the control socket {control_where(host, port, unix)}: "
+            f"{exc.strerror or exc}",
             file=sys.stderr,
         )
         return None

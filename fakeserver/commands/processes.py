@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..daemon.control import ControlClient
+from ..daemon.control import ControlClient, default_control_path
 
 __all__ = ["free_port", "sigterm_as_interrupt", "start_daemon", "stop_daemon", "ProgressBar"]
 
@@ -47,10 +47,13 @@ def start_daemon(
 ) -> tuple[subprocess.Popen, int, ControlClient]:
     """``fakeserver serve`` as a subprocess on free loopback ports, its log in ``logdir``;
     (process, UDP port, a connected control client) once it answers."""
-    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    port = free_port(socket.SOCK_DGRAM)
+    # the control socket where the daemon puts it by default: a Unix socket only this user
+    # can open, named by the UDP port
+    control = default_control_path(port)
     command = [
         sys.executable, "-m", "fakeserver", "serve",
-        "--port", str(port), "--control-port", str(cport),
+        "--port", str(port),
         "--clock", clock, "--time-scale", str(time_scale),
         "--case-log", str(case_log), "--log-format", "json",
         *options,
@@ -62,7 +65,7 @@ def start_daemon(
         if server.poll() is not None:
             raise RuntimeError(f"the fake server exited at start (see {logdir}/server.log)")
         try:
-            return server, port, ControlClient("127.0.0.1", cport, timeout=30)
+            return server, port, ControlClient(unix=control, timeout=30)
         except OSError:
             time.sleep(0.1)
     stop_daemon(server)

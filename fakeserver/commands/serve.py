@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import add_control_args, configure_logging, count_arg, usable_cores
+from .common import add_control_args, configure_logging, control_address, count_arg, usable_cores
 
 __all__ = ["add_parser", "main"]
 
@@ -93,7 +93,7 @@ def add_parser(sub) -> None:
     p.add_argument("--sequences", nargs="*", default=[], help="sequence files to queue at start")
     p.add_argument("--log-format", choices=["console", "json"], default="console")
     p.add_argument("--log-level", default="info")
-    add_control_args(p)
+    add_control_args(p, udp_port=False)
 
 
 def _add_lead_in(p) -> None:
@@ -209,37 +209,61 @@ async def _run(server, args, failed: list) -> None:
     opens (a bad file or a busy port is said before anything listens); then the daemon, its
     control socket and SIGTERM (a shutdown, as the control socket's: running sequences end
     incomplete in the case log, which is flushed and closed)."""
+    import contextlib
     import functools
+    import os
     import signal
 
     import trio
 
-    from ..daemon.control import handle_request, open_control_listeners, serve_control
+    from ..daemon.control import (
+        default_control_path,
+        handle_request,
+        open_control_listeners,
+        serve_control,
+    )
 
+    try:
+        host, port, unix, default = control_address(args, server.config.port)
+    except ValueError as exc:
+        print(f"fakeserver serve: {exc}", file=sys.stderr)
+        failed.append("--control-unix")
+        return
     for path in args.sequences:
         reply = await handle_request(server, {"op": "feed", "path": path})
         if not reply["ok"]:
             print(f"fakeserver serve: {reply['error']}", file=sys.stderr)
             failed.append(path)
             return
-    listeners = await open_control_listeners(args.control_host, args.control_port, args.control_unix)
-    async with trio.open_nursery() as nursery:
+    # a busy control address is said before the UDP port opens; the default socket of a
+    # daemon on a port the system picks (--port 0) is named once that port is known
+    later = default and server.config.port == 0
+    listeners = None if later else await open_control_listeners(host, port, unix, own_folder=default)
+    try:
+        async with trio.open_nursery() as nursery:
 
-        async def daemon(task_status=trio.TASK_STATUS_IGNORED):
-            await server.serve(task_status=task_status)
-            nursery.cancel_scope.cancel()  # shut down: the control socket too
+            async def daemon(task_status=trio.TASK_STATUS_IGNORED):
+                await server.serve(task_status=task_status)
+                nursery.cancel_scope.cancel()  # shut down: the control socket too
 
-        async def on_signals():
-            with trio.open_signal_receiver(signal.SIGTERM) as signals:
-                async for _ in signals:
-                    server.shutdown()
-                    return
+            async def on_signals():
+                with trio.open_signal_receiver(signal.SIGTERM) as signals:
+                    async for _ in signals:
+                        server.shutdown()
+                        return
 
-        # the UDP port is bound before the control socket answers: a client told the
-        # server is up can init at once
-        await nursery.start(daemon)
-        nursery.start_soon(on_signals)
-        await nursery.start(functools.partial(serve_control, server, listeners=listeners))
+            # the UDP port is bound before the control socket answers: a client told the
+            # server is up can init at once
+            await nursery.start(daemon)
+            nursery.start_soon(on_signals)
+            if later:
+                unix = default_control_path(server.port)
+                listeners = await open_control_listeners(unix=unix, own_folder=True)
+            await nursery.start(functools.partial(serve_control, server, listeners=listeners))
+    finally:
+        if unix and listeners is not None:  # the socket goes with the daemon that made it
+            with contextlib.suppress(OSError):
+                os.unlink(unix)
 
 
 def main(args, rcss_words: list[str]) -> int:

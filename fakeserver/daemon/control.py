@@ -1,4 +1,7 @@
-"""The control socket: JSON lines over TCP (127.0.0.1:6010) or a Unix socket.
+"""The control socket: JSON lines over a Unix socket that only the daemon's user can open
+(by default ``$XDG_RUNTIME_DIR/rcss-fakeserver/PORT.sock``, else
+``/tmp/rcss-fakeserver-UID/PORT.sock``, PORT the daemon's UDP port: :func:`default_control_path`),
+or over TCP on request (``--control-port``, 127.0.0.1 unless ``--control-host``).
 
 One request a line, one reply a line (``docs/control.md``)::
 
@@ -22,6 +25,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import os
+import socket
+import stat
 
 import structlog
 import trio
@@ -32,7 +38,16 @@ from sequences.cases.storage import describe_error
 from ..core.compiled import read_compiled
 from ..core.feeding import PREPARE_AHEAD, prepare_feeds
 
-__all__ = ["serve_control", "open_control_listeners", "ControlClient", "handle_request", "parse_to", "parse_place"]
+__all__ = [
+    "serve_control",
+    "open_control_listeners",
+    "default_control_path",
+    "DEFAULT_CONTROL_PORT",
+    "ControlClient",
+    "handle_request",
+    "parse_to",
+    "parse_place",
+]
 
 log = structlog.get_logger("fakeserver.control")
 MAX_LINE = 64 * 1024 * 1024
@@ -252,39 +267,80 @@ async def _reply(server, line: bytes) -> dict:
         return {"ok": False, "error": f"the request failed: {exc!r}"[:500]}
 
 
-async def open_control_listeners(
-    host: str = "127.0.0.1", port: int = 6010, unix: str | None = None
-) -> list:
-    """The control socket's listeners, bound (an address in use, or anything but a stale
-    socket at ``unix``, is an OSError that says which)."""
-    if unix:
-        import socket as _socket
+#: the control socket's TCP port when TCP is asked for without a port
+DEFAULT_CONTROL_PORT = 6010
 
+
+def default_control_path(udp_port: int, env=None) -> str:
+    """Where the daemon whose UDP port is ``udp_port`` has its control socket unless told
+    otherwise: in the user's runtime folder (``$XDG_RUNTIME_DIR``, which only the user can
+    enter) or else in a folder of the user's own under ``/tmp``; the daemon makes the folder
+    (mode 0700) and the socket (mode 0600). Short, so that it stays within the 107 bytes a
+    Unix socket's path may have."""
+    env = os.environ if env is None else env
+    runtime = env.get("XDG_RUNTIME_DIR")
+    if runtime and os.path.isdir(runtime):
+        folder = os.path.join(runtime, "rcss-fakeserver")
+    else:
+        folder = os.path.join("/tmp", f"rcss-fakeserver-{os.getuid()}")
+    return os.path.join(folder, f"{udp_port}.sock")
+
+
+def _own_folder(path: str) -> None:
+    """The folder of the default control socket, made if need be (mode 0700); one that is
+    not the user's, or that others may enter, is refused (OSError naming it)."""
+    folder = os.path.dirname(path)
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(folder, 0o700)
+    st = os.lstat(folder)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o077:
+        raise OSError(
+            errno.EPERM,
+            f"cannot bind the control socket {path}: its folder {folder} is not a folder of "
+            f"this user's that only it may enter (mode 0700); remove it, or give --control-unix",
+        )
+
+
+async def open_control_listeners(
+    host: str | None = None, port: int | None = None, unix: str | None = None, *, own_folder: bool = False
+) -> list:
+    """The control socket's listeners, bound: a Unix socket at ``unix`` (mode 0600: only
+    this user may connect; ``own_folder``: the default path, whose folder is made mode
+    0700), or TCP at ``host``:``port`` (127.0.0.1, :data:`DEFAULT_CONTROL_PORT`). An
+    address in use, or anything but a stale socket at ``unix``, is an OSError that says
+    which."""
+    if unix:
+        if own_folder:
+            _own_folder(unix)
         _clear_stale_socket(unix)
-        sock = trio.socket.socket(_socket.AF_UNIX, _socket.SOCK_STREAM)
+        sock = trio.socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        old = os.umask(0o177)  # made 0600: there is no moment at which others may connect
         try:
             await sock.bind(unix)
         except OSError as exc:
             sock.close()
             raise OSError(exc.errno, f"cannot bind the control socket {unix}: {describe_error(exc)}") from None
+        finally:
+            os.umask(old)
+        os.chmod(unix, 0o600)
         sock.listen()
-        listeners = [trio.SocketListener(sock)]
-    else:
-        try:
-            listeners = await trio.open_tcp_listeners(port, host=host)
-        except OSError as exc:
-            raise OSError(
-                exc.errno,
-                f"cannot listen on the control socket TCP {host}:{port}: {describe_error(exc)}"
-                + (" (another fakeserver running? --control-port picks another)" if exc.errno == errno.EADDRINUSE else ""),
-            ) from None
-    return listeners
+        return [trio.SocketListener(sock)]
+    host = "127.0.0.1" if host is None else host
+    port = DEFAULT_CONTROL_PORT if port is None else port
+    try:
+        return await trio.open_tcp_listeners(port, host=host)
+    except OSError as exc:
+        raise OSError(
+            exc.errno,
+            f"cannot listen on the control socket TCP {host}:{port}: {describe_error(exc)}"
+            + (" (another fakeserver running? --control-port picks another)" if exc.errno == errno.EADDRINUSE else ""),
+        ) from None
 
 
 async def serve_control(
     server,
-    host: str = "127.0.0.1",
-    port: int = 6010,
+    host: str | None = None,
+    port: int | None = None,
     unix: str | None = None,
     *,
     listeners: list | None = None,
@@ -298,18 +354,15 @@ async def serve_control(
     if listeners is None:
         listeners = await open_control_listeners(host, port, unix)
     bound = listeners[0].socket.getsockname()
-    log.info("control socket", address=bound if unix else f"{bound[0]}:{bound[1]}")
-    task_status.started(bound if unix else bound[1])
+    is_unix = listeners[0].socket.family == socket.AF_UNIX
+    log.info("control socket", address=bound if is_unix else f"{bound[0]}:{bound[1]}")
+    task_status.started(bound if is_unix else bound[1])
     await trio.serve_listeners(handler, listeners)
 
 
 def _clear_stale_socket(path: str) -> None:
     """Remove a Unix socket a daemon that died left at ``path``; refuse to touch anything
     else there (a regular file, a folder), or a socket a running daemon still answers on."""
-    import os
-    import socket as _socket
-    import stat
-
     try:
         st = os.lstat(path)
     except FileNotFoundError:
@@ -318,7 +371,7 @@ def _clear_stale_socket(path: str) -> None:
         raise OSError(
             errno.EEXIST, f"cannot bind the control socket {path}: something that is not a socket is there (left alone)"
         )
-    probe = _socket.socket(_socket.AF_UNIX, _socket.SOCK_STREAM)
+    probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         probe.settimeout(1.0)
         probe.connect(path)
@@ -335,13 +388,13 @@ class ControlClient:
 
     def __init__(
         self,
-        host: str = "127.0.0.1",
-        port: int = 6010,
+        host: str | None = "127.0.0.1",
+        port: int | None = DEFAULT_CONTROL_PORT,
         unix: str | None = None,
         timeout: float = 10.0,
     ) -> None:
-        import socket
-
+        host = "127.0.0.1" if host is None else host
+        port = DEFAULT_CONTROL_PORT if port is None else port
         if unix:
             self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
             self.sock.settimeout(timeout)
