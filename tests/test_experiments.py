@@ -531,10 +531,11 @@ def test_mining_counts_the_rare_action(tmp_path):
     report = (tmp_path / "m" / "report.md").read_text()
     assert "| mined (rare action) |" in report
     # each share with its 95% (Wilson) interval, in the table and in a plot of its own
-    from sequences.experiments.shares import wilson
+    from scipy.stats import binomtest
 
     for r in (mined, drawn):
-        assert tuple(r["interval"]) == wilson(r["answered"], 15)
+        ref = binomtest(r["answered"], 15).proportion_ci(method="wilson")  # scipy's, not ours
+        assert r["interval"] == pytest.approx([ref.low, ref.high], abs=1e-6)
         lo, hi = r["interval"]
         assert lo <= r["answered"] / 15 <= hi
         assert f"| {r['answered']} kick | 15 | {r['answered'] / 15:.3f} [{lo:.3f}, {hi:.3f}] |" in report

@@ -139,8 +139,16 @@ def test_a_sequence_that_opens_before_kick_off_is_its_own_lead_in(opening):
         _feed(core, [_problem(0, mode="before_kick_off"), _problem(1)])
     else:  # the header says the first problem is shown in before_kick_off
         _feed(core, [_problem(700), _problem(701)], start_play_mode="before_kick_off")
-    core.begin_cycle(0)
-    assert core.clients[cid].presenting is not None  # at once
+    # at once: the first cycle shows its first problem, the next its second (the kick-off
+    # taken), and it is over after them: no cycles of lead-in before it
+    steps, modes = [], []
+    for k in range(3):
+        modes.append(_modes(_events(core, cid, core.begin_cycle(k))))
+        presenting = core.clients[cid].presenting
+        steps.append(None if presenting is None else presenting[1])
+    assert steps == [0, 1, None]
+    assert modes == [[], ["play_on"], []]
+    assert core.feed_summaries("s")[0]["state"] == "done"
 
 
 def test_connecting_steps_do_not_stop_the_clock():

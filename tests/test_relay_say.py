@@ -43,7 +43,8 @@ def _recorded():
 
 
 async def _replay(tmp_path):
-    """step label -> (sorted (client, hear), clients whose hear came before their sense_body)."""
+    """step label -> (sorted (client, hear), clients whose hear came before their sense_body,
+    clients drawn elsewhere by then, clients that got a sense_body in the step's window)."""
     summary = json.loads((TRANSCRIPTS / "s2c_summary.json").read_text())
     options = parse_rcss_options(meta(TRANSCRIPTS / f"{NAME}.jsonl")["server_cmd"][1:])
     server = FakeServer(
@@ -85,7 +86,7 @@ async def _replay(tmp_path):
                             if VERSIONS.get(name, 0) >= 8 and not seen_body[name]:
                                 early.add(name)
                 await trio.sleep(0.003)
-            got[step["label"]] = (sorted(heard), early, set(drawn))
+            got[step["label"]] = (sorted(heard), early, set(drawn), {n for n, b in seen_body.items() if b})
             if (who, step["sent"]) in DRAWN:
                 cid = next(c.id for c in server.core.live if c.addr == socks[who].getsockname())
                 server.core.clients[cid].session.pos = DRAWN[(who, step["sent"])]
@@ -104,20 +105,23 @@ async def test_say_is_heard_as_rcssserver_relays_it(tmp_path):
     say_steps = [label for label in want if ": say" in label]
     assert len(say_steps) == 6  # v19 three times, v7, v3, v13
     for label in say_steps:
-        ours, early, drawn = got[label]
+        ours, early, drawn, _ = got[label]
         speaker = label.split(":")[0].replace("v", "p")
         assert not early, (label, early)  # v8+ listeners hear after their next sense_body
         exact = [(c, h) for c, h in want[label] if c not in drawn and speaker not in drawn]
         assert set(exact) <= set(ours), (label, exact, ours)
         assert sorted((c, _masked(h)) for c, h in want[label]) == sorted((c, _masked(h)) for c, h in ours), label
-    # an 11-character say (say_msg_size 10) and an illegal one are heard by nobody
+    # an 11-character say (say_msg_size 10) and an illegal one are heard by nobody, as the
+    # real server relayed them to nobody, while every listener was shown its cycles
     for label in ("v19: say 11 chars (> say_msg_size 10)", "v19: say with illegal character"):
-        assert not got[label][0]
+        assert label in got and label not in want
+        heard, _, _, shown = got[label]
+        assert heard == [] and len(shown) >= 2, (label, shown)
 
 
 async def test_without_relay_nobody_hears_another_player(tmp_path):
-    summary = json.loads((TRANSCRIPTS / "s2c_summary.json").read_text())
-    assert summary  # the same replay, relay off: only the speakers' own echoes
+    # relay off: the speaker hears only its own say's echo; the other player, shown its
+    # cycles all along, hears nothing
     server = FakeServer(ServeConfig(port=0, time_scale=2.0, case_log=str(tmp_path / "c.jsonl")))
     async with trio.open_nursery() as nursery:
         port = await nursery.start(server.serve)
@@ -129,14 +133,21 @@ async def test_without_relay_nobody_hears_another_player(tmp_path):
         await b.sendto(b"(init TeamA (version 7))\0", ("127.0.0.1", port))
         _, where = await a.recvfrom(65536)
         await a.sendto(b"(say hello)\0", where)
-        heard = []
+        heard, bodies, echoes = [], 0, []
         with trio.move_on_after(0.3):
             while True:
                 data, _ = await b.recvfrom(65536)
                 if data.startswith(b"(hear"):
                     heard.append(data)
+                bodies += data.startswith(b"(sense_body")
+        with trio.move_on_after(0.1):
+            while True:
+                data, _ = await a.recvfrom(65536)
+                if data.startswith(b"(hear"):
+                    echoes.append(data.rstrip(b"\0"))
         nursery.cancel_scope.cancel()
-    assert heard == []
+    assert heard == [] and bodies >= 2
+    assert echoes == [b'(hear 0 self "hello")']  # as rcssserver echoes a v7 say (s2c transcripts)
 
 
 def test_a_player_connects_with_its_full_hearing_capacity():

@@ -110,6 +110,8 @@ class Facts:
 NUMBERS = ("time", "see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "ball_dist")
 #: the flags of a problem, one row of :attr:`CompiledStore.flags` each
 FLAGS = ("clock_stopped", "has_see", "kick_ran")
+#: each flag's place in a problem's row of :data:`FLAGS`
+CLOCK_STOPPED, HAS_SEE, KICK_RAN = (FLAGS.index(name) for name in ("clock_stopped", "has_see", "kick_ran"))
 #: ``kick_ran``'s value in :attr:`CompiledStore.flags` where the recording cannot say
 KICK_UNKNOWN = 2
 
@@ -323,7 +325,7 @@ class CompiledProblems(CompactProblems):
         w, fl = self._W, self._F
         time, see_off, cycle_ms, since, ans_off, ball = s.num[w * j : w * j + w]
         flags = s.flags
-        kick = flags[fl * j + 2]
+        kick = flags[fl * j + KICK_RAN]
         heard = ()
         raw = self._heard.raw(j)
         if raw is not None:  # written by the compiler from checked values: no checks again
@@ -333,8 +335,8 @@ class CompiledProblems(CompactProblems):
             time=int(time),
             play_mode=modes[s.mode[j]],
             role=modes[s.role[j]],
-            clock_stopped=flags[fl * j] == 1,
-            has_see=flags[fl * j + 1] == 1,
+            clock_stopped=flags[fl * j + CLOCK_STOPPED] == 1,
+            has_see=flags[fl * j + HAS_SEE] == 1,
             see_offset_ms=None if see_off != see_off else see_off,  # NaN: not given
             cycle_ms=None if cycle_ms != cycle_ms else cycle_ms,
             since_init_ms=None if since != since else since,
@@ -428,7 +430,7 @@ class StoreBuilder:
         if self._last is not None:
             ran = _kick_ran(self._last, problem)
             if ran is not None:
-                self._flags[-1][2] = int(ran)
+                self._flags[-1][KICK_RAN] = int(ran)
         self._last = problem
         self._lines.append(line)
         self._first_line.append(lineno)
@@ -446,7 +448,9 @@ class StoreBuilder:
             )
         )
         objects = problem.scene.objects
-        self._flags.append([problem.clock_stopped, objects is not None, KICK_UNKNOWN])
+        row = [0] * len(FLAGS)
+        row[CLOCK_STOPPED], row[HAS_SEE], row[KICK_RAN] = problem.clock_stopped, objects is not None, KICK_UNKNOWN
+        self._flags.append(row)
         self._mode.append(problem.play_mode)
         self._role.append(problem.role)
         answer = problem.answer
@@ -474,7 +478,7 @@ class StoreBuilder:
         if self._last is not None:
             ran = _kick_ran(self._last, following)
             if ran is not None:
-                self._flags[-1][2] = int(ran)
+                self._flags[-1][KICK_RAN] = int(ran)
 
     def end(self) -> tuple[int, int]:
         """The sequence's span: (its first problem's index in the store, problems)."""

@@ -5,6 +5,8 @@ read back from the core's attributes afterwards. The shell applies the outputs i
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import attrs
 
 from sequences.cases.caselog import CaseRecord, ClientRef
@@ -27,6 +29,7 @@ __all__ = [
     "PendingCase",
     "Received",
     "Cycle",
+    "Due",
     "CoreView",
     "case_record",
 ]
@@ -152,15 +155,25 @@ class Received:
     done: bool = False
 
 
+class Due(NamedTuple):
+    """A message due later in a cycle: when (ms after the cycle's start), to which client,
+    what (``see`` or ``hear``) and which of them (ask
+    :meth:`~.servercore.ServerCore.later_message` for its datagram then)."""
+
+    offset_ms: float
+    client: int
+    kind: str
+    index: int
+
+
 @attrs.frozen
 class Cycle:
     """One cycle as the core made it: the datagrams of its start, in order (every client's
-    sense_body first, then the rest), what is due later in it (offset ms, client, kind,
-    index: ask :meth:`ServerCore.later_message` for it then) in time order, and the records
-    and notes of the cycle that closed."""
+    sense_body first, then the rest), what is due later in it (:class:`Due`, in time order),
+    and the records and notes of the cycle that closed."""
 
     sends: tuple[Send, ...] = ()
-    later: tuple[tuple[float, int, str, int], ...] = ()
+    later: tuple[Due, ...] = ()
     records: tuple = ()  # PendingCase | SequenceEndRecord, in order
     notes: tuple = ()  # SequenceStarted | SequenceEnded | Silent | Closed
     #: how long this cycle lasts in ms where the problems shown say (recorded timing: as

@@ -64,6 +64,7 @@ from .results import (
     Closed,
     CoreView,
     Cycle,
+    Due,
     GameSetup,
     Opened,
     PendingCase,
@@ -554,11 +555,11 @@ class ServerCore:
         synch-see players, hears, replies due after the sense_body, monitors' shows), what is
         due later in the cycle, and its length (``now``: the shell's clock, as it sends them)."""
         sends: list[Send] = []
-        later: list[tuple[float, int, str, int]] = []
+        later: list[Due] = []
         for c in self._live:
             sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time, now)]
-            later += [(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
-        later.sort(key=lambda item: item[0])
+            later += [Due(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
+        later.sort(key=lambda due: due.offset_ms)
         sends += self._monitor_shows()
         lengths = [self.presenter.cycle_ms(c) for c in self._live]
         length = max((x for x in lengths if x is not None), default=None)
