@@ -17,6 +17,7 @@ EXTERNAL = {
     "next_event": "h11's, the model the core follows",
     "send": "h11's, beside next_event",
     "ast": "the standard library's",
+    "typing.Protocol": "the standard library's",
 }
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*(\(.*\))?$")
 

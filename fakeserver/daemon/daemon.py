@@ -38,6 +38,7 @@ from ..core.servercore import (
     SequenceStarted,
     ServerCore,
 )
+from .clock import Clock
 from .compiling import Compiler
 from .config import Runtime, ServeConfig
 from .gamelogs import GameLogFollower
@@ -99,7 +100,7 @@ class FakeServer:
         self.port: int | None = None
         #: the clock loop and its way of reading the clients' sockets: the one place the
         #: mode is told (:mod:`.synch`, :mod:`.realtime`)
-        self.clock = SynchClock(self) if config.clock == "synch" else RealtimeClock(self)
+        self.clock: Clock = SynchClock(self) if config.clock == "synch" else RealtimeClock(self)
 
     # -- running ---------------------------------------------------------------------------
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import trio
 
 from ..core.phase import PhaseLock
-from .clock import sleep_until_precisely
+from .clock import ClockHost, sleep_until_precisely
 from .config import Runtime
 
 __all__ = ["RealtimeClock"]
@@ -22,7 +22,7 @@ class RealtimeClock:
     """The clock loop and socket reading of a real-time daemon (``server``: its
     :class:`~fakeserver.daemon.daemon.FakeServer`)."""
 
-    def __init__(self, server) -> None:
+    def __init__(self, server: ClockHost) -> None:
         self.server = server
         config = server.config
         #: the lock of the cycle phase to a lone expert's own timer, where the recording says

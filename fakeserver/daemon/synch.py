@@ -24,6 +24,7 @@ import time as _time
 
 import trio
 
+from .clock import ClockHost
 from .config import Runtime
 
 __all__ = ["SYNCH_MAX_WAIT", "SynchClock"]
@@ -52,7 +53,7 @@ class SynchClock:
 
     stamps_arrivals = False
 
-    def __init__(self, server) -> None:
+    def __init__(self, server: ClockHost) -> None:
         self.server = server
         self.poll = select.epoll() if hasattr(select, "epoll") else None
         self.by_fd: dict[int, Runtime] = {}
