@@ -39,6 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from fakeserver.commands.processes import Daemon  # noqa: E402 (after the path is set)
+
 AGENTS = r"""
 import json, selectors, socket, sys, time
 port, n, mode, seconds = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], float(sys.argv[4])
@@ -99,10 +101,7 @@ def _recorded(problems: int):
     return attrs.evolve(seq, problems=(game * (problems // len(game) + 1))[:problems])
 
 
-def _feed_long_sequence(
-    server_port_control: int, problems: int, n_clients: int, scenes: str = "numbered"
-) -> None:
-    from fakeserver.daemon.control import ControlClient
+def _feed_long_sequence(server, problems: int, n_clients: int, scenes: str = "numbered") -> None:
     from sequences.cases.seqfile import sequence_to_lines
 
     from helpers import numbered_sequence
@@ -112,7 +111,7 @@ def _feed_long_sequence(
 
         lines = list(sequence_to_lines(_recorded(problems)))
         header = _json.loads(lines[0])
-    with ControlClient("127.0.0.1", server_port_control) as c:
+    with server.client() as c:
         # paused while the feeds are queued, so that every client's problems start together
         assert c.request({"op": "pause"})["ok"]
         for i in range(n_clients):
@@ -147,7 +146,6 @@ def _run(
     problems: int,
     seconds: float,
     port: int,
-    cport: int,
     want_status: bool = False,
     agent: list[str] | None = None,
     agent_mode: str | None = None,
@@ -156,39 +154,14 @@ def _run(
 ) -> dict:
     fd, log = tempfile.mkstemp(suffix=".jsonl")
     os.close(fd)
-    cmd = [
-        sys.executable,
-        "-m",
-        "fakeserver",
-        "serve",
-        "--port",
-        str(port),
-        "--control-port",
-        str(cport),
-        "--clock",
-        mode,
-        "--case-log",
-        log,
-        "--log-level",
-        "warning",
-        *(extra or []),
-    ]
-    server = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, text=True)
-    sampler = CpuSampler(server.pid)
+    # back once its control socket answers (the UDP port is bound before it does: a fixed
+    # sleep lost the agents' inits on a slow start)
+    server = Daemon(
+        ["--clock", mode, "--case-log", log, "--log-level", "warning", *(extra or [])],
+        port=port, control="tcp", cwd=ROOT, ready_s=30,
+    )  # fmt: skip
+    sampler = CpuSampler(server.process.pid)
     try:
-        # the UDP port is bound before the control socket answers: wait for that (a fixed
-        # sleep lost the agents' inits on a slow start)
-        from fakeserver.daemon.control import ControlClient as _Control
-
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                with _Control("127.0.0.1", cport):
-                    break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.05)
         agents = subprocess.Popen(
             [
                 *(agent or agent_command("python")),
@@ -203,7 +176,7 @@ def _run(
         assert agents.stdout.readline().strip() == "ready"
         t_ready = time.monotonic()
         if problems:
-            _feed_long_sequence(cport, problems, n_clients, scenes)
+            _feed_long_sequence(server, problems, n_clients, scenes)
         t_feed = time.monotonic()  # resumed: the problems start now
         if t_feed - t_ready > 0.8 * seconds:
             print(
@@ -214,15 +187,12 @@ def _run(
         out = json.loads(agents.stdout.readline())
         status = None
         if want_status:
-            from fakeserver.daemon.control import ControlClient
-
-            with ControlClient("127.0.0.1", cport) as c:
+            with server.client() as c:
                 status = c.request({"op": "status"})
         agents.wait(timeout=seconds + 10)
     finally:
         sampler.stop()
-        server.terminate()
-        server.wait(timeout=10)
+        server.stop()
     Path(log).unlink()
     return {"out": out, "t_feed": t_feed, "status": status, "cpu": sampler}
 
@@ -300,7 +270,6 @@ def synch(
     problems: int,
     seconds: float,
     port: int,
-    cport: int,
     agent,
     agent_mode=None,
     repeat: int = 1,
@@ -314,7 +283,7 @@ def synch(
     rates, measured, cpus = [], 0, []
     for _ in range(repeat):
         r = _run(
-            "synch", n_clients, problems, seconds, port, cport, agent=agent, agent_mode=agent_mode,
+            "synch", n_clients, problems, seconds, port, agent=agent, agent_mode=agent_mode,
             extra=extra, scenes=scenes,
         )
         rate, measured, t0, t1 = problems_per_s(r["out"]["stamps"], r["t_feed"], problems)
@@ -420,7 +389,7 @@ def synch_rcssserver(
 
 
 def realtime(
-    n_clients: int, seconds: float, port: int, cport: int, agent, agent_mode=None, problems: int = 0
+    n_clients: int, seconds: float, port: int, agent, agent_mode=None, problems: int = 0
 ) -> dict:
     """The sense_body period the clients see; with ``problems`` queued per client (the case
     log written every cycle, fsync'ed on its own thread), or idle."""
@@ -430,7 +399,6 @@ def realtime(
         problems,
         seconds,
         port,
-        cport,
         want_status=True,
         agent=agent,
         agent_mode=agent_mode,
@@ -470,7 +438,6 @@ def main() -> None:
     )
     ap.add_argument("--realtime-seconds", type=float, default=6.0)
     ap.add_argument("--port", type=int, default=16000)
-    ap.add_argument("--control-port", type=int, default=16010)
     ap.add_argument("--repeat", type=int, default=3, help="synch runs per figure (median)")
     ap.add_argument("--clients", default="1,11,22", help="synch client counts")
     ap.add_argument("--no-realtime", action="store_true")
@@ -507,7 +474,7 @@ def main() -> None:
     args = ap.parse_args()
     rcss = os.environ.get("RCSSSERVER")
     results = {}
-    port, cport = args.port, args.control_port
+    port = args.port
     rows = []
     for kind in args.agents.split(","):
         try:
@@ -520,14 +487,14 @@ def main() -> None:
             extra = [] if args.prepared_problems is None else ["--prepared-problems", str(args.prepared_problems)]
             extra += args.daemon_args.split()
             ours = synch(
-                n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat, extra=extra,
+                n, cycles, args.synch_seconds, port, agent, repeat=args.repeat, extra=extra,
                 scenes=args.scenes,
             )
             results[f"synch_{n}_{kind}"] = ours
             before = None
             if args.also_uncompiled:
                 before = synch(
-                    n, cycles, args.synch_seconds, port, cport, agent, repeat=args.repeat,
+                    n, cycles, args.synch_seconds, port, agent, repeat=args.repeat,
                     extra=[*extra, "--compile-workers", "-1"], scenes=args.scenes,
                 )
                 results[f"synch_{n}_{kind}_uncompiled"] = before
@@ -543,20 +510,20 @@ def main() -> None:
                   "uncompiled", json.dumps(before), flush=True)  # fmt: skip
         if not args.no_realtime:
             results[f"realtime_22_{kind}"] = realtime(
-                22, args.realtime_seconds, port + 2, cport + 2, agent
+                22, args.realtime_seconds, port + 2, agent
             )
             # presenting: a problem per client every cycle, each logged
             results[f"realtime_22_{kind}_presenting"] = realtime(
-                22, args.realtime_seconds, port + 2, cport + 2, agent,
+                22, args.realtime_seconds, port + 2, agent,
                 problems=int(args.realtime_seconds * 10) + 20,
             )
         if kind == "c" and not args.no_realtime:
             # agents that poll instead of sleeping in epoll_wait: no wake-up of a sleeping
             # (virtual) CPU in a stamp
             results["realtime_22_c_poll"] = realtime(
-                22, args.realtime_seconds, port + 3, cport + 3, agent, "realtime-poll"
+                22, args.realtime_seconds, port + 3, agent, "realtime-poll"
             )
-        port, cport = port + 4, cport + 4
+        port = port + 4
     for name, r in results.items():
         print(name, json.dumps(r))
     print()

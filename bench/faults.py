@@ -32,8 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fakeserver.commands.run import free_port  # noqa: E402
-from fakeserver.daemon.control import ControlClient  # noqa: E402
+from fakeserver.commands.processes import Daemon  # noqa: E402
 
 TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
 FS = [sys.executable, "-m", "fakeserver"]
@@ -70,15 +69,14 @@ def daemon_run(work: Path, mnt: Path, kb: int, problems: int) -> dict:
     subprocess.run([*FS, "sequence", "--case-base", str(cb), "--episode", "helios_base_l_7",
                     "--from", "100", "--to", str(100 + problems - 1), "-o", str(seq)],
                    check=True, capture_output=True)
-    port, cport = free_port(2), free_port(1)
     log = mnt / "cases.jsonl"
     with (work / "server.log").open("wb") as server_log:
-        server = subprocess.Popen([*FS, "serve", "--clock", "synch", "--port", str(port),
-                                   "--control-port", str(cport), "--case-log", str(log),
-                                   "--log-format", "json"], stderr=server_log)
+        daemon = Daemon(["--clock", "synch", "--case-log", str(log), "--log-format", "json"],
+                        stderr=server_log, ready_s=20)  # fmt: skip
+    port = daemon.port
     stub = None
     try:
-        client = wait_for(lambda: _connect(cport), 20, "the control socket")
+        client = daemon.client(timeout=30)
         stub = subprocess.Popen([sys.executable, "-m", "expert_adapters.stub", "--port", str(port),
                                  "--policy", "reactive", "--max-seconds", "120"],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -100,8 +98,7 @@ def daemon_run(work: Path, mnt: Path, kb: int, problems: int) -> dict:
     finally:
         if stub is not None:
             stub.terminate()
-        server.terminate()
-        server.wait(timeout=20)
+        daemon.stop(grace=20)
     lines = log.read_text().splitlines()
     whole = sum(1 for x in lines if _is_json(x))
     cases = sum(1 for x in lines if '"kind":"case"' in x)
@@ -119,13 +116,6 @@ def daemon_run(work: Path, mnt: Path, kb: int, problems: int) -> dict:
         "lines_whole": whole == len(lines),
         "lost": st["case_log"]["records"] - (len(lines) - 1),
     }
-
-
-def _connect(cport):
-    try:
-        return ControlClient("127.0.0.1", cport, timeout=30)
-    except OSError:
-        return None
 
 
 def _held(client):

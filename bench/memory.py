@@ -28,8 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fakeserver.commands.run import free_port  # noqa: E402
-from fakeserver.daemon.control import ControlClient  # noqa: E402
+from fakeserver.commands.processes import Daemon  # noqa: E402
 
 TRACE = ROOT.parent / "shared" / "data" / "helios_base_l_7.jsonl.gz"
 
@@ -77,7 +76,6 @@ def fakeserver(*args: str) -> None:
 
 
 def main(argv=None) -> int:
-    import socket
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", type=int, default=150_000)
@@ -92,25 +90,16 @@ def main(argv=None) -> int:
         episode = Path(args.trace).name.split(".")[0]
         fakeserver("sequence", "--case-base", str(cb), "--episode", episode, "--timing", "recorded", "-o", str(seq))
         per_feed = sum(1 for _ in seq.open()) - 1
-        port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
-        server = subprocess.Popen(
-            [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port", str(cport),
-             "--clock", "synch", "--case-log", str(Path(tmp) / "cases.jsonl"), "--log-format", "json",
+        daemon = Daemon(
+            ["--clock", "synch", "--case-log", str(Path(tmp) / "cases.jsonl"), "--log-format", "json",
              *args.daemon_args.split()],
-            stderr=subprocess.DEVNULL, cwd=ROOT,
-        )
+            cwd=ROOT,
+        )  # fmt: skip
+        server, port = daemon.process, daemon.port
         rows = []
         agents = None
         try:
-            client = None
-            for _ in range(150):
-                try:
-                    client = ControlClient("127.0.0.1", cport, timeout=600)
-                    break
-                except OSError:
-                    time.sleep(0.1)
-            if client is None:
-                raise SystemExit("the daemon did not start")
+            client = daemon.client(timeout=600)
             if args.clients:
                 sys.path.insert(0, str(ROOT / "bench"))
                 from daemon import agent_command
@@ -160,8 +149,7 @@ def main(argv=None) -> int:
             if agents is not None:
                 agents.kill()
                 agents.wait(timeout=10)
-            server.terminate()
-            server.wait(timeout=60)
+            daemon.stop(grace=60)
     base = rows[0]["rss_mb"]
     last = max(rows, key=lambda r: r["rss_mb"])
     per_problem_kb = (last["rss_mb"] - base) * 1024.0 / max(1, last["problems"])

@@ -45,3 +45,22 @@ def data_dir() -> Path:
     if not DATA.is_dir():
         pytest.fail(f"shared traces not found at {DATA} (set RCSS_SHARED)")
     return DATA
+
+
+@pytest.fixture
+def daemon():
+    """Start ``fakeserver serve`` subprocesses as users run them (``daemon(args, ...)``:
+    :class:`~fakeserver.commands.processes.Daemon`, up once its control socket answers);
+    every one started is stopped at the test's end."""
+    from fakeserver.commands.processes import Daemon
+
+    started: list = []
+
+    def start(args=(), **kw):
+        d = Daemon(args, **kw)
+        started.append(d)
+        return d
+
+    yield start
+    for d in started:
+        d.stop()

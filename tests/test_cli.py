@@ -30,58 +30,30 @@ def _cli(*args, timeout=30, cwd=None):
     )
 
 
-async def test_serve_feed_status_end_to_end(tmp_path):
-    port, cport = _free_port(), _free_port(socket.SOCK_STREAM)
+async def test_serve_feed_status_end_to_end(tmp_path, daemon):
+    """The daemon, the CLI clients (finding it by its UDP port: its default control socket)
+    and an agent on loopback, as users run them."""
     seq = tmp_path / "seq.jsonl"
     write_sequences(seq, [numbered_sequence(20, "cli-seq")])
     log = tmp_path / "cases.jsonl"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "fakeserver",
-            "serve",
-            "--port",
-            str(port),
-            "--control-port",
-            str(cport),
-            "--time-scale",
-            "5",
-            "--case-log",
-            str(log),
-            "--log-format",
-            "json",
-            "player::player_types=7",
-        ],
+    server = daemon(
+        ["--time-scale", "5", "--case-log", str(log), "--log-format", "json", "player::player_types=7"],
         stderr=subprocess.PIPE,
-        text=True,
     )
-    try:
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:  # until the control socket answers
-            if _cli("status", "--control-port", str(cport), timeout=5).returncode == 0:
-                break
-            time.sleep(0.2)
-        agent = ScriptedAgent(port, team="Cli")
-        await agent.connect()
-        from fakeserver.protocol import ChangeView
+    where = server.control_args
+    agent = ScriptedAgent(server.port, team="Cli")
+    await agent.connect()
+    from fakeserver.protocol import ChangeView
 
-        await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
-        async with trio.open_nursery() as nursery:
-            nursery.start_soon(agent.run, 15.0)
-            fed = await trio.to_thread.run_sync(
-                lambda: _cli(
-                    "feed", str(seq), "--wait", "--timeout", "15", "--control-port", str(cport)
-                )
-            )
-            status = await trio.to_thread.run_sync(
-                lambda: _cli("status", "--json", "--control-port", str(cport))
-            )
-            nursery.cancel_scope.cancel()
-        agent.close()
-    finally:
-        proc.terminate()
-        _out, err = proc.communicate(timeout=10)
+    await agent.sock.sendto(agent.conn.send(ChangeView("narrow")), agent.server_addr)
+    async with trio.open_nursery() as nursery:
+        nursery.start_soon(agent.run, 15.0)
+        fed = await trio.to_thread.run_sync(lambda: _cli("feed", str(seq), "--wait", "--timeout", "15", *where))
+        status = await trio.to_thread.run_sync(lambda: _cli("status", "--json", *where))
+        nursery.cancel_scope.cancel()
+    agent.close()
+    server.stop()
+    err = server.process.stderr.read().decode()
     assert fed.returncode == 0, fed.stderr
     assert "cli-seq: done, 20/20 presented" in fed.stdout
     st = json.loads(status.stdout)
@@ -123,17 +95,14 @@ def test_import_of_a_crlf_trace_names_its_episode_and_sequence_takes_it_whole(tm
     assert "260 problems" in done.stdout
 
 
-def test_the_clock_asked_for_is_the_clock_the_agents_are_told(tmp_path):
+def test_the_clock_asked_for_is_the_clock_the_agents_are_told(tmp_path, daemon):
     """``serve --clock synch`` without ``server::synch_mode=true``: server_param says synch
     mode (helios-base answers (think) only then); ``--clock realtime`` over
     ``server::synch_mode=true`` says it is off."""
     for clock, words, want in (("synch", [], b"(synch_mode 1)"), ("realtime", ["server::synch_mode=true"], b"(synch_mode 0)")):
-        port, cport = _free_port(), _free_port(socket.SOCK_STREAM)
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port", str(cport),
-             "--clock", clock, *words],
-            stderr=subprocess.DEVNULL, cwd=tmp_path,  # its default case log, cases.jsonl, goes there
-        )  # fmt: skip
+        # its default case log, cases.jsonl, goes to tmp_path
+        server = daemon(["--clock", clock, *words], cwd=tmp_path)
+        port = server.port
         agent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             agent.bind(("127.0.0.1", 0))
@@ -153,16 +122,14 @@ def test_the_clock_asked_for_is_the_clock_the_agents_are_told(tmp_path):
             assert want in got, (clock, got[:200])
         finally:
             agent.close()
-            proc.terminate()
-            proc.wait(timeout=10)
+            server.stop()
 
 
-async def test_feed_inline_sends_the_lines_for_a_server_that_cannot_read_the_file(tmp_path):
+async def test_feed_inline_sends_the_lines_for_a_server_that_cannot_read_the_file(tmp_path, daemon):
     """A daemon in a container reads its own files, not the host's: ``feed --inline`` sends
     the file's text (gzip read here), and a bad line's error still names the file."""
     import gzip
 
-    port, cport = _free_port(), _free_port(socket.SOCK_STREAM)
     plain = tmp_path / "plain.jsonl"
     write_sequences(plain, [numbered_sequence(12, "inline-seq")])
     packed = tmp_path / "host-only.jsonl.gz"
@@ -171,31 +138,20 @@ async def test_feed_inline_sends_the_lines_for_a_server_that_cannot_read_the_fil
     lines = plain.read_text().splitlines()
     bad.write_text("\n".join([lines[0], lines[1], '{"scene": 5}', *lines[3:]]) + "\n")
     log = tmp_path / "cases.jsonl"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port",
-         str(cport), "--time-scale", "5", "--case-log", str(log)],
-        stderr=subprocess.DEVNULL,
-    )  # fmt: skip
-    try:
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
-            if _cli("status", "--control-port", str(cport), timeout=5).returncode == 0:
-                break
-            time.sleep(0.2)
-        wrong = _cli("feed", "--inline", str(bad), "--control-port", str(cport))
-        agent = ScriptedAgent(port, team="Inline")
-        await agent.connect()
-        async with trio.open_nursery() as nursery:
-            nursery.start_soon(agent.run, 15.0)
-            fed = await trio.to_thread.run_sync(
-                lambda: _cli("feed", "--inline", str(packed), "--wait", "--timeout", "15",
-                             "--control-port", str(cport))
-            )  # fmt: skip
-            nursery.cancel_scope.cancel()
-        agent.close()
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+    # TCP, as a container's control socket is reached from the host
+    server = daemon(["--time-scale", "5", "--case-log", str(log)], control="tcp")
+    where = server.control_args
+    wrong = _cli("feed", "--inline", str(bad), *where)
+    agent = ScriptedAgent(server.port, team="Inline")
+    await agent.connect()
+    async with trio.open_nursery() as nursery:
+        nursery.start_soon(agent.run, 15.0)
+        fed = await trio.to_thread.run_sync(
+            lambda: _cli("feed", "--inline", str(packed), "--wait", "--timeout", "15", *where)
+        )
+        nursery.cancel_scope.cancel()
+    agent.close()
+    server.stop()
     assert wrong.returncode == 1 and f"{bad}:3" in wrong.stderr, wrong.stderr
     assert fed.returncode == 0, fed.stderr
     assert "inline-seq: done, 12/12 presented" in fed.stdout

@@ -131,31 +131,13 @@ INPUT_CASES = {
 
 @pytest.fixture(scope="module")
 def daemon(tmp_path_factory):
-    """A running ``fakeserver serve`` for ``feed`` to talk to; its control port."""
-    import subprocess
-    import sys
-    import time
-
-    from fakeserver.daemon.control import ControlClient
+    """A running ``fakeserver serve`` for ``feed`` to talk to (on TCP, as the commands below
+    name it); its control port."""
+    from fakeserver.commands.processes import Daemon
 
     d = tmp_path_factory.mktemp("daemon")
-    cport = free_port(socket.SOCK_STREAM)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fakeserver", "serve", "--port", str(free_port(socket.SOCK_DGRAM)),
-         "--control-port", str(cport), "--case-log", str(d / "cases.jsonl")],
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.monotonic() + 20
-    while True:
-        try:
-            ControlClient("127.0.0.1", cport, timeout=5).close()
-            break
-        except OSError:
-            assert time.monotonic() < deadline and proc.poll() is None, "the daemon did not start"
-            time.sleep(0.1)
-    yield cport
-    proc.terminate()
-    proc.wait(timeout=20)
+    with Daemon(["--case-log", str(d / "cases.jsonl")], control="tcp", ready_s=20) as server:
+        yield server.control_port
 
 
 def _argv(template, good, bad, tmp_path, ctrl=None):

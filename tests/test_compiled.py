@@ -190,23 +190,19 @@ async def test_a_killed_worker_fails_that_feed_in_one_line_and_the_next_feed_get
         compiler.close()
 
 
-def test_a_compiling_worker_exits_when_its_daemon_is_killed(tmp_path):
+def test_a_compiling_worker_exits_when_its_daemon_is_killed(tmp_path, daemon):
     import os
     import signal
     import subprocess
-    import sys
     import time
 
     seq = tmp_path / "seq.jsonl"
     seq.write_text(_game_text(TRACES[0], 0, 20))
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "fakeserver", "serve", "--port", "0", "--control-port", "0",
-         "--case-log", str(tmp_path / "c.jsonl"), "--sequences", str(seq)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
-    )  # fmt: skip
+    server = daemon(["--case-log", str(tmp_path / "c.jsonl"), "--sequences", str(seq)], cwd=tmp_path)
+    process = server.process
 
     def workers() -> list[int]:
-        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(daemon.pid)], capture_output=True, text=True)
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(process.pid)], capture_output=True, text=True)
         return [int(x) for x in out.stdout.split()]
 
     try:
@@ -216,8 +212,8 @@ def test_a_compiling_worker_exits_when_its_daemon_is_killed(tmp_path):
         pids = workers()
         assert pids, "the daemon started no compiling worker"
     finally:
-        daemon.send_signal(signal.SIGKILL)
-        daemon.wait(timeout=10)
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=10)
     deadline = time.monotonic() + 10
     alive = pids
     while alive and time.monotonic() < deadline:

@@ -8,7 +8,6 @@ on the same case log."""
 from __future__ import annotations
 
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -19,7 +18,6 @@ import trio
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fakeserver.commands.run import free_port
 from fakeserver.core.gamelog import GameLog
 from fakeserver.core.monitor import monitor_params
 from fakeserver.core.options import parse_rcss_options
@@ -194,33 +192,17 @@ def test_frames_of_a_real_stretch_at_once_equal_one_by_one(helios_cb):
 # -- the daemon's game logs, the offline command, the monitor's followed world ---------------
 
 
-def _wait_control(cport, deadline=10.0):
-    end = time.monotonic() + deadline
-    while time.monotonic() < end:
-        r = subprocess.run([sys.executable, "-m", "fakeserver", "status", "--control-port", str(cport)],
-                           capture_output=True, timeout=10)  # fmt: skip
-        if r.returncode == 0:
-            return
-        time.sleep(0.2)
-    raise AssertionError("the daemon did not answer")
-
-
-async def test_the_daemon_writes_each_experts_game_log_as_the_offline_command_does(tmp_path, helios_cb):
+async def test_the_daemon_writes_each_experts_game_log_as_the_offline_command_does(tmp_path, helios_cb, daemon):
     e = helios_cb.episodes[0]
     from sequences.connecting.build import episode_stretch
 
     seq = episode_stretch(helios_cb, e.id, 300, 340, seq_id="stretch")
     write_sequences(tmp_path / "seq.jsonl", [seq])
-    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     log = tmp_path / "cases.jsonl"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port",
-         str(cport), "--time-scale", "5", "--case-log", str(log), "--game-log",
-         str(tmp_path / "games")],
-        stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+    args = ["--time-scale", "5", "--case-log", str(log), "--game-log", str(tmp_path / "games")]
+    server = await trio.to_thread.run_sync(lambda: daemon(args))
+    port = server.port
     try:
-        await trio.to_thread.run_sync(_wait_control, cport)
         agent = ScriptedAgent(port, team="Watched")
         await agent.connect()
         mon = trio.socket.socket(type=trio.socket.SOCK_DGRAM)
@@ -239,13 +221,12 @@ async def test_the_daemon_writes_each_experts_game_log_as_the_offline_command_do
             nursery.start_soon(watch)
             fed = await trio.to_thread.run_sync(lambda: subprocess.run(
                 [sys.executable, "-m", "fakeserver", "feed", str(tmp_path / "seq.jsonl"), "--wait",
-                 "--timeout", "20", "--control-port", str(cport)], capture_output=True, text=True))  # fmt: skip
+                 "--timeout", "20", *server.control_args], capture_output=True, text=True))  # fmt: skip
             nursery.cancel_scope.cancel()
         agent.close()
         mon.close()
     finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+        server.stop(grace=30)
     assert fed.returncode == 0, fed.stderr
     live = tmp_path / "games" / "Watched-l1.rcg"
     cases = [r for r in iter_caselog(log) if isinstance(r, CaseRecord)]

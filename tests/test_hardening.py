@@ -266,35 +266,12 @@ def test_a_request_without_a_timeout_waits_as_long_as_its_reply_takes():
     thread.join(5)
 
 
-def test_the_udp_port_answers_once_the_control_socket_does(tmp_path):
+def test_the_udp_port_answers_once_the_control_socket_does(tmp_path, daemon):
     import socket
-    import subprocess
-    import sys
-    import time
 
-    from fakeserver.commands.run import free_port
-    from fakeserver.daemon.control import ControlClient
-
-    port, cport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fakeserver", "serve", "--port", str(port), "--control-port",
-         str(cport), "--case-log", str(tmp_path / "c.jsonl")],
-        stderr=subprocess.DEVNULL,
-    )  # fmt: skip
-    try:
-        deadline = time.monotonic() + 20
-        while True:
-            try:
-                ControlClient("127.0.0.1", cport, timeout=1).close()
-                break
-            except OSError:
-                assert time.monotonic() < deadline, "the control socket never answered"
-                time.sleep(0.02)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.settimeout(2)
-            s.sendto(b"(init Early (version 19))\0", ("127.0.0.1", port))
-            data, _ = s.recvfrom(65536)
-        assert data.startswith(b"(init l 1 before_kick_off)")
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+    server = daemon(["--case-log", str(tmp_path / "c.jsonl")])  # back once its control socket answers
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.settimeout(2)
+        s.sendto(b"(init Early (version 19))\0", ("127.0.0.1", server.port))
+        data, _ = s.recvfrom(65536)
+    assert data.startswith(b"(init l 1 before_kick_off)")

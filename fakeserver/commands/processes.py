@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..daemon.control import ControlClient, default_control_path
 
-__all__ = ["free_port", "sigterm_as_interrupt", "start_daemon", "stop_daemon", "ProgressBar"]
+__all__ = ["free_port", "sigterm_as_interrupt", "Daemon", "start_daemon", "stop_daemon", "ProgressBar"]
 
 
 def free_port(kind: int) -> int:
@@ -42,47 +42,99 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, old)
 
 
+class Daemon:
+    """``fakeserver serve`` as a subprocess on loopback, up once its control socket answers:
+    what the engines, the tests and the benches start a daemon with. ``port``: its UDP init
+    port (a free one by default; 0: the system picks it and the control socket must be TCP).
+    ``control``: ``"unix"`` (the default socket of its port, :func:`default_control_path`)
+    or ``"tcp"`` (a free TCP port). The rest go to ``fakeserver serve`` as they are; where
+    its stderr goes is ``stderr`` (a file object, ``subprocess.PIPE`` or ``DEVNULL``)."""
+
+    def __init__(
+        self,
+        args=(),
+        *,
+        port: int | None = None,
+        control: str = "unix",
+        stderr=subprocess.DEVNULL,
+        cwd=None,
+        env=None,
+        ready_s: float = 15.0,
+    ) -> None:
+        if control not in ("unix", "tcp"):
+            raise ValueError(f"control is 'unix' or 'tcp', not {control!r}")
+        self.port = free_port(socket.SOCK_DGRAM) if port is None else port
+        if control == "unix" and self.port == 0:
+            raise ValueError("a daemon on a port the system picks needs control='tcp'")
+        self.control_port = free_port(socket.SOCK_STREAM) if control == "tcp" else None
+        self.control_unix = default_control_path(self.port, env) if control == "unix" else None
+        where = ["--control-port", str(self.control_port)] if control == "tcp" else []
+        self.command = [sys.executable, "-m", "fakeserver", "serve", "--port", str(self.port), *where, *args]
+        self.process = subprocess.Popen(self.command, stderr=stderr, stdout=subprocess.DEVNULL, cwd=cwd, env=env)
+        deadline = time.monotonic() + ready_s
+        while True:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"the fake server exited at start ({self.process.returncode})")
+            try:
+                self.client(timeout=5).close()
+                return
+            except OSError:
+                if time.monotonic() > deadline:
+                    self.stop()
+                    raise RuntimeError("the fake server did not start") from None
+                time.sleep(0.1)
+
+    def client(self, timeout: float = 10.0) -> ControlClient:
+        """A new client of its control socket."""
+        if self.control_unix is not None:
+            return ControlClient(unix=self.control_unix, timeout=timeout)
+        return ControlClient("127.0.0.1", self.control_port, timeout=timeout)
+
+    @property
+    def control_args(self) -> list[str]:
+        """The options that name its control socket to ``fakeserver feed``/``status``."""
+        if self.control_unix is not None:
+            return ["--port", str(self.port)]
+        return ["--control-port", str(self.control_port)]
+
+    def stop(self, grace: float = 10.0) -> int:
+        """SIGTERM, then SIGKILL after ``grace`` seconds (a daemon busy preparing a large feed
+        may not get to its signal handler in time); its exit status."""
+        return stop_daemon(self.process, grace)
+
+    def __enter__(self) -> Daemon:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
 def start_daemon(
     case_log: str, logdir: Path, clock: str, time_scale: float, options: list[str]
 ) -> tuple[subprocess.Popen, int, ControlClient]:
-    """``fakeserver serve`` as a subprocess on free loopback ports, its log in ``logdir``;
+    """``fakeserver serve`` as a subprocess on a free loopback port (its control socket the
+    default Unix socket of that port: only this user can open it), its log in ``logdir``;
     (process, UDP port, a connected control client) once it answers."""
-    port = free_port(socket.SOCK_DGRAM)
-    # the control socket where the daemon puts it by default: a Unix socket only this user
-    # can open, named by the UDP port
-    control = default_control_path(port)
-    command = [
-        sys.executable, "-m", "fakeserver", "serve",
-        "--port", str(port),
-        "--clock", clock, "--time-scale", str(time_scale),
-        "--case-log", str(case_log), "--log-format", "json",
-        *options,
-    ]  # fmt: skip
+    args = ["--clock", clock, "--time-scale", str(time_scale), "--case-log", str(case_log), "--log-format", "json", *options]
     with (Path(logdir) / "server.log").open("ab") as server_log:
-        server = subprocess.Popen(command, stderr=server_log)
-    deadline = time.monotonic() + 15
-    while time.monotonic() < deadline:
-        if server.poll() is not None:
-            raise RuntimeError(f"the fake server exited at start (see {logdir}/server.log)")
         try:
-            return server, port, ControlClient(unix=control, timeout=30)
-        except OSError:
-            time.sleep(0.1)
-    stop_daemon(server)
-    raise RuntimeError("the fake server did not start")
+            daemon = Daemon(args, stderr=server_log)
+        except RuntimeError as exc:
+            raise RuntimeError(f"{exc} (see {logdir}/server.log)") from None
+    return daemon.process, daemon.port, daemon.client(timeout=30)
 
 
-def stop_daemon(server: subprocess.Popen, grace: float = 10.0) -> None:
+def stop_daemon(server: subprocess.Popen, grace: float = 10.0) -> int:
     """SIGTERM, then SIGKILL after ``grace`` seconds (a daemon busy preparing a large feed
-    may not get to its signal handler in time)."""
+    may not get to its signal handler in time); its exit status."""
+    if server.poll() is not None:
+        return server.returncode
     server.terminate()
     try:
-        server.wait(timeout=grace)
+        return server.wait(timeout=grace)
     except subprocess.TimeoutExpired:
         server.kill()
-        server.wait(timeout=10)
-
-
+        return server.wait(timeout=10)
 
 
 class ProgressBar:
