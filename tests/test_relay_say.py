@@ -133,20 +133,21 @@ async def test_without_relay_nobody_hears_another_player(tmp_path):
         await b.sendto(b"(init TeamA (version 7))\0", ("127.0.0.1", port))
         _, where = await a.recvfrom(65536)
         await a.sendto(b"(say hello)\0", where)
+        # until the speaker has its echo and the other player has been shown three cycles
+        # since (a relayed say would have reached it by then: v7 hears at once)
         heard, bodies, echoes = [], 0, []
-        with trio.move_on_after(0.3):
-            while True:
+        with trio.fail_after(10):
+            while not echoes:
+                data, _ = await a.recvfrom(65536)
+                if data.startswith(b"(hear"):
+                    echoes.append(data.rstrip(b"\0"))
+            while bodies < 3:
                 data, _ = await b.recvfrom(65536)
                 if data.startswith(b"(hear"):
                     heard.append(data)
                 bodies += data.startswith(b"(sense_body")
-        with trio.move_on_after(0.1):
-            while True:
-                data, _ = await a.recvfrom(65536)
-                if data.startswith(b"(hear"):
-                    echoes.append(data.rstrip(b"\0"))
         nursery.cancel_scope.cancel()
-    assert heard == [] and bodies >= 2
+    assert heard == []
     assert echoes == [b'(hear 0 self "hello")']  # as rcssserver echoes a v7 say (s2c transcripts)
 
 

@@ -146,7 +146,10 @@ def test_adapter_stops_only_what_it_started(tmp_path):
     spec = spec_from("sh -c 'echo started {team} {unum} {port}; sleep 60'")
     agent = AgentProcess(spec, "127.0.0.1", 6000, "T", 3, False, tmp_path, 1)
     agent.start()
-    time.sleep(0.3)
+    out = tmp_path / "agent-1.out"
+    deadline = time.monotonic() + 20  # until it has said it started (not a fixed wait)
+    while not (out.exists() and out.read_text().strip()) and time.monotonic() < deadline:
+        time.sleep(0.02)
     assert agent.running
     assert agent.stop(grace=1.0) is not None and not agent.running
     assert (tmp_path / "agent-1.out").read_text().strip() == "started T 3 6000"
