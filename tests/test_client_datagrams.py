@@ -72,8 +72,8 @@ def _replay(name: str):
                 pass
         # the v8+ own hear goes out right after the next sense_body: within the step
         for c in core.clients.values():
-            while c.after_sense_body:
-                produced.append((False, c.conn.send(c.after_sense_body.pop(0))))
+            while c.showing.after_sense_body:
+                produced.append((False, c.conn.send(c.showing.after_sense_body.pop(0))))
         # the summaries hold no sense_body (they count each as periodic, the one a
         # (sense_body) asks for too: test_core.py checks that one)
         produced = [

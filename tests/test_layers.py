@@ -330,3 +330,61 @@ def test_the_field_checker_finds_planted_reads(tmp_path):
         "fakeserver/daemon/x.py:5: core.queue",
         "fakeserver/daemon/x.py:6: core.cycle",
     ]
+
+
+#: a client's parts and the one module that may write each (fakeserver/core/client.py)
+PART_OWNERS = {"showing": "presentation", "progress": "sequencing", "pace": "servercore"}
+_MUTATORS = {"append", "extend", "clear", "pop", "popleft", "appendleft", "update", "remove", "insert", "add", "discard"}
+
+
+def client_part_writes(root: Path = ROOT) -> list[str]:
+    """Every place outside its owner module that writes a part of a client (an assignment
+    to ``x.showing.y``, a mutating call on ``x.progress.y``, or an alias ``p = x.pace`` to
+    write through)."""
+    out = []
+    for path in sorted((root / "fakeserver").rglob("*.py")):
+        module = path.stem
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+
+        def part(node) -> str | None:
+            if isinstance(node, ast.Attribute) and node.attr in PART_OWNERS:
+                return node.attr
+            return None
+
+        for n in ast.walk(tree):
+            found = None
+            if isinstance(n, (ast.Assign, ast.AugAssign, ast.AnnAssign)):
+                targets = n.targets if isinstance(n, ast.Assign) else [n.target]
+                flat = [e for t in targets for e in (t.elts if isinstance(t, ast.Tuple) else [t])]
+                for t in flat:
+                    if isinstance(t, ast.Attribute) and part(t.value):
+                        found = part(t.value)
+                if isinstance(n, ast.Assign) and part(n.value):  # an alias to write through
+                    found = found or part(n.value)
+            elif isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr in _MUTATORS:
+                inner = n.func.value
+                if isinstance(inner, ast.Attribute) and part(inner.value):
+                    found = part(inner.value)
+            if found and PART_OWNERS[found] != module:
+                out.append((str(path.relative_to(root)), n.lineno, found))
+    return [f"{f}:{line}: writes a client's {what} (owned by {PART_OWNERS[what]}.py)" for f, line, what in sorted(out)]
+
+
+def test_each_part_of_a_client_is_written_by_its_owner_only():
+    found = client_part_writes()
+    assert not found, "\n".join(found)
+
+
+def test_the_owner_checker_finds_planted_writes(tmp_path):
+    (tmp_path / "fakeserver" / "core").mkdir(parents=True)
+    (tmp_path / "fakeserver" / "core" / "presentation.py").write_text(
+        "def f(c):\n    c.showing.wire_time += 1\n    c.progress.feed = None\n"
+    )
+    (tmp_path / "fakeserver" / "core" / "audio.py").write_text(
+        "def g(c):\n    c.showing.after_sense_body.extend([1])\n    p = c.pace\n    n = c.pace.cycle\n"
+    )
+    assert client_part_writes(tmp_path) == [
+        "fakeserver/core/audio.py:2: writes a client's showing (owned by presentation.py)",
+        "fakeserver/core/audio.py:3: writes a client's pace (owned by servercore.py)",
+        "fakeserver/core/presentation.py:3: writes a client's progress (owned by sequencing.py)",
+    ]

@@ -151,18 +151,20 @@ def relay(live, speaker, message: str, params, rng: random.Random) -> list:
     return out
 
 
-def hearing_cycle(live, params, rng: random.Random) -> None:
+def hearing_cycle(live, params, rng: random.Random) -> list:
     """The cycle's step for hearing: capacity regained, players placed as rcssserver's
-    referee places them before kick-off, v8+ cached messages delivered after the
-    sense_body (added to each client's ``after_sense_body``)."""
+    referee places them before kick-off; returns (client, hears) of the v8+ cached messages
+    to deliver after each one's sense_body."""
+    due = []
     for c in live:
         s = c.session
         side = s.slot.side
         wrong_half = (side == "l" and s.pos[0] > 0) or (side == "r" and s.pos[0] < 0)
-        if c.play_mode == "before_kick_off" and params["forbid_kick_off_offside"] and wrong_half:
+        if c.showing.play_mode == "before_kick_off" and params["forbid_kick_off_offside"] and wrong_half:
             # Referee::placePlayersInTheirField: anywhere in its own half
             x = rng.uniform(0.0, 52.5)
             s.pos = (-x if side == "l" else x, rng.uniform(-34.0, 34.0))
         c.hearing.regain(params["hear_inc"], params["hear_max"])
         if c.slot.version >= 8 and c.hearing.cached:
-            c.after_sense_body.extend(heard_next_cycle(c.listener(), c.hearing, params, rng))
+            due.append((c, heard_next_cycle(c.listener(), c.hearing, params, rng)))
+    return due

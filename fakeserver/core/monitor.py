@@ -144,7 +144,7 @@ class FollowedWorld:
         if problem is None:
             return None
         if cycle != self._cycle:
-            feed = c.presenting[0]
+            feed = c.progress.presenting[0]
             team = feed.sequence.header.team or c.slot.team
             if self._client != c.id or self._world is None or self._world.team != team:
                 self._client = c.id
@@ -156,9 +156,9 @@ class FollowedWorld:
         teams = {t.side: t.name for t in roster.teams}
         if placed.opponent is not None:
             teams.setdefault("r" if c.slot.side == "l" else "l", placed.opponent)
-        mode = placed.play_mode or c.play_mode
+        mode = placed.play_mode or c.showing.play_mode
         pm = PLAY_MODES.index(mode) if mode in PLAY_MODES else 0
         ball = show_ball(placed.ball)
         return frame(
-            rcg.monitor_show(version, c.wire_time, pm, teams.get("l"), teams.get("r"), ball, players)
+            rcg.monitor_show(version, c.showing.wire_time, pm, teams.get("l"), teams.get("r"), ball, players)
         )

@@ -63,14 +63,14 @@ class Presenter:
     @staticmethod
     def problem(client) -> Facts | None:
         """What the problem shown this cycle says (:class:`~.compiled.Facts`), or None."""
-        presenting = client.presenting
+        presenting = client.progress.presenting
         if presenting is None:
             return None
-        shown, facts = client.shown
+        shown, facts = client.showing.lookup
         if shown is not presenting:  # asked several times a cycle: looked up once
             feed, step = presenting
             facts = feed.facts(step)
-            client.shown = (presenting, facts)
+            client.showing.lookup = (presenting, facts)
         return facts
 
     @staticmethod
@@ -79,7 +79,7 @@ class Presenter:
         their recorded offsets). Either way the sense_body's counters and view mode follow the
         agent's own commands, as rcssserver counts them: a recording's counters count the
         observed player's commands since its kick-off, not this expert's."""
-        return client.feed is None or client.feed.sequence.header.timing == "follow"
+        return client.progress.feed is None or client.progress.feed.sequence.header.timing == "follow"
 
     # -- the parts of a cycle ---------------------------------------------------------------
 
@@ -88,16 +88,16 @@ class Presenter:
         """The client's wire time for the cycle about to be presented (set and returned)."""
         problem = Presenter.problem(client)
         if problem is None:
-            if client.kick_off:  # the lead-in's kick-off taken: the clock runs
-                client.wire_time += 1
-            return client.wire_time  # idle: the clock stands, as before kick-off
-        first = client.presenting[1] == 0 and client.answers.held == 0
-        if first and client.wire_time == 0 and problem.play_mode == "before_kick_off":
+            if client.progress.kick_off:  # the lead-in's kick-off taken: the clock runs
+                client.showing.wire_time += 1
+            return client.showing.wire_time  # idle: the clock stands, as before kick-off
+        first = client.progress.presenting[1] == 0 and client.progress.answers.held == 0
+        if first and client.showing.wire_time == 0 and problem.play_mode == "before_kick_off":
             return 0  # rcssserver's clock starts at the kick-off
         if not first and problem.clock_stopped:
-            return client.wire_time
-        client.wire_time += 1
-        return client.wire_time
+            return client.showing.wire_time
+        client.showing.wire_time += 1
+        return client.showing.wire_time
 
     @staticmethod
     def _hears(problem) -> list:
@@ -111,49 +111,56 @@ class Presenter:
         announces it), and the sense_body."""
         out: list[bytes] = []
         problem = self.problem(client)
-        mode = problem.play_mode if problem is not None else client.heard_mode
-        if client.kick_off:  # the lead-in's last cycle (:func:`~.sequencing.settle_for`)
-            mode, client.kick_off = "play_on", False
+        mode = problem.play_mode if problem is not None else client.showing.heard_mode
+        if client.progress.kick_off:  # the lead-in's last cycle (:func:`~.sequencing.settle_for`)
+            mode = "play_on"
         if (
             problem is not None
-            and client.presenting[1] == 0
-            and client.feed.sequence.header.start_play_mode
+            and client.progress.presenting[1] == 0
+            and client.progress.feed.sequence.header.start_play_mode
         ):
-            mode = client.feed.sequence.header.start_play_mode
-        client.play_mode = mode
+            mode = client.progress.feed.sequence.header.start_play_mode
+        shows = client.showing
+        shows.play_mode = mode
         if problem is None:
-            client.ball_dist = None
-            client.kick_runs = None
+            shows.ball_dist = None
+            shows.kick_runs = None
         else:
             if problem.has_see:  # else the ball is where the last see had it
-                client.ball_dist = client.presenting[0].ball_dist(client.presenting[1])
+                shows.ball_dist = client.progress.presenting[0].ball_dist(client.progress.presenting[1])
             # a kick runs, and counts in sense_body, where the recording says it ran on the
             # real server (CMUnited-lineage agents send a kick again when the counter says the
             # last one did not run); the ball moves between sees, so the last see's distance
             # is only the fallback
-            client.kick_runs = client.presenting[0].recorded_kick_ran(client.presenting[1])
-        if mode != client.heard_mode:
+            shows.kick_runs = client.progress.presenting[0].recorded_kick_ran(client.progress.presenting[1])
+        if mode != client.showing.heard_mode:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
             announced = problem is not None and any(
                 h.sender == "referee" and play_mode_of(h.message) == mode
                 for h in problem.heard
             )
-            if client.heard_mode in KICK_OFF_PENDING and mode not in NO_KICK_OFF_YET:
+            if client.showing.heard_mode in KICK_OFF_PENDING and mode not in NO_KICK_OFF_YET:
                 # a sequence opening in play after one that ended before a kick-off: the
                 # kick-off taken first, as a game goes (ORCA reads play_on, not free_kick_r)
                 out.append(client.conn.send(Hear(wire_time, "referee", "play_on")))
             if not announced:
                 out.append(client.conn.send(Hear(wire_time, "referee", mode)))
-            client.heard_mode = mode
+            shows.heard_mode = mode
         if problem is not None:
             for h in self._hears(problem):
                 if _before_sense_body(h.offset_ms):
                     out.append(client.conn.send(hear_event(wire_time, h)))
                 heard = play_mode_of(h.message) if h.sender == "referee" else None
                 if heard is not None:
-                    client.heard_mode = heard  # by the cycle's end the agent has heard it
+                    shows.heard_mode = heard  # by the cycle's end the agent has heard it
         out.append(self.sense_body(client, wire_time))
         return out
+
+    @staticmethod
+    def after_sense_body(client, events) -> None:
+        """Replies the client is sent right after its next sense_body (the session's v8+ own
+        hear, hears relayed to it): events whose time is set then."""
+        client.showing.after_sense_body.extend(events)
 
     def rest(self, client, cycle: int, wire_time: int, now=None) -> list[bytes]:
         """What follows the sense_body: replies due after it, the problem's hears, and the
@@ -161,9 +168,10 @@ class Presenter:
         problem's see went out)."""
         out: list[bytes] = []
         problem = self.problem(client)
-        for event in client.after_sense_body:
+        shows = client.showing
+        for event in shows.after_sense_body:
             out.append(client.conn.send(attrs.evolve(event, time=wire_time)))
-        client.after_sense_body.clear()
+        shows.after_sense_body.clear()
         if problem is not None:
             follows = self.timing_follows(client)
             for h in self._hears(problem):
@@ -173,7 +181,7 @@ class Presenter:
         session = client.session
         if session.synch_see:
             if self.timing_follows(client):
-                if client.view_clock.sees_in_cycle(
+                if client.showing.view_clock.sees_in_cycle(
                     cycle, True, session.view_width, session.view_quality
                 ):
                     out.append(self.see(client, wire_time, now))
@@ -203,7 +211,7 @@ class Presenter:
             if follows:
                 out += [
                     (t, "see", 0)
-                    for t in client.view_clock.sees_in_cycle(
+                    for t in client.showing.view_clock.sees_in_cycle(
                         cycle, False, s.view_width, s.view_quality
                     )
                 ]
@@ -231,8 +239,8 @@ class Presenter:
 
     def sense_body(self, client, wire_time: int) -> bytes:
         version = client.slot.version
-        if client.presenting is not None:
-            feed, step = client.presenting
+        if client.progress.presenting is not None:
+            feed, step = client.progress.presenting
             template = feed.sense_body_template(step, version)
         else:
             template = self._idle_templates.get(version)
@@ -248,17 +256,20 @@ class Presenter:
         version = client.slot.version
         low = client.session.view_quality == "low"
         tail = None
-        if client.presenting is not None:
-            feed, step = client.presenting
+        presenting = client.progress.presenting
+        shows = client.showing
+        if presenting is not None:
+            feed, step = presenting
             tail = feed.tail(step, version, low)
-            if tail is None:  # no see in this problem: the world as last shown
-                tail = client.last_see_tail
+            if tail is None:  # no see in this problem: the world as last shown in its sequence
+                shown_in, last = shows.last_see
+                tail = last if shown_in == feed.number else None
             else:
-                client.last_see_tail = tail
+                shows.last_see = (feed.number, tail)
         if tail is None:
             tail = self.idle_tail(client)
-        else:
-            client.answers.saw(now)  # a held problem's answer may come from now on
+        elif shows.seen_for is not presenting:  # a held problem's answer may come from now on
+            shows.seen_for, shows.seen_at = presenting, now
         return client.conn.send_text(f"(see {wire_time}{tail}")
 
     def idle_tail(self, client) -> str:

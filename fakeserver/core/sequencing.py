@@ -1,6 +1,8 @@
-"""A client's way through its sequences, cycle by cycle, sans-IO: the closing of a cycle
-(the case it made, held problems, silence), the end of a sequence, and the step to the next
-problem (a queued sequence started when the last one ended). Each call returns what it did."""
+"""A client's way through its sequences, cycle by cycle, sans-IO: what it answered (each
+datagram taken in), the closing of a cycle (the case it made, held problems, silence), the
+end of a sequence, and the step to the next problem (a queued sequence started when the last
+one ended). Each call returns what it did. The only writer of a client's
+:class:`~.client.Progress`."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from .client import Answers, Client
 from .feeding import KEEP_BEHIND, FeedQueue, FeedState
 from .results import PendingCase, SequenceEnded, SequenceStarted, Silent
 
-__all__ = ["CycleClosed", "close_cycle", "end_sequence", "advance", "settle_for"]
+__all__ = ["CycleClosed", "take_datagram", "close_cycle", "end_sequence", "leave", "advance", "settle_for"]
 
 
 @attrs.frozen
@@ -25,16 +27,31 @@ class CycleClosed:
     presented: int = 0
 
 
+def take_datagram(c: Client, data: bytes, compressed: bool, datagram, body, now=None) -> bool:
+    """A datagram the client sent (``body``: its first body command, or None), kept for the
+    case record as received; whether it carried the answer to the problem shown (its first
+    body command; for a held problem, the first after a see showed it:
+    :meth:`~.client.Answers.offer`)."""
+    a = c.progress.answers
+    a.commands.append((data, compressed, datagram))
+    if a.first_body is not None:
+        return False
+    presenting = c.progress.presenting
+    held = presenting is not None and presenting[0].hold > 1
+    return a.offer(body, held, now, c.seen, c.showing.seen_at)
+
+
 def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> CycleClosed:
     """Close the client's cycle: the answer to its problem becomes a pending case (unless
     the problem is held for another cycle: then the first body command over them all after
     a see showed it is the answer, :class:`~.client.Answers`), a finished sequence ends, a
     long silence is noted once."""
     executed = c.session.new_cycle()
+    progress = c.progress
     if c.session.silent_cycles == 0:
-        c.silent_ends.clear()
-    a = c.answers
-    if c.presenting is not None and a.held + 1 < c.presenting[0].hold:
+        progress.silent_ends.clear()
+    a = progress.answers
+    if c.progress.presenting is not None and a.held + 1 < c.progress.presenting[0].hold:
         a.held += 1
         if a.held_executed is None:
             a.held_executed = executed
@@ -42,33 +59,33 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Cycl
     if a.held_executed is not None:
         executed = a.held_executed
     held, body, commands = a.held + 1, a.first_body, a.commands
-    if body is None and not a.seen:
+    if body is None and not c.seen:
         body = a.early  # held with no see shown: the first body command over its cycles
-    c.answers = Answers()
+    progress.answers = Answers()
     records: list = []
     notes: list = []
     presented = 0
-    if c.presenting is not None:
-        feed, step = c.presenting
+    if c.progress.presenting is not None:
+        feed, step = c.progress.presenting
         records.append(
-            PendingCase(c.ref, feed.number, step, tuple(commands), body, executed, c.wire_time, wall, held)
+            PendingCase(c.ref, feed.number, step, tuple(commands), body, executed, c.showing.wire_time, wall, held)
         )
         feed.presented += 1
         presented = 1
-        c.presenting = None
+        progress.presenting = None
         if feed.step >= len(feed.problems) and feed.state is FeedState.RUNNING:
             if c.session.silent_cycles:
-                c.silent_ends.append(feed.number)
+                progress.silent_ends.append(feed.number)
             record, note = end_sequence(c, True, cycle)
             records.append(record)
             notes.append(note)
             c.session.transition("end_sequence")
     session = c.session
-    if session.silent_cycles >= silence_report and not c.reported_silence and c.feed:
-        c.reported_silence = True
+    if session.silent_cycles >= silence_report and not progress.reported_silence and c.progress.feed:
+        progress.reported_silence = True
         notes.append(Silent(c.id, session.silent_cycles, cycle))
     elif session.silent_cycles == 0:
-        c.reported_silence = False
+        progress.reported_silence = False
     return CycleClosed(tuple(records), tuple(notes), presented)
 
 
@@ -88,7 +105,7 @@ def settle_for(c: Client, feed, settle: int, lead_in: int) -> int:
     not straight out of before_kick_off (ORCA misreads most of rcssserver 19's referee
     messages, free_kick_r among them, and would stay in before_kick_off with its clock
     stopped while the wire clock ran: a state in which it wedges at the next play_on)."""
-    if not lead_in or c.wire_time != 0 or not feed.problems:
+    if not lead_in or c.showing.wire_time != 0 or not feed.problems:
         return settle
     return settle if _opening(feed) == "before_kick_off" else max(settle, lead_in)
 
@@ -100,13 +117,23 @@ def _opening(feed) -> str:
 
 def end_sequence(c: Client, complete: bool, cycle: int, reason=None):
     """The client's running sequence ends (whole or not): its end record and note."""
-    feed = c.feed
+    feed = c.progress.feed
     feed.transition("finish" if complete else "abandon")
     record = SequenceEndRecord(
         feed.id, feed.number, complete, feed.presented, len(feed.problems), c.ref, reason
     )
-    c.feed = None
+    c.progress.feed = None
     return record, SequenceEnded(c.id, feed.number, feed.id, complete, feed.presented, cycle, reason)
+
+
+def leave(c: Client, cycle: int, reason: str) -> tuple:
+    """The client is gone: its running sequence ends incomplete (its end record and note,
+    or nothing), and nothing is presented to it any more."""
+    ended: tuple = ()
+    if c.progress.feed is not None and c.progress.feed.state is FeedState.RUNNING:
+        ended = end_sequence(c, False, cycle, reason)
+    c.progress.presenting = None
+    return ended
 
 
 def advance(
@@ -116,25 +143,26 @@ def advance(
     for it when none is running (once it has been shown ``settle`` whole cycles since it
     connected, or ``lead_in`` where the sequence opens mid-game and the client's clock
     has not left the kick-off: :func:`settle_for`); says when a sequence started."""
-    if c.answers.held:  # the same problem again
+    progress = c.progress
+    progress.kick_off = False  # a lead-in's kick-off is taken in one cycle
+    if progress.answers.held:  # the same problem again
         return None
     started = None
-    if c.feed is None:
+    if c.progress.feed is None:
         feed = queue.take_for(c.slot.team, c.slot.unum, c.slot.side)
         if feed is None:
             return None
         wait = settle_for(c, feed, settle, lead_in)
-        if wait and cycle <= c.joined + wait:
-            if wait > settle and cycle == c.joined + wait and _opening(feed) != "play_on":
-                c.kick_off = True  # the lead-in's last cycle: the kick-off taken
+        if wait and cycle <= c.pace.joined + wait:
+            if wait > settle and cycle == c.pace.joined + wait and _opening(feed) != "play_on":
+                progress.kick_off = True  # the lead-in's last cycle: the kick-off taken
             return None  # still settling in, or before its kick-off: shown idle
         queue.start(feed, c.id)
-        c.feed = feed
+        progress.feed = feed
         c.session.transition("start_sequence")
-        c.last_see_tail = None
         started = SequenceStarted(c.id, feed.number, feed.id, feed.sequence.header.team, feed.size, cycle)
-    feed = c.feed
-    c.presenting = (feed, feed.step)
+    feed = progress.feed
+    progress.presenting = (feed, feed.step)
     feed.step += 1
     feed.forget_behind(feed.step - 1 - KEEP_BEHIND)
     return started

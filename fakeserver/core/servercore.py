@@ -53,7 +53,7 @@ from ..protocol.numbers import c_int
 from . import admission, audio, sequencing
 from .audio import Hearing
 from .caselines import CaseLines
-from .client import Client
+from .client import Client, Pace
 from .feeding import Feed, FeedQueue, FeedState, feed_counts
 from .monitor import FollowedWorld, MonitorClient, monitor_params, monitor_show
 from .options import RcssOptions, parse_rcss_options
@@ -157,7 +157,7 @@ class ServerCore:
     def wire_time(self) -> int:
         """The latest time on the wire (each client has its own, :attr:`Client.wire_time`:
         it never goes back and stands still where rcssserver's would)."""
-        return max((c.wire_time for c in self.clients.values()), default=0)
+        return max((c.showing.wire_time for c in self.clients.values()), default=0)
 
     def client_at(self, addr: Address) -> Client | None:
         for c in self._live:
@@ -168,25 +168,25 @@ class ServerCore:
     def context(self, client: Client) -> CycleContext:
         """What the client's session needs to know of this cycle (made once a cycle: the
         time, the client's play mode and ball decide it, the options are fixed)."""
-        key = (client.wire_time, client.play_mode, client.ball_dist, client.kick_runs)
-        made, ctx = client._context
+        key = (client.showing.wire_time, client.showing.play_mode, client.showing.ball_dist, client.showing.kick_runs)
+        made, ctx = client.pace.context
         if made == key:
             return ctx
         sp = self.options.server
         ctx = CycleContext(
-            time=client.wire_time,
-            play_mode=client.play_mode,
+            time=client.showing.wire_time,
+            play_mode=client.showing.play_mode,
             ball_kickable=(
-                client.kick_runs
-                if client.kick_runs is not None
-                else client.ball_dist is not None and client.ball_dist <= self.kickable_area
+                client.showing.kick_runs
+                if client.showing.kick_runs is not None
+                else client.showing.ball_dist is not None and client.showing.ball_dist <= self.kickable_area
             ),
             say_msg_size=sp["say_msg_size"],
             goalie_max_moves=sp["goalie_max_moves"],
             player_size=sp["player_size"],
             kick_off_offside=sp["forbid_kick_off_offside"],
         )
-        client._context = (key, ctx)
+        client.pace.context = (key, ctx)
         return ctx
 
     @property
@@ -215,7 +215,7 @@ class ServerCore:
     def in_play_on(self) -> bool:
         """The play mode for rcssserver's reconnect rule: play_on while any client is shown a
         problem in play_on (a reconnect must not take a playing client's slot over)."""
-        return any(c.presenting is not None and c.play_mode == "play_on" for c in self._live)
+        return any(c.progress.presenting is not None and c.showing.play_mode == "play_on" for c in self._live)
 
     def case_record(self, p: PendingCase):
         """The case log's record of a closed cycle (a :class:`~sequences.cases.caselog.CaseRecord`,
@@ -240,15 +240,15 @@ class ServerCore:
     def shutdown_records(self, reason: str = "shutdown") -> list:
         """The server stops: every running sequence ends incomplete; their end records."""
         return [
-            sequencing.end_sequence(c, False, c.cycle, reason)[0]
+            sequencing.end_sequence(c, False, c.pace.cycle, reason)[0]
             for c in self._live
-            if c.feed is not None and c.feed.state is FeedState.RUNNING
+            if c.progress.feed is not None and c.progress.feed.state is FeedState.RUNNING
         ]
 
     def all_done(self) -> bool:
         """Synch mode: every live client sent this cycle's ``(think)`` sent ``(done)`` (one
         that connected after the thinks went out is not waited for)."""
-        return all(c.session.done for c in self._live if c.thought == c.cycle)
+        return all(c.session.done for c in self._live if c.pace.thought == c.pace.cycle)
 
     # -- what the shell may know (values, never the core's own objects) --------------------
 
@@ -408,9 +408,12 @@ class ServerCore:
         joined = self.cycle if self._begun else -1  # the cycle shown as it connected
         held = {c.seat for c in self._live if (c.slot.team, c.slot.side, c.slot.unum) == (slot.team, slot.side, slot.unum)}
         seat = next(k for k in range(1, len(held) + 2) if k not in held)
-        client = Client(cid, addr, slot, conn, PlayerSession(slot), joined=joined, seat=seat, cycle=joined)
         most = self.options.server["hear_max"]
-        client.hearing = Hearing(most, most)  # Player(): full capacity at connection
+        client = Client(
+            cid, addr, slot, conn, PlayerSession(slot), seat=seat,
+            hearing=Hearing(most, most),  # Player(): full capacity at connection
+            pace=Pace(joined=joined, cycle=joined),
+        )  # fmt: skip
         self.clients[cid] = client
         self._live.append(client)
         out: list = [Opened(cid, addr, slot), Send(cid, addr, conn.send(reply))]
@@ -440,14 +443,12 @@ class ServerCore:
         dg = client.conn.receive_datagram(data)
         handled: Handled = client.session.handle(dg, self.context(client))
         # kept as received; formatted for the case log when its record is made
-        answers = client.answers
-        answers.commands.append((data, compressed, dg))
-        held = client.presenting is not None and client.presenting[0].hold > 1
-        first_answer = answers.first_body is None and answers.offer(first_body_command(dg), held, now)
+        first_answer = sequencing.take_datagram(client, data, compressed, dg, first_body_command(dg), now)
         out: list = [Send(client.id, client.addr, client.conn.send(e)) for e in handled.now]
-        client.after_sense_body.extend(handled.after_sense_body)
+        if handled.after_sense_body:
+            self.presenter.after_sense_body(client, handled.after_sense_body)
         if handled.sense_body_requested:
-            text = self.presenter.sense_body(client, client.wire_time)
+            text = self.presenter.sense_body(client, client.showing.wire_time)
             out.append(Send(client.id, client.addr, text))
         if self.relay_say:
             for cmd in dg.commands:
@@ -499,18 +500,15 @@ class ServerCore:
         client = self.clients.get(client_id)
         if client is None or client not in self._live:
             return Received(client=client_id)
-        ended: tuple = ()
         if not client.session.gone:
             client.session.transition("gone")
-        if client.feed is not None and client.feed.state is FeedState.RUNNING:
-            ended = sequencing.end_sequence(client, False, client.cycle, reason)
-        client.presenting = None
+        ended = sequencing.leave(client, client.pace.cycle, reason)
         self._live.remove(client)
         return Received((Closed(client.id, reason),), client.id, records=ended[:1], notes=ended[1:])
 
     def waiting_for_done(self) -> list[int]:
         """Synch mode: the live clients that have not sent ``(done)`` this cycle."""
-        return [c.id for c in self._live if not c.session.done and c.thought == c.cycle]
+        return [c.id for c in self._live if not c.session.done and c.pace.thought == c.pace.cycle]
 
     # -- cycles ---------------------------------------------------------------------------
 
@@ -532,7 +530,7 @@ class ServerCore:
         records: list = []
         notes: list = []
         for c in self._live:
-            c.cycle = k
+            c.pace.cycle = k
             closed = self._close_cycle(c, wall)
             records += closed.records
             notes += closed.notes
@@ -542,12 +540,13 @@ class ServerCore:
                 notes.append(started)
             self.presenter.advance_time(c)
         if self.relay_say:
-            audio.hearing_cycle(self._live, self.options.server, self._rng)
+            for c, hears in audio.hearing_cycle(self._live, self.options.server, self._rng):
+                self.presenter.after_sense_body(c, hears)
         sends: list[Send] = []
         # every client's sense_body first, then the rest of the cycle's messages: the time a
         # sense_body leaves does not depend on how much the clients before it were sent
         for c in self._live:
-            sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, c.wire_time)]
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.head(c, c.showing.wire_time)]
         return Cycle(tuple(sends), (), tuple(records), tuple(notes))
 
     def cycle_rest(self, k: int, now=None) -> Cycle:
@@ -557,7 +556,7 @@ class ServerCore:
         sends: list[Send] = []
         later: list[Due] = []
         for c in self._live:
-            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.wire_time, now)]
+            sends += [Send(c.id, c.addr, d) for d in self.presenter.rest(c, k, c.showing.wire_time, now)]
             later += [Due(offset, c.id, kind, i) for offset, kind, i in self.presenter.later(c, k)]
         later.sort(key=lambda due: due.offset_ms)
         sends += self._monitor_shows()
@@ -579,14 +578,14 @@ class ServerCore:
             return Cycle()
         self.cycle += 1
         self._begun = True
-        c.cycle += 1
+        c.pace.cycle += 1
         closed = self._close_cycle(c, wall)
         started = self._advance(c)
         notes = closed.notes if started is None else (*closed.notes, started)
         self.presenter.advance_time(c)
-        p, t = self.presenter, c.wire_time
-        data = [*p.head(c, t), *p.rest(c, c.cycle, t, now)]
-        for _offset, kind, i in p.later(c, c.cycle):
+        p, t = self.presenter, c.showing.wire_time
+        data = [*p.head(c, t), *p.rest(c, c.pace.cycle, t, now)]
+        for _offset, kind, i in p.later(c, c.pace.cycle):
             message = p.later_message(c, kind, i, t, now)
             if message is not None:
                 data.append(message)
@@ -594,7 +593,7 @@ class ServerCore:
         if self.monitors and self.followed.followed(self._live) is c:
             sends += self._monitor_shows()
         sends.append(self.think(c.id))
-        idle = c.feed is None and self.queue.take_for(c.slot.team, c.slot.unum, c.slot.side) is None
+        idle = c.progress.feed is None and self.queue.take_for(c.slot.team, c.slot.unum, c.slot.side) is None
         return Cycle(tuple(sends), (), closed.records, notes, None, idle)
 
     def _monitor_shows(self) -> list[Send]:
@@ -611,9 +610,9 @@ class ServerCore:
         problem is held for several cycles); ``facts``: what it says
         (:class:`~.compiled.Facts`), without decoding it."""
         c = self.clients.get(client_id)
-        if c is None or c.presenting is None or c.presenting[0].hold != 1:
+        if c is None or c.progress.presenting is None or c.progress.presenting[0].hold != 1:
             return None
-        feed, step = c.presenting
+        feed, step = c.progress.presenting
         return feed.facts(step) if facts else feed.problems[step]
 
     def later_message(
@@ -623,7 +622,7 @@ class ServerCore:
         c = self.clients.get(client_id)
         if c is None or c.session.gone:
             return None
-        data = self.presenter.later_message(c, kind, index, c.wire_time, now)
+        data = self.presenter.later_message(c, kind, index, c.showing.wire_time, now)
         return None if data is None else Send(c.id, c.addr, data)
 
     def think(self, client_id: int) -> Send | None:
@@ -631,22 +630,23 @@ class ServerCore:
         c = self.clients.get(client_id)
         if c is None or c.session.gone:
             return None
-        c.thought = c.cycle
-        level, data = c.think
+        pace = c.pace
+        pace.thought = pace.cycle
+        level, data = pace.think
         if level != c.conn.compression:
             level = c.conn.compression
             data = c.conn.send(Think())
-            c.think = (level, data)
+            pace.think = (level, data)
         return Send(c.id, c.addr, data)
 
     def _close_cycle(self, c: Client, wall: float) -> sequencing.CycleClosed:
-        closed = sequencing.close_cycle(c, wall, c.cycle, self.silence_report)
+        closed = sequencing.close_cycle(c, wall, c.pace.cycle, self.silence_report)
         self.presented += closed.presented
         return closed
 
     def _advance(self, c: Client) -> SequenceStarted | None:
         lead_in = self.lead_in_cycles  # :func:`~.sequencing.settle_for`
-        started = sequencing.advance(c, self.queue, c.cycle, self.settle_cycles, lead_in)
+        started = sequencing.advance(c, self.queue, c.pace.cycle, self.settle_cycles, lead_in)
         if started is not None:
             self.started = True
         return started
