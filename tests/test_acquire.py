@@ -137,6 +137,7 @@ def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_o
     monkeypatch.setattr(run, "run_loop", lambda settings, *a, **k: teams.append(settings.team) or {})
     settings = ExpertSettings(expert="stub-memory", team="Expert", as_observed=True)
     _present(settings, tmp_path, None)
-    _present(settings, tmp_path, None, team_given=True)
+    _present(settings, tmp_path, None, given_team="Expert")
+    _present(settings, tmp_path, None, given_team="Mine")
     _present(attrs.evolve(settings, as_observed=False), tmp_path, None)
-    assert teams == ["HELIOS_base", "Expert", "Expert"]
+    assert teams == ["HELIOS_base", "Expert", "Mine", "Expert"]

@@ -639,7 +639,7 @@ def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_
         design, cb, camp, _expert("memory", expert=dying), progress=False, out=io.StringIO()
     )
     pres = data["presentation"]
-    assert pres["restarts"] >= 1 and pres["represented"] >= 1, pres
+    assert pres["restarts"] >= 1 and pres["presented_again"] >= 1, pres
     assert pres["unanswered"] == [] and pres["unfinished"] == []
     assert (
         data["scores"]["connecting/with"]["scored"]
@@ -809,24 +809,22 @@ def test_restart_between_gives_fresh_experts_before_every_sequence(tmp_path):
     assert data["meta"]["restart_between"] is True
 
 
-def test_as_observed_experts_take_the_observed_team_name():
-    from fakeserver.commands.campaign import team_default as _team_default
-
-    cb = observed_case_base("memory", episodes=1, cycles=30, seed=0)
-    assert _team_default(cb, True) == "Stub" == cb.episodes[0].team
-    assert _team_default(cb, False) == "Expert"
-
-
-def test_run_and_acquire_as_observed_take_the_observed_team_name(tmp_path):
-    from fakeserver.commands.engine import observed_team as _observed_team
+def test_one_rule_names_the_experts_team_in_every_command(tmp_path):
+    """--team given (even Expert) wins; else, as observed, the observed team, from a case
+    base (experiment) or from the sequences' headers (run, acquire); else Expert."""
+    from fakeserver.commands.expert_settings import case_base_teams, expert_team, sequence_teams
     from sequences.cases.problem import Sequence, SequenceHeader
-
-    path = tmp_path / "s.jsonl"
     from sequences.cases.seqfile import write_sequences
 
+    cb = observed_case_base("memory", episodes=1, cycles=30, seed=0)
+    assert expert_team(None, True, case_base_teams(cb)) == "Stub" == cb.episodes[0].team
+    assert expert_team(None, False, case_base_teams(cb)) == "Expert"
+    assert expert_team("Expert", True, case_base_teams(cb)) == "Expert"
+    path = tmp_path / "s.jsonl"
     write_sequences(path, [Sequence(SequenceHeader("a"), ()), Sequence(SequenceHeader("b", team="HELIOS_base"), ())])
-    assert _observed_team([str(path)], True) == "HELIOS_base"
-    assert _observed_team([str(path)], False) == "Expert"
+    assert expert_team(None, True, sequence_teams([str(path)])) == "HELIOS_base"
+    assert expert_team(None, False, sequence_teams([str(path)])) == "Expert"
+    assert expert_team("Mine", True, sequence_teams([str(path)])) == "Mine"
 
 
 @pytest.mark.parametrize(

@@ -310,7 +310,7 @@ def test_a_wedged_expert_is_started_again_and_its_sequences_presented_again(tmp_
     log = tmp_path / "cases.jsonl"
     result = run_loop(settings, [str(path)], str(log), progress=False, out=out)
     assert result["restarts"] == result["silenced"] == 1
-    assert result["represented"] == 2 and result["unfinished"] == []
+    assert result["presented_again"] == 2 and result["unfinished"] == []
     assert "silent for" in out.getvalue() and "started again" in out.getvalue()
     ends = [json.loads(x) for x in log.read_text().splitlines() if '"sequence_end"' in x]
     assert [(e["sequence"], e["complete"]) for e in ends[:2]] == [

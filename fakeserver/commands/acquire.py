@@ -203,7 +203,7 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
           f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
     with (rd / "run.txt").open("w", encoding="utf-8") as run_out:
-        result = _present(settings, rd, run_out, team_given=args.team is not None)
+        result = _present(settings, rd, run_out, given_team=args.team)
     print(f"round {r}: {result.get('cases')} cases logged ({rd / 'run.txt'} has the run's summary)", flush=True)
     records = [c for path in case_logs_of(rd / "cases.jsonl") for c in read_caselog(path).cases]
     by_id = {t.id: t for t in targets}
@@ -273,17 +273,17 @@ def _rare_answers(records, rare_targets: dict):
     return asked, answered
 
 
-def _present(settings, rd: Path, out, team_given: bool = False) -> dict:
+def _present(settings, rd: Path, out, given_team: str | None = None) -> dict:
     """A round's sequences presented through the engine (experts that exit started again,
     incomplete sequences presented again); the run's summary."""
     import attrs
 
-    from .engine import observed_team
+    from .expert_settings import expert_team, sequence_teams
     from .run import run_loop
 
     seqs = [str(rd / "sequences.jsonl")]
-    if settings.as_observed and not team_given:  # (a --team named, even Expert, is kept)
-        settings = attrs.evolve(settings, team=observed_team(seqs, True))
+    # the round's observed team, where the experts play as observed (a --team named is kept)
+    settings = attrs.evolve(settings, team=expert_team(given_team, settings.as_observed, sequence_teams(seqs)))
     return run_loop(settings, seqs, str(rd / "cases.jsonl"), progress=sys.stderr.isatty(), out=out)
 
 

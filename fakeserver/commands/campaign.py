@@ -42,7 +42,6 @@ __all__ = [
     "saved_state",
     "campaign_parts",
     "previous_presentation",
-    "team_default",
 ]
 
 RUN_EXPERIMENTS = ("ordering", "connecting", "mining", "depth")
@@ -484,13 +483,16 @@ class _Designer:
 def previous_presentation(folder: Path) -> dict:
     path = folder / "presentation.json"
     if path.exists():
-        return read_json_file(path)
+        got = read_json_file(path)
+        if "represented" in got:  # a folder written before the name was presented_again
+            got.setdefault("presented_again", got.pop("represented"))
+        return got
     return {
         "sequences": 0,
         "problems": 0,
         "seconds": 0.0,
         "restarts": 0,
-        "represented": 0,
+        "presented_again": 0,
         "unfinished": [],
         "attempts": [],
     }
@@ -503,7 +505,7 @@ def _add_presentation(folder: Path, prev: dict, result, expert: ExpertSettings) 
         "seconds": prev["seconds"] + result.seconds,
         "restarts": prev["restarts"] + result.restarts,
         "silenced": prev.get("silenced", 0) + result.silenced,
-        "represented": prev["represented"] + result.represented,
+        "presented_again": prev["presented_again"] + result.presented_again,
         "cycles": prev.get("cycles", 0) + result.cycles,
         "unfinished": list(result.unfinished),
         "attempts": [
@@ -520,13 +522,3 @@ def _add_presentation(folder: Path, prev: dict, result, expert: ExpertSettings) 
     agg["rate"] = agg["problems"] / agg["seconds"] if agg["seconds"] > 0 else 0.0
     write_output((folder / "presentation.json"), json.dumps(agg, indent=1) + "\n")
     return agg
-
-
-def team_default(cb, as_observed: bool) -> str:
-    """The observed team's name when the experts play the observed players (the scenes name
-    their teammates by it), else ``Expert``."""
-    if as_observed:
-        team = next((e.team for e in cb.episodes if e.team), None)
-        if team:
-            return team
-    return "Expert"

@@ -29,7 +29,7 @@ def print_summary(data: dict, folder: Path, out=None) -> None:
     if p.get("problems"):
         print(
             f"{p['problems']} problems presented in {p['seconds']:.1f} s ({p.get('rate', 0):.0f}/s); "
-            f"restarts {p['restarts']}, presented again {p['represented']}, unanswered {len(p.get('unanswered', []))}",
+            f"restarts {p['restarts']}, presented again {p.get('presented_again', p.get('represented', 0))}, unanswered {len(p.get('unanswered', []))}",
             file=out,
         )
     from .plots import where
@@ -66,7 +66,7 @@ def merge_command(args) -> int:
     pres = [previous_presentation(f) for f in folders]
     presentation = {
         k: sum(p.get(k, 0) for p in pres)
-        for k in ("sequences", "problems", "seconds", "restarts", "silenced", "represented")
+        for k in ("sequences", "problems", "seconds", "restarts", "silenced", "presented_again")
     }
     presentation["rate"] = (
         presentation["problems"] / presentation["seconds"] if presentation["seconds"] else 0.0

@@ -189,7 +189,7 @@ class Engines:
             problems=sum(r.problems for r in got),
             seconds=max(r.seconds for r in got),
             restarts=sum(r.restarts for r in got),
-            represented=sum(r.represented for r in got),
+            presented_again=sum(r.presented_again for r in got),
             unfinished=tuple(u for r in got for u in r.unfinished),
             cycles=sum(r.cycles for r in got),
             silenced=sum(r.silenced for r in got),

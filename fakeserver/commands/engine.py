@@ -49,8 +49,8 @@ from .expert_settings import (
     add_expert_arguments,
     demand_of,
     expert_places,
+    expert_team,
     observed_places,
-    observed_team,
     settings_from_args,
     with_preset_options,
 )
@@ -72,7 +72,7 @@ __all__ = [
     "sigterm_as_interrupt",
     "observed_places",
     "expert_places",
-    "observed_team",
+    "expert_team",
     "with_preset_options",
 ]
 
@@ -130,7 +130,7 @@ class Presented:
     problems: int
     seconds: float
     restarts: int  # experts started again after they exited
-    represented: int  # sequences presented again after an incomplete presentation
+    presented_again: int  # sequences presented again after an incomplete presentation
     unfinished: tuple[str, ...]  # sequences never presented whole (attempts used up)
     cycles: int = 0  # the daemon's cycles it took (synch mode: up to one problem per expert each)
     silenced: int = 0  # of the restarts, experts stopped as wedged (silent while presenting)
@@ -201,7 +201,7 @@ class Engine:
         self.silenced = 0  # experts stopped as wedged (silent while presenting)
         self.moved = 0  # experts started again at another observed place
         #: feeds a wedged expert finished while silent, to present again
-        self.wedged_feeds: list[int] = []
+        self.silent_feeds: list[int] = []
         self._server = None
         self._client: ControlClient | None = None
         self._port = 0
@@ -309,7 +309,7 @@ class Engine:
         """Stop every expert that has been silent ``restart_silent`` cycles in a row while
         presenting: :meth:`_revive` starts it again, and its sequence, ended incomplete
         once the daemon sees it gone, is presented again, as are the ones it finished while
-        silent (:attr:`wedged_feeds`: answered by a wedged agent)."""
+        silent (:attr:`silent_feeds`: answered by a wedged agent)."""
         limit = self.settings.restart_silent
         if not limit:
             return
@@ -324,7 +324,7 @@ class Engine:
                     file=self.out or sys.stderr,
                 )
                 self.silenced += 1
-                self.wedged_feeds += c.get("silent_feeds", [])
+                self.silent_feeds += c.get("silent_feeds", [])
                 agent.stop()
 
     def _agent_of(self, client: int) -> AgentProcess | None:
@@ -403,13 +403,13 @@ class Engine:
             done = self._present_one_by_one(paths, progress, deadline)
         else:
             done = self._present_together(paths, progress, deadline, retry_dir)
-        sequences, problems, restarts, represented, unfinished = done
+        sequences, problems, restarts, presented_again, unfinished = done
         return Presented(
             sequences,
             problems,
             time.monotonic() - t0,
             restarts,
-            represented,
+            presented_again,
             tuple(unfinished),
             self.status()["cycle"] - cycle0,
             self.silenced - silenced0,
@@ -462,7 +462,7 @@ class Engine:
         tries: dict[str, int] = {}
         handled: set[int] = set()
         unfinished: list[str] = []
-        represented = retry_no = 0
+        presented_again = retry_no = 0
         while True:
             status = self.status()
             self._say_held(status)
@@ -470,8 +470,8 @@ class Engine:
             if progress is not None:
                 progress(min(total, counts["presented"] - base), total)
             again = []
-            ended = [f["feed"] for f in counts["incomplete"]] + self.wedged_feeds
-            self.wedged_feeds = []
+            ended = [f["feed"] for f in counts["incomplete"]] + self.silent_feeds
+            self.silent_feeds = []
             for number in ended:
                 if number in mine and number not in handled:
                     handled.add(number)
@@ -487,7 +487,7 @@ class Engine:
                     mine[f["feed"]] = f["sequence"]
                     tries[f["sequence"]] = tries.get(f["sequence"], 1) + 1
                     total += f["problems"]
-                represented += len(again)
+                presented_again += len(again)
             elif chunks and counts["waiting"] < CHUNK_PROBLEMS // 2:
                 feed_next()
                 continue
@@ -524,7 +524,7 @@ class Engine:
                 chunks += made
                 continue
             self._client.request({"op": "wait", "timeout": wait, "feeds": "none"}, timeout=wait + 30)
-        return fed, total, self.restarts - restarts0, represented, unfinished
+        return fed, total, self.restarts - restarts0, presented_again, unfinished
 
     def _present_one_by_one(self, paths, progress, deadline):
         """Fresh experts before every sequence but the first; each sequence presented again
@@ -533,7 +533,7 @@ class Engine:
 
         seqs = [s for p in paths for s in sequences_of(p)]
         total = sum(len(s) for s in seqs)
-        done = represented = 0
+        done = presented_again = 0
         restarts0 = self.restarts
         unfinished: list[str] = []
         first = True
@@ -557,13 +557,13 @@ class Engine:
                 if state == "done":
                     break
                 if attempt < self.settings.attempts:
-                    represented += 1
+                    presented_again += 1
                 else:
                     unfinished.append(seq.id)
             done += len(seq)
             if progress is not None:
                 progress(done, total)
-        return len(seqs), total, self.restarts - restarts0, represented, unfinished
+        return len(seqs), total, self.restarts - restarts0, presented_again, unfinished
 
     def _wait_sequence(self, seq_id: str, deadline: float) -> str:
         """Until the last feed of ``seq_id`` is done or incomplete (experts that exit are

@@ -19,11 +19,12 @@ from pathlib import Path
 
 import attrs
 
-from .campaign import design_of, run_campaign, team_default
+from .campaign import design_of, run_campaign
 from .campaign_folders import compare_command, merge_command, print_summary, report_command
 from .common import add_method_arg
 from .engine import add_expert_arguments, settings_from_args, sigterm_as_interrupt
 from .experiment_hidden import hidden_command
+from .expert_settings import case_base_teams, expert_team
 
 __all__ = ["add_parser", "main", "run_campaign", "design_of"]
 
@@ -256,8 +257,8 @@ def main(args, rcss_words: list[str]) -> int:
         secondary = load_casebase(args.secondary)
         if secondary is None:
             return 1
-    if args.team is None:  # the observed team's name, where the experts play as observed
-        expert = attrs.evolve(expert, team=team_default(cb, args.as_observed))
+    # the observed team's name, where the experts play as observed (a --team given is kept)
+    expert = attrs.evolve(expert, team=expert_team(args.team, args.as_observed, case_base_teams(cb)))
     folder = Path(args.output)
     try:
         with sigterm_as_interrupt():

@@ -344,7 +344,7 @@ def _presentation_lines(presentation: dict | None) -> list[str]:
         f"{presentation.get('seconds', 0.0):.1f} s ({presentation.get('rate', 0.0):.0f} problems/s); "
         f"experts started again after exiting: {presentation.get('restarts', 0) - presentation.get('silenced', 0)}; "
         f"after falling silent while presenting: {presentation.get('silenced', 0)}; sequences presented "
-        f"again after an incomplete (or a wedged expert's) presentation: {presentation.get('represented', 0)}; never presented "
+        f"again after an incomplete (or a wedged expert's) presentation: {presentation.get('presented_again', presentation.get('represented', 0))}; never presented "
         f"whole: {len(presentation.get('unfinished', []))}.",
         "",
     ]

@@ -18,7 +18,9 @@ __all__ = [
     "add_expert_arguments",
     "settings_from_args",
     "with_preset_options",
-    "observed_team",
+    "expert_team",
+    "sequence_teams",
+    "case_base_teams",
     "observed_places",
     "expert_places",
     "demand_of",
@@ -173,14 +175,15 @@ def add_expert_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def settings_from_args(args, rcss_words: list[str], team_default: str = "Expert") -> ExpertSettings:
-    """The settings the options say; ValueError names the first bad one."""
+def settings_from_args(args, rcss_words: list[str], observed_teams=()) -> ExpertSettings:
+    """The settings the options say (the team: :func:`expert_team` of ``--team`` and the
+    observed teams); ValueError names the first bad one."""
     from .common import parse_env
 
     return ExpertSettings(
         expert=args.expert,
         players=args.players,
-        team=args.team or team_default,
+        team=expert_team(args.team, args.as_observed, observed_teams),
         expert_dir=args.expert_dir,
         cwd=args.cwd,
         env=parse_env(args.env),
@@ -205,15 +208,30 @@ def with_preset_options(preset, given) -> list[str]:
     return [w for w in preset if w.split("=", 1)[0] not in named] + list(given)
 
 
-def observed_team(paths, as_observed: bool) -> str:
-    """The first sequence's observed team when the experts play the observed players (the
-    scenes name their teammates by it), else ``Expert``."""
+def expert_team(given: str | None, as_observed: bool, observed_teams=()) -> str:
+    """The one rule for the experts' team name, in every command: the one given
+    (``--team``, even ``Expert``); else, where the experts play the observed players, the
+    observed team (the first of ``observed_teams``: the scenes name their teammates by it);
+    else ``Expert``."""
+    if given:
+        return given
     if as_observed:
-        for path in paths:
-            team = next((h.team for h in read_headers(path) if h.team), None)
-            if team:
-                return team
+        team = next((t for t in observed_teams if t), None)
+        if team:
+            return team
     return "Expert"
+
+
+def sequence_teams(paths):
+    """The observed teams the sequence files' headers name, in order (read lazily)."""
+    for path in paths:
+        for h in read_headers(path):
+            yield h.team
+
+
+def case_base_teams(cb):
+    """The observed teams of a case base's episodes, in order."""
+    return (e.team for e in cb.episodes)
 
 
 @attrs.frozen

@@ -25,10 +25,10 @@ from .engine import (
     ProgressBar,
     add_expert_arguments,
     free_port,
-    observed_team,
     settings_from_args,
     sigterm_as_interrupt,
 )
+from .expert_settings import sequence_teams
 
 __all__ = ["run_loop", "free_port", "add_parser", "main"]
 
@@ -69,17 +69,17 @@ def summarise(case_log, feeds: list[dict], presented, out) -> dict:
         "feeds": feeds,
         "restarts": presented.restarts,
         "silenced": presented.silenced,
-        "represented": presented.represented,
+        "presented_again": presented.presented_again,
         "unfinished": list(presented.unfinished),
     }
     print(f"{len(cases)} cases in {case_log}", file=out)
     for f in feeds:
         print(f"  {f['sequence']}: {f['state']}, {f['presented']}/{f['problems']}", file=out)
-    if presented.restarts or presented.represented:
+    if presented.restarts or presented.presented_again:
         print(
             f"  experts started again {presented.restarts} times ({presented.silenced} after falling "
             f"silent), sequences presented again "
-            f"{presented.represented}, never whole {len(presented.unfinished)}",
+            f"{presented.presented_again}, never whole {len(presented.unfinished)}",
             file=out,
         )
     if known:
@@ -100,9 +100,7 @@ def main(args, rcss_words: list[str]) -> int:
     from .common import check_sequence_files
 
     try:
-        settings = settings_from_args(
-            args, rcss_words, observed_team(args.sequences, args.as_observed)
-        )
+        settings = settings_from_args(args, rcss_words, sequence_teams(args.sequences))
     except ValueError as exc:
         print(f"fakeserver run: {exc}", file=sys.stderr)
         return 2

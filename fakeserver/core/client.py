@@ -108,7 +108,7 @@ class Progress:
     answers: Answers = attrs.Factory(Answers)
     reported_silence: bool = False
     #: the feeds that ended since its last body command (numbers; the last 256)
-    silent_ends: collections.deque = attrs.Factory(lambda: collections.deque(maxlen=256))
+    silent_feeds: collections.deque = attrs.Factory(lambda: collections.deque(maxlen=256))
     #: this cycle ends its lead-in: the kick-off taken, play_on at time 1 (idle)
     kick_off: bool = False
 
@@ -122,8 +122,10 @@ class Pace:
     #: the cycle it is shown: the core's (every client in one cycle), or its own count
     #: (synch mode, each in a game of its own), from ``joined`` on
     cycle: int = -1
-    think: tuple = (-1, b"")  # (compression level, the (think) datagram)
-    thought: int = -1  # the cycle it was last sent (think) in (synch mode)
+    #: (compression level, the ``(think)`` datagram made at it): made again when it changes
+    think_made: tuple = (-1, b"")
+    #: the cycle it was last sent ``(think)`` in (synch mode)
+    think_cycle: int = -1
     #: the last context made for its session, and what it was made of
     context: tuple = (None, None)
 
@@ -220,8 +222,8 @@ class Client:
         return self.progress.answers
 
     @property
-    def silent_ends(self) -> collections.deque:
-        return self.progress.silent_ends
+    def silent_feeds(self) -> collections.deque:
+        return self.progress.silent_feeds
 
     @property
     def kick_off(self) -> bool:
@@ -236,8 +238,8 @@ class Client:
         return self.pace.cycle
 
     @property
-    def thought(self) -> int:
-        return self.pace.thought
+    def think_cycle(self) -> int:
+        return self.pace.think_cycle
 
     @property
     def seen(self) -> bool:
@@ -273,5 +275,5 @@ class Client:
             silent_cycles=s.silent_cycles,
             view=f"{s.view_width} {s.view_quality}",
             synch_see=s.synch_see,
-            silent_feeds=tuple(self.silent_ends),
+            silent_feeds=tuple(self.silent_feeds),
         )

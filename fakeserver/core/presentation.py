@@ -1,8 +1,10 @@
 """What one client is sent in a cycle: the problem of its sequence, or the idle scene.
 
 Sans-IO like the rest of the core: each of :class:`Presenter`'s methods that make a part of
-the cycle returns the datagrams (bytes) to send to the client, in order, and changes only the client's presentation state (its wire time, what
-play mode it last heard, what see it was last shown, its view schedule).
+the cycle returns the datagrams (bytes) to send to the client, in order, and changes only
+what the client is shown (its :class:`~.client.Showing`: its wire time, the play mode it
+last heard, the see it was last shown, the hears due after its sense_body); this module is
+the only writer of that part.
 
 Per cycle and client, in rcssserver's order: the referee's hears that opened the cycle (a new
 play mode is announced in the step, just before the sense_body), the sense_body (counters,

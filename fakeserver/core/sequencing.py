@@ -49,7 +49,7 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Cycl
     executed = c.session.new_cycle()
     progress = c.progress
     if c.session.silent_cycles == 0:
-        progress.silent_ends.clear()
+        progress.silent_feeds.clear()
     a = progress.answers
     if c.progress.presenting is not None and a.held + 1 < c.progress.presenting[0].hold:
         a.held += 1
@@ -75,7 +75,7 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Cycl
         progress.presenting = None
         if feed.step >= len(feed.problems) and feed.state is FeedState.RUNNING:
             if c.session.silent_cycles:
-                progress.silent_ends.append(feed.number)
+                progress.silent_feeds.append(feed.number)
             record, note = end_sequence(c, True, cycle)
             records.append(record)
             notes.append(note)

@@ -248,7 +248,7 @@ class ServerCore:
     def all_done(self) -> bool:
         """Synch mode: every live client sent this cycle's ``(think)`` sent ``(done)`` (one
         that connected after the thinks went out is not waited for)."""
-        return all(c.session.done for c in self._live if c.pace.thought == c.pace.cycle)
+        return all(c.session.done for c in self._live if c.pace.think_cycle == c.pace.cycle)
 
     # -- what the shell may know (values, never the core's own objects) --------------------
 
@@ -508,7 +508,7 @@ class ServerCore:
 
     def waiting_for_done(self) -> list[int]:
         """Synch mode: the live clients that have not sent ``(done)`` this cycle."""
-        return [c.id for c in self._live if not c.session.done and c.pace.thought == c.pace.cycle]
+        return [c.id for c in self._live if not c.session.done and c.pace.think_cycle == c.pace.cycle]
 
     # -- cycles ---------------------------------------------------------------------------
 
@@ -631,12 +631,12 @@ class ServerCore:
         if c is None or c.session.gone:
             return None
         pace = c.pace
-        pace.thought = pace.cycle
-        level, data = pace.think
+        pace.think_cycle = pace.cycle
+        level, data = pace.think_made
         if level != c.conn.compression:
             level = c.conn.compression
             data = c.conn.send(Think())
-            pace.think = (level, data)
+            pace.think_made = (level, data)
         return Send(c.id, c.addr, data)
 
     def _close_cycle(self, c: Client, wall: float) -> sequencing.CycleClosed:
