@@ -120,7 +120,7 @@ def test_the_observed_helios_game_runs_in_consistently(helios_cb):
     """On the recorded game: each run-in's last step and the target agree on the ball as the
     game's physics say (the target's ball a cycle after the last step's, give or take the
     quantisation), and every step is a see rcssserver could send."""
-    from fakeserver.commands.common import connector_for
+    from fakeserver.bridge.connecting import connector_for
 
     cases = [c for c in helios_cb.episodes[0].cases[300:1100] if c.scene.objects]
     medians = {}
@@ -191,7 +191,7 @@ def test_the_start_runs_on_by_the_games_steps():
 
 
 def test_the_connecting_design_gives_the_runin_the_cycles_that_passed(helios_cb):
-    from fakeserver.commands.common import connector_for
+    from fakeserver.bridge.connecting import connector_for
     from sequences.experiments import designs as X
 
     trials = X.connecting_trials(helios_cb, runs=1, per_run=30, seed=1, connector=connector_for("runin", helios_cb))

@@ -28,7 +28,7 @@ from pathlib import Path
 from sequences.cases.storage import write_output
 from sequences.cases.textfiles import read_json_file
 
-from .common import connector_for
+from ..bridge.connecting import connector_for
 from .daemons import Engines
 from .engine import COMPILED_SUFFIX, ExpertSettings, ProgressBar
 

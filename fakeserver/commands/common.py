@@ -8,7 +8,7 @@ import sys
 
 from ..daemon.logs import configure_logging
 
-__all__ = ["usable_cores", "configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "connector_for", "parse_env", "check_sequence_files"]
+__all__ = ["usable_cores", "configure_logging", "add_control_args", "control_client", "load_casebase", "add_method_arg", "parse_env", "check_sequence_files"]
 
 
 def usable_cores() -> int:
@@ -130,49 +130,6 @@ def add_method_arg(p: argparse.ArgumentParser) -> None:
         "the localised world and seeing each step by rcssserver's rules, or by that walk to a "
         "run-in: the target's own world rewound by the game's physics (docs/connectors.md)",
     )
-
-
-def connector_for(method: str, cb=None):
-    """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk (``runin``:
-    the walk to a run-in, :mod:`fakeserver.bridge.runin`), rendered
-    for the case base's protocol version (its first episode's, else 19), within the limits of
-    its observed game's setup (:meth:`sequences.connecting.world.Limits.from_game`)."""
-    if method == "stimulus":
-        return None
-    import functools
-    import json
-
-    from sequences.connecting.world import Limits
-
-    from ..bridge.world import connect_world
-
-    episodes = getattr(cb, "episodes", ())
-    version = next((e.version for e in episodes if e.version), 19)
-    # the limits of the observed game's setup: its first episode's that has one
-    first = next((e for e in episodes if e.game), None)
-    game = json.loads(first.game) if first is not None else None
-    unum = first.unum if first is not None else None
-    # the same for every connection of a campaign's alpha: made once, not per gap
-    limits = functools.cache(lambda alpha: Limits.from_game(game, unum, alpha))
-
-    if method == "runin":
-        from sequences.connecting.runin import Physics
-
-        from ..bridge.runin import connect_runin
-
-        physics = Physics.from_game(game, unum)
-
-        def connector(start, end, alpha, cycles=None):
-            return connect_runin(
-                start, end, alpha, version=version, limits=limits(alpha), physics=physics, cycles=cycles
-            )
-    else:
-
-        def connector(start, end, alpha, cycles=None):  # the world walk takes the steps it needs
-            return connect_world(start, end, alpha, version=version, limits=limits(alpha))
-
-    connector.method = method  # what the sequences' headers name
-    return connector
 
 
 def parse_env(items: list[str]) -> dict[str, str]:

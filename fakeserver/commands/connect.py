@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from .common import add_method_arg, connector_for, load_casebase
+from ..bridge.connecting import connector_for
+from .common import add_method_arg, load_casebase
 
 __all__ = ["add_parser", "main"]
 

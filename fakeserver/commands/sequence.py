@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import sys
 
+from ..bridge.connecting import connector_for
 from ..core.options import OptionError, parse_rcss_options
-from .common import add_method_arg, connector_for, count_arg, load_casebase
+from .common import add_method_arg, count_arg, load_casebase
 
 __all__ = ["add_parser", "main"]
 

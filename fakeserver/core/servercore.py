@@ -121,7 +121,9 @@ class ServerCore:
     seed: int = 0
     #: whole cycles a new client is shown idle before its first sequence (synch: 1)
     settle_cycles: int = 0
-    #: cycles before kick-off shown before a first sequence opening mid-game (``--lead-in``)
+    #: whole cycles at time 0 in before_kick_off a client is shown before a first sequence
+    #: that opens mid-game, as rcssserver shows them before its kick-off
+    #: (:func:`~.sequencing.settle_for`; the daemon's ``--lead-in``)
     lead_in_cycles: int = 0
     #: each client's cycles its own (:meth:`begin_client_cycle`: synch mode, every client in
     #: a game of its own), not one cycle for every client (:meth:`begin_cycle`)
@@ -213,8 +215,9 @@ class ServerCore:
 
     @property
     def in_play_on(self) -> bool:
-        """The play mode for rcssserver's reconnect rule: play_on while any client is shown a
-        problem in play_on (a reconnect must not take a playing client's slot over)."""
+        """The fake server's play mode for rcssserver's reconnect rule: play_on while any
+        client is shown a problem in play_on (each client has its own play mode; a reconnect
+        must not take a playing client's slot over)."""
         return any(c.progress.presenting is not None and c.showing.play_mode == "play_on" for c in self._live)
 
     def case_record(self, p: PendingCase):

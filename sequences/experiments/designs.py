@@ -30,6 +30,7 @@ from collections.abc import Iterable, Iterator
 
 import attrs
 import numpy as np
+import pyarrow.compute as pc
 
 from ..cases.case import Case, CaseBase
 from ..cases.problem import Sequence
@@ -112,11 +113,10 @@ def _tagged(
 
 def _played(cases) -> tuple:
     """The cases before the game ended: an expert told ``time_over`` leaves (as at a real
-    game's end), so no design presents what follows it. Of a stored episode: a view, found
-    from the play-mode column."""
+    game's end), so no design presents what follows it. Of a stored episode, a view of its
+    rows found from the play-mode column (no case made)."""
     column = getattr(cases, "column", None)
     if column is not None:
-        import pyarrow.compute as pc
         i = pc.index(column("play_mode"), "time_over").as_py()
         return cases if i < 0 else cases[:i]
     for i, c in enumerate(cases):
