@@ -36,6 +36,7 @@ from ..bridge.view import see_from
 from ..protocol import Hear, SenseBodyTemplate, play_mode_of
 from ..protocol.timing import visual_checks_in_cycle
 from .compiled import Facts
+from .results import DueKind
 
 __all__ = ["Presenter", "IMMEDIATE_MS"]
 
@@ -199,7 +200,7 @@ class Presenter:
             return None
         return problem.cycle_ms
 
-    def later(self, client, cycle: int) -> list[tuple[float, str, int]]:
+    def later(self, client, cycle: int) -> list[tuple[float, DueKind, int]]:
         """What the client is sent later in the cycle, as (offset ms, kind, index): its
         classic sees (``see``, at the visual checks where its view mode makes one due, or,
         for recorded timing, at the problem's own offset) and, for recorded timing, the
@@ -212,25 +213,25 @@ class Presenter:
         if not s.synch_see:
             if follows:
                 out += [
-                    (t, "see", 0)
+                    (t, DueKind.SEE, 0)
                     for t in client.showing.view_clock.sees_in_cycle(
                         cycle, False, s.view_width, s.view_quality
                     )
                 ]
             elif problem is not None and problem.has_see:
                 offset = problem.see_offset_ms
-                out.append((visual_checks_in_cycle(cycle)[0] if offset is None else offset, "see", 0))
+                out.append((visual_checks_in_cycle(cycle)[0] if offset is None else offset, DueKind.SEE, 0))
         if problem is not None and not follows:
             for i, h in enumerate(self._hears(problem)):
                 if h.offset_ms is not None and h.offset_ms > IMMEDIATE_MS:
-                    out.append((h.offset_ms, "hear", i))
-        out.sort(key=lambda item: (item[0], item[1] != "see"))
+                    out.append((h.offset_ms, DueKind.HEAR, i))
+        out.sort(key=lambda item: (item[0], item[1] is not DueKind.SEE))
         return out
 
     def later_message(self, client, kind: str, index: int, wire_time: int, now=None) -> bytes | None:
         """The datagram of one of :meth:`later`'s items, made when it is due (``now``: the
         shell's clock, where it says; a held problem's answer comes after its see)."""
-        if kind == "see":
+        if kind == DueKind.SEE:
             return self.see(client, wire_time, now)
         problem = self.problem(client)
         if problem is None:

@@ -5,6 +5,7 @@ read back from the core's attributes afterwards. The shell applies the outputs i
 
 from __future__ import annotations
 
+import enum
 from typing import NamedTuple
 
 import attrs
@@ -30,6 +31,8 @@ __all__ = [
     "Received",
     "Cycle",
     "Due",
+    "DueKind",
+    "RecordKind",
     "CoreView",
     "case_record",
 ]
@@ -155,14 +158,28 @@ class Received:
     done: bool = False
 
 
+class DueKind(enum.StrEnum):
+    """What a message due later in a cycle is."""
+
+    SEE = "see"  # the client's see (its view schedule's, or the problem's own at its offset)
+    HEAR = "hear"  # one of the problem's hears recorded after the sense_body
+
+
+class RecordKind(enum.StrEnum):
+    """What a case log line is (:meth:`~.servercore.ServerCore.record_lines`)."""
+
+    CASE = "case"
+    SEQUENCE_END = "sequence_end"
+
+
 class Due(NamedTuple):
     """A message due later in a cycle: when (ms after the cycle's start), to which client,
-    what (``see`` or ``hear``) and which of them (ask
-    :meth:`~.servercore.ServerCore.later_message` for its datagram then)."""
+    what, and which of them (ask :meth:`~.servercore.ServerCore.later_message` for its
+    datagram then)."""
 
     offset_ms: float
     client: int
-    kind: str
+    kind: DueKind
     index: int
 
 

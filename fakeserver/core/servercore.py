@@ -65,10 +65,12 @@ from .results import (
     CoreView,
     Cycle,
     Due,
+    DueKind,
     GameSetup,
     Opened,
     PendingCase,
     Received,
+    RecordKind,
     Send,
     SequenceEnded,
     SequenceStarted,
@@ -234,9 +236,9 @@ class ServerCore:
         out = []
         for r in records:
             if type(r) is PendingCase:
-                out.append(("case", self._lines.case(r, self.queue.get(r.feed))))
+                out.append((RecordKind.CASE, self._lines.case(r, self.queue.get(r.feed))))
             else:
-                out.append(("sequence_end", end_record_line(r)))
+                out.append((RecordKind.SEQUENCE_END, end_record_line(r)))
                 self.queue.retire(r.feed)
         return out
 
@@ -619,7 +621,7 @@ class ServerCore:
         return feed.facts(step) if facts else feed.problems[step]
 
     def later_message(
-        self, client_id: int, kind: str = "see", index: int = 0, now: float | None = None
+        self, client_id: int, kind: DueKind = DueKind.SEE, index: int = 0, now: float | None = None
     ) -> Send | None:
         """A message due later in the cycle (:attr:`Cycle.later`), made ``now`` (shell's clock)."""
         c = self.clients.get(client_id)

@@ -18,6 +18,8 @@ import trio
 
 from sequences.cases.caselog import CaseLogWriter
 
+from ..core.results import RecordKind
+
 __all__ = ["CaseLogKeeper"]
 
 log = structlog.get_logger("fakeserver")
@@ -62,7 +64,7 @@ class CaseLogKeeper:
             return False
         for kind, line in self.core.record_lines(pending):
             w.write_line(line, kind)
-            self._unsynced = self._unsynced or kind == "sequence_end"
+            self._unsynced = self._unsynced or kind is RecordKind.SEQUENCE_END
         if w.flush() or self.held:  # handed to the kernel: a killed daemon loses none of it
             return False
         self.held = True
