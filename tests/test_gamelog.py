@@ -338,18 +338,28 @@ def test_plot_draws_a_show_of_a_game_log_and_names_a_bad_line(tmp_path, capsys):
     assert err.count(str(tmp_path / "none.rcg")) == 1 and "no such file" in err  # named once
 
 
-def test_the_worker_waits_a_little_for_a_sequences_team_still_on_its_way():
+def test_the_worker_waits_a_little_for_a_sequences_team_still_on_its_way(monkeypatch):
+    """team_of asked before the team's line came waits for it: the line is written at the
+    first moment team_of waits (its first sleep), not after a window of real time."""
     import os
-    import threading
+    import types
 
+    from fakeserver.daemon import gamelogs
     from fakeserver.daemon.gamelogs import Teams
 
     r, w = os.pipe()
     teams = Teams(os.fdopen(r))
-    late = threading.Timer(0.15, lambda: os.write(w, b'{"sequence": "s", "team": "HELIOS_base"}\n'))
-    late.start()
-    t0 = time.monotonic()
-    assert teams.team_of("s") == "HELIOS_base" and time.monotonic() - t0 >= 0.1
+    waited = []
+
+    def sleep(seconds):
+        if not waited:  # team_of found no team yet and waits: now the line comes
+            waited.append(seconds)
+            os.write(w, b'{"sequence": "s", "team": "HELIOS_base"}\n')
+        time.sleep(seconds)
+
+    monkeypatch.setattr(gamelogs, "time", types.SimpleNamespace(sleep=sleep, monotonic=time.monotonic))
+    assert teams.team_of("s", wait=30) == "HELIOS_base"
+    assert waited  # it did wait: the team was not there when it was asked
     os.close(w)
-    assert teams.done.wait(2)
+    assert teams.done.wait(30)
     assert teams.team_of("other") is None  # its stream closed: nothing more will come
