@@ -6,14 +6,13 @@ its runtime folder is the test's own (``XDG_RUNTIME_DIR``)."""
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import stat
 import subprocess
 import sys
 import time
 
-from fakeserver.commands.processes import free_port
+from fakeserver.commands.processes import free_port, stop_daemon
 from fakeserver.daemon.control import ControlClient, default_control_path
 
 
@@ -28,11 +27,10 @@ def _cli(runtime, *args, timeout=30):
     )  # fmt: skip
 
 
-def _serve(runtime, *args) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "fakeserver", "serve", "--case-log", str(runtime / "cases.jsonl"), *args],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(runtime), cwd=runtime,
-    )  # fmt: skip
+def _serve(daemon, runtime, control="unix"):
+    """The daemon, as users run it, in the test's own runtime folder (its control socket's
+    default place); back once its control socket answers."""
+    return daemon(["--case-log", str(runtime / "cases.jsonl")], control=control, env=_env(runtime), cwd=runtime)
 
 
 def _until_status(runtime, proc, *args) -> subprocess.CompletedProcess:
@@ -47,15 +45,6 @@ def _until_status(runtime, proc, *args) -> subprocess.CompletedProcess:
     raise AssertionError("the daemon did not answer")
 
 
-def _stop(proc) -> int:
-    proc.send_signal(signal.SIGTERM)
-    try:
-        return proc.wait(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-
-
 def test_the_default_path_is_in_the_users_runtime_folder(tmp_path):
     assert default_control_path(6000, {"XDG_RUNTIME_DIR": str(tmp_path)}) == str(
         tmp_path / "rcss-fakeserver" / "6000.sock"
@@ -67,12 +56,12 @@ def test_the_default_path_is_in_the_users_runtime_folder(tmp_path):
     assert len(default_control_path(65535, {})) < 107  # within a Unix socket's path
 
 
-def test_by_default_only_the_user_can_open_it_and_it_goes_with_the_daemon(tmp_path):
-    port = free_port(socket.SOCK_DGRAM)
-    proc = _serve(tmp_path, "--port", str(port))
+def test_by_default_only_the_user_can_open_it_and_it_goes_with_the_daemon(tmp_path, daemon):
+    server = _serve(daemon, tmp_path)
+    port = server.port
     try:
-        got = _until_status(tmp_path, proc, "--port", str(port))
-        assert '"port": %d' % port in got.stdout
+        got = _cli(tmp_path, "status", "--json", "--port", str(port))  # found by its UDP port
+        assert got.returncode == 0 and '"port": %d' % port in got.stdout
         path = tmp_path / "rcss-fakeserver" / f"{port}.sock"
         st = os.stat(path)
         assert stat.S_ISSOCK(st.st_mode) and stat.S_IMODE(st.st_mode) == 0o600
@@ -83,7 +72,7 @@ def test_by_default_only_the_user_can_open_it_and_it_goes_with_the_daemon(tmp_pa
         with socket.socket() as probe:
             assert probe.connect_ex(("127.0.0.1", 6010)) != 0 or _not_ours(port)
     finally:
-        rc = _stop(proc)
+        rc = server.stop()
     assert rc == 0
     assert not path.exists()
     # another port's daemon is not this one
@@ -123,20 +112,21 @@ def test_both_kinds_at_once_are_refused(tmp_path):
         assert "give --control-unix or --control-port/--control-host, not both" in got.stderr
 
 
-def test_an_explicit_path_is_mode_0600_and_tcp_is_there_on_request(tmp_path):
-    port = free_port(socket.SOCK_DGRAM)
+def test_an_explicit_path_is_mode_0600_and_tcp_is_there_on_request(tmp_path, daemon):
     path = tmp_path / "here.sock"
-    proc = _serve(tmp_path, "--port", str(port), "--control-unix", str(path))
+    # not the launcher's default socket: this one's path is polled here
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fakeserver", "serve", "--port", str(free_port(socket.SOCK_DGRAM)),
+         "--case-log", str(tmp_path / "cases.jsonl"), "--control-unix", str(path)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(tmp_path), cwd=tmp_path,
+    )  # fmt: skip
     try:
         _until_status(tmp_path, proc, "--control-unix", str(path))
         assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
     finally:
-        assert _stop(proc) == 0
-    cport = free_port(socket.SOCK_STREAM)
-    proc = _serve(tmp_path, "--port", str(port), "--control-port", str(cport))
-    try:
-        got = _until_status(tmp_path, proc, "--control-port", str(cport))
-        assert '"port": %d' % port in got.stdout
-        assert not (tmp_path / "rcss-fakeserver" / f"{port}.sock").exists()
-    finally:
-        assert _stop(proc) == 0
+        assert stop_daemon(proc) == 0
+    server = _serve(daemon, tmp_path, control="tcp")
+    got = _cli(tmp_path, "status", "--json", *server.control_args)
+    assert got.returncode == 0 and '"port": %d' % server.port in got.stdout
+    assert not (tmp_path / "rcss-fakeserver" / f"{server.port}.sock").exists()
+    assert server.stop() == 0
