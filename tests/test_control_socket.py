@@ -130,3 +130,25 @@ def test_an_explicit_path_is_mode_0600_and_tcp_is_there_on_request(tmp_path, dae
     assert got.returncode == 0 and '"port": %d' % server.port in got.stdout
     assert not (tmp_path / "rcss-fakeserver" / f"{server.port}.sock").exists()
     assert server.stop() == 0
+
+
+def test_a_control_path_too_long_is_one_clear_line(tmp_path):
+    long = tmp_path / ("a" * 120 + ".sock")
+    got = subprocess.run(
+        [sys.executable, "-m", "fakeserver", "serve", "--port", str(free_port(socket.SOCK_DGRAM)),
+         "--case-log", str(tmp_path / "cases.jsonl"), "--control-unix", str(long)],
+        capture_output=True, text=True, timeout=30, env=_env(tmp_path), cwd=tmp_path,
+    )  # fmt: skip
+    assert got.returncode == 1
+    assert got.stderr.strip().splitlines() == [
+        f"fakeserver serve: cannot bind the control socket {long}: AF_UNIX path too long"
+    ]
+
+
+def test_an_os_error_reads_as_a_line_says_it():
+    import errno
+
+    from sequences.cases.storage import describe_error
+
+    assert describe_error(OSError(errno.ENOSPC, "No space left on device")) == "no space left on device"
+    assert describe_error(OSError(errno.ENAMETOOLONG, "AF_UNIX path too long")) == "AF_UNIX path too long"

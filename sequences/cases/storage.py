@@ -61,6 +61,8 @@ FAULTS_ENV = "FAKESERVER_FAULTS"
 def describe_error(exc: OSError) -> str:
     """``no space left on device``: an OSError's text as a line says it."""
     text = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
+    if text[1:2].isupper():  # a name such as AF_UNIX keeps its case
+        return text
     return text[:1].lower() + text[1:]
 
 
