@@ -77,8 +77,10 @@ def see_text_class(version: int) -> int:
     return bisect.bisect_right(SEE_VERSION_STEPS, version)
 
 
-def see_event(time: int, objects, version: int) -> See:
-    """A see for a client of ``version`` from domain objects (their values as they are)."""
+def see_event(time: int, objects, version: int, recorded_flags: bool = False) -> See:
+    """A see for a client of ``version`` from domain objects (their values as they are).
+    A seen player's kick or tackle flag goes where rcssserver's v13 serializer puts it;
+    ``recorded_flags``: wherever the recording has one (a trace written back as it came)."""
     rows = []
     for o in objects:
         if version < 4 and _object_version(o) >= 4:
@@ -94,6 +96,8 @@ def see_event(time: int, objects, version: int) -> See:
                 point = _i(o.point_dir)
             if version >= 13:
                 action = o.action
+        if recorded_flags and o.kind == "player":
+            action = o.action
         if o.close or o.dist is None:
             dist_chg = dir_chg = None
         rows.append((name, o.dist, int(round(o.dir)), dist_chg, dir_chg, body, head, point, action))
@@ -225,9 +229,9 @@ def wire_scene(scene: Scene, version: int) -> Scene:
     return attrs.evolve(scene, objects=seen_objects(see))
 
 
-def see_tail(objects: tuple[SeenObject, ...], version: int) -> str:
+def see_tail(objects: tuple[SeenObject, ...], version: int, recorded_flags: bool = False) -> str:
     """``format_see`` without the ``(see T`` head: what follows the time."""
-    text = format_see(see_event(0, objects, version), version)
+    text = format_see(see_event(0, objects, version, recorded_flags), version)
     return text[len("(see 0") :]
 
 

@@ -11,9 +11,13 @@ __all__ = ["add_parser", "main"]
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("casebase", help="convert, describe or append to a case base (JSON lines, .arrow, .parquet)")
+    p = sub.add_parser("casebase", help="convert, describe or append to a case base (JSON lines, .arrow, .parquet, .lsf)")
     verbs = p.add_subparsers(dest="verb", required=True, metavar="{convert,info,append}")
-    c = verbs.add_parser("convert", help="write a case base in the form its new name says (.jsonl, .arrow, .parquet)")
+    c = verbs.add_parser(
+        "convert",
+        help="write a case base in the form its new name says (.jsonl, .arrow, .parquet; .lsf: a trace "
+        "a file an episode, what .lsf-reading learners take, read back by fakeserver import)",
+    )
     c.add_argument("source")
     c.add_argument("target")
     c.add_argument("--parts", type=int, default=None, help="of an Arrow store, only its first N appended parts")
@@ -49,6 +53,13 @@ def main(args, rcss_words: list[str]) -> int:
         if Path(args.source).resolve() == Path(args.target).resolve():
             return _fail(f"{args.target}: the same file as the source")
         cb = _open(args.source, args.parts)
+        if args.target.endswith(".lsf"):
+            from ..bridge.lsf import write_lsf
+
+            written = write_lsf(Path(args.target), cb)
+            for path, e in zip(written, cb.episodes, strict=True):
+                print(f"wrote {path}: episode {e.id}, {len(e.cases)} cases")
+            return 0
         save_casebase(args.target, cb)
         print(f"wrote {args.target}: {len(cb.episodes)} episodes, {len(cb)} cases")
         return 0
