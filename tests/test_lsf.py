@@ -93,3 +93,30 @@ def test_an_lsf_that_cannot_be_written_is_one_clear_line(tmp_path):
     )  # fmt: skip
     assert got.returncode == 1
     assert got.stderr.strip() == f"fakeserver casebase: cannot write {tmp_path / 'no' / 'x.lsf'}: no such file or directory"
+
+
+@pytest.mark.parametrize("name", ["helios_base_l_7.jsonl.gz", "orca_l_7.jsonl.gz"])
+def test_every_recorded_see_is_rendered_back_byte_for_byte(name):
+    """What the daemon shows an expert of a recorded see is what rcssserver 19 sent: every
+    see of the recording, rendered for the recording's protocol version from the imported
+    objects, equals the recorded text (the kick and tackle flags of far players too)."""
+    import gzip
+    import json
+
+    from fakeserver.bridge.render import see_tail
+
+    e, _ = import_trace(DATA / name)
+    recorded = {}
+    with gzip.open(DATA / name, "rt") as fh:
+        for line in fh:
+            rec = json.loads(line)
+            if rec.get("dir") == "s2c" and rec["raw"].startswith("(see "):
+                text = rec["raw"].rstrip("\0")
+                recorded.setdefault(int(text.split()[1]), text)
+    checked = 0
+    for c in e.cases:
+        if c.scene.objects is None or c.clock_stopped or c.time not in recorded:
+            continue
+        assert f"(see {c.time}{see_tail(c.scene.objects, e.version)}" == recorded[c.time], c.index
+        checked += 1
+    assert checked > 1500

@@ -94,9 +94,9 @@ def see_event(time: int, objects, version: int, recorded_flags: bool = False) ->
                 head = _i(o.head) if version >= 5 and body is not None else None
             if version >= 8 and (dist_chg is None or head is not None):
                 point = _i(o.point_dir)
-            if version >= 13:
-                action = o.action
-        if recorded_flags and o.kind == "player":
+        if o.kind == "player" and (recorded_flags or (version >= 13 and not o.close and o.dist is not None)):
+            # rcssserver's v13 serializer flags every player it gives a distance, its number
+            # seen or not (SerializerPlayerStdv13::serializeVisualPlayer)
             action = o.action
         if o.close or o.dist is None:
             dist_chg = dir_chg = None
