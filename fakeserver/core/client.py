@@ -190,24 +190,12 @@ class Client:
         return self.showing.play_mode
 
     @property
-    def heard_mode(self) -> str:
-        return self.showing.heard_mode
-
-    @property
     def wire_time(self) -> int:
         return self.showing.wire_time
 
     @property
     def ball_dist(self) -> float | None:
         return self.showing.ball_dist
-
-    @property
-    def kick_runs(self) -> bool | None:
-        return self.showing.kick_runs
-
-    @property
-    def view_clock(self) -> ViewClock:
-        return self.showing.view_clock
 
     @property
     def feed(self) -> Feed | None:
@@ -230,16 +218,8 @@ class Client:
         return self.progress.kick_off
 
     @property
-    def joined(self) -> int:
-        return self.pace.joined
-
-    @property
     def cycle(self) -> int:
         return self.pace.cycle
-
-    @property
-    def think_cycle(self) -> int:
-        return self.pace.think_cycle
 
     @property
     def seen(self) -> bool:
