@@ -95,11 +95,12 @@ def test_an_lsf_that_cannot_be_written_is_one_clear_line(tmp_path):
     assert got.stderr.strip() == f"fakeserver casebase: cannot write {tmp_path / 'no' / 'x.lsf'}: no such file or directory"
 
 
-@pytest.mark.parametrize("name", ["helios_base_l_7.jsonl.gz", "orca_l_7.jsonl.gz"])
+@pytest.mark.parametrize("name", ["helios_base_l_7.jsonl.gz", "orca_l_7.jsonl.gz", "trilearn_l_7.jsonl.gz"])
 def test_every_recorded_see_is_rendered_back_byte_for_byte(name):
     """What the daemon shows an expert of a recorded see is what rcssserver 19 sent: every
-    see of the recording, rendered for the recording's protocol version from the imported
-    objects, equals the recorded text (the kick and tackle flags of far players too)."""
+    see of the recording, rendered for the recording's protocol version (18, 7, 9) from the
+    imported objects, equals the recorded text (the players' kick and tackle flags as
+    rcssserver gives them to that version, far players too)."""
     import gzip
     import json
 

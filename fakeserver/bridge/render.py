@@ -94,10 +94,16 @@ def see_event(time: int, objects, version: int, recorded_flags: bool = False) ->
                 head = _i(o.head) if version >= 5 and body is not None else None
             if version >= 8 and (dist_chg is None or head is not None):
                 point = _i(o.point_dir)
-        if o.kind == "player" and (recorded_flags or (version >= 13 and not o.close and o.dist is not None)):
-            # rcssserver's v13 serializer flags every player it gives a distance, its number
-            # seen or not (SerializerPlayerStdv13::serializeVisualPlayer)
+        if o.kind == "player" and recorded_flags:
             action = o.action
+        elif o.kind == "player" and not o.close and o.dist is not None:
+            # rcssserver flags every player it gives a distance, its number seen or not: from
+            # v13 a tackle (t) or a kick (k), v8-v12 a tackle only
+            # (SerializerPlayerStdv13/Stdv8::serializeVisualPlayer); v7 and older, nothing
+            if version >= 13:
+                action = o.action
+            elif version >= 8 and o.action == "t":
+                action = "t"
         if o.close or o.dist is None:
             dist_chg = dir_chg = None
         rows.append((name, o.dist, int(round(o.dir)), dist_chg, dir_chg, body, head, point, action))
