@@ -13,7 +13,6 @@ see offsets are rcssserver's visual-check rule), and the game's setup."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -27,10 +26,6 @@ from .actions import command_of
 from .render import hear_event, see_tail, sense_body_event
 
 __all__ = ["episode_lsf_lines", "write_lsf", "lsf_paths"]
-
-
-def _before_sense_body(offset_ms: float | None) -> bool:
-    return offset_ms is not None and math.copysign(1.0, offset_ms) < 0
 
 
 def episode_lsf_lines(e: Episode) -> Iterator[str]:
@@ -47,10 +42,10 @@ def episode_lsf_lines(e: Episode) -> Iterator[str]:
         if c.play_mode != mode and not announced:
             yield format_server_message(Hear(t, "referee", c.play_mode), version)
         for h in heard:
-            if _before_sense_body(h.offset_ms):
+            if h.before_sense_body:
                 yield format_server_message(hear_event(t, h), version)
         yield format_server_message(sense_body_event(t, c.scene.body), version)
-        after = [h for h in heard if not _before_sense_body(h.offset_ms)]
+        after = [h for h in heard if not h.before_sense_body]
         # a referee's hear stays in this cycle where a message other than a sense_body
         # follows it (the reader's rule): the see goes after the last of them
         last_referee = max((i for i, h in enumerate(after) if h.sender == "referee"), default=-1)

@@ -24,8 +24,6 @@ replayed: the session echoes what this expert says.
 
 from __future__ import annotations
 
-import math
-
 import attrs
 
 from sequences.cases.field import initial_position
@@ -151,7 +149,7 @@ class Presenter:
             shows.heard_mode = mode
         if problem is not None:
             for h in self._hears(problem):
-                if _before_sense_body(h.offset_ms):
+                if h.before_sense_body:
                     out.append(client.conn.send(hear_event(wire_time, h)))
                 heard = play_mode_of(h.message) if h.sender == "referee" else None
                 if heard is not None:
@@ -179,7 +177,7 @@ class Presenter:
             follows = self.timing_follows(client)
             for h in self._hears(problem):
                 offset = h.offset_ms
-                if offset is None or (not _before_sense_body(offset) and (follows or offset <= IMMEDIATE_MS)):
+                if offset is None or (not h.before_sense_body and (follows or offset <= IMMEDIATE_MS)):
                     out.append(client.conn.send(hear_event(wire_time, h)))
         session = client.session
         if session.synch_see:
@@ -288,8 +286,3 @@ class Presenter:
             tail = self._idle_tails[key] = see_tail(objects, slot.version)
         return tail
 
-
-def _before_sense_body(offset_ms: float | None) -> bool:
-    """A hear recorded before its cycle's sense_body (a negative offset; -0.0 too: the
-    referee's play_on can come 20 us before the sense_body, and rounds to -0.0)."""
-    return offset_ms is not None and math.copysign(1.0, offset_ms) < 0

@@ -11,6 +11,8 @@ seen with; :func:`object_type` gives the paper's type relative to the observer's
 
 from __future__ import annotations
 
+import math
+
 import attrs
 
 __all__ = [
@@ -149,6 +151,12 @@ class Heard:
     team: str | None = None
     unum: int | None = None
     offset_ms: float | None = None
+
+    @property
+    def before_sense_body(self) -> bool:
+        """It came before its cycle's sense_body (a negative offset; -0.0 too: the referee's
+        play_on can come 20 us before the sense_body, and rounds to -0.0)."""
+        return self.offset_ms is not None and math.copysign(1.0, self.offset_ms) < 0
 
 
 @attrs.frozen
