@@ -138,7 +138,6 @@ class FollowedWorld:
         """The followed expert's world as a ``(show ...)`` for a monitor of ``version``;
         None when it is not presented a problem this cycle. The frame is placed once a
         cycle, whatever the number of monitors."""
-
         c = self.followed(live_clients)
         problem = None if c is None else presented_problem(c.id)
         if problem is None:

@@ -136,7 +136,6 @@ def follow(case_log: Path, out_dir: Path, params, version: int, teams: Teams, pa
            offset: int = 0, poll: float = 0.1) -> int:  # fmt: skip
     """Follow ``case_log`` from byte ``offset`` until ``teams.done`` (then to its end); the
     records written."""
-
     logs, files = {}, {}
     tail, lineno, written = b"", 0, 0
     while not case_log.exists() and not teams.done.is_set():

@@ -133,7 +133,6 @@ def write_problems(
 ) -> None:
     """The problems of interest as JSON lines: a header, then one line each with its reasons,
     score, source, and the problem itself (as in a sequence file) for ``fakeserver connect``."""
-
     cases = {(e.id, c.index): c for e in secondary.episodes for c in e.cases}
     with atomic_output(path) as fh, ProblemsWriter(path, meta, len(problems), fh) as out:
         for p in problems:
@@ -144,7 +143,6 @@ def write_problems(
 def read_problems(path) -> list[tuple[str, Problem, dict]]:
     """(id, problem, record) of each problem of interest in a problems file (or of each
     problem of a sequence file: any problem can be a problem of interest)."""
-
     text = read_file_text(path)
     first = text.split("\n", 1)[0]
     try:

@@ -351,7 +351,6 @@ def write_sequences(path: Path, sequences: Iterable[Sequence]) -> int:
 def write_sequence_lines(path: Path, sequences: Iterable[Iterable[str]]) -> int:
     """Write sequences already made into their lines (:func:`sequence_to_lines`, a header
     then its problems), whole or not at all: the old file, or none, on a failure."""
-
     n = 0
     with atomic_output(path) as fh:
         for lines in sequences:

@@ -249,7 +249,6 @@ class CaseStore:
 
     def case(self, row: int):
         """The case of one row (made with its block of :data:`_BLOCK`, kept for a while)."""
-
         if not 0 <= row < self.rows:
             raise IndexError(row)
         seg = self.segment_of(row)

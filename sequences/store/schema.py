@@ -99,7 +99,6 @@ SCHEMA = pa.schema(
 
 def episode_meta(e, start: int) -> dict:
     """An episode's line in the store's metadata (its cases are rows ``start`` on)."""
-
     return {**episode_fields(e), "game": e.game, "start": start, "cases": len(e.cases)}
 
 
@@ -200,7 +199,6 @@ def _action_array(cases) -> pa.Array:
 def cases_table(cases, teams) -> pa.Table:
     """The store's table of ``cases`` (in row order); ``teams[i]`` is the observer's team of
     case ``i`` (its episode's), for the index's teammate and opponent counts."""
-
     cases = list(cases)
     see = _objects_array(cases)
     columns = {

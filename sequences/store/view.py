@@ -166,7 +166,6 @@ class IndexView:
         search scores a group's first case (its representative) and gives the group's cases
         in order. ``rep[g]`` the first position of group g, ``group_of[p]`` a position's
         group, ``members[start[g]:start[g + 1]]`` its positions in order."""
-
         codes = self.teams.codes
         key = mix(np.asarray(scene, dtype=np.uint64) ^ mix(np.asarray(codes, dtype=np.uint64) + np.uint64(7)))
         _u, first, inverse = np.unique(key, return_index=True, return_inverse=True)
