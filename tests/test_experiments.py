@@ -248,28 +248,112 @@ def test_mining_against_as_many_at_random(cb):
         X.mining_trials(primary, secondary, rare="catch")
 
 
-def test_mining_can_show_a_seeless_case_with_its_players_last_see(cb):
+def _blinded(e):
+    """The episode with every other cycle without a see, as in normal view on synch see."""
     import attrs
 
-    primary = CaseBase(cb.episodes[:1])
-    e = cb.episodes[1]
-    # every other cycle without a see, as in normal view on synch see
     blind = tuple(c if c.index % 2 else attrs.evolve(c, scene=attrs.evolve(c.scene, objects=None)) for c in e.cases)
-    secondary = CaseBase((attrs.evolve(e, cases=blind),))
+    return attrs.evolve(e, cases=blind)
+
+
+def test_mining_can_show_a_seeless_case_after_its_players_last_see(cb):
+    primary = CaseBase(cb.episodes[:1])
+    blind = _blinded(cb.episodes[1])
+    secondary = CaseBase((blind,))
     plain = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=20)
     shown = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=20, last_see=True)
     assert [t.id for t in plain] == [t.id for t in shown]  # the same picks
     seeless = 0
     for a, b in zip(plain, shown, strict=True):
-        target_a, target_b = a.sequence.problems[-1], b.sequence.problems[-1]
+        target_a, *before_b = a.sequence.problems[-1], *b.sequence.problems[:-1]
+        target_b = b.sequence.problems[-1]
+        assert target_b == target_a  # the target is scored as it was recorded
         idx = int(a.sequence.header.target.rsplit(":", 1)[1])
         if target_a.scene.objects is None:
             seeless += 1
-            assert target_b.scene.objects == blind[idx - 1].scene.objects  # its player's last
-            assert target_b.scene.body == target_a.scene.body and target_b.answer == target_a.answer
+            # the see it is decided on, in its own cycle, just before it, not scored
+            see = before_b[-1]
+            assert see.role == "connecting" and see.time == blind.cases[idx - 1].time
+            assert see.scene == blind.cases[idx - 1].scene
+            assert dict(b.sequence.header.extra)["lead"] == 1
         else:
-            assert target_b == target_a
+            assert b.sequence == a.sequence
     assert seeless >= 5
+
+
+def test_connecting_ends_in_the_see_a_seeless_target_is_decided_on(cb):
+    blind = CaseBase((_blinded(cb.episodes[0]), _blinded(cb.episodes[1])))
+    plain = X.connecting_trials(blind, runs=1, per_run=40, seed=3, control=True)
+    lead = X.connecting_trials(blind, runs=1, per_run=40, seed=3, control=True, last_see=True)
+    assert [t.id for t in plain] == [t.id for t in lead]  # the same picks, the same order
+    changed = 0
+    for a, b in zip(plain, lead, strict=True):
+        extra = dict(b.sequence.header.extra)
+        pa, pb = a.sequence.problems, b.sequence.problems
+        assert pb[-1] == pa[-1] and pb[-1].role == "target"  # scored as before
+        if b.condition == "whole" or "lead" not in extra:
+            assert pb == pa  # the control has the see already; a target with its own see
+            continue
+        changed += 1
+        assert extra["lead"] == 1  # a see every other cycle: the one just before
+        assert pa[-1].scene.objects is None
+        see = pb[-2]
+        assert see.role == "connecting" and see.scene.objects is not None
+        assert see.time == pa[-1].time - 1  # the see's own cycle, the clock going on
+        if b.condition == "without":  # the jump lands on the see
+            assert pb[:-2] == pa[:-1]
+    assert changed >= 20
+    # a see kept before the gap is shown in its cycle already: nothing changes there
+    kept = [t for t in lead if t.condition == "without" and "lead" not in dict(t.sequence.header.extra)]
+    assert all(
+        t.sequence.problems[-1].scene.objects is not None
+        or t.sequence.problems[-2].scene.objects is not None
+        for t in kept
+    )
+
+
+def test_a_problems_file_carries_the_lead_and_connect_uses_it(cb, tmp_path, capsys):
+    from fakeserver.commands.cli import main as cli
+    from sequences.active.mining import mine, read_problems, write_problems
+    from sequences.cases.seqfile import SequenceFileError, read_sequences
+
+    primary = CaseBase(cb.episodes[:1])
+    blind = _blinded(cb.episodes[1])
+    secondary = CaseBase((blind,))
+    found = mine(primary, secondary, threshold=0.0, rare_below=0.5)
+    path = tmp_path / "problems.jsonl"
+    write_problems(path, found, secondary, {})
+    read = read_problems(path)
+    with_lead = [(pid, p, rec) for pid, p, rec in read if rec.get("lead")]
+    assert with_lead and all(p.scene.objects is None for _pid, p, _rec in with_lead)
+    # the episode's first case has no see before it
+    assert all(p.scene.objects is not None or rec["index"] == 0 for _pid, p, rec in read if not rec.get("lead"))
+    for _pid, p, rec in with_lead:
+        (see,) = rec["lead"]
+        assert see.scene.objects is not None and see.time == p.time - 1 and see.role == "connecting"
+    write_casebase(tmp_path / "cb.jsonl", primary)
+    for flag, lead in (([], 0), (["--last-see"], 1)):
+        out = tmp_path / f"seq{lead}.jsonl"
+        argv = ["connect", "--case-base", str(tmp_path / "cb.jsonl"), "--problems", str(path), "-o", str(out)]
+        assert cli(argv + flag) == 0
+        by_id = {s.header.target: s for s in read_sequences(out)}
+        for pid, p, rec in with_lead:
+            seq = by_id[pid]
+            assert seq.problems[-1].scene == p.scene
+            if lead:  # the connection ends in the see, which comes just before the target
+                assert seq.problems[-2].scene == rec["lead"][0].scene
+                assert dict(seq.header.extra)["lead"] == 1
+            else:
+                assert seq.problems[-2].scene != rec["lead"][0].scene
+    # a bad lead is one error naming the file, the line and the field
+    lines = path.read_text().splitlines()
+    k = next(i for i, line in enumerate(lines) if '"lead"' in line)
+    rec = json.loads(lines[k])
+    rec["lead"][0]["step"] = 5
+    lines[k] = json.dumps(rec)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(SequenceFileError, match=rf"problems.jsonl.*{k + 1}.*lead\[0\]\.step"):
+        read_problems(path)
 
 
 @settings(max_examples=25, deadline=None)

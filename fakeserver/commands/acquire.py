@@ -35,6 +35,13 @@ def add_parser(sub) -> None:
     p.add_argument("--rare-below", type=float, default=0.05)
     p.add_argument("--alpha", type=float, default=0.05)
     p.add_argument("--context", type=int, default=0, help="real cases before each connection")
+    p.add_argument(
+        "--last-see",
+        action="store_true",
+        help="a problem without a see is connected to the see its player last had, in that see's "
+        "cycle, and runs on, clock going, to it (mined ones from the secondary case base; "
+        "runtime ones where their file carries the lead)",
+    )
     p.add_argument("--max-problems", type=int, default=100, help="problems put to the expert a round")
     p.add_argument("--connecting-cases", action="store_true", help="add the answers to connecting problems too")
     p.add_argument("--rounds", type=int, default=1)
@@ -194,11 +201,15 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
             out.write(
                 ProblemOfInterest(t.source, 0, t.problem.time, t.reasons, t.best_similarity, None, "none", 0.0, t.team),
                 t.problem,
+                t.lead,
             )
     seqs = []
     for team in sorted({t.team for t in targets}, key=str):
-        mine_ = [(t.id, t.problem) for t in targets if t.team == team]
-        seqs += connect_problems(index, mine_, args.alpha, args.context, team=team)
+        mine_ = [t for t in targets if t.team == team]
+        seqs += connect_problems(
+            index, [(t.id, t.problem) for t in mine_], args.alpha, args.context, team=team,
+            leads=[t.lead if args.last_see else () for t in mine_],
+        )
     write_sequences(rd / "sequences.jsonl", seqs)
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
           f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
@@ -239,15 +250,19 @@ def _targets(r, rd: Path, cb, index, secondary, runtime, args) -> list:
     from sequences.active.acquire import select_targets
     from sequences.active.mining import mine
     from sequences.cases.problem import Problem
+    from sequences.connecting.build import case_problems, see_lead
 
     mined = []
     if secondary is not None:
-        cases = {(e.id, c.index): (c, e.team) for e in secondary.episodes for c in e.cases}
+        episodes = {e.id: e for e in secondary.episodes}
         for poi in mine(cb, secondary, args.threshold, args.rare_below, index=index):
-            case, team = cases[(poi.episode, poi.index)]
+            cases = episodes[poi.episode].cases
+            case, team = cases[poi.index], episodes[poi.episode].team
+            lead = case_problems(see_lead(cases, poi.index), "connecting") if args.last_see else []
             # the secondary case's action is the known answer: the report counts how many rare
             # problems the expert answered with the rare action
-            mined.append((poi, Problem(case.scene, case.time, case.play_mode, "target", answer=case.action), team))
+            problem = Problem(case.scene, case.time, case.play_mode, "target", answer=case.action)
+            mined.append((poi, problem, team, lead))
     still = []
     for pid, problem, rec in runtime:
         sim = index.best_similarity(problem.scene, rec.get("team"))

@@ -68,6 +68,7 @@ DESIGN = {
         "control",
         "ablate",
         "ablate_from",
+        "last_see",
     ),
     "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see"),
     "depth": ("runs", "targets", "depths", "timing"),
@@ -149,6 +150,7 @@ def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
             control=bool(design.get("control", False)),
             ablate=tuple(design.get("ablate") or ()),
             ablate_from=design.get("ablate_from") or "jump",
+            last_see=bool(design.get("last_see")),
         )
     if exp == "mining":
         return iter([X.mining_trials(

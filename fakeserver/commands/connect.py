@@ -23,6 +23,13 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--context", type=int, default=0, help="real cases before the nearest one, as warm-up"
     )
+    p.add_argument(
+        "--last-see",
+        action="store_true",
+        help="a problem of interest without a see that carries its lead (fakeserver mine writes "
+        "it: the see its player last had, and the see-less cycles since) is connected to that "
+        "see, in its cycle, and runs on, clock going, to the problem",
+    )
     add_method_arg(p)
     p.add_argument("-o", "--output", required=True)
 
@@ -48,6 +55,7 @@ def main(args, rcss_words: list[str]) -> int:
     sequences = connect_problems(
         index, [(pid, p) for pid, p, _rec in targets], args.alpha, args.context, args.mode,
         connector=connector_for(args.method, cb),
+        leads=[rec.get("lead", ()) if args.last_see else () for _pid, _p, rec in targets],
     )
     write_sequences(args.output, sequences)
     lengths = [len(s) for s in sequences]

@@ -143,6 +143,14 @@ def _connecting_parser(esub) -> None:
         help="where --ablate takes each component from: the jump (the case before the gap; the "
         "default), or the connecting steps of --method",
     )
+    c.add_argument(
+        "--last-see",
+        action="store_true",
+        default=None,
+        help="a target without a see of its own whose player's last see was removed is shown "
+        "after that see, in its cycle, and the see-less cycles since (with and without): the "
+        "connection ends in the see's cycle",
+    )
     add_method_arg(c)
     _campaign_args(c)
 
@@ -161,8 +169,9 @@ def _mining_parser(esub) -> None:
         "--last-see",
         action="store_true",
         default=None,
-        help="a case of a cycle without a see is shown with the see its player last had "
-        "(its own has no ball to answer from)",
+        help="a case of a cycle without a see (its own has no ball to answer from) is shown "
+        "after the see its player last had, in that see's cycle: the connection ends there and "
+        "runs on, clock going, to the case",
     )
     m.add_argument(
         "--limit", type=int, default=None, help="at most N mined problems (and as many random)"

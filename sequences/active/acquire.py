@@ -29,6 +29,9 @@ class Target:
     best_similarity: float
     team: str | None  # the observer's team in the problem's scene (for the similarity)
     source: str  # where it came from: a secondary case, a runtime problems file
+    #: where it has no see: the problems it is decided on (its player's last see, in that
+    #: see's cycle, and the see-less cycles since; ``sequences.connecting.build.see_lead``)
+    lead: tuple[Problem, ...] = ()
 
 
 def target_id(round_no: int, k: int) -> str:
@@ -37,7 +40,7 @@ def target_id(round_no: int, k: int) -> str:
 
 def select_targets(
     round_no: int,
-    mined: list[tuple[ProblemOfInterest, Problem, str | None]],
+    mined: list[tuple[ProblemOfInterest, Problem, str | None]] | list[tuple],
     runtime: list[tuple[str, Problem, dict]],
     limit: int | None,
     rare_share: float = 0.5,
@@ -47,11 +50,14 @@ def select_targets(
     the least covered (lowest best similarity first), runtime and mined together; at most
     ``limit`` (None: all); none that an earlier round put already (``asked``: their sources,
     ``EPISODE:INDEX``; a rare action stays rare for a while, and its problems would come back
-    every round). Deterministic: ties by where they came from."""
+    every round). Deterministic: ties by where they came from. ``mined``: (problem of
+    interest, problem, team) or (..., lead) with the problems its decision is made on;
+    ``runtime``: (id, problem, record), a record's ``lead`` taken likewise."""
     pool = []
-    for poi, problem, team in mined:
+    for poi, problem, team, *lead in mined:
         pool.append(
-            (poi.reasons, poi.best_similarity, f"{poi.episode}:{poi.index}", problem, team)
+            (poi.reasons, poi.best_similarity, f"{poi.episode}:{poi.index}", problem, team,
+             tuple(lead[0]) if lead else ())
         )
     for pid, problem, rec in runtime:
         team = rec.get("team") if isinstance(rec, dict) else None
@@ -62,6 +68,7 @@ def select_targets(
                 str(rec.get("episode", pid)) + f":{rec.get('index', pid)}",
                 problem,
                 team,
+                tuple(rec.get("lead", ())) if isinstance(rec, dict) else (),
             )
         )
     pool = [p for p in pool if p[2] not in asked]
@@ -72,7 +79,7 @@ def select_targets(
         rest = rest[: max(0, limit - len(rare))]
     chosen = rare + rest
     return [
-        Target(target_id(round_no, k), attrs.evolve(p[3], role="target"), p[0], p[1], p[4], p[2])
+        Target(target_id(round_no, k), attrs.evolve(p[3], role="target"), p[0], p[1], p[4], p[2], p[5])
         for k, p in enumerate(chosen)
     ]
 

@@ -30,6 +30,7 @@ from ..cases.seqfile import (
 )
 from ..cases.storage import atomic_output
 from ..cases.textfiles import read_file_text
+from ..connecting.build import case_problems, see_lead
 from ..store.search import CaseIndex
 
 __all__ = ["ProblemOfInterest", "mine"]
@@ -105,7 +106,10 @@ class ProblemsWriter:
         self._fh.write(json.dumps(head) + "\n")
         self._fh.flush()
 
-    def write(self, p: ProblemOfInterest, problem: Problem) -> None:
+    def write(self, p: ProblemOfInterest, problem: Problem, lead=()) -> None:
+        """One problem of interest; ``lead``: where it has no see, the problems it is decided
+        on (:func:`sequences.connecting.build.see_lead`), for ``fakeserver connect
+        --last-see``."""
         rec = {
             "kind": "problem_of_interest",
             "id": f"poi-{self.written}",
@@ -113,6 +117,10 @@ class ProblemsWriter:
             "problem": problem_to_json(attrs.evolve(problem, role="target"), 0),
         }
         rec["reasons"] = list(p.reasons)
+        if lead:
+            rec["lead"] = [
+                problem_to_json(attrs.evolve(q, role="connecting"), k) for k, q in enumerate(lead)
+            ]
         self._fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         self._fh.flush()
         self.written += 1
@@ -132,17 +140,22 @@ def write_problems(
     path, problems: list[ProblemOfInterest], secondary: CaseBase, meta: dict
 ) -> None:
     """The problems of interest as JSON lines: a header, then one line each with its reasons,
-    score, source, and the problem itself (as in a sequence file) for ``fakeserver connect``."""
-    cases = {(e.id, c.index): c for e in secondary.episodes for c in e.cases}
+    score, source, and the problem itself (as in a sequence file) for ``fakeserver connect``;
+    a problem without a see with its lead (the see its player last had, in that see's cycle,
+    and the see-less cycles since)."""
+    episodes = {e.id: e for e in secondary.episodes}
     with atomic_output(path) as fh, ProblemsWriter(path, meta, len(problems), fh) as out:
         for p in problems:
-            case = cases[(p.episode, p.index)]
-            out.write(p, Problem(case.scene, case.time, case.play_mode, "target"))
+            cases = episodes[p.episode].cases
+            case = cases[p.index]
+            lead = case_problems(see_lead(cases, p.index), "connecting")
+            out.write(p, Problem(case.scene, case.time, case.play_mode, "target"), lead)
 
 
 def read_problems(path) -> list[tuple[str, Problem, dict]]:
     """(id, problem, record) of each problem of interest in a problems file (or of each
-    problem of a sequence file: any problem can be a problem of interest)."""
+    problem of a sequence file: any problem can be a problem of interest). The record's
+    ``lead``, where it has one, is read as a tuple of problems."""
     text = read_file_text(path)
     first = text.split("\n", 1)[0]
     try:
@@ -170,7 +183,11 @@ def read_problems(path) -> list[tuple[str, Problem, dict]]:
             where.fail("line", f"not JSON: {exc.msg}")
         if not isinstance(rec, dict) or "problem" not in rec:
             where.fail("problem", "missing")
-        out.append(
-            (str(rec.get("id", f"poi-{lineno}")), problem_from_json(rec["problem"], where, 0), rec)
-        )
+        problem = problem_from_json(rec["problem"], where, 0)
+        lead = rec.get("lead")
+        if lead is not None:
+            if not isinstance(lead, list):
+                where.fail("lead", "not a list of problems")
+            rec["lead"] = tuple(problem_from_json(q, where, k, f"lead[{k}]") for k, q in enumerate(lead))
+        out.append((str(rec.get("id", f"poi-{lineno}")), problem, rec))
     return out

@@ -137,8 +137,10 @@ def timing_from_json(obj: dict, where: Where, field: str) -> dict:
     }
 
 
-def problem_from_json(obj, where: Where, expected_step: int) -> Problem:
-    field = f"problems[{expected_step}]"
+def problem_from_json(obj, where: Where, expected_step: int, field: str | None = None) -> Problem:
+    """A problem from its JSON, checked (``field``: what an error names it, by default
+    ``problems[STEP]``)."""
+    field = field or f"problems[{expected_step}]"
     obj = where.mapping(obj, field)
     if obj.get("kind") != "problem":
         where.fail(f"{field}.kind", f'expected "problem", got {json.dumps(obj.get("kind"))}')

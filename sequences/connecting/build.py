@@ -21,7 +21,7 @@ from ..cases.problem import Problem, Sequence, SequenceHeader
 from ..store.search import CaseIndex
 from .connectors import SceneTable, connect_many
 
-__all__ = ["case_problem", "case_problems", "seen_last", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "connect_problem", "connect_problems"]
 
 
 def case_problem(
@@ -71,6 +71,33 @@ def seen_last(cases, last=None) -> list:
             c = attrs.evolve(c, scene=attrs.evolve(c.scene, objects=last))
         out.append(c)
     return out
+
+
+#: how many cycles back a see-less case's see is looked for (a player always sees within a
+#: few: every other cycle in normal view on synch see, two of three on classic timing)
+LEAD_MOST = 8
+
+
+def see_lead(cases, i: int, most: int = LEAD_MOST) -> list:
+    """The cases a see-less ``cases[i]`` is decided on: from the last case before it with a
+    see (its player's last see, ``len(lead)`` cycles old at ``cases[i]``) up to it, without
+    it; the cases after that see have none. Empty where ``cases[i]`` has a see of its own or
+    none of the ``most`` cases before it has one (``cases``: an episode's, in order)."""
+    if cases[i].scene.objects is not None:
+        return []
+    for j in range(i - 1, max(-1, i - 1 - most), -1):
+        if cases[j].scene.objects is not None:
+            return [cases[k] for k in range(j, i)]
+    return []
+
+
+def lead_scene(target: Problem, lead: list[Problem]) -> Problem:
+    """The target as the problem its decision is made on, for finding the nearest case to
+    it: its body sense with the see of its lead (:func:`see_lead`); the target itself
+    without a lead."""
+    if not lead or target.scene.objects is not None:
+        return target
+    return attrs.evolve(target, scene=attrs.evolve(target.scene, objects=lead[0].scene.objects))
 
 
 def case_problems(cases, role: str = "target", after: Case | None = None) -> list[Problem]:
@@ -272,32 +299,47 @@ def connect_problems(
     mode: str = "absolute",
     team: str | None = None,
     connector=None,
+    leads=None,
 ) -> list[Sequence]:
     """For each (id, problem of interest) in ``targets``, walk from the most similar known
     case to it: the case's ``context`` predecessors (warm-up, role ``context``), the case
     itself (``context``), the connecting problems (``connecting``) and the target
-    (``target``). All the connections are computed in one :func:`connect_many`."""
+    (``target``). All the connections are computed in one :func:`connect_many`.
+
+    ``leads``: for each target, the problems its decision is made on where it has no see of
+    its own (:func:`see_lead`: its player's last see and the see-less cycles since, in
+    order; empty for none). The connection then ends in the see's cycle, the lead runs on,
+    clock going, to the target (role ``connecting``: shown, not scored), and the nearest
+    case is the one nearest the target with that see (:func:`lead_scene`)."""
     if not len(index):
         raise ValueError("the case base is empty")
     targets = list(targets)
+    leads = [[] for _ in targets] if leads is None else [list(x or ()) for x in leads]
+    if len(leads) != len(targets):
+        raise ValueError(f"{len(leads)} leads for {len(targets)} targets")
     # a case base that is not empty always has a nearest case
-    found = [index.nearest(target.scene, team, k=1)[0] for _tid, target in targets]
+    found = [
+        index.nearest(lead_scene(target, lead).scene, team, k=1)[0]
+        for (_tid, target), lead in zip(targets, leads, strict=True)
+    ]
     episodes = [index.case_base.episode(m.case.episode) for m in found]
     starts = [case_problem(m.case, "context") for m in found]
+    ends = [lead[0] if lead else t for (_tid, t), lead in zip(targets, leads, strict=True)]
     bridges = bridge_pairs(
-        [(s, t) for s, (_tid, t) in zip(starts, targets, strict=True)],
+        list(zip(starts, ends, strict=True)),
         alpha,
         team=[team or e.team for e in episodes],
         mode=mode,
         connector=connector,
     )
     out = []
-    for (target_id, target), match, episode, start, bridge in zip(
-        targets, found, episodes, starts, bridges, strict=True
+    for (target_id, target), match, episode, start, bridge, lead in zip(
+        targets, found, episodes, starts, bridges, leads, strict=True
     ):
         source = match.case
         warm = case_problems(episode.predecessors(source.index, context), "context")
-        problems = [*warm, start, *bridge, attrs.evolve(target, role="target")]
+        shown = [attrs.evolve(q, role="connecting") for q in lead]
+        problems = [*warm, start, *bridge, *shown, attrs.evolve(target, role="target")]
         out.append(
             Sequence(
                 episode_header(
@@ -312,6 +354,7 @@ def connect_problems(
                         ("mode", mode),
                         ("method", method_of(connector)),
                         ("context", context),
+                        *((("lead", len(lead)),) if lead else ()),
                     ),
                 ),
                 tuple(problems),

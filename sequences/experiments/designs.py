@@ -41,6 +41,7 @@ from ..connecting.build import (
     connect_problems,
     episode_header,
     method_of,
+    see_lead,
     seen_last,
 )
 from ..store.search import CaseIndex
@@ -190,8 +191,15 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
     conditions (``tag["ablate"]``: that window with one component of the removed cases from
     the jump, or from ``steps`` where ``tag["ablate_from"]`` is ``connector``)."""
     real = case_problems(kept[:-1], role)
-    last = case_problem(kept[-1], "target", after=kept[-2], cut=True)
-    conditions = [("with", [*real, *steps, last]), ("without", [*real, last])]
+    lead = tag.get("lead") or []
+    if lead:  # the see the target is decided on, in its cycle, and the see-less ones since
+        shown = [case_problem(lead[0], "connecting", after=kept[-2], cut=True)]
+        shown += case_problems(lead[1:], "connecting", after=lead[0])
+        last = case_problem(kept[-1], "target", after=lead[-1])
+    else:
+        shown = []
+        last = case_problem(kept[-1], "target", after=kept[-2], cut=True)
+    conditions = [("with", [*real, *steps, *shown, last]), ("without", [*real, *shown, last])]
     if whole is not None:
         target = case_problem(whole[-1], "target", after=whole[-2])
         conditions.append(("whole", [*case_problems(whole[:-1], role), target]))
@@ -215,6 +223,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             connecting=len(steps),
             mode=tag["mode"],
             method=method_of(tag["connector"]),
+            **({"lead": len(lead)} if lead else {}),
             **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )
         out.append(Trial("connecting", condition, run, seq))
@@ -241,6 +250,7 @@ def connecting_runs(
     control: bool = False,
     ablate: Iterable[str] = (),
     ablate_from: str = "jump",
+    last_see: bool = False,
 ) -> Iterator[list[Trial]]:
     """The paper's Section 6.2: per run, ``per_run`` cases drawn at random; for each, the
     ``window`` cases ending at it, a random ``remove[0]..remove[1]`` of those just before it
@@ -253,6 +263,10 @@ def connecting_runs(
     ``ablate``: components (:mod:`sequences.experiments.ablation`, ``all`` for every one at once), each a
     condition ``ablate-<component>``: the whole window with that component of the removed
     cases taken from the jump (``ablate_from="connector"``: from the connecting steps).
+    ``last_see``: a target without a see of its own whose player's last see (:func:`see_lead`)
+    was in a removed cycle is shown after that see, in its cycle, and the see-less cycles
+    since, in every condition but the control (which has them): the connection ends in the
+    see's cycle, and the jump lands there.
 
     The trials come a run at a time (each run's in its presented, shuffled order) as soon as
     they are made, so that a campaign can present the first runs while it designs the next;
@@ -268,6 +282,8 @@ def connecting_runs(
     if ablate and not control:
         raise ValueError("the ablation is measured against the control: it needs control (--control)")
     check_components(ablate)
+    if last_see and ablate and ablate_from == "connector":
+        raise ValueError("the ablation from the connector's steps is not made with last_see")
     pool = _eligible(cb, window - 1)
     if not pool:
         raise ValueError(f"no episode has {window} cases")
@@ -280,28 +296,34 @@ def connecting_runs(
             cuts = rng.integers(lo, hi + 1, size=per_run)
             kept_all: list[list[Case]] = []
             windows: list = []
+            leads: list[list[Case]] = []
             for p, k in zip(picks.tolist(), cuts.tolist(), strict=True):
                 n, i = pool[p]
                 # made once (a stored episode's slice is a view: each reading makes its cases)
                 cases = tuple(cb.episodes[n].cases[i - window + 1 : i + 1])
                 kept_all.append([*cases[: window - 1 - k], cases[-1]])
                 windows.append(list(cases) if control or ablate else None)
+                lead = see_lead(cases, window - 1) if last_see else []
+                # only a see that was removed: one kept is shown in its cycle already
+                leads.append(lead if lead and lead[0].index > kept_all[-1][-2].index else [])
             # every gap of the run in one batch (of Algorithm 1, or the world walked)
             # the world walk starts from the last kept case with a see (a cycle without one shows
             # no world); Algorithm 1, the paper's, from the case before the gap as it is
             starts = [_last_seen(kept[:-1]) if connector is not None else kept[-2] for kept in kept_all]
-            ends = [(case_problem(s), case_problem(kept[-1])) for s, kept in zip(starts, kept_all, strict=True)]
+            # the connection ends at the target, or at the see it is decided on
+            ends_at = [lead[0] if lead else kept[-1] for kept, lead in zip(kept_all, leads, strict=True)]
+            ends = [(case_problem(s), case_problem(e)) for s, e in zip(starts, ends_at, strict=True)]
             teams = [cb.episodes[pool[p][0]].team for p in picks.tolist()]
-            cycles = [kept[-1].index - s.index for s, kept in zip(starts, kept_all, strict=True)]
+            cycles = [e.index - s.index for s, e in zip(starts, ends_at, strict=True)]
             bridges = bridge_pairs(ends, alpha, team=teams, mode=mode, connector=connector, cycles=cycles)
             trials = []
-            for t, (kept, bridge, p, k, whole) in enumerate(
-                zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, strict=True)
+            for t, (kept, bridge, p, k, whole, lead) in enumerate(
+                zip(kept_all, bridges, picks.tolist(), cuts.tolist(), windows, leads, strict=True)
             ):
                 episode = cb.episodes[pool[p][0]]
                 tag = dict(
                     removed=k, score=score, mode=mode, connector=connector, alpha=alpha,
-                    ablate=ablate, ablate_from=ablate_from,
+                    ablate=ablate, ablate_from=ablate_from, lead=lead,
                 )
                 trials += _connecting_pair(
                     episode, kept, bridge, role, f"r{run:02d}/t{t:03d}", run, tag, whole
@@ -326,16 +348,17 @@ def mining_trials(
     """Section 6.3: the secondary cases whose action is ``rare`` (``mined``; at most
     ``limit``, drawn at random when there are more), against as many secondary cases drawn at
     random (``random``); each connected from its nearest primary case (``context`` of that
-    case's predecessors first) at ``alpha``. ``last_see``: a case of a cycle without a see is
-    the problem with the see its player last had (:func:`seen_last`): its own holds no world
-    (no ball) to answer from."""
+    case's predecessors first) at ``alpha``. ``last_see``: a case of a cycle without a see
+    (its own holds no world, no ball, to answer from) is shown after the see its player last
+    had, in that see's cycle, and the see-less cycles since (:func:`see_lead`): the
+    connection ends in the see's cycle and runs on, clock going, to the case."""
     rng = _rng(seed, "mining", 0)
-    cases = [
-        (e, c)
-        for e in secondary.episodes
-        for c in (seen_last(_played(e.cases)) if last_see else _played(e.cases))
-    ]
-    mined = [j for j, (_e, c) in enumerate(cases) if c.action.name == rare]
+    cases = []  # (episode, case, its lead)
+    for e in secondary.episodes:
+        played = _played(e.cases)
+        for i, c in enumerate(played):
+            cases.append((e, c, see_lead(played, i) if last_see else []))
+    mined = [j for j, (_e, c, _lead) in enumerate(cases) if c.action.name == rare]
     if not mined:
         raise ValueError(f"the secondary case base has no {rare!r} case")
     if limit is not None and len(mined) > limit:
@@ -349,11 +372,15 @@ def mining_trials(
         targets = [(cases[j][1].key, case_problem(cases[j][1])) for j in chosen]
         # the observer's team per problem (which players are teammates for the similarity)
         by_team = defaultdict(list)
+        leads = defaultdict(list)
         for j, tgt in zip(chosen, targets, strict=True):
             by_team[cases[j][0].team].append(tgt)
+            leads[cases[j][0].team].append(case_problems(cases[j][2], "connecting"))
         for team, group in by_team.items():
             for t, seq in enumerate(
-                connect_problems(index, group, alpha, context, team=team, connector=connector)
+                connect_problems(
+                    index, group, alpha, context, team=team, connector=connector, leads=leads[team]
+                )
             ):
                 key = group[t][0]
                 tid = f"mining/r00/{condition}/{key}"
