@@ -589,6 +589,30 @@ def test_a_connecting_campaign_reports_the_control_and_what_connecting_recovers(
     report = (tmp_path / "c" / "report.md").read_text()
     assert "| none removed (control) |" in report
     assert ("Connecting recovered" in report) == (rec["recovered"] is not None)
+    # where the gap lies: every target in one class, each condition's share answered as known
+    groups = scores["connecting/with"]["by_target"]
+    assert sum(g["with"]["targets"] for g in groups.values()) == 30
+    for g in groups.values():
+        assert g["with"]["targets"] == g["without"]["targets"] == g["whole"]["targets"]
+        assert g["gap_answers"] == g["whole"]["known"] - g["without"]["known"]
+    assert "Where the gap lies" in report and next(iter(groups)) in report
+
+
+def test_where_the_gap_lies_counts_each_class_of_target():
+    from sequences.experiments.scoring import Answer, by_group
+
+    def answers(cond, n, right, group):
+        return [Answer(f"{cond}{i}", "connecting", cond, 0, 19, "dash", "dash" if i < right else "turn", group) for i in range(n)]
+
+    got = by_group(
+        answers("whole", 10, 9, "a") + answers("without", 10, 5, "a") + answers("with", 10, 7, "a")
+        + answers("whole", 4, 4, "b") + answers("without", 4, 3, "b") + answers("with", 4, 3, "b")
+        + answers("with", 3, 3, None)  # no class named: not counted
+    )
+    assert set(got) == {"a", "b"}
+    assert got["a"]["gap_answers"] == 4 and got["a"]["recovered"] == pytest.approx(0.5)
+    assert got["a"]["gap_share"] == pytest.approx(0.8) and got["b"]["gap_share"] == pytest.approx(0.2)
+    assert got["b"]["recovered"] == 0.0 and got["a"]["with"]["agreement"] == pytest.approx(0.7)
 
 
 @pytest.mark.slow

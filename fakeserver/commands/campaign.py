@@ -202,6 +202,7 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
     """The scores of one campaign, or of the shards of one, and how many presentations did
     not finish (``answers_out``: filled with the scored answers)."""
     from sequences.experiments.designs import answers_from_caselog, score
+    from sequences.experiments.scoring import by_group
 
     headers: dict = {}
     logs = []
@@ -232,6 +233,9 @@ def score_campaigns(folders: list[Path], answers_out: list | None = None) -> tup
         scores["connecting/with"]["recovered"] = {
             f: recovered(pr["with"], pr["without"], pr["whole"]) for f, pr in per_run.items()
         }
+        groups = by_group(answers)
+        if groups:
+            scores["connecting/with"]["by_target"] = groups
         _ablation(scores, per_run, designs[0])
     return scores, {
         "unanswered": missing,

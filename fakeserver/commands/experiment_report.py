@@ -130,6 +130,32 @@ def _recovered_lines(scores: dict) -> list[str]:
     ]
 
 
+def _by_target_lines(scores: dict) -> list[str]:
+    """Where the gap lies: each class of target's share answered as known per condition,
+    its share of the gap (in answers) and what connecting recovers of it."""
+    groups = (scores.get("connecting/with") or {}).get("by_target")
+    if not groups:
+        return []
+    lines = [
+        "Where the gap lies (answered as known, by target):",
+        "",
+        "| target | targets | none removed | without | with | of the gap | recovered |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for group, row in groups.items():
+        if not {"with", "without", "whole"} <= set(row):
+            continue
+        share = row.get("gap_share")
+        rec = row.get("recovered")
+        lines.append(
+            f"| {group} | {row['with']['targets']} | {row['whole']['agreement']:.3f} | "
+            f"{row['without']['agreement']:.3f} | {row['with']['agreement']:.3f} | "
+            f"{row['gap_answers']} answers" + (f" ({share:.0%})" if share is not None and row['gap_answers'] > 0 else "")
+            + f" | {'-' if rec is None else f'{rec:.0%}'} |"
+        )
+    return [*lines, ""]
+
+
 def _ablation_lines(scores: dict) -> list[str]:
     """What each component of the gap taken from the jump costs (sequences.experiments.ablation)."""
     ablation = (scores.get("connecting/whole") or {}).get("ablation") or {}
@@ -256,6 +282,7 @@ def write_report(
             "",
             *_agreement_lines(scores),
             *_recovered_lines(scores),
+            *_by_target_lines(scores),
             *_ablation_lines(scores),
         ]
     lines += _rare_lines(scores) + _presentation_lines(presentation)

@@ -73,6 +73,7 @@ __all__ = [
     "ordering_trials",
     "connecting_trials",
     "connecting_runs",
+    "target_class",
     "mining_trials",
     "depth_trials",
     "shard",
@@ -184,6 +185,13 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
     return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(_played(e.cases)))]
 
 
+def target_class(case) -> str:
+    """Which class of target a case is, for where the gap lies (the report's table): with a
+    see of its own or not, in play on or in another play mode."""
+    see = "with a see" if case.scene.objects is not None else "without a see"
+    return f"{see}, {'play on' if case.play_mode == 'play_on' else 'other play modes'}"
+
+
 def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> list[Trial]:
     """The two trials of one gap: ``with`` the connecting ``steps`` and ``without`` them,
     the real cases kept before the target; and, given the ``whole`` window, the control:
@@ -223,6 +231,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             connecting=len(steps),
             mode=tag["mode"],
             method=method_of(tag["connector"]),
+            target_class=target_class(kept[-1]),
             **({"lead": len(lead)} if lead else {}),
             **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )

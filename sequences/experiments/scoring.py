@@ -62,6 +62,8 @@ class Answer:
     step: int
     known: str
     answered: str
+    #: the target's class where the design named it (``designs.target_class``)
+    group: str | None = None
 
 
 def answers_from_caselog(
@@ -87,9 +89,43 @@ def answers_from_caselog(
         for c in log.cases:
             if complete.get(c.sequence) != (n, c.feed) or c.role != "target" or c.answer is None:
                 continue
-            exp, cond, run = trial_of(headers[c.sequence])
-            out.append(Answer(c.sequence, exp, cond, run, c.step, _name(c.answer), _name(c.action)))
+            header = headers[c.sequence]
+            exp, cond, run = trial_of(header)
+            group = _group(header)
+            out.append(Answer(c.sequence, exp, cond, run, c.step, _name(c.answer), _name(c.action), group))
     return out, unfinished
+
+
+def _group(header: SequenceHeader) -> str | None:
+    for k, v in header.extra:
+        if k == "target_class":
+            return str(v)
+    return None
+
+
+def by_group(answers: list[Answer], experiment: str = "connecting") -> dict:
+    """Per target class (:attr:`Answer.group`) and condition of one experiment: how many
+    targets, and the share answered as known; with the control, each class's share of the
+    gap (none removed - without, in answers) and how much of it ``with`` recovers."""
+    counts: dict = defaultdict(lambda: defaultdict(lambda: [0, 0]))
+    for a in answers:
+        if a.experiment == experiment and a.group is not None:
+            cell = counts[a.group][a.condition]
+            cell[0] += 1
+            cell[1] += a.known == a.answered
+    out = {}
+    for group, conds in sorted(counts.items()):
+        row = {c: {"targets": n, "agreement": k / n, "known": k} for c, (n, k) in sorted(conds.items())}
+        if {"with", "without", "whole"} <= set(row):
+            gap = row["whole"]["known"] - row["without"]["known"]
+            row["gap_answers"] = gap
+            row["recovered"] = (row["with"]["known"] - row["without"]["known"]) / gap if gap else None
+        out[group] = row
+    total = sum(r.get("gap_answers", 0) for r in out.values() if (r.get("gap_answers") or 0) > 0)
+    for r in out.values():
+        if "gap_answers" in r:
+            r["gap_share"] = r["gap_answers"] / total if total else None
+    return out
 
 
 def _name(action) -> str:
