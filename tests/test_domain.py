@@ -439,6 +439,8 @@ def _reference_case_line(r: CaseRecord, problem_json: str) -> str:
     }
     if r.held != 1:
         head["held"] = r.held
+    if r.observer is not None:
+        head["observer"] = round(r.observer, 4)
     text = json.dumps(head, separators=(",", ":"))
     return f'{text[:-1]},"problem":{problem_json}}}'
 
@@ -472,6 +474,7 @@ def actions(draw):
         answer=st.none() | actions(),
         wall=st.floats(0, 2e9),
         held=st.integers(1, 5),
+        observer=st.none() | st.floats(0, 200),
     )
 )
 @settings(max_examples=300, deadline=None)

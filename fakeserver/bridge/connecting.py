@@ -20,7 +20,8 @@ __all__ = ["connector_for"]
 
 def connector_for(method: str, cb=None):
     """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk (``runin``:
-    the walk to a run-in, :mod:`.runin`), rendered
+    the walk to a run-in, :mod:`.runin`; ``closed``: the run-in's steps closed-loop, shown
+    from the observer the expert's own commands move), rendered
     for the case base's protocol version (its first episode's, else 19), within the limits of
     its observed game's setup (:meth:`sequences.connecting.world.Limits.from_game`)."""
     if method == "stimulus":
@@ -34,12 +35,14 @@ def connector_for(method: str, cb=None):
     # the same for every connection of a campaign's alpha: made once, not per gap
     limits = functools.cache(lambda alpha: Limits.from_game(game, unum, alpha))
 
-    if method == "runin":
+    if method in ("runin", "closed"):
         physics = Physics.from_game(game, unum)
+        looped = method == "closed"
 
         def connector(start, end, alpha, cycles=None):
             return connect_runin(
-                start, end, alpha, version=version, limits=limits(alpha), physics=physics, cycles=cycles
+                start, end, alpha, version=version, limits=limits(alpha), physics=physics, cycles=cycles,
+                closed=looped,
             )
     else:
 

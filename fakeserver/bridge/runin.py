@@ -5,7 +5,10 @@ and blended into it (:mod:`sequences.connecting.runin`), every step seen by rcss
 
 from __future__ import annotations
 
+import attrs
+
 from sequences.cases.problem import Problem
+from sequences.connecting.closed import script_of
 from sequences.connecting.runin import Physics, advance, as_world, rewind
 from sequences.connecting.world import Limits, walk, world_of
 
@@ -29,6 +32,7 @@ def connect_runin(
     n: int = RUN_IN,
     synch_see: bool | None = None,
     cycles: int | None = None,
+    closed: bool = False,
 ) -> list[Problem] | None:
     """The connecting problems from ``start`` to ``end`` (role ``connecting``, without the end
     itself), by what is known of the two:
@@ -41,6 +45,11 @@ def connect_runin(
     * the cycles known and the end without a see (no world of its own: what the expert
       has at it is what it saw before): the start's world run on through them by the
       game's physics (:func:`sequences.connecting.runin.advance`).
+
+    ``closed``: the run-in's steps are closed-loop (each carries its world,
+    :func:`sequences.connecting.closed.script_of`; the daemon shows it from the observer the
+    expert's own commands moved, :mod:`sequences.connecting.closed`); the walk before them
+    is shown as made.
 
     None where the end has a see that cannot be localised (Algorithm 1 bridges it); none
     where the end has no see and the cycles are not known."""
@@ -58,11 +67,16 @@ def connect_runin(
         synch_see = guess_synch_see(*(p.scene for p, w in ((start, a), (end, b)) if w is not None))
     if b is None:  # no see at the end: the start's world runs on through the cycles known
         steps = [] if a is None else advance(a, cycles - 1, physics)
+        looped = len(steps) if closed else 0
     else:
         run = rewind(b, n, physics)
         # with the cycles known, the walk takes those the run-in leaves (K = 1: no step)
         k = None if cycles is None else cycles - n
         steps = [] if a is None else walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha), k)
         steps += run
+        looped = len(run) if closed else 0
     # as Algorithm 1's and the world walk's: the end's time and play mode
-    return [Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting") for st in steps]
+    out = [Problem(render_step(st, version, synch_see), end.time, end.play_mode, "connecting") for st in steps]
+    for i in range(len(out) - looped, len(out)):
+        out[i] = attrs.evolve(out[i], world=script_of(steps[i]))
+    return out

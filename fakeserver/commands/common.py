@@ -124,11 +124,12 @@ def check_sequence_files(paths) -> int:
 def add_method_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--method",
-        choices=["stimulus", "world", "runin"],
+        choices=["stimulus", "world", "runin", "closed"],
         default="stimulus",
         help="connecting problems by Algorithm 1 on the stimuli (the paper's), by walking "
-        "the localised world and seeing each step by rcssserver's rules, or by that walk to a "
-        "run-in: the target's own world rewound by the game's physics (docs/connectors.md)",
+        "the localised world and seeing each step by rcssserver's rules, by that walk to a "
+        "run-in: the target's own world rewound by the game's physics, or by that run-in "
+        "closed-loop: the daemon moves the observer by the expert's own commands (docs/connectors.md)",
     )
 
 

@@ -35,7 +35,8 @@ class CaseLines:
         return case_line(
             feed.id, feed.number, p.step, facts.role, p.cycle, facts.time, client, commands,
             action_line(action_of(p.body)), p.body is not None and p.executed is p.body,
-            feed.answer_json(p.step), p.wall, p.held, feed.problem_json(p.step),
+            feed.answer_json(p.step), p.wall, p.held,
+            feed.problem_json(p.step) if p.shown is None else p.shown[1], p.observer,
         )  # fmt: skip
 
 

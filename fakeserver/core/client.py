@@ -96,6 +96,11 @@ class Showing:
     seen_for: object = None
     seen_at: float | None = None
     view_clock: ViewClock = attrs.Factory(ViewClock)
+    #: a closed loop running (:mod:`sequences.connecting.closed`): (feed number, the step
+    #: last shown, its :class:`~sequences.connecting.closed.Loop`, that step's world)
+    loop: tuple = (None, -1, None, None)
+    #: the ``presenting`` a loop's view was made for, and it (:class:`~.presentation.LoopShown`)
+    loop_shown: tuple = (None, None)
 
 
 @attrs.define
@@ -111,6 +116,9 @@ class Progress:
     silent_feeds: collections.deque = attrs.Factory(lambda: collections.deque(maxlen=256))
     #: this cycle ends its lead-in: the kick-off taken, play_on at time 1 (idle)
     kick_off: bool = False
+    #: what rcssserver's rules ran in the cycle last closed (its body command, with the
+    #: turn_neck among the others; None: nothing): a closed loop's next step moves by it
+    ran: object | None = None
 
 
 @attrs.define

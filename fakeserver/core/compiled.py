@@ -84,7 +84,7 @@ _NAN = float("nan")
 
 #: what a compiled file says it is, in its first line
 COMPILED_FORMAT = "rcss-fakeserver/compiled"
-COMPILED_VERSION = 1
+COMPILED_VERSION = 2  # 2: the closed_loop flag
 
 
 @attrs.frozen(slots=True)
@@ -104,14 +104,17 @@ class Facts:
     #: whether the observed player's kick ran on the real server (None: cannot say)
     kick_ran: bool | None
     heard: tuple[Heard, ...]
+    #: a closed-loop step: shown from the observer the expert's commands moved
+    #: (``Problem.world``; :mod:`sequences.connecting.closed`)
+    closed_loop: bool = False
 
 
 #: the numbers of a problem, one row of :attr:`CompiledStore.num` each (NaN where not given)
 NUMBERS = ("time", "see_offset_ms", "cycle_ms", "since_init_ms", "answer_offset_ms", "ball_dist")
 #: the flags of a problem, one row of :attr:`CompiledStore.flags` each
-FLAGS = ("clock_stopped", "has_see", "kick_ran")
+FLAGS = ("clock_stopped", "has_see", "kick_ran", "closed_loop")
 #: each flag's place in a problem's row of :data:`FLAGS`
-CLOCK_STOPPED, HAS_SEE, KICK_RAN = (FLAGS.index(name) for name in ("clock_stopped", "has_see", "kick_ran"))
+CLOCK_STOPPED, HAS_SEE, KICK_RAN, CLOSED_LOOP = (FLAGS.index(name) for name in FLAGS)
 #: ``kick_ran``'s value in :attr:`CompiledStore.flags` where the recording cannot say
 KICK_UNKNOWN = 2
 
@@ -152,6 +155,7 @@ def facts_of(problem: Problem, following: Problem | None) -> Facts:
         ball_dist=_ball_dist(problem),
         kick_ran=_kick_ran(problem, following),
         heard=problem.scene.heard,
+        closed_loop=problem.world is not None,
     )
 
 
@@ -344,6 +348,7 @@ class CompiledProblems(CompactProblems):
             ball_dist=None if ball != ball else ball,
             kick_ran=None if kick == KICK_UNKNOWN else kick == 1,
             heard=heard,
+            closed_loop=flags[fl * j + CLOSED_LOOP] == 1,
         )
         if len(self._recent_facts) >= self._KEEP:
             del self._recent_facts[next(iter(self._recent_facts))]
@@ -450,6 +455,7 @@ class StoreBuilder:
         objects = problem.scene.objects
         row = [0] * len(FLAGS)
         row[CLOCK_STOPPED], row[HAS_SEE], row[KICK_RAN] = problem.clock_stopped, objects is not None, KICK_UNKNOWN
+        row[CLOSED_LOOP] = problem.world is not None
         self._flags.append(row)
         self._mode.append(problem.play_mode)
         self._role.append(problem.role)

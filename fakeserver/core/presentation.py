@@ -25,18 +25,25 @@ replayed: the session echoes what this expert says.
 from __future__ import annotations
 
 import attrs
+import orjson
 
 from sequences.cases.field import initial_position
+from sequences.cases.problem import Problem
 from sequences.cases.scene import BodySense
+from sequences.cases.seqfile import problem_to_json
+from sequences.connecting import closed
+from sequences.connecting.physics import BodyParams
+from sequences.connecting.world import localise
 
-from ..bridge.render import hear_event, see_tail, sense_body_event
+from ..bridge.render import hear_event, low_quality, see_tail, sense_body_event
 from ..bridge.view import see_from
+from ..bridge.world import render_step
 from ..protocol import Hear, SenseBodyTemplate, play_mode_of
 from ..protocol.timing import visual_checks_in_cycle
 from .compiled import Facts
 from .results import DueKind
 
-__all__ = ["Presenter", "IMMEDIATE_MS"]
+__all__ = ["Presenter", "LoopShown", "IMMEDIATE_MS"]
 
 #: play modes after which rcssserver's game goes on only through a kick-off
 KICK_OFF_PENDING = frozenset({"before_kick_off", "goal_l", "goal_r"})
@@ -50,6 +57,21 @@ NO_KICK_OFF_YET = frozenset(
 IMMEDIATE_MS = 3.0
 
 
+@attrs.frozen(eq=False)
+class LoopShown:
+    """What a closed loop shows a client in one cycle (:meth:`Presenter.loop`): the scene
+    rendered from the loop's observer (None at the target after a loop, shown as recorded),
+    its sense_body template for the client's version, the problem as shown and its line
+    (for the case record), the ball's distance, and how far the loop's observer stood from
+    the planned one (at the target: the recorded one; None where it has no see to say)."""
+
+    scene: object | None
+    template: SenseBodyTemplate | None
+    problem: tuple | None
+    ball_dist: float | None
+    observer: float | None
+
+
 @attrs.define
 class Presenter:
     """The idle scene's prepared texts, shared by every client (keyed by version, side,
@@ -58,6 +80,8 @@ class Presenter:
     _idle_body: object = attrs.Factory(lambda: sense_body_event(0, BodySense(capacity=130600.0)))
     _idle_templates: dict = attrs.Factory(dict)
     _idle_tails: dict = attrs.Factory(dict)
+    #: each sequence header's game physics, for its closed loops (by the header's identity)
+    _physics: dict = attrs.Factory(dict)
 
     # -- what is shown ---------------------------------------------------------------------
 
@@ -107,11 +131,73 @@ class Presenter:
         hears = [h for h in problem.heard if h.sender != "self"]
         return sorted(hears, key=lambda h: 0.0 if h.offset_ms is None else h.offset_ms)
 
+    # -- closed loops -----------------------------------------------------------------------
+
+    def loop(self, client) -> LoopShown | None:
+        """What a closed loop shows the client this cycle (made once a problem shown): at a
+        closed-loop step (``Facts.closed_loop``), its world from the observer the expert's
+        commands moved since the loop began (:mod:`sequences.connecting.closed`: at its first
+        step the plan's observer, then each cycle moved by what rcssserver's rules ran in the
+        one before); at the problem after a loop, shown as it is, how far the loop's observer
+        stood from the recorded one; None elsewhere."""
+        presenting = client.progress.presenting
+        shows = client.showing
+        made_for, shown = shows.loop_shown
+        if made_for is presenting:
+            return shown
+        shown = None
+        facts = self.problem(client)
+        feed, step = presenting if presenting is not None else (None, -1)
+        number, last, running, before = shows.loop
+        goes_on = running is not None and feed is not None and number == feed.number and last == step - 1
+        if facts is not None and facts.closed_loop:
+            problem = feed.problems[step]
+            params = self.physics_of(feed)
+            script = problem.world
+            loop = closed.after(running, client.progress.ran, before, params) if goes_on else closed.begin(
+                script, problem.scene.body, params
+            )
+            session = client.session
+            sense = attrs.evolve(problem.scene.body, view_width=session.view_width, view_quality=session.view_quality)
+            st = closed.view(loop, script, sense)
+            version = client.slot.version
+            scene = render_step(st, version, session.synch_see)
+            template = SenseBodyTemplate.of(sense_body_event(0, scene.body), version)
+            as_shown = attrs.evolve(problem, scene=scene)
+            line = orjson.dumps(problem_to_json(as_shown, step)).decode("utf-8")
+            ball = next((o.dist for o in scene.objects or () if o.kind == "ball" and o.dist is not None), None)
+            observer = closed.offset(loop, script.pose[0], script.pose[1])
+            shown = LoopShown(scene, template, (as_shown, line), ball, observer)
+            shows.loop = (feed.number, step, loop, script)
+        elif goes_on and facts is not None:  # the problem after a loop: shown as recorded
+            loop = closed.after(running, client.progress.ran, before, self.physics_of(feed))
+            problem: Problem = feed.problems[step]
+            pose = localise(problem.scene) if problem.scene.objects is not None else None
+            observer = None if pose is None else closed.offset(loop, pose.x, pose.y)
+            shown = LoopShown(None, None, None, None, observer)
+            shows.loop = (None, -1, None, None)
+        elif running is not None:
+            shows.loop = (None, -1, None, None)
+        shows.loop_shown = (presenting, shown)
+        return shown
+
+    def physics_of(self, feed) -> BodyParams:
+        """The game physics of a feed's sequence (its header's observed game and player)."""
+        header = feed.sequence.header
+        params = self._physics.get(id(header))
+        if params is None or params[0] is not header:
+            if len(self._physics) >= 256:
+                self._physics.clear()
+            game = dict(header.extra).get("game")
+            params = self._physics[id(header)] = (header, BodyParams.from_game(game, header.unum))
+        return params[1]
+
     def head(self, client, wire_time: int) -> list[bytes]:
         """The referee's hears that opened the cycle (a new play mode where no recorded hear
         announces it), and the sense_body."""
         out: list[bytes] = []
         problem = self.problem(client)
+        looped = self.loop(client) if problem is not None and (problem.closed_loop or client.showing.loop[2] is not None) else None
         mode = problem.play_mode if problem is not None else client.showing.heard_mode
         if client.progress.kick_off:  # the lead-in's last cycle (:func:`~.sequencing.settle_for`)
             mode = "play_on"
@@ -134,6 +220,8 @@ class Presenter:
             # last one did not run); the ball moves between sees, so the last see's distance
             # is only the fallback
             shows.kick_runs = client.progress.presenting[0].recorded_kick_ran(client.progress.presenting[1])
+            if looped is not None and looped.scene is not None:  # the ball as the loop shows it
+                shows.ball_dist = looped.ball_dist
         if mode != client.showing.heard_mode:
             # unless the problem's own hear announces it (rcssserver's goal_l_2 for goal_l)
             announced = problem is not None and any(
@@ -242,7 +330,11 @@ class Presenter:
         version = client.slot.version
         if client.progress.presenting is not None:
             feed, step = client.progress.presenting
-            template = feed.sense_body_template(step, version)
+            made_for, looped = client.showing.loop_shown
+            if made_for is client.progress.presenting and looped is not None and looped.template is not None:
+                template = looped.template
+            else:
+                template = feed.sense_body_template(step, version)
         else:
             template = self._idle_templates.get(version)
             if template is None:
@@ -261,7 +353,12 @@ class Presenter:
         shows = client.showing
         if presenting is not None:
             feed, step = presenting
-            tail = feed.tail(step, version, low)
+            made_for, looped = shows.loop_shown
+            if made_for is presenting and looped is not None and looped.scene is not None:
+                objects = looped.scene.objects
+                tail = see_tail(low_quality(objects) if low else objects, version)
+            else:
+                tail = feed.tail(step, version, low)
             if tail is None:  # no see in this problem: the world as last shown in its sequence
                 shown_in, last = shows.last_see
                 tail = last if shown_in == feed.number else None

@@ -136,6 +136,11 @@ class PendingCase:
     cycle: int  # the wire cycle
     wall: float
     held: int = 1  # cycles the problem was shown (``hold``)
+    #: a closed-loop step: the problem as shown and its line (the feed's was the plan)
+    shown: tuple | None = None
+    #: a closed-loop step or the target after one: how far the loop's observer stood from
+    #: the planned (or recorded) one (m)
+    observer: float | None = None
 
 
 @attrs.frozen
@@ -228,11 +233,12 @@ def case_record(p: PendingCase, feed: Feed) -> CaseRecord:
         cycle=p.cycle,
         time=facts.time,
         client=p.client,
-        problem=feed.decoded(p.step),
+        problem=p.shown[0] if p.shown is not None else feed.decoded(p.step),
         action=action_of(p.body),
         executed=p.body is not None and p.executed is p.body,
         commands=tuple(logged_datagram(*c) for c in p.commands),
         answer=feed.answer(p.step),
         wall=p.wall,
         held=p.held,
+        observer=p.observer,
     )

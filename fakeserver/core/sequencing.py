@@ -9,7 +9,9 @@ from __future__ import annotations
 import attrs
 
 from sequences.cases.caselog import SequenceEndRecord
+from sequences.cases.problem import Action
 
+from ..bridge.actions import action_of
 from .client import Answers, Client
 from .feeding import KEEP_BEHIND, FeedQueue, FeedState
 from .results import PendingCase, SequenceEnded, SequenceStarted, Silent
@@ -65,10 +67,19 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Cycl
     records: list = []
     notes: list = []
     presented = 0
+    # what rcssserver's rules ran in the cycle, for a closed loop's next step
+    progress.ran = _ran(executed, c.session.last_neck)
     if c.progress.presenting is not None:
         feed, step = c.progress.presenting
+        looped, loop = c.showing.loop_shown
+        shown = observer = None
+        if looped is c.progress.presenting and loop is not None:
+            shown, observer = loop.problem, loop.observer
         records.append(
-            PendingCase(c.ref, feed.number, step, tuple(commands), body, executed, c.showing.wire_time, wall, held)
+            PendingCase(
+                c.ref, feed.number, step, tuple(commands), body, executed, c.showing.wire_time, wall, held,
+                shown, observer,
+            )
         )
         feed.presented += 1
         presented = 1
@@ -87,6 +98,15 @@ def close_cycle(c: Client, wall: float, cycle: int, silence_report: int) -> Cycl
     elif session.silent_cycles == 0:
         progress.reported_silence = False
     return CycleClosed(tuple(records), tuple(notes), presented)
+
+
+def _ran(executed, neck: float) -> Action | None:
+    """The action rcssserver's rules ran in a cycle: its body command, with the turn_neck
+    among the others (None: neither)."""
+    if executed is None and not neck:
+        return None
+    action = action_of(executed)
+    return attrs.evolve(action, others=(("turn_neck", (neck,)),)) if neck else action
 
 
 def settle_for(c: Client, feed, settle: int, lead_in: int) -> int:

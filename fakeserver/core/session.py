@@ -178,6 +178,9 @@ class PlayerSession:
     goalie_moves_since_catch: int = 0
     silent_cycles: int = 0  # cycles in a row without a body command
     _body_this_cycle: object | None = None
+    _neck_this_cycle: float = 0.0
+    #: the turn_neck moment run in the cycle :meth:`new_cycle` last closed (0: none)
+    last_neck: float = 0.0
 
     def __attrs_post_init__(self) -> None:
         if self.slot.version >= 18:
@@ -221,6 +224,7 @@ class PlayerSession:
             self._turn = 0.0
         self.silent_cycles = 0 if body is not None else self.silent_cycles + 1
         self._body_this_cycle = None
+        self.last_neck, self._neck_this_cycle = self._neck_this_cycle, 0.0
         self.body_done = False
         self.neck_done = False
         self.done = False
@@ -289,6 +293,7 @@ class PlayerSession:
         if not self.neck_done:
             self.neck_done = True
             self.counters.turn_neck += 1
+            self._neck_this_cycle = float(cmd.moment)
 
     def _change_view(self, cmd, ctx, now, later) -> None:
         if self.synch_see and cmd.quality is not None and cmd.quality != "high":

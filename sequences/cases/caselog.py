@@ -118,6 +118,10 @@ class CaseRecord:
     #: cycles the problem was shown for (a feed's ``hold``); the action is the first body
     #: command over all of them
     held: int = 1
+    #: a closed-loop step (the problem as shown: from the observer the expert's commands
+    #: moved) or the target after one: how far (m) that observer stood from the one the
+    #: step was planned for, or at the target from the recorded one (None: not a loop)
+    observer: float | None = None
 
 
 @attrs.frozen
@@ -192,12 +196,15 @@ def _datagram_line(d: LoggedDatagram) -> str:
 def case_line(
     sequence: str, feed: int, step: int, role: str, cycle: int, time: int, client: str,
     commands: str, action: str, executed: bool, answer: str, wall: float, held: int, problem: str,
+    observer: float | None = None,
 ) -> str:  # fmt: skip
     """A case record's line (no newline) from its fields, those of JSON form already as
     their text (``client``, ``commands``: the datagrams' JSON joined by commas, ``action``,
     ``answer``: ``null`` where none, ``problem``): the one layout of a case line, for
     :func:`case_record_line` and for a daemon that keeps a record's parts as text."""
     held_text = "" if held == 1 else f',"held":{int(held)}'
+    if observer is not None:
+        held_text += f',"observer":{float(round(observer, 4))!r}'
     return (
         f'{{"kind":"case","sequence":{_str(sequence)},"feed":{int(feed)},"step":{int(step)},'
         f'"role":{_str(role)},"cycle":{int(cycle)},"time":{int(time)},"client":{client},'
@@ -218,6 +225,7 @@ def case_record_line(r: CaseRecord, problem_json: str | None = None) -> str:
         r.sequence, r.feed, r.step, r.role, r.cycle, r.time, client_line(r.client),
         ",".join([_datagram_line(d) for d in r.commands]), action_line(r.action), r.executed,
         "null" if r.answer is None else action_line(r.answer), r.wall, r.held, problem_json,
+        r.observer,
     )  # fmt: skip
 
 
@@ -443,6 +451,7 @@ def _case_from_json(obj: dict, where: Where) -> CaseRecord:
         answer=None if answer is None else action_from_json(answer, where, "case.answer"),
         wall=where.number(obj, "wall", "case", optional=True, default=0.0),
         held=where.integer(obj, "held", "case", optional=True, default=1),
+        observer=where.number(obj, "observer", "case", optional=True),
     )
 
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import attrs
 
-from .scene import Scene
+from .scene import Scene, SeenObject
 
 __all__ = [
     "Action",
     "Problem",
+    "WorldScript",
     "SequenceHeader",
     "Sequence",
     "ROLES",
@@ -56,6 +57,29 @@ class Action:
 
 
 @attrs.frozen
+class WorldScript:
+    """The world a closed-loop connecting step is made of, in field coordinates
+    (rcssserver's: y down, angles clockwise): where the step's plan puts the observer
+    (``pose``: x, y, head direction on the field, neck angle; ``v``: its velocity) and the
+    ball and players (``objects``: the seen objects each stands for, their identity;
+    ``xy``, ``vel``; ``body``: its body direction on the field, None where not seen). The
+    daemon shows the step from where the expert's own commands moved the observer since
+    the loop began, not from ``pose`` (``docs/connectors.md``, closed-loop steps)."""
+
+    pose: tuple[float, float, float, float]
+    v: tuple[float, float] = (0.0, 0.0)
+    objects: tuple[SeenObject, ...] = ()
+    xy: tuple[tuple[float, float], ...] = ()
+    vel: tuple[tuple[float, float], ...] = ()
+    body: tuple[float | None, ...] = ()
+
+    def __attrs_post_init__(self) -> None:
+        n = len(self.objects)
+        if not len(self.xy) == len(self.vel) == len(self.body) == n:
+            raise ValueError(f"a world script's {n} objects need as many positions, velocities and bodies")
+
+
+@attrs.frozen
 class Problem:
     """One cycle to present.
 
@@ -85,6 +109,9 @@ class Problem:
     cycle_ms: float | None = None
     since_init_ms: float | None = None
     answer_offset_ms: float | None = None
+    #: a closed-loop connecting step's world (shown from the observer the expert's commands
+    #: moved: :class:`WorldScript`); None for a problem shown as it is
+    world: WorldScript | None = None
 
     def __attrs_post_init__(self) -> None:
         if self.role not in ROLES:

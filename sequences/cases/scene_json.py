@@ -9,7 +9,7 @@ import functools
 import json
 import math
 
-from .problem import ACTION_ARITY, BODY_ACTIONS, Action
+from .problem import ACTION_ARITY, BODY_ACTIONS, Action, WorldScript
 from .scene import COUNTERS, BodySense, Heard, SeenObject
 from .textfiles import SequenceFileError
 
@@ -375,3 +375,60 @@ def action_from_json(obj, where: Where, field: str) -> Action:
         counts = " or ".join(str(n) for n in ACTION_ARITY[name])
         where.fail(f"{field}.args", f"{name} takes {counts} arguments, got {len(args)}")
     return Action(name, tuple(float(x) for x in args), tuple(pairs))
+
+
+# ------------------------------------------------------------------------------ worlds
+
+
+def world_to_json(w: WorldScript) -> dict:
+    """A closed-loop step's world (``Problem.world``) as JSON: the observer's pose and
+    velocity, and each object's identity, position, velocity and body direction (null where
+    not seen)."""
+    return {
+        "pose": list(w.pose),
+        "v": list(w.v),
+        "objects": [object_to_json(o) for o in w.objects],
+        "xy": [list(p) for p in w.xy],
+        "vel": [list(p) for p in w.vel],
+        "body": list(w.body),
+    }
+
+
+def _numbers(where: Where, v, field: str, n: int | None, optional: bool = False) -> tuple:
+    if not isinstance(v, list) or (n is not None and len(v) != n):
+        what = f"a list of {n} numbers" if n is not None else "a list of numbers"
+        where.fail(field, f"expected {what}, got {json.dumps(v)[:40]}")
+    out = []
+    for i, x in enumerate(v):
+        if x is None and optional:
+            out.append(None)
+            continue
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            where.fail(f"{field}[{i}]", f"expected a number, got {json.dumps(x)[:40]}")
+        out.append(float(x))
+    return tuple(out)
+
+
+def world_from_json(obj, where: Where, field: str) -> WorldScript:
+    """A world script from its JSON, checked (every list as long as ``objects``)."""
+    obj = where.mapping(obj, field)
+    unknown = set(obj) - {"pose", "v", "objects", "xy", "vel", "body"}
+    if unknown:
+        where.fail(f"{field}.{sorted(unknown)[0]}", "unknown field")
+    if "pose" not in obj:
+        where.fail(f"{field}.pose", "missing")
+    pose = _numbers(where, obj["pose"], f"{field}.pose", 4)
+    v = _numbers(where, obj.get("v", [0.0, 0.0]), f"{field}.v", 2)
+    objects = obj.get("objects", [])
+    if not isinstance(objects, list):
+        where.fail(f"{field}.objects", "expected a list of objects")
+    seen = tuple(object_from_json(o, where, f"{field}.objects[{i}]") for i, o in enumerate(objects))
+    n = len(seen)
+    for key in ("xy", "vel"):
+        rows = obj.get(key, [])
+        if not isinstance(rows, list) or len(rows) != n:
+            where.fail(f"{field}.{key}", f"expected {n} positions, one an object")
+    xy = tuple(_numbers(where, p, f"{field}.xy[{i}]", 2) for i, p in enumerate(obj.get("xy", [])))
+    vel = tuple(_numbers(where, p, f"{field}.vel[{i}]", 2) for i, p in enumerate(obj.get("vel", [])))
+    body = _numbers(where, obj.get("body", []), f"{field}.body", n, optional=True)
+    return WorldScript(pose, v, seen, xy, vel, body)

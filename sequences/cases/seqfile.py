@@ -32,6 +32,8 @@ from .scene_json import (  # the parts of a problem, written and read
     object_from_json,
     object_to_json,
     offset_field,
+    world_from_json,
+    world_to_json,
 )
 from .storage import atomic_output
 from .textfiles import (
@@ -95,6 +97,8 @@ def problem_to_json(p: Problem, step: int) -> dict:
     if p.answer is not None:
         out["answer"] = action_to_json(p.answer)
     out.update(timing_to_json(p))
+    if p.world is not None:
+        out["world"] = world_to_json(p.world)
     return out
 
 
@@ -157,6 +161,7 @@ def problem_from_json(obj, where: Where, expected_step: int, field: str | None =
         "body",
         "hear",
         "answer",
+        "world",
         *TIMING_FIELDS,
     }
     unknown = set(obj) - known
@@ -188,6 +193,7 @@ def problem_from_json(obj, where: Where, expected_step: int, field: str | None =
         role=where.string(obj, "role", field, optional=True, choices=ROLES, default="target"),
         answer=None if answer is None else action_from_json(answer, where, f"{field}.answer"),
         **timing_from_json(obj, where, field),
+        world=None if obj.get("world") is None else world_from_json(obj["world"], where, f"{field}.world"),
     )
 
 
@@ -318,6 +324,8 @@ class ProblemLines:
         if p.answer is not None:
             out["answer"] = action_to_json(p.answer)
         out.update(timing_to_json(p))
+        if p.world is not None:
+            out["world"] = world_to_json(p.world)
         return _json(out).decode("utf-8")
 
 

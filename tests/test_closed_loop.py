@@ -1,0 +1,183 @@
+"""Closed-loop connecting steps (``--method closed``): the daemon moves the observer by the
+expert's own commands through the run-in and shows each step's world from where they took
+it (``sequences.connecting.closed``; the core's ``Presenter.loop``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fakeserver.bridge.importer import import_trace
+from fakeserver.bridge.render import body_sense, seen_objects
+from fakeserver.bridge.runin import connect_runin
+from fakeserver.core.compiled import compile_sequences
+from fakeserver.core.servercore import Opened, Send, ServerCore
+from fakeserver.protocol import ClientConnection, Init, See, SenseBody
+from sequences.cases.problem import Action, Sequence, SequenceHeader, WorldScript
+from sequences.cases.scene import BodySense, Scene, SeenObject
+from sequences.cases.seqfile import (
+    SequenceFileError,
+    Where,
+    problem_from_json,
+    problem_to_json,
+    sequence_to_lines,
+)
+from sequences.connecting import closed
+from sequences.connecting.build import case_problem, case_problems
+from sequences.connecting.physics import BodyParams
+from sequences.connecting.runin import Physics
+from sequences.connecting.world import localise
+
+ADDR = ("127.0.0.1", 40011)
+P = BodyParams()
+
+
+def _script(x=0.0, y=0.0, head=0.0, neck=0.0, ball=(0.7, 0.0)):
+    return WorldScript(
+        (x, y, head, neck), (0.0, 0.0),
+        (SeenObject("ball", dist=1.0, dir=0.0), SeenObject("player", team="opp", unum=3, dist=5.0, dir=10.0)),
+        (ball, (10.0, 5.0)), ((0.0, 0.0), (0.2, 0.0)), (None, 90.0),
+    )  # fmt: skip
+
+
+def test_the_loop_begins_at_the_plan_and_moves_by_the_commands():
+    script = _script(head=30.0, neck=10.0)
+    sense = BodySense(stamina=7000.0, capacity=130600.0, speed_dir=0.0, head_angle=10.0)
+    loop = closed.begin(script, sense, P)
+    first = closed.view(loop, script, sense)
+    assert (first.pose.x, first.pose.y, first.pose.head, first.pose.neck) == pytest.approx((0.0, 0.0, 30.0, 10.0))
+    # a full dash along the body (20 degrees): 0.6 m, the velocity after the decay 0.24
+    moved = closed.after(loop, Action("dash", (100.0,)), script, P)
+    st = closed.view(moved, script, sense)
+    assert (st.pose.x, st.pose.y) == pytest.approx((0.6 * np.cos(np.radians(20)), 0.6 * np.sin(np.radians(20))))
+    assert st.sense.speed == 0.24 and st.sense.stamina == pytest.approx(7000 - 100 + 45)
+    assert st.sense.speed_dir == -10.0 and st.sense.head_angle == 10.0  # the motion relative to the head
+    assert closed.offset(moved, *script.pose[:2]) == pytest.approx(0.6)
+    # a turn_neck with the body command
+    looked = closed.after(moved, Action("turn", (40.0,), (("turn_neck", (-30.0,)),)), script, P)
+    assert closed.view(looked, script, sense).pose.neck == pytest.approx(-20.0)
+    assert closed.view(looked, script, sense).pose.body == pytest.approx(20.0 + 40.0 / (1 + 5 * 0.24))
+
+
+def test_a_kick_takes_the_ball_off_its_course_only_where_it_reaches_it():
+    sense = BodySense(capacity=130600.0)
+    near = _script(ball=(0.7, 0.0))
+    loop = closed.after(closed.begin(near, sense, P), Action("kick", (100.0, 0.0)), near, P)
+    assert loop.kicks == 1 and float(loop.ball.x[0]) > 2.0
+    later = closed.view(loop, _script(ball=(0.7, 0.0)), sense)
+    assert later.xy[0][0] == pytest.approx(float(loop.ball.x[0]))  # shown where it was kicked to
+    far = _script(ball=(3.0, 0.0))
+    missed = closed.after(closed.begin(far, sense, P), Action("kick", (100.0, 0.0)), far, P)
+    assert missed.ball is None and missed.kicks == 0
+    assert closed.view(missed, far, sense).xy[0][0] == pytest.approx(3.0)  # on its course
+
+
+def test_a_world_script_goes_through_the_sequence_file():
+    from sequences.cases.problem import Problem
+
+    p = Problem(Scene((), BodySense()), 10, role="connecting", world=_script(1.5, -2.0, 45.0, 20.0))
+    obj = json.loads(json.dumps(problem_to_json(p, 3)))
+    back = problem_from_json(obj, Where("f.jsonl", 4), 3)
+    assert back == p
+    obj["world"]["xy"] = [[1.0, 2.0]]
+    with pytest.raises(SequenceFileError, match=r"f\.jsonl.*4.*problems\[3\]\.world\.xy"):
+        problem_from_json(obj, Where("f.jsonl", 4), 3)
+
+
+@pytest.fixture(scope="module")
+def helios():
+    episode, _ = import_trace(__import__("pathlib").Path(__file__).parents[2] / "shared" / "data" / "helios_base_l_7.jsonl.gz")
+    return episode
+
+
+def _pair(episode, gap=6):
+    """A target in play_on with a see, and the case ``gap`` cycles before it with one."""
+    cases = list(episode.cases)
+    for i in range(400, len(cases)):
+        t, s = cases[i], cases[i - gap]
+        if (t.play_mode == s.play_mode == "play_on" and t.scene.objects is not None
+                and s.scene.objects is not None and t.time - s.time == gap):
+            return cases, i - gap, i
+    raise AssertionError("no pair")
+
+
+def _loop_sequence(episode):
+    cases, a, b = _pair(episode)
+    game = json.loads(episode.game)
+    steps = connect_runin(
+        case_problem(cases[a], "context"), case_problem(cases[b]), 0.05, version=episode.version,
+        physics=Physics.from_game(game, episode.unum), cycles=b - a, closed=True,
+    )  # fmt: skip
+    header = SequenceHeader("loop", team=episode.team, side=episode.side, unum=episode.unum,
+                            version=episode.version, extra=(("game", game),))  # fmt: skip
+    problems = (*case_problems(cases[a - 3 : a + 1], "context"), *steps, case_problem(cases[b], "target"))
+    return Sequence(header, problems), steps
+
+
+def test_the_run_in_steps_carry_their_world(helios):
+    seq, steps = _loop_sequence(helios)
+    looped = [p for p in steps if p.world is not None]
+    assert len(looped) == 4 and steps[-4:] == looped  # the run-in's, the walk before them not
+    for p in looped:  # the world is the step's own: localising what it shows gives its pose
+        pose = localise(p.scene)
+        assert np.hypot(pose.x - p.world.pose[0], pose.y - p.world.pose[1]) < 0.5
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_daemon_shows_each_closed_step_from_where_the_experts_dashes_took_it(helios, compiled, tmp_path):
+    seq, steps = _loop_sequence(helios)
+    if compiled:
+        (seq,) = compile_sequences([(seq, list(sequence_to_lines(seq))[1:])], str(tmp_path / "c"), {helios.version})
+    core = ServerCore()
+    conn = ClientConnection(helios.version)
+    got = core.receive_init_port(ADDR, conn.send(Init(helios.team, float(helios.version))))
+    cid = next(o.client for o in got.outputs if isinstance(o, Opened))
+    feed = core.queue.new(seq, "test", None)
+    core.queue.enqueue(feed)
+    shown = []  # (see, sense_body) each cycle
+    records = []
+    for k in range(len(seq.problems) + 2):
+        cycle = core.begin_cycle(k)
+        records += cycle.records
+        msgs = [conn.receive_datagram(s.data) for s in cycle.sends if isinstance(s, Send) and s.client == cid]
+        for due in cycle.later:
+            m = core.later_message(due.client, due.kind, due.index)
+            if m is not None:
+                msgs.append(conn.receive_datagram(m.data))
+        see = next((m for m in msgs if isinstance(m, See)), None)
+        body = next((m for m in msgs if isinstance(m, SenseBody)), None)
+        shown.append((see, body))
+        core.receive_dedicated(cid, ADDR, b"(dash 100)\0")  # the expert runs flat out
+    by_step = {core.case_record(r).step: core.case_record(r) for r in records if hasattr(r, "step")}
+    first = len(seq.problems) - 5  # the first closed step
+    params = BodyParams.from_game(dict(seq.header.extra)["game"], seq.header.unum)
+    # the loop's own prediction, step by step, from its first step's plan
+    sense = seq.problems[first].scene.body
+    loop = closed.begin(seq.problems[first].world, sense, params)
+    sees = 0
+    for j in range(first, first + 4):
+        rec = by_step[j]
+        assert rec.problem.world == seq.problems[j].world  # the record says what was shown, and its plan
+        want = closed.view(loop, seq.problems[j].world, sense)
+        pose = localise(rec.problem.scene)
+        assert np.hypot(pose.x - want.pose.x, pose.y - want.pose.y) < 0.4
+        assert rec.observer == pytest.approx(closed.offset(loop, *seq.problems[j].world.pose[:2]), abs=1e-3)
+        see, sb = next(s for s in shown if s[1] is not None and s[1].time == rec.cycle)
+        if see is not None:  # normal view on synch see: a see every other cycle
+            sees += 1
+            assert seen_objects(see) == rec.problem.scene.objects  # the wire says what the record says
+        assert body_sense(sb).speed == rec.problem.scene.body.speed == want.sense.speed
+        loop = closed.after(loop, Action("dash", (100.0,)), seq.problems[j].world, params)
+    assert sees >= 2
+    # dashing, the observer ran ahead of the plan: the offsets grow
+    offsets = [by_step[j].observer for j in range(first, first + 4)]
+    assert offsets[0] == 0.0 and offsets == sorted(offsets) and offsets[-1] > 0.3
+    target = by_step[len(seq.problems) - 1]
+    assert target.role == "target" and target.observer > offsets[-1]
+    # the target as recorded: its record's line holds the problem of the file
+    (target_line,) = [line for kind, line in core.record_lines([r for r in records if getattr(r, "step", -1) == target.step])]
+    assert json.loads(target_line)["problem"]["see"] == json.loads(json.dumps(problem_to_json(seq.problems[-1], 0)))["see"]
+    assert json.loads(target_line)["observer"] == pytest.approx(target.observer, abs=1e-4)
+    assert all(by_step[j].observer is None for j in range(first))  # before the loop: as made
