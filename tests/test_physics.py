@@ -18,10 +18,10 @@ from sequences.experiments.physics_check import check_casebase, summary
 P = BodyParams()
 
 
-def _one(action, **state):
+def _one(action, params=P, **state):
     body = Body.of(**{"x": 0.0, "y": 5.0, "vx": 0.0, "vy": 0.0, "body": 0.0, "neck": 0.0,
                       "stamina": 8000.0, "effort": 1.0, **state})
-    return step(body, commands_of([action]), P)[0]
+    return step(body, commands_of([action]), params)[0]
 
 
 def test_a_dash_from_rest_as_rcssserver_moves_it():
@@ -30,8 +30,11 @@ def test_a_dash_from_rest_as_rcssserver_moves_it():
     assert after.x[0] == pytest.approx(0.6) and after.vx[0] == pytest.approx(0.24)
     # 100 used, 45 back
     assert after.stamina[0] == pytest.approx(7000.0 - 100.0 + 45.0)
-    # backwards at -100: 200 used, 0.6 backwards
-    back = _one(Action("dash", (-100.0,)), stamina=7000.0)
+    # rcssserver 19's min_dash_power is 0: a negative power does nothing (stamina comes back)
+    none = _one(Action("dash", (-100.0,)), stamina=7000.0)
+    assert none.x[0] == 0.0 and none.stamina[0] == pytest.approx(7045.0)
+    # where a game allows it, backwards at -100: 200 used, 0.6 backwards
+    back = _one(Action("dash", (-100.0,)), BodyParams(min_dash_power=-100.0), stamina=7000.0)
     assert back.x[0] == pytest.approx(-0.6) and back.stamina[0] == pytest.approx(7000.0 - 200.0 + 45.0)
     # sideways: side_dash_rate 0.4 of the power, along the body turned by 90 degrees
     side = _one(Action("dash", (100.0, 90.0)))
@@ -127,11 +130,12 @@ _states = st.fixed_dictionaries({
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(_states, _actions), min_size=1, max_size=12))
-def test_the_array_step_is_the_plain_one_row_by_row(rows):
+@pytest.mark.parametrize("params", [P, BodyParams(min_dash_power=-100.0)], ids=["rcssserver19", "back-dash"])
+def test_the_array_step_is_the_plain_one_row_by_row(params, rows):
     body = Body.of(**{k: [s[k] for s, _a in rows] for k in rows[0][0]})
-    after, _ = step(body, commands_of([a for _s, a in rows]), P)
+    after, _ = step(body, commands_of([a for _s, a in rows]), params)
     for i, (s, a) in enumerate(rows):
-        want = _reference(s, a, P)
+        want = _reference(s, a, params)
         for k, v in want.items():
             got = float(getattr(after, k)[i])
             if k == "body":

@@ -75,7 +75,7 @@ class BodyParams:
     ball_accel_max: float = 2.7
     side_dash_rate: float = 0.4
     back_dash_rate: float = 0.7
-    min_dash_power: float = -100.0
+    min_dash_power: float = 0.0  # rcssserver 19: no back dash by default
     max_dash_power: float = 100.0
     min_dash_angle: float = -180.0
     max_dash_angle: float = 180.0
