@@ -70,10 +70,7 @@ def _command(rng, state) -> tuple[Action, bytes]:
     if x > -8 or x < -45 or abs(y) > 25:  # back towards (-25, 0)
         want = np.degrees(np.arctan2(-y, -25 - x))
         turn = (want - body + 180) % 360 - 180
-        if abs(turn) > 20:
-            a = Action("turn", (float(round(turn)),))
-        else:
-            a = Action("dash", (60.0,))
+        a = Action("turn", (float(round(turn)),)) if abs(turn) > 20 else Action("dash", (60.0,))
     else:
         kind = rng.choice(["dash", "dash", "turn", "none"])
         if kind == "dash":
