@@ -125,14 +125,12 @@ def test_the_run_in_steps_carry_their_world(helios):
         assert np.hypot(pose.x - p.world.pose[0], pose.y - p.world.pose[1]) < 0.5
 
 
-@pytest.mark.parametrize("compiled", [False, True])
-def test_the_daemon_shows_each_closed_step_from_where_the_experts_dashes_took_it(helios, compiled, tmp_path):
-    seq, steps = _loop_sequence(helios)
-    if compiled:
-        (seq,) = compile_sequences([(seq, list(sequence_to_lines(seq))[1:])], str(tmp_path / "c"), {helios.version})
+def _present(seq, version):
+    """The sequence presented to one client that dashes flat out every cycle: the core, what
+    the client was shown each cycle (see, sense_body), the case records by step."""
     core = ServerCore()
-    conn = ClientConnection(helios.version)
-    got = core.receive_init_port(ADDR, conn.send(Init(helios.team, float(helios.version))))
+    conn = ClientConnection(version)
+    got = core.receive_init_port(ADDR, conn.send(Init(seq.header.team, float(version))))
     cid = next(o.client for o in got.outputs if isinstance(o, Opened))
     feed = core.queue.new(seq, "test", None)
     core.queue.enqueue(feed)
@@ -151,6 +149,15 @@ def test_the_daemon_shows_each_closed_step_from_where_the_experts_dashes_took_it
         shown.append((see, body))
         core.receive_dedicated(cid, ADDR, b"(dash 100)\0")  # the expert runs flat out
     by_step = {core.case_record(r).step: core.case_record(r) for r in records if hasattr(r, "step")}
+    return core, shown, records, by_step
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_daemon_shows_each_closed_step_from_where_the_experts_dashes_took_it(helios, compiled, tmp_path):
+    seq, steps = _loop_sequence(helios)
+    if compiled:
+        (seq,) = compile_sequences([(seq, list(sequence_to_lines(seq))[1:])], str(tmp_path / "c"), {helios.version})
+    core, shown, records, by_step = _present(seq, helios.version)
     first = len(seq.problems) - 5  # the first closed step
     params = BodyParams.from_game(dict(seq.header.extra)["game"], seq.header.unum)
     # the loop's own prediction, step by step, from its first step's plan
@@ -181,3 +188,26 @@ def test_the_daemon_shows_each_closed_step_from_where_the_experts_dashes_took_it
     assert json.loads(target_line)["problem"]["see"] == json.loads(json.dumps(problem_to_json(seq.problems[-1], 0)))["see"]
     assert json.loads(target_line)["observer"] == pytest.approx(target.observer, abs=1e-4)
     assert all(by_step[j].observer is None for j in range(first))  # before the loop: as made
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 50.0])
+def test_the_target_is_shown_from_the_loops_observer_within_the_tolerance(helios, tolerance):
+    import attrs
+
+    seq, _ = _loop_sequence(helios)
+    seq = attrs.evolve(seq, header=attrs.evolve(seq.header, extra=(*seq.header.extra, ("loop_target", tolerance))))
+    _core, _shown, _records, by_step = _present(seq, helios.version)
+    target = by_step[len(seq.problems) - 1]
+    assert target.observer > 0.3  # the dashes took it off the recorded place
+    if tolerance == 0.0:  # too far: as recorded
+        assert target.problem.scene == seq.problems[-1].scene and target.problem.world is None
+        return
+    # the target's own world, seen from where the loop's observer stands: localising what it
+    # was shown puts the observer there, not at the recorded place
+    recorded = localise(seq.problems[-1].scene)
+    pose = localise(target.problem.scene)
+    assert target.problem.world is not None
+    assert np.hypot(pose.x - recorded.x, pose.y - recorded.y) == pytest.approx(target.observer, abs=0.35)
+    assert target.problem.scene.objects != seq.problems[-1].scene.objects  # seen from elsewhere
+    assert target.problem.scene.body.speed != seq.problems[-1].scene.body.speed  # its own motion
+    assert target.answer == seq.problems[-1].answer  # scored as before

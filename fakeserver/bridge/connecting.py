@@ -18,12 +18,17 @@ from .world import connect_world
 __all__ = ["connector_for"]
 
 
-def connector_for(method: str, cb=None):
+def connector_for(method: str, cb=None, loop_target: float | None = None):
     """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk (``runin``:
     the walk to a run-in, :mod:`.runin`; ``closed``: the run-in's steps closed-loop, shown
     from the observer the expert's own commands move), rendered
     for the case base's protocol version (its first episode's, else 19), within the limits of
-    its observed game's setup (:meth:`sequences.connecting.world.Limits.from_game`)."""
+    its observed game's setup (:meth:`sequences.connecting.world.Limits.from_game`).
+    ``loop_target`` (``closed`` only): the target after a closed loop is shown from the
+    loop's observer where that stands within this many metres of the recorded one
+    (sequences name it in their header: ``loop_target``); else as recorded."""
+    if loop_target is not None and method != "closed":
+        raise ValueError("loop_target is for the closed method")
     if method == "stimulus":
         return None
     episodes = getattr(cb, "episodes", ())
@@ -50,4 +55,5 @@ def connector_for(method: str, cb=None):
             return connect_world(start, end, alpha, version=version, limits=limits(alpha))
 
     connector.method = method  # what the sequences' headers name
+    connector.loop_target = loop_target
     return connector

@@ -69,8 +69,9 @@ DESIGN = {
         "ablate",
         "ablate_from",
         "last_see",
+        "loop_target",
     ),
-    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see"),
+    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see", "loop_target"),
     "depth": ("runs", "targets", "depths", "timing"),
 }
 
@@ -146,7 +147,7 @@ def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
             tuple(design["remove"]),
             design["score"],
             design.get("mode", "absolute"),
-            connector_for(design.get("method", "stimulus"), cb),
+            connector_for(design.get("method", "stimulus"), cb, design.get("loop_target")),
             control=bool(design.get("control", False)),
             ablate=tuple(design.get("ablate") or ()),
             ablate_from=design.get("ablate_from") or "jump",
@@ -161,7 +162,7 @@ def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
             design["context"],
             design["seed"],
             design["limit"],
-            connector=connector_for(design.get("method", "stimulus"), cb),
+            connector=connector_for(design.get("method", "stimulus"), cb, design.get("loop_target")),
             last_see=bool(design.get("last_see")),
         )])
     if exp == "depth":

@@ -131,6 +131,15 @@ def add_method_arg(p: argparse.ArgumentParser) -> None:
         "run-in: the target's own world rewound by the game's physics, or by that run-in "
         "closed-loop: the daemon moves the observer by the expert's own commands (docs/connectors.md)",
     )
+    p.add_argument(
+        "--loop-target",
+        type=float,
+        default=None,
+        metavar="M",
+        help="--method closed: the target after the loop is shown from the observer the expert's "
+        "commands moved where it stands within M metres of the recorded one (default: the "
+        "target as recorded)",
+    )
 
 
 def parse_env(items: list[str]) -> dict[str, str]:

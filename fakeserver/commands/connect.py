@@ -54,7 +54,7 @@ def main(args, rcss_words: list[str]) -> int:
     index = CaseIndex(cb)
     sequences = connect_problems(
         index, [(pid, p) for pid, p, _rec in targets], args.alpha, args.context, args.mode,
-        connector=connector_for(args.method, cb),
+        connector=connector_for(args.method, cb, args.loop_target),
         leads=[rec.get("lead", ()) if args.last_see else () for _pid, _p, rec in targets],
     )
     write_sequences(args.output, sequences)

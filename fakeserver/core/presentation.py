@@ -33,7 +33,7 @@ from sequences.cases.scene import BodySense
 from sequences.cases.seqfile import problem_to_json
 from sequences.connecting import closed
 from sequences.connecting.physics import BodyParams
-from sequences.connecting.world import localise
+from sequences.connecting.world import localise, world_of
 
 from ..bridge.render import hear_event, low_quality, see_tail, sense_body_event
 from ..bridge.view import see_from
@@ -157,29 +157,48 @@ class Presenter:
             loop = closed.after(running, client.progress.ran, before, params) if goes_on else closed.begin(
                 script, problem.scene.body, params
             )
-            session = client.session
-            sense = attrs.evolve(problem.scene.body, view_width=session.view_width, view_quality=session.view_quality)
-            st = closed.view(loop, script, sense)
-            version = client.slot.version
-            scene = render_step(st, version, session.synch_see)
-            template = SenseBodyTemplate.of(sense_body_event(0, scene.body), version)
-            as_shown = attrs.evolve(problem, scene=scene)
-            line = orjson.dumps(problem_to_json(as_shown, step)).decode("utf-8")
-            ball = next((o.dist for o in scene.objects or () if o.kind == "ball" and o.dist is not None), None)
-            observer = closed.offset(loop, script.pose[0], script.pose[1])
-            shown = LoopShown(scene, template, (as_shown, line), ball, observer)
+            shown = self._looped(client, problem, script, loop, step, closed.offset(loop, *script.pose[:2]))
             shows.loop = (feed.number, step, loop, script)
-        elif goes_on and facts is not None:  # the problem after a loop: shown as recorded
+        elif goes_on and facts is not None:  # the problem after a loop
             loop = closed.after(running, client.progress.ran, before, self.physics_of(feed))
             problem: Problem = feed.problems[step]
             pose = localise(problem.scene) if problem.scene.objects is not None else None
             observer = None if pose is None else closed.offset(loop, pose.x, pose.y)
-            shown = LoopShown(None, None, None, None, observer)
+            tolerance = self.loop_target_of(feed)
+            if observer is not None and tolerance is not None and observer <= tolerance:
+                # its world seen from where the loop's observer stands
+                shown = self._looped(client, problem, closed.script_of(world_of(problem.scene, pose)), loop, step, observer)
+            else:  # shown as recorded
+                shown = LoopShown(None, None, None, None, observer)
             shows.loop = (None, -1, None, None)
         elif running is not None:
             shows.loop = (None, -1, None, None)
         shows.loop_shown = (presenting, shown)
         return shown
+
+    @staticmethod
+    def _looped(client, problem, script, loop, step: int, observer: float) -> LoopShown:
+        """``script`` shown from the loop's observer, rendered by rcssserver's visual rules
+        for the client (its version, view mode, synch see)."""
+        session = client.session
+        sense = attrs.evolve(problem.scene.body, view_width=session.view_width, view_quality=session.view_quality)
+        st = closed.view(loop, script, sense)
+        version = client.slot.version
+        scene = render_step(st, version, session.synch_see)
+        template = SenseBodyTemplate.of(sense_body_event(0, scene.body), version)
+        as_shown = attrs.evolve(problem, scene=scene, world=script)
+        line = orjson.dumps(problem_to_json(as_shown, step)).decode("utf-8")
+        ball = next((o.dist for o in scene.objects or () if o.kind == "ball" and o.dist is not None), None)
+        return LoopShown(scene, template, (as_shown, line), ball, observer)
+
+    @staticmethod
+    def loop_target_of(feed) -> float | None:
+        """How near (m) the loop's observer must stand to the recorded one for the target
+        after a loop to be shown from it (the header's ``loop_target``; None: as recorded)."""
+        for k, v in feed.sequence.header.extra:
+            if k == "loop_target":
+                return float(v)
+        return None
 
     def physics_of(self, feed) -> BodyParams:
         """The game physics of a feed's sequence (its header's observed game and player)."""

@@ -355,6 +355,11 @@ def connect_problems(
                         ("method", method_of(connector)),
                         ("context", context),
                         *((("lead", len(lead)),) if lead else ()),
+                        *(
+                            (("loop_target", float(connector.loop_target)),)
+                            if getattr(connector, "loop_target", None) is not None
+                            else ()
+                        ),
                     ),
                 ),
                 tuple(problems),

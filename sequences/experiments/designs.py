@@ -185,6 +185,13 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
     return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(_played(e.cases)))]
 
 
+def _loop_target(connector) -> dict:
+    """A closed-loop connector's tolerance for showing the target from the loop's observer,
+    as a header names it (``loop_target``; nothing where it has none)."""
+    tol = getattr(connector, "loop_target", None)
+    return {} if tol is None else {"loop_target": float(tol)}
+
+
 def target_class(case) -> str:
     """Which class of target a case is, for where the gap lies (the report's table): with a
     see of its own or not, in play on or in another play mode."""
@@ -233,6 +240,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             method=method_of(tag["connector"]),
             target_class=target_class(kept[-1]),
             **({"lead": len(lead)} if lead else {}),
+            **_loop_target(tag["connector"]),
             **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )
         out.append(Trial("connecting", condition, run, seq))
@@ -395,7 +403,8 @@ def mining_trials(
                 tid = f"mining/r00/{condition}/{key}"
                 trials.append(
                     Trial(
-                        "mining", condition, 0, _tagged(seq, tid, "mining", condition, 0, rare=rare)
+                        "mining", condition, 0,
+                        _tagged(seq, tid, "mining", condition, 0, rare=rare, **_loop_target(connector)),
                     )
                 )
     return _shuffled(trials, rng)
