@@ -120,6 +120,12 @@ def test_a_round_puts_the_rare_problems_first_then_the_least_covered():
     # a problem an earlier round put is not put again (rare ones stay rare for a while)
     again = select_targets(3, mined, runtime, limit=None, asked={"sec:2", "sec:1"})
     assert sorted(t.source for t in again) == ["poi-0:poi-0", "sec:0", "sec:3"]
+    # a see-less problem keeps its lead (the see it is decided on), mined or from a file
+    see = Problem(Scene(()), 1, role="connecting")
+    led = [(*mined[0], [see]), *mined[1:]]
+    runtime = [(runtime[0][0], runtime[0][1], {**runtime[0][2], "lead": (see,)})]
+    leads = {t.source: t.lead for t in select_targets(4, led, runtime, limit=None)}
+    assert leads == {"sec:0": (see,), "sec:1": (), "sec:2": (), "sec:3": (), "poi-0:poi-0": (see,)}
 
 
 def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_one(tmp_path, monkeypatch):
