@@ -211,3 +211,29 @@ def test_the_target_is_shown_from_the_loops_observer_within_the_tolerance(helios
     assert target.problem.scene.objects != seq.problems[-1].scene.objects  # seen from elsewhere
     assert target.problem.scene.body.speed != seq.problems[-1].scene.body.speed  # its own motion
     assert target.answer == seq.problems[-1].answer  # scored as before
+
+
+def test_the_closed_run_in_keeps_what_the_target_does_not_see_moving_on():
+    from sequences.connecting.runin import advance, rewind, with_unseen
+    from sequences.connecting.world import Pose, World
+
+    ball = SeenObject("ball", dist=1.0, dir=0.0)
+    mate = SeenObject("player", team="T", unum=9, dist=5.0, dir=10.0)
+    behind = SeenObject("player", team="O", unum=4, dist=8.0, dir=170.0)
+    sense = BodySense()
+
+    def world(objects, xy, vel):
+        n = len(objects)
+        return World(Pose(0.0, 0.0, 0.0), (0.0, 0.0), tuple(objects), np.array(xy, float).reshape(n, 2),
+                     np.array(vel, float).reshape(n, 2), np.full(n, np.nan), sense)  # fmt: skip
+
+    start = world([ball, mate, behind], [[1, 0], [5, 1], [-8, 0]], [[0.5, 0], [0.1, 0], [0.2, 0.1]])
+    end = world([ball, mate], [[4, 0], [6, 1]], [[0.4, 0], [0.1, 0]])
+    run = rewind(end, 3)
+    got = with_unseen(run, start, end, first=5)
+    later = advance(start, 7)
+    for k, st in enumerate(got):
+        assert st.objects == (ball, mate, behind)  # the target's two, and the one behind
+        assert np.allclose(st.xy[:2], run[k].xy)  # the target's as rewound
+        assert np.allclose(st.xy[2], later[5 + k - 1].xy[2])  # the other moved on to that cycle
+    assert with_unseen(run, end, end, first=5) == run  # nothing unseen: the run-in as it was

@@ -9,7 +9,7 @@ import attrs
 
 from sequences.cases.problem import Problem
 from sequences.connecting.closed import script_of
-from sequences.connecting.runin import Physics, advance, as_world, rewind
+from sequences.connecting.runin import Physics, advance, as_world, rewind, with_unseen
 from sequences.connecting.world import Limits, walk, world_of
 
 from .world import guess_synch_see, render_step
@@ -48,8 +48,9 @@ def connect_runin(
 
     ``closed``: the run-in's steps are closed-loop (each carries its world,
     :func:`sequences.connecting.closed.script_of`; the daemon shows it from the observer the
-    expert's own commands moved, :mod:`sequences.connecting.closed`); the walk before them
-    is shown as made.
+    expert's own commands moved, :mod:`sequences.connecting.closed`), their worlds with the
+    start's objects the end does not see, moved on (:func:`sequences.connecting.runin.with_unseen`:
+    the expert is shown them where it looks); the walk before them is shown as made.
 
     None where the end has a see that cannot be localised (Algorithm 1 bridges it); none
     where the end has no see and the cycles are not known."""
@@ -73,6 +74,10 @@ def connect_runin(
         # with the cycles known, the walk takes those the run-in leaves (K = 1: no step)
         k = None if cycles is None else cycles - n
         steps = [] if a is None else walk(a, as_world(run[0]) if run else b, limits or Limits(alpha=alpha), k)
+        if closed and a is not None:
+            # a closed loop shows what the expert looks at: the start's objects the end
+            # does not see are there too, moved on
+            run = with_unseen(run, a, b, len(steps) + 1, physics)
         steps += run
         looped = len(run) if closed else 0
     # as Algorithm 1's and the world walk's: the end's time and play mode

@@ -32,9 +32,9 @@ from __future__ import annotations
 import attrs
 import numpy as np
 
-from .world import Pose, Step, World, player_types
+from .world import Pose, Step, World, match_objects, player_types
 
-__all__ = ["Physics", "rewind", "advance", "as_world"]
+__all__ = ["Physics", "rewind", "advance", "as_world", "with_unseen"]
 
 
 @attrs.frozen
@@ -135,3 +135,34 @@ def _capped(v: np.ndarray, top: float) -> np.ndarray:
 def as_world(step: Step) -> World:
     """A step as a world (to walk to it)."""
     return World(step.pose, step.v, step.objects, step.xy, step.vel, step.body, step.sense)
+
+
+def with_unseen(run: list[Step], start: World, end: World, first: int, physics: Physics | None = None) -> list[Step]:
+    """The run-in's steps with what the end does not see: the start's balls and players
+    that match none of the end's (:func:`sequences.connecting.world.match_objects`), moved
+    on from the start by the game's rules (:func:`advance`) to each step's cycle (``first``:
+    the first step's, counted from the start). The run-in rewinds only what the target
+    sees; an expert that turns its head on its way (a closed loop shows it where it looks)
+    would have seen the rest."""
+    pairs = match_objects(start, end)
+    extra = [i for i, j in pairs if j is None]
+    if not extra or not run:
+        return run
+    if first < 1:
+        raise ValueError(f"the run-in's first step comes 1 or more cycles after the start, not {first}")
+    moved = advance(start, first + len(run) - 1, physics)
+    out = []
+    for k, st in enumerate(run):
+        w = moved[first + k - 1]  # the start's world that many cycles on
+        out.append(
+            Step(
+                st.pose,
+                st.v,
+                (*st.objects, *(start.objects[i] for i in extra)),
+                np.vstack([st.xy.reshape(-1, 2), w.xy[extra]]),
+                np.vstack([st.vel.reshape(-1, 2), w.vel[extra]]),
+                np.concatenate([st.body, start.body[extra]]),
+                st.sense,
+            )
+        )
+    return out

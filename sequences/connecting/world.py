@@ -34,7 +34,7 @@ import numpy as np
 from ..cases.field import LANDMARKS
 from ..cases.scene import BodySense, Scene, SeenObject
 
-__all__ = ["Pose", "World", "Limits", "localise", "world_of", "walk", "steps_needed", "landmark_xy"]
+__all__ = ["Pose", "World", "Limits", "localise", "world_of", "walk", "steps_needed", "landmark_xy", "match_objects"]
 
 _LANDMARK_XY = {(lm.kind, lm.marker): (lm.x, lm.y) for lm in LANDMARKS}
 
@@ -199,7 +199,7 @@ class Limits:
         return max(1e-6, min(self.alpha * self.angle_range, self.turn))
 
 
-def _match(a: World, b: World) -> list[tuple[int | None, int | None]]:
+def match_objects(a: World, b: World) -> list[tuple[int | None, int | None]]:
     """Pairs (index in a, index in b) of the same objects: the ball with the ball, players of
     the same team and unum, the rest of each kind and team by least total distance; None on
     one side for the unmatched."""
@@ -238,7 +238,7 @@ def _match(a: World, b: World) -> list[tuple[int | None, int | None]]:
 
 def steps_needed(a: World, b: World, limits: Limits, pairs=None) -> int:
     """The least K such that no quantity moves more than its bound in a step."""
-    pairs = _match(a, b) if pairs is None else pairs
+    pairs = match_objects(a, b) if pairs is None else pairs
     need = [
         math.hypot(b.pose.x - a.pose.x, b.pose.y - a.pose.y) / limits.position("self"),
         abs(_norm(b.pose.body - a.pose.body)) / limits.angle(),
@@ -295,7 +295,7 @@ def walk(a: World, b: World, limits: Limits | None = None, k_steps: int | None =
     that keeps every step within ``limits``, or ``k_steps`` where given (the cycles that
     really passed between the two)."""
     limits = limits or Limits()
-    pairs = _match(a, b)
+    pairs = match_objects(a, b)
     if k_steps is None:
         k_steps = steps_needed(a, b, limits, pairs)
     elif k_steps < 1:
