@@ -237,3 +237,28 @@ def test_the_closed_run_in_keeps_what_the_target_does_not_see_moving_on():
         assert np.allclose(st.xy[:2], run[k].xy)  # the target's as rewound
         assert np.allclose(st.xy[2], later[5 + k - 1].xy[2])  # the other moved on to that cycle
     assert with_unseen(run, end, end, first=5) == run  # nothing unseen: the run-in as it was
+
+
+def test_a_pulled_loop_is_shown_on_its_way_to_the_plan_with_its_own_motion():
+    script = _script(x=2.0, y=1.0, head=90.0, neck=0.0)
+    sense = BodySense(capacity=130600.0, speed_dir=0.0, head_angle=0.0)
+    loop = closed.after(closed.begin(_script(), sense, P), Action("dash", (100.0,)), _script(), P)
+    free, half, full = (closed.view(loop, script, sense, pull) for pull in (0.0, 0.5, 1.0))
+    assert (free.pose.x, free.pose.y) == pytest.approx((0.6, 0.0))
+    assert (half.pose.x, half.pose.y, half.pose.body) == pytest.approx((1.3, 0.5, 45.0))
+    assert (full.pose.x, full.pose.y, full.pose.body) == pytest.approx((2.0, 1.0, 90.0))
+    assert free.sense.speed == half.sense.speed == full.sense.speed == 0.24  # its own motion
+
+
+def test_a_pulled_loop_arrives_where_the_plan_does(helios):
+    import attrs
+
+    seq, _ = _loop_sequence(helios)
+    seq = attrs.evolve(seq, header=attrs.evolve(seq.header, extra=(*seq.header.extra, ("loop_pull", 1.0))))
+    _core, _shown, _records, by_step = _present(seq, helios.version)
+    first = len(seq.problems) - 5
+    last = by_step[first + 3]
+    pose = localise(last.problem.scene)
+    plan = seq.problems[first + 3].world.pose
+    assert np.hypot(pose.x - plan[0], pose.y - plan[1]) < 0.4  # shown where the plan puts it
+    assert last.observer > 0.3  # while the loop's own observer ran ahead

@@ -18,7 +18,7 @@ from .world import connect_world
 __all__ = ["connector_for"]
 
 
-def connector_for(method: str, cb=None, loop_target: float | None = None):
+def connector_for(method: str, cb=None, loop_target: float | None = None, loop_pull: float | None = None):
     """None for Algorithm 1 (``stimulus``); for ``world`` the bridge's world walk (``runin``:
     the walk to a run-in, :mod:`.runin`; ``closed``: the run-in's steps closed-loop, shown
     from the observer the expert's own commands move), rendered
@@ -26,9 +26,13 @@ def connector_for(method: str, cb=None, loop_target: float | None = None):
     its observed game's setup (:meth:`sequences.connecting.world.Limits.from_game`).
     ``loop_target`` (``closed`` only): the target after a closed loop is shown from the
     loop's observer where that stands within this many metres of the recorded one
-    (sequences name it in their header: ``loop_target``); else as recorded."""
-    if loop_target is not None and method != "closed":
-        raise ValueError("loop_target is for the closed method")
+    (sequences name it in their header: ``loop_target``); else as recorded. ``loop_pull``
+    (``closed`` only): each closed step's observer is shown pulled that share of the way
+    towards the plan's, rising over the loop (header ``loop_pull``)."""
+    if (loop_target is not None or loop_pull is not None) and method != "closed":
+        raise ValueError("loop_target and loop_pull are for the closed method")
+    if loop_pull is not None and not 0.0 <= loop_pull <= 1.0:
+        raise ValueError(f"loop_pull is a share, 0 to 1, not {loop_pull}")
     if method == "stimulus":
         return None
     episodes = getattr(cb, "episodes", ())
@@ -56,4 +60,5 @@ def connector_for(method: str, cb=None, loop_target: float | None = None):
 
     connector.method = method  # what the sequences' headers name
     connector.loop_target = loop_target
+    connector.loop_pull = loop_pull
     return connector

@@ -70,8 +70,9 @@ DESIGN = {
         "ablate_from",
         "last_see",
         "loop_target",
+        "loop_pull",
     ),
-    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see", "loop_target"),
+    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see", "loop_target", "loop_pull"),
     "depth": ("runs", "targets", "depths", "timing"),
 }
 
@@ -147,7 +148,7 @@ def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
             tuple(design["remove"]),
             design["score"],
             design.get("mode", "absolute"),
-            connector_for(design.get("method", "stimulus"), cb, design.get("loop_target")),
+            connector_for(design.get("method", "stimulus"), cb, design.get("loop_target"), design.get("loop_pull")),
             control=bool(design.get("control", False)),
             ablate=tuple(design.get("ablate") or ()),
             ablate_from=design.get("ablate_from") or "jump",
@@ -162,7 +163,7 @@ def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
             design["context"],
             design["seed"],
             design["limit"],
-            connector=connector_for(design.get("method", "stimulus"), cb, design.get("loop_target")),
+            connector=connector_for(design.get("method", "stimulus"), cb, design.get("loop_target"), design.get("loop_pull")),
             last_see=bool(design.get("last_see")),
         )])
     if exp == "depth":

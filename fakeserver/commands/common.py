@@ -140,6 +140,15 @@ def add_method_arg(p: argparse.ArgumentParser) -> None:
         "commands moved where it stands within M metres of the recorded one (default: the "
         "target as recorded)",
     )
+    p.add_argument(
+        "--loop-pull",
+        type=float,
+        default=None,
+        metavar="P",
+        help="--method closed: each closed step's observer shown pulled this share (0 to 1) of the "
+        "way towards the plan's, rising over the loop, so that it arrives where the target was "
+        "recorded (default: where the expert's commands took it)",
+    )
 
 
 def parse_env(items: list[str]) -> dict[str, str]:

@@ -51,10 +51,15 @@ def main(args, rcss_words: list[str]) -> int:
     if not 0 < args.alpha <= 1:
         print("fakeserver connect: --alpha must be in (0, 1]", file=sys.stderr)
         return 2
+    try:
+        connector = connector_for(args.method, cb, args.loop_target, args.loop_pull)
+    except ValueError as exc:
+        print(f"fakeserver connect: {exc}", file=sys.stderr)
+        return 2
     index = CaseIndex(cb)
     sequences = connect_problems(
         index, [(pid, p) for pid, p, _rec in targets], args.alpha, args.context, args.mode,
-        connector=connector_for(args.method, cb, args.loop_target),
+        connector=connector,
         leads=[rec.get("lead", ()) if args.last_see else () for _pid, _p, rec in targets],
     )
     write_sequences(args.output, sequences)

@@ -82,7 +82,7 @@ def main(args, rcss_words: list[str]) -> int:
             args.alpha,
             args.id,
             args.context,
-            connector=connector_for(args.method, cb, args.loop_target),
+            connector=connector_for(args.method, cb, args.loop_target, args.loop_pull),
         )
     except (KeyError, ValueError) as exc:
         print(f"fakeserver sequence: {exc.args[0] if exc.args else exc}", file=sys.stderr)

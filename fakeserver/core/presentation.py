@@ -157,7 +157,9 @@ class Presenter:
             loop = closed.after(running, client.progress.ran, before, params) if goes_on else closed.begin(
                 script, problem.scene.body, params
             )
-            shown = self._looped(client, problem, script, loop, step, closed.offset(loop, *script.pose[:2]))
+            shown = self._looped(
+                client, problem, script, loop, step, closed.offset(loop, *script.pose[:2]), self._pull(feed, step)
+            )
             shows.loop = (feed.number, step, loop, script)
         elif goes_on and facts is not None:  # the problem after a loop
             loop = closed.after(running, client.progress.ran, before, self.physics_of(feed))
@@ -176,13 +178,31 @@ class Presenter:
         shows.loop_shown = (presenting, shown)
         return shown
 
+    def _pull(self, feed, step: int) -> float:
+        """How far a closed step's observer is shown pulled towards the plan's (the header's
+        ``loop_pull``, None or 0: not at all): rising to it over the loop, at its last step
+        the whole of it, so that a loop arrives where the target was recorded."""
+        pull = None
+        for k, v in feed.sequence.header.extra:
+            if k == "loop_pull":
+                pull = float(v)
+        if not pull:
+            return 0.0
+        first, last = step, step
+        while first > 0 and feed.facts(first - 1).closed_loop:
+            first -= 1
+        while last + 1 < len(feed.problems) and feed.facts(last + 1).closed_loop:
+            last += 1
+        return pull * (step - first + 1) / (last - first + 1)
+
     @staticmethod
-    def _looped(client, problem, script, loop, step: int, observer: float) -> LoopShown:
-        """``script`` shown from the loop's observer, rendered by rcssserver's visual rules
-        for the client (its version, view mode, synch see)."""
+    def _looped(client, problem, script, loop, step: int, observer: float, pull: float = 0.0) -> LoopShown:
+        """``script`` shown from the loop's observer (``pull``: that share of the way to the
+        plan's), rendered by rcssserver's visual rules for the client (its version, view
+        mode, synch see)."""
         session = client.session
         sense = attrs.evolve(problem.scene.body, view_width=session.view_width, view_quality=session.view_quality)
-        st = closed.view(loop, script, sense)
+        st = closed.view(loop, script, sense, pull)
         version = client.slot.version
         scene = render_step(st, version, session.synch_see)
         template = SenseBodyTemplate.of(sense_body_event(0, scene.body), version)

@@ -356,9 +356,9 @@ def connect_problems(
                         ("context", context),
                         *((("lead", len(lead)),) if lead else ()),
                         *(
-                            (("loop_target", float(connector.loop_target)),)
-                            if getattr(connector, "loop_target", None) is not None
-                            else ()
+                            (key, float(getattr(connector, key)))
+                            for key in ("loop_target", "loop_pull")
+                            if getattr(connector, key, None) is not None
                         ),
                     ),
                 ),

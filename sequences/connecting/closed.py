@@ -109,13 +109,22 @@ def after(loop: Loop, action: Action | None, before: WorldScript, params: BodyPa
     return Loop(moved, rolled, loop.steps + 1, kicks)
 
 
-def view(loop: Loop, script: WorldScript, sense: BodySense) -> Step:
+def view(loop: Loop, script: WorldScript, sense: BodySense, pull: float = 0.0) -> Step:
     """The step as the loop shows it: its observer (pose, velocity, body sense), the ball
-    and the players of ``script`` (the ball the loop's where the expert kicked it)."""
+    and the players of ``script`` (the ball the loop's where the expert kicked it).
+    ``pull``: the observer is shown that share of the way from the loop's place and body
+    direction to the plan's (0: where the commands took it; its motion and body sense are
+    the loop's either way), so that a loop can arrive where the target was recorded."""
     b = loop.body
     x, y = _one(b.x), _one(b.y)
     neck = _one(b.neck)
-    head = (_one(b.body) + neck + 180.0) % 360.0 - 180.0
+    body = _one(b.body)
+    if pull:
+        px, py, phead, pneck = script.pose
+        x, y = x + pull * (px - x), y + pull * (py - y)
+        turn = ((phead - pneck) - body + 180.0) % 360.0 - 180.0
+        body = body + pull * turn
+    head = (body + neck + 180.0) % 360.0 - 180.0
     st = step_of(script, sense)
     if loop.ball is not None:
         k = _ball_of(script)

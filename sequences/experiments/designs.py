@@ -186,10 +186,15 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
 
 
 def _loop_target(connector) -> dict:
-    """A closed-loop connector's tolerance for showing the target from the loop's observer,
-    as a header names it (``loop_target``; nothing where it has none)."""
-    tol = getattr(connector, "loop_target", None)
-    return {} if tol is None else {"loop_target": float(tol)}
+    """A closed-loop connector's options as a header names them: its tolerance for showing
+    the target from the loop's observer (``loop_target``) and how far it pulls the observer
+    towards the plan (``loop_pull``); nothing where it has none."""
+    out = {}
+    for key in ("loop_target", "loop_pull"):
+        value = getattr(connector, key, None)
+        if value is not None:
+            out[key] = float(value)
+    return out
 
 
 def target_class(case) -> str:
