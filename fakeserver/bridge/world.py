@@ -17,7 +17,6 @@ length decides, so a rendered see is one rcssserver can send, deterministically.
 
 from __future__ import annotations
 
-import attrs
 import numpy as np
 
 from sequences.cases.field import VISIBLE_DISTANCE, visible_angle
@@ -53,25 +52,26 @@ def _mover(
 ) -> SeenObject:
     dist = round(observed_distance(d, 0.1), 6)
     direction = float(round(a)) if version >= 6 else float(int(a))
-    if o.kind == "player":
-        far = d > UNUM_FAR
-        team = None if d > TEAM_FAR else o.team
-        unum = None if far else o.unum
-        seen = SeenObject(
-            "player", team=team, unum=unum, goalie=o.goalie and not far, dist=dist, dir=direction
-        )
-        if not far and version >= 4:
-            seen = attrs.evolve(
-                seen,
-                body=None if body_rel is None else float(round(body_rel)),
-                head=None if head_rel is None or version < 5 else float(round(head_rel)),
-            )
-    else:
-        seen = SeenObject("ball", dist=dist, dir=direction)
+    dist_chg = dir_chg = None
     if d <= VEL_FAR:
         dchg, achg = observed_changes(rel, relv, d, dist)
-        seen = attrs.evolve(seen, dist_chg=round(dchg, 6), dir_chg=round(achg, 6))
-    return seen
+        dist_chg, dir_chg = round(dchg, 6), round(achg, 6)
+    if o.kind != "player":
+        return SeenObject("ball", dist=dist, dir=direction, dist_chg=dist_chg, dir_chg=dir_chg)
+    far = d > UNUM_FAR
+    near = not far and version >= 4  # body and head directions shown
+    return SeenObject(
+        "player",
+        team=None if d > TEAM_FAR else o.team,
+        unum=None if far else o.unum,
+        goalie=o.goalie and not far,
+        dist=dist,
+        dir=direction,
+        dist_chg=dist_chg,
+        dir_chg=dir_chg,
+        body=None if not near or body_rel is None else float(round(body_rel)),
+        head=None if not near or head_rel is None or version < 5 else float(round(head_rel)),
+    )
 
 
 def render_step(step: Step, version: int = 19, synch_see: bool = False) -> Scene:
