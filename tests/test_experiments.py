@@ -312,6 +312,22 @@ def test_connecting_ends_in_the_see_a_seeless_target_is_decided_on(cb):
     )
 
 
+def test_mining_can_place_the_expert_as_the_player_who_faced_each_problem(cb):
+    import attrs
+
+    primary = CaseBase(cb.episodes[:1])
+    other = attrs.evolve(cb.episodes[1], unum=9, side="r", team="Other")
+    secondary = CaseBase((other,))
+    plain = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=10)
+    faced = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=10, as_faced=True)
+    assert [t.id for t in plain] == [t.id for t in faced]
+    for a, b in zip(plain, faced, strict=True):
+        assert a.sequence.problems == b.sequence.problems  # the same problems
+        first = cb.episodes[0]
+        assert (a.sequence.header.unum, a.sequence.header.side) == (first.unum, first.side)  # the nearest case's
+        assert (b.sequence.header.unum, b.sequence.header.side, b.sequence.header.team) == (9, "r", "Other")
+
+
 def test_a_problems_file_carries_the_lead_and_connect_uses_it(cb, tmp_path, capsys):
     from fakeserver.commands.cli import main as cli
     from sequences.active.mining import mine, read_problems, write_problems

@@ -174,6 +174,13 @@ def _mining_parser(esub) -> None:
         "runs on, clock going, to the case",
     )
     m.add_argument(
+        "--as-faced",
+        action="store_true",
+        default=None,
+        help="each trial names the secondary player who faced the problem (its unum, side, team "
+        "and game), so that --as-observed places the expert there, in that player's role",
+    )
+    m.add_argument(
         "--limit", type=int, default=None, help="at most N mined problems (and as many random)"
     )
     add_method_arg(m)

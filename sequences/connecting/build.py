@@ -300,6 +300,7 @@ def connect_problems(
     team: str | None = None,
     connector=None,
     leads=None,
+    players=None,
 ) -> list[Sequence]:
     """For each (id, problem of interest) in ``targets``, walk from the most similar known
     case to it: the case's ``context`` predecessors (warm-up, role ``context``), the case
@@ -310,7 +311,11 @@ def connect_problems(
     its own (:func:`see_lead`: its player's last see and the see-less cycles since, in
     order; empty for none). The connection then ends in the see's cycle, the lead runs on,
     clock going, to the target (role ``connecting``: shown, not scored), and the nearest
-    case is the one nearest the target with that see (:func:`lead_scene`)."""
+    case is the one nearest the target with that see (:func:`lead_scene`).
+
+    ``players``: for each target, the episode of the player who faced it (a secondary case
+    base's): the header names that player and its game (``--as-observed`` places the expert
+    there, in its role), not the nearest case's; None: the nearest case's."""
     if not len(index):
         raise ValueError("the case base is empty")
     targets = list(targets)
@@ -333,8 +338,10 @@ def connect_problems(
         connector=connector,
     )
     out = []
-    for (target_id, target), match, episode, start, bridge, lead in zip(
-        targets, found, episodes, starts, bridges, leads, strict=True
+    if players is not None and len(players) != len(targets):
+        raise ValueError(f"{len(players)} players for {len(targets)} targets")
+    for k, ((target_id, target), match, episode, start, bridge, lead) in enumerate(
+        zip(targets, found, episodes, starts, bridges, leads, strict=True)
     ):
         source = match.case
         warm = case_problems(episode.predecessors(source.index, context), "context")
@@ -344,7 +351,7 @@ def connect_problems(
             Sequence(
                 episode_header(
                     f"connect:{target_id}",
-                    episode,
+                    episode if players is None or players[k] is None else players[k],
                     "connect",
                     alpha=alpha,
                     source_case=source.key,

@@ -366,6 +366,7 @@ def mining_trials(
     index: CaseIndex | None = None,
     connector=None,
     last_see: bool = False,
+    as_faced: bool = False,
 ) -> list[Trial]:
     """Section 6.3: the secondary cases whose action is ``rare`` (``mined``; at most
     ``limit``, drawn at random when there are more), against as many secondary cases drawn at
@@ -373,7 +374,10 @@ def mining_trials(
     case's predecessors first) at ``alpha``. ``last_see``: a case of a cycle without a see
     (its own holds no world, no ball, to answer from) is shown after the see its player last
     had, in that see's cycle, and the see-less cycles since (:func:`see_lead`): the
-    connection ends in the see's cycle and runs on, clock going, to the case."""
+    connection ends in the see's cycle and runs on, clock going, to the case. ``as_faced``:
+    each trial's header names the secondary player who faced the problem and its game (so
+    that ``--as-observed`` places the expert there, in that player's role), not the nearest
+    primary case's."""
     rng = _rng(seed, "mining", 0)
     cases = []  # (episode, case, its lead)
     for e in secondary.episodes:
@@ -395,13 +399,16 @@ def mining_trials(
         # the observer's team per problem (which players are teammates for the similarity)
         by_team = defaultdict(list)
         leads = defaultdict(list)
+        faced = defaultdict(list)
         for j, tgt in zip(chosen, targets, strict=True):
             by_team[cases[j][0].team].append(tgt)
             leads[cases[j][0].team].append(case_problems(cases[j][2], "connecting"))
+            faced[cases[j][0].team].append(cases[j][0])
         for team, group in by_team.items():
             for t, seq in enumerate(
                 connect_problems(
-                    index, group, alpha, context, team=team, connector=connector, leads=leads[team]
+                    index, group, alpha, context, team=team, connector=connector, leads=leads[team],
+                    players=faced[team] if as_faced else None,
                 )
             ):
                 key = group[t][0]
