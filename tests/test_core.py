@@ -425,38 +425,3 @@ def test_the_synch_barrier_waits_only_for_clients_sent_the_cycles_think():
     core.think(a)
     core.think(b)
     assert sorted(core.waiting_for_done()) == sorted([a, b])  # from its first whole cycle on
-
-
-@pytest.mark.parametrize("idle_first", [0, 1])
-def test_a_problem_without_a_see_shows_the_latest_see_of_its_sequence(idle_first):
-    """Follow timing: the agent's own view schedule (synch see, normal view: every other
-    cycle) decides which cycles get a see; a due cycle whose problem has none shows the
-    latest see of its sequence, also one the schedule did not show in its own cycle."""
-    from fakeserver.bridge.render import seen_objects
-    from fakeserver.protocol import See
-    from sequences.cases.problem import Problem, Sequence, SequenceHeader
-    from sequences.cases.scene import BodySense, Scene, SeenObject
-
-    def scene(d):
-        return Scene((SeenObject("flag", ("c",), dist=d, dir=0.0),), BodySense(capacity=130600.0)) if d else Scene(None, BodySense(capacity=130600.0))
-
-    dists = [10.0, None, 20.0, None, None, 30.0, None]
-    seq = Sequence(SequenceHeader("s", team="T"), tuple(Problem(scene(d), 100 + i) for i, d in enumerate(dists)))
-    core = ServerCore()
-    conn = ClientConnection(18)  # v18: synch see
-    got = core.receive_init_port(ADDR, conn.send(Init("T", 18.0)))
-    cid = next(o.client for o in got.outputs if isinstance(o, Opened))
-    for k in range(idle_first):
-        core.begin_cycle(k)
-    feed = core.queue.new(seq, "t", None)
-    core.queue.enqueue(feed)
-    shown = []
-    for k in range(idle_first, idle_first + len(dists)):
-        sends = [conn.receive_datagram(s.data) for s in core.begin_cycle(k).sends if isinstance(s, Send) and s.client == cid]
-        sees = [seen_objects(m)[0].dist for m in sends if isinstance(m, See)]
-        shown.append(sees[0] if sees else None)
-    # every other cycle a see; each the newest world of the sequence at its cycle
-    newest = [next(d for d in dists[: i + 1][::-1] if d) for i in range(len(dists))]
-    has = [d is not None for d in shown]
-    assert has in ([i % 2 == 0 for i in range(len(dists))], [i % 2 == 1 for i in range(len(dists))]), shown
-    assert all(d == newest[i] for i, d in enumerate(shown) if d is not None), (shown, newest)

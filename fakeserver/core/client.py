@@ -84,12 +84,9 @@ class Showing:
     ball_dist: float | None = None
     #: whether a kick runs this cycle, where the recording says (None: by ``ball_dist``)
     kick_runs: bool | None = None
-    #: (feed number, see text, step) of the last see shown with objects in it
-    last_see: tuple = (None, None, -1)
-    #: (feed number, step) of the latest problem shown that has a see, shown or not (the
-    #: agent's view schedule decides which cycles get one): a problem without a see of its
-    #: own shows the latest world of its sequence
-    latest_see: tuple = (None, -1)
+    #: (feed number, see text) of the last see shown with objects in it: a problem without
+    #: a see of its own shows the world as last shown, within its sequence
+    last_see: tuple = (None, None)
     #: replies to send right after the next sense_body (v8+ own hear, relayed hears)
     after_sense_body: list = attrs.Factory(list)
     #: the ``presenting`` last looked up, and its problem's facts

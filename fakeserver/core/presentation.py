@@ -3,7 +3,7 @@
 Sans-IO like the rest of the core: each of :class:`Presenter`'s methods that make a part of
 the cycle returns the datagrams (bytes) to send to the client, in order, and changes only
 what the client is shown (its :class:`~.client.Showing`: its wire time, the play mode it
-last heard, the see it was last shown and the latest of its sequence, the hears due after its sense_body); this module is
+last heard, the see it was last shown, the hears due after its sense_body); this module is
 the only writer of that part.
 
 Per cycle and client, in rcssserver's order: the referee's hears that opened the cycle (a new
@@ -254,7 +254,6 @@ class Presenter:
         else:
             if problem.has_see:  # else the ball is where the last see had it
                 shows.ball_dist = client.progress.presenting[0].ball_dist(client.progress.presenting[1])
-                shows.latest_see = (client.progress.presenting[0].number, client.progress.presenting[1])
             # a kick runs, and counts in sense_body, where the recording says it ran on the
             # real server (CMUnited-lineage agents send a kick again when the counter says the
             # last one did not run); the ball moves between sees, so the last see's distance
@@ -399,16 +398,11 @@ class Presenter:
                 tail = see_tail(low_quality(objects) if low else objects, version)
             else:
                 tail = feed.tail(step, version, low)
-            if tail is None:  # no see in this problem: the latest world of its sequence
-                shown_in, last, shown_step = shows.last_see
-                newest_in, newest = shows.latest_see
-                if newest_in == feed.number and (shown_in != feed.number or newest > shown_step):
-                    # a see the agent's view schedule did not show in its own cycle
-                    tail = feed.tail(newest, version, low)
-                else:
-                    tail = last if shown_in == feed.number else None
+            if tail is None:  # no see in this problem: the world as last shown in its sequence
+                shown_in, last = shows.last_see
+                tail = last if shown_in == feed.number else None
             else:
-                shows.last_see = (feed.number, tail, step)
+                shows.last_see = (feed.number, tail)
         if tail is None:
             tail = self.idle_tail(client)
         elif shows.seen_for is not presenting:  # a held problem's answer may come from now on
