@@ -328,6 +328,22 @@ def test_mining_can_place_the_expert_as_the_player_who_faced_each_problem(cb):
         assert (b.sequence.header.unum, b.sequence.header.side, b.sequence.header.team) == (9, "r", "Other")
 
 
+def test_mining_s_control_shows_each_problem_after_its_own_history(cb):
+    primary = CaseBase(cb.episodes[:1])
+    secondary = CaseBase(cb.episodes[1:])
+    trials = X.mining_trials(primary, secondary, rare="kick", seed=0, limit=8, context=5, own_history=True)
+    assert {t.condition for t in trials} == {"mined", "random"} and len(trials) == 16
+    e = secondary.episodes[0]
+    for t in trials:
+        *before, target = t.sequence.problems
+        index = int(t.sequence.header.target.rsplit(":", 1)[1])
+        assert [p.scene for p in before] == [c.scene for c in e.predecessors(index, 5)]
+        assert target.scene == e.cases[index].scene and target.role == "target"
+        assert t.sequence.header.unum == e.unum  # as the player who faced it
+        if t.condition == "mined":
+            assert target.answer.name == "kick"
+
+
 def test_a_problems_file_carries_the_lead_and_connect_uses_it(cb, tmp_path, capsys):
     from fakeserver.commands.cli import main as cli
     from sequences.active.mining import mine, read_problems, write_problems

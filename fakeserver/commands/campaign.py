@@ -72,7 +72,7 @@ DESIGN = {
         "loop_target",
         "loop_pull",
     ),
-    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see", "loop_target", "loop_pull", "as_faced"),
+    "mining": ("rare", "alpha", "context", "limit", "method", "timing", "last_see", "loop_target", "loop_pull", "as_faced", "own_history"),
     "depth": ("runs", "targets", "depths", "timing"),
 }
 
@@ -166,6 +166,7 @@ def _design_units(design: dict, cb, secondary=None) -> Iterator[list]:
             connector=connector_for(design.get("method", "stimulus"), cb, design.get("loop_target"), design.get("loop_pull")),
             last_see=bool(design.get("last_see")),
             as_faced=bool(design.get("as_faced")),
+            own_history=bool(design.get("own_history")),
         )])
     if exp == "depth":
         return iter([X.depth_trials(

@@ -181,6 +181,13 @@ def _mining_parser(esub) -> None:
         "and game), so that --as-observed places the expert there, in that player's role",
     )
     m.add_argument(
+        "--own-history",
+        action="store_true",
+        default=None,
+        help="the control of mining: no connection, each problem after its own --context cycles "
+        "of the secondary episode, as the player who faced it",
+    )
+    m.add_argument(
         "--limit", type=int, default=None, help="at most N mined problems (and as many random)"
     )
     add_method_arg(m)

@@ -367,6 +367,7 @@ def mining_trials(
     connector=None,
     last_see: bool = False,
     as_faced: bool = False,
+    own_history: bool = False,
 ) -> list[Trial]:
     """Section 6.3: the secondary cases whose action is ``rare`` (``mined``; at most
     ``limit``, drawn at random when there are more), against as many secondary cases drawn at
@@ -377,7 +378,9 @@ def mining_trials(
     connection ends in the see's cycle and runs on, clock going, to the case. ``as_faced``:
     each trial's header names the secondary player who faced the problem and its game (so
     that ``--as-observed`` places the expert there, in that player's role), not the nearest
-    primary case's."""
+    primary case's. ``own_history``: no connection at all, the control of mining: each
+    problem after its own ``context`` cycles of the secondary episode, as the player who
+    faced it (what the expert answers with the history the problem really had)."""
     rng = _rng(seed, "mining", 0)
     cases = []  # (episode, case, its lead)
     for e in secondary.episodes:
@@ -392,8 +395,20 @@ def mining_trials(
     drawn = sorted(
         rng.choice(len(cases), size=len(mined), replace=len(cases) < len(mined)).tolist()
     )
-    index = index if index is not None else CaseIndex(primary)
     trials = []
+    if own_history:
+        for condition, chosen in (("mined", mined), ("random", drawn)):
+            for j in chosen:
+                e, c = cases[j][0], cases[j][1]
+                before = e.predecessors(c.index, context)
+                problems = (*case_problems(before, "context"), case_problem(c, after=before[-1] if before else None))
+                tid = f"mining/r00/{condition}/{c.key}"
+                header = episode_header(tid, e, "experiment", target=c.key, extra=(("own_history", True),))
+                trials.append(
+                    Trial("mining", condition, 0, _tagged(Sequence(header, problems), tid, "mining", condition, 0, rare=rare))
+                )
+        return _shuffled(trials, rng)
+    index = index if index is not None else CaseIndex(primary)
     for condition, chosen in (("mined", mined), ("random", drawn)):
         targets = [(cases[j][1].key, case_problem(cases[j][1])) for j in chosen]
         # the observer's team per problem (which players are teammates for the similarity)
