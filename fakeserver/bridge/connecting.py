@@ -31,6 +31,8 @@ def connector_for(method: str, cb=None, loop_target: float | None = None, loop_p
     towards the plan's, rising over the loop (header ``loop_pull``)."""
     if (loop_target is not None or loop_pull is not None) and method != "closed":
         raise ValueError("loop_target and loop_pull are for the closed method")
+    if loop_target is not None and not loop_target >= 0.0:
+        raise ValueError(f"loop_target is a distance in metres, 0 or more, not {loop_target}")
     if loop_pull is not None and not 0.0 <= loop_pull <= 1.0:
         raise ValueError(f"loop_pull is a share, 0 to 1, not {loop_pull}")
     if method == "stimulus":
