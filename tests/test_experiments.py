@@ -344,6 +344,19 @@ def test_mining_s_control_shows_each_problem_after_its_own_history(cb):
             assert target.answer.name == "kick"
 
 
+def test_the_closed_loops_options_reach_every_trials_header(cb):
+    from fakeserver.bridge.connecting import connector_for
+
+    closed = connector_for("closed", cb, loop_target=0.5, loop_pull=1.0)
+    conn = X.connecting_trials(cb, runs=1, per_run=3, seed=1, connector=closed)
+    mine = X.mining_trials(CaseBase(cb.episodes[:1]), CaseBase(cb.episodes[1:]), limit=3, connector=closed)
+    for t in conn + mine:
+        extra = dict(t.sequence.header.extra)
+        assert (extra["loop_target"], extra["loop_pull"], extra["method"]) == (0.5, 1.0, "closed"), t.id
+    with pytest.raises(ValueError, match="closed method"):
+        connector_for("runin", cb, loop_pull=0.5)
+
+
 def test_a_problems_file_carries_the_lead_and_connect_uses_it(cb, tmp_path, capsys):
     from fakeserver.commands.cli import main as cli
     from sequences.active.mining import mine, read_problems, write_problems

@@ -21,7 +21,7 @@ from ..cases.problem import Problem, Sequence, SequenceHeader
 from ..store.search import CaseIndex
 from .connectors import SceneTable, connect_many
 
-__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
 
 
 def case_problem(
@@ -234,6 +234,18 @@ def _cut_problems(cases, before, cut, every, connect, alpha, episode, connector)
     return problems
 
 
+def loop_options(connector) -> dict:
+    """A closed-loop connector's options as a sequence header names them: its tolerance for
+    showing the target from the loop's observer (``loop_target``) and how far it pulls the
+    observer towards the plan (``loop_pull``); nothing where it has none."""
+    out = {}
+    for key in ("loop_target", "loop_pull"):
+        value = getattr(connector, key, None)
+        if value is not None:
+            out[key] = float(value)
+    return out
+
+
 def method_of(connector) -> str:
     """What a sequence header names a connector: ``stimulus`` for Algorithm 1 (None), else
     the connector's ``method`` (``world`` where it says none)."""
@@ -362,11 +374,7 @@ def connect_problems(
                         ("method", method_of(connector)),
                         ("context", context),
                         *((("lead", len(lead)),) if lead else ()),
-                        *(
-                            (key, float(getattr(connector, key)))
-                            for key in ("loop_target", "loop_pull")
-                            if getattr(connector, key, None) is not None
-                        ),
+                        *loop_options(connector).items(),
                     ),
                 ),
                 tuple(problems),

@@ -40,6 +40,7 @@ from ..connecting.build import (
     case_problems,
     connect_problems,
     episode_header,
+    loop_options,
     method_of,
     see_lead,
     seen_last,
@@ -185,18 +186,6 @@ def _eligible(cb: CaseBase, before: int) -> list[tuple[int, int]]:
     return [(n, i) for n, e in enumerate(cb.episodes) for i in range(before, len(_played(e.cases)))]
 
 
-def _loop_target(connector) -> dict:
-    """A closed-loop connector's options as a header names them: its tolerance for showing
-    the target from the loop's observer (``loop_target``) and how far it pulls the observer
-    towards the plan (``loop_pull``); nothing where it has none."""
-    out = {}
-    for key in ("loop_target", "loop_pull"):
-        value = getattr(connector, key, None)
-        if value is not None:
-            out[key] = float(value)
-    return out
-
-
 def target_class(case) -> str:
     """Which class of target a case is, for where the gap lies (the report's table): with a
     see of its own or not, in play on or in another play mode."""
@@ -245,7 +234,7 @@ def _connecting_pair(episode, kept, steps, role, name, run, tag, whole=None) -> 
             method=method_of(tag["connector"]),
             target_class=target_class(kept[-1]),
             **({"lead": len(lead)} if lead else {}),
-            **_loop_target(tag["connector"]),
+            **loop_options(tag["connector"]),
             **({"ablated": condition.removeprefix("ablate-")} if condition.startswith("ablate-") else {}),
         )
         out.append(Trial("connecting", condition, run, seq))
@@ -431,7 +420,7 @@ def mining_trials(
                 trials.append(
                     Trial(
                         "mining", condition, 0,
-                        _tagged(seq, tid, "mining", condition, 0, rare=rare, **_loop_target(connector)),
+                        _tagged(seq, tid, "mining", condition, 0, rare=rare),  # connect_problems names the loop's options
                     )
                 )
     return _shuffled(trials, rng)
