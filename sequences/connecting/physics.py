@@ -45,7 +45,7 @@ import attrs
 import numpy as np
 
 from ..cases.problem import Action
-from .world import player_types
+from .world import norm_deg, player_types
 
 __all__ = ["BodyParams", "Body", "Ball", "Commands", "commands_of", "step", "sensed", "kickable"]
 
@@ -189,7 +189,7 @@ class Body:
 
     @property
     def head(self) -> np.ndarray:
-        return _norm(self.body + self.neck)
+        return norm_deg(self.body + self.neck)
 
     @property
     def speed(self) -> np.ndarray:
@@ -255,7 +255,7 @@ def step(body: Body, cmd: Commands, p: BodyParams, ball: Ball | None = None) -> 
     speed = body.speed
     # turn: by the speed the cycle began with
     moment = np.clip(cmd.turn, p.min_moment, p.max_moment)
-    turned = _norm(body.body + moment / (1.0 + p.inertia_moment * speed))
+    turned = norm_deg(body.body + moment / (1.0 + p.inertia_moment * speed))
     angle = np.where(np.isnan(cmd.turn), body.body, turned)
     # turn_neck, with any body command
     neck_moment = np.clip(np.nan_to_num(cmd.neck), p.min_neck_moment, p.max_neck_moment)
@@ -299,7 +299,7 @@ def step(body: Body, cmd: Commands, p: BodyParams, ball: Ball | None = None) -> 
     kpow = np.clip(np.nan_to_num(cmd.kick_power), p.min_power, p.max_power)
     kdir = np.clip(np.nan_to_num(cmd.kick_dir), p.min_moment, p.max_moment)
     rx, ry = ball.x - body.x, ball.y - body.y
-    dir_diff = np.abs(_norm(np.degrees(np.arctan2(ry, rx)) - body.body))
+    dir_diff = np.abs(norm_deg(np.degrees(np.arctan2(ry, rx)) - body.body))
     dist_ball = np.hypot(rx, ry) - p.player_size - p.ball_size
     eff = kpow * p.kick_power_rate * (1.0 - 0.25 * dir_diff / 180.0 - 0.25 * dist_ball / p.kickable_margin)
     eff = np.where(kicking, eff, 0.0)
@@ -315,7 +315,7 @@ def sensed(body: Body) -> dict[str, np.ndarray]:
     effort and capacity."""
     head = body.head
     direction = np.where(
-        body.speed > 0.0, np.rint(_norm(np.degrees(np.arctan2(body.vy, body.vx)) - head)), 0.0
+        body.speed > 0.0, np.rint(norm_deg(np.degrees(np.arctan2(body.vy, body.vx)) - head)), 0.0
     )
     return {
         "speed": np.round(body.speed, 2),
@@ -356,8 +356,3 @@ def _stamina(stamina, effort, recovery, capacity, p: BodyParams):
         capacity = np.maximum(0.0, capacity - inc)
     stamina = np.minimum(stamina + inc, p.stamina_max)
     return stamina, effort, recovery, capacity
-
-
-def _norm(a):
-    """Degrees into [-180, 180)."""
-    return (np.asarray(a, dtype=float) + 180.0) % 360.0 - 180.0

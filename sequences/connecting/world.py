@@ -34,7 +34,7 @@ import numpy as np
 from ..cases.field import LANDMARKS
 from ..cases.scene import BodySense, Scene, SeenObject
 
-__all__ = ["Pose", "World", "Limits", "localise", "world_of", "walk", "steps_needed", "landmark_xy", "match_objects"]
+__all__ = ["Pose", "World", "Limits", "localise", "world_of", "walk", "steps_needed", "landmark_xy", "match_objects", "norm_deg"]
 
 _LANDMARK_XY = {(lm.kind, lm.marker): (lm.x, lm.y) for lm in LANDMARKS}
 
@@ -59,10 +59,10 @@ class Pose:
 
     @property
     def body(self) -> float:
-        return _norm(self.head - self.neck)
+        return norm_deg(self.head - self.neck)
 
 
-def _norm(a):
+def norm_deg(a):
     """Degrees into [-180, 180) (floats and arrays)."""
     return (a + 180.0) % 360.0 - 180.0
 
@@ -96,7 +96,7 @@ def localise(scene: Scene) -> Pose | None:
     return Pose(
         float(p[0]),
         float(p[1]),
-        float(_norm(math.degrees(h))),
+        float(norm_deg(math.degrees(h))),
         float(neck),
         float(np.sqrt((resid**2).sum(1).mean())),
         len(rows),
@@ -241,7 +241,7 @@ def steps_needed(a: World, b: World, limits: Limits, pairs=None) -> int:
     pairs = match_objects(a, b) if pairs is None else pairs
     need = [
         math.hypot(b.pose.x - a.pose.x, b.pose.y - a.pose.y) / limits.position("self"),
-        abs(_norm(b.pose.body - a.pose.body)) / limits.angle(),
+        abs(norm_deg(b.pose.body - a.pose.body)) / limits.angle(),
         abs(b.pose.neck - a.pose.neck) / max(1e-6, min(limits.alpha * 180.0, limits.neck)),
     ]
     for i, j in pairs:
@@ -285,7 +285,7 @@ def _speed_dir(sense: BodySense, v: tuple[float, float], head: float) -> float |
         return None
     if math.hypot(*v) == 0.0:
         return 0.0
-    return float(round(_norm(math.degrees(math.atan2(v[1], v[0])) - head)))
+    return float(round(norm_deg(math.degrees(math.atan2(v[1], v[0])) - head)))
 
 
 def walk(a: World, b: World, limits: Limits | None = None, k_steps: int | None = None) -> list[Step]:
@@ -308,14 +308,14 @@ def walk(a: World, b: World, limits: Limits | None = None, k_steps: int | None =
     xb = np.array([b.xy[j] if j is not None else a.xy[i] for i, j in pairs]).reshape(-1, 2)
     ba = np.array([a.body[i] if i is not None else b.body[j] for i, j in pairs])
     bb = np.array([b.body[j] if j is not None else a.body[i] for i, j in pairs])
-    db = np.where(np.isnan(ba) | np.isnan(bb), 0.0, _norm(bb - ba))
+    db = np.where(np.isnan(ba) | np.isnan(bb), 0.0, norm_deg(bb - ba))
     out = []
     prev_xy, prev_pose = xa, (a.pose.x, a.pose.y)
     for k in range(1, k_steps):
         t = k / k_steps
         x = a.pose.x + t * (b.pose.x - a.pose.x)
         y = a.pose.y + t * (b.pose.y - a.pose.y)
-        body = float(_norm(a.pose.body + t * _norm(b.pose.body - a.pose.body)))
+        body = float(norm_deg(a.pose.body + t * norm_deg(b.pose.body - a.pose.body)))
         neck = a.pose.neck + t * (b.pose.neck - a.pose.neck)
         xy = xa + t * (xb - xa)
         vel = xy - prev_xy  # what moved them this step
@@ -330,7 +330,7 @@ def walk(a: World, b: World, limits: Limits | None = None, k_steps: int | None =
         )
         out.append(
             Step(
-                Pose(x, y, float(_norm(body + neck)), float(neck)),
+                Pose(x, y, float(norm_deg(body + neck)), float(neck)),
                 v,
                 objects,
                 xy,

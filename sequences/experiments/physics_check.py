@@ -30,7 +30,7 @@ import numpy as np
 
 from ..cases.case import CaseBase
 from ..connecting.physics import Ball, Body, BodyParams, commands_of, sensed, step
-from ..connecting.world import localise, world_of
+from ..connecting.world import localise, norm_deg, world_of
 
 __all__ = ["PairErrors", "check_episode", "check_casebase", "summary"]
 
@@ -111,12 +111,12 @@ def check_episode(episode, params: BodyParams | None = None) -> PairErrors:
         "effort": cols["effort"] - want["effort"],
     }
     physics["position"] = np.where(both, np.hypot(after.x - bx, after.y - by), np.nan)
-    physics["body"] = np.where(both, np.abs(_norm(after.body - bbody)), np.nan)
+    physics["body"] = np.where(both, np.abs(norm_deg(after.body - bbody)), np.nan)
     # hold: moved on by the velocity seen, as the run-in's steps move the observer
     moved_x = x + vx / params.player_decay
     moved_y = y + vy / params.player_decay
     hold["position"] = np.where(both, np.hypot(moved_x - bx, moved_y - by), np.nan)
-    hold["body"] = np.where(both, np.abs(_norm(body - bbody)), np.nan)
+    hold["body"] = np.where(both, np.abs(norm_deg(body - bbody)), np.nan)
     physics["ball"] = np.where(~np.isnan(seen_next[:, 0]), np.hypot(moved.x - seen_next[:, 0], moved.y - seen_next[:, 1]), np.nan)
     rolled_x = ball.x + ball.vx
     rolled_y = ball.y + ball.vy
@@ -217,7 +217,3 @@ def summary(errors: PairErrors, actions=None) -> dict:
 
 def _game(episode):
     return json.loads(episode.game) if episode.game else None
-
-
-def _norm(a):
-    return (np.asarray(a, dtype=float) + 180.0) % 360.0 - 180.0
