@@ -132,7 +132,7 @@ def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_o
     """As observed, a round's experts play under the observed team's name unless --team
     named one, Expert too (acquire took an explicit --team Expert for no --team)."""
     import fakeserver.commands.run as run
-    from fakeserver.commands.acquire import _present
+    from fakeserver.commands.acquire import present_round as _present
     from fakeserver.commands.engine import ExpertSettings
     from sequences.cases.seqfile import write_sequences
 

@@ -20,7 +20,7 @@ from sequences.cases.textfiles import read_json_file
 
 from .engine import add_expert_arguments, settings_from_args
 
-__all__ = ["add_parser", "main"]
+__all__ = ["add_parser", "main", "present_round", "rare_answers"]
 
 
 def add_parser(sub) -> None:
@@ -214,7 +214,7 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
           f"{sum(len(s) for s in seqs)} problems presented with the connections", flush=True)
     with (rd / "run.txt").open("w", encoding="utf-8") as run_out:
-        result = _present(settings, rd, run_out, given_team=args.team)
+        result = present_round(settings, rd, run_out, given_team=args.team)
     print(f"round {r}: {result.get('cases')} cases logged ({rd / 'run.txt'} has the run's summary)", flush=True)
     records = [c for path in case_logs_of(rd / "cases.jsonl") for c in read_caselog(path).cases]
     by_id = {t.id: t for t in targets}
@@ -224,7 +224,7 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
     cb = open_store(store, parts=r).casebase()
     index = CaseIndex(cb)
     rare_targets = {t.id: t for t in targets if "rare" in t.reasons}
-    asked, answered = _rare_answers(records, rare_targets)
+    asked, answered = rare_answers(records, rare_targets)
     row = _measure(
         r,
         index,
@@ -271,7 +271,7 @@ def _targets(r, rd: Path, cb, index, secondary, runtime, args) -> list:
     return select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
 
 
-def _rare_answers(records, rare_targets: dict):
+def rare_answers(records, rare_targets: dict):
     """What the expert answered to the rare problems, by the action mining found rare:
     (asked, answered so) counted by that action."""
     from collections import Counter
@@ -288,7 +288,7 @@ def _rare_answers(records, rare_targets: dict):
     return asked, answered
 
 
-def _present(settings, rd: Path, out, given_team: str | None = None) -> dict:
+def present_round(settings, rd: Path, out, given_team: str | None = None) -> dict:
     """A round's sequences presented through the engine (experts that exit started again,
     incomplete sequences presented again); the run's summary."""
     import attrs

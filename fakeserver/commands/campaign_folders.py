@@ -38,9 +38,15 @@ def print_summary(data: dict, folder: Path, out=None) -> None:
 
 
 def merge_command(args) -> int:
+    from .experiment_learning import is_learning, merge_learning
     from .experiment_report import write_report
 
     folders = [Path(c) for c in args.campaigns]
+    states = [saved_state(f) for f in folders]
+    if any(is_learning(s) for s in states) and all(s is not None for s in states):
+        if not all(is_learning(s) for s in states):
+            return _fail("a learning campaign merges only with the shards of its own")
+        return merge_learning(folders, Path(args.output))
     designs, shards = [], []
     for f in folders:
         saved = saved_state(f)
@@ -105,6 +111,14 @@ def report_command(args) -> int:
     saved = saved_state(folder)
     if saved is None:
         return _fail(f"{folder} is not a campaign folder (no campaign.json)")
+    from .experiment_learning import is_learning, learning_report
+
+    if is_learning(saved):
+        if not (folder / "baseline.json").exists():
+            return _fail(f"{folder}: the campaign has not measured its first case base yet (no baseline.json)")
+        learning_report(folder)
+        print(f"report: {folder / 'report.md'}")
+        return 0
     folders = campaign_parts(folder, saved)
     answers: list = []
     scores, rest = score_campaigns(folders, answers)

@@ -24,6 +24,7 @@ from .campaign_folders import compare_command, merge_command, print_summary, rep
 from .common import add_method_arg
 from .engine import add_expert_arguments, settings_from_args, sigterm_as_interrupt
 from .experiment_hidden import hidden_command
+from .experiment_learning import add_learning_parser, learning_command
 from .expert_settings import case_base_teams, expert_team
 
 __all__ = ["add_parser", "main", "run_campaign", "design_of"]
@@ -82,6 +83,7 @@ def add_parser(sub) -> None:
     _connecting_parser(esub)
     _mining_parser(esub)
     _depth_parser(esub)
+    add_learning_parser(esub, _campaign_args)
     _folder_parsers(esub)
 
 
@@ -243,6 +245,8 @@ def main(args, rcss_words: list[str]) -> int:
 
     if args.experiment in FOLDER_COMMANDS:
         return FOLDER_COMMANDS[args.experiment](args)
+    if args.experiment == "learning":
+        return learning_command(args, rcss_words)
     try:
         shard = parse_shard(args.shard) if args.shard else None
     except ValueError as exc:

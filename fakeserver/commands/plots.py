@@ -16,6 +16,7 @@ __all__ = [
     "save",
     "coverage_plot",
     "rounds_plot",
+    "learning_plot",
     "conditions_plot",
     "per_action_plot",
     "depth_plot",
@@ -113,6 +114,28 @@ def rounds_plot(path, rounds: list[dict]) -> None:
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="lower right")
+    save(plt, fig, path)
+
+
+def learning_plot(path, curve: dict, title: str, action: str | None = None) -> None:
+    """The learner's curve, one line an arm: global F (or ``action``'s F) on the test set
+    against the cases the first case base was grown by (their mean over seeds), with the
+    95% interval over seeds as a band."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
+    for arm, points in curve.items():
+        xs = [p["added"]["mean"] for p in points]
+        vals = [p["global_f"] if action is None else p["f"].get(action, {}) for p in points]
+        ys = [v.get("mean") or 0.0 for v in vals]
+        ax.plot(xs, ys, marker="o", label=arm)
+        lo = [v["low"] if v.get("low") is not None else y for v, y in zip(vals, ys, strict=True)]
+        hi = [v["high"] if v.get("high") is not None else y for v, y in zip(vals, ys, strict=True)]
+        ax.fill_between(xs, lo, hi, alpha=0.2)
+    ax.set_xlabel("cases added to the first case base")
+    ax.set_ylabel("global F on the test set" if action is None else f"F of {action} on the test set")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
     save(plt, fig, path)
 
 
