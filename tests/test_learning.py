@@ -212,6 +212,20 @@ def test_a_learning_campaign_with_the_memory_stub(tmp_path, parts):
     assert again.returncode == 0, again.stderr
     assert "active seed 1 size 10: done before, kept" in again.stdout and "active seed 1 size 25: 25 cases added" in again.stdout
     assert json.loads((camp / "report.json").read_text())["curves"] == rep["curves"]
+    # extended by an arm: the active arm's problems with their recorded actions; nothing done redone
+    more = subprocess.run([*cmd, "--resume", "--arms", "passive", "active", "random", "active-recorded"],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    assert more.returncode == 0, more.stderr
+    assert more.stdout.count("done before, kept") == 6 and "active-recorded seed 1 size 25: 25 cases added" in more.stdout
+    for size in (10, 25):
+        rec = camp / "units" / "active-recorded-s0" / f"size-{size}"
+        act = camp / "units" / "active-s0" / f"size-{size}"
+        assert json.loads((rec / "chosen.json").read_text()) == json.loads((act / "chosen.json").read_text())
+        picks = [p for p, _r in json.loads((rec / "chosen.json").read_text())["chosen"]]
+        assert [c.action for c in read_casebase(rec / "added.jsonl").cases] == [pool.cases[p].action for p in picks]
+    ext = json.loads((camp / "report.json").read_text())
+    assert ext["curves"]["k1"]["active"] == rep["curves"]["k1"]["active"]
+    assert "active_recorded_minus_passive" in ext["summary"] and "active_minus_active_recorded" in ext["summary"]
     refused = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert refused.returncode == 2 and "--resume" in refused.stderr
     other = subprocess.run([*cmd, "--resume", "--sizes", "20", "60"], capture_output=True, text=True, timeout=120, cwd=ROOT)
@@ -250,6 +264,7 @@ def test_a_sharded_learning_campaign_merges_to_the_whole(tmp_path, parts):
         (["--seeds", "0"], "--seeds must be at least 1"),
         (["--pool-share", "1.5"], "--pool-share"),
         (["--shard", "3/2"], "--shard"),
+        (["--arms", "passive", "active-recorded"], "--arms: active-recorded takes the active arm's problems"),
     ],
 )
 def test_bad_options_are_one_line(tmp_path, parts, extra, says):

@@ -29,6 +29,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from sequences.active.learning import ARMS
 from sequences.cases.storage import write_output
 from sequences.cases.textfiles import read_json_file
 
@@ -51,7 +52,11 @@ def add_learning_parser(esub, campaign_args) -> None:
     p.add_argument("--test", nargs="+", required=True, help="the held-out test set (traces or case bases)")
     p.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000], help="cases added, in turn")
     p.add_argument("--seeds", type=int, default=3, help="runs of each arm (seeds 0..N-1 from --seed)")
-    p.add_argument("--arms", nargs="+", default=["passive", "active", "random"], choices=["passive", "active", "random"])
+    p.add_argument(
+        "--arms", nargs="+", default=["passive", "active", "random"], choices=list(ARMS),
+        help="passive, active, random; active-recorded: the active arm's problems with their recorded "
+        "actions (the active arm as it would be with the answers the game gave)",
+    )  # fmt: skip
     p.add_argument("--draw", choices=["random", "in-order"], default="random",
                    help="how the passive and random arms take the pool's cases")  # fmt: skip
     p.add_argument("--pool-share", type=float, default=1.0,
@@ -101,6 +106,8 @@ def _check(args) -> str | None:
         return f"--sizes: {exc}"
     if args.seeds < 1:
         return "--seeds must be at least 1"
+    if "active-recorded" in args.arms and "active" not in args.arms:
+        return "--arms: active-recorded takes the active arm's problems: name active too"
     if not 0.0 < args.pool_share <= 1.0:
         return "--pool-share is a share of the pool, in (0, 1]"
     if not 0.0 <= args.rare_share <= 1.0:
@@ -138,13 +145,14 @@ def learning_command(args, rcss_words: list[str]) -> int:
         return _fail(f"{camp} holds a campaign already: --resume to go on, or another folder")
     if state.exists():
         saved = read_json_file(state)
-        if saved.get("design") != design:
-            return _fail(f"{camp} was designed with other options: the same options to --resume it, or another folder")
+        if not _extends(saved.get("design") or {}, design):
+            return _fail(f"{camp} was designed with other options: the same options (or more --seeds "
+                         "and --arms) to --resume it, or another folder")  # fmt: skip
     inputs = _inputs(args)
     if isinstance(inputs, int):
         return inputs
     camp.mkdir(parents=True, exist_ok=True)
-    if not state.exists():
+    if not state.exists() or read_json_file(state).get("design") != design:  # new, or extended
         write_output(state, json.dumps({"design": design, "shard": list(shard) if shard else None,
                                         "started": time.time()}, indent=1) + "\n")  # fmt: skip
     try:
@@ -208,9 +216,7 @@ def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
     started = time.monotonic()
     test = labelled_cases(test_cb)
     pool = _Pool(pool_cb)
-    units = [(arm, design["seed"] + s) for arm in design["arms"] for s in range(design["seeds"])]
-    if shard is not None:
-        units = [u for j, u in enumerate(units) if j % shard[1] == shard[0] - 1]
+    units = _units(design, shard)
     last = steps_of(design["sizes"])[-1][0]
     kept = [u for u in units if (camp / "units" / f"{u[0]}-s{u[1]}" / f"size-{last}" / "done.json").exists()]
     for arm, seed in kept:
@@ -231,6 +237,34 @@ def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
           f"({time.monotonic() - started:.0f} s)", flush=True)  # fmt: skip
     for arm, seed in units:
         _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, learners, settings)
+
+
+def _extends(saved: dict, design: dict) -> bool:
+    """``design`` is the saved one, or it with more seeds and arms (the units it adds are
+    new; those done stay as they are)."""
+    same = {k: v for k, v in saved.items() if k not in ("seeds", "arms")} == {
+        k: v for k, v in design.items() if k not in ("seeds", "arms")
+    }
+    return same and design.get("seeds", 0) >= saved.get("seeds", 0) and set(saved.get("arms", ())) <= set(design["arms"])
+
+
+def _units(design: dict, shard) -> list[tuple[str, int]]:
+    """The (arm, seed) units this part runs, in ARMS order: a shard takes every N-th of the
+    units, an active-recorded one goes with its seed's active one (it reads its problems)."""
+    arms = [a for a in ARMS if a in design["arms"]]
+    units = [(arm, design["seed"] + s) for arm in arms if arm != "active-recorded" for s in range(design["seeds"])]
+    if shard is not None:
+        units = [u for j, u in enumerate(units) if j % shard[1] == shard[0] - 1]
+    if "active-recorded" in arms:
+        units += [("active-recorded", seed) for arm, seed in units if arm == "active"]
+    return units
+
+
+def _active_picks(camp: Path, seed: int, size: int) -> list:
+    path = camp / "units" / f"active-s{seed}" / f"size-{size}" / "chosen.json"
+    if not (path.parent / "done.json").exists():
+        raise RuntimeError(f"active-recorded seed {seed} size {size}: the active arm's step is not done ({path.parent})")
+    return [(int(p), tuple(r)) for p, r in read_json_file(path)["chosen"]]
 
 
 def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, learners, settings) -> None:
@@ -270,7 +304,9 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
             t0 = time.monotonic()
             was = set(taken)
             left = [p for p in (order if arm != "active" else eligible).tolist() if p not in was]
-            if arm == "active":
+            if arm == "active-recorded":  # the active arm's step, answered as the game did
+                picks = _active_picks(camp, seed, size)
+            elif arm == "active":
                 picks = rank_for_asking(best, pool.actions, counts, np.array(left, dtype=np.int64), more,
                                         design["threshold"], design["rare_below"], design["rare_share"])  # fmt: skip
             else:
@@ -278,8 +314,8 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
             write_output(sd / "chosen.json", json.dumps({"chosen": [[int(p), list(r)] for p, r in picks]}) + "\n")
             chosen = [p for p, _r in picks]
             cb_now = CaseBase(tuple(first.episodes) + tuple(added_eps))
-            if arm == "passive":
-                step_eps, extra = _observed(pool, chosen, f"passive-s{seed}-{size}"), {}
+            if arm in ("passive", "active-recorded"):
+                step_eps, extra = _observed(pool, chosen, f"{arm}-s{seed}-{size}"), {}
             else:
                 step_eps, extra = _asked(sd, design, arm, seed, size, pool, picks, cb_now, settings)
             from sequences.cases.case import write_casebase
@@ -464,6 +500,11 @@ def _words(s: dict, lead: str) -> list[str]:
         out.append(f"The expert's answers to random problems ({s['random_minus_passive']:+.3f} against passive) say what "
                    "asking costs or gives by itself; the active arm against them "
                    f"({s['active_minus_random']:+.3f}) what choosing the problems adds.")  # fmt: skip
+    if "active_recorded_minus_passive" in s:
+        out.append(f"The active arm's problems with their recorded actions instead of the expert's answers "
+                   f"({s['active_recorded_minus_passive']:+.3f} against passive; the active arm "
+                   f"{s['active_minus_active_recorded']:+.3f} against them) say what choosing gives with the "
+                   "answers the game gave, and what the answers through the product cost.")  # fmt: skip
     by = s.get("active_minus_passive_by_action") or {}
     if by:
         out.append("Per action, active minus passive: " + ", ".join(f"{a} {v:+.3f}" for a, v in by.items()) + ".")

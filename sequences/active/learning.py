@@ -11,7 +11,9 @@ The arms, each run once per seed:
   ``rare_share`` of a step), then the least covered (lowest best similarity first); their
   answers come from the expert;
 * ``random``: the passive arm's draws put to the expert (the paper's random baseline): it
-  differs from ``passive`` in who answers, from ``active`` in which problems are asked.
+  differs from ``passive`` in who answers, from ``active`` in which problems are asked;
+* ``active-recorded``: the active arm's problems with their recorded actions: the active
+  arm as it would be had the expert answered through the product as it did in the game.
 
 Every arm chooses from the same *eligible* part of the pool (the seed's draw of
 ``pool_share`` of it), and nothing is chosen twice.
@@ -49,7 +51,7 @@ __all__ = [
     "summary",
 ]
 
-ARMS = ("passive", "active", "random")
+ARMS = ("passive", "active", "random", "active-recorded")
 
 
 @attrs.frozen
@@ -253,7 +255,8 @@ def summary(curve: dict) -> dict:
     passive (and random minus passive, active minus random where there is a random arm), and
     whether their 95% intervals over seeds are apart (None: fewer than two seeds)."""
     out: dict = {}
-    pairs = [("active", "passive"), ("random", "passive"), ("active", "random")]
+    pairs = [("active", "passive"), ("random", "passive"), ("active", "random"),
+             ("active-recorded", "passive"), ("active", "active-recorded")]  # fmt: skip
     for a, b in pairs:
         if a not in curve or b not in curve:
             continue
@@ -264,7 +267,7 @@ def summary(curve: dict) -> dict:
             continue
         size = both[-1]
         fa, fb = sa[size]["global_f"], sb[size]["global_f"]
-        key = f"{a}_minus_{b}"
+        key = f"{a}_minus_{b}".replace("-", "_")
         out.setdefault("size", size)
         out[key] = fa["mean"] - fb["mean"]
         out[f"{key}_apart"] = _apart(fa, fb)
