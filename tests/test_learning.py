@@ -158,14 +158,34 @@ def parts(tmp_path_factory, game):
     return out
 
 
-def test_a_learning_campaign_with_the_memory_stub(tmp_path, parts):
+@pytest.fixture(scope="module")
+def runtime(tmp_path_factory, game, parts):
+    """A runtime problems file, as `fakeserver imitate --log-uncovered` writes it: the four
+    stimuli of the game's 60-70% that the first case base covers least."""
+    from sequences.active.mining import ProblemOfInterest, ProblemsWriter
+    from sequences.cases.case import read_casebase
+    from sequences.cases.problem import Problem
+
+    index = CaseIndex(read_casebase(parts[0]))
+    seen = [c for c in _part(game, 0.6, 0.7, "r").cases if c.scene.objects is not None]
+    least = sorted(seen, key=lambda c: index.best_similarity(c.scene, game.team))[:4]
+    path = tmp_path_factory.mktemp("runtime") / "runtime.jsonl"
+    with ProblemsWriter(path, {"source": "runtime", "team": game.team}) as out:
+        for k, c in enumerate(least):
+            sim = index.best_similarity(c.scene, game.team)
+            out.write(ProblemOfInterest(f"runtime:{game.team}_l_7", k, c.time, ("uncovered",), sim, None, "none", 0.0,
+                                        game.team), Problem(c.scene, c.time, c.play_mode))  # fmt: skip
+    return str(path)
+
+
+def test_a_learning_campaign_with_the_memory_stub(tmp_path, parts, runtime):
     """Every arm, two seeds, two sizes, end to end: the steps' folders, what each arm added,
     the report with its summary and plots; resumed, it is kept; a folder with a campaign is
     refused without --resume."""
     from sequences.cases.case import read_casebase
 
     camp = tmp_path / "camp"
-    cmd = _cmd(tmp_path, parts, camp, "--sizes", "10", "25", "--seeds", "2")
+    cmd = _cmd(tmp_path, parts, camp, "--sizes", "10", "25", "--seeds", "2", "--problems", runtime)
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r.returncode == 0, r.stderr + r.stdout
     assert "global F active minus passive" in r.stdout
@@ -198,6 +218,10 @@ def test_a_learning_campaign_with_the_memory_stub(tmp_path, parts):
     assert len(a1) == 10 and len(a2) == 15 and not {p for p, _r in a1} & {p for p, _r in a2}
     done = json.loads((camp / "units" / "active-s0" / "size-10" / "done.json").read_text())
     assert done["targets"] == 10 and done["rare_answered"]["kick"]["answered_so"] > 0
+    # the runtime problems, less covered than the pool's, asked in the first step (after the rare)
+    assert done["runtime"] == 4 and sorted(p for p, _r in a1)[-4:] == list(range(len(pool.cases), len(pool.cases) + 4))
+    put = [json.loads(x) for x in (camp / "units" / "active-s0" / "size-10" / "problems.jsonl").read_text().splitlines()[1:]]
+    assert sum(p["episode"].startswith("runtime ") for p in put) == 4
     assert done["added"] == 10 and done["cases"] == len(read_casebase(parts[0]).cases) + 10
     md = (camp / "report.md").read_text()
     assert "active arm's global F" in md and "| active | 25 |" in md
@@ -216,12 +240,13 @@ def test_a_learning_campaign_with_the_memory_stub(tmp_path, parts):
     more = subprocess.run([*cmd, "--resume", "--arms", "passive", "active", "random", "active-recorded"],
                           capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
     assert more.returncode == 0, more.stderr
-    assert more.stdout.count("done before, kept") == 6 and "active-recorded seed 1 size 25: 25 cases added" in more.stdout
+    assert more.stdout.count("done before, kept") == 6 and "active-recorded seed 1 size 25: 21 cases added" in more.stdout
     for size in (10, 25):
         rec = camp / "units" / "active-recorded-s0" / f"size-{size}"
         act = camp / "units" / "active-s0" / f"size-{size}"
         assert json.loads((rec / "chosen.json").read_text()) == json.loads((act / "chosen.json").read_text())
-        picks = [p for p, _r in json.loads((rec / "chosen.json").read_text())["chosen"]]
+        # (a runtime problem has no recorded action: it adds nothing here)
+        picks = [p for p, _r in json.loads((rec / "chosen.json").read_text())["chosen"] if p < len(pool.cases)]
         assert [c.action for c in read_casebase(rec / "added.jsonl").cases] == [pool.cases[p].action for p in picks]
     ext = json.loads((camp / "report.json").read_text())
     assert ext["curves"]["k1"]["active"] == rep["curves"]["k1"]["active"]

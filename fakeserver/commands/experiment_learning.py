@@ -50,6 +50,9 @@ def add_learning_parser(esub, campaign_args) -> None:
         "what the passive arm draws from and the others choose among (traces or case bases)",
     )  # fmt: skip
     p.add_argument("--test", nargs="+", required=True, help="the held-out test set (traces or case bases)")
+    p.add_argument("--problems", nargs="+", default=None,
+                   help="runtime problems files (fakeserver imitate --log-uncovered): the active arm asks them too "
+                   "while they are less covered than the pool's")  # fmt: skip
     p.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 2000], help="cases added, in turn")
     p.add_argument("--seeds", type=int, default=3, help="runs of each arm (seeds 0..N-1 from --seed)")
     p.add_argument(
@@ -81,7 +84,7 @@ def _fail(msg: str, code: int = 2) -> int:
 
 
 def _design(args) -> dict:
-    keep = ("case_base", "pool", "test", "sizes", "seeds", "seed", "arms", "draw", "pool_share", "threshold",
+    keep = ("case_base", "pool", "test", "problems", "sizes", "seeds", "seed", "arms", "draw", "pool_share", "threshold",
             "rare_below", "rare_share", "k", "weighted_k", "adapt", "alpha", "context", "last_see", "expert",
             "players", "clock", "as_observed", "team", "timing")  # fmt: skip
     return {"experiment": KIND, **{k: getattr(args, k, None) for k in keep}}
@@ -189,20 +192,55 @@ def _inputs(args):
         return _fail("--pool holds no case")
     if not test.cases:
         return _fail("--test holds no case")
-    return first, pool, test
+    from sequences.active.mining import read_problems
+    from sequences.cases.seqfile import SequenceFileError
+
+    try:
+        runtime = [p for path in args.problems or () for p in read_problems(path)]
+    except SequenceFileError as exc:
+        return _fail(str(exc))
+    return first, pool, test, runtime
 
 
 class _Pool:
-    """The pool's cases in flat order, each with its episode and place in it."""
+    """What the arms choose among, by position: the pool's cases in flat order (each with its
+    episode and place in it), then the runtime problems (``--problems``: the active arm's
+    alone; they have no recorded action)."""
 
-    def __init__(self, cb) -> None:
-        self.cb = cb
+    def __init__(self, cb, runtime=()) -> None:
+        from sequences.cases.case import Case
+        from sequences.cases.problem import Action
+
         self.where = [(e, i) for e in cb.episodes for i in range(len(e.cases))]
-        self.actions = [e.cases[i].action.name for e, i in self.where]
-        self.queries = [(e.cases[i], e.team) for e, i in self.where]
+        self.runtime = list(runtime)  # (id, problem, record)
+        self.actions = [e.cases[i].action.name for e, i in self.where] + [""] * len(self.runtime)
+        self.queries = [(e.cases[i], e.team) for e, i in self.where] + [
+            (Case(q.scene, Action("none"), q.time), rec.get("team")) for _id, q, rec in self.runtime
+        ]
 
     def __len__(self) -> int:
+        """The pool's own cases (the runtime problems come after them)."""
         return len(self.where)
+
+    def runtime_positions(self) -> list[int]:
+        return list(range(len(self.where), len(self.where) + len(self.runtime)))
+
+    def target(self, p: int, last_see: bool):
+        """(problem, team, source, lead) of position ``p``: a pool case's problem knows its
+        recorded action as its answer."""
+        from sequences.cases.problem import Problem
+        from sequences.connecting.build import case_problems, see_lead
+
+        if p < len(self.where):
+            e, i = self.where[p]
+            c = e.cases[i]
+            lead = tuple(case_problems(see_lead(e.cases, i), "connecting")) if last_see else ()
+            return Problem(c.scene, c.time, c.play_mode, "target", answer=c.action), e.team, f"{e.id}:{i}", lead
+        pid, q, rec = self.runtime[p - len(self.where)]
+        import attrs
+
+        lead = tuple(rec.get("lead", ())) if last_see else ()
+        return attrs.evolve(q, role="target"), rec.get("team"), f"runtime {pid}:{p}", lead
 
 
 def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
@@ -210,12 +248,12 @@ def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
     from sequences.active.learning import Nearest, measure, steps_of
     from sequences.store.search import CaseIndex
 
-    first, pool_cb, test_cb = inputs
+    first, pool_cb, test_cb, runtime = inputs
     learners = _learners(design)
     kmax = max(lr.k for lr in learners)
     started = time.monotonic()
     test = labelled_cases(test_cb)
-    pool = _Pool(pool_cb)
+    pool = _Pool(pool_cb, runtime)
     units = _units(design, shard)
     last = steps_of(design["sizes"])[-1][0]
     kept = [u for u in units if (camp / "units" / f"{u[0]}-s{u[1]}" / f"size-{last}" / "done.json").exists()]
@@ -303,7 +341,8 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
             sd.mkdir(parents=True)
             t0 = time.monotonic()
             was = set(taken)
-            left = [p for p in (order if arm != "active" else eligible).tolist() if p not in was]
+            mine = order.tolist() if arm != "active" else eligible.tolist() + pool.runtime_positions()
+            left = [p for p in mine if p not in was]
             if arm == "active-recorded":  # the active arm's step, answered as the game did
                 picks = _active_picks(camp, seed, size)
             elif arm == "active":
@@ -351,6 +390,8 @@ def _observed(pool: _Pool, chosen: list[int], eid: str) -> list:
 
     by_team: dict = {}
     for p in chosen:
+        if p >= len(pool):
+            continue  # a runtime problem: no recorded action
         e, i = pool.where[p]
         by_team.setdefault(e.team, []).append((e, e.cases[i]))
     out = []
@@ -370,9 +411,8 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
     from sequences.active.acquire import Target, answers_as_episodes
     from sequences.active.mining import ProblemOfInterest, ProblemsWriter
     from sequences.cases.caselog import read_caselog
-    from sequences.cases.problem import Problem
     from sequences.cases.seqfile import write_sequences
-    from sequences.connecting.build import case_problems, connect_problems, see_lead
+    from sequences.connecting.build import connect_problems
     from sequences.store.search import CaseIndex
 
     from .acquire import present_round, rare_answers
@@ -380,16 +420,14 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
 
     targets = []
     for k, (p, reasons) in enumerate(picks):
-        e, i = pool.where[p]
-        c = e.cases[i]
-        lead = tuple(case_problems(see_lead(e.cases, i), "connecting")) if design["last_see"] else ()
-        problem = Problem(c.scene, c.time, c.play_mode, "target", answer=c.action)
-        targets.append(Target(f"{arm}{seed}-{size}-p{k}", problem, tuple(reasons), 0.0, e.team, f"{e.id}:{i}", lead))
+        problem, team, source, lead = pool.target(p, design["last_see"])
+        targets.append(Target(f"{arm}{seed}-{size}-p{k}", problem, tuple(reasons), 0.0, team, source, lead))
     with ProblemsWriter(sd / "problems.jsonl", {"source": f"learning {arm}", "seed": seed, "size": size}, len(targets)) as out:
         for t in targets:
             ep, _sep, ix = t.source.rpartition(":")
-            out.write(ProblemOfInterest(ep, int(ix), t.problem.time, t.reasons, 0.0, None,
-                                        t.problem.answer.name, 0.0, t.team), t.problem, t.lead)  # fmt: skip
+            known = t.problem.answer.name if t.problem.answer is not None else "none"
+            out.write(ProblemOfInterest(ep, int(ix), t.problem.time, t.reasons, 0.0, None, known, 0.0, t.team),
+                      t.problem, t.lead)  # fmt: skip
     index = CaseIndex(cb_now)
     seqs = []
     for team in sorted({t.team for t in targets}, key=str):
@@ -416,7 +454,8 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
         "reasons": dict(Counter(r for t in targets for r in t.reasons)),
         "rare_answered": {str(k): {"asked": asked[k], "answered_so": answered[k]} for k in sorted(asked, key=str)},
         "answers": dict(Counter(rec.action.name for rec in records if rec.role == "target")),
-        "recorded": dict(Counter(t.problem.answer.name for t in targets)),
+        "recorded": dict(Counter(t.problem.answer.name for t in targets if t.problem.answer is not None)),
+        "runtime": sum(t.source.startswith("runtime ") for t in targets),
         "answered_as_recorded": sum(a == b for a, b in agree) / len(agree) if agree else None,
         "presented": result.get("cases"),
     }

@@ -176,7 +176,8 @@ def rank_for_asking(
     ``least covered`` at or above it. Ties by pool position."""
     total = max(1, sum(counts.values()))
     cand = np.asarray(candidates, dtype=np.int64)
-    rare_names = {a for a in set(actions[p] for p in cand.tolist()) if counts.get(a, 0) / total < rare_below}
+    # (a problem of unknown action, "", is never rare)
+    rare_names = {a for a in set(actions[p] for p in cand.tolist()) if a and counts.get(a, 0) / total < rare_below}
     is_rare = np.fromiter((actions[p] in rare_names for p in cand.tolist()), dtype=bool, count=len(cand))
     order = np.lexsort((cand, best[cand]))  # by similarity, then position
     ranked = cand[order]
