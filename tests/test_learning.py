@@ -305,3 +305,28 @@ def test_a_bad_pool_file_is_named(tmp_path, parts):
                        timeout=60, cwd=ROOT)  # fmt: skip
     assert r.returncode != 0 and "bad.jsonl" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "c").exists()
+
+
+def test_own_history_presents_each_pool_problem_after_its_own_recorded_cycles(tmp_path, parts, runtime):
+    """--present own-history: no connection, each pool problem after its own --context
+    recorded cycles, as the player who faced it; a runtime problem (no history) connected."""
+    from sequences.cases.case import read_casebase
+    from sequences.cases.seqfile import read_sequences
+
+    camp = tmp_path / "oh"
+    r = subprocess.run(_cmd(tmp_path, parts, camp, "--sizes", "12", "--seeds", "1", "--arms", "active", "--present",
+                            "own-history", "--context", "3", "--problems", runtime),
+                       capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    step = camp / "units" / "active-s0" / "size-12"
+    pool = read_casebase(parts[1]).episodes[0]
+    seqs = read_sequences(step / "sequences.jsonl")
+    own = [s for s in seqs if dict(s.header.extra).get("own_history")]
+    assert len(own) == 8 and len(seqs) == 12  # the four runtime problems connected
+    for s in own:
+        i = int(s.header.target.rpartition(":")[2])
+        assert [p.role for p in s.problems] == ["context"] * min(3, i) + ["target"]
+        assert [p.time for p in s.problems] == [c.time for c in pool.cases[max(0, i - 3) : i + 1]]
+        assert s.problems[-1].answer == pool.cases[i].action
+    done = json.loads((step / "done.json").read_text())
+    assert done["runtime"] == 4 and done["added"] == 12

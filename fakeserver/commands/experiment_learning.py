@@ -73,6 +73,10 @@ def add_learning_parser(esub, campaign_args) -> None:
     p.add_argument("--adapt", choices=["direction", "none"], default="direction")
     p.add_argument("--alpha", type=float, default=0.05)
     p.add_argument("--context", type=int, default=0, help="real cases before each connection")
+    p.add_argument("--present", choices=["connected", "own-history"], default="connected",
+                   help="a pool problem connected from its nearest case (the paper's loop), or after its own "
+                   "--context recorded cycles (what a pool of recorded games allows; runtime problems are "
+                   "connected either way)")  # fmt: skip
     p.add_argument("--last-see", action="store_true",
                    help="a see-less problem connected to its player's last see, running on to it")  # fmt: skip
     campaign_args(p)
@@ -85,7 +89,7 @@ def _fail(msg: str, code: int = 2) -> int:
 
 def _design(args) -> dict:
     keep = ("case_base", "pool", "test", "problems", "sizes", "seeds", "seed", "arms", "draw", "pool_share", "threshold",
-            "rare_below", "rare_share", "k", "weighted_k", "adapt", "alpha", "context", "last_see", "expert",
+            "rare_below", "rare_share", "k", "weighted_k", "adapt", "alpha", "context", "present", "last_see", "expert",
             "players", "clock", "as_observed", "team", "timing")  # fmt: skip
     return {"experiment": KIND, **{k: getattr(args, k, None) for k in keep}}
 
@@ -202,6 +206,11 @@ def _inputs(args):
     return first, pool, test, runtime
 
 
+def _played(cases) -> int:
+    """How many of an episode's cases come before its game ended (time_over)."""
+    return next((i for i, c in enumerate(cases) if c.play_mode == "time_over"), len(cases))
+
+
 class _Pool:
     """What the arms choose among, by position: the pool's cases in flat order (each with its
     episode and place in it), then the runtime problems (``--problems``: the active arm's
@@ -211,7 +220,8 @@ class _Pool:
         from sequences.cases.case import Case
         from sequences.cases.problem import Action
 
-        self.where = [(e, i) for e in cb.episodes for i in range(len(e.cases))]
+        # a game's cases before it ended: an expert told time_over leaves, so none is asked
+        self.where = [(e, i) for e in cb.episodes for i in range(_played(e.cases))]
         self.runtime = list(runtime)  # (id, problem, record)
         self.actions = [e.cases[i].action.name for e, i in self.where] + [""] * len(self.runtime)
         self.queries = [(e.cases[i], e.team) for e, i in self.where] + [
@@ -224,6 +234,17 @@ class _Pool:
 
     def runtime_positions(self) -> list[int]:
         return list(range(len(self.where), len(self.where) + len(self.runtime)))
+
+    def history(self, p: int, context: int):
+        """The sequence's problems of pool case ``p`` presented after its own ``context``
+        recorded cycles (the role ``context``), or None for a runtime problem."""
+        from sequences.connecting.build import case_problem, case_problems
+
+        if p >= len(self.where):
+            return None
+        e, i = self.where[p]
+        before = e.predecessors(i, context)
+        return e, (*case_problems(before, "context"), case_problem(e.cases[i], after=before[-1] if before else None))
 
     def target(self, p: int, last_see: bool):
         """(problem, team, source, lead) of position ``p``: a pool case's problem knows its
@@ -428,10 +449,25 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
             known = t.problem.answer.name if t.problem.answer is not None else "none"
             out.write(ProblemOfInterest(ep, int(ix), t.problem.time, t.reasons, 0.0, None, known, 0.0, t.team),
                       t.problem, t.lead)  # fmt: skip
-    index = CaseIndex(cb_now)
     seqs = []
-    for team in sorted({t.team for t in targets}, key=str):
-        mine = [t for t in targets if t.team == team]
+    if design["present"] == "own-history":  # each pool problem after its own recorded cycles
+        from sequences.cases.problem import Sequence
+        from sequences.connecting.build import episode_header
+
+        rest = []
+        for t, (p, _r) in zip(targets, picks, strict=True):
+            own = pool.history(p, design["context"])
+            if own is None:
+                rest.append(t)
+                continue
+            e, problems = own
+            header = episode_header(t.id, e, "experiment", target=t.source, extra=(("own_history", True),))
+            seqs.append(Sequence(header, problems))
+    else:
+        rest = targets
+    index = CaseIndex(cb_now)
+    for team in sorted({t.team for t in rest}, key=str):
+        mine = [t for t in rest if t.team == team]
         seqs += connect_problems(index, [(t.id, t.problem) for t in mine], design["alpha"], design["context"],
                                  team=team, leads=[t.lead for t in mine])  # fmt: skip
     if design["timing"] != "follow":  # real time: the recorded cycle lengths and offsets
