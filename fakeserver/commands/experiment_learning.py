@@ -298,9 +298,14 @@ def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
         _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, learners, settings)
 
 
+#: options added since the first campaigns, as those were run
+_SINCE = {"problems": None, "present": "connected"}
+
+
 def _extends(saved: dict, design: dict) -> bool:
     """``design`` is the saved one, or it with more seeds and arms (the units it adds are
     new; those done stay as they are)."""
+    saved = {**_SINCE, **saved}
     same = {k: v for k, v in saved.items() if k not in ("seeds", "arms")} == {
         k: v for k, v in design.items() if k not in ("seeds", "arms")
     }
