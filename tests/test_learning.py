@@ -97,6 +97,25 @@ def test_the_active_arm_asks_the_rare_first_then_the_least_covered():
     assert sorted(p for p, _r in got) == cand.tolist() and dict(got)[3] == ("least covered",)
 
 
+def test_selecting_by_uncertainty_asks_where_the_nearest_cases_disagree():
+    """The vote margin of the k nearest (by similarity), and the rest of a step taken by it."""
+    from sequences.active.learning import vote_margins
+    from sequences.cases.case import Case
+    from sequences.cases.problem import Action
+    from sequences.cases.scene import Scene
+
+    dash, turn, kick = Action("dash", (80.0,)), Action("turn", (30.0,)), Action("kick", (50.0, 0.0))
+    cases = tuple(Case(Scene(), a, 0) for a in (dash, turn, dash, kick))
+    pos = np.array([[0, 2, -1], [0, 1, 3], [1, 3, -1], [-1, -1, -1]])
+    sim = np.array([[0.9, 0.8, -np.inf], [0.5, 0.4, 0.1], [0.6, 0.6, -np.inf], [-np.inf] * 3])
+    m = vote_margins(Nearest(pos, sim, cases), 3)
+    assert m == pytest.approx([1.0, (0.5 - 0.4) / 1.0, 0.0, 0.0])
+    best = np.array([0.95, 0.2, 0.9, 0.1])
+    got = rank_for_asking(best, ["dash"] * 4, Counter({"dash": 10}), np.arange(4), 3, 0.5, 0.05, margin=m)
+    # the least sure first (ties by similarity), uncovered said where it is below T
+    assert got == [(3, ("uncovered", "uncertain")), (2, ("uncertain",)), (1, ("uncovered", "uncertain"))]
+
+
 def test_the_steps_and_the_draws():
     assert steps_of([250, 500, 1000, 2000]) == [(250, 250), (500, 250), (1000, 500), (2000, 1000)]
     for bad in ([], [0, 10], [10, 10], [20, 10]):
@@ -315,18 +334,19 @@ def test_own_history_presents_each_pool_problem_after_its_own_recorded_cycles(tm
 
     camp = tmp_path / "oh"
     r = subprocess.run(_cmd(tmp_path, parts, camp, "--sizes", "12", "--seeds", "1", "--arms", "active", "--present",
-                            "own-history", "--context", "3", "--problems", runtime),
+                            "own-history", "--context", "3", "--problems", runtime, "--select", "uncertain"),
                        capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
     assert r.returncode == 0, r.stderr
     step = camp / "units" / "active-s0" / "size-12"
     pool = read_casebase(parts[1]).episodes[0]
     seqs = read_sequences(step / "sequences.jsonl")
     own = [s for s in seqs if dict(s.header.extra).get("own_history")]
-    assert len(own) == 8 and len(seqs) == 12  # the four runtime problems connected
+    done = json.loads((step / "done.json").read_text())
+    assert len(seqs) == 12 and len(own) == 12 - done["runtime"]  # a runtime problem connected
     for s in own:
         i = int(s.header.target.rpartition(":")[2])
         assert [p.role for p in s.problems] == ["context"] * min(3, i) + ["target"]
         assert [p.time for p in s.problems] == [c.time for c in pool.cases[max(0, i - 3) : i + 1]]
         assert s.problems[-1].answer == pool.cases[i].action
-    done = json.loads((step / "done.json").read_text())
-    assert done["runtime"] == 4 and done["added"] == 12
+    assert done["added"] == 12
+    assert done["reasons"].get("uncertain", 0) > 0  # selected by how little the nearest cases agree

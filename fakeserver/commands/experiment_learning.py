@@ -77,6 +77,9 @@ def add_learning_parser(esub, campaign_args) -> None:
                    help="a pool problem connected from its nearest case (the paper's loop), or after its own "
                    "--context recorded cycles (what a pool of recorded games allows; runtime problems are "
                    "connected either way)")  # fmt: skip
+    p.add_argument("--select", choices=["uncovered", "uncertain"], default="uncovered",
+                   help="after the rare problems the active arm asks the least covered, or those whose "
+                   "--weighted-k nearest cases agree least on the action")  # fmt: skip
     p.add_argument("--last-see", action="store_true",
                    help="a see-less problem connected to its player's last see, running on to it")  # fmt: skip
     campaign_args(p)
@@ -89,7 +92,7 @@ def _fail(msg: str, code: int = 2) -> int:
 
 def _design(args) -> dict:
     keep = ("case_base", "pool", "test", "problems", "sizes", "seeds", "seed", "arms", "draw", "pool_share", "threshold",
-            "rare_below", "rare_share", "k", "weighted_k", "adapt", "alpha", "context", "present", "last_see", "expert",
+            "rare_below", "rare_share", "k", "weighted_k", "adapt", "alpha", "context", "present", "select", "last_see", "expert",
             "players", "clock", "as_observed", "team", "timing")  # fmt: skip
     return {"experiment": KIND, **{k: getattr(args, k, None) for k in keep}}
 
@@ -291,7 +294,8 @@ def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
                 "learners": {lr.name: measure(lr, test, test_near) for lr in learners}}  # fmt: skip
         write_output(base_path, json.dumps(base, indent=1) + "\n")
     # the pool against the first case base: what the active arm ranks its first step by
-    pool_near = Nearest.search(index, pool.queries, 1) if any(arm == "active" for arm, _s in units) else None
+    pool_k = _select_k(design) if design["select"] == "uncertain" else 1
+    pool_near = Nearest.search(index, pool.queries, pool_k) if any(arm == "active" for arm, _s in units) else None
     print(f"first case base {len(index)} cases, pool {len(pool)}, test {len(test)} "
           f"({time.monotonic() - started:.0f} s)", flush=True)  # fmt: skip
     for arm, seed in units:
@@ -299,7 +303,7 @@ def _run(camp: Path, design: dict, inputs, settings, shard) -> None:
 
 
 #: options added since the first campaigns, as those were run
-_SINCE = {"problems": None, "present": "connected"}
+_SINCE = {"problems": None, "present": "connected", "select": "uncovered"}
 
 
 def _extends(saved: dict, design: dict) -> bool:
@@ -324,6 +328,11 @@ def _units(design: dict, shard) -> list[tuple[str, int]]:
     return units
 
 
+def _select_k(design: dict) -> int:
+    """How many nearest cases vote for the uncertainty the active arm selects by."""
+    return design["weighted_k"] or 5
+
+
 def _active_picks(camp: Path, seed: int, size: int) -> list:
     path = camp / "units" / f"active-s{seed}" / f"size-{size}" / "chosen.json"
     if not (path.parent / "done.json").exists():
@@ -336,12 +345,12 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
     import numpy as np
 
     from sequences.active.learning import (
-        Nearest,
         draw_order,
         eligible_positions,
         measure,
         rank_for_asking,
         steps_of,
+        vote_margins,
     )
     from sequences.cases.case import CaseBase, read_casebase
     from sequences.store.search import CaseIndex
@@ -351,7 +360,7 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
     order = draw_order(eligible, seed, design["draw"])
     taken: list[int] = []
     added_eps: list = []
-    near, best = test_near, (pool_near.best() if pool_near is not None else None)
+    near, pnear = test_near, pool_near
     counts = Counter(first.action_counts())
     for size, more in steps_of(design["sizes"]):
         sd = ud / f"size-{size}"
@@ -372,8 +381,10 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
             if arm == "active-recorded":  # the active arm's step, answered as the game did
                 picks = _active_picks(camp, seed, size)
             elif arm == "active":
-                picks = rank_for_asking(best, pool.actions, counts, np.array(left, dtype=np.int64), more,
-                                        design["threshold"], design["rare_below"], design["rare_share"])  # fmt: skip
+                margin = vote_margins(pnear, _select_k(design)) if design["select"] == "uncertain" else None
+                picks = rank_for_asking(pnear.best(), pool.actions, counts, np.array(left, dtype=np.int64), more,
+                                        design["threshold"], design["rare_below"], design["rare_share"],
+                                        margin)  # fmt: skip
             else:
                 picks = [(p, ("random",)) for p in left[:more]]
             write_output(sd / "chosen.json", json.dumps({"chosen": [[int(p), list(r)] for p, r in picks]}) + "\n")
@@ -396,7 +407,7 @@ def _unit(camp, design, arm, seed, first, pool, test, test_near, pool_near, lear
             step_index = CaseIndex(step_cb)
             near = near.grown(step_index, test)
             if arm == "active":  # what the next step ranks by: the pool against the case base as it is now
-                best = np.maximum(best, Nearest.search(step_index, pool.queries, 1).best())
+                pnear = pnear.grown(step_index, pool.queries)
         if not done.exists():
             row["added"] = sum(len(e.cases) for e in added_eps)
             row["cases"] = len(first.cases) + row["added"]

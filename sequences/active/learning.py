@@ -8,8 +8,9 @@ The arms, each run once per seed:
   seed, or in order), their recorded actions kept;
 * ``active``: the product's loop, the pool mined against the case base as it is now: the
   rare problems first (an action whose share of the case base is below ``rare_below``, up to
-  ``rare_share`` of a step), then the least covered (lowest best similarity first); their
-  answers come from the expert;
+  ``rare_share`` of a step), then the least covered (lowest best similarity first) or, to
+  select by uncertainty, those whose nearest cases agree least on the action; their answers
+  come from the expert;
 * ``random``: the passive arm's draws put to the expert (the paper's random baseline): it
   differs from ``passive`` in who answers, from ``active`` in which problems are asked;
 * ``active-recorded``: the active arm's problems with their recorded actions: the active
@@ -46,6 +47,7 @@ __all__ = [
     "eligible_positions",
     "draw_order",
     "rank_for_asking",
+    "vote_margins",
     "steps_of",
     "curves",
     "summary",
@@ -167,13 +169,16 @@ def rank_for_asking(
     threshold: float,
     rare_below: float,
     rare_share: float = 0.5,
+    margin: np.ndarray | None = None,
 ) -> list[tuple[int, tuple[str, ...]]]:
     """What the active arm asks next: ``count`` of the pool positions ``candidates`` (none
     asked before), each with its reasons. An action is rare while its share of the case base
     as it is now (``counts``) is below ``rare_below``; the rare problems come first, up to
     ``rare_share`` of ``count``, least covered first; then the rest by their best similarity
     (``best``, against the case base as it is now), lowest first: ``uncovered`` below T,
-    ``least covered`` at or above it. Ties by pool position."""
+    ``least covered`` at or above it. With ``margin`` (:func:`vote_margins`) the rest are
+    taken by it instead, least sure first (``uncertain`` where the nearest cases do not all
+    agree), then by similarity. Ties by pool position."""
     total = max(1, sum(counts.values()))
     cand = np.asarray(candidates, dtype=np.int64)
     # (a problem of unknown action, "", is never rare)
@@ -186,12 +191,33 @@ def rank_for_asking(
         return []
     rare_pick = rare_first[: max(1, int(count * rare_share))] if len(rare_first) else rare_first
     taken = set(rare_pick.tolist())
+    if margin is not None:
+        ranked = cand[np.lexsort((cand, best[cand], margin[cand]))]
     rest = [p for p in ranked.tolist() if p not in taken][: count - len(rare_pick)]
-    out = []
-    for p in rare_pick.tolist():
-        out.append((p, ("rare", "uncovered") if best[p] < threshold else ("rare",)))
-    for p in rest:
-        out.append((p, ("uncovered",) if best[p] < threshold else ("least covered",)))
+
+    def why(p: int) -> tuple[str, ...]:
+        out = ("uncovered",) if best[p] < threshold else ()
+        if margin is not None and margin[p] < 1.0:
+            out += ("uncertain",)
+        return out
+
+    picks = [(p, ("rare", *why(p))) for p in rare_pick.tolist()]
+    return picks + [(p, why(p) or ("least covered",)) for p in rest]
+
+
+def vote_margins(nearest: Nearest, k: int) -> np.ndarray:
+    """How sure the ``k`` nearest cases of each query are of its action: the share of their
+    similarity voting for the first action less the second's (1: all agree; 0 for a query
+    with none)."""
+    out = np.zeros(len(nearest.positions))
+    for i in range(len(out)):
+        votes: Counter = Counter()
+        for m in nearest.matches(i, k):
+            votes[m.case.action.name] += max(m.similarity, 1e-9)
+        if not votes:
+            continue
+        top = sorted(votes.values(), reverse=True) + [0.0]
+        out[i] = (top[0] - top[1]) / sum(votes.values())
     return out
 
 
