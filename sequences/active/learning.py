@@ -36,6 +36,8 @@ import attrs
 import numpy as np
 
 from ..cases.case import Case
+from ..experiments.evaluation import evaluate
+from ..experiments.scoring import mean_interval
 from ..store.search import CaseIndex, Match
 from .imitation import COVERAGE_THRESHOLDS, Imitator, coverage_sweep
 
@@ -118,8 +120,6 @@ def measure(learner: Learner, test: list[tuple[Case, str | None]], nearest: Near
     """The learner on the test cases (``nearest``: their nearest cases in the case base
     learnt from): its global F and F per action (every action the test holds), coverage at
     its threshold and for the sweep of thresholds."""
-    from ..experiments.evaluation import evaluate
-
     # the decision from cases found already: the imitator's search is not used
     imitator = Imitator(None, learner.threshold, learner.k, learner.adapt)  # type: ignore[arg-type]
     pairs, sims = [], np.zeros(len(test))
@@ -237,8 +237,6 @@ def curves(rows: list[dict], baseline: dict) -> dict:
     F per action and of coverage, and the cases the arm actually added. ``rows``: one per
     (arm, seed, size) with ``learners`` (name -> measure) and ``added`` (cases so far);
     ``baseline``: the first case base's measure per learner (size 0, every arm's start)."""
-    from ..experiments.scoring import mean_interval
-
     out: dict = {}
     learners = sorted({name for r in rows for name in r["learners"]} | set(baseline))
     arms = [a for a in ARMS if any(r["arm"] == a for r in rows)]
