@@ -17,6 +17,7 @@ from sequences.active.learning import (
     Learner,
     Nearest,
     curves,
+    paper_f,
     draw_order,
     eligible_positions,
     measure,
@@ -156,6 +157,27 @@ def test_the_curves_and_their_summary():
     assert s["active_minus_passive_by_action"]["kick"] == pytest.approx(0.5)
     one = summary(curves([_row("passive", 0, 100, 0.4), _row("active", 0, 100, 0.6)], base)["k1"])
     assert one["intervals_apart"] is None  # one seed: no interval
+
+
+def test_global_f_over_the_papers_actions_leaves_move_and_none_out():
+    """A move the test holds twice and a none the learner never answers move global F by
+    themselves; the figure over dash, turn and kick does not see them."""
+    m = {"global_f": 0.0, "f": {"dash": 0.6, "turn": 0.3, "kick": 0.0, "move": 1.0, "none": 0.0}, "coverage": 0.5}
+    assert paper_f(m) == pytest.approx(0.3)
+    assert paper_f({"f": {"dash": 0.5, "move": 1.0}}) == pytest.approx(0.5)  # the paper's actions the test holds
+    rows = []
+    for s in range(3):  # active gains move (every-action F up), loses on turn (the paper's F down)
+        rows.append({"arm": "passive", "seed": s, "size": 100, "added": 100, "learners": {"k1": {
+            "global_f": (0.6 + 0.4 + 0.0) / 3, "f": {"dash": 0.6, "turn": 0.4 + 0.01 * s, "move": 0.0}, "coverage": 0.5}}})
+        rows.append({"arm": "active", "seed": s, "size": 100, "added": 100, "learners": {"k1": {
+            "global_f": (0.6 + 0.2 + 1.0) / 3, "f": {"dash": 0.6, "turn": 0.2 + 0.01 * s, "move": 1.0}, "coverage": 0.5}}})
+    c = curves(rows, {"k1": {"global_f": 0.3, "f": {"dash": 0.6, "turn": 0.0, "move": 0.0}, "coverage": 0.4}})["k1"]
+    assert c["active"][0]["paper_f"]["mean"] == pytest.approx(0.3)  # the baseline point
+    assert c["active"][1]["paper_f"]["mean"] == pytest.approx((0.6 + 0.21) / 2)
+    s = summary(c)
+    assert s["active_minus_passive"] == pytest.approx(0.8 / 3)  # (0.6 + 0.2 + 1.0) / 3 - (0.6 + 0.4) / 3
+    assert s["paper_actions"]["active_minus_passive"] == pytest.approx(-0.1)
+    assert s["paper_actions"]["intervals_apart"] is True
 
 
 def _cmd(tmp_path, parts, camp, *extra):

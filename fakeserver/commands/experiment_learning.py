@@ -559,6 +559,9 @@ def learning_report(camp: Path) -> dict:
             slug = lr.name.replace(" ", "-")
             learning_plot(camp / f"learning-{slug}.png", curve[lr.name], f"learner {lr.name}: global F against cases added")
             pictures.append(f"![global F against cases added, learner {lr.name}](learning-{slug}.png)")
+        learning_plot(camp / "learning-paper.png", curve[lead], f"learner {lead}: global F (dash, turn, kick) against cases added",
+                      key="paper_f")  # fmt: skip
+        pictures.append(f"![global F over dash, turn and kick against cases added, learner {lead}](learning-paper.png)")
         kicks = curve[lead]
         if any("kick" in p["f"] for pts in kicks.values() for p in pts):
             learning_plot(camp / "learning-kick.png", kicks, f"learner {lead}: F of kick against cases added", "kick")
@@ -596,6 +599,14 @@ def _words(s: dict, lead: str) -> list[str]:
                    f"({s['active_recorded_minus_passive']:+.3f} against passive; the active arm "
                    f"{s['active_minus_active_recorded']:+.3f} against them) say what choosing gives with the "
                    "answers the game gave, and what the answers through the product cost.")  # fmt: skip
+    pa = s.get("paper_actions") or {}
+    if "active_minus_passive" in pa:
+        sure = ("apart" if pa["intervals_apart"] else "overlapping" if pa["intervals_apart"] is False else "none: one seed")
+        out.append(f"Over the paper's actions (dash, turn, kick) only: active minus passive {pa['active_minus_passive']:+.3f} "
+                   f"(intervals {sure})"
+                   + (f", random minus passive {pa['random_minus_passive']:+.3f}" if "random_minus_passive" in pa else "")
+                   + (f", active-recorded minus passive {pa['active_recorded_minus_passive']:+.3f}"
+                      if "active_recorded_minus_passive" in pa else "") + ".")  # fmt: skip
     by = s.get("active_minus_passive_by_action") or {}
     if by:
         out.append("Per action, active minus passive: " + ", ".join(f"{a} {v:+.3f}" for a, v in by.items()) + ".")
@@ -630,12 +641,14 @@ def _markdown(data: dict, pictures: list[str]) -> str:
             "",
             "Global F, coverage at T and F per action on the test set: mean over seeds [95% interval].",
             "",
-            "| arm | size | cases added (mean) | seeds | global F | coverage | " + " | ".join(f"F {a}" for a in actions) + " |",
-            "| --- | --- | --- | --- | --- | --- | " + " | ".join("---" for _a in actions) + " |",
+            "| arm | size | cases added (mean) | seeds | global F | global F (dash, turn, kick) | coverage | "
+            + " | ".join(f"F {a}" for a in actions) + " |",
+            "| --- | --- | --- | --- | --- | --- | --- | " + " | ".join("---" for _a in actions) + " |",
         ]
         for arm, points in per_arm.items():
             for p in points:
                 lines.append(f"| {arm} | {p['size']} | {p['added']['mean']:.0f} | {p['seeds']} | {_ci(p['global_f'])} | "
+                             f"{_ci(p.get('paper_f', {}))} | "
                              f"{_ci(p['coverage'])} | " + " | ".join(_ci(p['f'].get(a, {})) for a in actions) + " |")  # fmt: skip
         s = data["summaries"].get(name) or {}
         if name != lead and s:

@@ -117,22 +117,23 @@ def rounds_plot(path, rounds: list[dict]) -> None:
     save(plt, fig, path)
 
 
-def learning_plot(path, curve: dict, title: str, action: str | None = None) -> None:
-    """The learner's curve, one line an arm: global F (or ``action``'s F) on the test set
-    against the cases the first case base was grown by (their mean over seeds), with the
-    95% interval over seeds as a band."""
+def learning_plot(path, curve: dict, title: str, action: str | None = None, key: str = "global_f") -> None:
+    """The learner's curve, one line an arm: global F (``key`` ``paper_f``: over the paper's
+    actions; or ``action``'s F) on the test set against the cases the first case base was
+    grown by (their mean over seeds), with the 95% interval over seeds as a band."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
     for arm, points in curve.items():
         xs = [p["added"]["mean"] for p in points]
-        vals = [p["global_f"] if action is None else p["f"].get(action, {}) for p in points]
+        vals = [p.get(key, {}) if action is None else p["f"].get(action, {}) for p in points]
         ys = [v.get("mean") or 0.0 for v in vals]
         ax.plot(xs, ys, marker="o", label=arm)
         lo = [v["low"] if v.get("low") is not None else y for v, y in zip(vals, ys, strict=True)]
         hi = [v["high"] if v.get("high") is not None else y for v, y in zip(vals, ys, strict=True)]
         ax.fill_between(xs, lo, hi, alpha=0.2)
     ax.set_xlabel("cases added to the first case base")
-    ax.set_ylabel("global F on the test set" if action is None else f"F of {action} on the test set")
+    what = "global F (dash, turn, kick)" if key == "paper_f" else "global F"
+    ax.set_ylabel(f"{what} on the test set" if action is None else f"F of {action} on the test set")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="best")

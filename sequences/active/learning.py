@@ -37,7 +37,7 @@ import numpy as np
 
 from ..cases.case import Case
 from ..experiments.evaluation import evaluate
-from ..experiments.scoring import mean_interval
+from ..experiments.scoring import PAPER_ACTIONS, mean_interval
 from ..store.search import CaseIndex, Match
 from .imitation import COVERAGE_THRESHOLDS, Imitator, coverage_sweep
 
@@ -46,6 +46,7 @@ __all__ = [
     "Learner",
     "Nearest",
     "measure",
+    "paper_f",
     "eligible_positions",
     "draw_order",
     "rank_for_asking",
@@ -247,7 +248,7 @@ def curves(rows: list[dict], baseline: dict) -> dict:
             if name in baseline:
                 b = baseline[name]
                 points.append({"size": 0, "added": {"mean": 0.0}, "seeds": 1, "global_f": mean_interval([b["global_f"]]),
-                               "coverage": mean_interval([b["coverage"]]),
+                               "paper_f": mean_interval([paper_f(b)]), "coverage": mean_interval([b["coverage"]]),
                                "f": {a: mean_interval([v]) for a, v in sorted(b["f"].items())}})  # fmt: skip
             for size in sorted({r["size"] for r in rows if r["arm"] == arm}):
                 at = sorted((r for r in rows if r["arm"] == arm and r["size"] == size and name in r["learners"]),
@@ -261,6 +262,7 @@ def curves(rows: list[dict], baseline: dict) -> dict:
                     "added": {"mean": float(np.mean([r["added"] for r in at])), "min": min(r["added"] for r in at)},
                     "seeds": len(at),
                     "global_f": mean_interval([m["global_f"] for m in ms]),
+                    "paper_f": mean_interval([paper_f(m) for m in ms]),
                     "coverage": mean_interval([m["coverage"] for m in ms]),
                     "f": {a: mean_interval([m["f"].get(a, 0.0) for m in ms]) for a in actions},
                 })  # fmt: skip
@@ -269,16 +271,26 @@ def curves(rows: list[dict], baseline: dict) -> dict:
     return out
 
 
+def paper_f(m: dict) -> float:
+    """Global F over the paper's actions (dash, turn, kick) among those a measure's test
+    holds: the mean of their F, so that an action the test holds a handful of (move) or
+    the learner cannot answer (none) does not move the figure by itself."""
+    fs = [m["f"][a] for a in PAPER_ACTIONS if a in m["f"]]
+    return sum(fs) / len(fs) if fs else 0.0
+
+
 def _apart(a: dict, b: dict) -> bool | None:
     if a.get("low") is None or b.get("low") is None:
         return None
     return bool(a["low"] > b["high"] or b["low"] > a["high"])
 
 
-def summary(curve: dict) -> dict:
+def summary(curve: dict, figure: str = "global_f") -> dict:
     """For one learner's curves: at the largest size both arms reached, global F active minus
     passive (and random minus passive, active minus random where there is a random arm), and
-    whether their 95% intervals over seeds are apart (None: fewer than two seeds)."""
+    whether their 95% intervals over seeds are apart (None: fewer than two seeds); ``figure``
+    ``paper_f`` for the figures over the paper's actions. With global F, ``paper_actions``
+    holds the same over the paper's actions."""
     out: dict = {}
     pairs = [("active", "passive"), ("random", "passive"), ("active", "random"),
              ("active-recorded", "passive"), ("active", "active-recorded")]  # fmt: skip
@@ -291,7 +303,7 @@ def summary(curve: dict) -> dict:
         if not both:
             continue
         size = both[-1]
-        fa, fb = sa[size]["global_f"], sb[size]["global_f"]
+        fa, fb = sa[size][figure], sb[size][figure]
         key = f"{a}_minus_{b}".replace("-", "_")
         out.setdefault("size", size)
         out[key] = fa["mean"] - fb["mean"]
@@ -302,4 +314,6 @@ def summary(curve: dict) -> dict:
         out[f"{key}_by_action"] = per_action
     if "active_minus_passive" in out:
         out["intervals_apart"] = out["active_minus_passive_apart"]
+    if figure == "global_f" and out:
+        out["paper_actions"] = {k: v for k, v in summary(curve, "paper_f").items() if not k.endswith("_by_action")}
     return out
