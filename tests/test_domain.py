@@ -351,6 +351,38 @@ def test_connecting_many_problems_equals_connecting_each(index, helios):
     assert all(any(p.role == "connecting" for p in s.problems) for s in batch)
 
 
+def test_a_connection_announces_the_targets_play_mode_as_long_before_it_as_the_game_did(helios):
+    """helios-base turns two cycles after a goal is announced, then moves. A connection from
+    a case in play_on to that move keeps play_on until the two cycles before the target (so
+    the daemon's referee hear comes there); without the mode's age every step has goal_l."""
+    import attrs as _attrs
+
+    from sequences.cases.problem import Problem
+    from sequences.connecting.build import case_problem, connect_problems, mode_age
+
+    episode = helios[0]
+    cases = list(episode.cases)
+    i = next(k for k, c in enumerate(cases) if c.action.name == "move" and c.play_mode == "goal_l")
+    assert mode_age(cases, i) == 2 and [c.play_mode for c in cases[i - 3 : i + 1]] == ["play_on", *["goal_l"] * 3]
+    assert mode_age(cases, 0) == 0
+    played = _attrs.evolve(episode, cases=tuple(c for c in cases[: i - 20] if c.play_mode == "play_on" and c.scene.objects))
+    index = CaseIndex(CaseBase((played,)))
+    target = _attrs.evolve(case_problem(cases[i], "target"), answer=None)
+    assert isinstance(target, Problem) and target.play_mode == "goal_l"
+    aged, plain = (connect_problems(index, [("m", target)], 0.05, mode_ages=ages)[0] for ages in ([2], None))
+    for seq in (aged, plain):
+        assert seq.problems[0].role == "context" and seq.problems[-1].role == "target"
+        assert all(p.play_mode == "play_on" for p in seq.problems if p.role == "context")  # the nearest case's own
+    steps = [p for p in aged.problems if p.role == "connecting"]
+    assert len(steps) > 3
+    assert [p.play_mode for p in steps] == ["play_on"] * (len(steps) - 2) + ["goal_l"] * 2
+    assert all(p.play_mode == "goal_l" for p in plain.problems if p.role == "connecting")
+    # the stimuli are the same either way: only the mode moves
+    assert [p.scene for p in aged.problems] == [p.scene for p in plain.problems]
+    with pytest.raises(ValueError, match="mode ages"):
+        connect_problems(index, [("m", target)], 0.05, mode_ages=[1, 2])
+
+
 def test_play_modes_of_referee_messages(helios):
     from fakeserver.protocol import play_mode_of
 

@@ -249,6 +249,16 @@ class _Pool:
         before = e.predecessors(i, context)
         return e, (*case_problems(before, "context"), case_problem(e.cases[i], after=before[-1] if before else None))
 
+    def mode_age(self, p: int) -> int | None:
+        """How long position ``p``'s play mode had been in force in its recording (None for
+        a runtime problem: not known)."""
+        from sequences.connecting.build import mode_age
+
+        if p >= len(self.where):
+            return None
+        e, i = self.where[p]
+        return mode_age(e.cases, i)
+
     def target(self, p: int, last_see: bool):
         """(problem, team, source, lead) of position ``p``: a pool case's problem knows its
         recorded action as its answer."""
@@ -482,10 +492,12 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
     else:
         rest = targets
     index = CaseIndex(cb_now)
+    at = {t.id: p for t, (p, _r) in zip(targets, picks, strict=True)}
     for team in sorted({t.team for t in rest}, key=str):
         mine = [t for t in rest if t.team == team]
         seqs += connect_problems(index, [(t.id, t.problem) for t in mine], design["alpha"], design["context"],
-                                 team=team, leads=[t.lead for t in mine])  # fmt: skip
+                                 team=team, leads=[t.lead for t in mine],
+                                 mode_ages=[pool.mode_age(at[t.id]) for t in mine])  # fmt: skip
     if design["timing"] != "follow":  # real time: the recorded cycle lengths and offsets
         seqs = [attrs.evolve(q, header=attrs.evolve(q.header, timing=design["timing"])) for q in seqs]
     write_sequences(sd / "sequences.jsonl", seqs)

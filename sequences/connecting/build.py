@@ -21,7 +21,7 @@ from ..cases.problem import Problem, Sequence, SequenceHeader
 from ..store.search import CaseIndex
 from .connectors import SceneTable, connect_many
 
-__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "mode_age", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
 
 
 def case_problem(
@@ -89,6 +89,18 @@ def see_lead(cases, i: int, most: int = LEAD_MOST) -> list:
         if cases[j].scene.objects is not None:
             return [cases[k] for k in range(j, i)]
     return []
+
+
+def mode_age(cases, i: int) -> int:
+    """How many cycles before ``cases[i]`` its play mode had been in force in its recording:
+    the cases just before it with the same play mode (``cases``: an episode's, in order).
+    An agent acts on a new play mode some cycles after the referee announced it (helios-base
+    turns two or three cycles after a goal, then moves): a connection to ``cases[i]``
+    announces the mode as many cycles before it (:func:`connect_problems`, ``mode_ages``)."""
+    mode, j = cases[i].play_mode, i
+    while j > 0 and cases[j - 1].play_mode == mode:
+        j -= 1
+    return i - j
 
 
 def lead_scene(target: Problem, lead: list[Problem]) -> Problem:
@@ -313,6 +325,7 @@ def connect_problems(
     connector=None,
     leads=None,
     players=None,
+    mode_ages=None,
 ) -> list[Sequence]:
     """For each (id, problem of interest) in ``targets``, walk from the most similar known
     case to it: the case's ``context`` predecessors (warm-up, role ``context``), the case
@@ -327,7 +340,15 @@ def connect_problems(
 
     ``players``: for each target, the episode of the player who faced it (a secondary case
     base's): the header names that player and its game (``--as-observed`` places the expert
-    there, in its role), not the nearest case's; None: the nearest case's."""
+    there, in its role), not the nearest case's; None: the nearest case's.
+
+    ``mode_ages``: for each target, how many cycles its play mode had been in force before
+    it (:func:`mode_age`; None for a target where that is not known). Where the target's
+    mode is not the nearest case's, the connecting steps then keep the nearest case's mode
+    up to that many cycles before the target, so that the referee announces the new mode
+    as long before it as in the game (an agent that acts on the announcement, a move after a
+    goal, does so at the target, not some steps before it and otherwise after). Without
+    ``mode_ages`` every connecting step has the target's mode."""
     if not len(index):
         raise ValueError("the case base is empty")
     targets = list(targets)
@@ -352,12 +373,19 @@ def connect_problems(
     out = []
     if players is not None and len(players) != len(targets):
         raise ValueError(f"{len(players)} players for {len(targets)} targets")
+    if mode_ages is not None and len(mode_ages) != len(targets):
+        raise ValueError(f"{len(mode_ages)} mode ages for {len(targets)} targets")
     for k, ((target_id, target), match, episode, start, bridge, lead) in enumerate(
         zip(targets, found, episodes, starts, bridges, leads, strict=True)
     ):
         source = match.case
         warm = case_problems(episode.predecessors(source.index, context), "context")
         shown = [attrs.evolve(q, role="connecting") for q in lead]
+        age = None if mode_ages is None else mode_ages[k]
+        if age is not None and start.play_mode != target.play_mode:
+            # step j of the bridge is len(bridge) - j + len(shown) cycles before the target
+            before = len(bridge) + len(shown)
+            bridge = [q if before - j <= age else attrs.evolve(q, play_mode=start.play_mode) for j, q in enumerate(bridge)]
         problems = [*warm, start, *bridge, *shown, attrs.evolve(target, role="target")]
         out.append(
             Sequence(
