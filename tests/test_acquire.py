@@ -147,3 +147,24 @@ def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_o
     _present(settings, tmp_path, None, given_team="Mine")
     _present(attrs.evolve(settings, as_observed=False), tmp_path, None)
     assert teams == ["HELIOS_base", "Expert", "Mine", "Expert"]
+
+
+def test_a_mined_targets_play_mode_age_comes_from_the_secondary_game(helios_cb):
+    """acquire connects a mined problem announcing its play mode as long before it as its
+    own game did (connect_problems' mode_ages); a runtime problem's is not known."""
+    from fakeserver.commands.acquire import _mode_age_of
+    from sequences.active.acquire import Target
+    from sequences.cases.problem import Problem
+
+    ep = helios_cb.episodes[0]
+    i = next(k for k, c in enumerate(ep.cases) if c.action.name == "move" and c.play_mode.startswith("goal_"))
+    problem = Problem(ep.cases[i].scene, ep.cases[i].time, ep.cases[i].play_mode)
+
+    def target(source):
+        return Target("r1-p0", problem, ("rare",), 0.5, ep.team, source)
+
+    assert _mode_age_of(target(f"{ep.id}:{i}"), helios_cb) == 2  # two turns after the goal's announcement, then the move
+    assert _mode_age_of(target(f"{ep.id}:0"), helios_cb) == 0
+    assert _mode_age_of(target("runtime p3:3"), helios_cb) is None
+    assert _mode_age_of(target(f"{ep.id}:{len(ep.cases)}"), helios_cb) is None
+    assert _mode_age_of(target(f"{ep.id}:{i}"), None) is None
