@@ -168,3 +168,5 @@ def test_a_mined_targets_play_mode_age_comes_from_the_secondary_game(helios_cb):
     assert _mode_age_of(target("runtime p3:3"), helios_cb) is None
     assert _mode_age_of(target(f"{ep.id}:{len(ep.cases)}"), helios_cb) is None
     assert _mode_age_of(target(f"{ep.id}:{i}"), None) is None
+    assert _mode_age_of(target(f"{ep.id}:{i}"), helios_cb, before=True) == "play_on"  # the goal came in play
+    assert _mode_age_of(target(f"{ep.id}:0"), helios_cb, before=True) is None

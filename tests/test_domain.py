@@ -383,6 +383,41 @@ def test_a_connection_announces_the_targets_play_mode_as_long_before_it_as_the_g
         connect_problems(index, [("m", target)], 0.05, mode_ages=[1, 2])
 
 
+def test_a_half_time_kick_off_is_connected_to_from_play_as_the_game_came_to_it(helios):
+    """The second half's first cycle (before_kick_off at 1500, where helios-base moves at
+    once) follows play_on in the game. From a nearest case that is itself in before_kick_off
+    (the first half's), the connecting steps carry play_on, so that the referee announces
+    before_kick_off at the target; without the mode before, they stay in before_kick_off
+    (the expert had moved, and turned at the target)."""
+    import attrs as _attrs
+
+    from sequences.connecting.build import case_problem, connect_problems, mode_age, mode_before
+
+    episode = helios[0]
+    cases = list(episode.cases)
+    i = next(k for k, c in enumerate(cases) if c.time == 1500 and c.action.name == "move")
+    assert (mode_age(cases, i), mode_before(cases, i)) == (0, "play_on")
+    assert mode_before(cases, 0) is None  # the game starts in before_kick_off
+    g = next(k for k, c in enumerate(cases) if c.action.name == "move" and c.play_mode == "goal_l")
+    assert mode_before(cases, g) == "play_on"
+    kick_off = _attrs.evolve(episode, cases=tuple(c for c in cases[:300] if c.play_mode == "before_kick_off" and c.scene.objects))
+    assert kick_off.cases
+    index = CaseIndex(CaseBase((kick_off,)))
+    target = _attrs.evolve(case_problem(cases[i], "target"), answer=None)
+    came, stayed = (
+        connect_problems(index, [("k", target)], 0.05, mode_ages=[0], modes_before=before)[0]
+        for before in (["play_on"], None)
+    )
+    assert came.problems[0].play_mode == "before_kick_off"  # the nearest case's own
+    assert [p.play_mode for p in came.problems if p.role == "connecting"] == ["play_on"] * sum(
+        p.role == "connecting" for p in came.problems
+    )
+    assert came.problems[-1].play_mode == "before_kick_off"
+    assert {p.play_mode for p in stayed.problems} == {"before_kick_off"}
+    with pytest.raises(ValueError, match="modes before"):
+        connect_problems(index, [("k", target)], 0.05, mode_ages=[0], modes_before=[None, None])
+
+
 def test_play_modes_of_referee_messages(helios):
     from fakeserver.protocol import play_mode_of
 

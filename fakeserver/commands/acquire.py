@@ -210,6 +210,7 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
             index, [(t.id, t.problem) for t in mine_], args.alpha, args.context, team=team,
             leads=[t.lead if args.last_see else () for t in mine_],
             mode_ages=[_mode_age_of(t, secondary) for t in mine_],
+            modes_before=[_mode_age_of(t, secondary, before=True) for t in mine_],
         )
     write_sequences(rd / "sequences.jsonl", seqs)
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
@@ -272,10 +273,10 @@ def _targets(r, rd: Path, cb, index, secondary, runtime, args) -> list:
     return select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
 
 
-def _mode_age_of(target, secondary) -> int | None:
+def _mode_age_of(target, secondary, before: bool = False):
     """How long a mined target's play mode had been in force in the secondary game it came
-    from (None for a runtime problem: not known)."""
-    from sequences.connecting.build import mode_age
+    from (``before``: the mode it followed there); None for a runtime problem: not known."""
+    from sequences.connecting.build import mode_age, mode_before
 
     if secondary is None:
         return None
@@ -283,7 +284,7 @@ def _mode_age_of(target, secondary) -> int | None:
     episode = next((e for e in secondary.episodes if e.id == ep), None)
     if episode is None or not ix.isdigit() or int(ix) >= len(episode.cases):
         return None
-    return mode_age(episode.cases, int(ix))
+    return (mode_before if before else mode_age)(episode.cases, int(ix))
 
 
 def rare_answers(records, rare_targets: dict):

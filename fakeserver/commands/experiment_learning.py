@@ -259,6 +259,15 @@ class _Pool:
         e, i = self.where[p]
         return mode_age(e.cases, i)
 
+    def mode_before(self, p: int) -> str | None:
+        """The play mode position ``p``'s mode followed in its recording (None: not known)."""
+        from sequences.connecting.build import mode_before
+
+        if p >= len(self.where):
+            return None
+        e, i = self.where[p]
+        return mode_before(e.cases, i)
+
     def target(self, p: int, last_see: bool):
         """(problem, team, source, lead) of position ``p``: a pool case's problem knows its
         recorded action as its answer."""
@@ -497,7 +506,8 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
         mine = [t for t in rest if t.team == team]
         seqs += connect_problems(index, [(t.id, t.problem) for t in mine], design["alpha"], design["context"],
                                  team=team, leads=[t.lead for t in mine],
-                                 mode_ages=[pool.mode_age(at[t.id]) for t in mine])  # fmt: skip
+                                 mode_ages=[pool.mode_age(at[t.id]) for t in mine],
+                                 modes_before=[pool.mode_before(at[t.id]) for t in mine])  # fmt: skip
     if design["timing"] != "follow":  # real time: the recorded cycle lengths and offsets
         seqs = [attrs.evolve(q, header=attrs.evolve(q.header, timing=design["timing"])) for q in seqs]
     write_sequences(sd / "sequences.jsonl", seqs)

@@ -21,7 +21,7 @@ from ..cases.problem import Problem, Sequence, SequenceHeader
 from ..store.search import CaseIndex
 from .connectors import SceneTable, connect_many
 
-__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "mode_age", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "mode_age", "mode_before", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
 
 
 def case_problem(
@@ -101,6 +101,13 @@ def mode_age(cases, i: int) -> int:
     while j > 0 and cases[j - 1].play_mode == mode:
         j -= 1
     return i - j
+
+
+def mode_before(cases, i: int) -> str | None:
+    """The play mode ``cases[i]``'s mode followed in its recording (play_on before a goal,
+    or before the second half's before_kick_off); None where the episode starts in it."""
+    j = i - mode_age(cases, i)
+    return cases[j - 1].play_mode if j > 0 else None
 
 
 def lead_scene(target: Problem, lead: list[Problem]) -> Problem:
@@ -326,6 +333,7 @@ def connect_problems(
     leads=None,
     players=None,
     mode_ages=None,
+    modes_before=None,
 ) -> list[Sequence]:
     """For each (id, problem of interest) in ``targets``, walk from the most similar known
     case to it: the case's ``context`` predecessors (warm-up, role ``context``), the case
@@ -348,7 +356,11 @@ def connect_problems(
     up to that many cycles before the target, so that the referee announces the new mode
     as long before it as in the game (an agent that acts on the announcement, a move after a
     goal, does so at the target, not some steps before it and otherwise after). Without
-    ``mode_ages`` every connecting step has the target's mode."""
+    ``mode_ages`` every connecting step has the target's mode. ``modes_before``: for each
+    target, the mode its own came after in its recording (:func:`mode_before`; None: not
+    known): the earlier steps carry that one instead of the nearest case's, so that a
+    target in the first cycles of a half's before_kick_off is connected to from play, as
+    the game came to it, also from a nearest case in before_kick_off."""
     if not len(index):
         raise ValueError("the case base is empty")
     targets = list(targets)
@@ -375,6 +387,8 @@ def connect_problems(
         raise ValueError(f"{len(players)} players for {len(targets)} targets")
     if mode_ages is not None and len(mode_ages) != len(targets):
         raise ValueError(f"{len(mode_ages)} mode ages for {len(targets)} targets")
+    if modes_before is not None and len(modes_before) != len(targets):
+        raise ValueError(f"{len(modes_before)} modes before for {len(targets)} targets")
     for k, ((target_id, target), match, episode, start, bridge, lead) in enumerate(
         zip(targets, found, episodes, starts, bridges, leads, strict=True)
     ):
@@ -382,10 +396,11 @@ def connect_problems(
         warm = case_problems(episode.predecessors(source.index, context), "context")
         shown = [attrs.evolve(q, role="connecting") for q in lead]
         age = None if mode_ages is None else mode_ages[k]
-        if age is not None and start.play_mode != target.play_mode:
+        earlier = (None if modes_before is None else modes_before[k]) or start.play_mode
+        if age is not None and earlier != target.play_mode:
             # step j of the bridge is len(bridge) - j + len(shown) cycles before the target
             before = len(bridge) + len(shown)
-            bridge = [q if before - j <= age else attrs.evolve(q, play_mode=start.play_mode) for j, q in enumerate(bridge)]
+            bridge = [q if before - j <= age else attrs.evolve(q, play_mode=earlier) for j, q in enumerate(bridge)]
         problems = [*warm, start, *bridge, *shown, attrs.evolve(target, role="target")]
         out.append(
             Sequence(
