@@ -46,12 +46,13 @@ def actions_of(trace: Path) -> list[tuple[int, str]]:
     return [(c.time, c.action.name) for c in episode.cases]
 
 
-def replay(rows: list[dict], template: str, cwd: str | None, team: str, until_s: float) -> list:
+def replay(rows: list[dict], template: str, cwd: str | None, team: str, until_s: float, unum: int = 1,
+           goalie: str = "") -> list:  # fmt: skip
     """Run the agent against the recording; returns the replayed stream (t, dir, raw)."""
     init_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     init_sock.bind(("127.0.0.1", 0))
     port = init_sock.getsockname()[1]
-    cmd = shlex.split(template.format(host="127.0.0.1", port=port, team=team, unum=1, goalie=""))
+    cmd = shlex.split(template.format(host="127.0.0.1", port=port, team=team, unum=unum, goalie=goalie))
     agent = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              start_new_session=True)  # fmt: skip
     stream: list[tuple[float, str, str]] = []
@@ -99,6 +100,46 @@ def replay(rows: list[dict], template: str, cwd: str | None, team: str, until_s:
     return stream
 
 
+def recorded_unum(rows: list[dict]) -> int:
+    """The recorded player's number, from the server's init reply (1 where there is none)."""
+    for r in rows:
+        if r["dir"] == "s2c" and r["raw"].startswith(("(init ", "(reconnect ")):
+            words = r["raw"].strip("()").split()
+            if len(words) >= 3 and words[2].isdigit():
+                return int(words[2])
+    return 1
+
+
+def measure_replay(trace: Path, template: str, cwd: str | None, t_from: int, t_to: int, team: str | None = None,
+                   keep: Path | None = None) -> dict:  # fmt: skip
+    """One exact replay of ``trace``'s stretch ``t_from``..``t_to`` to the agent
+    ``template`` starts: its figures (global F over every action against the recording,
+    cycles as recorded, the misses)."""
+    rows = recorded(trace)
+    team = team or rows[0]["raw"].split()[1]
+    want = actions_of(trace)
+    last = max(i for i, (t, _a) in enumerate(want) if t <= t_to)
+    sb_times = [r["t"] for r in rows if r["dir"] == "s2c" and r["raw"].startswith("(sense_body ")]
+    until = sb_times[min(last + 1, len(sb_times) - 1)] - next(r["t"] for r in rows if r["dir"] == "c2s")
+    started = time.monotonic()
+    stream = replay(rows, template, cwd, team, until + 0.05, unum=recorded_unum(rows))
+    with tempfile.TemporaryDirectory() as tmp:  # the replay as a proxy recording, imported
+        replayed = keep or Path(tmp) / "replay.jsonl"
+        replayed.write_text("".join(json.dumps({"t": t, "dir": d, "raw": raw}) + "\n" for t, d, raw in stream))
+        got = actions_of(replayed)
+    kept = [(w[0], w[1], g[1]) for w, g in zip(want, got, strict=False) if t_from <= w[0] <= t_to]
+    pairs = [(w, g) for _t, w, g in kept]
+    return {
+        "trace": trace.name,
+        "stretch": [t_from, t_to],
+        "cycles": len(pairs),
+        "as_recorded": sum(a == b for a, b in pairs),
+        "global_f": round(evaluate(pairs).global_f, 3),
+        "seconds": round(time.monotonic() - started, 1),
+        "misses": [{"time": t, "recorded": w, "answered": g} for t, w, g in kept if w != g],
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--expert", required=True, help="a command template with {host} {port} {team}")
@@ -109,32 +150,8 @@ def main(argv=None) -> int:
     ap.add_argument("--team", default=None)
     ap.add_argument("--keep", default=None, help="write the replayed stream here (a .jsonl recording)")
     args = ap.parse_args(argv)
-    rows = recorded(Path(args.trace))
-    team = args.team or rows[0]["raw"].split()[1]
-    want = actions_of(Path(args.trace))
-    last = max(i for i, (t, _a) in enumerate(want) if t <= args.t_to)
-    sb_times = [r["t"] for r in rows if r["dir"] == "s2c" and r["raw"].startswith("(sense_body ")]
-    until = sb_times[min(last + 1, len(sb_times) - 1)] - next(r["t"] for r in rows if r["dir"] == "c2s")
-    started = time.monotonic()
-    stream = replay(rows, args.expert, args.cwd, team, until + 0.05)
-    with tempfile.TemporaryDirectory() as tmp:  # the replay as a proxy recording, imported
-        replayed = Path(args.keep) if args.keep else Path(tmp) / "replay.jsonl"
-        replayed.write_text(
-            "".join(json.dumps({"t": t, "dir": d, "raw": raw}) + "\n" for t, d, raw in stream)
-        )
-        got = actions_of(replayed)
-    kept = [(w[0], w[1], g[1]) for w, g in zip(want, got, strict=False) if args.t_from <= w[0] <= args.t_to]
-    pairs = [(w, g) for _t, w, g in kept]
-    f = evaluate(pairs).global_f
-    result = {
-        "trace": Path(args.trace).name,
-        "stretch": [args.t_from, args.t_to],
-        "cycles": len(pairs),
-        "as_recorded": sum(a == b for a, b in pairs),
-        "global_f": round(f, 3),
-        "seconds": round(time.monotonic() - started, 1),
-        "misses": [{"time": t, "recorded": w, "answered": g} for t, w, g in kept if w != g],
-    }
+    result = measure_replay(Path(args.trace), args.expert, args.cwd, args.t_from, args.t_to, args.team,
+                            Path(args.keep) if args.keep else None)  # fmt: skip
     print(f"exact replay: global F {result['global_f']} over {result['cycles']} cycles "
           f"({result['as_recorded']} as recorded), {result['seconds']} s")  # fmt: skip
     out = ROOT / "bench" / "results" / f"replay-{Path(args.trace).name.split('.')[0]}.json"
