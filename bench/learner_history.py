@@ -149,18 +149,17 @@ def main() -> int:
     ap.add_argument("--arms", nargs="+", default=None, help="arms to measure (default: every arm the folder has)")
     args = ap.parse_args()
     camp = args.campaign
+    if not (camp / "campaign.json").is_file():
+        raise SystemExit(f"{camp}: not a campaign folder (no campaign.json)")
     design = json.loads((camp / "campaign.json").read_text())["design"]
+    if design.get("experiment") != "learning":
+        raise SystemExit(f"{camp}: a {design.get('experiment')} campaign, not a learning one")
     root = args.root or Path.cwd()
     started = time.monotonic()
     first = load([design["case_base"]], root)
     test_cb = load(design["test"], root)
     pool = load(design["pool"], root)
-    pool_prev = {}
-    for e in pool.episodes:
-        last = "none"
-        for c in e.cases:
-            pool_prev[(e.id, c.index)] = last
-            last = c.action.name
+    pool_prev = dict(zip(((e.id, c.index) for e in pool.episodes for c in e.cases), previous_in_episodes(pool), strict=True))
     test = labelled_cases(test_cb)
     test_prev = previous_in_episodes(test_cb)
     learners = _learners(design)

@@ -151,22 +151,23 @@ def test_a_round_is_presented_under_the_team_named_or_as_observed_the_observed_o
 
 def test_a_mined_targets_play_mode_age_comes_from_the_secondary_game(helios_cb):
     """acquire connects a mined problem announcing its play mode as long before it as its
-    own game did (connect_problems' mode_ages); a runtime problem's is not known."""
-    from fakeserver.commands.acquire import _mode_age_of
+    own game did, after the mode it followed there (connect_problems' mode_ages and
+    modes_before); a runtime problem's are not known."""
+    from fakeserver.commands.acquire import _mode_history_of
     from sequences.active.acquire import Target
     from sequences.cases.problem import Problem
 
     ep = helios_cb.episodes[0]
+    episodes = {ep.id: ep}
     i = next(k for k, c in enumerate(ep.cases) if c.action.name == "move" and c.play_mode.startswith("goal_"))
     problem = Problem(ep.cases[i].scene, ep.cases[i].time, ep.cases[i].play_mode)
 
     def target(source):
         return Target("r1-p0", problem, ("rare",), 0.5, ep.team, source)
 
-    assert _mode_age_of(target(f"{ep.id}:{i}"), helios_cb) == 2  # two turns after the goal's announcement, then the move
-    assert _mode_age_of(target(f"{ep.id}:0"), helios_cb) == 0
-    assert _mode_age_of(target("runtime p3:3"), helios_cb) is None
-    assert _mode_age_of(target(f"{ep.id}:{len(ep.cases)}"), helios_cb) is None
-    assert _mode_age_of(target(f"{ep.id}:{i}"), None) is None
-    assert _mode_age_of(target(f"{ep.id}:{i}"), helios_cb, before=True) == "play_on"  # the goal came in play
-    assert _mode_age_of(target(f"{ep.id}:0"), helios_cb, before=True) is None
+    # two turns after the goal's announcement, then the move; the goal came in play
+    assert _mode_history_of(target(f"{ep.id}:{i}"), episodes) == (2, "play_on")
+    assert _mode_history_of(target(f"{ep.id}:0"), episodes) == (0, None)  # the game starts in before_kick_off
+    assert _mode_history_of(target("runtime p3:3"), episodes) == (None, None)
+    assert _mode_history_of(target(f"{ep.id}:{len(ep.cases)}"), episodes) == (None, None)
+    assert _mode_history_of(target(f"{ep.id}:{i}"), {}) == (None, None)

@@ -204,13 +204,14 @@ def _round(r, rd: Path, cb, index, secondary, runtime, test, args, settings, sto
                 t.lead,
             )
     seqs = []
+    episodes = {} if secondary is None else {e.id: e for e in secondary.episodes}
     for team in sorted({t.team for t in targets}, key=str):
         mine_ = [t for t in targets if t.team == team]
+        ages, befores = zip(*(_mode_history_of(t, episodes) for t in mine_), strict=True)
         seqs += connect_problems(
             index, [(t.id, t.problem) for t in mine_], args.alpha, args.context, team=team,
             leads=[t.lead if args.last_see else () for t in mine_],
-            mode_ages=[_mode_age_of(t, secondary) for t in mine_],
-            modes_before=[_mode_age_of(t, secondary, before=True) for t in mine_],
+            mode_ages=list(ages), modes_before=list(befores),
         )
     write_sequences(rd / "sequences.jsonl", seqs)
     print(f"round {r}: {len(targets)} problems ({sum('rare' in t.reasons for t in targets)} rare), "
@@ -273,18 +274,17 @@ def _targets(r, rd: Path, cb, index, secondary, runtime, args) -> list:
     return select_targets(r, mined, still, args.max_problems, asked=_asked_before(rd.parent, r))
 
 
-def _mode_age_of(target, secondary, before: bool = False):
+def _mode_history_of(target, episodes: dict) -> tuple[int | None, str | None]:
     """How long a mined target's play mode had been in force in the secondary game it came
-    from (``before``: the mode it followed there); None for a runtime problem: not known."""
+    from, and the mode it followed there (``episodes``: the secondary's by id); None, None
+    for a runtime problem: not known."""
     from sequences.connecting.build import mode_age, mode_before
 
-    if secondary is None:
-        return None
     ep, _sep, ix = target.source.rpartition(":")
-    episode = next((e for e in secondary.episodes if e.id == ep), None)
+    episode = episodes.get(ep)
     if episode is None or not ix.isdigit() or int(ix) >= len(episode.cases):
-        return None
-    return (mode_before if before else mode_age)(episode.cases, int(ix))
+        return None, None
+    return mode_age(episode.cases, int(ix)), mode_before(episode.cases, int(ix))
 
 
 def rare_answers(records, rare_targets: dict):

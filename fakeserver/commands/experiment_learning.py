@@ -249,24 +249,15 @@ class _Pool:
         before = e.predecessors(i, context)
         return e, (*case_problems(before, "context"), case_problem(e.cases[i], after=before[-1] if before else None))
 
-    def mode_age(self, p: int) -> int | None:
-        """How long position ``p``'s play mode had been in force in its recording (None for
-        a runtime problem: not known)."""
-        from sequences.connecting.build import mode_age
+    def mode_history(self, p: int) -> tuple[int | None, str | None]:
+        """How long position ``p``'s play mode had been in force in its recording, and the
+        mode it followed there (None, None for a runtime problem: not known)."""
+        from sequences.connecting.build import mode_age, mode_before
 
         if p >= len(self.where):
-            return None
+            return None, None
         e, i = self.where[p]
-        return mode_age(e.cases, i)
-
-    def mode_before(self, p: int) -> str | None:
-        """The play mode position ``p``'s mode followed in its recording (None: not known)."""
-        from sequences.connecting.build import mode_before
-
-        if p >= len(self.where):
-            return None
-        e, i = self.where[p]
-        return mode_before(e.cases, i)
+        return mode_age(e.cases, i), mode_before(e.cases, i)
 
     def target(self, p: int, last_see: bool):
         """(problem, team, source, lead) of position ``p``: a pool case's problem knows its
@@ -504,10 +495,10 @@ def _asked(sd: Path, design: dict, arm: str, seed: int, size: int, pool: _Pool, 
     at = {t.id: p for t, (p, _r) in zip(targets, picks, strict=True)}
     for team in sorted({t.team for t in rest}, key=str):
         mine = [t for t in rest if t.team == team]
+        ages, befores = zip(*(pool.mode_history(at[t.id]) for t in mine), strict=True)
         seqs += connect_problems(index, [(t.id, t.problem) for t in mine], design["alpha"], design["context"],
-                                 team=team, leads=[t.lead for t in mine],
-                                 mode_ages=[pool.mode_age(at[t.id]) for t in mine],
-                                 modes_before=[pool.mode_before(at[t.id]) for t in mine])  # fmt: skip
+                                 team=team, leads=[t.lead for t in mine], mode_ages=list(ages),
+                                 modes_before=list(befores))  # fmt: skip
     if design["timing"] != "follow":  # real time: the recorded cycle lengths and offsets
         seqs = [attrs.evolve(q, header=attrs.evolve(q.header, timing=design["timing"])) for q in seqs]
     write_sequences(sd / "sequences.jsonl", seqs)
