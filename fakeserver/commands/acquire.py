@@ -278,13 +278,13 @@ def _mode_history_of(target, episodes: dict) -> tuple[int | None, str | None]:
     """How long a mined target's play mode had been in force in the secondary game it came
     from, and the mode it followed there (``episodes``: the secondary's by id); None, None
     for a runtime problem: not known."""
-    from sequences.connecting.build import mode_age, mode_before
+    from sequences.connecting.build import mode_history
 
     ep, _sep, ix = target.source.rpartition(":")
     episode = episodes.get(ep)
     if episode is None or not ix.isdigit() or int(ix) >= len(episode.cases):
         return None, None
-    return mode_age(episode.cases, int(ix)), mode_before(episode.cases, int(ix))
+    return mode_history(episode.cases, int(ix))
 
 
 def rare_answers(records, rare_targets: dict):

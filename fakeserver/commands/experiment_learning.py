@@ -13,7 +13,8 @@ The campaign folder::
         sequences.jsonl, cases.jsonl, run.txt   (asked arms) what was presented, the answers
         added.jsonl                 the cases the step added
         done.json                   the step's row: the learners measured; written last
-    report.json, report.md, learning.png, learning-ACTION.png
+    report.json, report.md          the curves, the summary, in words
+    learning-LEARNER.png, learning-paper.png, learning-kick.png   F against the cases added
 
 ``--resume`` keeps every step with its ``done.json`` and does an interrupted one again from
 its start; ``--shard K/N`` runs the K-th of N disjoint parts of the (arm, seed) units, and
@@ -252,12 +253,12 @@ class _Pool:
     def mode_history(self, p: int) -> tuple[int | None, str | None]:
         """How long position ``p``'s play mode had been in force in its recording, and the
         mode it followed there (None, None for a runtime problem: not known)."""
-        from sequences.connecting.build import mode_age, mode_before
+        from sequences.connecting.build import mode_history
 
         if p >= len(self.where):
             return None, None
         e, i = self.where[p]
-        return mode_age(e.cases, i), mode_before(e.cases, i)
+        return mode_history(e.cases, i)
 
     def target(self, p: int, last_see: bool):
         """(problem, team, source, lead) of position ``p``: a pool case's problem knows its

@@ -21,7 +21,7 @@ from ..cases.problem import Problem, Sequence, SequenceHeader
 from ..store.search import CaseIndex
 from .connectors import SceneTable, connect_many
 
-__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "mode_age", "mode_before", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
+__all__ = ["case_problem", "case_problems", "seen_last", "see_lead", "LEAD_MOST", "lead_scene", "mode_age", "mode_before", "mode_history", "episode_header", "episode_stretch", "bridge_pairs", "method_of", "loop_options", "connect_problem", "connect_problems"]
 
 
 def case_problem(
@@ -106,8 +106,15 @@ def mode_age(cases, i: int) -> int:
 def mode_before(cases, i: int) -> str | None:
     """The play mode ``cases[i]``'s mode followed in its recording (play_on before a goal,
     or before the second half's before_kick_off); None where the episode starts in it."""
-    j = i - mode_age(cases, i)
-    return cases[j - 1].play_mode if j > 0 else None
+    return mode_history(cases, i)[1]
+
+
+def mode_history(cases, i: int) -> tuple[int, str | None]:
+    """:func:`mode_age` and :func:`mode_before` of ``cases[i]`` at once, what
+    :func:`connect_problems` takes for a target from its recording."""
+    age = mode_age(cases, i)
+    j = i - age
+    return age, (cases[j - 1].play_mode if j > 0 else None)
 
 
 def lead_scene(target: Problem, lead: list[Problem]) -> Problem:
