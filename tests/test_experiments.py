@@ -783,10 +783,11 @@ def test_resume_presents_only_what_is_unanswered_and_dead_experts_come_back(tmp_
     write_casebase(tmp_path / "cb.jsonl", cb)
     design = _paper_connecting(tmp_path / "cb.jsonl", per_run=20)
     camp = tmp_path / "c"
-    # an expert that exits every 0.4 s: restarted, its unfinished sequence presented again
+    # an expert that exits every 0.15 s (a run presents for about 0.35 s on a fast day): restarted, its
+    # unfinished sequence presented again
     dying = (
         f"{sys.executable} -m expert_adapters.stub --host {{host}} --port {{port}} --team {{team}} "
-        "--policy memory --max-seconds 0.4"
+        "--policy memory --max-seconds 0.15"
     )
     data = run_campaign(
         design, cb, camp, _expert("memory", expert=dying), progress=False, out=io.StringIO()
